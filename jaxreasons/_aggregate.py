@@ -1,0 +1,116 @@
+r"""Temporal aggregation $\Phi$, agent and weight aggregation, the balance function $B$, selection.
+
+Axis order in this module: candidates ``K``, reasons ``R``, agents ``n``, time steps ``T = p + 1``.
+All functions are pure and batch over leading axes where stated.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+PhiName = Literal["mean", "min", "discounted", "trapezoid"]
+BalanceVariant = Literal["formula", "reported"]
+
+PHI_NAMES: tuple[str, ...] = ("mean", "min", "discounted", "trapezoid")
+BALANCE_VARIANTS: tuple[str, ...] = ("formula", "reported")
+
+
+def temporal_aggregate(f: Array, phi: PhiName = "mean", discount: Array | float = 0.95) -> Array:
+    r"""Trajectory value $F = \Phi(\{f_l\}_{l=0}^{p})$ over the last axis (time).
+
+    - ``"mean"``: the paper's uniform average $\frac{1}{p+1}\sum_l f_l$.
+    - ``"min"``: the worst step, $\min_l f_l$.
+    - ``"discounted"``: $\sum_l \gamma^l f_l / \sum_l \gamma^l$ with $\gamma$ = ``discount``
+      per step (dimensionless, in (0, 1]); early steps count more.
+    - ``"trapezoid"``: the trapezoidal integral $\int f\,dt$ divided by the horizon $p\,\Delta t$,
+      i.e. a time average by the trapezoid rule (the end points count half). Multiply by the
+      horizon in seconds for the cumulative integral cost in s.
+
+    Every variant maps values in [0, 1] to [0, 1]. ``phi`` is static; ``discount`` may be traced.
+    """
+    if phi == "mean":
+        return jnp.mean(f, axis=-1)
+    if phi == "min":
+        return jnp.min(f, axis=-1)
+    if phi == "discounted":
+        steps = jnp.arange(f.shape[-1], dtype=f.dtype)
+        gamma = jnp.asarray(discount, dtype=f.dtype) ** steps
+        return jnp.sum(f * gamma, axis=-1) / jnp.sum(gamma)
+    if phi == "trapezoid":
+        if f.shape[-1] == 1:
+            return f[..., 0]
+        inner = jnp.sum(f[..., 1:-1], axis=-1)
+        return (inner + 0.5 * (f[..., 0] + f[..., -1])) / (f.shape[-1] - 1)
+    raise ValueError(f"phi: expected one of {', '.join(PHI_NAMES)}, got {phi!r}")
+
+
+def agent_aggregate(reason_values: Array, alpha: Array, reason_agent: tuple[int, ...],
+                    n_agents: int) -> Array:
+    r"""Agent scores $S_i = \sum_b \alpha_{ib} F_{ib}$.
+
+    **Arguments:**
+
+    - ``reason_values``: $F$, shape ``(..., R)``.
+    - ``alpha``: $\alpha$, shape ``(R,)``, one weight per reason; those of one agent sum to 1.
+    - ``reason_agent``: static, the agent index of each reason.
+    - ``n_agents``: static, $n$.
+
+    **Returns:** shape ``(..., n)``.
+    """
+    membership = jax.nn.one_hot(jnp.asarray(reason_agent), n_agents, dtype=reason_values.dtype)
+    return reason_values @ (alpha.astype(reason_values.dtype)[:, None] * membership)
+
+
+def weighted_score(agent_scores: Array, w: Array) -> Array:
+    r"""Unbalanced score $S_w = \sum_i w_i S_i$: ``(..., n) x (n,) -> (...)``."""
+    return agent_scores @ w.astype(agent_scores.dtype)
+
+
+def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "formula") -> Array:
+    r"""Agent balance $B(\mathbf w, \mathbf w^*)$, batched over leading axes of ``w`` (``(..., n)``).
+
+    ``variant="formula"`` is the paper's printed eq. (6):
+
+    $$B = \Big(1 - \frac{\sqrt{\tfrac1n\sum_i (w_i - w^*_i)^2}}{\lVert \mathbf w^*\rVert_2}\Big)
+          \cdot \min_i \frac{w_i}{w^*_i}$$
+
+    It gives 1 at $\mathbf w = \mathbf w^*$ and 0.40404 at (0.2, 0.6, 0.2) with uniform
+    $\mathbf w^*$. ``variant="reported"`` drops the division by $\lVert\mathbf w^*\rVert_2$,
+    $B = (1 - \mathrm{RMS}(\mathbf w - \mathbf w^*)) \cdot \min_i w_i / w^*_i$, which reproduces the
+    paper's quoted value 0.487 at that point. Both are 0 when any $w_i = 0$.
+
+    ``w_star`` defaults to uniform weights $1/n$; it must be strictly positive.
+    Dimensionless.
+    """
+    w = jnp.asarray(w)
+    if not jnp.issubdtype(w.dtype, jnp.floating):
+        w = w.astype(jnp.result_type(float))
+    n = w.shape[-1]
+    if w_star is None:
+        w_star = jnp.full((n,), 1.0 / n, dtype=w.dtype)
+    else:
+        w_star = jnp.asarray(w_star, dtype=w.dtype)
+    rms = jnp.sqrt(jnp.mean((w - w_star) ** 2, axis=-1))
+    if variant == "formula":
+        deviation = rms / jnp.sqrt(jnp.sum(w_star**2))
+    elif variant == "reported":
+        deviation = rms
+    else:
+        raise ValueError(
+            f"balance variant: expected one of {', '.join(BALANCE_VARIANTS)}, got {variant!r}"
+        )
+    return (1.0 - deviation) * jnp.min(w / w_star, axis=-1)
+
+
+def select(scores: Array) -> Array:
+    r"""$T^* = \arg\max_a S(T_a)$ over the last axis; exact ties go to the lowest index.
+
+    Where every score is equal (for example on the simplex edges, where $B = 0$) the lowest
+    index is returned too; callers that must report "no preference" compare the best and
+    second-best scores (see :func:`jaxreasons.sweep`).
+    """
+    return jnp.argmax(scores, axis=-1)

@@ -1,0 +1,165 @@
+r"""Per-step reason functions $f_{ib}$ and their ``lax.scan`` kernels.
+
+A reason is a pair of pure functions in the manner of ``init_fn, step_fn``:
+
+- ``init(ctx) -> carry``: the counter state at $t_0$ (``None`` for a stateless reason);
+- ``step(carry, x, ctx) -> (carry, f)``: the value $f \in [0, 1]$ at one time step, from the
+  :class:`StepInputs` ``x`` of that step, and the carry for the next step.
+
+Stateful reasons run as one ``jax.lax.scan`` over time whose carry is the counter; stateless
+ones are mapped over time. Both are vmapped over candidates. Parameters arrive in
+:class:`Context` as traced arrays, so new values never recompile.
+
+Counter order (the paper's): the value at step $l$ uses the counter $t_l$ and only then the
+counter moves, $t_{l+1} = t_l + \Delta t\,[d_{vc,l} \le d]$. Hence
+$t_l = t_0 + \Delta t\,\#\{j < l : d_{vc,j} \le d\}$.
+
+``ctx.temperature`` ($\tau$, m) is ``None`` for the exact reasons. A positive $\tau$ replaces
+each distance gate $[d_{vc} \le d]$ by the sigmoid $\sigma((d - d_{vc})/\tau)$, in the value
+and in the counter increment, so that gradients reach $d_{th}$ and $d_{driver}$; every other
+piece of the reasons is already continuous.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from ._types import Initial, Params
+
+
+class StepInputs(NamedTuple):
+    r"""What a reason sees at one time step $t_l$ (leading axes are added when batched).
+
+    - ``t``: $t_l = l\,\Delta t$, s.
+    - ``ego``: ``(3,)`` ego state ``[x (m), y (m), heading (rad)]``, footprint centre.
+    - ``entities``: ``(Q, 2)`` entity positions, m.
+    - ``d_veh``: $d_{veh}$, signed lateral margin of the footprint to the divider, m.
+    - ``d_vc``: $d_{vc}$, distance from the ego's centre to the cyclist, m.
+    """
+
+    t: Array
+    ego: Array
+    entities: Array
+    d_veh: Array
+    d_vc: Array
+
+
+class Context(NamedTuple):
+    r"""Scenario-wide inputs of every step: $\Delta t$ (s), parameters, initial counters, $\tau$ (m)."""
+
+    dt: Array
+    params: Params
+    initial: Initial
+    temperature: Array | None = None
+
+
+class Reason(NamedTuple):
+    """A reason: its name and its ``init``/``step`` pair (see the module docstring)."""
+
+    name: str
+    init: Callable[[Context], Any] | None
+    step: Callable[[Any, StepInputs, Context], tuple[Any, Array]]
+
+
+class Agent(NamedTuple):
+    r"""A human agent $h_i$: a name, its reasons $r_{ib}$ and their weights $\alpha_{ib}$.
+
+    ``alpha`` is ``None`` for equal weights; otherwise one non-negative value per reason,
+    summing to 1.
+    """
+
+    name: str
+    reasons: tuple[Reason, ...]
+    alpha: tuple[float, ...] | None = None
+
+
+def _close(d_vc: Array, threshold: Array, temperature: Array | None) -> Array:
+    """The distance gate $[d_{vc} \\le d]$, exact or sigmoid-relaxed."""
+    if temperature is None:
+        return (d_vc <= threshold).astype(d_vc.dtype)
+    return jax.nn.sigmoid((threshold - d_vc) / temperature)
+
+
+def _decay(rate: Array, excess: Array) -> Array:
+    """$e^{-k \\max(x, 0)}$: 1 below the threshold, exponential decay above it."""
+    return jnp.exp(-rate * jnp.maximum(excess, 0.0))
+
+
+def _lane_compliance_step(carry, x: StepInputs, ctx: Context):
+    value = jnp.exp(ctx.params.k1 * jnp.minimum(x.d_veh, 0.0))
+    return carry, value
+
+
+def _time_efficiency_init(ctx: Context) -> Array:
+    return jnp.asarray(ctx.initial.t_elapsed)
+
+
+def _time_efficiency_step(t_elapsed: Array, x: StepInputs, ctx: Context):
+    p = ctx.params
+    close = _close(x.d_vc, p.d_driver, ctx.temperature)
+    value = 1.0 - close * (1.0 - _decay(p.k2, t_elapsed - p.t_driver))
+    return t_elapsed + ctx.dt * close, value
+
+
+def _safety_comfort_init(ctx: Context) -> Array:
+    return jnp.asarray(ctx.initial.t_follow)
+
+
+def _safety_comfort_step(t_follow: Array, x: StepInputs, ctx: Context):
+    p = ctx.params
+    safety = _decay(p.k3, p.d_th - x.d_vc)
+    close = _close(x.d_vc, p.d_th, ctx.temperature)
+    comfort = 1.0 - close * (1.0 - _decay(p.k4, t_follow - p.t_th))
+    return t_follow + ctx.dt * close, safety * comfort
+
+
+lane_compliance = Reason("lane_compliance", None, _lane_compliance_step)
+time_efficiency = Reason("time_efficiency", _time_efficiency_init, _time_efficiency_step)
+safety_comfort = Reason("safety_comfort", _safety_comfort_init, _safety_comfort_step)
+
+PAPER_AGENTS: tuple[Agent, ...] = (
+    Agent("policymaker", (lane_compliance,)),
+    Agent("driver", (time_efficiency,)),
+    Agent("cyclist", (safety_comfort,)),
+)
+"""The paper's three agents, one reason each (alpha = 1):
+
+- policymaker, ``lane_compliance``: $f_1 = 1$ if $d_{veh} > 0$ else $e^{k_1 d_{veh}}$;
+- driver, ``time_efficiency``: $f_2 = 1$ if $t_{elapsed} < t_{driver}$ or $d_{vc} > d_{driver}$,
+  else $e^{-k_2 (t_{elapsed} - t_{driver})}$;
+- cyclist, ``safety_comfort``: $f_3 = R_{sa} R_{cp}$ with $R_{sa} = 1$ if $d_{vc} > d_{th}$ else
+  $e^{-k_3 (d_{th} - d_{vc})}$ and $R_{cp} = 1$ if $t_{follow} < t_{th}$ or $d_{vc} > d_{th}$ else
+  $e^{-k_4 (t_{follow} - t_{th})}$.
+"""
+
+
+def run_reason(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
+    """Per-step values ``(T,)`` of one reason over one candidate's ``(T, ...)`` inputs."""
+    with jax.named_scope(reason.name):
+        if reason.init is None:
+            return jax.vmap(lambda x: reason.step(None, x, ctx)[1])(inputs)
+        _, values = jax.lax.scan(lambda c, x: reason.step(c, x, ctx), reason.init(ctx), inputs)
+        return values
+
+
+def flat_reasons(agents: tuple[Agent, ...]) -> tuple[tuple[Reason, ...], tuple[int, ...]]:
+    """All reasons in agent order, and the agent index of each."""
+    reasons, owner = [], []
+    for i, agent in enumerate(agents):
+        reasons.extend(agent.reasons)
+        owner.extend([i] * len(agent.reasons))
+    return tuple(reasons), tuple(owner)
+
+
+def default_alpha(agents: tuple[Agent, ...]) -> tuple[float, ...]:
+    r"""The flat $\alpha$ vector: each agent's own, or equal weights over its reasons."""
+    out: list[float] = []
+    for agent in agents:
+        m = len(agent.reasons)
+        out.extend(agent.alpha if agent.alpha is not None else [1.0 / m] * m)
+    return tuple(out)
