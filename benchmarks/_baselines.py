@@ -278,13 +278,35 @@ def numpy_balance(weights: np.ndarray) -> np.ndarray:
     return (1 - rms / math.sqrt(n * w_star * w_star)) * (weights.min(axis=-1) / w_star)
 
 
-def numpy_sweep(agent_scores: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Scores ``(W, K) = B(w) * (w @ S.T)`` and winners ``(W,)`` (argmax, lowest index)."""
+def numpy_sweep(agent_scores: np.ndarray, weights: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Scores ``(W, K) = B(w) * (w @ S.T)``, winners (argmax, lowest index), margins, best.
+
+    The same outputs as the engine's sweep (the engine also flags near-ties as ``-1``).
+    """
     scores = (weights @ agent_scores.T.astype(weights.dtype)) * numpy_balance(weights)[:, None]
-    return scores, np.argmax(scores, axis=-1)
+    winner = np.argmax(scores, axis=-1)
+    if scores.shape[1] >= 2:
+        top2 = np.partition(scores, scores.shape[1] - 2, axis=-1)[:, -2:]
+        best = top2[:, 1]
+        margin = top2[:, 1] - top2[:, 0]
+    else:
+        best = scores[:, 0]
+        margin = np.full(scores.shape[0], np.inf, scores.dtype)
+    return scores, winner, margin, best
 
 
-def numpy_end_to_end(arrays: dict[str, Any], weights: np.ndarray) -> tuple[np.ndarray,
-                                                                         np.ndarray]:
+def numpy_stream_counts(agent_scores: np.ndarray, blocks: Any) -> tuple[np.ndarray, int]:
+    """Win counts over an iterable of weight blocks, one block in memory at a time."""
+    counts = np.zeros(agent_scores.shape[0], np.int64)
+    total = 0
+    for block in blocks:
+        _, winner, _, _ = numpy_sweep(agent_scores, block)
+        counts += np.bincount(winner, minlength=agent_scores.shape[0])
+        total += block.shape[0]
+    return counts, total
+
+
+def numpy_end_to_end(arrays: dict[str, Any], weights: np.ndarray) -> tuple[np.ndarray, ...]:
     """Reasons once, then the sweep: what a careful NumPy user runs for a weight map."""
     return numpy_sweep(numpy_agent_scores(arrays, weights.dtype), weights)

@@ -77,24 +77,28 @@ def repeat_timer(call: Callable[[], Any], *, repeat: int, warmup: int = 1,
 
 
 def time_jax(fn: Callable[..., Any], *args: Any, repeat: int = 10,
-             budget_s: float | None = None, static_argnames: Sequence[str] = ()) -> Timing:
-    """Compile ``fn`` for ``args`` (timed), then time the compiled call.
+             budget_s: float | None = None, check: Callable[[Any], Any] | None = None) -> Timing:
+    """Compile ``fn`` for ``args`` (timed), run it once, then time the compiled call.
 
     The compile time is the wall time of ``jax.jit(fn).lower(*args).compile()`` (tracing,
     lowering and XLA compilation). ``fn`` may already be jitted; ``jax.jit`` of a jitted
-    function traces through it.
+    function traces through it. ``check(output)``, if given, sees the warm-up call's output
+    before anything is timed (the harness asserts agreement with the baselines there).
     """
     import jax
 
-    jitted = jax.jit(fn, static_argnames=tuple(static_argnames))
     start = time.perf_counter()
-    compiled = jitted.lower(*args).compile()
+    compiled = jax.jit(fn).lower(*args).compile()
     compile_s = time.perf_counter() - start
+    output = jax.block_until_ready(compiled(*args))
+    if check is not None:
+        check(output)
+    del output
 
     def call() -> None:
         jax.block_until_ready(compiled(*args))
 
-    steady, median, count = repeat_timer(call, repeat=repeat, warmup=1, budget_s=budget_s)
+    steady, median, count = repeat_timer(call, repeat=repeat, warmup=0, budget_s=budget_s)
     return Timing(steady=steady, median=median, compile=compile_s, repeat=count)
 
 
@@ -123,7 +127,7 @@ class Ceilings:
     - ``copy_bandwidth``: bytes per second moved (read + write) by a large ``numpy.copyto``.
     - ``write_bandwidth``: bytes per second written by ``ndarray.fill`` on a large array.
     - ``exp_rate``: ``exp`` evaluations per second of a bare jitted elementwise kernel
-      (float32, large array, all cores XLA uses).
+      (float32, 2**24 values read and written, all cores XLA uses).
     - ``bytes``: size of the arrays used, bytes.
     """
 
@@ -158,8 +162,6 @@ def measure_ceilings(nbytes: int = 256 * 2**20, repeat: int = 5) -> Ceilings:
     x = jnp.linspace(-3.0, 0.0, n_exp, dtype=jnp.float32)
     kernel = jax.jit(lambda v: jnp.exp(v)).lower(x).compile()
     exp_s, _, _ = repeat_timer(lambda: jax.block_until_ready(kernel(x)), repeat=repeat)
-    # The bare kernel also reads and writes its array; take the pure-compute part where the
-    # memory traffic is a minor share, and never report more than it measured.
     return Ceilings(copy_bandwidth=2 * count * 8 / copy_s, write_bandwidth=count * 8 / fill_s,
                     exp_rate=n_exp / exp_s, bytes=count * 8)
 

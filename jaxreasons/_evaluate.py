@@ -88,7 +88,17 @@ def _agent_scores(scenario, params, phi, discount, temperature, alpha):
                                                     len(scenario.agents))
 
 
-@jax.jit
+def _anonymous(scenario: Scenario) -> Scenario:
+    """The scenario without candidate and entity names, so names never key the jit cache."""
+    return scenario.replace(
+        candidates=dataclasses.replace(scenario.candidates, names=()),
+        entities=dataclasses.replace(scenario.entities, names=()),
+    )
+
+
+_per_step_jit = jax.jit(_per_step)
+
+
 def per_step_values(scenario: Scenario, params: Params | None = None,
                     temperature=None) -> Array:
     r"""Per-step reason values $f_{ib}(s_{al}, \mathcal E_l, t_l)$, shape ``(K, R, T)``.
@@ -100,6 +110,10 @@ def per_step_values(scenario: Scenario, params: Params | None = None,
 
 
 @functools.partial(jax.jit, static_argnames=("phi",))
+def _agent_scores_jit(scenario, params, phi, discount, temperature, alpha):
+    return _agent_scores(scenario, params, phi, discount, temperature, alpha)[2]
+
+
 def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str = "mean",
                  discount=0.95, temperature=None, alpha=None) -> Array:
     r"""Agent scores $S_i(T_a) = \sum_b \alpha_{ib}\,\Phi(f_{ib})$, shape ``(K, n)``.
@@ -109,7 +123,7 @@ def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str =
     batched arrays. ``alpha`` is the flat ``(R,)`` vector of reason weights in agent order
     (default: each agent's own, or equal).
     """
-    return _agent_scores(scenario, params, phi, discount, temperature, alpha)[2]
+    return _agent_scores_jit(_anonymous(scenario), params, phi, discount, temperature, alpha)
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "balance_variant"))
@@ -215,7 +229,7 @@ def evaluate(scenario: Scenario, weights: Any = None, *, params: Params | None =
         w_star = jnp.asarray(w_star, dtype)
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
-    out = _evaluate_arrays(scenario, w, params, phi, discount, balance_variant, w_star,
+    out = _evaluate_arrays(_anonymous(scenario), w, params, phi, discount, balance_variant, w_star,
                            temperature)
     per_step, reason_values, s_i, s_w, b, scores, selected = out
     reasons, _ = flat_reasons(scenario.agents)

@@ -172,6 +172,15 @@ def dirichlet_samples(seed: int | Array, n: int, num: int, concentration: float 
     alpha = _check_concentration(concentration, n)
     dtype = dtype or jnp.result_type(float)
     key = jax.random.key(seed) if isinstance(seed, (int, np.integer)) else seed
+    return _dirichlet(key, alpha, num, dtype)
+
+
+def _dirichlet(key, alpha: np.ndarray, num: int, dtype) -> Array:
+    """Normalised exponentials when every alpha is 1 (exactly uniform, and much faster than the
+    gamma sampler), normalised gammas otherwise."""
+    if np.all(alpha == 1.0):
+        e = jax.random.exponential(key, (num, alpha.shape[0]), dtype=dtype)
+        return e / jnp.sum(e, axis=-1, keepdims=True)
     return jax.random.dirichlet(key, jnp.asarray(alpha, dtype=dtype), shape=(num,), dtype=dtype)
 
 
@@ -186,8 +195,7 @@ def dirichlet_blocks(seed: int, n: int, num: int, block_size: int = 1 << 20,
     alpha = _check_concentration(concentration, n)
     dtype = dtype or jnp.result_type(float)
     key = jax.random.key(seed)
-    draw = jax.jit(lambda k: jax.random.dirichlet(k, jnp.asarray(alpha, dtype=dtype),
-                                                  shape=(block_size,), dtype=dtype))
+    draw = jax.jit(lambda k: _dirichlet(k, alpha, block_size, dtype))
     for b, start in enumerate(range(0, num, block_size)):
         block = draw(jax.random.fold_in(key, b))
         yield block[: min(block_size, num - start)]

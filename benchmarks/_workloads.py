@@ -1,0 +1,1038 @@
+r"""The benchmark workloads: each builds its inputs, checks the baselines against the engine,
+then times the engine, the NumPy baseline, the authors' per-point loop and the machine's limit.
+
+Every workload returns a :class:`Section` (rows of timings, notes, targets) that
+:mod:`benchmarks.__main__` renders into RESULTS.md and the scaling plot.
+
+Sizes: ``W`` weight points, ``K`` candidates, ``T`` time steps, ``n`` agents.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import itertools
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _baselines as base
+from ._harness import (
+    Ceilings,
+    Timing,
+    fmt_bytes,
+    fmt_count,
+    fmt_ratio,
+    fmt_time,
+    peak_rss_of,
+    repeat_timer,
+    run_command,
+    time_jax,
+    time_python,
+)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+#: The authors' figure for their per-point sweep (REFERENCE.md section 3): 1,326 points in 4.5 s.
+AUTHORS_QUOTED_SWEEP_S = 4.5
+
+
+# ---------------------------------------------------------------------------------------------
+# Configuration and result records
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Sizes and repeat counts of one run (``quick`` for the test suite)."""
+
+    quick: bool
+    dtype: str = "float32"
+    repeat: int = 10
+    budget_s: float = 2.0
+    paper_python_points: int = 1326
+    dense_sizes: tuple[int, ...] = (10**4, 10**5, 10**6, 10**7)
+    dense_python_points: int = 20
+    planner_candidates: tuple[int, ...] = (10**2, 10**3, 10**4, 10**5)
+    planner_steps: tuple[int, ...] = (50, 100, 500)
+    planner_max_cells: int = 10**7
+    planner_python_cells: int = 20_000
+    planner_target: tuple[int, int] = (10**4, 100)
+    agents: tuple[int, ...] = (3, 4, 5, 6, 7, 8, 9, 10)
+    agents_points: int = 10**5
+    agents_candidates: int = 8
+    agents_python_points: int = 2_000
+    inverse_ladder: tuple[tuple[int, int], ...] = ((16, 50), (64, 100), (256, 200),
+                                                   (1024, 400))
+    inverse_numpy_divisions: tuple[int, ...] = (25, 50, 100, 200, 400)
+    stream_points: int = 10**8
+    stream_numpy_blocks: int = 8
+    cold_reproduce: bool = True
+
+    @classmethod
+    def full(cls, dtype: str = "float32") -> Config:
+        return cls(quick=False, dtype=dtype)
+
+    @classmethod
+    def small(cls, dtype: str = "float32") -> Config:
+        """Tiny sizes so that the whole harness runs in seconds (no meaningful timings)."""
+        return cls(quick=True, dtype=dtype, repeat=2, budget_s=0.05, paper_python_points=40,
+                   dense_sizes=(10**3, 10**4), dense_python_points=3,
+                   planner_candidates=(10, 100), planner_steps=(20,), planner_max_cells=10**4,
+                   planner_python_cells=400, planner_target=(100, 20), agents=(3, 5),
+                   agents_points=1000, agents_candidates=4, agents_python_points=100,
+                   inverse_ladder=((8, 20),), inverse_numpy_divisions=(25,),
+                   stream_points=10**5, stream_numpy_blocks=1, cold_reproduce=False)
+
+    @property
+    def np_dtype(self) -> Any:
+        return np.dtype(self.dtype)
+
+    @property
+    def atol(self) -> float:
+        """Agreement tolerance between engine and baselines on scores in [0, 1]."""
+        return 5e-5 if self.dtype == "float32" else 1e-9
+
+
+@dataclasses.dataclass
+class Row:
+    """One size of one workload (times in s; ``None`` where not measured)."""
+
+    label: str
+    size: float
+    jax: Timing
+    numpy: Timing | None = None
+    python: Timing | None = None
+    floor: float | None = None
+    bare: Timing | None = None
+    extra: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def speedup(self, baseline: Timing | None) -> float | None:
+        return None if baseline is None else baseline.steady / self.jax.steady
+
+    @property
+    def limit(self) -> float | None:
+        """The machine's ceiling for this row: the slower of the bandwidth floor and bare kernel."""
+        values = [v for v in (self.floor, self.bare.steady if self.bare else None) if v]
+        return max(values) if values else None
+
+
+@dataclasses.dataclass
+class Target:
+    """A target from issue 6, its measured value and whether this run met it."""
+
+    goal: str
+    measured: str
+    met: bool | None
+    why: str = ""
+
+
+@dataclasses.dataclass
+class Section:
+    key: str
+    title: str
+    what: str
+    rows: list[Row] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)
+    tables: list[str] = dataclasses.field(default_factory=list)
+    targets: list[Target] = dataclasses.field(default_factory=list)
+    extra_columns: tuple[str, ...] = ()
+
+
+def _jnp_dtype(config: Config):
+    import jax.numpy as jnp
+
+    return jnp.dtype(config.dtype)
+
+
+def _block(value: Any) -> Any:
+    import jax
+
+    return jax.block_until_ready(value)
+
+
+def _timed_call(call: Callable[[], Any], config: Config, repeat: int | None = None) -> Timing:
+    """Time a Python-level engine call (not one jitted function): compile = first call - steady."""
+    start = time.perf_counter()
+    _block(call())
+    first = time.perf_counter() - start
+    steady, median, count = repeat_timer(lambda: _block(call()), repeat=repeat or config.repeat,
+                                         warmup=1, budget_s=config.budget_s)
+    return Timing(steady=steady, median=median, compile=max(first - steady, 0.0), repeat=count)
+
+
+def _assert_close(what: str, engine: Any, baseline: Any, atol: float) -> float:
+    engine = np.asarray(engine, dtype=np.float64)
+    baseline = np.asarray(baseline, dtype=np.float64)
+    if engine.shape != baseline.shape:
+        raise AssertionError(f"{what}: shapes differ, engine {engine.shape}, "
+                             f"baseline {baseline.shape}")
+    diff = float(np.max(np.abs(engine - baseline))) if engine.size else 0.0
+    if not diff <= atol:
+        raise AssertionError(f"{what}: baseline disagrees with the engine, max |diff| = "
+                             f"{diff:.3g} > {atol:.3g}")
+    return diff
+
+
+def _assert_winners(what: str, engine_winner: Any, engine_margin: Any, baseline_winner: Any,
+                    margin_tol: float = 1e-4) -> int:
+    """Winners must agree wherever the engine's margin is clear of round-off; returns the count."""
+    ew = np.asarray(engine_winner)
+    em = np.asarray(engine_margin, dtype=np.float64)
+    bw = np.asarray(baseline_winner)
+    clear = (ew >= 0) & (em > margin_tol)
+    bad = int(np.sum(ew[clear] != bw[clear]))
+    if bad:
+        raise AssertionError(f"{what}: {bad} of {int(clear.sum())} clear winners differ")
+    return int(clear.sum())
+
+
+# ---------------------------------------------------------------------------------------------
+# Scenarios
+# ---------------------------------------------------------------------------------------------
+
+
+def paper_scenario(config: Config) -> tuple[Any, str]:
+    """The paper's four candidates: the overtaking builder's scenario, else the example file."""
+    from jaxreasons._evaluate import scenario_with_dtype
+
+    source = None
+    scenario = None
+    try:
+        from jaxreasons.scenarios import overtaking  # type: ignore[attr-defined]
+
+        scenario = overtaking("paper").scenario
+        source = "`jaxreasons.scenarios.overtaking('paper').scenario`"
+    except ImportError:
+        from jaxreasons.io import load_scenario
+
+        path = Path(__file__).resolve().parent.parent / "jaxreasons" / "data" / "example.json"
+        if not path.exists():
+            import jaxreasons
+
+            path = Path(jaxreasons.__file__).parent / "data" / "example.json"
+        scenario = load_scenario(path)
+        source = "`jaxreasons/data/example.json` (the overtaking builder was not importable)"
+    return scenario_with_dtype(scenario, _jnp_dtype(config)), source
+
+
+def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed: int = 0):
+    """``K`` seeded overtaking-like candidates of ``T`` steps behind a 5 km/h cyclist.
+
+    Each candidate drives at 4-9 m/s and swerves by 0-4 m to the left (across the divider at
+    y = 0) for 1.5-4 s at a random time, with the heading of its path; the cyclist rides at
+    1.39 m/s, 8 m ahead, 2.5 m right of the divider. Counters start at t_elapsed = 1 s,
+    t_follow = 2 s. Built with the dataclasses directly (no per-candidate Python checks).
+    """
+    import jax.numpy as jnp
+
+    from jaxreasons._reasons import PAPER_AGENTS
+    from jaxreasons._types import Candidates, Entities, Initial, Params, Road, Scenario
+
+    dtype = _jnp_dtype(config)
+    rng = np.random.default_rng(seed)
+    dt = 0.1
+    t = np.arange(num_steps) * dt
+    speed = rng.uniform(4.0, 9.0, size=(num_candidates, 1))
+    swerve = rng.uniform(0.0, 4.0, size=(num_candidates, 1))
+    onset = rng.uniform(0.5, 0.3 * num_steps * dt + 0.5, size=(num_candidates, 1))
+    duration = rng.uniform(1.5, 4.0, size=(num_candidates, 1))
+    rise = 1.0 / (1.0 + np.exp(-(t - onset) * 6.0 / duration))
+    fall = 1.0 / (1.0 + np.exp((t - onset - duration) * 6.0 / duration))
+    x = speed * t
+    y = -1.75 + swerve * rise * fall
+    heading = np.arctan2(np.gradient(y, dt, axis=1), np.broadcast_to(speed, y.shape))
+    cx = 8.0 + 1.39 * t
+    cy = np.full(num_steps, -2.5)
+    arr = lambda v: jnp.asarray(v, dtype)  # noqa: E731
+    end = float(x.max()) + 50.0
+    return Scenario(
+        dt=arr(dt), road=Road(arr([[-50.0, 0.0], [end, 0.0]]), arr(3.5)),
+        candidates=Candidates(arr(x), arr(y), arr(heading), arr(4.5), arr(2.0),
+                              tuple(f"c{k}" for k in range(num_candidates))),
+        entities=Entities(arr(cx[None]), arr(cy[None]), ("cyclist",)),
+        initial=Initial(arr(1.0), arr(2.0)), params=Params.default(dtype),
+        weights=arr(np.full(3, 1.0 / 3.0)), cyclist=0, agents=PAPER_AGENTS)
+
+
+def _subset(scenario: Any, count: int) -> Any:
+    """The first ``count`` candidates of a scenario (for the Python baseline's timed subset)."""
+    from jaxreasons._types import Candidates
+
+    c = scenario.candidates
+    return scenario.replace(candidates=Candidates(c.x[:count], c.y[:count], c.heading[:count],
+                                                  c.length, c.width, c.names[:count]))
+
+
+# ---------------------------------------------------------------------------------------------
+# Machine limits for the rows
+# ---------------------------------------------------------------------------------------------
+
+
+def _bare_matmul(weights: Any, agent_scores: Any, repeat: int, budget: float) -> Timing:
+    """A bare jitted ``(W, n) @ (n, K)``: what merely forming the scores costs."""
+    return time_jax(lambda w, s: w @ s.T, weights, agent_scores, repeat=repeat, budget_s=budget)
+
+
+def _bare_exp(count: int, dtype: Any, repeat: int, budget: float) -> Timing:
+    """A bare jitted elementwise ``exp`` over ``count`` values, reduced to one per 100."""
+    import jax.numpy as jnp
+
+    x = jnp.linspace(-3.0, 0.0, count, dtype=dtype)
+    return time_jax(lambda v: jnp.exp(v), x, repeat=repeat, budget_s=budget)
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. The paper sweep
+# ---------------------------------------------------------------------------------------------
+
+
+def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
+    from jaxreasons._evaluate import agent_scores
+    from jaxreasons._simplex import simplex_grid
+    from jaxreasons._sweep import sweep
+
+    scenario, source = paper_scenario(config)
+    dtype = _jnp_dtype(config)
+    grid = simplex_grid(3, 50, dtype=dtype)
+    W, K, T = grid.shape[0], len(scenario.candidate_names), scenario.num_steps
+    section = Section(
+        "paper", "Paper sweep (end to end: reasons + sweep)",
+        f"The paper's weight sweep: {K} candidates x {T} steps, the 0.02 simplex grid "
+        f"({W:,} points). Engine: `agent_scores` then `sweep` (scores, winner, margin, best, "
+        f"B), timed as one call. Scenario: {source}.")
+
+    def engine():
+        return sweep(agent_scores(scenario), grid)
+
+    arrays = base.scenario_arrays(scenario)
+    grid_np = np.asarray(grid)
+    result = engine()
+    # Agreement before timing: NumPy (all points), Python (the timed subset of points).
+    np_scores, np_winner, _, _ = base.numpy_end_to_end(arrays, grid_np)
+    diff_np = _assert_close("paper sweep, NumPy scores", result.scores, np_scores, config.atol)
+    _assert_winners("paper sweep, NumPy winners", result.winner, result.margin, np_winner)
+    points = min(config.paper_python_points, W)
+    scene = base.PythonScene(arrays)
+    sub = grid_np.astype(np.float64)[:points].tolist()
+    py_scores, py_winner = base.python_sweep(scene, sub)
+    diff_py = _assert_close("paper sweep, Python scores", np.asarray(result.scores)[:points],
+                            py_scores, config.atol)
+    _assert_winners("paper sweep, Python winners", np.asarray(result.winner)[:points],
+                    np.asarray(result.margin)[:points], py_winner)
+
+    jax_t = _timed_call(engine, config)
+    numpy_t = time_python(lambda: base.numpy_end_to_end(arrays, grid_np), repeat=config.repeat,
+                          budget_s=config.budget_s)
+    py_t = time_python(lambda: base.python_sweep(scene, sub), repeat=2 if not config.quick else 1,
+                       warmup=0, scale=W / points)
+    scores_t = time_jax(lambda s: agent_scores(s), scenario, repeat=config.repeat,
+                        budget_s=config.budget_s)
+    result_scores = agent_scores(scenario)
+    sweep_t = _timed_call(lambda: sweep(result_scores, grid), config)
+    itemsize = np.dtype(config.dtype).itemsize
+    moved = (3 * K * T + 2 * T) * itemsize + W * 3 * itemsize + W * (K + 4) * itemsize
+    bare = _bare_matmul(grid, result_scores, config.repeat, config.budget_s)
+    row = Row(f"K={K}, T={T}, W={W:,}", W, jax_t, numpy_t, py_t, ceilings.move_time(moved), bare,
+              {"reasons only": fmt_time(scores_t.steady), "sweep only": fmt_time(sweep_t.steady)})
+    section.rows.append(row)
+    section.extra_columns = ("reasons only", "sweep only")
+    quoted = AUTHORS_QUOTED_SWEEP_S / jax_t.steady
+    speed = row.speedup(py_t)
+    section.notes += [
+        f"Agreement checked before timing: NumPy max |diff| {diff_np:.2g} on all points, "
+        f"the Python loop {diff_py:.2g} on its {points:,} points; winners identical wherever "
+        "the engine's margin exceeds 1e-4.",
+        (f"The authors' loop was timed on {points:,} of the {W:,} points and scaled linearly "
+         f"to all of them ({py_t.steady / W * 1e3:.3g} ms per point here; the authors report "
+         f"~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s in all)." if points < W else
+         f"The authors' loop ran on all {W:,} points ({py_t.steady / W * 1e3:.3g} ms per "
+         f"point here; the authors report ~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s)."),
+        f"Against the authors' own figure of {AUTHORS_QUOTED_SWEEP_S} s the engine is "
+        f"{fmt_ratio(quoted)} faster.",
+        "The engine's time is dominated by fixed per-call costs (dispatch of two jitted "
+        "calls, the sweep's input checks and block bookkeeping), not by arithmetic: compare "
+        "the bare kernel column.",
+    ]
+    section.targets.append(Target(
+        "paper sweep >= 1e4x faster than the authors' per-point loop",
+        f"{fmt_ratio(speed)} vs the loop measured here, {fmt_ratio(quoted)} vs the authors' "
+        f"{AUTHORS_QUOTED_SWEEP_S} s", speed is not None and speed >= 1e4,
+        "" if speed and speed >= 1e4 else
+        "the engine's end-to-end call is bound by fixed per-call overhead (see the "
+        "'reasons only' and 'sweep only' columns); fusing reasons and sweep into one jitted "
+        "call without host-side checks would remove most of it"))
+    section.targets.append(_numpy_target("paper sweep", [row]))
+    return section
+
+
+def _numpy_target(name: str, rows: list[Row], factor: float = 1.0) -> Target:
+    ratios = [r.speedup(r.numpy) for r in rows if r.numpy is not None]
+    worst = min(ratios) if ratios else None
+    worst_row = rows[ratios.index(worst)].label if ratios else "-"
+    met = worst is not None and worst >= factor
+    goal = (f"{name}: >= NumPy baseline speed at every size" if factor == 1.0 else
+            f"{name}: >= {factor:g}x the NumPy baseline")
+    return Target(goal, f"worst {fmt_ratio(worst)} ({worst_row})", met)
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. Dense weight maps
+# ---------------------------------------------------------------------------------------------
+
+
+def dense_maps(config: Config, ceilings: Ceilings) -> Section:
+    import jax.numpy as jnp
+
+    from jaxreasons._evaluate import agent_scores
+    from jaxreasons._simplex import dirichlet_samples
+    from jaxreasons._sweep import sweep
+
+    scenario, source = paper_scenario(config)
+    dtype = _jnp_dtype(config)
+    S = agent_scores(scenario)
+    K = S.shape[0]
+    arrays = base.scenario_arrays(scenario)
+    scene = base.PythonScene(arrays)
+    S_np = np.asarray(S)
+    section = Section(
+        "dense", "Dense weight maps",
+        f"`sweep` of the paper's {K} candidates (agent scores fixed, from {source}) at W "
+        "uniform Dirichlet weight points: balanced scores (W, K), winner, margin, best and B. "
+        "NumPy: `B(w) * (w @ S.T)`, argmax and a partition for the margin. Authors' loop: "
+        "re-evaluates every candidate's reasons at each point, as in their code.")
+    itemsize = np.dtype(config.dtype).itemsize
+    for W in config.dense_sizes:
+        w = dirichlet_samples(1, 3, W, dtype=dtype)
+        w_np = np.asarray(w)
+        result = sweep(S, w)
+        np_scores, np_winner, np_margin, _ = base.numpy_sweep(S_np, w_np)
+        diff = _assert_close(f"dense map W={W}, NumPy scores", result.scores, np_scores,
+                             config.atol)
+        _assert_close(f"dense map W={W}, NumPy margins", result.margin, np_margin, config.atol)
+        _assert_winners(f"dense map W={W}, NumPy winners", result.winner, result.margin,
+                        np_winner)
+        points = min(config.dense_python_points, W)
+        sub = w_np[:points].astype(np.float64).tolist()
+        py_scores, py_winner = base.python_sweep(scene, sub)
+        _assert_close(f"dense map W={W}, Python scores", np.asarray(result.scores)[:points],
+                      py_scores, config.atol)
+        del result, np_scores
+        jax_t = _timed_call(lambda w=w: sweep(S, w), config)
+        numpy_t = time_python(lambda w_np=w_np: base.numpy_sweep(S_np, w_np),
+                              repeat=config.repeat, budget_s=config.budget_s)
+        py_t = time_python(lambda sub=sub: base.python_sweep(scene, sub), repeat=1, warmup=0,
+                           scale=W / points)
+        moved = W * 3 * itemsize + W * (K + 3) * itemsize + W * 4
+        bare = _bare_matmul(w, S, config.repeat, config.budget_s)
+        light = _timed_call(lambda w=w: sweep(S, w, keep_scores=False), config)
+        section.rows.append(Row(f"W={fmt_count(W)}", W, jax_t, numpy_t, py_t,
+                                ceilings.move_time(moved), bare,
+                                {"keep_scores=False": fmt_time(light.steady),
+                                 "write (W,K) only": fmt_time(ceilings.write_time(
+                                     W * K * itemsize))}))
+        section.notes.append(f"W={fmt_count(W)}: NumPy max |diff| {diff:.2g}; Python loop timed "
+                             f"on {points} points and scaled linearly.")
+        del w, w_np
+    section.extra_columns = ("keep_scores=False", "write (W,K) only")
+    million = [r for r in section.rows if r.size == 10**6]
+    if million:
+        t = million[0].jax.steady
+        section.targets.append(Target("a 1e6-point map of 4 candidates < 20 ms",
+                                      fmt_time(t), t < 0.020,
+                                      "" if t < 0.020 else _sweep_why(million[0])))
+    else:
+        section.targets.append(Target("a 1e6-point map of 4 candidates < 20 ms",
+                                      "not run at this size (--quick)", None))
+    section.targets.append(_numpy_target("dense maps", section.rows))
+    return section
+
+
+def _sweep_why(row: Row) -> str:
+    bare = row.bare.steady if row.bare else float("nan")
+    return (f"the bare jitted (W, n) @ (n, K) takes {fmt_time(bare)} and the bandwidth floor "
+            f"is {fmt_time(row.floor)}, so the arithmetic is not the limit; see the sweep "
+            "profile below for where the time goes")
+
+
+def sweep_profile(config: Config) -> str:
+    """Where a 1e6-point sweep spends its time: pieces of the kernel, jitted separately."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxreasons._aggregate import balance
+    from jaxreasons._simplex import dirichlet_samples
+    from jaxreasons._sweep import sweep
+
+    W = 10**6 if not config.quick else 10**4
+    dtype = _jnp_dtype(config)
+    rng = np.random.default_rng(0)
+    S = jnp.asarray(rng.uniform(size=(4, 3)), dtype)
+    w = dirichlet_samples(2, 3, W, dtype=dtype)
+    rows = []
+
+    def add(name: str, fn: Callable[..., Any], *args: Any) -> None:
+        t = time_jax(fn, *args, repeat=config.repeat, budget_s=config.budget_s)
+        rows.append([name, fmt_time(t.steady), fmt_time(t.compile)])
+
+    add("`w @ S.T` (matmul)", lambda w, s: w @ s.T, w, S)
+    add("`sum(w[:, None, :] * S[None], -1)` (the sweep's form)",
+        lambda w, s: jnp.sum(w[:, None, :] * s[None, :, :], axis=-1), w, S)
+    add("the same sum written as `w[:, 0:1] * S[:, 0] + ...` (unrolled over n)",
+        lambda w, s: sum(w[:, i:i + 1] * s[:, i] for i in range(s.shape[1])), w, S)
+    add("`balance(w)`", lambda w: balance(w), w)
+    add("`lax.top_k(scores, 2)`", lambda x: jax.lax.top_k(x, 2)[0], w @ S.T)
+    add("`argmax(scores, -1)`", lambda x: jnp.argmax(x, axis=-1), w @ S.T)
+    t = _timed_call(lambda: sweep(S, w), config)
+    rows.append(["`sweep(S, w)` (whole call)", fmt_time(t.steady), fmt_time(t.compile)])
+    from ._harness import markdown_table
+
+    return (f"Sweep profile at W = {fmt_count(W)}, K = 4, n = 3 (each piece jitted alone):\n\n"
+            + markdown_table(["piece", "steady", "compile"], rows))
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. Planner scale: the reason kernels
+# ---------------------------------------------------------------------------------------------
+
+
+def planner_scale(config: Config, ceilings: Ceilings) -> Section:
+    import jax.numpy as jnp
+
+    from jaxreasons._evaluate import agent_scores
+
+    section = Section(
+        "planner", "Planner scale: the reason kernels",
+        "`agent_scores` (geometry d_veh and d_vc, all three reasons with their counters, "
+        "uniform mean; (K, 3) out) on K synthetic overtaking candidates of T steps "
+        "(`synthetic_scenario`). NumPy: geometry vectorised over (K, T), a loop over T for "
+        "the counters. Authors' loop: per candidate and step in Python, timed on a subset of "
+        "candidates and scaled linearly to K.")
+    itemsize = np.dtype(config.dtype).itemsize
+    skipped = []
+    for T in config.planner_steps:
+        for K in config.planner_candidates:
+            if K * T > config.planner_max_cells:
+                skipped.append(f"K={fmt_count(K)} x T={T}")
+                continue
+            scenario = synthetic_scenario(K, T, config)
+            arrays = base.scenario_arrays(scenario)
+            numpy_values = base.numpy_agent_scores(arrays, config.np_dtype)
+            count = max(1, min(K, config.planner_python_cells // T))
+            scene = base.PythonScene(base.scenario_arrays(_subset(scenario, count)))
+            py_values = [base.python_candidate_values(scene, k) for k in range(count)]
+            diffs = []
+
+            def check(engine, numpy_values=numpy_values, py_values=py_values, count=count,
+                      K=K, T=T):
+                diffs.append(_assert_close(f"planner K={K} T={T}, NumPy", engine,
+                                           numpy_values, config.atol))
+                _assert_close(f"planner K={K} T={T}, Python", np.asarray(engine)[:count],
+                              py_values, config.atol)
+
+            jax_t = time_jax(lambda s: agent_scores(s), scenario, repeat=config.repeat,
+                             budget_s=config.budget_s, check=check)
+            diff = diffs[0]
+            numpy_t = time_python(lambda: base.numpy_agent_scores(arrays, config.np_dtype),
+                                  repeat=config.repeat, budget_s=config.budget_s)
+            py_t = time_python(
+                lambda: [base.python_candidate_values(scene, k) for k in range(count)],
+                repeat=1, warmup=0, scale=K / count)
+            moved = 3 * K * T * itemsize + 2 * T * itemsize + 3 * K * itemsize
+            bare = _bare_exp(3 * K * T, _jnp_dtype(config), config.repeat, config.budget_s)
+            section.rows.append(Row(f"K={fmt_count(K)}, T={T}", K * T, jax_t, numpy_t, py_t,
+                                    ceilings.move_time(moved), bare,
+                                    {"steps/s (engine)": f"{K * T / jax_t.steady:.3g}",
+                                     "NumPy max diff": f"{diff:.1g}"}))
+            del scenario, arrays
+    section.extra_columns = ("steps/s (engine)", "NumPy max diff")
+    if skipped:
+        section.notes.append(
+            "Not run (over the cap of K x T <= " f"{fmt_count(config.planner_max_cells)} "
+            "candidate-steps, to stay within memory and the run's time budget): "
+            + ", ".join(skipped) + ".")
+    section.notes.append("Bare kernel: a jitted `exp` over 3 K T values (one per reason and "
+                         "step), the compute floor of three exponentials per step.")
+    K, T = config.planner_target
+    hit = [r for r in section.rows if r.label == f"K={fmt_count(K)}, T={T}"]
+    goal = f"{fmt_count(K)} candidates x {T} steps through all three reasons < 10 ms"
+    if hit and not config.quick:
+        t = hit[0].jax.steady
+        section.targets.append(Target(goal, fmt_time(t), t < 0.010,
+                                      "" if t < 0.010 else "see the kernel profile below"))
+    else:
+        section.targets.append(Target(goal, "not run at this size (--quick)", None))
+    section.targets.append(_numpy_target("reason kernels at planner scale", section.rows, 3.0))
+    section.tables.append(kernel_profile(config, ceilings))
+    return section
+
+
+def _lane_margin_unrolled(x, y, heading, length, width, divider):
+    """What-if: the engine's d_veh written without reductions over size-2 axes.
+
+    Same definition as ``jaxreasons._geometry.lane_margin`` (heading-aware corners, nearest
+    segment of the extended polyline, min over corners); used only by the kernel profile to
+    show how much of the reason-kernel time is the layout of the geometry code.
+    """
+    import jax.numpy as jnp
+
+    half_l, half_w = 0.5 * length, 0.5 * width
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    ax, ay = divider[:-1, 0], divider[:-1, 1]
+    dx, dy = divider[1:, 0] - ax, divider[1:, 1] - ay
+    seg2 = dx * dx + dy * dy
+    num = dx.shape[0]
+    lo = jnp.full((num,), 0.0, x.dtype).at[0].set(-jnp.inf)
+    hi = jnp.full((num,), 1.0, x.dtype).at[-1].set(jnp.inf)
+    best = None
+    for lx, ly in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+        px = x + c * (lx * half_l) - s * (ly * half_w)
+        py = y + s * (lx * half_l) + c * (ly * half_w)
+        rx, ry = px[..., None] - ax, py[..., None] - ay
+        t = (rx * dx + ry * dy) / seg2
+        tc = jnp.clip(t, lo, hi)
+        ox, oy = rx - tc * dx, ry - tc * dy
+        cross = dx * ry - dy * rx
+        sq = ox * ox + oy * oy
+        norm = jnp.where(sq > 0, jnp.sqrt(jnp.where(sq > 0, sq, 1.0)), 0.0)
+        signed = jnp.where(tc != t, jnp.where(cross > 0, -1.0, 1.0) * norm,
+                           -cross / jnp.sqrt(seg2))
+        nearest = jnp.argmin(jnp.abs(signed), axis=-1)
+        value = jnp.take_along_axis(signed, nearest[..., None], axis=-1)[..., 0]
+        best = value if best is None else jnp.minimum(best, value)
+    return best
+
+
+def kernel_profile(config: Config, ceilings: Ceilings) -> str:
+    """Where the planner-scale target spends its time: geometry, each reason, the whole call."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxreasons._evaluate import _context, agent_scores, per_step_values, step_inputs
+    from jaxreasons._geometry import distance, lane_margin
+    from jaxreasons._reasons import PAPER_AGENTS, run_reason
+
+    from ._harness import markdown_table
+
+    K, T = config.planner_target
+    scenario = synthetic_scenario(K, T, config)
+    c = scenario.candidates
+    rows = []
+
+    def add(name: str, fn: Callable[..., Any], *args: Any) -> Timing:
+        t = time_jax(fn, *args, repeat=config.repeat, budget_s=config.budget_s)
+        rows.append([name, fmt_time(t.steady), fmt_time(t.compile)])
+        return t
+
+    add("`agent_scores` (whole call)", lambda s: agent_scores(s), scenario)
+    add("`per_step_values` (K, 3, T)", lambda s: per_step_values(s), scenario)
+    add("`step_inputs` (geometry: d_veh, d_vc, stacked inputs)", step_inputs, scenario)
+    add("`lane_margin` (d_veh alone)",
+        lambda s: lane_margin(s.candidates.x, s.candidates.y, s.candidates.heading,
+                              s.candidates.length, s.candidates.width, s.road.divider),
+        scenario)
+    add("`distance` (d_vc alone)",
+        lambda s: distance(s.candidates.x, s.candidates.y, s.entities.x[0][None],
+                           s.entities.y[0][None]), scenario)
+    inputs = jax.jit(step_inputs)(scenario)
+    ctx = _context(scenario, None, None)
+    for agent in PAPER_AGENTS:
+        reason = agent.reasons[0]
+        add(f"reason `{reason.name}` from precomputed inputs (vmap over K"
+            + (", lax.scan over T)" if reason.init is not None else ")"),
+            lambda x, ctx, r=reason: jax.vmap(lambda xi: run_reason(r, xi, ctx))(x), inputs,
+            ctx)
+    what_if = add("what-if: d_veh without size-2-axis reductions (benchmarks' own version)",
+                  _lane_margin_unrolled, c.x, c.y, c.heading, c.length, c.width,
+                  scenario.road.divider)
+    engine_d = lane_margin(c.x, c.y, c.heading, c.length, c.width, scenario.road.divider)
+    alt_d = jax.jit(_lane_margin_unrolled)(c.x, c.y, c.heading, c.length, c.width,
+                                           scenario.road.divider)
+    diff = _assert_close("what-if d_veh", engine_d, alt_d, 1e-3 if config.dtype ==
+                         "float32" else 1e-9)
+    itemsize = np.dtype(config.dtype).itemsize
+    floor = ceilings.move_time(3 * K * T * itemsize)
+    rows.append(["bandwidth floor: read x, y, heading once", fmt_time(floor), "-"])
+    del what_if
+    return (f"Kernel profile at K = {fmt_count(K)}, T = {T} ({config.dtype}, each piece jitted "
+            f"alone; the what-if d_veh agrees with the engine's to {diff:.2g} m):\n\n"
+            + markdown_table(["piece", "steady", "compile"], rows))
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. Number of agents
+# ---------------------------------------------------------------------------------------------
+
+
+def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
+    import jax.numpy as jnp
+
+    from jaxreasons._simplex import dirichlet_samples
+    from jaxreasons._sweep import sweep
+
+    dtype = _jnp_dtype(config)
+    K, W = config.agents_candidates, config.agents_points
+    section = Section(
+        "agents", "Number of agents n = 3..10 on the sweep",
+        f"`sweep` of a seeded random (K = {K}, n) agent-score matrix at W = {fmt_count(W)} "
+        "uniform Dirichlet points in n dimensions. The authors' loop here is the per-point "
+        "loop over the given matrix (no reasons to re-evaluate for synthetic agents), which "
+        "flatters it.")
+    itemsize = np.dtype(config.dtype).itemsize
+    rng = np.random.default_rng(3)
+    for n in config.agents:
+        S_np = rng.uniform(0.2, 1.0, size=(K, n)).astype(config.np_dtype)
+        S = jnp.asarray(S_np)
+        w = dirichlet_samples(4, n, W, dtype=dtype)
+        w_np = np.asarray(w)
+        result = sweep(S, w)
+        np_scores, np_winner, _, _ = base.numpy_sweep(S_np, w_np)
+        _assert_close(f"agents n={n}, NumPy scores", result.scores, np_scores, config.atol)
+        _assert_winners(f"agents n={n}, NumPy winners", result.winner, result.margin, np_winner)
+        points = min(W, config.agents_python_points)
+        sub = w_np[:points].astype(np.float64).tolist()
+        S_list = S_np.astype(np.float64).tolist()
+        py_scores, _ = base.python_sweep_matrix(S_list, sub)
+        _assert_close(f"agents n={n}, Python scores", np.asarray(result.scores)[:points],
+                      py_scores, config.atol)
+        jax_t = _timed_call(lambda S=S, w=w: sweep(S, w), config)
+        numpy_t = time_python(lambda S_np=S_np, w_np=w_np: base.numpy_sweep(S_np, w_np),
+                              repeat=config.repeat, budget_s=config.budget_s)
+        py_t = time_python(lambda S_list=S_list, sub=sub: base.python_sweep_matrix(S_list, sub),
+                           repeat=1, warmup=0, scale=W / points)
+        moved = W * n * itemsize + W * (K + 3) * itemsize + W * 4
+        bare = _bare_matmul(w, S, config.repeat, config.budget_s)
+        section.rows.append(Row(f"n={n}", n, jax_t, numpy_t, py_t, ceilings.move_time(moved),
+                                bare))
+    section.targets.append(_numpy_target("agents n = 3..10", section.rows))
+    return section
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. Inverse queries
+# ---------------------------------------------------------------------------------------------
+
+
+def _lattice64(divisions: int) -> np.ndarray:
+    """The 3-agent simplex lattice in float64 NumPy (exact k / N), whatever JAX's x64 setting."""
+    from jaxreasons._simplex import grid_size, simplex_grid_blocks
+
+    size = grid_size(3, divisions)
+    return next(simplex_grid_blocks(3, divisions, block_size=size, dtype=np.float64))
+
+
+def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
+    section = Section(
+        "inverse", "Inverse queries: time to a region at IoU >= 0.98",
+        "`consistent_region(S, observed)` for each candidate of the paper scenario that wins "
+        "somewhere (n = 3, no threshold, so the exact region is a polytope): the gradient "
+        "search's region (convex hull of its verified points) against the exact polytope, "
+        "by IoU. The ladder raises (starts, Adam steps) until IoU >= 0.98; the time reported "
+        "is the first rung that reaches it. NumPy baseline: classify a simplex lattice "
+        "with the vectorised sweep and take the convex hull of the winning points, on finer "
+        "lattices until IoU >= 0.98. Authors' loop: their 0.02-grid per-point sweep, "
+        "its winning points' hull.")
+    if importlib.util.find_spec("jaxreasons._inverse") is None:
+        section.notes.append("Not run: `jaxreasons._inverse` does not exist in this checkout.")
+        section.targets.append(Target("inverse: >= NumPy baseline speed", "module missing",
+                                      None))
+        return section
+    import jax.numpy as jnp
+
+    from jaxreasons import _inverse_geometry as geo
+    from jaxreasons._evaluate import agent_scores
+    from jaxreasons._inverse import consistent_region
+    from jaxreasons._simplex import simplex_grid
+
+    scenario, source = paper_scenario(config)
+    S = np.asarray(agent_scores(scenario), dtype=np.float64)
+    K = S.shape[0]
+    arrays = base.scenario_arrays(scenario)
+    scene = base.PythonScene(arrays)
+    exact_cache: dict[int, Any] = {}
+    rows_table = []
+    for observed in range(K):
+        starts0, steps0 = config.inverse_ladder[0]
+        region = consistent_region(S, observed, num_starts=starts0, steps=steps0, lattice=0,
+                                   resolution=20, dtype=config.dtype)
+        if region.exact_vertices is None or not region.exact_area:
+            rows_table.append([scenario.candidate_names[observed], "never wins", "-", "-",
+                               "-"])
+            continue
+        exact = region.exact_vertices
+        exact_cache[observed] = exact
+        # Engine ladder.
+        reached = None
+        ladder_rows = []
+        for starts, steps in config.inverse_ladder:
+            call = (lambda starts=starts, steps=steps: consistent_region(
+                S, observed, num_starts=starts, steps=steps, lattice=0,
+                resolution=20, dtype=config.dtype))
+            start = time.perf_counter()
+            out = call()
+            first = time.perf_counter() - start
+            steady, median, count = repeat_timer(call, repeat=min(config.repeat, 3), warmup=0,
+                                                 budget_s=config.budget_s)
+            iou = out.iou if out.iou is not None else 0.0
+            ladder_rows.append((starts, steps, iou, Timing(steady, median,
+                                                           max(first - steady, 0.0), count)))
+            if iou >= 0.98:
+                reached = ladder_rows[-1]
+                break
+        # NumPy lattice baseline.
+        np_reached = None
+        for divisions in config.inverse_numpy_divisions:
+            lattice = _lattice64(divisions)
+
+            def numpy_region(lattice=lattice):
+                _, winner, margin, _ = base.numpy_sweep(S, lattice)
+                inside = lattice[(winner == observed) & (margin > 0)]
+                return geo.convex_hull3(inside) if len(inside) >= 3 else np.zeros((0, 3))
+
+            hull = numpy_region()
+            iou = geo.polygon_iou3(hull, exact) if len(hull) else 0.0
+            t = time_python(numpy_region, repeat=min(config.repeat, 3),
+                            budget_s=config.budget_s)
+            np_reached = (divisions, iou, t)
+            if iou >= 0.98:
+                break
+        # Authors' 0.02 grid loop (their way of seeing which weights make a candidate win).
+        grid = _lattice64(50)
+        points = min(config.paper_python_points, len(grid))
+        _, py_winner = base.python_sweep(scene, grid[:points].tolist())
+        start = time.perf_counter()
+        base.python_sweep(scene, grid[:points].tolist())
+        py_time = (time.perf_counter() - start) * len(grid) / points
+        _, np_winner, np_margin, _ = base.numpy_sweep(S, grid)
+        inside = grid[(np_winner == observed) & (np_margin > 0)]
+        py_iou = geo.polygon_iou3(geo.convex_hull3(inside), exact) if len(inside) >= 3 else 0.0
+        name = scenario.candidate_names[observed]
+        last = ladder_rows[-1]
+        engine = reached or last
+        rows_table.append([
+            name, f"{engine[2]:.4f} ({engine[0]} starts x {engine[1]} steps)",
+            fmt_time(engine[3].steady) + ("" if reached else " (IoU 0.98 not reached)"),
+            f"{np_reached[1]:.4f} (lattice {np_reached[0]}): {fmt_time(np_reached[2].steady)}",
+            f"{py_iou:.4f}: {fmt_time(py_time)}"])
+        py_t = Timing(py_time, py_time, None, 1,
+                      None if points == len(grid) else points / len(grid))
+        section.rows.append(Row(f"{name} region", observed, engine[3], np_reached[2], py_t,
+                                None, None,
+                                {"engine IoU": f"{engine[2]:.4f}",
+                                 "NumPy IoU": f"{np_reached[1]:.4f}",
+                                 "loop IoU": f"{py_iou:.4f}"}))
+    section.extra_columns = ("engine IoU", "NumPy IoU", "loop IoU")
+    from ._harness import markdown_table
+
+    section.tables.append(markdown_table(
+        ["observed", "engine IoU (settings)", "engine time", "NumPy lattice IoU: time",
+         "authors' 0.02 grid IoU: time"], rows_table))
+    section.notes.append(
+        "The engine's `consistent_region` also classifies a raster (resolution 20 here, the "
+        "smallest useful) and computes the exact polytope; both are in its time. "
+        "The NumPy lattice hull is the strongest simple competitor for n = 3 and linear "
+        "scores; the engine's search is built for thresholds and n > 3, where no lattice "
+        "or polytope shortcut exists.")
+    section.targets.append(_numpy_target("inverse queries", section.rows))
+    return section
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. Streaming W = 1e8: peak memory
+# ---------------------------------------------------------------------------------------------
+
+
+def _grid_divisions(points: int) -> int:
+    """Smallest N whose 3-agent lattice has at least ``points`` points."""
+    N = int(math.sqrt(2 * points)) - 2
+    while (N + 1) * (N + 2) // 2 < points:
+        N += 1
+    return N
+
+
+def streaming(config: Config, ceilings: Ceilings) -> Section:
+    from jaxreasons._evaluate import agent_scores
+
+    scenario, _ = paper_scenario(config)
+    S = np.asarray(agent_scores(scenario)).astype(np.float64)
+    N = _grid_divisions(config.stream_points)
+    W = (N + 1) * (N + 2) // 2
+    block = 1 << 20
+    section = Section(
+        "stream", "Streaming W = 1e8: peak memory",
+        f"`sweep_summary` (win counts) over the {W:,}-point lattice (`simplex_grid_blocks(3, "
+        f"{N})`, blocks of {block:,} rows) of the paper's 4 candidates, in a fresh process; "
+        "peak RSS from `resource.getrusage` in that process. The NumPy baseline streams the "
+        f"same blocks through the vectorised sweep (first {config.stream_numpy_blocks} "
+        "block(s), time scaled linearly to all).")
+    setup = (
+        "import time, numpy as np\n"
+        + ("import jax; jax.config.update('jax_enable_x64', True)\n"
+           if config.dtype == "float64" else "")
+        + f"S = np.array({S.tolist()!r})\n")
+    engine_code = setup + (
+        "import jax, jax.numpy as jnp\n"
+        "from jaxreasons._sweep import sweep_summary\n"
+        "from jaxreasons._simplex import simplex_grid_blocks\n"
+        f"S = jnp.asarray(S, '{config.dtype}')\n"
+        f"blocks = simplex_grid_blocks(3, {N}, block_size={block}, dtype=np.{config.dtype})\n"
+        "t0 = time.perf_counter()\n"
+        "summary = sweep_summary(S, blocks)\n"
+        "print('RESULT', time.perf_counter() - t0, summary.total, "
+        "' '.join(map(str, summary.counts.tolist())), summary.ties)\n")
+    floor_code = setup + (
+        "import jax, jax.numpy as jnp\n"
+        "from jaxreasons._sweep import sweep_summary\n"
+        "from jaxreasons._simplex import simplex_grid\n"
+        f"S = jnp.asarray(S, '{config.dtype}')\n"
+        f"summary = sweep_summary(S, simplex_grid(3, 10, dtype='{config.dtype}'))\n")
+    numpy_code = setup + (
+        "import itertools, sys\n"
+        f"sys.path.insert(0, {str(REPO_ROOT)!r})\n"
+        "from benchmarks._baselines import numpy_stream_counts\n"
+        "from jaxreasons._simplex import simplex_grid_blocks\n"
+        f"S = S.astype('{config.dtype}')\n"
+        f"blocks = itertools.islice(simplex_grid_blocks(3, {N}, block_size={block}, "
+        f"dtype=np.{config.dtype}), {config.stream_numpy_blocks})\n"
+        "t0 = time.perf_counter()\n"
+        "counts, total = numpy_stream_counts(S, blocks)\n"
+        "print('RESULT', time.perf_counter() - t0, total, "
+        "' '.join(map(str, counts.tolist())))\n")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    peak, wall, out = peak_rss_of(engine_code, cwd=str(REPO_ROOT), env=env)
+    fields = [line for line in out.splitlines() if line.startswith("RESULT")][0].split()
+    engine_s, total = float(fields[1]), int(fields[2])
+    counts = np.array(fields[3:3 + S.shape[0]], dtype=np.int64)
+    ties = int(fields[3 + S.shape[0]])
+    if total != W:
+        raise AssertionError(f"streamed sweep counted {total} points, expected {W}")
+    floor_peak, _, _ = peak_rss_of(floor_code, cwd=str(REPO_ROOT), env=env)
+    np_peak, _, np_out = peak_rss_of(numpy_code, cwd=str(REPO_ROOT), env=env)
+    np_fields = [line for line in np_out.splitlines() if line.startswith("RESULT")][0].split()
+    np_s, np_total = float(np_fields[1]), int(np_fields[2])
+    np_counts = np.array(np_fields[3:3 + S.shape[0]], dtype=np.int64)
+    np_scaled = np_s * W / np_total
+    # Agreement: the first blocks' NumPy counts against the engine's counts on those blocks.
+    from jaxreasons._simplex import simplex_grid_blocks
+    from jaxreasons._sweep import sweep_summary
+
+    first = list(itertools.islice(simplex_grid_blocks(3, N, block_size=block,
+                                                      dtype=config.np_dtype),
+                                  config.stream_numpy_blocks))
+    check = sweep_summary(S.astype(config.np_dtype), iter(first))
+    clear = int(np.abs(check.counts - np_counts).sum()) - check.ties
+    if clear > max(10, np_total * 1e-5):
+        raise AssertionError(f"streamed counts differ: engine {check.counts.tolist()} "
+                             f"(+{check.ties} ties) vs NumPy {np_counts.tolist()}")
+    itemsize = np.dtype(config.dtype).itemsize
+    moved = W * 3 * (8 + itemsize)  # lattice generated in float64/int64, cast, read by the kernel
+    section.rows.append(Row(
+        f"W={W:,}", W, Timing(engine_s, engine_s, None, 1),
+        Timing(np_scaled, np_scaled, None, 1, np_total / W), None,
+        ceilings.move_time(moved), None,
+        {"peak RSS (engine process)": fmt_bytes(peak),
+         "RSS of the process after a tiny sweep": fmt_bytes(floor_peak),
+         "peak RSS (NumPy process)": fmt_bytes(np_peak),
+         "points/s (engine)": f"{W / engine_s:.3g}"}))
+    section.extra_columns = ("peak RSS (engine process)", "RSS of the process after a tiny sweep",
+                             "peak RSS (NumPy process)", "points/s (engine)")
+    section.notes += [
+        f"Engine wall time includes generating the lattice blocks (NumPy, in the engine's "
+        f"process). Counts: {counts.tolist()} won, {ties:,} ties (the B = 0 edges and "
+        "round-off ties). Fresh-process total wall time "
+        f"{fmt_time(wall)} (imports and compiles included).",
+        "The floor column is the memory traffic of generating, casting and reading the "
+        "lattice once at the measured copy bandwidth.",
+    ]
+    limit = 1.5e9
+    if W >= 10**8:
+        section.targets.append(Target("W = 1e8 streamed within 1.5 GB", fmt_bytes(peak),
+                                      peak <= limit,
+                                      "" if peak <= limit else "see the RSS columns"))
+    else:
+        section.targets.append(Target("W = 1e8 streamed within 1.5 GB",
+                                      f"{fmt_bytes(peak)} at W = {W:,} (--quick)", None))
+    section.targets.append(_numpy_target("streamed sweep", section.rows))
+    return section
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. Cold start of the main-job command
+# ---------------------------------------------------------------------------------------------
+
+
+def _cli_argv() -> list[str]:
+    script = Path(sys.executable).parent / "jaxreasons"
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-m", "jaxreasons.cli"]
+
+
+def cold_start(config: Config, ceilings: Ceilings) -> Section:
+    has_reproduce = importlib.util.find_spec("jaxreasons._cli_reproduce") is not None
+    use_reproduce = has_reproduce and config.cold_reproduce
+    tmp = tempfile.mkdtemp(prefix="jaxreasons-bench-")
+    example = REPO_ROOT / "jaxreasons" / "data" / "example.json"
+    if use_reproduce:
+        args = ["reproduce", "--out", os.path.join(tmp, "reproduce")]
+        shown = "jaxreasons reproduce --out TMP"
+    else:
+        args = ["evaluate", str(example)]
+        shown = "jaxreasons evaluate jaxreasons/data/example.json"
+    section = Section(
+        "cold", "Cold start of the main-job command",
+        f"`{shown}` in a fresh process, end to end (interpreter start, imports, JAX "
+        "compilation, work, output). Limit: a fresh process that only imports JAX and runs one "
+        "trivial jitted op.")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    try:
+        wall, _ = run_command(_cli_argv() + args, cwd=tmp, env=env, timeout=600)
+        floor, _ = run_command(
+            [sys.executable, "-c",
+             "import jax, jax.numpy as jnp; jax.jit(lambda x: x + 1)(jnp.zeros(3))"
+             ".block_until_ready()"], cwd=tmp, env=env)
+        bare_python, _ = run_command([sys.executable, "-c", "pass"], cwd=tmp, env=env)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    section.rows.append(Row(shown, 1, Timing(wall, wall, None, 1), None, None, None,
+                            Timing(floor, floor, None, 1),
+                            {"python -c pass": fmt_time(bare_python)}))
+    section.extra_columns = ("python -c pass",)
+    if not has_reproduce:
+        section.notes.append("`jaxreasons reproduce` does not exist in this checkout; the "
+                             "evaluate command was timed instead.")
+    elif not use_reproduce:
+        section.notes.append("--quick times `jaxreasons evaluate` instead of the full "
+                             "`jaxreasons reproduce`.")
+    section.notes.append("No persistent JAX compilation cache is used (JAX_COMPILATION_CACHE_DIR "
+                         "is removed from the environment), so every compile is paid.")
+    goal = "main-job command (`jaxreasons reproduce`) < 30 s cold"
+    if use_reproduce:
+        section.targets.append(Target(goal, fmt_time(wall), wall < 30.0,
+                                      "" if wall < 30.0 else "profile the reproduce steps"))
+    else:
+        section.targets.append(Target(goal, f"{fmt_time(wall)} for `{shown}` (not reproduce)",
+                                      None))
+    return section
+
+
+WORKLOADS: tuple[tuple[str, Callable[[Config, Ceilings], Section]], ...] = (
+    ("paper", paper_sweep),
+    ("dense", dense_maps),
+    ("planner", planner_scale),
+    ("agents", agents_scaling),
+    ("inverse", inverse_queries),
+    ("stream", streaming),
+    ("cold", cold_start),
+)

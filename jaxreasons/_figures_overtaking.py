@@ -1,0 +1,334 @@
+r"""Publication figures of the overtaking experiment (matplotlib, imported lazily, Agg backend).
+
+Every function returns a ``matplotlib.figure.Figure`` sized for one IEEE column (3.5 in wide)
+with axes labelled in units. Colours are the Okabe-Ito colour-blind-safe palette: T1 blue,
+T2 bluish green, T3 orange (the paper's "yellow"), T4 vermillion (the paper's "red"), ties
+grey. Ternary panels use the triangle of :func:`jaxreasons._simplex.to_plane`: policymaker
+bottom left, driver bottom right, cyclist at the top.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+COLUMN_WIDTH = 3.5  # in
+CANDIDATE_COLOURS = {"T1": "#0072B2", "T2": "#009E73", "T3": "#E69F00", "T4": "#D55E00"}
+EXTRA_COLOURS = ("#CC79A7", "#56B4E9", "#F0E442", "#000000")
+TIE_COLOUR = "#999999"
+HISTORY_COLOUR = "#D55E00"
+AFTER_COLOUR = "#0072B2"
+
+
+def _pyplot():
+    import matplotlib
+
+    if not os.environ.get("MPLBACKEND"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _style() -> dict[str, Any]:
+    return {"font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fontsize": 7,
+            "xtick.labelsize": 7, "ytick.labelsize": 7, "lines.linewidth": 1.2,
+            "axes.linewidth": 0.6, "savefig.dpi": 300, "pdf.fonttype": 42}
+
+
+def colour(name: str, index: int = 0) -> str:
+    """The colour of a candidate (by name, else by position in the extra palette)."""
+    return CANDIDATE_COLOURS.get(name, EXTRA_COLOURS[index % len(EXTRA_COLOURS)])
+
+
+def close(fig) -> None:
+    _pyplot().close(fig)
+
+
+# ---------------------------------------------------------------------------- spatial view
+def scenario_figure(case, evaluation=None):
+    """Road, cyclist and the candidates T1-T4 in the road frame (x along, y across, m)."""
+    plt = _pyplot()
+    from matplotlib.patches import Polygon, Rectangle
+
+    cfg = case.config
+    traj = case.trajectories
+    cx, cy = case.cyclist_path()
+    with plt.rc_context(_style()):
+        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.3), layout="constrained")
+        x_lo = float(traj.x[:, 0].min()) - 0.6 * cfg.ego_length - 2.0
+        x_hi = float(max(traj.x[:, -1].max(), cx[-1])) + 0.6 * cfg.ego_length + 2.0
+        w = cfg.lane_width
+        ax.add_patch(Rectangle((x_lo, -w), x_hi - x_lo, 2 * w, color="#EEEEEE", zorder=0,
+                               lw=0))
+        for y in (-w, w):
+            ax.plot([x_lo, x_hi], [y, y], color="black", lw=1.0, zorder=1)
+        for y in (-0.07, 0.07):
+            ax.plot([x_lo, x_hi], [y, y], color="#444444", lw=0.7, zorder=1)
+        ax.text(x_hi - 1.0, -w + 0.25, "own lane", ha="right", va="bottom", fontsize=6,
+                color="#555555")
+        ax.text(x_hi - 1.0, w - 0.25, "oncoming lane (empty)", ha="right", va="top",
+                fontsize=6, color="#555555")
+        ax.text(x_hi - 1.0, 0.22, "no-passing line", ha="right", va="bottom", fontsize=6,
+                color="#555555")
+        # cyclist: path, and its envelope at the start and at the end
+        ax.plot(cx, cy, color="black", lw=0.8, ls=":", zorder=2)
+        for k, alpha in ((0, 1.0), (-1, 0.45)):
+            ax.add_patch(Rectangle((cx[k] - 0.5 * cfg.cyclist_length,
+                                    cy[k] - 0.5 * cfg.cyclist_width), cfg.cyclist_length,
+                                   cfg.cyclist_width, facecolor="black", alpha=alpha,
+                                   zorder=4, lw=0))
+        ax.annotate(f"cyclist, {3.6 * cfg.cyclist_speed:.0f} km/h", (cx[0], cy[0] + 0.3),
+                    xytext=(0, 1), textcoords="offset points", ha="left", va="bottom",
+                    fontsize=6)
+        # ego at the trigger
+        _footprint(ax, Polygon, traj.x[0, 0], traj.y[0, 0], 0.0, cfg, "#333333", fill=True)
+        ax.annotate("ego at $t^*$", (traj.x[0, 0], traj.y[0, 0] - 1.0), xytext=(0, -1),
+                    textcoords="offset points", ha="center", va="top", fontsize=6,
+                    color="#333333")
+        scores = None if evaluation is None else np.asarray(evaluation.scores, dtype=float)
+        for k, name in enumerate(traj.names):
+            col = colour(name, k)
+            label = name if scores is None else f"{name} (S = {scores[k]:.3f})"
+            ax.plot(traj.x[k], traj.y[k], color=col, label=label, zorder=5)
+            # footprint where the ego is alongside the cyclist
+            rel = traj.x[k] - cx
+            j = int(np.argmin(np.abs(rel)))
+            if abs(rel[j]) < 1.0:
+                _footprint(ax, Polygon, traj.x[k, j], traj.y[k, j], traj.heading[k, j], cfg,
+                           col, fill=False)
+            ax.plot(traj.x[k, ::20], traj.y[k, ::20], ls="none", marker="o", ms=2.0,
+                    color=col, zorder=6)
+        ax.set_xlim(x_lo, x_hi)
+        ax.set_ylim(-w - 0.4, w + 0.4)
+        ax.set_xlabel("longitudinal position $x$ (m)")
+        ax.set_ylabel("lateral position $y$ (m)")
+        ax.set_title(f"Candidates from the trigger state ($t^*$ = {case.trigger_time:.1f} s, "
+                     f"dots every 2 s; $y$ exaggerated)", fontsize=7)
+        ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.12), ncol=2, frameon=False,
+                  handlelength=1.5, columnspacing=1.0)
+    return fig
+
+
+def _footprint(ax, Polygon, x, y, heading, cfg, col, fill):
+    hl, hw = 0.5 * cfg.ego_length, 0.5 * cfg.ego_width
+    local = np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
+    c, s = math.cos(heading), math.sin(heading)
+    pts = local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+    ax.add_patch(Polygon(pts, closed=True, facecolor=col if fill else "none", edgecolor=col,
+                         lw=0.8, zorder=5, alpha=0.9))
+
+
+# ---------------------------------------------------------------------------- timeline
+def per_step_scores(evaluation, agents=None, weights=None) -> np.ndarray:
+    r"""Per-step score $B\sum_i w_i \sum_b \alpha_{ib} f_{ib,l}$ of each candidate, ``(K, T)``."""
+    from ._aggregate import balance
+
+    f = np.asarray(evaluation.per_step, dtype=float)  # (K, R, T)
+    n = len(evaluation.agent_names)
+    w = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
+    agent = _agent_matrix(agents)  # (R, n)
+    b = float(balance(np.asarray(w)))
+    return b * np.einsum("krt,rn,n->kt", f, agent, w)
+
+
+def _agent_matrix(agents) -> np.ndarray:
+    """``(R, n)``: the weight alpha of each reason in its agent's score (default: the paper's)."""
+    from ._reasons import PAPER_AGENTS, default_alpha, flat_reasons
+
+    agents = agents or PAPER_AGENTS
+    reasons, owner = flat_reasons(agents)
+    alpha = np.asarray(default_alpha(agents))
+    m = np.zeros((len(reasons), len(agents)))
+    m[np.arange(len(reasons)), owner] = alpha
+    return m
+
+
+def timeline_figure(case, evaluation):
+    """Score over time: the history (red) up to the trigger, the candidates (blue) after it."""
+    plt = _pyplot()
+    h = case.history
+    l_star = h.trigger_step
+    t_hist = h.t[: l_star + 1]
+    series = h.value()[: l_star + 1]
+    t0 = h.trigger_time
+    per_step = per_step_scores(evaluation, case.scenario.agents)
+    t_c = t0 + np.arange(per_step.shape[1]) * case.config.dt
+    scores = np.asarray(evaluation.scores, dtype=float)
+    with plt.rc_context(_style()):
+        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.3), layout="constrained")
+        ax.axvspan(0.0, t0, color=HISTORY_COLOUR, alpha=0.12, lw=0)
+        ax.axvspan(t0, t_c[-1], color=AFTER_COLOUR, alpha=0.10, lw=0)
+        label = ("history: running score" if h.trigger == "score"
+                 else "history: lowest reason value")
+        ax.plot(t_hist, series, color="black", lw=1.4, label=label)
+        for k, name in enumerate(evaluation.candidate_names):
+            ax.plot(t_c, per_step[k], color=colour(name, k), lw=1.1,
+                    label=f"{name}: per-step score, S = {scores[k]:.3f}")
+            ax.plot([t_c[-1] + 0.15, t_c[-1] + 0.9], [scores[k]] * 2, color=colour(name, k),
+                    lw=2.2, solid_capstyle="butt", clip_on=False)
+        thr = h.threshold
+        ax.axhline(thr, color="black", ls="--", lw=0.8)
+        ax.text(0.3, thr + 0.015, f"trigger threshold {thr:g}", fontsize=6, va="bottom")
+        ax.axvline(t0, color="black", lw=0.6)
+        ax.text(t0, 1.04, f" $t^*$ = {t0:.1f} s", fontsize=6, va="bottom", ha="left")
+        ax.text(0.5 * t0, 0.04, "history (following)", ha="center", fontsize=6,
+                color=HISTORY_COLOUR)
+        ax.text(0.5 * (t0 + t_c[-1]), 0.04, "candidates evaluated", ha="center", fontsize=6,
+                color=AFTER_COLOUR)
+        ax.set_xlim(0.0, t_c[-1] + 1.0)
+        ax.set_ylim(0.0, 1.08)
+        ax.set_xlabel("time $t$ (s)")
+        ax.set_ylabel("score at equal weights (–)")
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 0.1), frameon=False, fontsize=6,
+                  handlelength=1.4)
+    return fig
+
+
+# ---------------------------------------------------------------------------- ternary helpers
+def _ternary_axes(ax, labels: tuple[str, str, str], grid_step: float = 0.2) -> None:
+    from ._simplex import TRIANGLE_VERTICES as V
+
+    ax.set_aspect("equal")
+    ax.axis("off")
+    tri = np.vstack([V, V[:1]])
+    ax.plot(tri[:, 0], tri[:, 1], color="black", lw=0.8, zorder=10)
+    ticks = np.arange(grid_step, 1.0 - 1e-9, grid_step)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        for v in ticks:
+            # line w_i = v: from the edge (i, j) to the edge (i, k)
+            a = v * V[i] + (1 - v) * V[j]
+            b = v * V[i] + (1 - v) * V[k]
+            ax.plot([a[0], b[0]], [a[1], b[1]], color="white", lw=0.35, alpha=0.6, zorder=8)
+    offsets = [(-0.03, -0.05, "right", "top"), (0.03, -0.05, "left", "top"),
+               (0.0, 0.04, "center", "bottom")]
+    for (dx, dy, ha, va), v, lab in zip(offsets, V, labels, strict=True):
+        ax.text(v[0] + dx, v[1] + dy, lab, ha=ha, va=va, fontsize=7)
+    for v in ticks:  # tick labels along the bottom edge: driver weight
+        p = (1 - v) * V[0] + v * V[1]
+        ax.text(p[0], p[1] - 0.025, f"{v:.1f}", ha="center", va="top", fontsize=5.5,
+                color="#444444")
+    ax.set_xlim(-0.12, 1.12)
+    ax.set_ylim(-0.12, V[2, 1] + 0.1)
+
+
+def _agent_labels(names) -> tuple[str, str, str]:
+    return tuple(f"{n}\n$w_{i + 1}$ = 1" if i < 2 else f"{n}, $w_{i + 1}$ = 1"
+                 for i, n in enumerate(names))
+
+
+# ---------------------------------------------------------------------------- balance
+def balance_figure(divisions: int = 150, agent_names=("policymaker", "driver", "cyclist")):
+    r"""$B(\mathbf w, \mathbf w^*)$ (eq. 6 as printed, uniform $\mathbf w^*$) over the simplex."""
+    plt = _pyplot()
+    import jax.numpy as jnp
+    import matplotlib.tri as mtri
+
+    from ._aggregate import balance
+    from ._simplex import simplex_grid, to_plane
+
+    w = np.asarray(simplex_grid(3, divisions), dtype=float)
+    b = np.asarray(balance(jnp.asarray(w)), dtype=float)
+    xy = to_plane(w)
+    triang = mtri.Triangulation(xy[:, 0], xy[:, 1])
+    with plt.rc_context(_style()):
+        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.6), layout="constrained")
+        pcm = ax.tripcolor(triang, b, shading="gouraud", cmap="viridis", vmin=0.0, vmax=1.0)
+        ax.tricontour(triang, b, levels=[0.2, 0.4, 0.6, 0.8], colors="white", linewidths=0.6)
+        _ternary_axes(ax, _agent_labels(agent_names))
+        eq = to_plane(np.full(3, 1 / 3))
+        ax.plot(*eq, marker="*", color="white", ms=7, mec="black", mew=0.5, zorder=12)
+        ax.annotate("B = 1", eq, xytext=(6, 2), textcoords="offset points", color="white",
+                    fontsize=6.5)
+        p = np.array([0.2, 0.6, 0.2])
+        bp = float(balance(jnp.asarray(p)))
+        br = float(balance(jnp.asarray(p), variant="reported"))
+        xp = to_plane(p)
+        ax.plot(*xp, marker="o", color="white", ms=4, mec="black", mew=0.5, zorder=12)
+        ax.annotate("a", xp, xytext=(5, -1), textcoords="offset points", fontsize=6.5,
+                    color="white", va="top")
+        cb = fig.colorbar(pcm, ax=ax, shrink=0.75, pad=0.01, orientation="horizontal",
+                          location="bottom", aspect=30)
+        cb.set_label("balance $B(\\mathbf{w}, \\mathbf{w}^*)$ (–)")
+        ax.set_title("Balance function, eq. (6), $\\mathbf{w}^*$ uniform; 0 on the edges\n"
+                     f"a: w = (0.2, 0.6, 0.2), B = {bp:.5f}; the paper's 0.487 is {br:.5f},\n"
+                     "the same formula without the division by $\\|\\mathbf{w}^*\\|_2$",
+                     fontsize=6.5)
+    return fig
+
+
+# ---------------------------------------------------------------------------- weight map
+def weight_map_figure(rep):
+    """Winner regions over the weight simplex (exact polygons), ties, white score contours."""
+    plt = _pyplot()
+    import matplotlib.tri as mtri
+    from matplotlib.patches import Patch, Polygon
+
+    from ._simplex import to_plane
+
+    names = rep.candidate_names
+    w = np.asarray(rep.weights, dtype=float)
+    xy = to_plane(w)
+    best = np.asarray(rep.sweep.best, dtype=float)
+    winner = np.asarray(rep.sweep.winner)
+    triang = mtri.Triangulation(xy[:, 0], xy[:, 1])
+    areas = {names[r.candidate]: float(r.area) for r in rep.regions}
+    total = sum(areas.values()) or 1.0
+    with plt.rc_context(_style()):
+        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.7), layout="constrained")
+        drawn = set()
+        for r in rep.regions:
+            verts = _region_plane(r)
+            if verts is None or len(verts) < 3:
+                continue
+            name = names[r.candidate]
+            ax.add_patch(Polygon(verts, closed=True, facecolor=colour(name, r.candidate),
+                                 edgecolor="black", lw=0.4, zorder=2))
+            drawn.add(name)
+        if not drawn:  # no polygons: colour the dense lattice instead
+            for k, name in enumerate(names):
+                sel = winner == k
+                ax.plot(xy[sel, 0], xy[sel, 1], ls="none", marker="s", ms=0.8,
+                        color=colour(name, k), zorder=2)
+                drawn.add(name)
+        cs = ax.tricontour(triang, best, levels=np.arange(0.1, 1.0, 0.1), colors="white",
+                           linewidths=0.6, zorder=5)
+        ax.clabel(cs, fmt="%.1f", fontsize=5, inline=True)
+        tie = winner < 0
+        ax.plot(xy[tie, 0], xy[tie, 1], ls="none", marker="o", ms=1.2, color=TIE_COLOUR,
+                zorder=6)
+        _ternary_axes(ax, _agent_labels(rep.agent_names))
+        handles = [Patch(facecolor=colour(n, k), edgecolor="black", lw=0.4,
+                         label=f"{n} wins ({areas.get(n, 0.0) / total:.1%})")
+                   for k, n in enumerate(names)]
+        handles.append(Patch(facecolor=TIE_COLOUR, label="tie (edges: B = 0, all S = 0)"))
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                  frameon=False, fontsize=6, handlelength=1.0, ncol=2, columnspacing=1.0)
+        ax.set_title(f"Winner at each weight (exact regions); white: best score S\n"
+                     f"ties from a {w.shape[0]:,}-point lattice (authors: 1,326)", fontsize=7)
+    return fig
+
+
+def _region_plane(region) -> np.ndarray | None:
+    from ._simplex import to_plane
+
+    v = getattr(region, "vertices", None)
+    if v is None:
+        return None
+    v = np.asarray(v, dtype=float)
+    if v.ndim != 2 or v.shape[0] == 0:
+        return None
+    return to_plane(v) if v.shape[1] == 3 else v
+
+
+def all_figures(rep):
+    """``(stem, figure)`` pairs for every figure of the report, in order."""
+    case, ev = rep.case, rep.evaluation
+    yield "scenario", scenario_figure(case, ev)
+    yield "timeline", timeline_figure(case, ev)
+    yield "balance", balance_figure(agent_names=rep.agent_names)
+    yield "weight_map", weight_map_figure(rep)

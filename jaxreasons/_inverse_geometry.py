@@ -1,0 +1,255 @@
+r"""Exact geometry for the inverse queries (plain NumPy, float64): the oracle side.
+
+Everything here is exact up to floating-point rounding and involves no optimisation:
+
+- :func:`clip_simplex3`: the polygon $\{\mathbf w \in \Delta^2 : G\mathbf w \ge \mathbf h\}$ for
+  $n = 3$ by Sutherland-Hodgman clipping of the triangle (used when
+  :mod:`jaxreasons._regions` is not importable, and for polygon-polygon intersections).
+- :func:`convex_hull3`: the convex hull of points on the 2-simplex (monotone chain).
+- :func:`polygon_area3`, :func:`polygon_iou3`: areas as a fraction of the simplex, intersection
+  over union of two convex polygons.
+- :func:`nearest_in_polytope`: the exact Euclidean projection of a point onto
+  $\{\mathbf w \in \Delta^{n-1} : G\mathbf w \ge \mathbf h\}$ by enumerating candidate faces.
+- :func:`triangle_cells`: the centroids of the $D^2$ congruent small triangles that tile the
+  2-simplex (a raster where every cell has the same area, $1/D^2$ of the simplex), and the
+  outline segments of a mask over them.
+
+Barycentric points have shape ``(..., 3)`` (for $n = 3$) and sum to 1. Areas are fractions of
+the simplex (dimensionless): they are affine invariants, so the chart $(w_1, w_2)$ is used.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+_EPS = 1e-12
+
+
+def _chart(points: np.ndarray) -> np.ndarray:
+    return np.asarray(points, dtype=np.float64)[..., :2]
+
+
+def _unchart(xy: np.ndarray) -> np.ndarray:
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    return np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1)
+
+
+def polygon_area3(vertices: np.ndarray) -> float:
+    """Area of a polygon on the 2-simplex (ordered barycentric vertices), fraction of the simplex."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if vertices.shape[0] < 3:
+        return 0.0
+    x, y = _chart(vertices).T
+    twice = np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))
+    # The simplex has area 1/2 in the (w1, w2) chart.
+    return float(abs(twice) / 2.0 / 0.5)
+
+
+def _clip_halfplane(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
+    """Sutherland-Hodgman: keep the part of ``poly`` (V, 3) with ``normal . w >= offset``."""
+    if poly.shape[0] == 0:
+        return poly
+    values = poly @ normal - offset
+    out = []
+    count = poly.shape[0]
+    for i in range(count):
+        j = (i + 1) % count
+        a, b, va, vb = poly[i], poly[j], values[i], values[j]
+        if va >= 0:
+            out.append(a)
+        if (va >= 0) != (vb >= 0):
+            t = va / (va - vb)
+            out.append(a + t * (b - a))
+    if not out:
+        return np.zeros((0, 3))
+    return np.asarray(out)
+
+
+def _dedupe(poly: np.ndarray, tol: float = 1e-13) -> np.ndarray:
+    if poly.shape[0] == 0:
+        return poly
+    keep = [poly[0]]
+    for p in poly[1:]:
+        if np.max(np.abs(p - keep[-1])) > tol:
+            keep.append(p)
+    if len(keep) > 1 and np.max(np.abs(keep[0] - keep[-1])) <= tol:
+        keep.pop()
+    return np.asarray(keep)
+
+
+def clip_simplex3(normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    r"""Vertices (V, 3), in order, of $\{\mathbf w \in \Delta^2 : G\mathbf w \ge \mathbf h\}$.
+
+    ``normals`` is $G$ ``(M, 3)``, ``offsets`` is $\mathbf h$ ``(M,)``. An empty or degenerate
+    (zero-area) set returns ``(0, 3)``.
+    """
+    poly = np.eye(3)
+    for normal, offset in zip(np.asarray(normals, np.float64), np.asarray(offsets, np.float64)):
+        poly = _dedupe(_clip_halfplane(poly, normal, float(offset)))
+        if poly.shape[0] < 3:
+            return np.zeros((0, 3))
+    if polygon_area3(poly) <= 1e-15:
+        return np.zeros((0, 3))
+    return poly
+
+
+def convex_hull3(points: np.ndarray) -> np.ndarray:
+    """Convex hull (counter-clockwise in the chart) of points on the 2-simplex, ``(V, 3)``."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if points.shape[0] == 0:
+        return np.zeros((0, 3))
+    xy = np.unique(np.round(_chart(points), 15), axis=0)
+    if xy.shape[0] < 3:
+        return _unchart(xy)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in xy:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in xy[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return _unchart(np.asarray(lower[:-1] + upper[:-1]))
+
+
+def _halfplanes_of(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half-planes ``G w >= h`` (in barycentric form) whose intersection is the convex ``poly``."""
+    xy = _chart(poly)
+    centre = xy.mean(axis=0)
+    normals, offsets = [], []
+    for i in range(xy.shape[0]):
+        a, b = xy[i], xy[(i + 1) % xy.shape[0]]
+        edge = b - a
+        normal = np.array([-edge[1], edge[0]])
+        if np.dot(normal, centre - a) < 0:
+            normal = -normal
+        # normal . (x, y) >= normal . a, with (x, y) = (w1, w2): G = (n_x, n_y, 0).
+        normals.append([normal[0], normal[1], 0.0])
+        offsets.append(float(np.dot(normal, a)))
+    return np.asarray(normals), np.asarray(offsets)
+
+
+def polygon_iou3(first: np.ndarray, second: np.ndarray) -> float:
+    """Intersection over union of two convex polygons on the 2-simplex (1.0 if both are empty)."""
+    area_a, area_b = polygon_area3(first), polygon_area3(second)
+    if area_a == 0.0 and area_b == 0.0:
+        return 1.0
+    if area_a == 0.0 or area_b == 0.0:
+        return 0.0
+    normals, offsets = _halfplanes_of(np.asarray(second, np.float64))
+    poly = np.asarray(first, np.float64)
+    for normal, offset in zip(normals, offsets):
+        poly = _clip_halfplane(poly, normal, offset)
+        if poly.shape[0] < 3:
+            return 0.0
+    inter = polygon_area3(poly)
+    return float(inter / (area_a + area_b - inter))
+
+
+def nearest_in_polytope(normals: np.ndarray, offsets: np.ndarray, reference: np.ndarray,
+                        tol: float = 1e-10, max_faces: int = 200_000) -> np.ndarray | None:
+    r"""Exact Euclidean projection of ``reference`` onto $P = \{\mathbf w \ge 0, \sum w = 1,
+    G\mathbf w \ge \mathbf h\}$; ``None`` if $P$ is empty (or too many faces to enumerate).
+
+    The projection lies in the relative interior of exactly one face of $P$, and is then the
+    projection onto that face's affine hull. So the candidates are, for every set $A$ of at
+    most $n - 1$ constraints, the projection onto $\{\sum w = 1, \text{rows of } A \text{ tight}\}$;
+    every feasible candidate is a point of $P$, and the nearest of them is the projection.
+    """
+    normals = np.asarray(normals, np.float64).reshape(-1, reference.shape[-1])
+    offsets = np.asarray(offsets, np.float64).reshape(-1)
+    r = np.asarray(reference, np.float64)
+    n = r.shape[0]
+    rows = np.concatenate([np.eye(n), normals], axis=0)
+    rhs = np.concatenate([np.zeros(n), offsets])
+    total = rows.shape[0]
+    count = sum(_comb(total, k) for k in range(n))
+    if count > max_faces:
+        return None
+    best, best_d = None, np.inf
+    ones = np.ones((1, n))
+    for k in range(n):
+        for active in itertools.combinations(range(total), k):
+            eq = np.concatenate([ones, rows[list(active)]], axis=0)
+            b = np.concatenate([[1.0], rhs[list(active)]])
+            # Minimise |w - r|^2 s.t. eq w = b:  w = r - eq^T (eq eq^T)^+ (eq r - b).
+            gram = eq @ eq.T
+            try:
+                lam = np.linalg.lstsq(gram, eq @ r - b, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                continue
+            w = r - eq.T @ lam
+            if np.max(np.abs(eq @ w - b)) > 1e-9:
+                continue  # inconsistent tight set
+            if np.all(rows @ w - rhs >= -tol):
+                d = float(np.linalg.norm(w - r))
+                if d < best_d:
+                    best, best_d = w, d
+    return best
+
+
+def _comb(a: int, b: int) -> int:
+    from math import comb
+
+    return comb(a, b)
+
+
+def triangle_cells(divisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""The $D^2$ small triangles tiling the 2-simplex, $D$ = ``divisions``.
+
+    **Returns:** ``(centroids (D^2, 3), up (D^2,) bool, ijk (D^2, 3) int)``: each cell's centroid,
+    whether it is an "up" triangle (vertices $(i+1,j,k), (i,j+1,k), (i,j,k+1)$ over $D$ with
+    $i+j+k = D-1$) or a "down" one (vertices $(i+1,j+1,k), (i+1,j,k+1), (i,j+1,k+1)$ over $D$,
+    $i+j+k = D-2$), and its integer corner $(i, j, k)$. Every cell is $1/D^2$ of the simplex.
+    """
+    d = int(divisions)
+    ups = [(i, j, d - 1 - i - j) for i in range(d) for j in range(d - i)]
+    downs = [(i, j, d - 2 - i - j) for i in range(d - 1) for j in range(d - 1 - i)]
+    up = np.asarray(ups, dtype=np.int64).reshape(-1, 3)
+    down = np.asarray(downs, dtype=np.int64).reshape(-1, 3)
+    centroids = np.concatenate([(up + 1.0 / 3.0) / d, (down + 2.0 / 3.0) / d], axis=0)
+    is_up = np.concatenate([np.ones(len(up), bool), np.zeros(len(down), bool)])
+    return centroids, is_up, np.concatenate([up, down], axis=0)
+
+
+def raster_outline(mask: np.ndarray, divisions: int) -> np.ndarray:
+    """Segments ``(E, 2, 3)`` (barycentric end points) separating cells in ``mask`` from cells
+    outside it or from the simplex boundary; the outline of a raster region."""
+    d = int(divisions)
+    _, is_up, ijk = triangle_cells(d)
+    mask = np.asarray(mask, bool)
+    index = {}
+    for c, (flag, key) in enumerate(zip(is_up, map(tuple, ijk))):
+        index[(bool(flag), key)] = c
+    segments = []
+    for c in np.flatnonzero(~is_up):
+        i, j, k = ijk[c]
+        corners = {
+            0: (np.array([i + 1, j + 1, k]), np.array([i + 1, j, k + 1])),
+            1: (np.array([i + 1, j + 1, k]), np.array([i, j + 1, k + 1])),
+            2: (np.array([i + 1, j, k + 1]), np.array([i, j + 1, k + 1])),
+        }
+        neighbours = {0: (i + 1, j, k), 1: (i, j + 1, k), 2: (i, j, k + 1)}
+        for axis, key in neighbours.items():
+            other = index[(True, key)]
+            if mask[c] != mask[other]:
+                a, b = corners[axis]
+                segments.append([a / d, b / d])
+    for c in np.flatnonzero(is_up & mask):
+        i, j, k = ijk[c]
+        verts = [np.array([i + 1, j, k]), np.array([i, j + 1, k]), np.array([i, j, k + 1])]
+        for axis, (a, b) in enumerate(((1, 2), (0, 2), (0, 1))):
+            # the edge opposite vertex `axis` lies on w_axis = 0 when the corner index is 0
+            if ijk[c][axis] == 0:
+                segments.append([verts[a] / d, verts[b] / d])
+    if not segments:
+        return np.zeros((0, 2, 3))
+    return np.asarray(segments, dtype=np.float64)
