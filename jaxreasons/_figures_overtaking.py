@@ -276,17 +276,16 @@ def weight_map_figure(rep):
     best = np.asarray(rep.sweep.best, dtype=float)
     winner = np.asarray(rep.sweep.winner)
     triang = mtri.Triangulation(xy[:, 0], xy[:, 1])
-    areas = {names[r.candidate]: float(r.area) for r in rep.regions}
-    total = sum(areas.values()) or 1.0
+    areas = {r.name: float(r.area) for r in rep.regions}
     with plt.rc_context(_style()):
         fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.7), layout="constrained")
         drawn = set()
         for r in rep.regions:
             verts = _region_plane(r)
-            if verts is None or len(verts) < 3:
+            if not r.can_win or verts is None or len(verts) < 3:
                 continue
-            name = names[r.candidate]
-            ax.add_patch(Polygon(verts, closed=True, facecolor=colour(name, r.candidate),
+            name = r.name
+            ax.add_patch(Polygon(verts, closed=True, facecolor=colour(name, r.index),
                                  edgecolor="black", lw=0.4, zorder=2))
             drawn.add(name)
         if not drawn:  # no polygons: colour the dense lattice instead
@@ -303,7 +302,7 @@ def weight_map_figure(rep):
                 zorder=6)
         _ternary_axes(ax, _agent_labels(rep.agent_names))
         handles = [Patch(facecolor=colour(n, k), edgecolor="black", lw=0.4,
-                         label=f"{n} wins ({areas.get(n, 0.0) / total:.1%})")
+                         label=f"{n} wins ({areas.get(n, 0.0):.1%})")
                    for k, n in enumerate(names)]
         handles.append(Patch(facecolor=TIE_COLOUR, label="tie (edges: B = 0, all S = 0)"))
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),

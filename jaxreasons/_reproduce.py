@@ -70,7 +70,8 @@ class Reproduction:
     - ``evaluation``: :class:`jaxreasons.Evaluation` at equal weights;
     - ``weights`` ``(W, 3)``, ``sweep``: the dense sweep's :class:`SweepResult`
       (``divisions`` per edge);
-    - ``regions``: the exact winner regions (:func:`jaxreasons.winner_regions`);
+    - ``regions``: the exact winner regions (:func:`jaxreasons._regions.winner_regions`,
+      ``area`` as a share of the triangle);
     - ``points``: named weight points with their winners and scores;
     - ``balance_values``: B at equal weights and at (0.2, 0.6, 0.2), both variants;
     - ``claims``: list of :class:`Claim`; ``elapsed_s``: wall time of the computation, s.
@@ -185,7 +186,7 @@ class Reproduction:
             "sweep": {"divisions": self.divisions, "points": int(winner.shape[0]),
                       "wins": counts, "ties": int(np.sum(winner < 0)),
                       "authors_points": 1326},
-            "regions": [_region_dict(r, self.candidate_names) for r in self.regions],
+            "regions": [_region_dict(r) for r in self.regions],
             "points": self.points,
             "balance": self.balance_values,
             "claims": [c.as_dict() for c in self.claims],
@@ -205,19 +206,13 @@ def _rule_words(trigger: str, running: str, threshold: float) -> str:
     return f"first step where {what} ({how}) < {threshold:g}"
 
 
-def _region_dict(region, names) -> dict[str, Any]:
-    d = {"candidate": names[region.candidate] if isinstance(region.candidate, int | np.integer)
-         else str(region.candidate)}
-    for key in ("area", "area_fraction"):
-        if hasattr(region, key):
-            d[key] = float(getattr(region, key))
-    if hasattr(region, "centroid") and region.centroid is not None:
-        d["centroid"] = [float(v) for v in np.asarray(region.centroid).ravel()]
-    if hasattr(region, "can_win"):
-        d["can_win"] = bool(region.can_win)
-    if hasattr(region, "vertices") and region.vertices is not None:
-        d["vertices"] = np.asarray(region.vertices, dtype=float).round(12).tolist()
-    return d
+def _region_dict(region) -> dict[str, Any]:
+    """One exact winner region: area as a share of the triangle, barycentric centroid/vertices."""
+    return {"candidate": region.name, "area": float(region.area),
+            "can_win": bool(region.can_win),
+            "centroid": [_num(v) for v in np.asarray(region.centroid, dtype=float).ravel()],
+            "vertices": np.asarray(region.vertices, dtype=float).round(12).tolist(),
+            "neighbours": [int(b) for b in region.neighbours]}
 
 
 def _strong_point(agent_index: int, n: int, level: float) -> np.ndarray:
@@ -261,7 +256,7 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
     dtype = s_i.dtype
     weights = simplex_grid(n, int(divisions), dtype=dtype)
     result = sweep(s_i, weights)
-    regions = list(winner_regions(np.asarray(s_i, dtype=float)))
+    regions = list(winner_regions(np.asarray(s_i, dtype=float), names))
 
     def at(w) -> dict[str, Any]:
         w = np.asarray(w, dtype=float)
@@ -349,14 +344,13 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
                         "'the balance function must also be updated')", not same,
                         f"at all {int(decided.sum())} interior lattice points the winner of "
                         f"B*S_w equals that of S_w: B only scales the scores"))
-    areas = {names[r.candidate]: float(r.area) for r in regions}
-    total = sum(areas.values()) or 1.0
+    areas = {r.name: float(r.area) for r in regions}
     if "T2" in names:
         claims.append(Claim("t2-region", "T2 wins somewhere (the paper's map shows T1, T3, T4 "
                             "regions; the authors' code never selects T2)",
                             areas.get("T2", 0.0) > 0,
                             "exact region areas: " + ", ".join(
-                                f"{k} {v / total:.1%}" for k, v in areas.items())))
+                                f"{k} {v:.1%}" for k, v in areas.items())))
     return claims
 
 
@@ -410,8 +404,8 @@ def report_markdown(rep: Reproduction, figures: list[str]) -> str:
         lines.append(f"| ({w}) | {p['winner'] or 'tie'} | "
                      + " | ".join(f"{p['scores'][k]:.3f}" for k in rep.candidate_names) + " |")
     lines += ["", "Exact winner regions (share of the triangle): " + ", ".join(
-        f"{r['candidate']} {r['area'] / sum(x['area'] for x in d['regions']):.1%}"
-        for r in d["regions"]) + ".", "", "## Kinematics of the candidates", "",
+        f"{r['candidate']} {r['area']:.1%}" for r in d["regions"]) + ".", "",
+        "## Kinematics of the candidates", "",
         "| | clearance asked / got (m) | max speed (m/s) | max accel (m/s²) "
         "| max lat. accel (m/s²) | max jerk (m/s³) | max yaw rate (rad/s) |",
         "| --- | --- | --- | --- | --- | --- | --- |"]
