@@ -53,23 +53,32 @@ def signed_lateral_distance(points: Array, divider: Array) -> Array:
 
     **Returns:** ``(...)``.
     """
-    a = divider[:-1]
-    d = divider[1:] - divider[:-1]
-    seg_len2 = jnp.sum(d * d, axis=-1)
-    rel = points[..., None, :] - a
-    t = jnp.sum(rel * d, axis=-1) / seg_len2
-    num_seg = d.shape[0]
-    lo = jnp.full((num_seg,), 0.0).at[0].set(-jnp.inf)
-    hi = jnp.full((num_seg,), 1.0).at[-1].set(jnp.inf)
+    # Segments on a leading axis, components rather than a trailing (..., 2) axis, and no
+    # argmin: each of these keeps XLA:CPU vectorised over the points.
+    px, py = points[..., 0], points[..., 1]
+    expand = (slice(None),) + (None,) * px.ndim
+    ax, ay = divider[:-1, 0][expand], divider[:-1, 1][expand]
+    dx, dy = (divider[1:, 0] - divider[:-1, 0])[expand], (divider[1:, 1] - divider[:-1, 1])[expand]
+    seg_len2 = dx * dx + dy * dy
+    rx, ry = px - ax, py - ay
+    t = (rx * dx + ry * dy) / seg_len2
+    segment = jnp.arange(divider.shape[0] - 1)[expand]
+    lo = jnp.where(segment == 0, -jnp.inf, 0.0)
+    hi = jnp.where(segment == divider.shape[0] - 2, jnp.inf, 1.0)
     t_clamped = jnp.clip(t, lo, hi)
-    clamped = t_clamped != t
-    offset = rel - t_clamped[..., None] * d
-    cross = d[..., 0] * rel[..., 1] - d[..., 1] * rel[..., 0]
+    ox, oy = rx - t_clamped * dx, ry - t_clamped * dy
+    cross = dx * ry - dy * rx
     perpendicular = -cross / jnp.sqrt(seg_len2)
-    side = jnp.where(cross > 0, -1.0, 1.0)
-    signed = jnp.where(clamped, side * _safe_norm(offset), perpendicular)
-    nearest = jnp.argmin(jnp.abs(signed), axis=-1)
-    return jnp.take_along_axis(signed, nearest[..., None], axis=-1)[..., 0]
+    sq = ox * ox + oy * oy
+    positive = sq > 0
+    to_vertex = jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
+    signed = jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex),
+                       perpendicular)
+    if signed.shape[0] == 1:
+        return signed[0]
+    magnitude = jnp.abs(signed)
+    nearest = magnitude == jnp.min(magnitude, axis=0, keepdims=True)
+    return jnp.max(jnp.where(nearest, signed, -jnp.inf), axis=0)
 
 
 def lane_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
