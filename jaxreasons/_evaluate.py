@@ -37,7 +37,7 @@ from ._reasons import (
     StepInputs,
     default_alpha,
     flat_reasons,
-    run_reason,
+    run_reason_on_candidates,
 )
 from ._types import Candidates, Entities, Initial, Params, Road, Scenario
 
@@ -63,6 +63,20 @@ def step_inputs(scenario: Scenario) -> StepInputs:
     return StepInputs(jnp.broadcast_to(t, (num_candidates, num_steps)), ego, entities, d_veh, d_vc)
 
 
+def _time_major_inputs(scenario: Scenario) -> StepInputs:
+    """:class:`StepInputs` with time leading: ``t (T,)``, ``ego (T, K, 3)``, ``entities
+    (T, Q, 2)``, ``d_veh`` and ``d_vc`` ``(T, K)``; the layout the scan kernels consume."""
+    c, e = scenario.candidates, scenario.entities
+    x, y, heading = c.x.T, c.y.T, c.heading.T
+    t = jnp.arange(x.shape[0], dtype=x.dtype) * scenario.dt
+    d_veh = lane_margin(x, y, heading, c.length, c.width, scenario.road.divider)
+    cx, cy = e.x[scenario.cyclist][:, None], e.y[scenario.cyclist][:, None]
+    d_vc = distance(x, y, cx, cy)
+    ego = jnp.stack([x, y, heading], axis=-1)
+    entities = jnp.stack([e.x.T, e.y.T], axis=-1)
+    return StepInputs(t, ego, entities, d_veh, d_vc)
+
+
 def _context(scenario: Scenario, params: Params | None, temperature) -> Context:
     params = scenario.params if params is None else params
     if temperature is not None:
@@ -71,11 +85,11 @@ def _context(scenario: Scenario, params: Params | None, temperature) -> Context:
 
 
 def _per_step(scenario: Scenario, params: Params | None, temperature) -> Array:
-    inputs = step_inputs(scenario)
+    inputs = _time_major_inputs(scenario)
     ctx = _context(scenario, params, temperature)
     reasons, _ = flat_reasons(scenario.agents)
-    values = [jax.vmap(lambda x, r=r: run_reason(r, x, ctx))(inputs) for r in reasons]
-    return jnp.stack(values, axis=1)
+    values = [run_reason_on_candidates(r, inputs, ctx) for r in reasons]
+    return jnp.stack(values, axis=0).transpose(2, 0, 1)
 
 
 def _agent_scores(scenario, params, phi, discount, temperature, alpha):

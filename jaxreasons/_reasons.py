@@ -147,6 +147,28 @@ def run_reason(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
         return values
 
 
+_PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0)
+
+
+def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
+    """Per-step values ``(T, K)`` of one reason over time-major inputs of ``K`` candidates.
+
+    ``inputs`` has ``t (T,)``, ``ego (T, K, 3)``, ``entities (T, Q, 2)``, ``d_veh (T, K)``,
+    ``d_vc (T, K)``. The step sees one candidate (vmapped over ``K``); the scan runs over
+    time with a carry of shape ``(K, ...)``, so no array is transposed inside the loop.
+    """
+    with jax.named_scope(reason.name):
+        if reason.init is None:
+            one = jax.vmap(lambda x: reason.step(None, x, ctx)[1], in_axes=(_PER_CANDIDATE,))
+            return jax.vmap(one)(inputs)
+        num_candidates = inputs.d_vc.shape[1]
+        carry = jax.tree_util.tree_map(
+            lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx))
+        step = jax.vmap(reason.step, in_axes=(0, _PER_CANDIDATE, None))
+        _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
+        return values
+
+
 def flat_reasons(agents: tuple[Agent, ...]) -> tuple[tuple[Reason, ...], tuple[int, ...]]:
     """All reasons in agent order, and the agent index of each."""
     reasons, owner = [], []
