@@ -65,13 +65,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, run in wl.WORKLOADS:
         if args.only and name not in args.only:
             continue
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         print(f"[benchmarks] {name} ...", file=sys.stderr, flush=True)
         section = run(config, ceilings)
         if name == "dense":
             section.tables.append(wl.sweep_profile(config))
         sections.append(section)
-        print(f"[benchmarks] {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr,
+        print(f"[benchmarks] {name} done in {time.perf_counter() - t0:.1f} s "
+              f"({time.process_time() - c0:.1f} s CPU in this process)", file=sys.stderr,
               flush=True)
     elapsed = time.perf_counter() - started
     out = Path(args.out)
@@ -222,7 +223,7 @@ def _summary_row(section, row) -> list[str]:
     from ._harness import fmt_ratio, fmt_time
 
     limit = row.limit
-    return [section.title.split(":")[0], row.label, fmt_time(row.jax.steady),
+    return [section.short, row.label, fmt_time(row.jax.steady),
             _timing_cell(row.numpy), fmt_ratio(row.speedup(row.numpy)),
             _timing_cell(row.python), fmt_ratio(row.speedup(row.python)),
             f"{100 * limit / row.jax.steady:.3g} %" if limit else "-"]

@@ -296,6 +296,32 @@ def numpy_sweep(agent_scores: np.ndarray, weights: np.ndarray
     return scores, winner, margin, best
 
 
+def numpy_lattice_blocks(divisions: int, block_size: int, dtype: Any = np.float64):
+    """The 3-agent simplex lattice ``(i, j, N - i - j) / N`` in blocks of ``block_size`` rows.
+
+    Lexicographic in ``(i, j)``, the order of ``jaxreasons.simplex_grid``; one block (plus one
+    slab of at most ``N + 1`` rows) in memory at a time. NumPy only.
+    """
+    pending: list[np.ndarray] = []
+    count = 0
+    for i in range(divisions + 1):
+        j = np.arange(divisions - i + 1)
+        slab = np.empty((j.size, 3), dtype=np.float64)
+        slab[:, 0] = i
+        slab[:, 1] = j
+        slab[:, 2] = divisions - i - j
+        pending.append(slab)
+        count += j.size
+        if count >= block_size:
+            joined = np.concatenate(pending)
+            while joined.shape[0] >= block_size:
+                yield (joined[:block_size] / divisions).astype(dtype)
+                joined = joined[block_size:]
+            pending, count = [joined], joined.shape[0]
+    if count:
+        yield (np.concatenate(pending) / divisions).astype(dtype)
+
+
 def numpy_stream_counts(agent_scores: np.ndarray, blocks: Any) -> tuple[np.ndarray, int]:
     """Win counts over an iterable of weight blocks, one block in memory at a time."""
     counts = np.zeros(agent_scores.shape[0], np.int64)

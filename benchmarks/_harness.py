@@ -293,11 +293,14 @@ def fmt_time(seconds: float | None) -> str:
     """Human-readable duration with three significant figures."""
     if seconds is None:
         return "-"
-    if seconds >= 1.0:
-        return f"{seconds:.3g} s"
-    if seconds >= 1e-3:
-        return f"{seconds * 1e3:.3g} ms"
-    return f"{seconds * 1e6:.3g} µs"
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if seconds >= scale * 0.9995 or unit == "µs":
+            value = seconds / scale
+            text = f"{value:.3g}"
+            if "e" in text:
+                text = f"{value:.0f}"
+            return f"{text} {unit}"
+    return f"{seconds:.3g} s"
 
 
 def fmt_ratio(ratio: float | None) -> str:

@@ -76,6 +76,8 @@ class Config:
     stream_points: int = 10**8
     stream_numpy_blocks: int = 8
     cold_reproduce: bool = True
+    cold_floor: bool = True
+    paper_builder: bool = True
 
     @classmethod
     def full(cls, dtype: str = "float32") -> Config:
@@ -85,12 +87,14 @@ class Config:
     def small(cls, dtype: str = "float32") -> Config:
         """Tiny sizes so that the whole harness runs in seconds (no meaningful timings)."""
         return cls(quick=True, dtype=dtype, repeat=2, budget_s=0.05, paper_python_points=40,
-                   dense_sizes=(10**3, 10**4), dense_python_points=3,
-                   planner_candidates=(10, 100), planner_steps=(20,), planner_max_cells=10**4,
+                   dense_sizes=(10**4,), dense_python_points=3,
+                   planner_candidates=(100,), planner_steps=(20,), planner_max_cells=10**4,
                    planner_python_cells=400, planner_target=(100, 20), agents=(3, 5),
                    agents_points=1000, agents_candidates=4, agents_python_points=100,
                    inverse_ladder=((8, 20),), inverse_numpy_divisions=(25,),
-                   stream_points=10**5, stream_numpy_blocks=1, cold_reproduce=False)
+                   stream_points=10**5, stream_numpy_blocks=1, cold_reproduce=False,
+                   cold_floor=False,
+                   paper_builder=False)
 
     @property
     def np_dtype(self) -> Any:
@@ -138,6 +142,7 @@ class Target:
 @dataclasses.dataclass
 class Section:
     key: str
+    short: str
     title: str
     what: str
     rows: list[Row] = dataclasses.field(default_factory=list)
@@ -160,12 +165,15 @@ def _block(value: Any) -> Any:
 
 
 def _timed_call(call: Callable[[], Any], config: Config, repeat: int | None = None) -> Timing:
-    """Time a Python-level engine call (not one jitted function): compile = first call - steady."""
+    """Time a Python-level engine call (not one jitted function).
+
+    The first call compiles and doubles as the warm-up; compile = first call - steady.
+    """
     start = time.perf_counter()
     _block(call())
     first = time.perf_counter() - start
     steady, median, count = repeat_timer(lambda: _block(call()), repeat=repeat or config.repeat,
-                                         warmup=1, budget_s=config.budget_s)
+                                         warmup=0, budget_s=config.budget_s)
     return Timing(steady=steady, median=median, compile=max(first - steady, 0.0), repeat=count)
 
 
@@ -200,28 +208,42 @@ def _assert_winners(what: str, engine_winner: Any, engine_margin: Any, baseline_
 # ---------------------------------------------------------------------------------------------
 
 
+_PAPER_CACHE: dict[tuple[str, bool], tuple[Any, str]] = {}
+
+
 def paper_scenario(config: Config) -> tuple[Any, str]:
-    """The paper's four candidates: the overtaking builder's scenario, else the example file."""
+    """The paper's four candidates: the overtaking builder's scenario, else the example file.
+
+    ``--quick`` uses the example file (the builder compiles its generators, ~20 s cold).
+    Built once per run and dtype.
+    """
+    key = (config.dtype, config.paper_builder)
+    if key in _PAPER_CACHE:
+        return _PAPER_CACHE[key]
     from jaxreasons._evaluate import scenario_with_dtype
 
-    source = None
     scenario = None
-    try:
-        from jaxreasons.scenarios import overtaking  # type: ignore[attr-defined]
+    if config.paper_builder:
+        try:
+            from jaxreasons.scenarios import overtaking  # type: ignore[attr-defined]
 
-        scenario = overtaking("paper").scenario
-        source = "`jaxreasons.scenarios.overtaking('paper').scenario`"
-    except ImportError:
+            scenario = overtaking("paper").scenario
+            source = "`jaxreasons.scenarios.overtaking('paper').scenario`"
+        except ImportError:
+            source = "`jaxreasons/data/example.json` (the overtaking builder was not importable)"
+    else:
+        source = "`jaxreasons/data/example.json` (--quick)"
+    if scenario is None:
         from jaxreasons.io import load_scenario
 
-        path = Path(__file__).resolve().parent.parent / "jaxreasons" / "data" / "example.json"
+        path = REPO_ROOT / "jaxreasons" / "data" / "example.json"
         if not path.exists():
             import jaxreasons
 
             path = Path(jaxreasons.__file__).parent / "data" / "example.json"
         scenario = load_scenario(path)
-        source = "`jaxreasons/data/example.json` (the overtaking builder was not importable)"
-    return scenario_with_dtype(scenario, _jnp_dtype(config)), source
+    _PAPER_CACHE[key] = (scenario_with_dtype(scenario, _jnp_dtype(config)), source)
+    return _PAPER_CACHE[key]
 
 
 def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed: int = 0):
@@ -229,8 +251,9 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
 
     Each candidate drives at 4-9 m/s and swerves by 0-4 m to the left (across the divider at
     y = 0) for 1.5-4 s at a random time, with the heading of its path; the cyclist rides at
-    1.39 m/s, 8 m ahead, 2.5 m right of the divider. Counters start at t_elapsed = 1 s,
-    t_follow = 2 s. Built with the dataclasses directly (no per-candidate Python checks).
+    1.39 m/s, 8 m ahead, 2.5 m right of the divider. Counters start at t_elapsed = 6 s,
+    t_follow = 4 s (as after a following phase), so both time thresholds are crossed.
+    Built with the dataclasses directly (no per-candidate Python checks).
     """
     import jax.numpy as jnp
 
@@ -259,7 +282,7 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
         candidates=Candidates(arr(x), arr(y), arr(heading), arr(4.5), arr(2.0),
                               tuple(f"c{k}" for k in range(num_candidates))),
         entities=Entities(arr(cx[None]), arr(cy[None]), ("cyclist",)),
-        initial=Initial(arr(1.0), arr(2.0)), params=Params.default(dtype),
+        initial=Initial(arr(6.0), arr(4.0)), params=Params.default(dtype),
         weights=arr(np.full(3, 1.0 / 3.0)), cyclist=0, agents=PAPER_AGENTS)
 
 
@@ -305,7 +328,7 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     grid = simplex_grid(3, 50, dtype=dtype)
     W, K, T = grid.shape[0], len(scenario.candidate_names), scenario.num_steps
     section = Section(
-        "paper", "Paper sweep (end to end: reasons + sweep)",
+        "paper", "paper sweep", "Paper sweep (end to end: reasons + sweep)",
         f"The paper's weight sweep: {K} candidates x {T} steps, the 0.02 simplex grid "
         f"({W:,} points). Engine: `agent_scores` then `sweep` (scores, winner, margin, best, "
         f"B), timed as one call. Scenario: {source}.")
@@ -332,8 +355,8 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     jax_t = _timed_call(engine, config)
     numpy_t = time_python(lambda: base.numpy_end_to_end(arrays, grid_np), repeat=config.repeat,
                           budget_s=config.budget_s)
-    py_t = time_python(lambda: base.python_sweep(scene, sub), repeat=2 if not config.quick else 1,
-                       warmup=0, scale=W / points)
+    py_t = time_python(lambda: base.python_sweep(scene, sub), repeat=1, warmup=0,
+                       scale=W / points)
     scores_t = time_jax(lambda s: agent_scores(s), scenario, repeat=config.repeat,
                         budget_s=config.budget_s)
     result_scores = agent_scores(scenario)
@@ -375,13 +398,17 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
 
 
 def _numpy_target(name: str, rows: list[Row], factor: float = 1.0) -> Target:
-    ratios = [r.speedup(r.numpy) for r in rows if r.numpy is not None]
-    worst = min(ratios) if ratios else None
-    worst_row = rows[ratios.index(worst)].label if ratios else "-"
-    met = worst is not None and worst >= factor
     goal = (f"{name}: >= NumPy baseline speed at every size" if factor == 1.0 else
             f"{name}: >= {factor:g}x the NumPy baseline")
-    return Target(goal, f"worst {fmt_ratio(worst)} ({worst_row})", met)
+    timed = [r for r in rows if r.numpy is not None]
+    if not timed:
+        return Target(goal, "no size with a comparable NumPy time", None)
+    ratios = [r.speedup(r.numpy) for r in timed]
+    worst = min(ratios)
+    best = max(ratios)
+    worst_row = timed[ratios.index(worst)].label
+    return Target(goal, f"worst {fmt_ratio(worst)} ({worst_row}), best {fmt_ratio(best)}",
+                  worst >= factor)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -390,8 +417,6 @@ def _numpy_target(name: str, rows: list[Row], factor: float = 1.0) -> Target:
 
 
 def dense_maps(config: Config, ceilings: Ceilings) -> Section:
-    import jax.numpy as jnp
-
     from jaxreasons._evaluate import agent_scores
     from jaxreasons._simplex import dirichlet_samples
     from jaxreasons._sweep import sweep
@@ -404,7 +429,7 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
     scene = base.PythonScene(arrays)
     S_np = np.asarray(S)
     section = Section(
-        "dense", "Dense weight maps",
+        "dense", "dense map", "Dense weight maps",
         f"`sweep` of the paper's {K} candidates (agent scores fixed, from {source}) at W "
         "uniform Dirichlet weight points: balanced scores (W, K), winner, margin, best and B. "
         "NumPy: `B(w) * (w @ S.T)`, argmax and a partition for the margin. Authors' loop: "
@@ -463,6 +488,39 @@ def _sweep_why(row: Row) -> str:
             "profile below for where the time goes")
 
 
+def _balance_unrolled(w):
+    """$B$ of eq. (6), uniform $w^*$, with the agent axis unrolled (no size-n reductions)."""
+    import jax.numpy as jnp
+
+    n = w.shape[-1]
+    ws = 1.0 / n
+    cols = [w[:, i] for i in range(n)]
+    sq = sum((c - ws) ** 2 for c in cols)
+    smallest = cols[0]
+    for c in cols[1:]:
+        smallest = jnp.minimum(smallest, c)
+    return (1.0 - jnp.sqrt(sq / n) / math.sqrt(n * ws * ws)) * (smallest / ws)
+
+
+def _sweep_unrolled(S, w):
+    """What-if sweep kernel: the engine's outputs with the n and K axes unrolled."""
+    import jax.numpy as jnp
+
+    K, n = S.shape
+    b = _balance_unrolled(w)
+    cols = [b * sum(w[:, i] * S[k, i] for i in range(n)) for k in range(K)]
+    best = cols[0]
+    second = jnp.full_like(best, -jnp.inf)
+    winner = jnp.zeros(best.shape, jnp.int32)
+    for k in range(1, K):
+        c = cols[k]
+        better = c > best
+        second = jnp.where(better, best, jnp.maximum(second, c))
+        winner = jnp.where(better, k, winner)
+        best = jnp.maximum(best, c)
+    return jnp.stack(cols, axis=1), winner, best - second, best, b
+
+
 def sweep_profile(config: Config) -> str:
     """Where a 1e6-point sweep spends its time: pieces of the kernel, jitted separately."""
     import jax
@@ -489,13 +547,24 @@ def sweep_profile(config: Config) -> str:
     add("the same sum written as `w[:, 0:1] * S[:, 0] + ...` (unrolled over n)",
         lambda w, s: sum(w[:, i:i + 1] * s[:, i] for i in range(s.shape[1])), w, S)
     add("`balance(w)`", lambda w: balance(w), w)
+    add("`balance(w)` written with the n columns unrolled", _balance_unrolled, w)
     add("`lax.top_k(scores, 2)`", lambda x: jax.lax.top_k(x, 2)[0], w @ S.T)
     add("`argmax(scores, -1)`", lambda x: jnp.argmax(x, axis=-1), w @ S.T)
+    what_if = time_jax(_sweep_unrolled, S, w, repeat=config.repeat, budget_s=config.budget_s)
+    rows.append(["what-if: scores, winner, margin, best, B with n and K unrolled "
+                 "(benchmarks' own kernel, one jit)", fmt_time(what_if.steady),
+                 fmt_time(what_if.compile)])
     t = _timed_call(lambda: sweep(S, w), config)
     rows.append(["`sweep(S, w)` (whole call)", fmt_time(t.steady), fmt_time(t.compile)])
+    engine = sweep(S, w)
+    scores, _, margin, best, b = jax.jit(_sweep_unrolled)(S, w)
+    diff = max(_assert_close("what-if sweep scores", engine.scores, scores, config.atol),
+               _assert_close("what-if sweep margins", engine.margin, margin, config.atol),
+               _assert_close("what-if sweep balance", engine.balance, b, config.atol))
     from ._harness import markdown_table
 
-    return (f"Sweep profile at W = {fmt_count(W)}, K = 4, n = 3 (each piece jitted alone):\n\n"
+    return (f"Sweep profile at W = {fmt_count(W)}, K = 4, n = 3 (each piece jitted alone; the "
+            f"what-if kernel agrees with `sweep` to {diff:.2g}):\n\n"
             + markdown_table(["piece", "steady", "compile"], rows))
 
 
@@ -505,12 +574,10 @@ def sweep_profile(config: Config) -> str:
 
 
 def planner_scale(config: Config, ceilings: Ceilings) -> Section:
-    import jax.numpy as jnp
-
     from jaxreasons._evaluate import agent_scores
 
     section = Section(
-        "planner", "Planner scale: the reason kernels",
+        "planner", "reason kernels", "Planner scale: the reason kernels",
         "`agent_scores` (geometry d_veh and d_vc, all three reasons with their counters, "
         "uniform mean; (K, 3) out) on K synthetic overtaking candidates of T steps "
         "(`synthetic_scenario`). NumPy: geometry vectorised over (K, T), a loop over T for "
@@ -571,7 +638,7 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
     else:
         section.targets.append(Target(goal, "not run at this size (--quick)", None))
     section.targets.append(_numpy_target("reason kernels at planner scale", section.rows, 3.0))
-    section.tables.append(kernel_profile(config, ceilings))
+    section.tables.append(kernel_profile(config, ceilings, hit[0].jax if hit else None))
     return section
 
 
@@ -611,10 +678,13 @@ def _lane_margin_unrolled(x, y, heading, length, width, divider):
     return best
 
 
-def kernel_profile(config: Config, ceilings: Ceilings) -> str:
-    """Where the planner-scale target spends its time: geometry, each reason, the whole call."""
+def kernel_profile(config: Config, ceilings: Ceilings, whole: Timing | None = None) -> str:
+    """Where the planner-scale target spends its time: geometry, each reason, the whole call.
+
+    ``whole`` is the row's own timing of ``agent_scores`` at this size, if there is one.
+    ``--quick`` profiles one reason only (the stateful cyclist reason).
+    """
     import jax
-    import jax.numpy as jnp
 
     from jaxreasons._evaluate import _context, agent_scores, per_step_values, step_inputs
     from jaxreasons._geometry import distance, lane_margin
@@ -632,8 +702,13 @@ def kernel_profile(config: Config, ceilings: Ceilings) -> str:
         rows.append([name, fmt_time(t.steady), fmt_time(t.compile)])
         return t
 
-    add("`agent_scores` (whole call)", lambda s: agent_scores(s), scenario)
-    add("`per_step_values` (K, 3, T)", lambda s: per_step_values(s), scenario)
+    if whole is not None:
+        rows.append(["`agent_scores` (whole call, from the table above)",
+                     fmt_time(whole.steady), fmt_time(whole.compile)])
+    else:
+        add("`agent_scores` (whole call)", lambda s: agent_scores(s), scenario)
+    if not config.quick:
+        add("`per_step_values` (K, 3, T)", lambda s: per_step_values(s), scenario)
     add("`step_inputs` (geometry: d_veh, d_vc, stacked inputs)", step_inputs, scenario)
     add("`lane_margin` (d_veh alone)",
         lambda s: lane_margin(s.candidates.x, s.candidates.y, s.candidates.heading,
@@ -644,7 +719,7 @@ def kernel_profile(config: Config, ceilings: Ceilings) -> str:
                            s.entities.y[0][None]), scenario)
     inputs = jax.jit(step_inputs)(scenario)
     ctx = _context(scenario, None, None)
-    for agent in PAPER_AGENTS:
+    for agent in PAPER_AGENTS if not config.quick else PAPER_AGENTS[2:]:
         reason = agent.reasons[0]
         add(f"reason `{reason.name}` from precomputed inputs (vmap over K"
             + (", lax.scan over T)" if reason.init is not None else ")"),
@@ -681,7 +756,7 @@ def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
     dtype = _jnp_dtype(config)
     K, W = config.agents_candidates, config.agents_points
     section = Section(
-        "agents", "Number of agents n = 3..10 on the sweep",
+        "agents", "agents", "Number of agents n = 3..10 on the sweep",
         f"`sweep` of a seeded random (K = {K}, n) agent-score matrix at W = {fmt_count(W)} "
         "uniform Dirichlet points in n dimensions. The authors' loop here is the per-point "
         "loop over the given matrix (no reasons to re-evaluate for synthetic agents), which "
@@ -731,117 +806,136 @@ def _lattice64(divisions: int) -> np.ndarray:
 
 def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
     section = Section(
-        "inverse", "Inverse queries: time to a region at IoU >= 0.98",
+        "inverse", "inverse", "Inverse queries: time to a region at IoU >= 0.98",
         "`consistent_region(S, observed)` for each candidate of the paper scenario that wins "
-        "somewhere (n = 3, no threshold, so the exact region is a polytope): the gradient "
-        "search's region (convex hull of its verified points) against the exact polytope, "
-        "by IoU. The ladder raises (starts, Adam steps) until IoU >= 0.98; the time reported "
-        "is the first rung that reaches it. NumPy baseline: classify a simplex lattice "
-        "with the vectorised sweep and take the convex hull of the winning points, on finer "
-        "lattices until IoU >= 0.98. Authors' loop: their 0.02-grid per-point sweep, "
-        "its winning points' hull.")
+        "somewhere (n = 3, no threshold, so the exact region is a convex polytope): the "
+        "gradient search's region (convex hull of its verified points) against the exact "
+        "polytope, by IoU. The ladder raises (Dirichlet starts, Adam steps; the default "
+        "30-division lattice of extra starts is kept) until IoU >= 0.98; the time is that of "
+        "the first rung reaching it. NumPy baseline: classify a simplex lattice with the "
+        "vectorised sweep and take the convex hull of the winning points, on finer lattices "
+        "until IoU >= 0.98. Authors' loop: their 0.02-grid per-point sweep and its winning "
+        "points' hull. *exact* is the engine's own exact polytope (`Problem.exact_polytope`), "
+        "the oracle.")
     if importlib.util.find_spec("jaxreasons._inverse") is None:
         section.notes.append("Not run: `jaxreasons._inverse` does not exist in this checkout.")
         section.targets.append(Target("inverse: >= NumPy baseline speed", "module missing",
                                       None))
         return section
-    import jax.numpy as jnp
-
     from jaxreasons import _inverse_geometry as geo
     from jaxreasons._evaluate import agent_scores
     from jaxreasons._inverse import consistent_region
-    from jaxreasons._simplex import simplex_grid
 
-    scenario, source = paper_scenario(config)
+    from ._harness import markdown_table
+
+    import jax
+
+    scenario, _ = paper_scenario(config)
     S = np.asarray(agent_scores(scenario), dtype=np.float64)
     K = S.shape[0]
-    arrays = base.scenario_arrays(scenario)
-    scene = base.PythonScene(arrays)
-    exact_cache: dict[int, Any] = {}
+    scene = base.PythonScene(base.scenario_arrays(scenario))
+    # consistent_region(dtype=float32) fails to trace while jax_enable_x64 is on (the test
+    # suite's setting): its Adam state comes out float64. Use the default dtype there.
+    inverse_dtype = (None if config.dtype == "float32" and jax.config.jax_enable_x64
+                     else config.dtype)
+    # The authors' loop, once: its time on a subset of the 0.02 grid, scaled to the grid.
+    grid = _lattice64(50)
+    points = min(config.paper_python_points, len(grid))
+    start = time.perf_counter()
+    _, py_winner = base.python_sweep(scene, grid[:points].tolist())
+    py_time = (time.perf_counter() - start) * len(grid) / points
+    _, grid_winner, grid_margin, _ = base.numpy_sweep(S, grid)
+    _assert_winners("inverse, loop vs NumPy winners on the 0.02 grid", grid_winner[:points],
+                    grid_margin[:points], py_winner)
+    py_t = Timing(py_time, py_time, None, 1, None if points == len(grid) else points / len(grid))
     rows_table = []
+    repeat = min(config.repeat, 3)
     for observed in range(K):
-        starts0, steps0 = config.inverse_ladder[0]
-        region = consistent_region(S, observed, num_starts=starts0, steps=steps0, lattice=0,
-                                   resolution=20, dtype=config.dtype)
-        if region.exact_vertices is None or not region.exact_area:
-            rows_table.append([scenario.candidate_names[observed], "never wins", "-", "-",
-                               "-"])
+        name = scenario.candidate_names[observed]
+        first_starts, first_steps = config.inverse_ladder[0]
+        probe = consistent_region(S, observed, num_starts=first_starts, steps=first_steps,
+                                  resolution=20, dtype=inverse_dtype)
+        exact = probe.exact_vertices
+        if exact is None or not probe.exact_area:
+            rows_table.append([name, "never wins (empty exact region)", "-", "-", "-", "-"])
             continue
-        exact = region.exact_vertices
-        exact_cache[observed] = exact
+        exact_t = time_python(lambda p=probe.problem: p.exact_polytope(), repeat=repeat,
+                              budget_s=config.budget_s)
         # Engine ladder.
         reached = None
-        ladder_rows = []
+        ladder: list[tuple[int, int, float, Timing]] = []
         for starts, steps in config.inverse_ladder:
-            call = (lambda starts=starts, steps=steps: consistent_region(
-                S, observed, num_starts=starts, steps=steps, lattice=0,
-                resolution=20, dtype=config.dtype))
-            start = time.perf_counter()
+            def call(starts=starts, steps=steps, observed=observed):
+                return consistent_region(S, observed, num_starts=starts, steps=steps,
+                                         resolution=20, dtype=inverse_dtype)
+
+            t0 = time.perf_counter()
             out = call()
-            first = time.perf_counter() - start
-            steady, median, count = repeat_timer(call, repeat=min(config.repeat, 3), warmup=0,
+            first = time.perf_counter() - t0
+            steady, median, count = repeat_timer(call, repeat=repeat, warmup=0,
                                                  budget_s=config.budget_s)
             iou = out.iou if out.iou is not None else 0.0
-            ladder_rows.append((starts, steps, iou, Timing(steady, median,
-                                                           max(first - steady, 0.0), count)))
+            ladder.append((starts, steps, iou,
+                           Timing(steady, median, max(first - steady, 0.0), count)))
             if iou >= 0.98:
-                reached = ladder_rows[-1]
+                reached = ladder[-1]
                 break
+        engine = reached or ladder[-1]
         # NumPy lattice baseline.
-        np_reached = None
+        np_result = None
         for divisions in config.inverse_numpy_divisions:
             lattice = _lattice64(divisions)
 
-            def numpy_region(lattice=lattice):
+            def numpy_region(lattice=lattice, observed=observed):
                 _, winner, margin, _ = base.numpy_sweep(S, lattice)
                 inside = lattice[(winner == observed) & (margin > 0)]
                 return geo.convex_hull3(inside) if len(inside) >= 3 else np.zeros((0, 3))
 
             hull = numpy_region()
             iou = geo.polygon_iou3(hull, exact) if len(hull) else 0.0
-            t = time_python(numpy_region, repeat=min(config.repeat, 3),
-                            budget_s=config.budget_s)
-            np_reached = (divisions, iou, t)
+            t = time_python(numpy_region, repeat=repeat, budget_s=config.budget_s)
+            np_result = (divisions, iou, t)
             if iou >= 0.98:
                 break
-        # Authors' 0.02 grid loop (their way of seeing which weights make a candidate win).
-        grid = _lattice64(50)
-        points = min(config.paper_python_points, len(grid))
-        _, py_winner = base.python_sweep(scene, grid[:points].tolist())
-        start = time.perf_counter()
-        base.python_sweep(scene, grid[:points].tolist())
-        py_time = (time.perf_counter() - start) * len(grid) / points
-        _, np_winner, np_margin, _ = base.numpy_sweep(S, grid)
-        inside = grid[(np_winner == observed) & (np_margin > 0)]
+        inside = grid[(grid_winner == observed) & (grid_margin > 0)]
         py_iou = geo.polygon_iou3(geo.convex_hull3(inside), exact) if len(inside) >= 3 else 0.0
-        name = scenario.candidate_names[observed]
-        last = ladder_rows[-1]
-        engine = reached or last
         rows_table.append([
-            name, f"{engine[2]:.4f} ({engine[0]} starts x {engine[1]} steps)",
-            fmt_time(engine[3].steady) + ("" if reached else " (IoU 0.98 not reached)"),
-            f"{np_reached[1]:.4f} (lattice {np_reached[0]}): {fmt_time(np_reached[2].steady)}",
-            f"{py_iou:.4f}: {fmt_time(py_time)}"])
-        py_t = Timing(py_time, py_time, None, 1,
-                      None if points == len(grid) else points / len(grid))
-        section.rows.append(Row(f"{name} region", observed, engine[3], np_reached[2], py_t,
-                                None, None,
-                                {"engine IoU": f"{engine[2]:.4f}",
-                                 "NumPy IoU": f"{np_reached[1]:.4f}",
-                                 "loop IoU": f"{py_iou:.4f}"}))
+            name, f"{probe.exact_area:.4f}",
+            f"{engine[2]:.4f} ({engine[0]} starts x {engine[1]} steps): "
+            + fmt_time(engine[3].steady) + ("" if reached else ", IoU 0.98 not reached"),
+            f"{np_result[1]:.4f} (lattice {np_result[0]}): {fmt_time(np_result[2].steady)}"
+            + ("" if np_result[1] >= 0.98 else ", IoU 0.98 not reached"),
+            f"{py_iou:.4f}: {fmt_time(py_time)}", fmt_time(exact_t.steady)])
+        numpy_reached = np_result[1] >= 0.98
+        section.rows.append(Row(
+            f"{name} region", observed, engine[3], np_result[2] if numpy_reached else None,
+            py_t, None, exact_t,
+            {"engine IoU": f"{engine[2]:.4f}" + ("" if reached else " (< 0.98)"),
+             "NumPy IoU": f"{np_result[1]:.4f} at lattice {np_result[0]}"
+             + ("" if numpy_reached else f" (< 0.98; {fmt_time(np_result[2].steady)})"),
+             "loop IoU": f"{py_iou:.4f}"}))
     section.extra_columns = ("engine IoU", "NumPy IoU", "loop IoU")
-    from ._harness import markdown_table
-
     section.tables.append(markdown_table(
-        ["observed", "engine IoU (settings)", "engine time", "NumPy lattice IoU: time",
-         "authors' 0.02 grid IoU: time"], rows_table))
-    section.notes.append(
+        ["observed", "exact area (fraction of simplex)", "engine IoU (settings): time",
+         "NumPy lattice IoU: time", "authors' 0.02 grid IoU: time", "exact polytope"],
+        rows_table))
+    section.notes += [
         "The engine's `consistent_region` also classifies a raster (resolution 20 here, the "
-        "smallest useful) and computes the exact polytope; both are in its time. "
-        "The NumPy lattice hull is the strongest simple competitor for n = 3 and linear "
-        "scores; the engine's search is built for thresholds and n > 3, where no lattice "
-        "or polytope shortcut exists.")
-    section.targets.append(_numpy_target("inverse queries", section.rows))
+        "smallest useful; the default is 200) and computes the exact polytope; both are in "
+        "its time. For n = 3 and scores linear in w the lattice hull and the exact polytope "
+        "are the strongest competitors; the gradient search is built for thresholds, several "
+        "scenes and n > 3, where neither shortcut exists. The authors' loop time is for "
+        f"{points:,} of the 1,326 grid points scaled linearly; its winners are checked "
+        "against the NumPy sweep's.",
+        "Here the *bare kernel* column is the exact polytope's time (the oracle, possible "
+        "only for n = 3 without thresholds), and *NumPy* is left empty where its lattice "
+        "ladder never reached IoU 0.98 (its best IoU and time are in the NumPy IoU column)."]
+    compared = [r for r in section.rows if r.numpy is not None]
+    target = _numpy_target("inverse queries (time to IoU >= 0.98)", compared)
+    if len(compared) < len(section.rows):
+        target.measured += (f"; NumPy's lattice never reached IoU 0.98 for "
+                            f"{len(section.rows) - len(compared)} of {len(section.rows)} regions")
+    section.targets.append(target)
     return section
 
 
@@ -867,41 +961,38 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     W = (N + 1) * (N + 2) // 2
     block = 1 << 20
     section = Section(
-        "stream", "Streaming W = 1e8: peak memory",
+        "stream", "streamed 1e8", "Streaming W = 1e8: peak memory",
         f"`sweep_summary` (win counts) over the {W:,}-point lattice (`simplex_grid_blocks(3, "
         f"{N})`, blocks of {block:,} rows) of the paper's 4 candidates, in a fresh process; "
-        "peak RSS from `resource.getrusage` in that process. The NumPy baseline streams the "
-        f"same blocks through the vectorised sweep (first {config.stream_numpy_blocks} "
-        "block(s), time scaled linearly to all).")
+        "peak RSS from `resource.getrusage` in that process. The NumPy baseline generates the "
+        "same lattice blocks in NumPy and streams them through the vectorised sweep and "
+        f"`bincount`, in its own process (first {config.stream_numpy_blocks} block(s), time "
+        "scaled linearly to all).")
     setup = (
         "import time, numpy as np\n"
         + ("import jax; jax.config.update('jax_enable_x64', True)\n"
            if config.dtype == "float64" else "")
         + f"S = np.array({S.tolist()!r})\n")
     engine_code = setup + (
+        "import resource\n"
         "import jax, jax.numpy as jnp\n"
         "from jaxreasons._sweep import sweep_summary\n"
-        "from jaxreasons._simplex import simplex_grid_blocks\n"
+        "from jaxreasons._simplex import simplex_grid, simplex_grid_blocks\n"
         f"S = jnp.asarray(S, '{config.dtype}')\n"
+        f"sweep_summary(S, iter([simplex_grid(3, 10, dtype='{config.dtype}')]))\n"
+        "print('FLOOR_KIB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
         f"blocks = simplex_grid_blocks(3, {N}, block_size={block}, dtype=np.{config.dtype})\n"
         "t0 = time.perf_counter()\n"
         "summary = sweep_summary(S, blocks)\n"
         "print('RESULT', time.perf_counter() - t0, summary.total, "
         "' '.join(map(str, summary.counts.tolist())), summary.ties)\n")
-    floor_code = setup + (
-        "import jax, jax.numpy as jnp\n"
-        "from jaxreasons._sweep import sweep_summary\n"
-        "from jaxreasons._simplex import simplex_grid\n"
-        f"S = jnp.asarray(S, '{config.dtype}')\n"
-        f"summary = sweep_summary(S, simplex_grid(3, 10, dtype='{config.dtype}'))\n")
     numpy_code = setup + (
         "import itertools, sys\n"
         f"sys.path.insert(0, {str(REPO_ROOT)!r})\n"
-        "from benchmarks._baselines import numpy_stream_counts\n"
-        "from jaxreasons._simplex import simplex_grid_blocks\n"
+        "from benchmarks._baselines import numpy_lattice_blocks, numpy_stream_counts\n"
         f"S = S.astype('{config.dtype}')\n"
-        f"blocks = itertools.islice(simplex_grid_blocks(3, {N}, block_size={block}, "
-        f"dtype=np.{config.dtype}), {config.stream_numpy_blocks})\n"
+        f"blocks = itertools.islice(numpy_lattice_blocks({N}, {block}, "
+        f"np.{config.dtype}), {config.stream_numpy_blocks})\n"
         "t0 = time.perf_counter()\n"
         "counts, total = numpy_stream_counts(S, blocks)\n"
         "print('RESULT', time.perf_counter() - t0, total, "
@@ -909,28 +1000,33 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     peak, wall, out = peak_rss_of(engine_code, cwd=str(REPO_ROOT), env=env)
-    fields = [line for line in out.splitlines() if line.startswith("RESULT")][0].split()
+    lines = out.splitlines()
+    floor_peak = 1024.0 * int([x for x in lines if x.startswith("FLOOR_KIB")][0].split()[1])
+    fields = [x for x in lines if x.startswith("RESULT")][0].split()
     engine_s, total = float(fields[1]), int(fields[2])
     counts = np.array(fields[3:3 + S.shape[0]], dtype=np.int64)
     ties = int(fields[3 + S.shape[0]])
     if total != W:
         raise AssertionError(f"streamed sweep counted {total} points, expected {W}")
-    floor_peak, _, _ = peak_rss_of(floor_code, cwd=str(REPO_ROOT), env=env)
     np_peak, _, np_out = peak_rss_of(numpy_code, cwd=str(REPO_ROOT), env=env)
-    np_fields = [line for line in np_out.splitlines() if line.startswith("RESULT")][0].split()
+    np_fields = [x for x in np_out.splitlines() if x.startswith("RESULT")][0].split()
     np_s, np_total = float(np_fields[1]), int(np_fields[2])
     np_counts = np.array(np_fields[3:3 + S.shape[0]], dtype=np.int64)
     np_scaled = np_s * W / np_total
-    # Agreement: the first blocks' NumPy counts against the engine's counts on those blocks.
+    # Agreement: the engine's counts on the same first blocks against the NumPy process's.
     from jaxreasons._simplex import simplex_grid_blocks
     from jaxreasons._sweep import sweep_summary
 
     first = list(itertools.islice(simplex_grid_blocks(3, N, block_size=block,
                                                       dtype=config.np_dtype),
                                   config.stream_numpy_blocks))
+    mine = list(itertools.islice(base.numpy_lattice_blocks(N, block, config.np_dtype),
+                                 config.stream_numpy_blocks))
+    for a, b in zip(first, mine, strict=True):
+        _assert_close("streamed lattice blocks", a, b, 0.0)
     check = sweep_summary(S.astype(config.np_dtype), iter(first))
-    clear = int(np.abs(check.counts - np_counts).sum()) - check.ties
-    if clear > max(10, np_total * 1e-5):
+    off = int(np.abs(check.counts - np_counts).sum()) - check.ties
+    if off > max(10, np_total * 1e-5):
         raise AssertionError(f"streamed counts differ: engine {check.counts.tolist()} "
                              f"(+{check.ties} ties) vs NumPy {np_counts.tolist()}")
     itemsize = np.dtype(config.dtype).itemsize
@@ -940,10 +1036,10 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
         Timing(np_scaled, np_scaled, None, 1, np_total / W), None,
         ceilings.move_time(moved), None,
         {"peak RSS (engine process)": fmt_bytes(peak),
-         "RSS of the process after a tiny sweep": fmt_bytes(floor_peak),
+         "RSS after imports and a tiny sweep": fmt_bytes(floor_peak),
          "peak RSS (NumPy process)": fmt_bytes(np_peak),
          "points/s (engine)": f"{W / engine_s:.3g}"}))
-    section.extra_columns = ("peak RSS (engine process)", "RSS of the process after a tiny sweep",
+    section.extra_columns = ("peak RSS (engine process)", "RSS after imports and a tiny sweep",
                              "peak RSS (NumPy process)", "points/s (engine)")
     section.notes += [
         f"Engine wall time includes generating the lattice blocks (NumPy, in the engine's "
@@ -989,7 +1085,7 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
         args = ["evaluate", str(example)]
         shown = "jaxreasons evaluate jaxreasons/data/example.json"
     section = Section(
-        "cold", "Cold start of the main-job command",
+        "cold", "cold start", "Cold start of the main-job command",
         f"`{shown}` in a fresh process, end to end (interpreter start, imports, JAX "
         "compilation, work, output). Limit: a fresh process that only imports JAX and runs one "
         "trivial jitted op.")
@@ -998,15 +1094,17 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     try:
         wall, _ = run_command(_cli_argv() + args, cwd=tmp, env=env, timeout=600)
-        floor, _ = run_command(
-            [sys.executable, "-c",
-             "import jax, jax.numpy as jnp; jax.jit(lambda x: x + 1)(jnp.zeros(3))"
-             ".block_until_ready()"], cwd=tmp, env=env)
+        floor = None
+        if config.cold_floor:
+            floor, _ = run_command(
+                [sys.executable, "-c",
+                 "import jax, jax.numpy as jnp; jax.jit(lambda x: x + 1)(jnp.zeros(3))"
+                 ".block_until_ready()"], cwd=tmp, env=env)
         bare_python, _ = run_command([sys.executable, "-c", "pass"], cwd=tmp, env=env)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     section.rows.append(Row(shown, 1, Timing(wall, wall, None, 1), None, None, None,
-                            Timing(floor, floor, None, 1),
+                            None if floor is None else Timing(floor, floor, None, 1),
                             {"python -c pass": fmt_time(bare_python)}))
     section.extra_columns = ("python -c pass",)
     if not has_reproduce:

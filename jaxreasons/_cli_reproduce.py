@@ -29,6 +29,8 @@ def register(subparsers) -> None:
                    "replaced)")
     p.add_argument("--divisions", type=int, default=300, metavar="N",
                    help="weight lattice resolution, spacing 1/N (default 300: 45,451 points)")
+    p.add_argument("--dpi", type=int, default=300, help="resolution of the PNG figures "
+                   "(default 300)")
     p.add_argument("--no-figures", action="store_true", help="write only the report files")
     p.set_defaults(func=run)
 
@@ -44,11 +46,13 @@ def run(args: argparse.Namespace) -> int:
                          f"{out} is not empty")
     if args.divisions < 2:
         raise InputError("--divisions", "an integer >= 2", str(args.divisions))
+    if args.dpi < 10:
+        raise InputError("--dpi", "an integer >= 10", str(args.dpi))
     start = time.perf_counter()
     from ._reproduce import reproduce, write_report
 
     rep = reproduce(args.preset, divisions=args.divisions)
-    written = write_report(rep, out, figures=not args.no_figures)
+    written = write_report(rep, out, figures=not args.no_figures, dpi=args.dpi)
     print(rep.summary_text())
     print()
     print(f"wrote {len(written)} files to {out}/ in {time.perf_counter() - start:.1f} s: "

@@ -189,31 +189,11 @@ def timeline_figure(case, evaluation):
 
 
 # ---------------------------------------------------------------------------- ternary helpers
-def _ternary_axes(ax, labels: tuple[str, str, str], grid_step: float = 0.2) -> None:
-    from ._simplex import TRIANGLE_VERTICES as V
+def _ternary_axes(ax, labels: tuple[str, str, str]) -> None:
+    """The triangle frame, ticks every 0.2 and agent names (the shared ternary toolkit)."""
+    from ._ternary import ternary_axes
 
-    ax.set_aspect("equal")
-    ax.axis("off")
-    tri = np.vstack([V, V[:1]])
-    ax.plot(tri[:, 0], tri[:, 1], color="black", lw=0.8, zorder=10)
-    ticks = np.arange(grid_step, 1.0 - 1e-9, grid_step)
-    for i in range(3):
-        j, k = (i + 1) % 3, (i + 2) % 3
-        for v in ticks:
-            # line w_i = v: from the edge (i, j) to the edge (i, k)
-            a = v * V[i] + (1 - v) * V[j]
-            b = v * V[i] + (1 - v) * V[k]
-            ax.plot([a[0], b[0]], [a[1], b[1]], color="white", lw=0.35, alpha=0.6, zorder=8)
-    offsets = [(-0.03, -0.05, "right", "top"), (0.03, -0.05, "left", "top"),
-               (0.0, 0.04, "center", "bottom")]
-    for (dx, dy, ha, va), v, lab in zip(offsets, V, labels, strict=True):
-        ax.text(v[0] + dx, v[1] + dy, lab, ha=ha, va=va, fontsize=7)
-    for v in ticks:  # tick labels along the bottom edge: driver weight
-        p = (1 - v) * V[0] + v * V[1]
-        ax.text(p[0], p[1] - 0.025, f"{v:.1f}", ha="center", va="top", fontsize=5.5,
-                color="#444444")
-    ax.set_xlim(-0.12, 1.12)
-    ax.set_ylim(-0.12, V[2, 1] + 0.1)
+    ternary_axes(ax, labels, ticks=5, grid=True, fontsize=7.0)
 
 
 def _agent_labels(names) -> tuple[str, str, str]:
@@ -230,6 +210,7 @@ def balance_figure(divisions: int = 150, agent_names=("policymaker", "driver", "
 
     from ._aggregate import balance
     from ._simplex import simplex_grid, to_plane
+    from ._ternary import plot_field
 
     w = np.asarray(simplex_grid(3, divisions), dtype=float)
     b = np.asarray(balance(jnp.asarray(w)), dtype=float)
@@ -237,9 +218,9 @@ def balance_figure(divisions: int = 150, agent_names=("policymaker", "driver", "
     triang = mtri.Triangulation(xy[:, 0], xy[:, 1])
     with plt.rc_context(_style()):
         fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.6), layout="constrained")
-        pcm = ax.tripcolor(triang, b, shading="gouraud", cmap="viridis", vmin=0.0, vmax=1.0)
-        ax.tricontour(triang, b, levels=[0.2, 0.4, 0.6, 0.8], colors="white", linewidths=0.6)
         _ternary_axes(ax, _agent_labels(agent_names))
+        pcm = plot_field(ax, w, b, cmap="viridis", colorbar=False, vmin=0.0, vmax=1.0)
+        ax.tricontour(triang, b, levels=[0.2, 0.4, 0.6, 0.8], colors="white", linewidths=0.6)
         eq = to_plane(np.full(3, 1 / 3))
         ax.plot(*eq, marker="*", color="white", ms=7, mec="black", mew=0.5, zorder=12)
         ax.annotate("B = 1", eq, xytext=(6, 2), textcoords="offset points", color="white",
@@ -266,9 +247,10 @@ def weight_map_figure(rep):
     """Winner regions over the weight simplex (exact polygons), ties, white score contours."""
     plt = _pyplot()
     import matplotlib.tri as mtri
-    from matplotlib.patches import Patch, Polygon
+    from matplotlib.patches import Patch
 
     from ._simplex import to_plane
+    from ._ternary import plot_polygon
 
     names = rep.candidate_names
     w = np.asarray(rep.weights, dtype=float)
@@ -279,15 +261,15 @@ def weight_map_figure(rep):
     areas = {r.name: float(r.area) for r in rep.regions}
     with plt.rc_context(_style()):
         fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.7), layout="constrained")
+        _ternary_axes(ax, _agent_labels(rep.agent_names))
         drawn = set()
         for r in rep.regions:
-            verts = _region_plane(r)
-            if not r.can_win or verts is None or len(verts) < 3:
+            if not r.can_win or len(r.vertices) < 3:
                 continue
-            name = r.name
-            ax.add_patch(Polygon(verts, closed=True, facecolor=colour(name, r.index),
-                                 edgecolor="black", lw=0.4, zorder=2))
-            drawn.add(name)
+            plot_polygon(ax, r.vertices, fill=True, color=colour(r.name, r.index), alpha=1.0,
+                         zorder=2, lw=0.4)
+            plot_polygon(ax, r.vertices, color="black", lw=0.5, zorder=3)
+            drawn.add(r.name)
         if not drawn:  # no polygons: colour the dense lattice instead
             for k, name in enumerate(names):
                 sel = winner == k
@@ -300,7 +282,6 @@ def weight_map_figure(rep):
         tie = winner < 0
         ax.plot(xy[tie, 0], xy[tie, 1], ls="none", marker="o", ms=1.2, color=TIE_COLOUR,
                 zorder=6)
-        _ternary_axes(ax, _agent_labels(rep.agent_names))
         handles = [Patch(facecolor=colour(n, k), edgecolor="black", lw=0.4,
                          label=f"{n} wins ({areas.get(n, 0.0):.1%})")
                    for k, n in enumerate(names)]
@@ -310,18 +291,6 @@ def weight_map_figure(rep):
         ax.set_title(f"Winner at each weight (exact regions); white: best score S\n"
                      f"ties from a {w.shape[0]:,}-point lattice (authors: 1,326)", fontsize=7)
     return fig
-
-
-def _region_plane(region) -> np.ndarray | None:
-    from ._simplex import to_plane
-
-    v = getattr(region, "vertices", None)
-    if v is None:
-        return None
-    v = np.asarray(v, dtype=float)
-    if v.ndim != 2 or v.shape[0] == 0:
-        return None
-    return to_plane(v) if v.shape[1] == 3 else v
 
 
 def all_figures(rep):

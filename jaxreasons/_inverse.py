@@ -48,7 +48,6 @@ from ._errors import InputError
 PAPER_AGENT_NAMES = ("policymaker", "driver", "cyclist")
 _FLOOR = 1e-7  # every w_i >= _FLOOR during the searches, so that B(w) > 0
 _TARGET = 1e-5  # target margin delta of the hinge terms (normalised units, i.e. distance in w)
-_PENALTY = 1e6  # weight of the constraint penalty in the point queries
 
 
 # --------------------------------------------------------------------------------------------
@@ -331,13 +330,19 @@ class Problem:
         if active_items is None:
             active_items = np.ones(len(self.items), bool)
         w_star = (np.full(self.n, 1.0 / self.n) if self.w_star is None else self.w_star)
+        lin_on = active_items[self.row_item] if len(self.row_item) else np.zeros(0, bool)
+        thr_on = active_items[self.thr_item] if len(self.thr_item) else np.zeros(0, bool)
+        # Pad the row counts to buckets (inactive rows), so that queries of similar size and
+        # the deletion filter reuse one compiled kernel.
+        m, m_pad = len(lin_on), _bucket(len(lin_on))
+        l, l_pad = len(thr_on), _bucket(len(thr_on)) if len(thr_on) else 0
         return {
-            "A": jnp.asarray(self.A, dtype), "c": jnp.asarray(self.c, dtype),
-            "lin_on": jnp.asarray(active_items[self.row_item] if len(self.row_item) else
-                                  np.zeros(0, bool)),
-            "T": jnp.asarray(self.T, dtype), "theta": jnp.asarray(self.theta, dtype),
-            "thr_on": jnp.asarray(active_items[self.thr_item] if len(self.thr_item) else
-                                  np.zeros(0, bool)),
+            "A": jnp.asarray(np.pad(self.A, ((0, m_pad - m), (0, 0))), dtype),
+            "c": jnp.asarray(np.pad(self.c, (0, m_pad - m)), dtype),
+            "lin_on": jnp.asarray(np.pad(lin_on, (0, m_pad - m))),
+            "T": jnp.asarray(np.pad(self.T, ((0, l_pad - l), (0, 0))), dtype),
+            "theta": jnp.asarray(np.pad(self.theta, (0, l_pad - l)), dtype),
+            "thr_on": jnp.asarray(np.pad(thr_on, (0, l_pad - l))),
             "w_star": jnp.asarray(w_star, dtype),
         }
 
@@ -370,6 +375,11 @@ class Problem:
         if active_items is not None:
             rows = np.asarray(active_items, bool)[self.row_item]
         return _exact_polytope(self.G[rows], self.h[rows], self.n)
+
+
+def _bucket(m: int) -> int:
+    """The padded row count: at least 8, then the next power of two."""
+    return max(8, 1 << max(m - 1, 0).bit_length())
 
 
 def _explained_kernel(problem: Problem, w: jax.Array) -> tuple[np.ndarray, np.ndarray]:
@@ -419,11 +429,12 @@ def _project(w: jax.Array) -> jax.Array:
     """Euclidean projection onto the simplex shrunk by the floor: w_i >= _FLOOR, sum 1."""
     n = w.shape[-1]
     room = 1.0 - n * _FLOOR
-    return _FLOOR + room * optax.projections.projection_simplex((w - _FLOOR) / room)
+    out = _FLOOR + room * optax.projections.projection_simplex((w - _FLOOR) / room)
+    return out.astype(w.dtype)
 
 
 def _smooth_balance(w: jax.Array, w_star: jax.Array, variant: str) -> jax.Array:
-    """$B$ as :func:`jaxreasons.balance`, with a NaN-safe square root (finite gradient at
+    r"""$B$ as :func:`jaxreasons.balance`, with a NaN-safe square root (finite gradient at
     $\mathbf w = \mathbf w^*$, where the RMS has a kink); equal in value."""
     sq = jnp.mean((w - w_star) ** 2, axis=-1)
     positive = sq > 0
@@ -482,7 +493,7 @@ def _dual_projection(w0s, offsets, arrays, step, steps, target):
         def body(_, carry):
             lam, s = carry
             w = _project(w0 + A.T @ lam)
-            grad = jnp.where(on, A @ w - c - target, 0.0)  # gradient of the negated dual
+            grad = jnp.where(on, A @ w - c - target, 0.0).astype(lam.dtype)  # -dual gradient
             updates, s = opt.update(grad, s, lam)
             lam = optax.projections.projection_non_negative(optax.apply_updates(lam, updates))
             return lam, s
@@ -513,19 +524,50 @@ def _dual_step(problem: Problem, active: np.ndarray | None) -> float:
     return 1.0 / max(norm2, 1e-12)
 
 
-@functools.partial(jax.jit, static_argnames=("variant", "steps", "objective"))
-def _point_search(w0s, arrays, variant, steps, target, reference, objective):
-    """Minimise an objective plus a stiff constraint penalty from every start; vmapped."""
+@functools.partial(jax.jit, static_argnames=("variant", "outer", "inner", "objective"))
+def _augmented_lagrangian(w0s, arrays, variant, reference, target, objective, outer=25,
+                          inner=120, rho=10.0):
+    r"""Local solves of $\min f(\mathbf w)$ s.t. $g(\mathbf w) \ge \delta$ on the simplex by the
+    augmented Lagrangian method (vmapped over starts): outer multiplier updates
+    $\lambda \leftarrow \max(0, \lambda - 
+ho(g - \delta))$, inner projected Adam on
+    $f + 	frac1{2
+ho}\sum[\max(0, \lambda - 
+ho(g - \delta))^2 - \lambda^2]$ with a learning
+    rate shrinking by 0.7 per outer step. For the non-convex (threshold) point queries."""
 
-    def loss(w):
+    def objective_fn(w):
         if objective == "nearest":
-            f = 0.5 * jnp.sum((w - reference) ** 2)
-        else:  # "balanced": maximise B
-            f = -_smooth_balance(w, arrays["w_star"], variant)
-        return f + _PENALTY * _violation(w, arrays, variant, target)
+            return 0.5 * jnp.sum((w - reference) ** 2)
+        return -_smooth_balance(w, arrays["w_star"], variant)
+
+    def lagrangian(w, lam):
+        g, on = _constraints(w, arrays, variant)
+        psi = jnp.where(on, jax.nn.relu(lam - rho * (g - target)) ** 2 - lam**2, 0.0)
+        return objective_fn(w) + jnp.sum(psi) / (2.0 * rho)
 
     def one(w0):
-        return _adam_descent(loss, w0, steps, 0.02, 1e-7)
+        w = _project(w0)
+        lam = jnp.zeros_like(_constraints(w, arrays, variant)[0])
+
+        def outer_body(k, carry):
+            w, lam = carry
+            opt = optax.adam(0.02 * 0.7 ** k.astype(w.dtype))
+            state = opt.init(w)
+
+            def inner_body(_, c):
+                w, s = c
+                grad = jax.grad(lagrangian)(w, lam)
+                updates, s = opt.update(grad, s, w)
+                return _project(optax.apply_updates(w, updates)), s
+
+            w, _ = lax.fori_loop(0, inner, inner_body, (w, state))
+            g, on = _constraints(w, arrays, variant)
+            lam = jnp.where(on, jax.nn.relu(lam - rho * (g - target)), 0.0).astype(lam.dtype)
+            return w, lam
+
+        w, _ = lax.fori_loop(0, outer, outer_body, (w, lam))
+        return w
 
     return jax.vmap(one)(w0s)
 
@@ -699,10 +741,9 @@ def _diagnose(problem: Problem, points, loss, cells, starts, dtype, steps) -> In
     violated = tuple(problem.items[i] for i in np.flatnonzero(~ok[best]))
     # Deletion filter: drop every item whose removal keeps the rest infeasible.
     active = np.ones(len(problem.items), bool)
-    small = starts[: min(len(starts), 256)]
     for i in range(len(problem.items)):
         active[i] = False
-        if _feasible(problem, active, small, dtype, steps):
+        if _feasible(problem, active, starts, dtype, steps):
             active[i] = True
     conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
     return Inconsistency(np.asarray(pool[best], np.float64), violated, conflicts,
@@ -893,7 +934,9 @@ def _point_query(objective: str, agent_scores, observed, reference, *, names, ag
             if not good.any():
                 break
             vals = np.where(good, -score(pts), -np.inf)
-            best = levels[int(np.argmax(vals))]
+            # B(w_t) is flat for levels below the unconstrained optimum's min(w/w*): break
+            # ties toward the larger level so the refinement zooms in on the peak.
+            best = levels[len(levels) - 1 - int(np.argmax(vals[::-1]))]
             width = (hi - lo) / 64.0
             lo, hi = max(best - 2 * width, 0.0), min(best + 2 * width, 1.0)
         found = np.concatenate(found, axis=0) if found else np.zeros((0, n))
@@ -905,7 +948,13 @@ def _point_query(objective: str, agent_scores, observed, reference, *, names, ag
         cells, _ = _classify_cells(problem, n, 120, 20_000, seed, dtype)
         cells = np.asarray(cells)
         good = problem.consistent(cells)
-        pool = cells[good]
+        # plus the verified ends of a feasibility search (finds regions smaller than a cell)
+        probes = jnp.concatenate([jnp.asarray(np.stack([ref, star / star.sum()]), dtype),
+                                  _starts(n, 256, seed, dtype)])
+        probes, _ = _penalty_search(probes, arrays, problem.variant, 400,
+                                    jnp.asarray(_TARGET, dtype))
+        probes = np.asarray(probes)
+        pool = np.concatenate([cells[good], probes[problem.consistent(probes)]])
         if objective == "nearest":
             pool = np.concatenate([ref[None], pool])
         else:
@@ -915,9 +964,9 @@ def _point_query(objective: str, agent_scores, observed, reference, *, names, ag
         if len(seeds) < int(num_starts):
             extra = np.asarray(_starts(n, int(num_starts) - len(seeds), seed, dtype))
             seeds = np.concatenate([seeds, extra])
-        polished = np.asarray(_point_search(jnp.asarray(seeds, dtype), arrays, problem.variant,
-                                            int(steps), jnp.asarray(_TARGET, dtype),
-                                            jnp.asarray(ref, dtype), objective))
+        polished = np.asarray(_augmented_lagrangian(
+            jnp.asarray(seeds, dtype), arrays, problem.variant, jnp.asarray(ref, dtype),
+            jnp.asarray(_TARGET, dtype), objective))
         found = np.concatenate([polished, pool[order[: int(num_starts)]]], axis=0)
     found = np.asarray(found, np.float64).reshape(-1, n)
     if objective == "nearest" and problem.consistent(jnp.asarray(ref[None], dtype))[0]:

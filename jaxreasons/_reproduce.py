@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +88,6 @@ class Reproduction:
     balance_values: dict
     claims: list
     elapsed_s: float
-    extra: dict = field(default_factory=dict)
 
     @property
     def candidate_names(self) -> tuple[str, ...]:
@@ -162,7 +161,8 @@ class Reproduction:
         for k, name in enumerate(traj.names):
             kin[name] = {f: _num(np.asarray(getattr(traj.kinematics, f))[k])
                          for f in traj.kinematics._fields}
-            kin[name].update(clearance_requested=_num(traj.clearance[k]),
+            kin[name].update(across_line=_across_line(traj, case.config, k),
+                             clearance_requested=_num(traj.clearance[k]),
                              peak_acceleration=_num(traj.acceleration[k]),
                              manoeuvre_duration=_num(traj.duration[k]),
                              feasible=bool(traj.feasible[k]))
@@ -175,10 +175,17 @@ class Reproduction:
             "trigger": {
                 "rule": case.config.trigger, "running": case.config.running,
                 "threshold": case.config.threshold, "forced": h.forced,
-                "time_s": h.trigger_time, "step": h.trigger_step,
-                "t_elapsed_s": h.trigger_t_elapsed, "t_follow_s": h.trigger_t_follow,
-                "times_by_rule_s": h.trigger_times,
+                "time_s": round(h.trigger_time, 9), "step": h.trigger_step,
+                "t_elapsed_s": round(h.trigger_t_elapsed, 9),
+                "t_follow_s": round(h.trigger_t_follow, 9),
+                "times_by_rule_s": {k: None if v is None else round(v, 9)
+                                    for k, v in h.trigger_times.items()},
                 "authors_time_s": AUTHORS_TRIGGER_TIME,
+                "agent_values_at_start": dict(zip(h.agent_names,
+                                                  map(float, h.agent_step[:, 0]), strict=True)),
+                "agent_values_at_trigger": dict(zip(
+                    h.agent_names, map(float, h.agent_step[:, h.trigger_step]), strict=True)),
+                "score_at_trigger": float(h.value()[h.trigger_step]),
             },
             "equal_weights": self.evaluation.to_dict(),
             "table": self.table_rows(),
@@ -192,6 +199,16 @@ class Reproduction:
             "claims": [c.as_dict() for c in self.claims],
             "elapsed_s": self.elapsed_s,
         }
+
+
+def _across_line(traj, config, k: int) -> float:
+    """How far (m) the footprint reaches across the dividing line y = 0 (0 if never)."""
+    hl, hw = 0.5 * config.ego_length, 0.5 * config.ego_width
+    h = traj.heading[k][:, None]
+    ly = np.array([hw, -hw, -hw, hw])
+    lx = np.array([hl, hl, -hl, -hl])
+    corner_y = traj.y[k][:, None] + np.sin(h) * lx + np.cos(h) * ly
+    return max(float(corner_y.max()), 0.0)
 
 
 def _num(v) -> float | None:
@@ -256,7 +273,7 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
     dtype = s_i.dtype
     weights = simplex_grid(n, int(divisions), dtype=dtype)
     result = sweep(s_i, weights)
-    regions = list(winner_regions(np.asarray(s_i, dtype=float), names))
+    regions = list(winner_regions(s_i, names))
 
     def at(w) -> dict[str, Any]:
         w = np.asarray(w, dtype=float)
@@ -273,7 +290,6 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
     for i, agent in enumerate(agents):
         for level in (STRONG_WEIGHT, *OTHER_INTENSITIES):
             points[f"{agent}={level:g}"] = at(_strong_point(i, n, level))
-    points["B-point (0.2, 0.6, 0.2)"] = at(B_POINT) if n == 3 else None
 
     w_eq = jnp.full((n,), 1.0 / n, dtype=dtype)
     balance_values = {
@@ -340,15 +356,16 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
     balanced = np.asarray(result.winner)[interior]
     decided = balanced >= 0
     same = bool(np.all(unbalanced[decided] == balanced[decided]))
-    claims.append(Claim("balance-winner", "B changes which trajectory wins (implied by "
-                        "'the balance function must also be updated')", not same,
-                        f"at all {int(decided.sum())} interior lattice points the winner of "
-                        f"B*S_w equals that of S_w: B only scales the scores"))
+    claims.append(Claim("balance-winner", "B never changes which trajectory wins at a given w "
+                        "(REFERENCE.md fault 2; the paper's discussion suggests updating B "
+                        "to change decisions)", same,
+                        f"at all {int(decided.sum())} decided interior lattice points the "
+                        f"winner of B*S_w equals that of S_w: B only scales the scores"))
     areas = {r.name: float(r.area) for r in regions}
     if "T2" in names:
-        claims.append(Claim("t2-region", "T2 wins somewhere (the paper's map shows T1, T3, T4 "
-                            "regions; the authors' code never selects T2)",
-                            areas.get("T2", 0.0) > 0,
+        claims.append(Claim("t2-region", "T2 wins nowhere (the paper's map shows T1, T3 and "
+                            "T4 regions only; in the authors' sweep T2 never wins)",
+                            areas.get("T2", 0.0) == 0.0,
                             "exact region areas: " + ", ".join(
                                 f"{k} {v:.1%}" for k, v in areas.items())))
     return claims
@@ -372,6 +389,11 @@ def report_markdown(rep: Reproduction, figures: list[str]) -> str:
         f"- trigger time t* = {h.trigger_time:.1f} s (authors' code: {AUTHORS_TRIGGER_TIME} s)",
         f"- counters carried into the candidates: t_elapsed = {h.trigger_t_elapsed:.1f} s, "
         f"t_follow = {h.trigger_t_follow:.1f} s",
+        "- values at t = 0 (P, D, C): " + ", ".join(
+            f"{v:.3f}" for v in d["trigger"]["agent_values_at_start"].values())
+        + "; at the trigger: " + ", ".join(
+            f"{v:.3f}" for v in d["trigger"]["agent_values_at_trigger"].values())
+        + f" (compared value {d['trigger']['score_at_trigger']:.4f})",
         "- trigger time under each rule: " + ", ".join(
             f"{k}: {'never' if v is None else f'{v:.1f} s'}" for k, v in h.trigger_times.items()),
         "",
@@ -406,13 +428,14 @@ def report_markdown(rep: Reproduction, figures: list[str]) -> str:
     lines += ["", "Exact winner regions (share of the triangle): " + ", ".join(
         f"{r['candidate']} {r['area']:.1%}" for r in d["regions"]) + ".", "",
         "## Kinematics of the candidates", "",
-        "| | clearance asked / got (m) | max speed (m/s) | max accel (m/s²) "
-        "| max lat. accel (m/s²) | max jerk (m/s³) | max yaw rate (rad/s) |",
-        "| --- | --- | --- | --- | --- | --- | --- |"]
+        "| | clearance asked / got (m) | across the line (m) | max speed (m/s) "
+        "| max accel (m/s²) | max lat. accel (m/s²) | max jerk (m/s³) | max yaw rate (rad/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, k in d["kinematics"].items():
         asked = "-" if k["clearance_requested"] is None else f"{k['clearance_requested']:.2f}"
         got = "-" if k["clearance"] is None else f"{k['clearance']:.2f}"
-        lines.append(f"| {name} | {asked} / {got} | {k['max_speed']:.3f} | {k['max_accel']:.3f} "
+        lines.append(f"| {name} | {asked} / {got} | {k['across_line']:.2f} "
+                     f"| {k['max_speed']:.3f} | {k['max_accel']:.3f} "
                      f"| {k['max_lateral_accel']:.3f} | {k['max_jerk']:.3f} "
                      f"| {k['max_yaw_rate']:.3f} |")
     if figures:

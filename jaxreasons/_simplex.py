@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -178,10 +179,16 @@ def dirichlet_samples(seed: int | Array, n: int, num: int, concentration: float 
 def _dirichlet(key, alpha: np.ndarray, num: int, dtype) -> Array:
     """Normalised exponentials when every alpha is 1 (exactly uniform, and much faster than the
     gamma sampler), normalised gammas otherwise."""
-    if np.all(alpha == 1.0):
-        e = jax.random.exponential(key, (num, alpha.shape[0]), dtype=dtype)
+    uniform = bool(np.all(alpha == 1.0))
+    return _dirichlet_jit(key, jnp.asarray(alpha, dtype), num=num, uniform=uniform)
+
+
+@partial(jax.jit, static_argnames=("num", "uniform"))
+def _dirichlet_jit(key, alpha, *, num, uniform):
+    if uniform:
+        e = jax.random.exponential(key, (num, alpha.shape[0]), dtype=alpha.dtype)
         return e / jnp.sum(e, axis=-1, keepdims=True)
-    return jax.random.dirichlet(key, jnp.asarray(alpha, dtype=dtype), shape=(num,), dtype=dtype)
+    return jax.random.dirichlet(key, alpha, shape=(num,), dtype=alpha.dtype)
 
 
 def dirichlet_blocks(seed: int, n: int, num: int, block_size: int = 1 << 20,
@@ -195,9 +202,8 @@ def dirichlet_blocks(seed: int, n: int, num: int, block_size: int = 1 << 20,
     alpha = _check_concentration(concentration, n)
     dtype = dtype or jnp.result_type(float)
     key = jax.random.key(seed)
-    draw = jax.jit(lambda k: _dirichlet(k, alpha, block_size, dtype))
     for b, start in enumerate(range(0, num, block_size)):
-        block = draw(jax.random.fold_in(key, b))
+        block = _dirichlet(jax.random.fold_in(key, b), alpha, block_size, dtype)
         yield block[: min(block_size, num - start)]
 
 

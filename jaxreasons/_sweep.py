@@ -10,11 +10,14 @@ with the agent scores $S_{ai}$ (``(K, n)``, from :func:`jaxreasons.evaluate` or 
 a sweep never re-runs the reason kernels, it is a ``(W, n) x (n, K)`` product scaled by $B$.
 
 **Ties.** The winner is the arg max, except that a point whose best and second-best scores differ
-by at most ``tie_tol`` (an absolute tolerance on the balanced score, dimensionless, in the units of
-$S \in [0, 1]$) is a tie, reported as winner ``-1``. On the simplex edges ($w_i = 0$ for some $i$)
-$B = 0$, every score is 0 and the point is a tie for any ``tie_tol >= 0``. The default
-``tie_tol`` is ``64 * eps`` of the score dtype (about ``7.6e-6`` in float32, ``1.4e-14`` in
-float64), i.e. only round-off ties.
+by at most ``tie_tol * |best|`` (a *relative* tolerance, dimensionless) is a tie, reported as
+winner ``-1``. Relative, because round-off in a score is relative to its size, and because $B$
+scales every score of a point alike: the tie test is then the same as on the unbalanced $S_w$,
+so the small $B$ near the simplex edges does not widen the tie band there. On the edges
+themselves ($w_i = 0$ for some $i$) $B = 0$, every score is 0 and the point is a tie for any
+``tie_tol >= 0``. The default ``tie_tol`` is ``64 * eps`` of the score dtype (about ``7.6e-6``
+in float32, ``1.4e-14`` in float64), i.e. only round-off ties; ``tie_tol=0`` reports exact ties
+only.
 
 **Memory.** Weight points are processed in device blocks of ``block_chunks * chunk_size`` points,
 each a ``lax.map`` over chunks of ``chunk_size`` points, by one jit-compiled kernel whose input
@@ -41,7 +44,7 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._aggregate import BALANCE_VARIANTS, balance
+from ._aggregate import BALANCE_VARIANTS
 from ._errors import InputError
 
 #: Number of times the block kernel has been traced (a recompile guard for tests).
@@ -97,8 +100,8 @@ def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
     if bad.any():
         k, i = np.argwhere(bad)[0]
         raise InputError(field, "finite numbers", f"{arr[k, i]} at candidate {k}, agent {i}")
-    if isinstance(agent_scores, jax.Array) and jnp.issubdtype(agent_scores.dtype, jnp.floating):
-        return agent_scores
+    if np.issubdtype(arr.dtype, np.floating):
+        return jnp.asarray(agent_scores, dtype=arr.dtype)
     return jnp.asarray(arr, dtype=jnp.result_type(float))
 
 
@@ -124,10 +127,40 @@ def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, 
     return jnp.asarray(w_star_arr, dtype=dtype), float(tie_tol)
 
 
+def _sum_agents(x: Array) -> Array:
+    """``x (..., n)`` summed over the last axis in a fixed order (unrolled adds)."""
+    total = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        total = total + x[..., i]
+    return total
+
+
+def balance_fixed_order(w: Array, w_star: Array, variant: str) -> Array:
+    r"""$B(\mathbf w, \mathbf w^*)$ exactly as :func:`jaxreasons._aggregate.balance`, but with the
+    sums over the $n$ agents unrolled in a fixed order.
+
+    XLA vectorises a ``jnp.mean(..., axis=-1)`` over a short axis differently for different
+    batch shapes, which changes the last bit of $B$ with the chunk size or the number of
+    devices; the unrolled sums make a sweep bit-identical however it is chunked or sharded.
+    (The tests check it against ``_aggregate.balance`` to round-off.)
+    """
+    n = w.shape[-1]
+    rms = jnp.sqrt(_sum_agents((w - w_star) ** 2) / n)
+    if variant == "formula":
+        deviation = rms / jnp.sqrt(_sum_agents(w_star**2))
+    elif variant == "reported":
+        deviation = rms
+    else:
+        raise ValueError(f"balance variant: expected one of {', '.join(BALANCE_VARIANTS)}, "
+                         f"got {variant!r}")
+    return (1.0 - deviation) * jnp.min(w / w_star, axis=-1)
+
+
 def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
     """``scores (..., K)`` -> ``(winner, margin, best)``, each ``(...)``: the tie rule of the module.
 
-    ``winner`` is the arg max (int32) or ``-1`` where best minus second best ``<= tie_tol``;
+    ``winner`` is the arg max (int32) or ``-1`` where best minus second best
+    ``<= tie_tol * |best|``;
     ``margin`` is ``inf`` when ``K = 1``.
     """
     K = scores.shape[-1]
@@ -139,7 +172,7 @@ def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
     else:
         arg = jnp.zeros(best.shape, jnp.int32)
         margin = jnp.full(best.shape, jnp.inf, scores.dtype)
-    winner = jnp.where(margin <= tie_tol, -1, arg).astype(jnp.int32)
+    winner = jnp.where(margin <= tie_tol * jnp.abs(best), -1, arg).astype(jnp.int32)
     return winner, margin, best
 
 
@@ -147,7 +180,7 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
     """One chunk: ``w`` (c, n), ``valid`` (c,) -> per-point results or counts."""
     dtype = S.dtype
     K = S.shape[0]
-    b = balance(w, w_star, variant)  # (c,)
+    b = balance_fixed_order(w, w_star, variant)  # (c,)
     # Elementwise products summed over n in a fixed order (not a dot or reduce): the same arithmetic per point whatever
     # the chunk's size or placement, so sharded and chunked sweeps are bit-identical.
     sw = w[:, 0:1] * S[None, :, 0]  # (c, K), summed over agents in a fixed order
@@ -155,7 +188,7 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
         sw = sw + w[:, i:i + 1] * S[None, :, i]
     scores = b[:, None] * sw
     winner, margin, best = winner_margin(scores, tie_tol)
-    slack = jnp.sqrt(jnp.finfo(dtype).eps)
+    slack = 1e-6 if dtype == jnp.float64 else 4e-4
     ok = (jnp.all(jnp.isfinite(w), axis=-1) & jnp.all(w >= -slack, axis=-1)
           & (jnp.abs(jnp.sum(w, axis=-1) - 1) <= slack))
     invalid = jnp.sum(valid & ~ok)
@@ -169,11 +202,14 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
 
 
 @partial(jax.jit, static_argnames=("variant", "mode"))
-def _block_kernel(S, w_block, valid, w_star, tie_tol, *, variant, mode):
-    """A device block ``w_block`` (m, c, n): ``lax.map`` of :func:`_chunk_outputs` over chunks."""
+def _block_kernel(S, w_block, count, w_star, tie_tol, *, variant, mode):
+    """A device block ``w_block`` (m, c, n) whose first ``count`` points are real (the rest is
+    padding): ``lax.map`` of :func:`_chunk_outputs` over the ``m`` chunks."""
     global TRACE_COUNT
     TRACE_COUNT += 1
     tol = jnp.asarray(tie_tol, S.dtype)
+    m, c = w_block.shape[:2]
+    valid = jnp.arange(m * c).reshape(m, c) < count
     with jax.named_scope("jaxreasons.sweep"):
         outs = jax.lax.map(
             lambda args: _chunk_outputs(S, args[0], args[1], w_star, tol, variant, mode),
@@ -204,25 +240,33 @@ class _Blocker:
         self.n, self.dtype, self.chunk, self.m = n, dtype, chunk, max(m, 1)
         self.size = self.chunk * self.m
         self.mesh = mesh
-        self.pad_row = jnp.full((1, n), 1.0 / n, dtype)
 
     def blocks(self, weights):
-        """Yield ``(w_block, valid, count)`` for a ``(W, n)`` array-like."""
+        """Yield ``(w_block, count)`` for a ``(W, n)`` array-like."""
         total = weights.shape[0]
+        on_host = isinstance(weights, np.ndarray)
         for start in range(0, total, self.size):
-            part = jnp.asarray(weights[start:start + self.size], dtype=self.dtype)
+            part = weights[start:start + self.size]
             count = part.shape[0]
-            if count < self.size:
-                part = jnp.concatenate(
-                    [part, jnp.broadcast_to(self.pad_row, (self.size - count, self.n))], axis=0)
-            valid = jnp.arange(self.size) < count
-            w_block = part.reshape(self.m, self.chunk, self.n)
-            valid = valid.reshape(self.m, self.chunk)
+            if on_host:
+                block = np.full((self.size, self.n), 1.0 / self.n, dtype=self.dtype)
+                block[:count] = part
+                w_block = block.reshape(self.m, self.chunk, self.n)
+            else:
+                w_block = _pad_block(part, size=self.size, shape=(self.m, self.chunk, self.n))
             if self.mesh is not None:
                 w_block = jax.device_put(
                     w_block, NamedSharding(self.mesh, PartitionSpec(None, "w", None)))
-                valid = jax.device_put(valid, NamedSharding(self.mesh, PartitionSpec(None, "w")))
-            yield w_block, valid, count
+            else:
+                w_block = jnp.asarray(w_block, dtype=self.dtype)
+            yield w_block, count
+
+
+@partial(jax.jit, static_argnames=("size", "shape"))
+def _pad_block(part, *, size, shape):
+    n = shape[-1]
+    pad = jnp.full((size - part.shape[0], n), 1.0 / n, part.dtype)
+    return jnp.concatenate([part, pad], axis=0).reshape(shape)
 
 
 def _as_weight_source(weights, n: int):
@@ -255,14 +299,14 @@ def _run(agent_scores, weights, *, balance_variant, w_star, tie_tol, chunk_size,
     source, total = _as_weight_source(weights, n)
     blocker = _Blocker(n, S.dtype, chunk_size, block_chunks, mesh, total)
     done = 0
-    invalid = jnp.zeros((), jnp.int32)
+    invalid = 0
     for arr in source:
         arr = arr if hasattr(arr, "shape") else np.asarray(arr)
         _check_block(arr, n)
-        for w_block, valid, count in blocker.blocks(arr):
-            out = _block_kernel(S, w_block, valid, w_star_arr, tol, variant=balance_variant,
+        for w_block, count in blocker.blocks(arr):
+            out = _block_kernel(S, w_block, count, w_star_arr, tol, variant=balance_variant,
                                 mode=mode)
-            invalid = invalid + out[-1]
+            invalid += int(out[-1])
             yield out[:-1], count
             done += count
             if progress is not None:
@@ -286,7 +330,7 @@ def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=Non
     - ``balance_variant``: ``"formula"`` (eq. 6 as printed) or ``"reported"``,
       see :func:`jaxreasons._aggregate.balance`.
     - ``w_star``: the balanced weights $\mathbf w^*$, ``(n,)``, default uniform.
-    - ``tie_tol``: absolute tie tolerance on the balanced score (module docstring).
+    - ``tie_tol``: relative tie tolerance on the balanced score (module docstring).
     - ``chunk_size``, ``block_chunks``: points per ``lax.map`` step and steps per device block.
     - ``keep_scores``: with ``False`` the ``(W, K)`` scores and ``(W,)`` balance are not kept.
     - ``devices``: the devices to shard over (default: all of ``jax.devices()``).

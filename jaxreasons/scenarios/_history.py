@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -106,7 +105,8 @@ def _first_below(series: np.ndarray, threshold: float) -> int | None:
 
 def follow_history(config) -> History:
     """Run the history phase of ``config`` (an :class:`OvertakingConfig`) and find the trigger."""
-    from .._evaluate import make_scenario, per_step_values, step_inputs
+    from .._evaluate import make_scenario, per_step_values
+    from .._geometry import distance
 
     dt = config.dt
     num = int(round(config.history_max / dt)) + 1
@@ -123,8 +123,11 @@ def follow_history(config) -> History:
         ego_length=config.ego_length, ego_width=config.ego_width,
         parameters=config.reason_parameters)
     per_step = np.asarray(per_step_values(scen)[0], dtype=float)  # (R, L)
-    # jit: step_inputs run eagerly dispatches op by op (seconds); compiled it is milliseconds
-    d_vc = np.asarray(jax.jit(step_inputs)(scen).d_vc[0], dtype=float)
+    # d_vc exactly as the engine's step_inputs computes it (the same function, on the
+    # cyclist's entity), without the footprint geometry the counters do not need
+    c, e = scen.candidates, scen.entities
+    d_vc = np.asarray(distance(c.x[0], c.y[0], e.x[scen.cyclist], e.y[scen.cyclist]),
+                      dtype=float)
     reasons, owner = flat_reasons(scen.agents)
     alpha = np.asarray(default_alpha(scen.agents))
     n = len(scen.agents)

@@ -81,7 +81,9 @@ class OvertakingConfig:
     - ``front_margin`` = 0 m, ``return_gap`` = 2.0 m (when the move out ends / back starts).
     - ``horizon`` = 10.0 s (101 samples): long enough for every overtake to be back in its
       lane, straight, before the end (the authors' code used about 4.4 s).
-    - ``limits``: :class:`ComfortLimits` with the speed limit above.
+    - ``comfort``: overrides of the comfort bounds (``accel_max`` 2.40, ``decel_max`` 4.05 m/s²,
+      ``lateral_accel_max`` 4.89 m/s², ``jerk_max`` 8.37 m/s³, ``yaw_rate_max`` 0.95 rad/s);
+      ``limits`` is the resulting :class:`ComfortLimits` with the speed limit above.
 
     Reasons: ``parameters`` (any of k1..k4, d_th, t_th, d_driver, t_driver; default the core's
     k = 0.2, d_th = 10 m, t_th = 5 s, d_driver = 12 m, t_driver = 8 s).
@@ -109,6 +111,7 @@ class OvertakingConfig:
     front_margin: float = 0.0
     return_gap: float = 2.0
     horizon: float = 10.0
+    comfort: dict[str, float] = field(default_factory=dict)
     parameters: dict[str, float] = field(default_factory=dict)
 
     # ---- derived quantities -------------------------------------------------------------
@@ -129,7 +132,7 @@ class OvertakingConfig:
 
     @property
     def limits(self) -> ComfortLimits:
-        return ComfortLimits(speed_limit=self.speed_limit)
+        return ComfortLimits(speed_limit=self.speed_limit, **self.comfort)
 
     @property
     def reason_parameters(self) -> dict[str, float]:
@@ -143,6 +146,7 @@ class OvertakingConfig:
         d = dataclasses.asdict(self)
         d["clearances"] = list(self.clearances)
         d["parameters"] = self.reason_parameters
+        d["limits"] = dataclasses.asdict(self.limits)
         d["cyclist_y"] = self.cyclist_y
         d["lane_centre"] = self.lane_centre
         return d
@@ -216,12 +220,19 @@ def validate(config: OvertakingConfig) -> OvertakingConfig:
     if not all(a < b for a, b in zip(clearances, clearances[1:], strict=False)):
         raise InputError("clearances", "increasing values (small, medium, large gap)",
                          repr(clearances))
+    comfort_fields = ("accel_max", "decel_max", "lateral_accel_max", "jerk_max", "yaw_rate_max")
+    for key, value in dict(config.comfort).items():
+        if key not in comfort_fields:
+            raise InputError(f"comfort.{key}", f"one of {', '.join(comfort_fields)}",
+                             "an unknown bound")
+        number(value, f"comfort.{key}", positive=True)
     check_parameters(config.parameters, "parameters")
     unknown = set(config.parameters) - set(PARAMETER_NAMES)
     if unknown:
         raise InputError(f"parameters.{sorted(unknown)[0]}", "a reason parameter")
     return dataclasses.replace(config, clearances=tuple(float(c) for c in clearances),
-                               parameters=dict(config.parameters))
+                               parameters=dict(config.parameters),
+                               comfort={k: float(v) for k, v in dict(config.comfort).items()})
 
 
 def overtaking_config(preset: str = "paper", **overrides: Any) -> OvertakingConfig:
@@ -240,8 +251,11 @@ def overtaking_config(preset: str = "paper", **overrides: Any) -> OvertakingConf
         except TypeError:
             raise InputError("clearances", "a sequence of three clearances, m",
                              repr(values["clearances"])) from None
-    if values.get("parameters") is None:
-        values["parameters"] = {}
+    for key in ("parameters", "comfort"):
+        if values.get(key) is None:
+            values[key] = {}
+        elif not isinstance(values[key], dict):
+            raise InputError(key, "a dict of named values", repr(values[key])[:40])
     return validate(OvertakingConfig(preset=preset, **values))
 
 
@@ -267,6 +281,42 @@ class Overtaking:
     def trigger_time(self) -> float:
         """$t$ at the trigger, s (absolute time since the start of the history)."""
         return self.history.trigger_time
+
+    def with_candidates(self, trajectories: Trajectories, *,
+                        feasible_only: bool = False) -> Scenario:
+        r"""The scenario with other candidates from the same trigger state (e.g. a
+        :func:`jaxreasons.scenarios.lattice` from ``self.start``), counters, cyclist and
+        parameters unchanged. They must have this scenario's $\Delta t$ and number of steps.
+        ``feasible_only`` keeps only the candidates that meet every kinematic bound.
+        """
+        import dataclasses as dc
+
+        import jax.numpy as jnp
+
+        from .._types import Candidates
+
+        keep = np.asarray(trajectories.feasible if feasible_only
+                          else np.ones(len(trajectories.names), bool))
+        if not keep.any():
+            raise InputError("trajectories", "at least one (feasible) candidate", "none")
+        steps = self.scenario.num_steps
+        if trajectories.x.shape[1] != steps or abs(trajectories.dt - self.config.dt) > 1e-12:
+            raise InputError("trajectories", f"{steps} steps of {self.config.dt:g} s (this "
+                             "scenario's horizon)", f"{trajectories.x.shape[1]} steps of "
+                             f"{trajectories.dt:g} s")
+        names = tuple(n for n, k in zip(trajectories.names, keep, strict=True) if k)
+        if len(set(names)) != len(names):
+            raise InputError("trajectories.names", "unique candidate names")
+        old = self.scenario.candidates
+        dtype = old.x.dtype
+        cand = Candidates(jnp.asarray(trajectories.x[keep], dtype),
+                          jnp.asarray(trajectories.y[keep], dtype),
+                          jnp.asarray(trajectories.heading[keep], dtype), old.length,
+                          old.width, names)
+        divider = road_divider(self.config, np.concatenate([trajectories.x[keep].ravel(),
+                                                            np.asarray(old.x).ravel()]))
+        road = dc.replace(self.scenario.road, divider=jnp.asarray(divider, dtype))
+        return self.scenario.replace(candidates=cand, road=road)
 
     def cyclist_path(self) -> tuple[np.ndarray, np.ndarray]:
         """The cyclist's (x, y) over the candidates' horizon, m."""

@@ -1,0 +1,242 @@
+r"""Calibration: recover reason parameters (the $k$'s, thresholds) together with the weights from
+observed choices across scenes.
+
+The parameters enter the agent scores non-linearly and through hard distance gates
+$[d_{vc} \le d]$, whose gradient is zero almost everywhere. For the fit the gates are relaxed to
+sigmoids with a temperature $\tau$ (m; the core's ``temperature`` argument of
+:func:`jaxreasons.agent_scores`); the reported results are evaluated exactly
+(``temperature=None``).
+
+Fit: minimise the mean negative log-likelihood of the observed choices under the logit model
+$P(a) \propto \exp(\beta\,B(\mathbf w)\,S_a(\boldsymbol\theta, \tau)\cdot\mathbf w)$ with a
+fixed, large $\beta$ (a smooth surrogate of "the observed candidate wins"), over the chosen
+parameters (in log space, so they stay positive) and $\mathbf w$ (projected onto the simplex).
+Adam (optax) runs ``num_starts`` starts (jittered parameters, uniform weights) vmapped inside one
+jit; scenes with the same array shapes are stacked and vmapped. Argmax choices identify the
+parameters only up to the set that reproduces them: with few or uninformative scenes expect an
+interval, not a point (the exact agreement rate is reported).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from jax import lax
+
+from ._aggregate import balance, select
+from ._errors import InputError
+from ._inverse import _check_variant, _project, _smooth_balance, _starts
+
+
+@dataclass(frozen=True)
+class Calibration:
+    r"""The result of :func:`calibrate`.
+
+    - ``params``: the fitted parameters (all eight, the unfitted ones as given), ``{name: value}``.
+    - ``weights``: fitted (or given) $\mathbf w$ ``(n,)``.
+    - ``explained``: ``(S,)`` whether each observation is reproduced under *exact* evaluation
+      at the fitted values; ``accuracy`` its mean.
+    - ``loss``: the relaxed objective at the optimum (mean NLL, nats).
+    - ``fitted``: the names of the fitted parameters; ``temperature``, ``beta``: the relaxation.
+    """
+
+    params: dict[str, float]
+    weights: np.ndarray
+    explained: np.ndarray
+    accuracy: float
+    loss: float
+    fitted: tuple[str, ...]
+    fit_weights: bool
+    temperature: float
+    beta: float
+    agent_names: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        return {"params": self.params, "weights": self.weights.tolist(),
+                "accuracy": self.accuracy, "explained": self.explained.tolist(),
+                "loss": self.loss, "fitted": list(self.fitted), "fit_weights": self.fit_weights,
+                "temperature": self.temperature, "beta": self.beta,
+                "agent_names": list(self.agent_names)}
+
+
+def _groups(scenarios: Sequence[Any]) -> list[tuple[list[int], Any]]:
+    """Stack scenarios with identical structure and shapes: ``[(indices, stacked scenario)]``."""
+    keyed: dict[Any, list[int]] = {}
+    for i, scen in enumerate(scenarios):
+        leaves, treedef = jax.tree_util.tree_flatten(scen)
+        key = (treedef, tuple(np.shape(x) for x in leaves))
+        keyed.setdefault(key, []).append(i)
+    groups = []
+    for idx in keyed.values():
+        stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[scenarios[i] for i in idx])
+        groups.append((idx, stacked))
+    return groups
+
+
+def _scores_all(groups, params, temperature, num_scenes, k_max, n):
+    from ._evaluate import agent_scores
+
+    out = jnp.zeros((num_scenes, k_max, n), dtype=params.k1.dtype)
+    for idx, stacked in groups:
+        s = jax.vmap(lambda sc: agent_scores(sc, params, temperature=temperature))(stacked)
+        k = s.shape[1]
+        out = out.at[jnp.asarray(idx), :k].set(s.astype(out.dtype))
+    return out
+
+
+def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
+              fit: Sequence[str] = ("d_th",), init: Any = None, weights: Any = None,
+              temperature: float = 0.5, beta: float = 200.0,
+              balance_variant: str = "formula", num_starts: int = 4, steps: int = 300,
+              learning_rate: float = 0.03, jitter: float = 0.3, seed: int = 0,
+              dtype: Any = None) -> Calibration:
+    r"""Fit reason parameters (and weights) to observed choices across scenes.
+
+    **Arguments:**
+
+    - ``scenarios``: a non-empty list of :class:`jaxreasons.Scenario` (same agents).
+    - ``observed``: the chosen candidate of each, by index or name.
+    - ``fit``: the parameter names to fit (from ``k1, k2, k3, k4, d_th, t_th, d_driver,
+      t_driver``); the others stay at ``init``.
+    - ``init``: a :class:`jaxreasons.Params` or ``{name: value}`` starting point (default the
+      first scenario's parameters).
+    - ``weights``: fixed $\mathbf w$; ``None`` fits them too.
+    - ``temperature``: $\tau$ (m) of the sigmoid gates during the fit; ``beta``: the logit
+      sharpness (1/score) of the surrogate likelihood.
+    - ``num_starts``, ``steps``, ``learning_rate``, ``jitter`` (log-space spread of the
+      parameter starts), ``seed``.
+
+    **Returns:** a :class:`Calibration`, evaluated exactly at the fitted values.
+    """
+    from ._types import PARAMETER_NAMES, Params, Scenario
+
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise InputError("scenarios", "a non-empty list of scenarios", "an empty list")
+    for i, scen in enumerate(scenarios):
+        if not isinstance(scen, Scenario):
+            raise InputError(f"scenarios[{i}]", "a jaxreasons.Scenario", type(scen).__name__)
+    observed = list(observed)
+    if len(observed) != len(scenarios):
+        raise InputError("observed", f"one observation per scenario ({len(scenarios)})",
+                         f"{len(observed)}")
+    agents = scenarios[0].agent_names
+    for i, scen in enumerate(scenarios):
+        if scen.agent_names != agents:
+            raise InputError(f"scenarios[{i}].agents", f"the agents {', '.join(agents)}",
+                             ", ".join(scen.agent_names))
+    from ._inverse import _resolve_observed
+
+    obs = np.asarray([_resolve_observed(o, tuple(s.candidate_names), f"observed[{i}]")
+                      for i, (o, s) in enumerate(zip(observed, scenarios))])
+    fit = tuple(fit)
+    for name in fit:
+        if name not in PARAMETER_NAMES:
+            raise InputError("fit", f"parameter names from {', '.join(PARAMETER_NAMES)}",
+                             repr(name))
+    if len(set(fit)) != len(fit):
+        raise InputError("fit", "distinct parameter names", repr(fit))
+    variant = _check_variant(balance_variant)
+    dtype = jnp.dtype(dtype) if dtype is not None else jnp.result_type(float)
+    if init is None:
+        base = scenarios[0].params
+    elif isinstance(init, Params):
+        base = init
+    elif isinstance(init, Mapping):
+        base = Params.default(dtype=dtype, **dict(init))
+    else:
+        raise InputError("init", "a Params or a mapping of parameter values", repr(init))
+    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), base)
+    n = len(agents)
+    fixed_w = None
+    if weights is not None:
+        fixed_w = np.asarray(weights, np.float64).reshape(-1)
+        if fixed_w.shape != (n,) or np.any(fixed_w < 0) or abs(fixed_w.sum() - 1) > 1e-6:
+            raise InputError("weights", f"{n} non-negative weights summing to 1", repr(weights))
+    for value, name in ((temperature, "temperature"), (beta, "beta"),
+                        (learning_rate, "learning_rate")):
+        if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
+            raise InputError(name, "a positive number", repr(value))
+    groups = _groups([jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype)
+                                             if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
+                                             else x, s) for s in scenarios])
+    k_max = max(s.candidates.x.shape[0] for s in scenarios)
+    valid = np.zeros((len(scenarios), k_max), bool)
+    for i, s in enumerate(scenarios):
+        valid[i, : s.candidates.x.shape[0]] = True
+    valid_j, obs_j = jnp.asarray(valid), jnp.asarray(obs)
+    w_star = jnp.full((n,), 1.0 / n, dtype)
+    log0 = jnp.asarray([math.log(float(getattr(base, k))) for k in fit], dtype)
+    rng = np.random.default_rng(seed)
+    jit0 = jnp.asarray(rng.normal(0.0, jitter, (int(num_starts), len(fit))), dtype)
+    jit0 = jit0.at[0].set(0.0)
+    theta0 = log0[None, :] + jit0
+    if fixed_w is None:
+        w0 = jnp.concatenate([jnp.full((1, n), 1.0 / n, dtype),
+                              _starts(n, max(int(num_starts) - 1, 1), seed, dtype)])[
+                                  : int(num_starts)]
+    else:
+        w0 = jnp.broadcast_to(jnp.asarray(fixed_w, dtype), (int(num_starts), n))
+    rows = jnp.arange(len(scenarios))
+
+    def params_of(theta):
+        changes = {k: jnp.exp(theta[i]) for i, k in enumerate(fit)}
+        return base.replace(**changes)
+
+    def loss(p):
+        theta, w = p
+        s = _scores_all(groups, params_of(theta), jnp.asarray(temperature, dtype),
+                        len(scenarios), k_max, n)
+        logits = beta * _smooth_balance(w, w_star, variant) * (s @ w)
+        logits = jnp.where(valid_j, logits, -jnp.inf)
+        return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs_j])
+
+    theta_f, w_f, losses = _run(loss, theta0, w0, int(steps), float(learning_rate),
+                                fixed_w is None)
+    losses = np.asarray(losses)
+    best = int(np.nanargmin(losses))
+    theta, w = theta_f[best], np.asarray(w_f[best], np.float64)
+    fitted_params = params_of(theta)
+    # Exact evaluation of the reported result.
+    exact = np.asarray(_scores_all(groups, fitted_params, None, len(scenarios), k_max, n))
+    b = balance(jnp.asarray(w, dtype), None, variant)
+    scores = np.where(valid, np.asarray(b) * (exact @ w), -np.inf)
+    choice = np.asarray(select(jnp.asarray(scores)))
+    explained = (choice == obs) & (float(b) > 0)
+    values = {k: float(getattr(fitted_params, k)) for k in PARAMETER_NAMES}
+    return Calibration(values, w, explained, float(explained.mean()), float(losses[best]), fit,
+                       fixed_w is None, float(temperature), float(beta), tuple(agents))
+
+
+def _run(loss, theta0, w0, steps, lr, fit_w):
+    @functools.partial(jax.jit, static_argnames=())
+    def run(theta0, w0):
+        opt = optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.01))
+
+        def one(t0, w_init):
+            p0 = (t0, _project(w_init) if fit_w else w_init)
+            state = opt.init(p0)
+
+            def body(_, carry):
+                p, s = carry
+                g = jax.grad(loss)(p)
+                if not fit_w:
+                    g = (g[0], jnp.zeros_like(g[1]))
+                updates, s = opt.update(g, s, p)
+                t, w = optax.apply_updates(p, updates)
+                return (t, _project(w) if fit_w else w), s
+
+            p, _ = lax.fori_loop(0, steps, body, (p0, state))
+            return p[0], p[1], loss(p)
+
+        return jax.vmap(one)(theta0, w0)
+
+    return run(theta0, w0)

@@ -1,0 +1,355 @@
+"""jaxreasons.inverse against plain NumPy brute force (independent references)."""
+
+import numpy as np
+import pytest
+
+import jaxreasons as jr
+from jaxreasons import inverse
+
+FAST = dict(num_starts=128, lattice=12, steps=250, resolution=60)
+
+
+# ---- independent NumPy references -----------------------------------------------------------
+
+
+def np_balance(w, variant="formula"):
+    w = np.asarray(w, np.float64)
+    n = w.shape[-1]
+    star = np.full(n, 1.0 / n)
+    rms = np.sqrt(np.mean((w - star) ** 2, axis=-1))
+    dev = rms / np.linalg.norm(star) if variant == "formula" else rms
+    return (1.0 - dev) * np.min(w / star, axis=-1)
+
+
+def np_explained(S, o, W, threshold=None, variant="formula"):
+    """Observed candidate o wins at each row of W (B > 0, argmax lowest index on ties)."""
+    b = np_balance(W, variant)
+    scores = b[:, None] * (W @ np.asarray(S, np.float64).T)
+    ok = (np.argmax(scores, axis=1) == o) & (b > 0)
+    if threshold is not None:
+        ok &= scores[:, o] >= threshold
+    return ok
+
+
+def cell_centroids(d):
+    """Centroids of the d^2 equal triangles tiling the 2-simplex."""
+    i, j = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
+    up = np.stack([i, j, d - 1 - i - j], -1).reshape(-1, 3)
+    up = up[up[:, 2] >= 0]
+    down = np.stack([i, j, d - 2 - i - j], -1).reshape(-1, 3)
+    down = down[down[:, 2] >= 0]
+    return np.concatenate([(up + 1 / 3) / d, (down + 2 / 3) / d])
+
+
+def in_convex_polygon(poly, pts):
+    """Points (W, 3) inside the convex polygon poly (V, 3) (barycentric, chart (w1, w2))."""
+    xy, p = np.asarray(poly)[:, :2], np.asarray(pts)[:, :2]
+    centre = xy.mean(axis=0)
+    inside = np.ones(len(p), bool)
+    for a, b in zip(xy, np.roll(xy, -1, axis=0)):
+        normal = np.array([-(b - a)[1], (b - a)[0]])
+        if normal @ (centre - a) < 0:
+            normal = -normal
+        inside &= (p - a) @ normal >= -1e-12
+    return inside
+
+
+def iou(a, b):
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+FINE = cell_centroids(400)
+
+
+def random_scores(seed, k=4):
+    return np.random.default_rng(seed).uniform(0.0, 1.0, (k, 3))
+
+
+# ---- consistent region ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_region_matches_brute_force_polytope(seed):
+    S = random_scores(seed)
+    checked = 0
+    for o in range(4):
+        truth = np_explained(S, o, FINE)
+        if truth.mean() < 0.003:
+            continue
+        r = inverse.consistent_region(S, o, **FAST)
+        assert r.consistent and r.linear and len(r.points) > 10
+        assert np_explained(S, o, r.points).all()  # every returned point verifiably consistent
+        hull = in_convex_polygon(r.boundary, FINE)
+        assert iou(hull, truth) >= 0.98
+        assert iou(in_convex_polygon(r.exact_vertices, FINE), truth) >= 0.995
+        assert abs(r.exact_area - truth.mean()) < 0.004
+        assert abs(r.area - truth.mean()) < 0.02
+        assert r.iou >= 0.98
+        checked += 1
+    assert checked >= 2
+
+
+def test_paper_scenario_regions():
+    scen = jr.load_scenario("jaxreasons/data/example.json")
+    S = np.asarray(jr.agent_scores(scen), np.float64)
+    winners = 0
+    for o, name in enumerate(scen.candidate_names):
+        truth = np_explained(S, o, FINE)
+        r = inverse.consistent_region(scen, name, **FAST)
+        if truth.mean() < 0.003:
+            continue
+        winners += 1
+        assert np_explained(S, o, r.points).all()
+        assert iou(in_convex_polygon(r.boundary, FINE), truth) >= 0.98
+    assert winners >= 2
+
+
+def test_multi_scene_is_intersection():
+    S1, S2 = random_scores(3), random_scores(4)
+    W = cell_centroids(60)
+    # pick observations with a non-empty joint region
+    pairs = [(a, b) for a in range(4) for b in range(4)
+             if (np_explained(S1, a, FINE) & np_explained(S2, b, FINE)).mean() > 0.01]
+    a, b = pairs[0]
+    multi = inverse.consistent_region([S1, S2], [a, b], **FAST)
+    one = inverse.consistent_region(S1, a, **FAST)
+    two = inverse.consistent_region(S2, b, **FAST)
+    np.testing.assert_array_equal(multi.mask, one.mask & two.mask)
+    np.testing.assert_array_equal(multi.mask, np_explained(S1, a, W) & np_explained(S2, b, W))
+    truth = np_explained(S1, a, FINE) & np_explained(S2, b, FINE)
+    assert iou(in_convex_polygon(multi.boundary, FINE), truth) >= 0.98
+    assert (np_explained(S1, a, multi.points) & np_explained(S2, b, multi.points)).all()
+    assert multi.observations == ("scene 0: T%d" % (a + 1), "scene 1: T%d" % (b + 1))
+
+
+def test_threshold_region_nonconvex():
+    scen = jr.load_scenario("jaxreasons/data/example.json")
+    S = np.asarray(jr.agent_scores(scen), np.float64)
+    W = cell_centroids(60)
+    r = inverse.consistent_region(S, 0, threshold=0.6, **FAST)
+    truth = np_explained(S, 0, W, threshold=0.6)
+    assert not r.linear and r.exact_vertices is None
+    np.testing.assert_array_equal(r.mask, truth)
+    assert len(r.points) > 0
+    assert np_explained(S, 0, r.points, threshold=0.6).all()
+    assert r.outline.shape[1:] == (2, 3) and len(r.outline) > 0
+
+
+def test_priors_bounds_and_orderings():
+    S = random_scores(5)
+    o = int(np.argmax(np.bincount(np.argmax(FINE @ S.T, axis=1), minlength=4)))
+    r = inverse.consistent_region(S, o, orderings=[("cyclist", "driver")],
+                                  bounds={"policymaker": (0.1, 0.8)}, **FAST)
+    keep = (FINE[:, 2] >= FINE[:, 1]) & (FINE[:, 0] >= 0.1) & (FINE[:, 0] <= 0.8)
+    truth = np_explained(S, o, FINE) & keep
+    assert truth.mean() > 0.003
+    assert iou(in_convex_polygon(r.boundary, FINE), truth) >= 0.98
+    P = r.points
+    assert (P[:, 2] >= P[:, 1]).all() and (P[:, 0] >= 0.1).all() and (P[:, 0] <= 0.8).all()
+
+
+def test_four_agents_monte_carlo_area():
+    rng = np.random.default_rng(7)
+    S = rng.uniform(0, 1, (3, 4))
+    W = rng.dirichlet(np.ones(4), 200_000)
+    o = int(np.argmax(np.bincount(np.argmax(W @ S.T, axis=1), minlength=3)))
+    r = inverse.consistent_region(S, o, num_starts=128, steps=250, num_samples=20_000)
+    truth = np_explained(S, o, W).mean()
+    assert r.area_method == "monte-carlo" and r.area_se > 0
+    assert abs(r.area - truth) < 4 * r.area_se + 1e-3
+    assert abs(r.exact_area - truth) < 0.01
+    assert np_explained(S, o, r.points).all()
+
+
+def test_deterministic_for_a_seed():
+    S = random_scores(0)
+    a = inverse.consistent_region(S, 1, seed=3, **FAST)
+    b = inverse.consistent_region(S, 1, seed=3, **FAST)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.area == b.area
+
+
+def test_float32():
+    dtype = np.dtype("float32")
+    S = random_scores(1)
+    o = int(np.argmax(np.bincount(np.argmax(FINE @ S.T, axis=1), minlength=4)))
+    r = inverse.consistent_region(S, o, dtype=dtype, **FAST)
+    assert r.points.dtype == dtype
+    assert np_explained(S, o, r.points.astype(np.float64)).all()
+    assert r.iou >= 0.98
+
+
+# ---- point answers ----------------------------------------------------------------------------
+
+
+def brute_nearest(S, o, ref, threshold=None):
+    """Distance from ref to the consistent set: coarse lattice, then a fine local grid."""
+    coarse = cell_centroids(200)
+    ok = np_explained(S, o, coarse, threshold)
+    d = np.linalg.norm(coarse - ref, axis=1)
+    best = coarse[ok][np.argmin(d[ok])]
+    u = np.array([1.0, -1.0, 0.0]) / np.sqrt(2)
+    v = np.array([1.0, 1.0, -2.0]) / np.sqrt(6)
+    t = np.linspace(-0.01, 0.01, 401)
+    a, b = np.meshgrid(t, t)
+    local = best + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
+    local = local[(local >= 0).all(axis=1)]
+    ok = np_explained(S, o, local, threshold)
+    return np.min(np.linalg.norm(local[ok] - ref, axis=1))
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_minimal_shift_matches_exact_distance(seed):
+    S = random_scores(seed)
+    ref = np.array([0.2, 0.5, 0.3])
+    for o in range(4):
+        if np_explained(S, o, FINE).mean() < 0.003:
+            continue
+        m = inverse.minimal_shift(S, o, reference=ref)
+        assert m.verified and np_explained(S, o, m.weight[None]).all()
+        expected = brute_nearest(S, o, ref)
+        assert abs(m.distance - expected) < 1e-3
+        assert abs(m.exact_distance - expected) < 1e-3
+        assert abs(m.distance - m.exact_distance) < 1e-3
+
+
+def test_minimal_shift_zero_when_reference_consistent():
+    S = random_scores(0)
+    ref = np.full(3, 1 / 3)
+    o = int(np.argmax(np_balance(ref[None]) * (S @ ref)))
+    m = inverse.minimal_shift(S, o)
+    assert m.distance == 0.0 and m.verified
+    np.testing.assert_allclose(m.weight, ref)
+
+
+def test_minimal_shift_with_threshold():
+    scen = jr.load_scenario("jaxreasons/data/example.json")
+    S = np.asarray(jr.agent_scores(scen), np.float64)
+    ref = np.array([0.2, 0.6, 0.2])
+    m = inverse.minimal_shift(S, 0, reference=ref, threshold=0.7)
+    assert m.verified and np_explained(S, 0, m.weight[None], threshold=0.7).all()
+    assert m.exact_distance is None
+    assert m.distance <= brute_nearest(S, 0, ref, threshold=0.7) + 1e-3
+
+
+@pytest.mark.parametrize("variant", ["formula", "reported"])
+def test_most_balanced_matches_brute_force(variant):
+    S = random_scores(2)
+    coarse = cell_centroids(300)
+    for o in range(4):
+        ok = np_explained(S, o, coarse, variant=variant)
+        if ok.mean() < 0.003:
+            continue
+        mb = inverse.most_balanced(S, o, balance_variant=variant, steps=600)
+        assert mb.verified and np_explained(S, o, mb.weight[None], variant=variant).all()
+        expected = np_balance(coarse[ok], variant).max()
+        assert mb.balance >= expected - 1e-3
+        assert abs(mb.balance - np_balance(mb.weight, variant)) < 1e-9
+
+
+# ---- inconsistency ----------------------------------------------------------------------------
+
+
+def test_planted_inconsistency_is_detected_and_named():
+    rng = np.random.default_rng(11)
+    w_true = np.array([0.5, 0.2, 0.3])
+    scenes = [rng.uniform(0, 1, (4, 3)) for _ in range(4)]
+    observed = [int(np.argmax(S @ w_true)) for S in scenes]
+    # planted: a scene whose observed candidate only wins far from w_true
+    w_far = np.array([0.05, 0.05, 0.9])
+    for _ in range(200):
+        P = rng.uniform(0, 1, (4, 3))
+        o = int(np.argmax(P @ w_far))
+        joint = np.ones(len(FINE), bool)
+        for S, a in zip(scenes, observed):
+            joint &= np_explained(S, a, FINE)
+        if not (joint & np_explained(P, o, FINE)).any() and joint.any():
+            break
+    scenes.append(P)
+    observed.append(o)
+    r = inverse.consistent_region(scenes, observed, **FAST)
+    assert not r.consistent and len(r.points) == 0
+    inc = r.inconsistency
+    planted = r.observations[-1]
+    assert planted in inc.conflicts
+    # the conflict set is infeasible, and dropping any one member makes it feasible
+    idx = [r.observations.index(c) for c in inc.conflicts]
+
+    def feasible(members):
+        ok = np.ones(len(FINE), bool)
+        for i in members:
+            ok &= np_explained(scenes[i], observed[i], FINE)
+        return ok.any()
+
+    assert not feasible(idx)
+    for drop in idx:
+        assert feasible([i for i in idx if i != drop])
+    # the least-violating weight explains as many observations as the best lattice point
+    counts = sum(np_explained(S, a, FINE).astype(int) for S, a in zip(scenes, observed))
+    lv = inc.least_violating[None]
+    explained = sum(int(np_explained(S, a, lv)[0]) for S, a in zip(scenes, observed))
+    assert explained >= counts.max()
+    assert len(inc.violated) == len(scenes) - explained
+    # the point queries say so too
+    m = inverse.minimal_shift(scenes, observed)
+    assert not m.consistent and not m.verified
+
+
+def test_dominated_candidate_conflicts_with_itself():
+    S = np.array([[0.9, 0.9, 0.9], [0.1, 0.1, 0.1], [0.5, 0.2, 0.8]])
+    r = inverse.consistent_region(S, "T2", **FAST)
+    assert not r.consistent
+    assert r.inconsistency.conflicts == ("scene: T2",)
+    assert r.area == 0.0
+
+
+# ---- maximum likelihood -----------------------------------------------------------------------
+
+
+def test_max_likelihood_recovers_planted_weights():
+    rng = np.random.default_rng(0)
+    w_true, beta = np.array([0.5, 0.3, 0.2]), 30.0
+    Ss = rng.uniform(0, 1, (200, 4, 3))
+    u = beta * np_balance(w_true) * (Ss @ w_true)
+    p = np.exp(u - u.max(axis=1, keepdims=True))
+    p /= p.sum(axis=1, keepdims=True)
+    obs = [int(rng.choice(4, p=pi)) for pi in p]
+    fit = inverse.max_likelihood(list(Ss), obs, beta=beta, steps=600, num_starts=4)
+    assert np.abs(fit.weight - w_true).max() < 0.06
+    # no lattice weight has a higher likelihood (brute force, same beta)
+    W = cell_centroids(60)
+    logits = beta * np_balance(W)[:, None, None] * np.einsum("skn,wn->wsk", Ss, W)
+    logits -= logits.max(axis=2, keepdims=True)
+    ll = (logits[:, np.arange(200), obs] - np.log(np.exp(logits).sum(axis=2))).sum(axis=1)
+    assert fit.log_likelihood >= ll.max() - 1e-6
+    free = inverse.max_likelihood(list(Ss), obs, steps=600, num_starts=4)
+    assert free.beta_fitted and 15.0 < free.beta < 60.0
+    assert free.log_likelihood >= fit.log_likelihood - 1e-6
+
+
+def test_max_likelihood_separable_hits_beta_bound():
+    S = random_scores(0)
+    o = int(np.argmax(S @ np.full(3, 1 / 3)))  # wins somewhere, so the data are separable
+    fit = inverse.max_likelihood([S, S], [o, o], beta_bounds=(0.1, 50.0), include_balance=False)
+    assert fit.beta_at_bound and fit.explained.all()
+
+
+# ---- bad queries ------------------------------------------------------------------------------
+
+
+def test_bad_queries_get_clear_errors():
+    S = random_scores(0)
+    with pytest.raises(jr.InputError, match=r"observed: expected one of the candidates T1, T2"):
+        inverse.consistent_region(S, "T9")
+    with pytest.raises(jr.InputError, match="non-empty list of scenes"):
+        inverse.consistent_region([], [])
+    with pytest.raises(jr.InputError, match="candidate index in 0..3"):
+        inverse.minimal_shift(S, 7)
+    with pytest.raises(jr.InputError, match="one observation per scene"):
+        inverse.consistent_region([S, S], [0])
+    with pytest.raises(jr.InputError, match="agent columns"):
+        inverse.consistent_region([S, S[:, :2]], [0, 0])
+    with pytest.raises(jr.InputError, match="orderings"):
+        inverse.consistent_region(S, 0, orderings=[("cyclist", "nobody")])
+    with pytest.raises(jr.InputError, match="reference"):
+        inverse.minimal_shift(S, 0, reference=[0.5, 0.5, 0.5])

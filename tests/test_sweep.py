@@ -1,0 +1,177 @@
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from _helpers import assert_close
+
+from jaxreasons import _sweep
+from jaxreasons._errors import InputError
+from jaxreasons._simplex import simplex_grid, simplex_grid_blocks
+from jaxreasons._sweep import sweep, sweep_summary
+
+
+def uniform_samples(seed, n, num):
+    """Uniform weights on the simplex from NumPy (the JAX sampler is tested in test_simplex)."""
+    return np.random.default_rng(seed).dirichlet(np.ones(n), size=num)
+
+
+def reference_balance(w, w_star, variant):
+    """Eq. (6), written out independently in NumPy."""
+    n = w.shape[-1]
+    rms = np.sqrt(np.sum((w - w_star) ** 2, axis=-1) / n)
+    dev = rms / np.sqrt(np.sum(w_star**2)) if variant == "formula" else rms
+    return (1 - dev) * np.min(w / w_star, axis=-1)
+
+
+def reference_sweep(S, W, tie_tol, variant="formula", w_star=None):
+    n = S.shape[1]
+    w_star = np.full(n, 1 / n) if w_star is None else np.asarray(w_star)
+    scores = reference_balance(W, w_star, variant)[:, None] * (W @ S.T)
+    winner = []
+    for row in scores:
+        order = sorted(range(len(row)), key=lambda a: (-row[a], a))
+        best, second = row[order[0]], row[order[1]]
+        winner.append(-1 if best - second <= tie_tol * abs(best) else order[0])
+    top = np.sort(scores, axis=1)
+    return scores, np.array(winner), top[:, -1] - top[:, -2], top[:, -1]
+
+
+def test_sweep_matches_numpy(dtype):
+    variant = "formula" if dtype == np.float32 else "reported"
+    rng = np.random.default_rng(1)
+    S = rng.random((5, 3)).astype(dtype)
+    W = np.asarray(simplex_grid(3, 12, dtype=dtype))
+    w_star = np.array([0.2, 0.5, 0.3])
+    res = sweep(S, W, balance_variant=variant, w_star=w_star, tie_tol=1e-4)
+    scores, winner, margin, best = reference_sweep(S.astype(np.float64), W.astype(np.float64),
+                                                   1e-4, variant, w_star)
+    assert res.scores.shape == (W.shape[0], 5) and res.scores.dtype == dtype
+    assert_close(res.scores, scores, dtype)
+    assert_close(res.margin, margin, dtype)
+    assert_close(res.best, best, dtype)
+    clear = np.abs(margin - 1e-4 * best) > 1e-6  # away from the tolerance itself
+    np.testing.assert_array_equal(np.asarray(res.winner)[clear], winner[clear])
+    assert_close(res.balance, reference_balance(W, w_star, variant), dtype)
+
+
+def test_edges_are_ties():
+    S = np.random.default_rng(2).random((4, 3))
+    W = np.asarray(simplex_grid(3, 10))
+    res = sweep(S, W, tie_tol=0.0)
+    on_edge = np.any(W == 0, axis=1)
+    assert np.all(np.asarray(res.winner)[on_edge] == -1)
+    assert np.all(np.asarray(res.best)[on_edge] == 0)
+    assert np.all(np.asarray(res.winner)[~on_edge] >= 0)
+
+
+def test_single_candidate():
+    res = sweep(np.array([[0.3, 0.6, 0.9]]), np.array([[0.2, 0.3, 0.5]]))
+    assert int(res.winner[0]) == 0 and np.isinf(float(res.margin[0]))
+
+
+def test_chunked_equals_unchunked():
+    chunk, blocks = 50, 3
+    S = np.random.default_rng(3).random((6, 4))
+    W = uniform_samples(0, 4, 3001)
+    whole = sweep(S, W, chunk_size=8192, block_chunks=1)
+    parts = sweep(S, W, chunk_size=chunk, block_chunks=blocks)
+    for a, b in zip(whole, parts, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    light = sweep(S, W, chunk_size=chunk, block_chunks=blocks, keep_scores=False)
+    assert light.scores is None and light.balance is None
+    np.testing.assert_array_equal(np.asarray(light.winner), np.asarray(whole.winner))
+    np.testing.assert_array_equal(np.asarray(light.margin), np.asarray(whole.margin))
+
+
+def test_summary_streams_and_counts():
+    S = np.random.default_rng(4).random((4, 3))
+    res = sweep(S, simplex_grid(3, 40))
+    seen = []
+    summary = sweep_summary(S, simplex_grid_blocks(3, 40, block_size=97), chunk_size=32,
+                            block_chunks=2, progress=lambda done, total: seen.append(done))
+    winner = np.asarray(res.winner)
+    np.testing.assert_array_equal(summary.counts, np.bincount(winner[winner >= 0], minlength=4))
+    assert summary.ties == int(np.sum(winner < 0)) and summary.total == winner.size
+    assert seen[-1] == winner.size and seen == sorted(seen)
+    np.testing.assert_allclose(summary.fraction, summary.counts / summary.total)
+
+
+def test_no_retrace_for_new_weights():
+    S = np.random.default_rng(5).random((3, 3))
+    W1 = uniform_samples(1, 3, 500)
+    W2 = uniform_samples(2, 3, 500)
+    sweep(S, W1, chunk_size=128)
+    before = _sweep.TRACE_COUNT
+    r2 = sweep(S, W2, chunk_size=128)
+    sweep(S * 0.5, W1, chunk_size=128)
+    assert _sweep.TRACE_COUNT == before
+    ref = reference_sweep(S, W2, 64 * np.finfo(np.float64).eps)
+    np.testing.assert_allclose(np.asarray(r2.best), ref[3], rtol=1e-12)
+
+
+def test_bad_inputs():
+    S = np.random.default_rng(6).random((3, 3))
+    W = np.asarray(simplex_grid(3, 4))
+    with pytest.raises(InputError, match="agent_scores.*finite"):
+        sweep(np.where(S > 0.5, np.nan, S), W)
+    with pytest.raises(InputError, match="weights.*n = 3"):
+        sweep(S, np.asarray(simplex_grid(4, 3)))
+    with pytest.raises(InputError, match="weights.*simplex"):
+        sweep(S, W * 2)
+    with pytest.raises(InputError, match="balance_variant"):
+        sweep(S, W, balance_variant="other")
+    with pytest.raises(InputError, match="w_star"):
+        sweep(S, W, w_star=[0.5, 0.5, 0.0])
+    with pytest.raises(InputError, match="tie_tol"):
+        sweep(S, W, tie_tol=-1.0)
+    with pytest.raises(InputError, match="chunk_size"):
+        sweep(S, W, chunk_size=0)
+    with pytest.raises(InputError, match="agent_scores"):
+        sweep(np.ones(3), W)
+
+
+SHARDED = textwrap.dedent("""
+    import os, sys
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    from jaxreasons._sweep import sweep
+    assert len(jax.devices()) == 4, jax.devices()
+    S = np.random.default_rng(7).random((5, 3))
+    W = np.random.default_rng(0).dirichlet(np.ones(3), size=2049)
+    many = sweep(S, W, chunk_size=64, block_chunks=4)
+    assert len(many.winner.sharding.device_set) == 4, many.winner.sharding
+    one = sweep(S, W, chunk_size=64, block_chunks=4, devices=jax.devices()[:1])
+    for a, b in zip(many, one):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    print("SHARDED-OK")
+""")
+
+
+def test_sharded_equals_one_device():
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env.pop("XLA_FLAGS", None)
+    out = subprocess.run([sys.executable, "-c", SHARDED], capture_output=True, text=True,
+                         env=env, cwd=root, timeout=240)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "SHARDED-OK" in out.stdout
+
+
+def test_fixed_order_balance_is_the_core_balance(dtype):
+    import jax
+    import jax.numpy as jnp
+
+    from jaxreasons._aggregate import balance
+
+    W = uniform_samples(3, 5, 300).astype(dtype)
+    w_star = jnp.asarray([0.1, 0.2, 0.3, 0.2, 0.2], dtype)
+    ours = jax.jit(_sweep.balance_fixed_order, static_argnums=2)
+    core = jax.jit(balance, static_argnums=2)
+    for variant in ("formula", "reported"):
+        assert_close(ours(jnp.asarray(W), w_star, variant),
+                     core(jnp.asarray(W), w_star, variant), dtype)
