@@ -68,8 +68,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         t0, c0 = time.perf_counter(), time.process_time()
         print(f"[benchmarks] {name} ...", file=sys.stderr, flush=True)
         section = run(config, ceilings)
-        if name == "dense":
-            section.tables.append(wl.sweep_profile(config))
         sections.append(section)
         print(f"[benchmarks] {name} done in {time.perf_counter() - t0:.1f} s "
               f"({time.process_time() - c0:.1f} s CPU in this process)", file=sys.stderr,

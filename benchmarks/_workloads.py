@@ -468,12 +468,14 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
                              f"on {points} points and scaled linearly.")
         del w, w_np
     section.extra_columns = ("keep_scores=False", "write (W,K) only")
+    table, prof = sweep_profile(config)
+    section.tables.append(table)
     million = [r for r in section.rows if r.size == 10**6]
     if million:
         t = million[0].jax.steady
         section.targets.append(Target("a 1e6-point map of 4 candidates < 20 ms",
                                       fmt_time(t), t < 0.020,
-                                      "" if t < 0.020 else _sweep_why(million[0])))
+                                      "" if t < 0.020 else _sweep_why(million[0], prof)))
     else:
         section.targets.append(Target("a 1e6-point map of 4 candidates < 20 ms",
                                       "not run at this size (--quick)", None))
@@ -481,11 +483,17 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
     return section
 
 
-def _sweep_why(row: Row) -> str:
-    bare = row.bare.steady if row.bare else float("nan")
-    return (f"the bare jitted (W, n) @ (n, K) takes {fmt_time(bare)} and the bandwidth floor "
-            f"is {fmt_time(row.floor)}, so the arithmetic is not the limit; see the sweep "
-            "profile below for where the time goes")
+def _sweep_why(row: Row, prof: dict[str, Timing]) -> str:
+    f = lambda key: fmt_time(prof[key].steady) if key in prof else "-"  # noqa: E731
+    return (f"the arithmetic is not the limit (bare (W, n) @ (n, K): "
+            f"{fmt_time(row.bare.steady if row.bare else None)}, bandwidth floor "
+            f"{fmt_time(row.floor)}); the sweep profile shows the kernel's reductions over tiny "
+            f"axes are slow on XLA:CPU: the sum over n in the sweep's form {f('sum')} (unrolled: "
+            f"{f('sum_unrolled')}), `balance` {f('balance')} (unrolled: "
+            f"{f('balance_unrolled')}), `top_k` over K = 4 {f('top_k')}. The same outputs from "
+            f"one jitted kernel with n and K unrolled take {f('what_if')} at 1e6 points, which "
+            "would meet the target; the rest is the sweep's host-side block loop and "
+            "concatenation")
 
 
 def _balance_unrolled(w):
@@ -521,8 +529,12 @@ def _sweep_unrolled(S, w):
     return jnp.stack(cols, axis=1), winner, best - second, best, b
 
 
-def sweep_profile(config: Config) -> str:
-    """Where a 1e6-point sweep spends its time: pieces of the kernel, jitted separately."""
+def sweep_profile(config: Config) -> tuple[str, dict[str, Timing]]:
+    """Where a 1e6-point sweep spends its time: pieces of the kernel, jitted separately.
+
+    Returns the Markdown table and the timings by short key (``matmul``, ``sum``,
+    ``balance``, ``top_k``, ``what_if``, ``sweep``).
+    """
     import jax
     import jax.numpy as jnp
 
@@ -536,26 +548,28 @@ def sweep_profile(config: Config) -> str:
     S = jnp.asarray(rng.uniform(size=(4, 3)), dtype)
     w = dirichlet_samples(2, 3, W, dtype=dtype)
     rows = []
+    timings: dict[str, Timing] = {}
 
-    def add(name: str, fn: Callable[..., Any], *args: Any) -> None:
+    def add(key: str, name: str, fn: Callable[..., Any], *args: Any) -> None:
         t = time_jax(fn, *args, repeat=config.repeat, budget_s=config.budget_s)
         rows.append([name, fmt_time(t.steady), fmt_time(t.compile)])
+        timings[key] = t
 
-    add("`w @ S.T` (matmul)", lambda w, s: w @ s.T, w, S)
-    add("`sum(w[:, None, :] * S[None], -1)` (the sweep's form)",
+    add("matmul", "`w @ S.T` (matmul)", lambda w, s: w @ s.T, w, S)
+    add("sum", "`sum(w[:, None, :] * S[None], -1)` (the sweep's form)",
         lambda w, s: jnp.sum(w[:, None, :] * s[None, :, :], axis=-1), w, S)
-    add("the same sum written as `w[:, 0:1] * S[:, 0] + ...` (unrolled over n)",
+    add("sum_unrolled", "the same sum written as `w[:, 0:1] * S[:, 0] + ...` (unrolled over n)",
         lambda w, s: sum(w[:, i:i + 1] * s[:, i] for i in range(s.shape[1])), w, S)
-    add("`balance(w)`", lambda w: balance(w), w)
-    add("`balance(w)` written with the n columns unrolled", _balance_unrolled, w)
-    add("`lax.top_k(scores, 2)`", lambda x: jax.lax.top_k(x, 2)[0], w @ S.T)
-    add("`argmax(scores, -1)`", lambda x: jnp.argmax(x, axis=-1), w @ S.T)
-    what_if = time_jax(_sweep_unrolled, S, w, repeat=config.repeat, budget_s=config.budget_s)
-    rows.append(["what-if: scores, winner, margin, best, B with n and K unrolled "
-                 "(benchmarks' own kernel, one jit)", fmt_time(what_if.steady),
-                 fmt_time(what_if.compile)])
+    add("balance", "`balance(w)`", lambda w: balance(w), w)
+    add("balance_unrolled", "`balance(w)` written with the n columns unrolled",
+        _balance_unrolled, w)
+    add("top_k", "`lax.top_k(scores, 2)`", lambda x: jax.lax.top_k(x, 2)[0], w @ S.T)
+    add("argmax", "`argmax(scores, -1)`", lambda x: jnp.argmax(x, axis=-1), w @ S.T)
+    add("what_if", "what-if: scores, winner, margin, best, B with n and K unrolled "
+        "(benchmarks' own kernel, one jit)", _sweep_unrolled, S, w)
     t = _timed_call(lambda: sweep(S, w), config)
     rows.append(["`sweep(S, w)` (whole call)", fmt_time(t.steady), fmt_time(t.compile)])
+    timings["sweep"] = t
     engine = sweep(S, w)
     scores, _, margin, best, b = jax.jit(_sweep_unrolled)(S, w)
     diff = max(_assert_close("what-if sweep scores", engine.scores, scores, config.atol),
@@ -565,7 +579,7 @@ def sweep_profile(config: Config) -> str:
 
     return (f"Sweep profile at W = {fmt_count(W)}, K = 4, n = 3 (each piece jitted alone; the "
             f"what-if kernel agrees with `sweep` to {diff:.2g}):\n\n"
-            + markdown_table(["piece", "steady", "compile"], rows))
+            + markdown_table(["piece", "steady", "compile"], rows)), timings
 
 
 # ---------------------------------------------------------------------------------------------
@@ -631,115 +645,107 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
     K, T = config.planner_target
     hit = [r for r in section.rows if r.label == f"K={fmt_count(K)}, T={T}"]
     goal = f"{fmt_count(K)} candidates x {T} steps through all three reasons < 10 ms"
+    table, prof = kernel_profile(config, ceilings, hit[0].jax if hit else None)
+    section.tables.append(table)
     if hit and not config.quick:
         t = hit[0].jax.steady
-        section.targets.append(Target(goal, fmt_time(t), t < 0.010,
-                                      "" if t < 0.010 else "see the kernel profile below"))
+        f = lambda key: fmt_time(prof[key].steady) if key in prof else "-"  # noqa: E731
+        reasons = sum(v.steady for k, v in prof.items() if k.startswith("reason:"))
+        why = (f"the geometry that builds the step inputs takes {f('inputs')} of it (d_veh "
+               f"{f('d_veh')}, d_vc {f('d_vc')}; d_vc written in components takes "
+               f"{f('d_vc_what_if')}), the three reason kernels from precomputed inputs "
+               f"{fmt_time(reasons)} together; the bare floor of 3 exp per step is "
+               f"{fmt_time(3 * K * T / ceilings.exp_rate)}. Writing the geometry in components "
+               "(no stacked (..., 2) axes, no (T, K, 3) ego stack when no reason reads it) and "
+               "fusing it into the scans would approach the target")
+        section.targets.append(Target(goal, fmt_time(t), t < 0.010, "" if t < 0.010 else why))
     else:
         section.targets.append(Target(goal, "not run at this size (--quick)", None))
     section.targets.append(_numpy_target("reason kernels at planner scale", section.rows, 3.0))
-    section.tables.append(kernel_profile(config, ceilings, hit[0].jax if hit else None))
     return section
 
 
-def _lane_margin_unrolled(x, y, heading, length, width, divider):
-    """What-if: the engine's d_veh written without reductions over size-2 axes.
-
-    Same definition as ``jaxreasons._geometry.lane_margin`` (heading-aware corners, nearest
-    segment of the extended polyline, min over corners); used only by the kernel profile to
-    show how much of the reason-kernel time is the layout of the geometry code.
-    """
-    import jax.numpy as jnp
-
-    half_l, half_w = 0.5 * length, 0.5 * width
-    c, s = jnp.cos(heading), jnp.sin(heading)
-    ax, ay = divider[:-1, 0], divider[:-1, 1]
-    dx, dy = divider[1:, 0] - ax, divider[1:, 1] - ay
-    seg2 = dx * dx + dy * dy
-    num = dx.shape[0]
-    lo = jnp.full((num,), 0.0, x.dtype).at[0].set(-jnp.inf)
-    hi = jnp.full((num,), 1.0, x.dtype).at[-1].set(jnp.inf)
-    best = None
-    for lx, ly in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
-        px = x + c * (lx * half_l) - s * (ly * half_w)
-        py = y + s * (lx * half_l) + c * (ly * half_w)
-        rx, ry = px[..., None] - ax, py[..., None] - ay
-        t = (rx * dx + ry * dy) / seg2
-        tc = jnp.clip(t, lo, hi)
-        ox, oy = rx - tc * dx, ry - tc * dy
-        cross = dx * ry - dy * rx
-        sq = ox * ox + oy * oy
-        norm = jnp.where(sq > 0, jnp.sqrt(jnp.where(sq > 0, sq, 1.0)), 0.0)
-        signed = jnp.where(tc != t, jnp.where(cross > 0, -1.0, 1.0) * norm,
-                           -cross / jnp.sqrt(seg2))
-        nearest = jnp.argmin(jnp.abs(signed), axis=-1)
-        value = jnp.take_along_axis(signed, nearest[..., None], axis=-1)[..., 0]
-        best = value if best is None else jnp.minimum(best, value)
-    return best
-
-
-def kernel_profile(config: Config, ceilings: Ceilings, whole: Timing | None = None) -> str:
+def kernel_profile(config: Config, ceilings: Ceilings,
+                   whole: Timing | None = None) -> tuple[str, dict[str, Timing]]:
     """Where the planner-scale target spends its time: geometry, each reason, the whole call.
 
     ``whole`` is the row's own timing of ``agent_scores`` at this size, if there is one.
-    ``--quick`` profiles one reason only (the stateful cyclist reason).
+    The pieces follow the engine's own layout: its time-major input builder and per-reason
+    kernel where it has them (``_time_major_inputs``, ``run_reason_on_candidates``), else
+    ``step_inputs`` and a vmap of ``run_reason``. ``--quick`` profiles one reason only.
     """
     import jax
+    import jax.numpy as jnp
 
-    from jaxreasons._evaluate import _context, agent_scores, per_step_values, step_inputs
+    import jaxreasons._evaluate as ev
+    import jaxreasons._reasons as rs
     from jaxreasons._geometry import distance, lane_margin
-    from jaxreasons._reasons import PAPER_AGENTS, run_reason
 
     from ._harness import markdown_table
 
     K, T = config.planner_target
     scenario = synthetic_scenario(K, T, config)
-    c = scenario.candidates
+    c, e = scenario.candidates, scenario.entities
+    build = getattr(ev, "_time_major_inputs", None)
+    time_major = build is not None
+    build = build or ev.step_inputs
+    run_one = getattr(rs, "run_reason_on_candidates", None)
+    if run_one is None or not time_major:
+        def run_one(r, x, ctx):
+            return jax.vmap(lambda xi: rs.run_reason(r, xi, ctx))(x)
+    x, y, h = (c.x.T, c.y.T, c.heading.T) if time_major else (c.x, c.y, c.heading)
+    cx = e.x[scenario.cyclist][:, None] if time_major else e.x[scenario.cyclist][None, :]
+    cy = e.y[scenario.cyclist][:, None] if time_major else e.y[scenario.cyclist][None, :]
+    layout = "(T, K)" if time_major else "(K, T)"
     rows = []
+    timings: dict[str, Timing] = {}
 
-    def add(name: str, fn: Callable[..., Any], *args: Any) -> Timing:
+    def add(key: str, name: str, fn: Callable[..., Any], *args: Any) -> Timing:
         t = time_jax(fn, *args, repeat=config.repeat, budget_s=config.budget_s)
         rows.append([name, fmt_time(t.steady), fmt_time(t.compile)])
+        timings[key] = t
         return t
 
     if whole is not None:
         rows.append(["`agent_scores` (whole call, from the table above)",
                      fmt_time(whole.steady), fmt_time(whole.compile)])
     else:
-        add("`agent_scores` (whole call)", lambda s: agent_scores(s), scenario)
+        add("whole", "`agent_scores` (whole call)", lambda s: ev.agent_scores(s), scenario)
     if not config.quick:
-        add("`per_step_values` (K, 3, T)", lambda s: per_step_values(s), scenario)
-    add("`step_inputs` (geometry: d_veh, d_vc, stacked inputs)", step_inputs, scenario)
-    add("`lane_margin` (d_veh alone)",
-        lambda s: lane_margin(s.candidates.x, s.candidates.y, s.candidates.heading,
-                              s.candidates.length, s.candidates.width, s.road.divider),
-        scenario)
-    add("`distance` (d_vc alone)",
-        lambda s: distance(s.candidates.x, s.candidates.y, s.entities.x[0][None],
-                           s.entities.y[0][None]), scenario)
-    inputs = jax.jit(step_inputs)(scenario)
-    ctx = _context(scenario, None, None)
-    for agent in PAPER_AGENTS if not config.quick else PAPER_AGENTS[2:]:
+        add("per_step", "`per_step_values` (K, 3, T) out", lambda s: ev.per_step_values(s),
+            scenario)
+    add("inputs", f"`{build.__name__}` (geometry d_veh, d_vc and the stacked step inputs)",
+        build, scenario)
+    add("d_veh", f"`lane_margin` (d_veh alone, {layout})", lane_margin, x, y, h, c.length,
+        c.width, scenario.road.divider)
+    engine_vc = add("d_vc", f"`distance` (d_vc alone, {layout})", distance, x, y, cx, cy)
+
+    def vc_components(x, y, cx, cy):
+        dx, dy = x - cx, y - cy
+        return jnp.sqrt(dx * dx + dy * dy)
+
+    what_if = add("d_vc_what_if",
+                  "what-if: d_vc as `sqrt(dx*dx + dy*dy)` in components (no size-2 axis)",
+                  vc_components, x, y, cx, cy)
+    diff = _assert_close("what-if d_vc", distance(x, y, cx, cy), vc_components(x, y, cx, cy),
+                         config.atol)
+    inputs = jax.jit(build)(scenario)
+    ctx = ev._context(scenario, None, None)
+    for agent in rs.PAPER_AGENTS if not config.quick else rs.PAPER_AGENTS[2:]:
         reason = agent.reasons[0]
-        add(f"reason `{reason.name}` from precomputed inputs (vmap over K"
-            + (", lax.scan over T)" if reason.init is not None else ")"),
-            lambda x, ctx, r=reason: jax.vmap(lambda xi: run_reason(r, xi, ctx))(x), inputs,
-            ctx)
-    what_if = add("what-if: d_veh without size-2-axis reductions (benchmarks' own version)",
-                  _lane_margin_unrolled, c.x, c.y, c.heading, c.length, c.width,
-                  scenario.road.divider)
-    engine_d = lane_margin(c.x, c.y, c.heading, c.length, c.width, scenario.road.divider)
-    alt_d = jax.jit(_lane_margin_unrolled)(c.x, c.y, c.heading, c.length, c.width,
-                                           scenario.road.divider)
-    diff = _assert_close("what-if d_veh", engine_d, alt_d, 1e-3 if config.dtype ==
-                         "float32" else 1e-9)
+        add(f"reason:{reason.name}", f"reason `{reason.name}` from precomputed inputs"
+            + (" (lax.scan over T)" if reason.init is not None else ""),
+            lambda inputs, ctx, r=reason: run_one(r, inputs, ctx), inputs, ctx)
     itemsize = np.dtype(config.dtype).itemsize
-    floor = ceilings.move_time(3 * K * T * itemsize)
-    rows.append(["bandwidth floor: read x, y, heading once", fmt_time(floor), "-"])
-    del what_if
+    rows.append(["bandwidth floor: read x, y, heading once",
+                 fmt_time(ceilings.move_time(3 * K * T * itemsize)), "-"])
+    rows.append(["bare kernel: one `exp` per reason and step",
+                 fmt_time(3 * K * T / ceilings.exp_rate), "-"])
+    saving = engine_vc.steady - what_if.steady
     return (f"Kernel profile at K = {fmt_count(K)}, T = {T} ({config.dtype}, each piece jitted "
-            f"alone; the what-if d_veh agrees with the engine's to {diff:.2g} m):\n\n"
-            + markdown_table(["piece", "steady", "compile"], rows))
+            f"alone; the what-if d_vc agrees with the engine's to {diff:.2g} m and would save "
+            f"about {fmt_time(max(saving, 0.0))} of d_vc time):\n\n"
+            + markdown_table(["piece", "steady", "compile"], rows)), timings
 
 
 # ---------------------------------------------------------------------------------------------

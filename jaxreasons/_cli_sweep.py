@@ -171,7 +171,7 @@ def _read_score_file(path: Path, field: str):
 
 
 def load_scores(spec: dict, base: Path):
-    """The scores table -> ``(agent_scores (K, n), candidate_names, agent_names, scenario|None)``."""
+    """``[scores]`` -> ``(agent_scores (K, n), candidates, agents, scenario or None, kwargs)``."""
     spec = _table(spec, "scores", SCORES_KEYS)
     sources = [k for k in ("scenario", "matrix", "file") if k in spec]
     if len(sources) != 1:

@@ -48,8 +48,13 @@ DEFAULT_EGO_WIDTH = 2.0
 def step_inputs(scenario: Scenario) -> StepInputs:
     r"""The :class:`StepInputs` of every candidate and step, leading axes ``(K, T)``.
 
-    $d_{veh}$ and $d_{vc}$ are computed here once, vectorised over candidates and time.
+    $d_{veh}$ and $d_{vc}$ are computed here once, vectorised over candidates and time
+    (jit-compiled; the kernels themselves use the same values in time-major layout).
     """
+    return _step_inputs_jit(_anonymous(scenario))
+
+
+def _step_inputs(scenario: Scenario) -> StepInputs:
     c, e = scenario.candidates, scenario.entities
     num_candidates, num_steps = c.x.shape
     dtype = c.x.dtype
@@ -61,6 +66,9 @@ def step_inputs(scenario: Scenario) -> StepInputs:
     entities = jnp.broadcast_to(jnp.stack([e.x, e.y], axis=-1).transpose(1, 0, 2),
                                 (num_candidates, num_steps, e.x.shape[0], 2))
     return StepInputs(jnp.broadcast_to(t, (num_candidates, num_steps)), ego, entities, d_veh, d_vc)
+
+
+_step_inputs_jit = jax.jit(_step_inputs)
 
 
 def _time_major_inputs(scenario: Scenario) -> StepInputs:

@@ -285,7 +285,8 @@ def weight_map_figure(rep):
         handles = [Patch(facecolor=colour(n, k), edgecolor="black", lw=0.4,
                          label=f"{n} wins ({areas.get(n, 0.0):.1%})")
                    for k, n in enumerate(names)]
-        handles.append(Patch(facecolor=TIE_COLOUR, label="tie (edges: B = 0, all S = 0)"))
+        handles.append(Patch(facecolor=TIE_COLOUR,
+                             label="tie: no unique best (edges: B = 0, all S = 0)"))
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                   frameon=False, fontsize=6, handlelength=1.0, ncol=2, columnspacing=1.0)
         ax.set_title(f"Winner at each weight (exact regions); white: best score S\n"

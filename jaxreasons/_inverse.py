@@ -382,19 +382,36 @@ def _bucket(m: int) -> int:
     return max(8, 1 << max(m - 1, 0).bit_length())
 
 
+@functools.partial(jax.jit, static_argnames=("variant",))
+def _forward(w, scores, w_star, variant):
+    """Exact forward evaluation at points ``w (W, n)``: ``B (W,)``, ``B S_w (W, K)``, winner."""
+    b = balance(w, w_star, variant)
+    final = b[:, None] * (w @ scores.T)
+    return b, final, select(final)
+
+
+def forward_padded(points, scores, w_star, variant: str):
+    """:func:`_forward` with the point count padded to a bucket (so few shapes compile)."""
+    points = jnp.asarray(points)
+    dtype = points.dtype if jnp.issubdtype(points.dtype, jnp.floating) else jnp.result_type(
+        float)
+    count, n = points.shape
+    padded = jnp.concatenate([points.astype(dtype),
+                              jnp.full((_bucket(count) - count, n), 1.0 / n, dtype)])
+    star = jnp.full((n,), 1.0 / n, dtype) if w_star is None else jnp.asarray(w_star, dtype)
+    b, final, winner = _forward(padded, jnp.asarray(scores, dtype), star, variant)
+    return np.asarray(b[:count]), np.asarray(final[:count]), np.asarray(winner[:count])
+
+
 def _explained_kernel(problem: Problem, w: jax.Array) -> tuple[np.ndarray, np.ndarray]:
-    dtype = w.dtype if jnp.issubdtype(w.dtype, jnp.floating) else jnp.result_type(float)
-    w = w.astype(dtype)
-    w_star = None if problem.w_star is None else jnp.asarray(problem.w_star, dtype)
-    b = balance(w, w_star, problem.variant)  # (W,)
     cols = []
     for s, scene in enumerate(problem.scenes):
-        scores = b[:, None] * (w @ jnp.asarray(scene.scores, dtype).T)  # (W, K)
-        ok = (select(scores) == scene.observed) & (b > 0)
+        b, scores, winner = forward_padded(w, scene.scores, problem.w_star, problem.variant)
+        ok = (winner == scene.observed) & (b > 0)
         if problem.thresholds is not None:
             ok = ok & (scores[:, scene.observed] >= problem.thresholds[s])
         cols.append(ok)
-    scene_ok = np.asarray(jnp.stack(cols, axis=1))
+    scene_ok = np.stack(cols, axis=1)
     if problem.prior.rows.shape[0]:
         prior_vals = np.asarray(w, np.float64) @ problem.prior.rows.T - problem.prior.offsets
         prior_ok = prior_vals >= -1e-12
@@ -907,14 +924,14 @@ def _point_query(objective: str, agent_scores, observed, reference, *, names, ag
             raise InputError(name, "an integer >= 1", repr(value))
     ref = _reference(reference, n)
     star = np.full(n, 1.0 / n) if problem.w_star is None else problem.w_star
-    star_j = None if problem.w_star is None else jnp.asarray(problem.w_star)
     arrays = problem.arrays(dtype)
 
     def score(points):
         points = np.asarray(points)
         if objective == "nearest":
             return np.linalg.norm(points - ref[None], axis=1)
-        return -np.asarray(balance(jnp.asarray(points), star_j, problem.variant))
+        dummy = np.zeros((1, n))
+        return -forward_padded(points, dummy, problem.w_star, problem.variant)[0]
 
     if problem.linear and objective == "nearest":
         # Convex: the projection of the reference is unique; the dual ascent finds it.
@@ -985,7 +1002,8 @@ def _point_query(objective: str, agent_scores, observed, reference, *, names, ag
         ok = np.zeros(len(found), bool)
         consistent = False
     weight = found[best]
-    b_best = float(np.asarray(balance(jnp.asarray(weight[None]), star_j, problem.variant))[0])
+    b_best = float(forward_padded(weight[None], np.zeros((1, n)), problem.w_star,
+                                  problem.variant)[0][0])
     exact_weight = exact_distance = exact_balance = None
     if problem.linear:
         if objective == "nearest":
@@ -1005,7 +1023,6 @@ def _max_balance_on_polygon(vertices: np.ndarray, problem: Problem,
                             divisions: int = 400) -> tuple[np.ndarray, float]:
     """Reference maximum of B over the exact polygon: a fine barycentric lattice over the
     polygon (a triangle fan), refined once around the best point. Accurate to ~1e-5 in B."""
-    w_star = None if problem.w_star is None else jnp.asarray(problem.w_star)
     pts = []
     centre = vertices.mean(axis=0)
     u = np.linspace(0.0, 1.0, divisions // 4 + 1)
@@ -1016,14 +1033,15 @@ def _max_balance_on_polygon(vertices: np.ndarray, problem: Problem,
         a, b = vertices[i], vertices[(i + 1) % len(vertices)]
         pts.append(centre + uu[:, None] * (a - centre) + vv[:, None] * (b - centre))
     pts = np.concatenate(pts)
-    values = np.asarray(balance(jnp.asarray(pts), w_star, problem.variant))
+    dummy = np.zeros((1, problem.n))
+    values = forward_padded(pts, dummy, problem.w_star, problem.variant)[0]
     best = pts[int(np.argmax(values))]
     scale = 2.0 / divisions
     local = best[None] + scale * np.stack([uu - 0.5, vv - 0.5, -(uu - 0.5) - (vv - 0.5)], 1)
     inside = np.all(local @ problem.G.T - problem.h >= 0, axis=1) & np.all(local >= 0, axis=1)
     local = local[inside]
     if len(local):
-        lv = np.asarray(balance(jnp.asarray(local), w_star, problem.variant))
+        lv = forward_padded(local, dummy, problem.w_star, problem.variant)[0]
         if lv.max() > values.max():
             return local[int(np.argmax(lv))], float(lv.max())
     return best, float(values.max())

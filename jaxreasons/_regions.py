@@ -83,7 +83,7 @@ class Region(NamedTuple):
 
     - ``index``, ``name``: the candidate.
     - ``vertices``, ``area``, ``centroid``: as in :class:`Polytope`.
-    - ``can_win``: the region is full-dimensional (some weights make this candidate the unique best).
+    - ``can_win``: the region is full-dimensional (some weights make it the unique best).
     - ``neighbours``: candidates across the region's decision edges (facets not on the simplex).
     - ``polytope``: the full :class:`Polytope`.
     """
@@ -116,7 +116,7 @@ def _affine_basis(points: np.ndarray, tol: float) -> np.ndarray:
 
 
 def _normalise(normals: np.ndarray, offsets: np.ndarray, tol: float):
-    """In-plane unit normals: ``a.w >= b`` on the simplex is ``g.w >= c`` with ``g = a - mean(a)``."""
+    """In-plane normals: on the simplex ``a.w >= b`` is ``g.w >= c`` with ``g = a - mean(a)``."""
     mean = normals.mean(axis=1)
     g = normals - mean[:, None]
     c = offsets - mean
@@ -211,8 +211,7 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
 def _dedupe(pts: np.ndarray, tol: float) -> np.ndarray:
     out: list[np.ndarray] = []
     for p in pts[np.lexsort(pts.T[::-1])]:
-        if not any(np.max(np.abs(p - q)) <= tol for q in out[-8:]) and not any(
-                np.max(np.abs(p - q)) <= tol for q in out):
+        if not any(np.max(np.abs(p - q)) <= tol for q in out):
             out.append(p)
     return np.array(out)
 

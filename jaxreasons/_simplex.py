@@ -1,4 +1,4 @@
-r"""Points on the weight simplex $\Delta^{n-1} = \{\mathbf w \in \mathbb R^n : w_i \ge 0,\ \sum_i w_i = 1\}$.
+r"""Points on the weight simplex $\Delta^{n-1} = \{\mathbf w : w_i \ge 0,\ \sum_i w_i = 1\}$.
 
 Axis order in this module: weight points ``W``, agents ``n``.
 
@@ -39,7 +39,7 @@ from ._errors import InputError
 #: Cartesian coordinates of the triangle's corners, one row per agent (see the module docstring).
 TRIANGLE_VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(3.0) / 2.0]])
 
-#: Largest lattice :func:`simplex_grid` builds in one array (use :func:`simplex_grid_blocks` beyond).
+#: Largest lattice :func:`simplex_grid` builds in one array (beyond: :func:`simplex_grid_blocks`).
 MAX_GRID_POINTS = 50_000_000
 
 

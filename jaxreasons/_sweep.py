@@ -56,7 +56,7 @@ Progress = Callable[[int, "int | None"], None]
 class SweepResult(NamedTuple):
     r"""Per-point results of :func:`sweep`.
 
-    - ``scores``: ``(W, K)`` balanced scores $S_a(\mathbf w)$, or ``None`` with ``keep_scores=False``.
+    - ``scores``: ``(W, K)`` balanced scores $S_a(\mathbf w)$ (None with ``keep_scores=False``).
     - ``winner``: ``(W,)`` int32, the winning candidate's index, ``-1`` for a tie.
     - ``margin``: ``(W,)`` best minus second-best score (``inf`` when ``K = 1``).
     - ``best``: ``(W,)`` the best score.
@@ -89,7 +89,7 @@ class SweepSummary(NamedTuple):
 
 
 def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
-    """Validate a ``(K, n)`` score matrix (finite, ``K >= 1``, ``n >= 2``) and return it as an array."""
+    """Check a ``(K, n)`` score matrix (finite, ``K >= 1``, ``n >= 2``); return it as an array."""
     arr = np.asarray(agent_scores)
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
         raise InputError(field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents",
@@ -157,7 +157,7 @@ def balance_fixed_order(w: Array, w_star: Array, variant: str) -> Array:
 
 
 def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
-    """``scores (..., K)`` -> ``(winner, margin, best)``, each ``(...)``: the tie rule of the module.
+    """``scores (..., K)`` -> ``(winner, margin, best)``, each ``(...)``: the module's tie rule.
 
     ``winner`` is the arg max (int32) or ``-1`` where best minus second best
     ``<= tie_tol * |best|``;
@@ -181,9 +181,10 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
     dtype = S.dtype
     K = S.shape[0]
     b = balance_fixed_order(w, w_star, variant)  # (c,)
-    # Elementwise products summed over n in a fixed order (not a dot or reduce): the same arithmetic per point whatever
-    # the chunk's size or placement, so sharded and chunked sweeps are bit-identical.
-    sw = w[:, 0:1] * S[None, :, 0]  # (c, K), summed over agents in a fixed order
+    # Elementwise products summed over n in a fixed order (not a dot or a reduce): the same
+    # arithmetic per point whatever the chunk's size or placement, so sharded and chunked
+    # sweeps are bit-identical.
+    sw = w[:, 0:1] * S[None, :, 0]  # (c, K)
     for i in range(1, S.shape[1]):
         sw = sw + w[:, i:i + 1] * S[None, :, i]
     scores = b[:, None] * sw
@@ -325,7 +326,7 @@ def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=Non
     **Arguments:**
 
     - ``agent_scores``: $S_{ai}$, ``(K, n)``, finite (dimensionless, usually in [0, 1]).
-    - ``weights``: $\mathbf w$, ``(W, n)`` rows on the simplex (e.g. :func:`jaxreasons.simplex_grid`),
+    - ``weights``: $\mathbf w$, ``(W, n)`` rows on the simplex (:func:`jaxreasons.simplex_grid`),
       or an iterable of such blocks.
     - ``balance_variant``: ``"formula"`` (eq. 6 as printed) or ``"reported"``,
       see :func:`jaxreasons._aggregate.balance`.

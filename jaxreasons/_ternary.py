@@ -99,7 +99,8 @@ def _triangulation(weights):
     return mtri.Triangulation(xy[:, 0], xy[:, 1])
 
 
-def plot_field(ax, weights, values, *, cmap: str = "viridis", contours: Sequence[float] | None = None,
+def plot_field(ax, weights, values, *, cmap: str = "viridis",
+               contours: Sequence[float] | None = None,
                filled: bool = False, levels: int | Sequence[float] = 20, colorbar: bool = True,
                label: str | None = None, **kwargs):
     """A scalar field ``values (W,)`` at lattice points ``weights (W, 3)``.

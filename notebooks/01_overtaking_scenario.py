@@ -100,3 +100,25 @@ for k, name in enumerate(ev.candidate_names):
     mark = "*" if k == ev.selected else " "
     print(f"{name}{mark}  " + "".join(f"{v:7.3f}" for v in s_i[k])
           + f"{float(ev.scores[k]):7.3f}   {AUTHORS_TABLE[name]}")
+
+# %% [markdown]
+# ## Planner scale: a lattice of candidates from the same trigger state
+#
+# The same generator emits every combination of clearance x peak acceleration x manoeuvre
+# duration in one vmapped call; infeasible ones are flagged, not dropped. The engine then
+# scores all of them at once.
+
+# %%
+from jaxreasons.scenarios import lattice  # noqa: E402
+
+N = int(os.environ.get("JAXREASONS_NOTEBOOK_LATTICE", "20"))
+lat = lattice(case.start, cfg.geometry, clearances=np.linspace(1.0, 2.0, N),
+              accelerations=[2.0, 2.4], durations=np.linspace(1.0, 4.5, N),
+              horizon=cfg.horizon, dt=cfg.dt, limits=cfg.limits)
+print(f"{len(lat.names)} candidates, {int(lat.feasible.sum())} feasible")
+big = jaxreasons.evaluate(case.with_candidates(lat))  # or feasible_only=True
+scores = np.where(lat.feasible, np.asarray(big.scores), -np.inf)
+k = int(np.argmax(scores))
+print(f"best feasible at equal weights: clearance {lat.clearance[k]:.2f} m, "
+      f"acceleration {lat.acceleration[k]:.1f} m/s^2, duration {lat.duration[k]:.2f} s, "
+      f"S = {scores[k]:.3f}")

@@ -94,17 +94,37 @@ def test_trigger_is_the_first_step_below_threshold(case):
 
 
 def test_only_the_overtakes_cross_the_dividing_line(case):
+    import jax
+
     from jaxreasons._geometry import lane_margin
 
     c = case.scenario.candidates
-    d_veh = np.asarray(lane_margin(c.x, c.y, c.heading, c.length, c.width,
-                                   case.scenario.road.divider))
+    d_veh = np.asarray(jax.jit(lane_margin)(c.x, c.y, c.heading, c.length, c.width,
+                                            case.scenario.road.divider))
     names = case.scenario.candidate_names
     assert (d_veh[names.index("T4")] > 0).all(), "T4 never crosses"
     for name in ("T1", "T2", "T3"):
         row = d_veh[names.index(name)]
         assert row.min() < 0 and row[0] > 0 and row[-1] > 0, name
     assert (np.abs(np.asarray(c.y)) <= case.config.lane_width).all()
+
+
+def test_lattice_from_the_trigger_state_contains_t1_t2_t3(case):
+    from jaxreasons.scenarios import lattice
+
+    cfg = case.config
+    lat = lattice(case.start, cfg.geometry, clearances=[1.0, 1.5, 2.0], accelerations=[2.0, 2.4],
+                  durations=[1.0, 3.0, 4.5], horizon=cfg.horizon, dt=cfg.dt, limits=cfg.limits)
+    scen = case.with_candidates(lat)
+    assert scen.num_steps == case.scenario.num_steps and len(scen.candidate_names) == 18
+    big = np.asarray(jaxreasons.evaluate(scen).agent_scores)
+    small = np.asarray(jaxreasons.evaluate(case.scenario).agent_scores)
+    for k, c in enumerate([1.0, 1.5, 2.0]):
+        row = int(np.nonzero((lat.clearance == c) & (lat.acceleration == 2.0)
+                             & (lat.duration == 3.0))[0][0])
+        np.testing.assert_allclose(big[row], small[k], rtol=1e-12)
+    feasible = case.with_candidates(lat, feasible_only=True)
+    assert len(feasible.candidate_names) == int(lat.feasible.sum()) < 18
 
 
 def test_candidates_start_from_the_trigger_state(case):

@@ -47,6 +47,14 @@ def test_one_axis_and_default_weights(scenario):
     pm = parameter_map(scenario, {"k2": [0.05, 0.2, 0.8]}, regions=False)
     assert pm.areas is None and pm.winner.shape == (3,)
     np.testing.assert_allclose(np.asarray(pm.weights), np.asarray(scenario.weights))
+    import matplotlib.pyplot as plt
+
+    from jaxreasons.plot import parameter_map_figure
+
+    fig = parameter_map_figure(pm._replace(areas=np.full((3, pm.scores.shape[1]), 0.25)))
+    assert len(fig.axes) == 2 and fig.axes[1].get_ylabel() == "winner-region area"
+    assert len(fig.axes[1].lines) == pm.scores.shape[1]
+    plt.close(fig)
 
 
 def test_parameter_grid_shapes(scenario):

@@ -1,0 +1,67 @@
+"""``jaxreasons inverse`` end to end (in-process through jaxreasons.cli.main)."""
+
+import json
+
+import numpy as np
+
+from jaxreasons.cli import main
+
+EXAMPLE = "jaxreasons/data/example.json"
+
+
+def test_cli_paper_scenario_writes_report(tmp_path, capsys):
+    out = tmp_path / "inv"
+    rc = main(["inverse", EXAMPLE, "--observed", "T4", "--out", str(out), "--resolution", "40"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "consistent region" in text and "minimal shift" in text
+    data = json.loads((out / "inverse.json").read_text())
+    assert data["region"]["consistent"] and data["region"]["iou_gradient_vs_exact"] >= 0.98
+    shift = data["minimal_shift"]
+    assert abs(shift["distance"] - shift["exact_distance"]) < 1e-3
+    assert (out / "inverse.md").read_text().startswith("# Inverse interpretability report")
+    assert (out / "inverse.png").stat().st_size > 1000
+
+
+def test_cli_score_matrix_csv_with_threshold_json(tmp_path, capsys):
+    csv = tmp_path / "scores.csv"
+    csv.write_text("candidate,policymaker,driver,cyclist\n"
+                   "A,0.9,0.2,0.5\nB,0.3,0.9,0.4\nC,0.5,0.5,0.9\n")
+    rc = main(["inverse", "--scores", str(csv), "--observed", "B", "--threshold", "0.3",
+               "--reference", "0.2,0.6,0.2", "--order", "driver>=cyclist", "--json",
+               "--resolution", "40"])
+    assert rc == 0
+    data = json.loads(capsys.readouterr().out)
+    w = np.asarray(data["minimal_shift"]["weight"])
+    S = np.array([[0.9, 0.2, 0.5], [0.3, 0.9, 0.4], [0.5, 0.5, 0.9]])
+    star = np.full(3, 1 / 3)
+    b = (1 - np.sqrt(np.mean((w - star) ** 2)) / np.linalg.norm(star)) * np.min(w / star)
+    assert np.argmax(S @ w) == 1 and b * (S[1] @ w) >= 0.3 and w[1] >= w[2]
+    assert data["threshold"] == 0.3 and not data["region"]["linear"]
+
+
+def test_cli_json_scores_inconsistent_scenes(tmp_path, capsys):
+    scores = {"agents": ["policymaker", "driver", "cyclist"], "candidates": ["A", "B"],
+              "scores": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]}
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(scores))
+    rc = main(["inverse", "--scores", str(path), "--scores", str(path), "--observed", "A",
+               "--observed", "B", "--bound", "policymaker=0.6:", "--no-figure",
+               "--out", str(tmp_path / "o"), "--resolution", "40"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "inconsistent" in text and "conflicting observations" in text
+    data = json.loads((tmp_path / "o" / "inverse.json").read_text())
+    assert "scene 1: B" in data["region"]["inconsistency"]["conflicts"]
+
+
+def test_cli_bad_input_one_line_exit_2(tmp_path, capsys):
+    assert main(["inverse", EXAMPLE, "--observed", "T9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "observed: expected one of the candidates" in err[0]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("candidate,policymaker,driver,cyclist\nA,0.1,x,0.3\n")
+    assert main(["inverse", "--scores", str(bad), "--observed", "A"]) == 2
+    assert "expected a number" in capsys.readouterr().err
+    assert main(["inverse", "--observed", "A"]) == 2
+    assert main(["inverse", EXAMPLE, "--observed", "T1", "--order", "driver"]) == 2
