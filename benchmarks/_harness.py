@@ -235,19 +235,40 @@ def machine_info() -> dict[str, str]:
 # ---------------------------------------------------------------------------------------------
 
 
+_PEAK_REPORTER = """
+import resource as _r, sys as _s
+_s.stdout.write('\\nPEAK_RSS_KIB=%d\\n' % _peak_kib())
+"""
+
+#: Child-side helper: the process's own resident-set high-water mark in KiB.
+PEAK_FUNCTION = """
+def _peak_kib():
+    try:
+        with open('/proc/self/status') as _f:
+            for _line in _f:
+                if _line.startswith('VmHWM:'):
+                    return int(_line.split()[1])
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+"""
+
+
 def peak_rss_of(code: str, *, cwd: str | None = None, timeout: float = 600.0,
                 env: dict[str, str] | None = None) -> tuple[float, float, str]:
     """Run ``python -c code`` in a fresh process; return (peak RSS in bytes, wall s, stdout).
 
-    The peak is the child's resident-set high-water mark from ``resource.getrusage`` (Linux
-    reports ``ru_maxrss`` in KiB), read by the child itself at its end and printed as the last
-    line, so that other children of this process cannot be mixed in.
+    The peak is read by the child itself at its end and printed as the last line, so other
+    children of this process cannot be mixed in. On Linux it is ``VmHWM`` from
+    ``/proc/self/status``, the high-water mark of the child's own address space:
+    ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` is not used there because Linux carries it
+    over from the parent across fork and exec, so a child of a large harness process would
+    report the harness's size. Elsewhere ``ru_maxrss`` is the fallback. ``code`` may call
+    ``_peak_kib()`` itself to report intermediate high-water marks.
     """
-    wrapped = (
-        code
-        + "\nimport resource as _r, sys as _s\n"
-        + "_s.stdout.write('\\nPEAK_RSS_KIB=%d\\n' % _r.getrusage(_r.RUSAGE_SELF).ru_maxrss)\n"
-    )
+    code = PEAK_FUNCTION + "\n" + code
+    wrapped = code + "\n" + _PEAK_REPORTER
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", wrapped], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout, env=env, check=False)

@@ -364,10 +364,18 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     itemsize = np.dtype(config.dtype).itemsize
     moved = (3 * K * T + 2 * T) * itemsize + W * 3 * itemsize + W * (K + 4) * itemsize
     bare = _bare_matmul(grid, result_scores, config.repeat, config.budget_s)
+    fused_diff = []
+    fused_t = time_jax(
+        lambda s, g: _sweep_unrolled(agent_scores(s), g), scenario, grid, repeat=config.repeat,
+        budget_s=config.budget_s,
+        check=lambda out: fused_diff.append(
+            _assert_close("paper sweep, fused what-if scores", result.scores, out[0],
+                          config.atol)))
     row = Row(f"K={K}, T={T}, W={W:,}", W, jax_t, numpy_t, py_t, ceilings.move_time(moved), bare,
-              {"reasons only": fmt_time(scores_t.steady), "sweep only": fmt_time(sweep_t.steady)})
+              {"reasons only": fmt_time(scores_t.steady), "sweep only": fmt_time(sweep_t.steady),
+               "what-if: one fused jit": fmt_time(fused_t.steady)})
     section.rows.append(row)
-    section.extra_columns = ("reasons only", "sweep only")
+    section.extra_columns = ("reasons only", "sweep only", "what-if: one fused jit")
     quoted = AUTHORS_QUOTED_SWEEP_S / jax_t.steady
     speed = row.speedup(py_t)
     section.notes += [
@@ -381,23 +389,35 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
          f"point here; the authors report ~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s)."),
         f"Against the authors' own figure of {AUTHORS_QUOTED_SWEEP_S} s the engine is "
         f"{fmt_ratio(quoted)} faster.",
-        "The engine's time is dominated by fixed per-call costs (dispatch of two jitted "
-        "calls, the sweep's input checks and block bookkeeping), not by arithmetic: compare "
-        "the bare kernel column.",
+        f"What-if (benchmarks' own, not the engine's API): `agent_scores` and a sweep kernel "
+        f"with n and K unrolled in one jitted call take {fmt_time(fused_t.steady)} "
+        f"({fmt_ratio(py_t.steady / fused_t.steady)} vs the loop) and agree with `sweep` to "
+        f"{fused_diff[0]:.2g}.",
     ]
     section.targets.append(Target(
         "paper sweep >= 1e4x faster than the authors' per-point loop",
         f"{fmt_ratio(speed)} vs the loop measured here, {fmt_ratio(quoted)} vs the authors' "
         f"{AUTHORS_QUOTED_SWEEP_S} s", speed is not None and speed >= 1e4,
         "" if speed and speed >= 1e4 else
-        "the engine's end-to-end call is bound by fixed per-call overhead (see the "
-        "'reasons only' and 'sweep only' columns); fusing reasons and sweep into one jitted "
-        "call without host-side checks would remove most of it"))
-    section.targets.append(_numpy_target("paper sweep", [row]))
+        f"fixed per-call cost, not arithmetic: the reasons take {fmt_time(scores_t.steady)}, "
+        f"`sweep` {fmt_time(sweep_t.steady)} for 1,326 points while its bare matmul takes "
+        f"{fmt_time(bare.steady)}; `sweep` validates its inputs on the host (a device-to-host "
+        "copy of S), pads and reshapes blocks and slices its outputs in separate dispatches. "
+        f"One fused jitted call takes {fmt_time(fused_t.steady)} "
+        f"({fmt_ratio(py_t.steady / fused_t.steady)} vs the loop)"))
+    section.targets.append(_numpy_target("paper sweep", [row], why=_SWEEP_OVERHEAD_WHY))
     return section
 
 
-def _numpy_target(name: str, rows: list[Row], factor: float = 1.0) -> Target:
+_SWEEP_OVERHEAD_WHY = (
+    "at small W the engine's fixed per-call cost dominates (host-side validation of S and "
+    "the options, block padding and reshapes, output slicing: each a separate dispatch), and "
+    "at large W its reductions over the tiny n and K axes (see the sweep profile); a single "
+    "jitted kernel with those axes unrolled, called without host round trips, would be at or "
+    "under the bare-kernel column")
+
+
+def _numpy_target(name: str, rows: list[Row], factor: float = 1.0, why: str = "") -> Target:
     goal = (f"{name}: >= NumPy baseline speed at every size" if factor == 1.0 else
             f"{name}: >= {factor:g}x the NumPy baseline")
     timed = [r for r in rows if r.numpy is not None]
@@ -407,8 +427,10 @@ def _numpy_target(name: str, rows: list[Row], factor: float = 1.0) -> Target:
     worst = min(ratios)
     best = max(ratios)
     worst_row = timed[ratios.index(worst)].label
+    slow = [r.label for r, q in zip(timed, ratios, strict=True) if q < factor]
     return Target(goal, f"worst {fmt_ratio(worst)} ({worst_row}), best {fmt_ratio(best)}",
-                  worst >= factor)
+                  worst >= factor,
+                  "" if not slow else f"below at {', '.join(slow)}" + (f": {why}" if why else ""))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -479,7 +501,7 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
     else:
         section.targets.append(Target("a 1e6-point map of 4 candidates < 20 ms",
                                       "not run at this size (--quick)", None))
-    section.targets.append(_numpy_target("dense maps", section.rows))
+    section.targets.append(_numpy_target("dense maps", section.rows, why=_SWEEP_OVERHEAD_WHY))
     return section
 
 
@@ -661,7 +683,11 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
         section.targets.append(Target(goal, fmt_time(t), t < 0.010, "" if t < 0.010 else why))
     else:
         section.targets.append(Target(goal, "not run at this size (--quick)", None))
-    section.targets.append(_numpy_target("reason kernels at planner scale", section.rows, 3.0))
+    section.targets.append(_numpy_target(
+        "reason kernels at planner scale", section.rows, 3.0,
+        why="the largest sizes fall out of cache: the engine materialises the time-major "
+            "copies and stacked step inputs of (T, K) arrays before the scans (see the kernel "
+            "profile), so its memory traffic grows faster than NumPy's per-step loop"))
     return section
 
 
@@ -793,7 +819,8 @@ def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
         bare = _bare_matmul(w, S, config.repeat, config.budget_s)
         section.rows.append(Row(f"n={n}", n, jax_t, numpy_t, py_t, ceilings.move_time(moved),
                                 bare))
-    section.targets.append(_numpy_target("agents n = 3..10", section.rows))
+    section.targets.append(_numpy_target("agents n = 3..10", section.rows,
+                                         why=_SWEEP_OVERHEAD_WHY))
     return section
 
 
@@ -970,23 +997,25 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
         "stream", "streamed 1e8", "Streaming W = 1e8: peak memory",
         f"`sweep_summary` (win counts) over the {W:,}-point lattice (`simplex_grid_blocks(3, "
         f"{N})`, blocks of {block:,} rows) of the paper's 4 candidates, in a fresh process; "
-        "peak RSS from `resource.getrusage` in that process. The NumPy baseline generates the "
+        "the peak RSS is that process's own high-water mark. The NumPy baseline generates the "
         "same lattice blocks in NumPy and streams them through the vectorised sweep and "
         f"`bincount`, in its own process (first {config.stream_numpy_blocks} block(s), time "
-        "scaled linearly to all).")
+        "scaled linearly to all). Peak RSS is read by each child as `VmHWM` from "
+        "`/proc/self/status`, not `getrusage`'s `ru_maxrss`: Linux carries `ru_maxrss` over "
+        "from the parent across fork and exec, so a child of the (large) harness process "
+        "would report the harness's own size.")
     setup = (
         "import time, numpy as np\n"
         + ("import jax; jax.config.update('jax_enable_x64', True)\n"
            if config.dtype == "float64" else "")
         + f"S = np.array({S.tolist()!r})\n")
     engine_code = setup + (
-        "import resource\n"
         "import jax, jax.numpy as jnp\n"
         "from jaxreasons._sweep import sweep_summary\n"
         "from jaxreasons._simplex import simplex_grid, simplex_grid_blocks\n"
         f"S = jnp.asarray(S, '{config.dtype}')\n"
         f"sweep_summary(S, iter([simplex_grid(3, 10, dtype='{config.dtype}')]))\n"
-        "print('FLOOR_KIB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "print('FLOOR_KIB', _peak_kib())\n"
         f"blocks = simplex_grid_blocks(3, {N}, block_size={block}, dtype=np.{config.dtype})\n"
         "t0 = time.perf_counter()\n"
         "summary = sweep_summary(S, blocks)\n"
@@ -1063,7 +1092,8 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     else:
         section.targets.append(Target("W = 1e8 streamed within 1.5 GB",
                                       f"{fmt_bytes(peak)} at W = {W:,} (--quick)", None))
-    section.targets.append(_numpy_target("streamed sweep", section.rows))
+    section.targets.append(_numpy_target("streamed sweep", section.rows,
+                                         why=_SWEEP_OVERHEAD_WHY))
     return section
 
 

@@ -70,6 +70,19 @@ def weighted_score(agent_scores: Array, w: Array) -> Array:
     return agent_scores @ w.astype(agent_scores.dtype)
 
 
+def _sum_agents(x: Array) -> Array:
+    """``x (..., n)`` summed over the last axis by unrolled adds in a fixed order.
+
+    A reduction over a short axis is vectorised differently for different batch shapes,
+    which moves the last bit; fixed-order adds keep B bit-identical however a weight sweep
+    is chunked or sharded.
+    """
+    total = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        total = total + x[..., i]
+    return total
+
+
 def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "formula") -> Array:
     r"""Agent balance $B(\mathbf w, \mathbf w^*)$, batched over leading axes of ``w`` (``(..., n)``).
 
@@ -94,9 +107,9 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
         w_star = jnp.full((n,), 1.0 / n, dtype=w.dtype)
     else:
         w_star = jnp.asarray(w_star, dtype=w.dtype)
-    rms = jnp.sqrt(jnp.mean((w - w_star) ** 2, axis=-1))
+    rms = jnp.sqrt(_sum_agents((w - w_star) ** 2) / n)
     if variant == "formula":
-        deviation = rms / jnp.sqrt(jnp.sum(w_star**2))
+        deviation = rms / jnp.sqrt(_sum_agents(w_star**2))
     elif variant == "reported":
         deviation = rms
     else:

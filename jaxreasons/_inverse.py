@@ -488,8 +488,8 @@ def _adam_descent(loss, w0: jax.Array, steps: int, lr_init: float, lr_final: flo
     return w
 
 
-@functools.partial(jax.jit, static_argnames=("steps",))
-def _dual_projection(w0s, offsets, arrays, step, steps, target):
+@jax.jit
+def _dual_projection_jit(w0s, offsets, arrays, step, steps, target):
     r"""Euclidean projection of every start onto a linear set (vmapped over starts).
 
     $\min_{\mathbf w \in \Delta} \tfrac12\lVert\mathbf w - \mathbf w_0\rVert^2$ s.t.
@@ -520,6 +520,17 @@ def _dual_projection(w0s, offsets, arrays, step, steps, target):
         return w, 0.5 * jnp.sum(jnp.where(on, jax.nn.relu(c - A @ w) ** 2, 0.0))
 
     return jax.vmap(one)(w0s, offsets)
+
+
+def _dual_projection(w0s, offsets, arrays, step, steps, target):
+    """:func:`_dual_projection_jit` with the start count padded to a bucket (few compiles)."""
+    count = w0s.shape[0]
+    pad = _bucket(count) - count
+    w0s = jnp.concatenate([w0s, jnp.broadcast_to(w0s[:1], (pad,) + w0s.shape[1:])])
+    offsets = jnp.concatenate([offsets,
+                               jnp.broadcast_to(offsets[:1], (pad,) + offsets.shape[1:])])
+    w, loss = _dual_projection_jit(w0s, offsets, arrays, step, steps, target)
+    return w[:count], loss[:count]
 
 
 @functools.partial(jax.jit, static_argnames=("variant", "steps"))
@@ -727,8 +738,8 @@ def _search(problem: Problem, starts, dtype, steps, active=None):
     if problem.linear:
         offsets = jnp.broadcast_to(arrays["c"], (starts.shape[0],) + arrays["c"].shape)
         points, loss = _dual_projection(starts, offsets, arrays,
-                                        jnp.asarray(_dual_step(problem, active), dtype), steps,
-                                        jnp.asarray(_TARGET, dtype))
+                                        jnp.asarray(_dual_step(problem, active), dtype),
+                                        jnp.asarray(steps), jnp.asarray(_TARGET, dtype))
     else:
         points, loss = _penalty_search(starts, arrays, problem.variant, steps,
                                        jnp.asarray(_TARGET, dtype))
@@ -907,8 +918,8 @@ def _balance_levels(problem: Problem, arrays: dict, w_star: np.ndarray, levels: 
     rows = np.concatenate([problem.A, extra_A])
     step = 1.0 / max(float(np.linalg.norm(rows, 2) ** 2), 1e-12)
     starts = jnp.broadcast_to(jnp.asarray(w_star, dtype), (len(levels), n))
-    found, _ = _dual_projection(starts, offsets, ext, jnp.asarray(step, dtype), steps,
-                                jnp.asarray(_TARGET, dtype))
+    found, _ = _dual_projection(starts, offsets, ext, jnp.asarray(step, dtype),
+                                jnp.asarray(steps), jnp.asarray(_TARGET, dtype))
     return np.asarray(found)
 
 
@@ -936,8 +947,8 @@ def _point_query(objective: str, agent_scores, observed, reference, *, names, ag
     if problem.linear and objective == "nearest":
         # Convex: the projection of the reference is unique; the dual ascent finds it.
         found, _ = _dual_projection(jnp.asarray(ref[None], dtype), arrays["c"][None], arrays,
-                                    jnp.asarray(_dual_step(problem, None), dtype), int(steps),
-                                    jnp.asarray(_TARGET, dtype))
+                                    jnp.asarray(_dual_step(problem, None), dtype),
+                                    jnp.asarray(int(steps)), jnp.asarray(_TARGET, dtype))
         found = np.asarray(found)
     elif problem.linear:
         # max B = max over levels t of (1 - c dist(t)) t, with dist(t) the distance from w* to

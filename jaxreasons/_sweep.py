@@ -44,7 +44,7 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._aggregate import BALANCE_VARIANTS
+from ._aggregate import BALANCE_VARIANTS, balance
 from ._errors import InputError
 
 #: Number of times the block kernel has been traced (a recompile guard for tests).
@@ -127,35 +127,6 @@ def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, 
     return jnp.asarray(w_star_arr, dtype=dtype), float(tie_tol)
 
 
-def _sum_agents(x: Array) -> Array:
-    """``x (..., n)`` summed over the last axis in a fixed order (unrolled adds)."""
-    total = x[..., 0]
-    for i in range(1, x.shape[-1]):
-        total = total + x[..., i]
-    return total
-
-
-def balance_fixed_order(w: Array, w_star: Array, variant: str) -> Array:
-    r"""$B(\mathbf w, \mathbf w^*)$ exactly as :func:`jaxreasons._aggregate.balance`, but with the
-    sums over the $n$ agents unrolled in a fixed order.
-
-    XLA vectorises a ``jnp.mean(..., axis=-1)`` over a short axis differently for different
-    batch shapes, which changes the last bit of $B$ with the chunk size or the number of
-    devices; the unrolled sums make a sweep bit-identical however it is chunked or sharded.
-    (The tests check it against ``_aggregate.balance`` to round-off.)
-    """
-    n = w.shape[-1]
-    rms = jnp.sqrt(_sum_agents((w - w_star) ** 2) / n)
-    if variant == "formula":
-        deviation = rms / jnp.sqrt(_sum_agents(w_star**2))
-    elif variant == "reported":
-        deviation = rms
-    else:
-        raise ValueError(f"balance variant: expected one of {', '.join(BALANCE_VARIANTS)}, "
-                         f"got {variant!r}")
-    return (1.0 - deviation) * jnp.min(w / w_star, axis=-1)
-
-
 def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
     """``scores (..., K)`` -> ``(winner, margin, best)``, each ``(...)``: the module's tie rule.
 
@@ -180,7 +151,7 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
     """One chunk: ``w`` (c, n), ``valid`` (c,) -> per-point results or counts."""
     dtype = S.dtype
     K = S.shape[0]
-    b = balance_fixed_order(w, w_star, variant)  # (c,)
+    b = balance(w, w_star, variant)  # (c,)
     # Elementwise products summed over n in a fixed order (not a dot or a reduce): the same
     # arithmetic per point whatever the chunk's size or placement, so sharded and chunked
     # sweeps are bit-identical.

@@ -162,16 +162,3 @@ def test_sharded_equals_one_device():
     assert "SHARDED-OK" in out.stdout
 
 
-def test_fixed_order_balance_is_the_core_balance(dtype):
-    import jax
-    import jax.numpy as jnp
-
-    from jaxreasons._aggregate import balance
-
-    W = uniform_samples(3, 5, 300).astype(dtype)
-    w_star = jnp.asarray([0.1, 0.2, 0.3, 0.2, 0.2], dtype)
-    ours = jax.jit(_sweep.balance_fixed_order, static_argnums=2)
-    core = jax.jit(balance, static_argnums=2)
-    for variant in ("formula", "reported"):
-        assert_close(ours(jnp.asarray(W), w_star, variant),
-                     core(jnp.asarray(W), w_star, variant), dtype)
