@@ -14,6 +14,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "RESULTS.md"
 
@@ -129,7 +130,8 @@ def render(sections, machine, ceilings, config, stamp, elapsed, args, plot_name)
         "Steady-state times are the minimum over repeated calls after a warm-up call, each "
         "ended with `jax.block_until_ready`; compile times are measured separately "
         "(`jit(f).lower(...).compile()` for single jitted functions, first call minus steady "
-        "time for Python-level entry points such as `sweep`). Ratios are baseline time / "
+        "time for Python-level entry points such as `sweep`; about 0 there means the kernel was "
+        "already compiled for that shape earlier in the run). Ratios are baseline time / "
         f"engine time in this run. Dtype: {config.dtype} for the engine and the NumPy "
         "baseline; the authors' loop uses Python floats.",
         "",
@@ -249,19 +251,36 @@ def plot_scaling(sections, path: Path, config) -> bool:
     fig, axes = plt.subplots(1, len(panels), figsize=(6.0 * len(panels), 4.5), squeeze=False)
     titles = {"dense": ("Dense weight maps (K = 4)", "weight points W"),
               "planner": ("Reason kernels at planner scale", "candidate-steps K x T")}
+    markers = "osD^v<>"
     for ax, key in zip(axes[0], panels, strict=True):
         rows = sorted(by_key[key].rows, key=lambda r: r.size)
-        x = [r.size for r in rows]
-        series = [
-            ("JAX engine", [r.jax.steady for r in rows], "o-", "C0"),
-            ("NumPy baseline", [r.numpy.steady if r.numpy else None for r in rows], "s-", "C1"),
-            ("authors' loop (extrapolated)",
-             [r.python.steady if r.python else None for r in rows], "^--", "C3"),
-            ("bare kernel", [r.bare.steady if r.bare else None for r in rows], "x:", "C2"),
-            ("bandwidth floor", [r.floor for r in rows], ".:", "0.5"),
-        ]
-        for label, ys, style, colour in series:
-            pts = [(a, b) for a, b in zip(x, ys, strict=True) if b]
+        groups = list(dict.fromkeys(r.group for r in rows))
+        for g, group in enumerate(groups):
+            members = [r for r in rows if r.group == group]
+            x = [r.size for r in members]
+            suffix = f", {group}" if group else ""
+            mark = markers[g % len(markers)]
+            series = [
+                ("JAX engine" + suffix, [r.jax.steady for r in members], "-", "C0"),
+                ("NumPy baseline" + suffix,
+                 [r.numpy.steady if r.numpy else None for r in members], "-", "C1"),
+                ("authors' loop (extrapolated)" + suffix,
+                 [r.python.steady if r.python else None for r in members], "--", "C3"),
+            ]
+            for label, ys, style, colour in series:
+                pts = [(a, b) for a, b in zip(x, ys, strict=True) if b]
+                if pts:
+                    ax.plot(*zip(*pts, strict=True), style, marker=mark, color=colour,
+                            label=label, alpha=1.0 if g == 0 else 0.75)
+        # The machine's limits depend on the size only: one line each.
+        by_size: dict[float, Any] = {}
+        for r in rows:
+            by_size.setdefault(r.size, r)
+        sizes = sorted(by_size)
+        for label, get, style, colour in (
+                ("bare kernel", lambda r: r.bare.steady if r.bare else None, "x:", "C2"),
+                ("bandwidth floor", lambda r: r.floor, ".:", "0.5")):
+            pts = [(x0, get(by_size[x0])) for x0 in sizes if get(by_size[x0])]
             if pts:
                 ax.plot(*zip(*pts, strict=True), style, color=colour, label=label)
         ax.set_xscale("log")
@@ -269,8 +288,8 @@ def plot_scaling(sections, path: Path, config) -> bool:
         ax.set_title(titles[key][0])
         ax.set_xlabel(titles[key][1])
         ax.set_ylabel("time per call (s)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize=7, ncol=1 if len(groups) <= 1 else 2)
     fig.suptitle("jaxreasons CPU scaling" + (" (--quick: meaningless sizes)" if config.quick
                                               else ""))
     fig.tight_layout()

@@ -72,7 +72,7 @@ class Config:
     agents_python_points: int = 2_000
     inverse_ladder: tuple[tuple[int, int], ...] = ((16, 50), (64, 100), (256, 200),
                                                    (1024, 400))
-    inverse_numpy_divisions: tuple[int, ...] = (25, 50, 100, 200, 400)
+    inverse_numpy_divisions: tuple[int, ...] = (25, 50, 100, 200, 400, 800, 1600)
     stream_points: int = 10**8
     stream_numpy_blocks: int = 8
     cold_reproduce: bool = True
@@ -118,6 +118,7 @@ class Row:
     floor: float | None = None
     bare: Timing | None = None
     extra: dict[str, str] = dataclasses.field(default_factory=dict)
+    group: str = ""
 
     def speedup(self, baseline: Timing | None) -> float | None:
         return None if baseline is None else baseline.steady / self.jax.steady
@@ -654,7 +655,7 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
             section.rows.append(Row(f"K={fmt_count(K)}, T={T}", K * T, jax_t, numpy_t, py_t,
                                     ceilings.move_time(moved), bare,
                                     {"steps/s (engine)": f"{K * T / jax_t.steady:.3g}",
-                                     "NumPy max diff": f"{diff:.1g}"}))
+                                     "NumPy max diff": f"{diff:.1g}"}, group=f"T={T}"))
             del scenario, arrays
     section.extra_columns = ("steps/s (engine)", "NumPy max diff")
     if skipped:
@@ -673,13 +674,14 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
         t = hit[0].jax.steady
         f = lambda key: fmt_time(prof[key].steady) if key in prof else "-"  # noqa: E731
         reasons = sum(v.steady for k, v in prof.items() if k.startswith("reason:"))
-        why = (f"the geometry that builds the step inputs takes {f('inputs')} of it (d_veh "
-               f"{f('d_veh')}, d_vc {f('d_vc')}; d_vc written in components takes "
-               f"{f('d_vc_what_if')}), the three reason kernels from precomputed inputs "
-               f"{fmt_time(reasons)} together; the bare floor of 3 exp per step is "
-               f"{fmt_time(3 * K * T / ceilings.exp_rate)}. Writing the geometry in components "
-               "(no stacked (..., 2) axes, no (T, K, 3) ego stack when no reason reads it) and "
-               "fusing it into the scans would approach the target")
+        why = (f"the geometry dominates: jitted alone, the engine's input builder (d_veh, "
+               f"d_vc and the stacked step inputs) takes {f('inputs')}, about the whole "
+               f"call, with d_veh {f('d_veh')} and d_vc {f('d_vc')} (d_vc written in "
+               f"components: {f('d_vc_what_if')}); the three reason kernels from precomputed "
+               f"inputs take {fmt_time(reasons)} together, and the bare floor of 3 exp per "
+               f"step is {fmt_time(3 * K * T / ceilings.exp_rate)}. Writing the geometry in "
+               "components (no stacked (..., 2) axes, no (T, K, 3) ego stack when no reason "
+               "reads it) would bring the call to about the reasons' time plus d_veh")
         section.targets.append(Target(goal, fmt_time(t), t < 0.010, "" if t < 0.010 else why))
     else:
         section.targets.append(Target(goal, "not run at this size (--quick)", None))
@@ -957,14 +959,23 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
         "smallest useful; the default is 200) and computes the exact polytope; both are in "
         "its time. For n = 3 and scores linear in w the lattice hull and the exact polytope "
         "are the strongest competitors; the gradient search is built for thresholds, several "
-        "scenes and n > 3, where neither shortcut exists. The authors' loop time is for "
-        f"{points:,} of the 1,326 grid points scaled linearly; its winners are checked "
-        "against the NumPy sweep's.",
+        "scenes and n > 3, where neither shortcut exists. "
+        + (f"The authors' loop time is for {points:,} of the 1,326 grid points, scaled "
+           "linearly; " if points < len(grid) else "The authors' loop ran on all 1,326 grid "
+           "points; ") + "its winners are checked against the NumPy sweep's.",
         "Here the *bare kernel* column is the exact polytope's time (the oracle, possible "
         "only for n = 3 without thresholds), and *NumPy* is left empty where its lattice "
         "ladder never reached IoU 0.98 (its best IoU and time are in the NumPy IoU column)."]
     compared = [r for r in section.rows if r.numpy is not None]
-    target = _numpy_target("inverse queries (time to IoU >= 0.98)", compared)
+    target = _numpy_target(
+        "inverse queries (time to IoU >= 0.98)", compared,
+        why="for a large region a coarse NumPy lattice hull reaches IoU 0.98 in tens of "
+            "milliseconds, while `consistent_region` pays a fixed cost per query (the compiled "
+            "Adam search over its starts, host-side verification, a raster classification and "
+            "the exact polytope); for the small regions the lattice needs 1600+ divisions and "
+            "still misses 0.98. Without a threshold the exact polytope alone answers the "
+            "query in under a millisecond here (the bare-kernel column); routing such queries "
+            "to it and keeping the search for thresholds and several scenes would beat both")
     if len(compared) < len(section.rows):
         target.measured += (f"; NumPy's lattice never reached IoU 0.98 for "
                             f"{len(section.rows) - len(compared)} of {len(section.rows)} regions")

@@ -5,6 +5,7 @@ The public API; everything else is private. See README.md and docs/.
 
 import importlib.metadata
 
+from . import inverse as inverse
 from . import io as io
 from . import scenarios as scenarios
 from ._aggregate import balance as balance

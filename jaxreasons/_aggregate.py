@@ -19,8 +19,9 @@ PHI_NAMES: tuple[str, ...] = ("mean", "min", "discounted", "trapezoid")
 BALANCE_VARIANTS: tuple[str, ...] = ("formula", "reported")
 
 
-def temporal_aggregate(f: Array, phi: PhiName = "mean", discount: Array | float = 0.95) -> Array:
-    r"""Trajectory value $F = \Phi(\{f_l\}_{l=0}^{p})$ over the last axis (time).
+def temporal_aggregate(f: Array, phi: PhiName = "mean", discount: Array | float = 0.95,
+                       axis: int = -1) -> Array:
+    r"""Trajectory value $F = \Phi(\{f_l\}_{l=0}^{p})$ over the time axis ``axis`` (default last).
 
     - ``"mean"``: the paper's uniform average $\frac{1}{p+1}\sum_l f_l$.
     - ``"min"``: the worst step, $\min_l f_l$.
@@ -32,19 +33,24 @@ def temporal_aggregate(f: Array, phi: PhiName = "mean", discount: Array | float 
 
     Every variant maps values in [0, 1] to [0, 1]. ``phi`` is static; ``discount`` may be traced.
     """
+    axis = axis % f.ndim
+    steps = f.shape[axis]
     if phi == "mean":
-        return jnp.mean(f, axis=-1)
+        return jnp.mean(f, axis=axis)
     if phi == "min":
-        return jnp.min(f, axis=-1)
+        return jnp.min(f, axis=axis)
     if phi == "discounted":
-        steps = jnp.arange(f.shape[-1], dtype=f.dtype)
-        gamma = jnp.asarray(discount, dtype=f.dtype) ** steps
-        return jnp.sum(f * gamma, axis=-1) / jnp.sum(gamma)
+        shape = [1] * f.ndim
+        shape[axis] = steps
+        gamma = jnp.asarray(discount, dtype=f.dtype) ** jnp.arange(steps, dtype=f.dtype)
+        return jnp.sum(f * gamma.reshape(shape), axis=axis) / jnp.sum(gamma)
     if phi == "trapezoid":
-        if f.shape[-1] == 1:
-            return f[..., 0]
-        inner = jnp.sum(f[..., 1:-1], axis=-1)
-        return (inner + 0.5 * (f[..., 0] + f[..., -1])) / (f.shape[-1] - 1)
+        first = jax.lax.index_in_dim(f, 0, axis, keepdims=False)
+        if steps == 1:
+            return first
+        last = jax.lax.index_in_dim(f, steps - 1, axis, keepdims=False)
+        total = jnp.sum(f, axis=axis)
+        return (total - 0.5 * (first + last)) / (steps - 1)
     raise ValueError(f"phi: expected one of {', '.join(PHI_NAMES)}, got {phi!r}")
 
 

@@ -173,7 +173,6 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
     for i, s in enumerate(scenarios):
         valid[i, : s.candidates.x.shape[0]] = True
     valid_j, obs_j = jnp.asarray(valid), jnp.asarray(obs)
-    w_star = jnp.full((n,), 1.0 / n, dtype)
     log0 = jnp.asarray([math.log(float(getattr(base, k))) for k in fit], dtype)
     rng = np.random.default_rng(seed)
     jit0 = jnp.asarray(rng.normal(0.0, jitter, (int(num_starts), len(fit))), dtype)
@@ -185,26 +184,16 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
                                   : int(num_starts)]
     else:
         w0 = jnp.broadcast_to(jnp.asarray(fixed_w, dtype), (int(num_starts), n))
-    rows = jnp.arange(len(scenarios))
-
-    def params_of(theta):
-        changes = {k: jnp.exp(theta[i]) for i, k in enumerate(fit)}
-        return base.replace(**changes)
-
-    def loss(p):
-        theta, w = p
-        s = _scores_all(groups, params_of(theta), jnp.asarray(temperature, dtype),
-                        len(scenarios), k_max, n)
-        logits = beta * _smooth_balance(w, w_star, variant) * (s @ w)
-        logits = jnp.where(valid_j, logits, -jnp.inf)
-        return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs_j])
-
-    theta_f, w_f, losses = _run(loss, theta0, w0, int(steps), float(learning_rate),
-                                fixed_w is None)
+    index = tuple(tuple(idx) for idx, _ in groups)
+    stacked = tuple(st for _, st in groups)
+    theta_f, w_f, losses = _calibrate_jit(
+        theta0, w0, stacked, base, valid_j, obs_j, jnp.asarray(temperature, dtype),
+        jnp.asarray(beta, dtype), jnp.asarray(learning_rate, dtype), fit, int(steps),
+        fixed_w is None, variant, index, k_max)
     losses = np.asarray(losses)
     best = int(np.nanargmin(losses))
     theta, w = theta_f[best], np.asarray(w_f[best], np.float64)
-    fitted_params = params_of(theta)
+    fitted_params = _params_of(base, fit, theta)
     # Exact evaluation of the reported result.
     exact = np.asarray(_scores_all(groups, fitted_params, None, len(scenarios), k_max, n))
     b = balance(jnp.asarray(w, dtype), None, variant)
@@ -216,27 +205,43 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
                        fixed_w is None, float(temperature), float(beta), tuple(agents))
 
 
-def _run(loss, theta0, w0, steps, lr, fit_w):
-    @functools.partial(jax.jit, static_argnames=())
-    def run(theta0, w0):
-        opt = optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.01))
+def _params_of(base, fit, theta):
+    return base.replace(**{k: jnp.exp(theta[i]) for i, k in enumerate(fit)})
 
-        def one(t0, w_init):
-            p0 = (t0, _project(w_init) if fit_w else w_init)
-            state = opt.init(p0)
 
-            def body(_, carry):
-                p, s = carry
-                g = jax.grad(loss)(p)
-                if not fit_w:
-                    g = (g[0], jnp.zeros_like(g[1]))
-                updates, s = opt.update(g, s, p)
-                t, w = optax.apply_updates(p, updates)
-                return (t, _project(w) if fit_w else w), s
+@functools.partial(jax.jit, static_argnames=("fit", "steps", "fit_w", "variant", "index",
+                                             "k_max"))
+def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr, fit, steps,
+                   fit_w, variant, index, k_max):
+    """All starts of the fit in one compiled call (vmapped starts, fori_loop of Adam steps)."""
+    groups = list(zip(index, stacked))
+    num_scenes, n = valid.shape[0], w0.shape[-1]
+    rows = jnp.arange(num_scenes)
+    w_star = jnp.full((n,), 1.0 / n, w0.dtype)
 
-            p, _ = lax.fori_loop(0, steps, body, (p0, state))
-            return p[0], p[1], loss(p)
+    def loss(p):
+        theta, w = p
+        s = _scores_all(groups, _params_of(base, fit, theta), temperature, num_scenes, k_max, n)
+        logits = beta * _smooth_balance(w, w_star, variant) * (s @ w)
+        logits = jnp.where(valid, logits, -jnp.inf)
+        return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs])
 
-        return jax.vmap(one)(theta0, w0)
+    opt = optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.01))
 
-    return run(theta0, w0)
+    def one(t0, w_init):
+        p0 = (t0, _project(w_init) if fit_w else w_init)
+        state = opt.init(p0)
+
+        def body(_, carry):
+            p, s = carry
+            g = jax.grad(loss)(p)
+            if not fit_w:
+                g = (g[0], jnp.zeros_like(g[1]))
+            updates, s = opt.update(g, s, p)
+            t, w = optax.apply_updates(p, updates)
+            return (t, _project(w) if fit_w else w), s
+
+        p, _ = lax.fori_loop(0, steps, body, (p0, state))
+        return p[0], p[1], loss(p)
+
+    return jax.vmap(one)(theta0, w0)

@@ -43,12 +43,13 @@ def register(subparsers) -> None:
     p.add_argument("--reference", default=None, metavar="W1,W2,...",
                    help="reference weight for the minimal shift (default equal weights)")
     p.add_argument("--bound", action="append", default=[], metavar="AGENT=LO:HI",
-                   help="prior bound on one weight, e.g. cyclist=0.2:0.6 (either side may be empty)")
+                   help="prior bound on one weight, e.g. cyclist=0.2:0.6 (a side may be empty)")
     p.add_argument("--order", action="append", default=[], metavar="A>=B",
                    help="prior ordering of two weights, e.g. cyclist>=driver")
     p.add_argument("--balance-variant", choices=("formula", "reported"), default="formula")
     p.add_argument("--likelihood", action="store_true",
-                   help="also fit the logit choice model (noisy observations)")
+                   help="also fit the logit choice model (noisy observations; it uses "
+                   "the choices only, not --threshold or the priors)")
     p.add_argument("--beta", type=float, default=None,
                    help="fixed logit beta for --likelihood (default: fitted)")
     p.add_argument("--seed", type=int, default=0)
@@ -92,7 +93,11 @@ def load_scores(path: str) -> tuple[list[list[float]], list[str], list[str]]:
             if not isinstance(first, dict):
                 raise InputError(f"{path}: candidates.{cands[0]}", "a mapping agent -> score",
                                  type(first).__name__)
-            agents = [k for k in first if k != "score"]
+            if isinstance(data.get("weights"), dict):
+                agents = list(data["weights"])  # the agent order of `evaluate --json`
+            else:
+                agents = [k for k, v in first.items() if k not in ("score", "weighted")
+                          and isinstance(v, (int, float)) and not isinstance(v, bool)]
             try:
                 scores = [[table[c][a] for a in agents] for c in cands]
             except (KeyError, TypeError) as err:

@@ -75,12 +75,13 @@ def _time_major_inputs(scenario: Scenario) -> StepInputs:
     """:class:`StepInputs` with time leading: ``t (T,)``, ``ego (T, K, 3)``, ``entities
     (T, Q, 2)``, ``d_veh`` and ``d_vc`` ``(T, K)``; the layout the scan kernels consume."""
     c, e = scenario.candidates, scenario.entities
-    x, y, heading = c.x.T, c.y.T, c.heading.T
-    t = jnp.arange(x.shape[0], dtype=x.dtype) * scenario.dt
-    d_veh = lane_margin(x, y, heading, c.length, c.width, scenario.road.divider)
-    cx, cy = e.x[scenario.cyclist][:, None], e.y[scenario.cyclist][:, None]
-    d_vc = distance(x, y, cx, cy)
-    ego = jnp.stack([x, y, heading], axis=-1)
+    # Geometry in the input layout, then only what the scans read is transposed; ego and
+    # entity arrays that no reason reads are removed by jit's dead-code elimination.
+    t = jnp.arange(c.x.shape[1], dtype=c.x.dtype) * scenario.dt
+    d_veh = lane_margin(c.x, c.y, c.heading, c.length, c.width, scenario.road.divider).T
+    cx, cy = e.x[scenario.cyclist][None, :], e.y[scenario.cyclist][None, :]
+    d_vc = distance(c.x, c.y, cx, cy).T
+    ego = jnp.stack([c.x.T, c.y.T, c.heading.T], axis=-1)
     entities = jnp.stack([e.x.T, e.y.T], axis=-1)
     return StepInputs(t, ego, entities, d_veh, d_vc)
 
@@ -92,18 +93,23 @@ def _context(scenario: Scenario, params: Params | None, temperature) -> Context:
     return Context(scenario.dt, params, scenario.initial, temperature)
 
 
-def _per_step(scenario: Scenario, params: Params | None, temperature) -> Array:
+def _per_step_time_major(scenario: Scenario, params: Params | None, temperature) -> Array:
+    """Per-step values in the kernels' layout, ``(R, T, K)``."""
     inputs = _time_major_inputs(scenario)
     ctx = _context(scenario, params, temperature)
     reasons, _ = flat_reasons(scenario.agents)
-    values = [run_reason_on_candidates(r, inputs, ctx) for r in reasons]
-    return jnp.stack(values, axis=0).transpose(2, 0, 1)
+    return jnp.stack([run_reason_on_candidates(r, inputs, ctx) for r in reasons], axis=0)
+
+
+def _per_step(scenario: Scenario, params: Params | None, temperature) -> Array:
+    return _per_step_time_major(scenario, params, temperature).transpose(2, 0, 1)
 
 
 def _agent_scores(scenario, params, phi, discount, temperature, alpha):
-    per_step = _per_step(scenario, params, temperature)
+    """``(f (R, T, K), F (K, R), S_i (K, n))``; time is reduced in the kernels' layout."""
+    per_step = _per_step_time_major(scenario, params, temperature)
     dtype = per_step.dtype
-    reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype))
+    reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype), axis=1).T
     _, owner = flat_reasons(scenario.agents)
     alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
     return per_step, reason_values, agent_aggregate(reason_values, alpha, owner,
@@ -128,7 +134,7 @@ def per_step_values(scenario: Scenario, params: Params | None = None,
     One ``lax.scan`` over time per stateful reason, vmapped over the candidates. ``params``
     overrides ``scenario.params``; ``temperature`` ($\tau$, m) relaxes the distance gates.
     """
-    return _per_step(scenario, params, temperature)
+    return _per_step_jit(_anonymous(scenario), params, temperature)
 
 
 @functools.partial(jax.jit, static_argnames=("phi",))
@@ -153,6 +159,7 @@ def _evaluate_arrays(scenario, weights, params, phi, discount, balance_variant, 
                      temperature):
     per_step, reason_values, s_i = _agent_scores(scenario, params, phi, discount, temperature,
                                                  None)
+    per_step = per_step.transpose(2, 0, 1)
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)
     b = balance(w, w_star, balance_variant)

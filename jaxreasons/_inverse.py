@@ -10,13 +10,16 @@ the set non-convex); prior bounds $l_i \le w_i \le u_i$; orderings $w_i \ge w_j$
 What is gradient-based and what is exact:
 
 - **Gradient-based (optax).** Every search runs many starts at once: ``jax.vmap`` over the
-  starts of a ``lax.fori_loop`` of Adam steps, inside one ``jax.jit``. The weight is kept on the
-  simplex by Euclidean projection after every step (``optax.projections.projection_simplex``,
-  on the simplex shrunk by a floor of $10^{-7}$ so that $B > 0$). Losses are squared hinges on
-  *normalised* margins $g_b(\mathbf w) = (S_o - S_b)\cdot\mathbf w / \lVert P(S_o - S_b)\rVert$
-  ($P$ removes the component along $\mathbf 1$, so $g_b$ is the signed Euclidean distance to the
-  tie plane within the simplex), on the threshold term $B S_o\cdot\mathbf w - \theta$ and on the
-  prior constraints, each asked to reach a small target margin $\delta$.
+  starts of a ``lax.fori_loop`` of optax steps, inside one ``jax.jit``. The weight is kept on the
+  simplex by Euclidean projection (``optax.projections.projection_simplex``, on the simplex
+  shrunk by a floor of $10^{-7}$ so that $B > 0$). Constraints use *normalised* margins
+  $g_b(\mathbf w) = (S_o - S_b)\cdot\mathbf w / \lVert P(S_o - S_b)\rVert$ ($P$ removes the
+  component along $\mathbf 1$, so $g_b$ is the signed Euclidean distance to the tie plane
+  within the simplex), the threshold term $B S_o\cdot\mathbf w - \theta$ and the priors, each
+  asked to reach a small target margin $\delta$. Linear sets: each start is projected onto the
+  set by projected gradient ascent on the dual of the projection problem (SGD with Nesterov
+  momentum). Non-convex (threshold) sets: squared-hinge descent with Adam, and an augmented
+  Lagrangian for the point queries.
 - **Exact.** Every returned point is verified by exact forward evaluation (the argmax of
   $B\,S_w$, the threshold test, the priors) and discarded if it fails. The area comes from a
   raster of equal-area cells ($n = 3$) or uniform Monte Carlo samples ($n > 3$), each classified
@@ -390,17 +393,24 @@ def _forward(w, scores, w_star, variant):
     return b, final, select(final)
 
 
+_CHUNK = 4096
+
+
 def forward_padded(points, scores, w_star, variant: str):
-    """:func:`_forward` with the point count padded to a bucket (so few shapes compile)."""
-    points = jnp.asarray(points)
-    dtype = points.dtype if jnp.issubdtype(points.dtype, jnp.floating) else jnp.result_type(
-        float)
+    """:func:`_forward` over fixed-size chunks of points (the last one padded), so one shape
+    compiles per score matrix shape whatever the number of points."""
+    points = np.asarray(points)
+    dtype = points.dtype if np.issubdtype(points.dtype, np.floating) else jnp.result_type(float)
     count, n = points.shape
-    padded = jnp.concatenate([points.astype(dtype),
-                              jnp.full((_bucket(count) - count, n), 1.0 / n, dtype)])
+    total = max(_CHUNK, -(-count // _CHUNK) * _CHUNK)
+    padded = np.full((total, n), 1.0 / n, dtype=dtype)
+    padded[:count] = points
     star = jnp.full((n,), 1.0 / n, dtype) if w_star is None else jnp.asarray(w_star, dtype)
-    b, final, winner = _forward(padded, jnp.asarray(scores, dtype), star, variant)
-    return np.asarray(b[:count]), np.asarray(final[:count]), np.asarray(winner[:count])
+    s = jnp.asarray(scores, dtype)
+    outs = [_forward(jnp.asarray(padded[i:i + _CHUNK]), s, star, variant)
+            for i in range(0, total, _CHUNK)]
+    b, final, winner = (np.concatenate([np.asarray(o[j]) for o in outs]) for j in range(3))
+    return b[:count], final[:count], winner[:count]
 
 
 def _explained_kernel(problem: Problem, w: jax.Array) -> tuple[np.ndarray, np.ndarray]:
@@ -524,17 +534,28 @@ def _dual_projection_jit(w0s, offsets, arrays, step, steps, target):
 
 def _dual_projection(w0s, offsets, arrays, step, steps, target):
     """:func:`_dual_projection_jit` with the start count padded to a bucket (few compiles)."""
+    w0s, offsets = np.asarray(w0s), np.asarray(offsets)
     count = w0s.shape[0]
     pad = _bucket(count) - count
-    w0s = jnp.concatenate([w0s, jnp.broadcast_to(w0s[:1], (pad,) + w0s.shape[1:])])
-    offsets = jnp.concatenate([offsets,
-                               jnp.broadcast_to(offsets[:1], (pad,) + offsets.shape[1:])])
-    w, loss = _dual_projection_jit(w0s, offsets, arrays, step, steps, target)
-    return w[:count], loss[:count]
+    w0s = np.concatenate([w0s, np.repeat(w0s[:1], pad, axis=0)])
+    offsets = np.concatenate([offsets, np.repeat(offsets[:1], pad, axis=0)])
+    w, loss = _dual_projection_jit(jnp.asarray(w0s), jnp.asarray(offsets), arrays, step, steps,
+                                   target)
+    return np.asarray(w)[:count], np.asarray(loss)[:count]
+
+
+def _penalty_search(w0s, arrays, variant, steps, target):
+    """:func:`_penalty_search_jit` with the start count padded (to at least 512)."""
+    w0s = np.asarray(w0s)
+    count = w0s.shape[0]
+    pad = max(512, _bucket(count)) - count
+    w0s = np.concatenate([w0s, np.repeat(w0s[:1], pad, axis=0)])
+    w, loss = _penalty_search_jit(jnp.asarray(w0s), arrays, variant, steps, target)
+    return np.asarray(w)[:count], np.asarray(loss)[:count]
 
 
 @functools.partial(jax.jit, static_argnames=("variant", "steps"))
-def _penalty_search(w0s, arrays, variant, steps, target):
+def _penalty_search_jit(w0s, arrays, variant, steps, target):
     """Push every start into the (possibly non-convex) set by squared-hinge descent (Adam)."""
 
     def one(w0):
@@ -603,7 +624,8 @@ ho(g - \delta))^2 - \lambda^2]$ with a learning
 def _starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> jax.Array:
     from ._simplex import dirichlet_samples, simplex_grid
 
-    parts = [dirichlet_samples(seed, n, num, dtype=dtype)]
+    # draw a bucketed number of samples and keep the first `num`: one compile for many sizes
+    parts = [np.asarray(dirichlet_samples(seed, n, _bucket(max(num, 256)), dtype=dtype))[:num]]
     if lattice:
         parts.append(simplex_grid(n, lattice, dtype=dtype))
         # A finer row of starts along every edge of the simplex: regions that touch the
@@ -614,7 +636,7 @@ def _starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> jax.Array:
                 edge = np.zeros((t.size, n))
                 edge[:, i], edge[:, j] = t, 1.0 - t
                 parts.append(jnp.asarray(edge, dtype))
-    return jnp.concatenate(parts, axis=0)
+    return jnp.asarray(np.concatenate([np.asarray(p) for p in parts], axis=0), dtype)
 
 
 # --------------------------------------------------------------------------------------------
@@ -736,7 +758,7 @@ def _search(problem: Problem, starts, dtype, steps, active=None):
     linear, squared-hinge Adam descent where a threshold makes it non-convex."""
     arrays = problem.arrays(dtype, active)
     if problem.linear:
-        offsets = jnp.broadcast_to(arrays["c"], (starts.shape[0],) + arrays["c"].shape)
+        offsets = np.broadcast_to(np.asarray(arrays["c"]), (starts.shape[0],) + arrays["c"].shape)
         points, loss = _dual_projection(starts, offsets, arrays,
                                         jnp.asarray(_dual_step(problem, active), dtype),
                                         jnp.asarray(steps), jnp.asarray(_TARGET, dtype))
@@ -1066,14 +1088,16 @@ def minimal_shift(agent_scores: Any, observed: Any, reference: Any = None, *,
                   phi: str = "mean", dtype: Any = None) -> PointAnswer:
     r"""The consistent weight nearest ``reference`` (default equal weights $1/n$).
 
-    $\min_{\mathbf w} \lVert \mathbf w - \mathbf r\rVert_2$ over the consistent set, by projected
-    Adam on $\tfrac12\lVert\mathbf w - \mathbf r\rVert^2 + \mu \cdot \tfrac12\sum \max(0,
-    \delta - g(\mathbf w))^2$ from ``num_starts`` starts (the reference and uniform samples;
-    several matter when a threshold makes the set non-convex), keeping the nearest verified one.
-    Linear problems also get ``exact_distance``: the exact projection onto the polytope
-    (face enumeration, :func:`jaxreasons._inverse_geometry.nearest_in_polytope`). The returned
-    point lies a margin $\delta = 10^{-5}$ inside the set, so ``distance`` exceeds the exact
-    infimum by at most about $\delta$. Arguments as for :func:`consistent_region`.
+    $\min_{\mathbf w} \lVert \mathbf w - \mathbf r\rVert_2$ over the consistent set.
+    Linear problems (no threshold): the projection of $\mathbf r$ by projected gradient ascent on
+    the dual (optax SGD with Nesterov momentum, ``steps`` iterations), checked against the exact
+    projection onto the polytope (face enumeration: ``exact_weight``, ``exact_distance``).
+    With a threshold the set is not convex: seeds are the nearest verified raster cells and the
+    verified ends of a vmapped feasibility search, each refined by an augmented Lagrangian with
+    projected Adam; the nearest verified point wins (no exact counterpart). The returned point
+    lies a margin $\delta = 10^{-5}$ inside the set, so ``distance`` exceeds the exact infimum
+    by at most about $\delta$. Arguments as for :func:`consistent_region`; ``num_starts``
+    bounds the seeds of the non-convex case.
     """
     return _point_query("nearest", agent_scores, observed, reference, names=names,
                         agent_names=agent_names, threshold=threshold, bounds=bounds,
@@ -1090,13 +1114,15 @@ def most_balanced(agent_scores: Any, observed: Any, *, reference: Any = None, na
                   dtype: Any = None) -> PointAnswer:
     r"""The consistent weight with the largest balance $B(\mathbf w, \mathbf w^*)$.
 
-    Projected Adam on $-B(\mathbf w) + \mu\cdot\tfrac12\sum\max(0, \delta - g)^2$ from $\mathbf
-    w^*$ and uniform starts; the best verified point is kept. $B$ is the product of two
-    non-negative concave functions of $\mathbf w$, so it is quasi-concave and on a convex
-    (linear) consistent set every local maximum is global. For $n = 3$ linear problems
-    ``exact_weight``/``exact_balance`` give a dense-lattice reference maximum over the exact
-    polygon. ``reference`` only sets the point ``distance`` is measured to (default $1/n$).
-    Run it once per ``balance_variant`` to compare both variants.
+    $B$ is the product of two non-negative concave functions of $\mathbf w$, so it is
+    quasi-concave. Linear problems: for a level $t$ the best weight with
+    $\min_i w_i/w^*_i \ge t$ is the projection of $\mathbf w^*$ onto the set intersected with
+    $\{w_i \ge t\,w^*_i\}$; 64 levels are projected in one vmapped dual-ascent call and the
+    best level is refined twice. For $n = 3$, ``exact_weight``/``exact_balance`` give a
+    dense-lattice reference maximum over the exact polygon. With a threshold: augmented
+    Lagrangian refinement of the best verified raster cells and feasibility-search points.
+    ``reference`` only sets the point ``distance`` is measured to (default $1/n$). Run it once
+    per ``balance_variant`` to compare both variants.
     """
     return _point_query("balanced", agent_scores, observed, reference, names=names,
                         agent_names=agent_names, threshold=threshold, bounds=bounds,

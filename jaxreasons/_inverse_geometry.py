@@ -37,7 +37,7 @@ def _unchart(xy: np.ndarray) -> np.ndarray:
 
 
 def polygon_area3(vertices: np.ndarray) -> float:
-    """Area of a polygon on the 2-simplex (ordered barycentric vertices), fraction of the simplex."""
+    """Area of a polygon on the 2-simplex (ordered barycentric vertices), as a fraction of it."""
     vertices = np.asarray(vertices, dtype=np.float64)
     if vertices.shape[0] < 3:
         return 0.0

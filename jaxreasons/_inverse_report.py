@@ -122,6 +122,10 @@ def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None
         xy = to_plane(inside)
         ax.scatter(xy[:, 0], xy[:, 1], s=1.0, c="#56B4E9", alpha=0.5, linewidths=0,
                    label="consistent (verified raster)")
+    if len(region.points):
+        pts = to_plane(region.points)
+        ax.scatter(pts[:, 0], pts[:, 1], s=3.0, c="#0072B2", linewidths=0, zorder=4,
+                   label="verified gradient points")
     if region.outline is not None and len(region.outline):
         segs = to_plane(region.outline.reshape(-1, 3)).reshape(-1, 2, 2)
         ax.add_collection(LineCollection(segs, colors="#0072B2", linewidths=0.6))
@@ -146,7 +150,7 @@ def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None
     if region.inconsistency is not None:
         plot_points(ax, region.inconsistency.least_violating, marker="X", color="red", size=70,
                     label="least violating")
-    ax.legend(loc="upper right", fontsize=7, frameon=False)
+    ax.legend(loc="upper right", fontsize=7, frameon=False, markerscale=1.5)
     if title:
         ax.set_title(title, fontsize=10)
     return fig

@@ -147,6 +147,7 @@ def run_reason(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
         return values
 
 
+UNROLL = 10
 _PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0)
 
 

@@ -32,7 +32,7 @@ def test_python_and_numpy_reasons_match_engine(small_scenario):
     from jaxreasons._evaluate import agent_scores, per_step_values
 
     arrays = base.scenario_arrays(small_scenario)
-    engine_steps = np.asarray(per_step_values(small_scenario))
+    engine_steps = np.asarray(jax.jit(per_step_values)(small_scenario))
     numpy_steps = base.numpy_per_step(arrays, np.float64)
     np.testing.assert_allclose(numpy_steps, engine_steps, rtol=0, atol=1e-12)
     engine = np.asarray(agent_scores(small_scenario))

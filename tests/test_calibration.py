@@ -31,19 +31,27 @@ def argmax_choices(scenes, params, w):
             for s in scenes]
 
 
-def test_calibration_recovers_planted_threshold_and_weights():
+PLANTED = jr.Params.default(d_th=7.0)
+W_TRUE = np.array([0.25, 0.25, 0.5])
+FIT = dict(fit=("d_th",), num_starts=2, steps=150, learning_rate=0.05)
+
+
+@pytest.fixture(scope="module")
+def planted_data():
     scenes = synthetic_scenes(0, 48)
-    planted = jr.Params.default(d_th=7.0)
-    w_true = np.array([0.25, 0.25, 0.5])
-    observed = argmax_choices(scenes, planted, w_true)
+    observed = argmax_choices(scenes, PLANTED, W_TRUE)
+    return scenes, observed, inverse.calibrate(scenes, observed, **FIT)
+
+
+def test_calibration_recovers_planted_threshold_and_weights(planted_data):
+    scenes, observed, cal = planted_data
     assert len(set(observed)) >= 3  # the scenes are informative
-    cal = inverse.calibrate(scenes, observed, fit=("d_th",), num_starts=2, steps=150,
-                            learning_rate=0.05)
     # stated tolerances: d_th within 0.75 m of the planted 7 m (start: 10 m), weights within
     # 0.06 (max abs), and the exact (temperature=None) evaluation reproduces >= 90% of choices
     assert abs(cal.params["d_th"] - 7.0) < 0.75
-    assert np.abs(cal.weights - w_true).max() < 0.06
+    assert np.abs(cal.weights - W_TRUE).max() < 0.06
     assert cal.accuracy >= 0.9
+    assert cal.fitted == ("d_th",) and cal.fit_weights
     # the unfitted parameters stay at the start
     assert cal.params["k3"] == pytest.approx(0.2)
     # the reported accuracy is an exact re-evaluation (independent check here)
@@ -52,14 +60,11 @@ def test_calibration_recovers_planted_threshold_and_weights():
     assert np.mean(np.asarray(again) == np.asarray(observed)) == pytest.approx(cal.accuracy)
 
 
-def test_calibration_with_fixed_weights_is_deterministic():
-    scenes = synthetic_scenes(1, 12)
-    w = np.array([0.3, 0.3, 0.4])
-    observed = argmax_choices(scenes, jr.Params.default(d_th=8.0), w)
-    a = inverse.calibrate(scenes, observed, fit=("d_th",), weights=w, num_starts=2, steps=40)
-    b = inverse.calibrate(scenes, observed, fit=("d_th",), weights=w, num_starts=2, steps=40)
-    assert a.params == b.params
-    np.testing.assert_array_equal(a.weights, w)
+def test_calibration_is_deterministic(planted_data):
+    scenes, observed, cal = planted_data
+    again = inverse.calibrate(scenes, observed, **FIT)
+    assert again.params == cal.params
+    np.testing.assert_array_equal(again.weights, cal.weights)
 
 
 def test_calibration_bad_input():

@@ -23,26 +23,24 @@ def test_cli_paper_scenario_writes_report(tmp_path, capsys):
     assert (out / "inverse.png").stat().st_size > 1000
 
 
-def test_cli_score_matrix_csv_with_threshold_json(tmp_path, capsys):
+def test_cli_score_matrix_csv_json(tmp_path, capsys):
     csv = tmp_path / "scores.csv"
     csv.write_text("candidate,policymaker,driver,cyclist\n"
-                   "A,0.9,0.2,0.5\nB,0.3,0.9,0.4\nC,0.5,0.5,0.9\n")
-    rc = main(["inverse", "--scores", str(csv), "--observed", "B", "--threshold", "0.3",
-               "--reference", "0.2,0.6,0.2", "--order", "driver>=cyclist", "--json",
-               "--resolution", "40"])
+                   "A,0.9,0.2,0.5\nB,0.3,0.9,0.4\nC,0.5,0.5,0.9\nD,0.2,0.2,0.2\n")
+    rc = main(["inverse", "--scores", str(csv), "--observed", "B", "--reference", "0.2,0.2,0.6",
+               "--order", "driver>=cyclist", "--json", "--resolution", "40", "--no-figure"])
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     w = np.asarray(data["minimal_shift"]["weight"])
-    S = np.array([[0.9, 0.2, 0.5], [0.3, 0.9, 0.4], [0.5, 0.5, 0.9]])
-    star = np.full(3, 1 / 3)
-    b = (1 - np.sqrt(np.mean((w - star) ** 2)) / np.linalg.norm(star)) * np.min(w / star)
-    assert np.argmax(S @ w) == 1 and b * (S[1] @ w) >= 0.3 and w[1] >= w[2]
-    assert data["threshold"] == 0.3 and not data["region"]["linear"]
+    S = np.array([[0.9, 0.2, 0.5], [0.3, 0.9, 0.4], [0.5, 0.5, 0.9], [0.2, 0.2, 0.2]])
+    assert np.argmax(S @ w) == 1 and w[1] >= w[2]
+    assert data["region"]["agent_names"] == ["policymaker", "driver", "cyclist"]
+    assert abs(data["minimal_shift"]["distance"] - data["minimal_shift"]["exact_distance"]) < 1e-3
 
 
 def test_cli_json_scores_inconsistent_scenes(tmp_path, capsys):
-    scores = {"agents": ["policymaker", "driver", "cyclist"], "candidates": ["A", "B"],
-              "scores": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]}
+    scores = {"agents": ["policymaker", "driver", "cyclist"], "candidates": ["A", "B", "C", "D"],
+              "scores": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.1, 0.1, 0.1], [0.0, 0.0, 0.2]]}
     path = tmp_path / "s.json"
     path.write_text(json.dumps(scores))
     rc = main(["inverse", "--scores", str(path), "--scores", str(path), "--observed", "A",

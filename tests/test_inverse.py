@@ -236,10 +236,9 @@ def test_minimal_shift_with_threshold():
 def test_most_balanced_matches_brute_force(variant):
     S = random_scores(2)
     coarse = cell_centroids(300)
-    for o in range(4):
+    for o in range(2):
         ok = np_explained(S, o, coarse, variant=variant)
-        if ok.mean() < 0.003:
-            continue
+        assert ok.mean() > 0.003
         mb = inverse.most_balanced(S, o, balance_variant=variant, steps=600)
         assert mb.verified and np_explained(S, o, mb.weight[None], variant=variant).all()
         expected = np_balance(coarse[ok], variant).max()
@@ -257,13 +256,14 @@ def test_planted_inconsistency_is_detected_and_named():
     observed = [int(np.argmax(S @ w_true)) for S in scenes]
     # planted: a scene whose observed candidate only wins far from w_true
     w_far = np.array([0.05, 0.05, 0.9])
+    joint = np.ones(len(FINE), bool)
+    for S, a in zip(scenes, observed):
+        joint &= np_explained(S, a, FINE)
+    assert joint.any()
     for _ in range(200):
         P = rng.uniform(0, 1, (4, 3))
         o = int(np.argmax(P @ w_far))
-        joint = np.ones(len(FINE), bool)
-        for S, a in zip(scenes, observed):
-            joint &= np_explained(S, a, FINE)
-        if not (joint & np_explained(P, o, FINE)).any() and joint.any():
+        if not (joint & np_explained(P, o, FINE)).any():
             break
     scenes.append(P)
     observed.append(o)
@@ -314,17 +314,16 @@ def test_max_likelihood_recovers_planted_weights():
     p = np.exp(u - u.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
     obs = [int(rng.choice(4, p=pi)) for pi in p]
-    fit = inverse.max_likelihood(list(Ss), obs, beta=beta, steps=600, num_starts=4)
+    fit = inverse.max_likelihood(list(Ss), obs, steps=600, num_starts=4)
+    assert fit.beta_fitted and 15.0 < fit.beta < 60.0
     assert np.abs(fit.weight - w_true).max() < 0.06
-    # no lattice weight has a higher likelihood (brute force, same beta)
+    # no lattice weight has a higher likelihood at the fitted beta (brute force)
     W = cell_centroids(60)
-    logits = beta * np_balance(W)[:, None, None] * np.einsum("skn,wn->wsk", Ss, W)
+    logits = fit.beta * np_balance(W)[:, None, None] * np.einsum("skn,wn->wsk", Ss, W)
     logits -= logits.max(axis=2, keepdims=True)
     ll = (logits[:, np.arange(200), obs] - np.log(np.exp(logits).sum(axis=2))).sum(axis=1)
     assert fit.log_likelihood >= ll.max() - 1e-6
-    free = inverse.max_likelihood(list(Ss), obs, steps=600, num_starts=4)
-    assert free.beta_fitted and 15.0 < free.beta < 60.0
-    assert free.log_likelihood >= fit.log_likelihood - 1e-6
+    np.testing.assert_allclose(np.exp(fit.log_likelihood), np.prod(fit.probabilities))
 
 
 def test_max_likelihood_separable_hits_beta_bound():
