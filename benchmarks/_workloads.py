@@ -41,7 +41,7 @@ from ._harness import (
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
-#: The authors' figure for their per-point sweep (REFERENCE.md section 3): 1,326 points in 4.5 s.
+#: The authors' figure for their per-point sweep, as published with their code: 1,326 points in 4.5 s.
 AUTHORS_QUOTED_SWEEP_S = 4.5
 
 
@@ -132,7 +132,7 @@ class Row:
 
 @dataclasses.dataclass
 class Target:
-    """A target from issue 6, its measured value and whether this run met it."""
+    """A target of the benchmark plan, its measured value and whether this run met it."""
 
     goal: str
     measured: str

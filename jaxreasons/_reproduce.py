@@ -23,7 +23,7 @@ import numpy as np
 
 from . import _files
 
-#: The authors' printed table (REFERENCE.md section 3): P, D, C, S at equal weights.
+#: The authors' printed table (values printed by their published code): P, D, C, S at equal weights.
 AUTHORS_TABLE: dict[str, tuple[float, float, float, float]] = {
     "T1": (0.95, 0.920, 0.490, 0.788),
     "T2": (0.95, 0.920, 0.491, 0.785),
@@ -349,7 +349,7 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
                             f"eq. (6) as printed gives {bv['point_formula']:.5f}; "
                             f"{bv['point_reported']:.5f} comes only without the division by "
                             f"||w*||_2 (the 'reported' variant)"))
-    # B multiplies every candidate alike: it never changes the winner (REFERENCE.md fault 2)
+    # B multiplies every candidate alike: it never changes the winner
     interior = ~edge
     s_i = np.asarray(ev.agent_scores, dtype=float)
     unbalanced = np.argmax(w[interior] @ s_i.T, axis=1)
@@ -357,7 +357,7 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
     decided = balanced >= 0
     same = bool(np.all(unbalanced[decided] == balanced[decided]))
     claims.append(Claim("balance-winner", "B never changes which trajectory wins at a given w "
-                        "(REFERENCE.md fault 2; the paper's discussion suggests updating B "
+                        "(B scales every candidate alike; the paper's discussion suggests updating B "
                         "to change decisions)", same,
                         f"at all {int(decided.sum())} decided interior lattice points the "
                         f"winner of B*S_w equals that of S_w: B only scales the scores"))

@@ -33,7 +33,7 @@ jerk $\lVert\dddot{\mathbf r}\rVert$ $\le$ ``jerk_max``; yaw rate $|\dot\psi| \l
 ``yaw_rate_max``; the footprint stays on the two-lane road; the achieved clearance to the
 cyclist while alongside is at least $c$; the ego is back in its lane, straight, by the end of
 the horizon. The default limits are the comfort bounds of a widely used planning benchmark
-(REFERENCE.md section 4): $a_{lon} \in [-4.05, 2.40]$ m/s², $|a_{lat}| \le 4.89$ m/s²,
+(a widely used planning benchmark's comfort metric): $a_{lon} \in [-4.05, 2.40]$ m/s², $|a_{lat}| \le 4.89$ m/s²,
 jerk $\le 8.37$ m/s³, yaw rate $\le 0.95$ rad/s.
 """
 
@@ -92,7 +92,7 @@ class ComfortLimits:
     - ``lateral_accel_max``: m/s² (4.89). ``jerk_max``: m/s³ (8.37).
     - ``yaw_rate_max``: rad/s (0.95).
 
-    Defaults after REFERENCE.md section 4 (a planning benchmark's comfort metric).
+    Defaults: a widely used planning benchmark's comfort metric.
     """
 
     speed_limit: float = 30.0 / 3.6

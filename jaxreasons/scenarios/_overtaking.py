@@ -56,7 +56,7 @@ class OvertakingConfig:
       ``ego_width`` = 2.0 m (paper).
     - ``follow_distance`` = 8.0 m: centre-to-centre distance while following (a 4.85 m
       bumper-to-wheel gap with the sizes above); the authors' follower's reference distance
-      was 8 m (REFERENCE.md section 3, $d_{th}$ = 8 m reference + 2 m buffer).
+      was 8 m (the authors' code: $d_{th}$ = 8 m reference + 2 m buffer).
     - ``dt`` = 0.1 s (authors' code).
 
     History and trigger:
@@ -75,7 +75,7 @@ class OvertakingConfig:
     - ``clearances`` = (1.0, 1.5, 2.0) m for T1, T2, T3: the lateral gap between the car's
       right side and the cyclist's left side while alongside: 1 m (France/Belgium in town),
       1.5 m (Germany in built-up areas, UK at up to 30 mph), 2 m (Germany outside built-up
-      areas), REFERENCE.md section 4.
+      areas).
     - ``acceleration`` = 2.0 m/s² peak longitudinal acceleration (within the 2.40 comfort
       bound); ``manoeuvre_duration`` = 3.0 s for the move out and for the move back.
     - ``front_margin`` = 0 m, ``return_gap`` = 2.0 m (when the move out ends / back starts).
@@ -154,7 +154,7 @@ class OvertakingConfig:
 
 _PRESET_VALUES: dict[str, dict[str, Any]] = {
     "paper": {},
-    # The values of the authors' published code (REFERENCE.md section 3): 3 m lanes, a
+    # The values of the authors' published code: 3 m lanes, a
     # 2.0 x 3.5 m car, the trigger rule "any reason below 0.7" and its trigger time 6.7 s
     # (forced: with our steady follower at 8 m the cyclist's value is below 0.7 from t = 0,
     # so the rule alone would fire at once). The cyclist keeps our riding line (0.75 m from
@@ -353,7 +353,7 @@ def overtaking(preset: str = "paper", **overrides: Any) -> Overtaking:
     **Arguments:**
 
     - ``preset``: ``"paper"`` (the paper's road: 3.5 m lanes, trigger on the score) or
-      ``"authors-code"`` (REFERENCE.md section 3: 3 m lanes, a 2.0 x 3.5 m car, the rule
+      ``"authors-code"`` (the authors' code: 3 m lanes, a 2.0 x 3.5 m car, the rule
       "any reason below 0.7" and the code's trigger time 6.7 s).
     - ``overrides``: any field of :class:`OvertakingConfig` (units there), e.g.
       ``follow_distance=9.0``, ``clearances=(1.0, 1.5, 2.5)``, ``parameters={"k1": 0.3}``,
