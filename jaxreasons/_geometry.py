@@ -103,6 +103,16 @@ def lane_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
     Positive while the whole footprint is in the own lane (right of the divider); negative by
     how far the footprint reaches across it.
     """
+    if divider.shape[0] == 2:
+        # A straight divider: the nearest corner is the centre's margin less the footprint's
+        # half extent along the line's normal, with one sin and one cos per state.
+        dx, dy = divider[1, 0] - divider[0, 0], divider[1, 1] - divider[0, 1]
+        norm = jnp.sqrt(dx * dx + dy * dy)
+        c, s = jnp.cos(heading), jnp.sin(heading)
+        along = (c * dx + s * dy) / norm
+        across = (s * dx - c * dy) / norm
+        centre = _segment_signed(x, y, divider[0], divider[1], True, True)
+        return centre - 0.5 * length * jnp.abs(across) - 0.5 * width * jnp.abs(along)
     margins = [_signed_distance_xy(cx, cy, divider)
                for cx, cy in _corners_xy(x, y, heading, length, width)]
     out = margins[0]

@@ -2,12 +2,9 @@ r"""Exact geometry for the inverse queries (plain NumPy, float64): the oracle si
 
 Everything here is exact up to floating-point rounding and involves no optimisation:
 
-- :func:`clip_simplex3`: the polygon $\{\mathbf w \in \Delta^2 : G\mathbf w \ge \mathbf h\}$ for
-  $n = 3$ by Sutherland-Hodgman clipping of the triangle (used when
-  :mod:`jaxreasons._regions` is not importable, and for polygon-polygon intersections).
 - :func:`convex_hull3`: the convex hull of points on the 2-simplex (monotone chain).
 - :func:`polygon_area3`, :func:`polygon_iou3`: areas as a fraction of the simplex, intersection
-  over union of two convex polygons.
+  over union of two convex polygons (clipped with :func:`jaxreasons._regions._clip`).
 - :func:`nearest_in_polytope`: the exact Euclidean projection of a point onto
   $\{\mathbf w \in \Delta^{n-1} : G\mathbf w \ge \mathbf h\}$ by enumerating candidate faces.
 - :func:`triangle_cells`: the centroids of the $D^2$ congruent small triangles that tile the
@@ -20,7 +17,9 @@ the simplex (dimensionless): they are affine invariants, so the chart $(w_1, w_2
 
 from __future__ import annotations
 
+import functools
 import itertools
+import math
 
 import numpy as np
 
@@ -45,54 +44,6 @@ def polygon_area3(vertices: np.ndarray) -> float:
     twice = np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))
     # The simplex has area 1/2 in the (w1, w2) chart.
     return float(abs(twice) / 2.0 / 0.5)
-
-
-def _clip_halfplane(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
-    """Sutherland-Hodgman: keep the part of ``poly`` (V, 3) with ``normal . w >= offset``."""
-    if poly.shape[0] == 0:
-        return poly
-    values = poly @ normal - offset
-    out = []
-    count = poly.shape[0]
-    for i in range(count):
-        j = (i + 1) % count
-        a, b, va, vb = poly[i], poly[j], values[i], values[j]
-        if va >= 0:
-            out.append(a)
-        if (va >= 0) != (vb >= 0):
-            t = va / (va - vb)
-            out.append(a + t * (b - a))
-    if not out:
-        return np.zeros((0, 3))
-    return np.asarray(out)
-
-
-def _dedupe(poly: np.ndarray, tol: float = 1e-13) -> np.ndarray:
-    if poly.shape[0] == 0:
-        return poly
-    keep = [poly[0]]
-    for p in poly[1:]:
-        if np.max(np.abs(p - keep[-1])) > tol:
-            keep.append(p)
-    if len(keep) > 1 and np.max(np.abs(keep[0] - keep[-1])) <= tol:
-        keep.pop()
-    return np.asarray(keep)
-
-
-def clip_simplex3(normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    r"""Vertices (V, 3), in order, of $\{\mathbf w \in \Delta^2 : G\mathbf w \ge \mathbf h\}$.
-
-    ``normals`` is $G$ ``(M, 3)``, ``offsets`` is $\mathbf h$ ``(M,)``. An empty or degenerate
-    (zero-area) set returns ``(0, 3)``.
-    """
-    poly = np.eye(3)
-    for normal, offset in zip(np.asarray(normals, np.float64), np.asarray(offsets, np.float64)):
-        poly = _dedupe(_clip_halfplane(poly, normal, float(offset)))
-        if poly.shape[0] < 3:
-            return np.zeros((0, 3))
-    if polygon_area3(poly) <= 1e-15:
-        return np.zeros((0, 3))
-    return poly
 
 
 def convex_hull3(points: np.ndarray) -> np.ndarray:
@@ -171,7 +122,7 @@ def nearest_in_polytope(normals: np.ndarray, offsets: np.ndarray, reference: np.
     rows = np.concatenate([np.eye(n), normals], axis=0)
     rhs = np.concatenate([np.zeros(n), offsets])
     total = rows.shape[0]
-    count = sum(_comb(total, k) for k in range(n))
+    count = sum(math.comb(total, k) for k in range(n))
     if count > max_faces:
         return None
     best, best_d = None, np.inf
@@ -194,12 +145,6 @@ def nearest_in_polytope(normals: np.ndarray, offsets: np.ndarray, reference: np.
                 if d < best_d:
                     best, best_d = w, d
     return best
-
-
-def _comb(a: int, b: int) -> int:
-    from math import comb
-
-    return comb(a, b)
 
 
 def triangle_cells(divisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
