@@ -29,11 +29,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from jax import lax
 
 from ._aggregate import balance, select
 from ._errors import InputError
-from ._inverse import _check_variant, _project, _smooth_balance, _starts
+from ._inverse import (_check_variant, _learning_rate, _optimise, _project, _smooth_balance,
+                       _starts)
 
 
 @dataclass(frozen=True)
@@ -226,22 +226,19 @@ def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr,
         logits = jnp.where(valid, logits, -jnp.inf)
         return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs])
 
-    opt = optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.01))
+    opt = optax.adam(_learning_rate(optax.cosine_decay_schedule(lr, steps, alpha=0.01),
+                                    w0.dtype))
+
+    def grad(p):
+        g = jax.grad(loss)(p)
+        return g if fit_w else (g[0], jnp.zeros_like(g[1]))
+
+    def post(p):
+        return (p[0], _project(p[1])) if fit_w else p
 
     def one(t0, w_init):
-        p0 = (t0, _project(w_init) if fit_w else w_init)
-        state = opt.init(p0)
-
-        def body(_, carry):
-            p, s = carry
-            g = jax.grad(loss)(p)
-            if not fit_w:
-                g = (g[0], jnp.zeros_like(g[1]))
-            updates, s = opt.update(g, s, p)
-            t, w = optax.apply_updates(p, updates)
-            return (t, _project(w) if fit_w else w), s
-
-        p, _ = lax.fori_loop(0, steps, body, (p0, state))
+        p = _optimise(opt, grad, post((t0.astype(w0.dtype), w_init.astype(w0.dtype))), steps,
+                      post)
         return p[0], p[1], loss(p)
 
     return jax.vmap(one)(theta0, w0)

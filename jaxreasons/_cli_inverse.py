@@ -20,6 +20,7 @@ import json
 import sys
 from pathlib import Path
 
+from ._cli_evaluate import _number as _float
 from ._errors import InputError
 
 
@@ -59,13 +60,6 @@ def register(subparsers) -> None:
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
     p.add_argument("--json", action="store_true", help="print the JSON result on stdout")
     p.set_defaults(func=run)
-
-
-def _float(text: str, field: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(field, "a number", repr(text)) from None
 
 
 def load_scores(path: str) -> tuple[list[list[float]], list[str], list[str]]:

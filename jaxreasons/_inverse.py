@@ -372,8 +372,8 @@ class Problem:
         return np.all(ok, axis=1)
 
     def exact_polytope(self, active_items: np.ndarray | None = None):
-        """The exact polytope (linear case): ``(vertices, area)``; ``(None, None)`` if n > 3
-        and :mod:`jaxreasons._regions` cannot do it."""
+        """The exact polytope (linear case): ``(vertices, area)``, by
+        :func:`jaxreasons.simplex_polytope` (any $n$)."""
         rows = np.ones(len(self.row_item), bool)
         if active_items is not None:
             rows = np.asarray(active_items, bool)[self.row_item]
@@ -383,6 +383,12 @@ class Problem:
 def _bucket(m: int) -> int:
     """The padded row count: at least 8, then the next power of two."""
     return max(8, 1 << max(m - 1, 0).bit_length())
+
+
+def _start_bucket(m: int) -> int:
+    """The padded start count of the vmapped searches: :func:`_bucket` up to 512, then the next
+    multiple of 256 (few compiles, and at most 256 wasted starts instead of up to half)."""
+    return _bucket(m) if m <= 512 else -(-m // 256) * 256
 
 
 @functools.partial(jax.jit, static_argnames=("variant",))
@@ -400,7 +406,8 @@ def forward_padded(points, scores, w_star, variant: str):
     """:func:`_forward` over fixed-size chunks of points (the last one padded), so one shape
     compiles per score matrix shape whatever the number of points."""
     points = np.asarray(points)
-    dtype = points.dtype if np.issubdtype(points.dtype, np.floating) else jnp.result_type(float)
+    dtype = (jax.dtypes.canonicalize_dtype(points.dtype) if np.issubdtype(points.dtype, np.floating)
+             else jnp.result_type(float))
     count, n = points.shape
     total = max(_CHUNK, -(-count // _CHUNK) * _CHUNK)
     padded = np.full((total, n), 1.0 / n, dtype=dtype)
@@ -431,20 +438,14 @@ def _explained_kernel(problem: Problem, w: jax.Array) -> tuple[np.ndarray, np.nd
 
 
 def _exact_polytope(G: np.ndarray, h: np.ndarray, n: int):
-    try:
-        from ._regions import simplex_polytope
-    except ImportError:
-        simplex_polytope = None
-    if simplex_polytope is not None:
-        poly = simplex_polytope(np.asarray(G, np.float64).reshape(-1, n),
-                                np.asarray(h, np.float64))
-        if poly.empty:
-            return np.zeros((0, n)), 0.0
-        return np.asarray(poly.vertices, np.float64), float(poly.area)
-    if n == 3:
-        vertices = geo.clip_simplex3(G, h)
-        return vertices, geo.polygon_area3(vertices)
-    return None, None
+    r"""``(vertices (V, n), area)`` of $\{\mathbf w \in \Delta : G\mathbf w \ge \mathbf h\}$ by
+    :func:`jaxreasons.simplex_polytope`; ``(0, n)`` vertices and area 0 when empty."""
+    from ._regions import simplex_polytope
+
+    poly = simplex_polytope(np.asarray(G, np.float64).reshape(-1, n), np.asarray(h, np.float64))
+    if poly.empty:
+        return np.zeros((0, n)), 0.0
+    return np.asarray(poly.vertices, np.float64), float(poly.area)
 
 
 # --------------------------------------------------------------------------------------------
@@ -482,20 +483,45 @@ def _violation(w: jax.Array, arrays: dict, variant: str, target) -> jax.Array:
     return 0.5 * jnp.sum(jnp.where(on, jax.nn.relu(target - g) ** 2, 0.0))
 
 
+def _cast_like(tree, like):
+    """``tree`` with every leaf cast to the dtype of the matching leaf of ``like``."""
+    return jax.tree_util.tree_map(lambda x, y: jnp.asarray(x).astype(jnp.result_type(y)),
+                                  tree, like)
+
+
+def _learning_rate(value, dtype):
+    """A learning rate (a number or an optax schedule) whose values are ``dtype`` scalars."""
+    if callable(value):
+        return lambda count: jnp.asarray(value(count)).astype(dtype)
+    return jnp.asarray(value).astype(dtype)
+
+
+def _optimise(opt, grad_fn, p0, steps, post=lambda p: p):
+    """``steps`` optax steps from ``p0`` in one ``lax.fori_loop``:
+    ``p <- post(apply_updates(p, update(grad_fn(p))))``.
+
+    The loop carry keeps the dtypes of ``p0`` and of ``opt.init(p0)``: gradients, updates, the
+    new parameters and the new optimiser state are cast back to them, so a float32 search
+    traces with ``jax_enable_x64`` on (where a Python-float hyperparameter or a default-float
+    intermediate would otherwise promote part of the state to float64 and change the carry)."""
+    state0 = opt.init(p0)
+
+    def body(_, carry):
+        p, s = carry
+        grad = _cast_like(grad_fn(p), p)
+        updates, s_new = opt.update(grad, s, p)
+        p_new = post(optax.apply_updates(p, _cast_like(updates, p)))
+        return _cast_like(p_new, p), _cast_like(s_new, s)
+
+    p, _ = lax.fori_loop(0, steps, body, (p0, state0))
+    return p
+
+
 def _adam_descent(loss, w0: jax.Array, steps: int, lr_init: float, lr_final: float):
     schedule = optax.exponential_decay(lr_init, transition_steps=steps,
                                        decay_rate=lr_final / lr_init)
-    opt = optax.adam(schedule)
-    state = opt.init(w0)
-
-    def body(_, carry):
-        w, s = carry
-        grad = jax.grad(loss)(w)
-        updates, s = opt.update(grad, s, w)
-        return _project(optax.apply_updates(w, updates)), s
-
-    w, _ = lax.fori_loop(0, steps, body, (_project(w0), state))
-    return w
+    opt = optax.adam(_learning_rate(schedule, w0.dtype))
+    return _optimise(opt, jax.grad(loss), _project(w0), steps, _project)
 
 
 @jax.jit
@@ -512,20 +538,17 @@ def _dual_projection_jit(w0s, offsets, arrays, step, steps, target):
     """
     on = arrays["lin_on"]
     A = jnp.where(on[:, None], arrays["A"], 0.0)
-    opt = optax.sgd(step, momentum=0.9, nesterov=True)
+    opt = optax.sgd(_learning_rate(step, A.dtype), momentum=0.9, nesterov=True)
 
     def one(w0, c):
-        lam0 = jnp.zeros(A.shape[0], w0.dtype)
+        w0 = w0.astype(A.dtype)
 
-        def body(_, carry):
-            lam, s = carry
+        def neg_dual_gradient(lam):
             w = _project(w0 + A.T @ lam)
-            grad = jnp.where(on, A @ w - c - target, 0.0).astype(lam.dtype)  # -dual gradient
-            updates, s = opt.update(grad, s, lam)
-            lam = optax.projections.projection_non_negative(optax.apply_updates(lam, updates))
-            return lam, s
+            return jnp.where(on, A @ w - c - target, 0.0)
 
-        lam, _ = lax.fori_loop(0, steps, body, (lam0, opt.init(lam0)))
+        lam = _optimise(opt, neg_dual_gradient, jnp.zeros(A.shape[0], A.dtype), steps,
+                        optax.projections.projection_non_negative)
         w = _project(w0 + A.T @ lam)
         return w, 0.5 * jnp.sum(jnp.where(on, jax.nn.relu(c - A @ w) ** 2, 0.0))
 
@@ -536,7 +559,7 @@ def _dual_projection(w0s, offsets, arrays, step, steps, target):
     """:func:`_dual_projection_jit` with the start count padded to a bucket (few compiles)."""
     w0s, offsets = np.asarray(w0s), np.asarray(offsets)
     count = w0s.shape[0]
-    pad = _bucket(count) - count
+    pad = _start_bucket(count) - count
     w0s = np.concatenate([w0s, np.repeat(w0s[:1], pad, axis=0)])
     offsets = np.concatenate([offsets, np.repeat(offsets[:1], pad, axis=0)])
     w, loss = _dual_projection_jit(jnp.asarray(w0s), jnp.asarray(offsets), arrays, step, steps,
@@ -548,7 +571,7 @@ def _penalty_search(w0s, arrays, variant, steps, target):
     """:func:`_penalty_search_jit` with the start count padded (to at least 512)."""
     w0s = np.asarray(w0s)
     count = w0s.shape[0]
-    pad = max(512, _bucket(count)) - count
+    pad = max(512, _start_bucket(count)) - count
     w0s = np.concatenate([w0s, np.repeat(w0s[:1], pad, axis=0)])
     w, loss = _penalty_search_jit(jnp.asarray(w0s), arrays, variant, steps, target)
     return np.asarray(w)[:count], np.asarray(loss)[:count]
@@ -578,11 +601,8 @@ def _augmented_lagrangian(w0s, arrays, variant, reference, target, objective, ou
                           inner=120, rho=10.0):
     r"""Local solves of $\min f(\mathbf w)$ s.t. $g(\mathbf w) \ge \delta$ on the simplex by the
     augmented Lagrangian method (vmapped over starts): outer multiplier updates
-    $\lambda \leftarrow \max(0, \lambda - 
-ho(g - \delta))$, inner projected Adam on
-    $f + 	frac1{2
-ho}\sum[\max(0, \lambda - 
-ho(g - \delta))^2 - \lambda^2]$ with a learning
+    $\lambda \leftarrow \max(0, \lambda - \rho(g - \delta))$, inner projected Adam on
+    $f + \tfrac1{2\rho}\sum[\max(0, \lambda - \rho(g - \delta))^2 - \lambda^2]$ with a learning
     rate shrinking by 0.7 per outer step. For the non-convex (threshold) point queries."""
 
     def objective_fn(w):
@@ -596,21 +616,13 @@ ho(g - \delta))^2 - \lambda^2]$ with a learning
         return objective_fn(w) + jnp.sum(psi) / (2.0 * rho)
 
     def one(w0):
-        w = _project(w0)
+        w = _project(w0.astype(arrays["A"].dtype))
         lam = jnp.zeros_like(_constraints(w, arrays, variant)[0])
 
         def outer_body(k, carry):
             w, lam = carry
-            opt = optax.adam(0.02 * 0.7 ** k.astype(w.dtype))
-            state = opt.init(w)
-
-            def inner_body(_, c):
-                w, s = c
-                grad = jax.grad(lagrangian)(w, lam)
-                updates, s = opt.update(grad, s, w)
-                return _project(optax.apply_updates(w, updates)), s
-
-            w, _ = lax.fori_loop(0, inner, inner_body, (w, state))
+            opt = optax.adam(_learning_rate(0.02 * 0.7 ** k.astype(w.dtype), w.dtype))
+            w = _optimise(opt, lambda w: jax.grad(lagrangian)(w, lam), w, inner, _project)
             g, on = _constraints(w, arrays, variant)
             lam = jnp.where(on, jax.nn.relu(lam - rho * (g - target)), 0.0).astype(lam.dtype)
             return w, lam
@@ -621,7 +633,16 @@ ho(g - \delta))^2 - \lambda^2]$ with a learning
     return jax.vmap(one)(w0s)
 
 
-def _starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> jax.Array:
+def _starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> np.ndarray:
+    """``num`` uniform Dirichlet starts (``seed``), plus for ``lattice`` > 0 a simplex lattice
+    and finer rows along the edges; ``(N, n)`` in ``dtype``. Cached (read-only): the same
+    arguments give the same starts, so repeated queries skip the host-side construction."""
+    return _starts_cached(int(n), int(num), int(seed), jax.dtypes.canonicalize_dtype(dtype).name,
+                          int(lattice))
+
+
+@functools.lru_cache(maxsize=32)
+def _starts_cached(n: int, num: int, seed: int, dtype: str, lattice: int) -> np.ndarray:
     from ._simplex import dirichlet_samples, simplex_grid
 
     # draw a bucketed number of samples and keep the first `num`: one compile for many sizes
@@ -635,8 +656,10 @@ def _starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> jax.Array:
             for j in range(i + 1, n):
                 edge = np.zeros((t.size, n))
                 edge[:, i], edge[:, j] = t, 1.0 - t
-                parts.append(jnp.asarray(edge, dtype))
-    return jnp.asarray(np.concatenate([np.asarray(p) for p in parts], axis=0), dtype)
+                parts.append(edge)
+    out = np.concatenate([np.asarray(p) for p in parts], axis=0).astype(dtype)
+    out.flags.writeable = False
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -728,7 +751,7 @@ def _classify_cells(problem: Problem, n: int, resolution: int, num_samples: int,
                     dtype):
     if n == 3:
         cells, _, _ = geo.triangle_cells(resolution)
-        cells = jnp.asarray(cells, dtype)
+        cells = cells.astype(dtype)
         method = "raster"
     else:
         from ._simplex import dirichlet_samples

@@ -54,6 +54,8 @@ def convex_hull3(points: np.ndarray) -> np.ndarray:
     xy = np.unique(np.round(_chart(points), 15), axis=0)
     if xy.shape[0] < 3:
         return _unchart(xy)
+    # Python floats (IEEE doubles, the same arithmetic as NumPy float64 scalars, much faster)
+    xy = [tuple(p) for p in _drop_interior(xy).tolist()]
 
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -71,37 +73,61 @@ def convex_hull3(points: np.ndarray) -> np.ndarray:
     return _unchart(np.asarray(lower[:-1] + upper[:-1]))
 
 
-def _halfplanes_of(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Half-planes ``G w >= h`` (in barycentric form) whose intersection is the convex ``poly``."""
+def _drop_interior(xy: np.ndarray, margin: float = 1e-9) -> np.ndarray:
+    """Akl-Toussaint filter: drop the (sorted, unique) chart points lying more than ``margin``
+    inside the polygon of the extreme points along 8 directions; none of them is a hull
+    vertex, so the monotone chain gives the same hull on far fewer points. Order is kept."""
+    x, y = xy[:, 0], xy[:, 1]
+    keys = np.stack([x, x + y, y, y - x, -x, -x - y, -y, x - y])
+    extreme = np.unique(np.argmax(keys, axis=1))
+    if extreme.size < 3:
+        return xy
+    poly = xy[extreme]
+    centre = poly.mean(axis=0)
+    order = np.argsort(np.arctan2(poly[:, 1] - centre[1], poly[:, 0] - centre[0]))
+    poly = poly[order]
+    edge = np.roll(poly, -1, axis=0) - poly  # counter-clockwise edges
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    if np.any(length <= 0):
+        return xy
+    # signed distance of every point to the left of every edge (> 0: inside)
+    rel = xy[:, None, :] - poly[None, :, :]
+    dist = (edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]) / length
+    interior = np.all(dist > margin, axis=1)
+    return xy[~interior]
+
+
+def _halfplanes_of(poly: np.ndarray) -> np.ndarray:
+    """Coefficients ``(V, 3)`` ``(c0, cx, cy)``, each half-plane ``c0 + cx w1 + cy w2 >= 0`` in
+    the chart, whose intersection is the convex ``poly``."""
     xy = _chart(poly)
     centre = xy.mean(axis=0)
-    normals, offsets = [], []
+    coefs = []
     for i in range(xy.shape[0]):
         a, b = xy[i], xy[(i + 1) % xy.shape[0]]
         edge = b - a
         normal = np.array([-edge[1], edge[0]])
         if np.dot(normal, centre - a) < 0:
             normal = -normal
-        # normal . (x, y) >= normal . a, with (x, y) = (w1, w2): G = (n_x, n_y, 0).
-        normals.append([normal[0], normal[1], 0.0])
-        offsets.append(float(np.dot(normal, a)))
-    return np.asarray(normals), np.asarray(offsets)
+        coefs.append([-float(np.dot(normal, a)), normal[0], normal[1]])
+    return np.asarray(coefs)
 
 
 def polygon_iou3(first: np.ndarray, second: np.ndarray) -> float:
     """Intersection over union of two convex polygons on the 2-simplex (1.0 if both are empty)."""
+    from ._regions import _clip
+
     area_a, area_b = polygon_area3(first), polygon_area3(second)
     if area_a == 0.0 and area_b == 0.0:
         return 1.0
     if area_a == 0.0 or area_b == 0.0:
         return 0.0
-    normals, offsets = _halfplanes_of(np.asarray(second, np.float64))
-    poly = np.asarray(first, np.float64)
-    for normal, offset in zip(normals, offsets):
-        poly = _clip_halfplane(poly, normal, offset)
+    poly = _chart(first)
+    for coef in _halfplanes_of(np.asarray(second, np.float64)):
+        poly = _clip(poly, coef)
         if poly.shape[0] < 3:
             return 0.0
-    inter = polygon_area3(poly)
+    inter = polygon_area3(_unchart(poly))
     return float(inter / (area_a + area_b - inter))
 
 
@@ -147,6 +173,22 @@ def nearest_in_polytope(normals: np.ndarray, offsets: np.ndarray, reference: np.
     return best
 
 
+@functools.lru_cache(maxsize=8)
+def _triangle_cells(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    i, j = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
+    i, j = i.ravel(), j.ravel()  # i major, j minor: the order of the cells
+    up_sel, down_sel = j < d - i, j < d - 1 - i
+    up = np.stack([i[up_sel], j[up_sel], d - 1 - i[up_sel] - j[up_sel]], axis=1)
+    down = np.stack([i[down_sel], j[down_sel], d - 2 - i[down_sel] - j[down_sel]], axis=1)
+    up, down = up.astype(np.int64).reshape(-1, 3), down.astype(np.int64).reshape(-1, 3)
+    centroids = np.concatenate([(up + 1.0 / 3.0) / d, (down + 2.0 / 3.0) / d], axis=0)
+    is_up = np.concatenate([np.ones(len(up), bool), np.zeros(len(down), bool)])
+    out = (centroids, is_up, np.concatenate([up, down], axis=0))
+    for array in out:
+        array.flags.writeable = False  # cached: shared by every call
+    return out
+
+
 def triangle_cells(divisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""The $D^2$ small triangles tiling the 2-simplex, $D$ = ``divisions``.
 
@@ -154,47 +196,45 @@ def triangle_cells(divisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     whether it is an "up" triangle (vertices $(i+1,j,k), (i,j+1,k), (i,j,k+1)$ over $D$ with
     $i+j+k = D-1$) or a "down" one (vertices $(i+1,j+1,k), (i+1,j,k+1), (i,j+1,k+1)$ over $D$,
     $i+j+k = D-2$), and its integer corner $(i, j, k)$. Every cell is $1/D^2$ of the simplex.
+    The up cells come first, then the down ones, each ordered by $i$ then $j$. The arrays are
+    cached and read-only.
     """
-    d = int(divisions)
-    ups = [(i, j, d - 1 - i - j) for i in range(d) for j in range(d - i)]
-    downs = [(i, j, d - 2 - i - j) for i in range(d - 1) for j in range(d - 1 - i)]
-    up = np.asarray(ups, dtype=np.int64).reshape(-1, 3)
-    down = np.asarray(downs, dtype=np.int64).reshape(-1, 3)
-    centroids = np.concatenate([(up + 1.0 / 3.0) / d, (down + 2.0 / 3.0) / d], axis=0)
-    is_up = np.concatenate([np.ones(len(up), bool), np.zeros(len(down), bool)])
-    return centroids, is_up, np.concatenate([up, down], axis=0)
+    return _triangle_cells(int(divisions))
 
 
 def raster_outline(mask: np.ndarray, divisions: int) -> np.ndarray:
     """Segments ``(E, 2, 3)`` (barycentric end points) separating cells in ``mask`` from cells
-    outside it or from the simplex boundary; the outline of a raster region."""
+    outside it or from the simplex boundary; the outline of a raster region.
+
+    First the edges of every down cell whose neighbour across it differs (down cells in order,
+    edges opposite corners 0, 1, 2), then the edges of masked up cells on the simplex boundary."""
     d = int(divisions)
     _, is_up, ijk = triangle_cells(d)
     mask = np.asarray(mask, bool)
-    index = {}
-    for c, (flag, key) in enumerate(zip(is_up, map(tuple, ijk))):
-        index[(bool(flag), key)] = c
-    segments = []
-    for c in np.flatnonzero(~is_up):
-        i, j, k = ijk[c]
-        corners = {
-            0: (np.array([i + 1, j + 1, k]), np.array([i + 1, j, k + 1])),
-            1: (np.array([i + 1, j + 1, k]), np.array([i, j + 1, k + 1])),
-            2: (np.array([i + 1, j, k + 1]), np.array([i, j + 1, k + 1])),
-        }
-        neighbours = {0: (i + 1, j, k), 1: (i, j + 1, k), 2: (i, j, k + 1)}
-        for axis, key in neighbours.items():
-            other = index[(True, key)]
-            if mask[c] != mask[other]:
-                a, b = corners[axis]
-                segments.append([a / d, b / d])
-    for c in np.flatnonzero(is_up & mask):
-        i, j, k = ijk[c]
-        verts = [np.array([i + 1, j, k]), np.array([i, j + 1, k]), np.array([i, j, k + 1])]
-        for axis, (a, b) in enumerate(((1, 2), (0, 2), (0, 1))):
-            # the edge opposite vertex `axis` lies on w_axis = 0 when the corner index is 0
-            if ijk[c][axis] == 0:
-                segments.append([verts[a] / d, verts[b] / d])
-    if not segments:
+    num_up = int(is_up.sum())
+    # down cell (i, j, k) borders the up cells (i+1, j, k), (i, j+1, k), (i, j, k+1); the up
+    # cell with corner (a, b, .) has index a d - a (a - 1) / 2 + b.
+    down = ijk[num_up:]
+    i, j, k = down.T
+    nb_i = np.stack([i + 1, i, i], axis=1)
+    nb_j = np.stack([j, j + 1, j], axis=1)
+    neighbour = nb_i * d - nb_i * (nb_i - 1) // 2 + nb_j  # (D_down, 3)
+    differs = mask[num_up:, None] != mask[neighbour]
+    ends = np.stack([
+        np.stack([np.stack([i + 1, j + 1, k], -1), np.stack([i + 1, j, k + 1], -1)], 1),
+        np.stack([np.stack([i + 1, j + 1, k], -1), np.stack([i, j + 1, k + 1], -1)], 1),
+        np.stack([np.stack([i + 1, j, k + 1], -1), np.stack([i, j + 1, k + 1], -1)], 1),
+    ], axis=1)  # (D_down, 3 edges, 2 ends, 3)
+    inner = ends[differs]
+    # masked up cells: the edge opposite vertex `axis` lies on w_axis = 0 when ijk[axis] == 0
+    up = ijk[:num_up][mask[:num_up]]
+    i, j, k = up.T
+    verts = np.stack([np.stack([i + 1, j, k], -1), np.stack([i, j + 1, k], -1),
+                      np.stack([i, j, k + 1], -1)], axis=1)  # (U, 3 vertices, 3)
+    pairs = np.array([(1, 2), (0, 2), (0, 1)])
+    edges = verts[:, pairs]  # (U, 3 edges, 2 ends, 3)
+    outer = edges[up == 0]
+    segments = np.concatenate([inner, outer], axis=0)
+    if not len(segments):
         return np.zeros((0, 2, 3))
-    return np.asarray(segments, dtype=np.float64)
+    return segments.astype(np.float64) / d

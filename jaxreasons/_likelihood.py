@@ -44,11 +44,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from jax import lax
 
 from ._aggregate import balance
 from ._errors import InputError
-from ._inverse import _check_variant, _dtype, _project, _smooth_balance, _starts, parse_scenes
+from ._inverse import (_check_variant, _dtype, _learning_rate, _optimise, _project,
+                       _smooth_balance, _starts, parse_scenes)
 
 
 @dataclass(frozen=True)
@@ -104,22 +104,17 @@ def _fit(w0s, lb0s, scores, valid, observed, w_star, lb_lo, lb_hi, variant, incl
         return -jnp.mean(lp[rows, observed])
 
     schedule = optax.exponential_decay(0.05, transition_steps=steps, decay_rate=2e-4)
-    opt = optax.adam(schedule)
+    opt = optax.adam(_learning_rate(schedule, w0s.dtype))
+
+    def grad(p):
+        g = jax.grad(nll)(p)
+        return g if fit_beta else (g[0], jnp.zeros_like(g[1]))
+
+    def post(p):
+        return _project(p[0]), jnp.clip(p[1], lb_lo, lb_hi)
 
     def one(w0, lb0):
-        params = (_project(w0), jnp.clip(lb0, lb_lo, lb_hi))
-        state = opt.init(params)
-
-        def body(_, carry):
-            p, s = carry
-            g = jax.grad(nll)(p)
-            if not fit_beta:
-                g = (g[0], jnp.zeros_like(g[1]))
-            updates, s = opt.update(g, s, p)
-            w, lb = optax.apply_updates(p, updates)
-            return (_project(w), jnp.clip(lb, lb_lo, lb_hi)), s
-
-        (w, lb), _ = lax.fori_loop(0, steps, body, (params, state))
+        w, lb = _optimise(opt, grad, post((w0, lb0.astype(w0.dtype))), steps, post)
         return w, lb, nll((w, lb))
 
     return jax.vmap(one)(w0s, lb0s)

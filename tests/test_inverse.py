@@ -179,6 +179,74 @@ def test_float32():
     assert r.iou >= 0.98
 
 
+def test_float32_scores_with_x64_match_exact_polytope():
+    """Regression: float32 scores and dtype float32 while jax_enable_x64 is on (conftest), where
+    a float64 optimiser state would break the fori_loop carry of every search (the dual
+    projection, the Adam penalty search, the augmented Lagrangian)."""
+    import jax
+
+    assert jax.config.jax_enable_x64
+    f32 = np.dtype("float32")
+    scen = jr.load_scenario("jaxreasons/data/example.json")
+    S32 = np.asarray(jr.agent_scores(scen), f32)
+    S = S32.astype(np.float64)  # the matrix the searches see, for the exact references
+    regions = jr.winner_regions(S)
+    o = 3  # T4: the smallest region of the example
+    exact = jr.simplex_polytope(S[o][None] - np.delete(S, o, axis=0), np.zeros(3))
+    assert not exact.empty and abs(exact.area - regions[o].area) < 1e-12
+    truth = np_explained(S, o, FINE)
+    r = inverse.consistent_region(S32, o, dtype="float32", **FAST)
+    assert r.points.dtype == f32 and len(r.points) > 10
+    assert np_explained(S, o, r.points.astype(np.float64)).all()
+    assert abs(r.exact_area - exact.area) < 1e-12
+    exact_mask = in_convex_polygon(exact.vertices, FINE)
+    assert iou(in_convex_polygon(r.boundary, FINE), exact_mask) >= 0.98
+    assert abs(r.area - truth.mean()) < 0.02
+    # the Adam (threshold) search in float32: its points lie in the exact polytope too
+    # (steps=400: the same compiled penalty search as the feasibility probes of minimal_shift)
+    t = inverse.consistent_region(S32, o, dtype="float32", threshold=0.05,
+                                  **{**FAST, "steps": 400})
+    assert t.points.dtype == f32 and len(t.points)
+    assert np_explained(S, o, t.points.astype(np.float64), threshold=0.05).all()
+    assert in_convex_polygon(exact.vertices, t.points).all()
+    # minimal shift: the exact projection onto the polytope, by brute force and by face
+    # enumeration, in the linear (dual ascent) and threshold (augmented Lagrangian) paths
+    ref = np.array([0.2, 0.6, 0.2])
+    m = inverse.minimal_shift(S32, o, reference=ref, dtype="float32")
+    assert m.verified and np_explained(S, o, m.weight[None]).all()
+    expected = brute_nearest(S, o, ref)
+    assert abs(m.distance - expected) < 1e-3 and abs(m.exact_distance - expected) < 1e-3
+    assert np.abs(m.weight - m.exact_weight).max() < 1e-3
+    mt = inverse.minimal_shift(S32, o, reference=ref, dtype="float32", threshold=0.05)
+    assert mt.verified and np_explained(S, o, mt.weight[None], threshold=0.05).all()
+    assert mt.distance <= brute_nearest(S, o, ref, threshold=0.05) + 1e-3
+
+
+def test_optimiser_loop_keeps_float32_carry_under_x64():
+    """The shared optax loop: a float32 start whose loss promotes to float64 (a float64
+    constant, as x64 allows) must still trace, and keep params and Adam state float32."""
+    import jax
+    import jax.numpy as jnp
+    import optax
+    from jaxreasons import _inverse
+
+    target = jnp.asarray([0.5, 0.3, 0.2], jnp.float64)  # strong float64: promotes the grad
+
+    def loss(w):
+        return 0.5 * jnp.sum((w - target) ** 2)
+
+    w0 = jnp.full(3, 1.0 / 3.0, jnp.float32)
+    sched = optax.exponential_decay(0.1, transition_steps=200, decay_rate=0.01)
+    opt = optax.adam(_inverse._learning_rate(sched, jnp.float32))
+    run = jax.jit(lambda w: _inverse._optimise(opt, jax.grad(loss), w, 200, _inverse._project))
+    w = run(w0)
+    assert w.dtype == jnp.float32
+    np.testing.assert_allclose(np.asarray(w), [0.5, 0.3, 0.2], atol=2e-3)
+    state = jax.eval_shape(opt.init, w0)
+    leaves = jax.tree_util.tree_leaves(state)
+    assert all(leaf.dtype in (jnp.float32, jnp.int32) for leaf in leaves)
+
+
 # ---- point answers ----------------------------------------------------------------------------
 
 
