@@ -58,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"got {', '.join(unknown)}", file=sys.stderr)
             return 2
     started = time.perf_counter()
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     machine = h.machine_info()
     ceilings = h.measure_ceilings(nbytes=(32 if args.quick else 256) * 2**20,
                                   repeat=2 if args.quick else 5)

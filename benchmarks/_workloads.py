@@ -857,22 +857,18 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
         section.targets.append(Target("inverse: >= NumPy baseline speed", "module missing",
                                       None))
         return section
+
     from jaxreasons import _inverse_geometry as geo
     from jaxreasons._evaluate import agent_scores
     from jaxreasons._inverse import consistent_region
 
     from ._harness import markdown_table
 
-    import jax
-
     scenario, _ = paper_scenario(config)
     S = np.asarray(agent_scores(scenario), dtype=np.float64)
     K = S.shape[0]
     scene = base.PythonScene(base.scenario_arrays(scenario))
-    # consistent_region(dtype=float32) fails to trace while jax_enable_x64 is on (the test
-    # suite's setting): its Adam state comes out float64. Use the default dtype there.
-    inverse_dtype = (None if config.dtype == "float32" and jax.config.jax_enable_x64
-                     else config.dtype)
+    inverse_dtype = config.dtype
     # The authors' loop, once: its time on a subset of the 0.02 grid, scaled to the grid.
     grid = _lattice64(50)
     points = min(config.paper_python_points, len(grid))

@@ -139,7 +139,7 @@ SHARDED = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
-    from jaxreasons._sweep import sweep
+    from jaxreasons._sweep import sweep, sweep_summary
     assert len(jax.devices()) == 4, jax.devices()
     S = np.random.default_rng(7).random((5, 3))
     W = np.random.default_rng(0).dirichlet(np.ones(3), size=2049)
@@ -148,6 +148,15 @@ SHARDED = textwrap.dedent("""
     one = sweep(S, W, chunk_size=64, block_chunks=4, devices=jax.devices()[:1])
     for a, b in zip(many, one):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    S32, W32 = S.astype(np.float32), W.astype(np.float32)
+    many = sweep(S32, W32, chunk_size=64, block_chunks=4)
+    one = sweep(S32, W32, devices=jax.devices()[:1])
+    for a, b in zip(many, one):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    summary = sweep_summary(S32, W32, chunk_size=64, block_chunks=4)
+    winner = np.asarray(one.winner)
+    assert np.array_equal(summary.counts, np.bincount(winner[winner >= 0], minlength=5))
+    assert summary.ties == int(np.sum(winner < 0))
     print("SHARDED-OK")
 """)
 
@@ -162,3 +171,88 @@ def test_sharded_equals_one_device():
     assert "SHARDED-OK" in out.stdout
 
 
+
+
+# --- the column-wise kernel (small n and K) against the vectorised forms it replaces ---------
+
+@pytest.mark.parametrize("variant", ["formula", "reported"])
+def test_columnwise_balance_matches_aggregate(dtype, variant):
+    import jax
+
+    from jaxreasons._aggregate import balance
+
+    w_star = np.array([0.2, 0.5, 0.3])
+    W = np.concatenate([np.asarray(simplex_grid(3, 30, dtype=dtype)),
+                        uniform_samples(8, 3, 500).astype(dtype)])
+    consts = _sweep._balance_constants(w_star, variant, dtype)
+    cols = jax.jit(lambda w, c: _sweep._balance_columns([w[:, i] for i in range(3)], c))
+    got = np.asarray(cols(W, consts))
+    want = np.asarray(balance(W, w_star.astype(dtype), variant))
+    eps = np.finfo(dtype).eps
+    np.testing.assert_allclose(got, want, rtol=16 * eps, atol=16 * eps)
+    on_edge = np.any(W == 0, axis=1)
+    assert np.all(got[on_edge] == 0) and np.all(got[~on_edge] != 0)
+    assert_close(got, reference_balance(W.astype(np.float64), w_star, variant), dtype)
+
+
+@pytest.mark.parametrize("K", [1, 2, 5])
+def test_running_comparison_matches_winner_margin(K):
+    import jax.numpy as jnp
+
+    rng = np.random.default_rng(9)
+    scores = rng.integers(0, 4, size=(400, K)).astype(np.float64) / 4  # many exact ties
+    scores[:50] = rng.random((50, K))
+    tol = jnp.asarray(1e-12)
+    want = _sweep.winner_margin(jnp.asarray(scores), tol)
+    got = _sweep._winner_margin_columns([jnp.asarray(scores[:, k]) for k in range(K)], tol)
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    if K >= 2:
+        order = np.argsort(-scores, axis=1, kind="stable")[:, 0]  # lowest index among equals
+        clear = np.asarray(want[0]) >= 0
+        np.testing.assert_array_equal(np.asarray(got[0])[clear], order[clear])
+
+
+@pytest.mark.parametrize("num", [3001, 64, 5])
+def test_single_array_path_equals_block_path(num):
+    """One array on one device takes the unpadded whole-array kernel; a stream of blocks the
+    padded block kernel: the same numbers, bit for bit, at aligned and unaligned lengths."""
+    S = np.random.default_rng(10).random((6, 4))
+    W = uniform_samples(3, 4, num)
+    whole = sweep(S, W)
+    streamed = sweep(S, iter([W[: num // 2], W[num // 2:]]), chunk_size=64, block_chunks=3)
+    for a, b in zip(whole, streamed, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    summary = sweep_summary(S, W)
+    winner = np.asarray(whole.winner)
+    np.testing.assert_array_equal(summary.counts, np.bincount(winner[winner >= 0], minlength=6))
+    assert summary.ties == int(np.sum(winner < 0)) and summary.total == num
+
+
+def test_vectorised_fallback_for_many_candidates(monkeypatch):
+    K = _sweep.COLUMN_MAX_CANDIDATES + 1
+    S = np.random.default_rng(11).random((K, 3))
+    W = np.asarray(simplex_grid(3, 20))
+    res = sweep(S, W, tie_tol=1e-9)
+    scores, winner, margin, best = reference_sweep(S, W, 1e-9)
+    assert_close(res.scores, scores)
+    assert_close(res.margin, margin)
+    assert_close(res.best, best)
+    np.testing.assert_array_equal(np.asarray(res.winner), winner)
+    monkeypatch.setattr(_sweep, "COLUMN_MAX_CANDIDATES", K)  # same sweep, column-wise
+    before = _sweep.TRACE_COUNT
+    cols = sweep(S, W, tie_tol=1e-9)
+    assert _sweep.TRACE_COUNT == before + 1  # a different kernel was traced
+    np.testing.assert_array_equal(np.asarray(cols.winner), np.asarray(res.winner))
+    assert_close(cols.scores, res.scores)
+
+
+@pytest.mark.parametrize("row", [0, 130])
+def test_invalid_row_in_head_or_tail(row):
+    S = np.random.default_rng(12).random((3, 3))
+    W = uniform_samples(4, 3, 131)  # 128 aligned points + a 3-point tail
+    W[row] = [np.nan, 0.5, 0.5]
+    with pytest.raises(InputError, match="1 invalid row"):
+        sweep(S, W)
+    with pytest.raises(InputError, match="1 invalid row"):
+        sweep_summary(S, W)
