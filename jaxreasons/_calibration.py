@@ -32,8 +32,7 @@ import optax
 
 from ._aggregate import balance, select
 from ._errors import InputError
-from ._inverse import (_check_variant, _learning_rate, _optimise, _project, _smooth_balance,
-                       _starts)
+from ._inverse import _check_variant, _learning_rate, _optimise, _project, _smooth_balance, _starts
 
 
 @dataclass(frozen=True)

@@ -47,8 +47,16 @@ import optax
 
 from ._aggregate import balance
 from ._errors import InputError
-from ._inverse import (_check_variant, _dtype, _learning_rate, _optimise, _project,
-                       _smooth_balance, _starts, parse_scenes)
+from ._inverse import (
+    _check_variant,
+    _dtype,
+    _learning_rate,
+    _optimise,
+    _project,
+    _smooth_balance,
+    _starts,
+    parse_scenes,
+)
 
 
 @dataclass(frozen=True)
