@@ -122,7 +122,11 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
         raise ValueError(
             f"balance variant: expected one of {', '.join(BALANCE_VARIANTS)}, got {variant!r}"
         )
-    return (1.0 - deviation) * jnp.min(w / w_star, axis=-1)
+    ratio = w / w_star
+    smallest = ratio[..., 0]
+    for i in range(1, n):
+        smallest = jnp.minimum(smallest, ratio[..., i])
+    return (1.0 - deviation) * smallest
 
 
 def select(scores: Array) -> Array:

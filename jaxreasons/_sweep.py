@@ -19,9 +19,23 @@ themselves ($w_i = 0$ for some $i$) $B = 0$, every score is 0 and the point is a
 in float32, ``1.4e-14`` in float64), i.e. only round-off ties; ``tie_tol=0`` reports exact ties
 only.
 
-**Memory.** Weight points are processed in device blocks of ``block_chunks * chunk_size`` points,
-each a ``lax.map`` over chunks of ``chunk_size`` points, by one jit-compiled kernel whose input
-shape is fixed (the last block is padded), so new weights of the same shape never recompile.
+**Kernels.** For up to ``COLUMN_MAX_AGENTS`` (16) agents and ``COLUMN_MAX_CANDIDATES`` (32)
+candidates (decided in Python from the static shapes) the kernel is written column-wise: every
+quantity is a ``(W,)`` column built by unrolled elementwise operations,
+$S_w[:, k] = \sum_i w[:, i]\, S_{ki}$ as multiply-adds in agent order, $B$ from unrolled sums
+and reciprocals of $w^*_i$ computed once on the host, the winner by a running comparison over
+$k$ (strictly greater replaces the best, so the lowest index wins exact ties). On XLA:CPU this
+avoids reductions over the tiny trailing ``n`` and ``K`` axes, which are many times slower than
+the same arithmetic on columns. Larger ``n`` or ``K`` use the vectorised form (a ``lax.map``
+over chunks of ``(chunk_size, K)`` products). $B$ from the column-wise kernel equals
+:func:`jaxreasons._aggregate.balance` to round-off (a few ulp).
+
+**Memory.** A single weight array on one device is swept by one jit-compiled call on the whole
+array (no padding, no blocks to join: its memory is that of the outputs). Streams of blocks,
+several devices, and the vectorised kernel process the points in device blocks of
+``block_chunks * chunk_size`` points by one jit-compiled kernel whose input shape is fixed (the
+last block is padded), so new weights of the same shape never recompile; ``progress`` is called
+after each block (once, for a single array on one device).
 :func:`sweep` returns per-point results (``keep_scores=False`` drops the ``(W, K)`` scores);
 :func:`sweep_summary` keeps only win counts, so a stream of $10^8$ points (for example
 :func:`jaxreasons.dirichlet_blocks`) needs memory for one block only.
@@ -88,8 +102,8 @@ class SweepSummary(NamedTuple):
     standard_error: np.ndarray
 
 
-def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
-    """Check a ``(K, n)`` score matrix (finite, ``K >= 1``, ``n >= 2``); return it as an array."""
+def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
+    """The checks of :func:`check_agent_scores` in NumPy; the matrix in its JAX dtype."""
     arr = np.asarray(agent_scores)
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
         raise InputError(field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents",
@@ -100,12 +114,25 @@ def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
     if bad.any():
         k, i = np.argwhere(bad)[0]
         raise InputError(field, "finite numbers", f"{arr[k, i]} at candidate {k}, agent {i}")
+    dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else jnp.result_type(float)
+    return arr.astype(jax.dtypes.canonicalize_dtype(dtype), copy=False)
+
+
+def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
+    """Check a ``(K, n)`` score matrix (finite, ``K >= 1``, ``n >= 2``); return it as an array."""
+    arr = np.asarray(agent_scores)
+    _scores_on_host(arr, field)
     if np.issubdtype(arr.dtype, np.floating):
-        return jnp.asarray(agent_scores, dtype=arr.dtype)
+        return jnp.asarray(agent_scores, dtype=jax.dtypes.canonicalize_dtype(arr.dtype))
     return jnp.asarray(arr, dtype=jnp.result_type(float))
 
 
-def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks):
+_EPS: dict = {}
+
+
+def _options_on_host(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size,
+                     block_chunks) -> tuple[np.ndarray, float]:
+    """The checks of :func:`_check_options`; ``w_star`` as a float64 NumPy array."""
     if balance_variant not in BALANCE_VARIANTS:
         raise InputError("balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}",
                          repr(balance_variant))
@@ -117,14 +144,23 @@ def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, 
                 w_star_arr <= 0):
             raise InputError("w_star", f"{n} positive finite weights", repr(w_star_arr.tolist()))
     if tie_tol is None:
-        tie_tol = 64.0 * float(jnp.finfo(dtype).eps)
+        key = np.dtype(dtype)
+        if key not in _EPS:
+            _EPS[key] = float(jnp.finfo(dtype).eps)
+        tie_tol = 64.0 * _EPS[key]
     if not (isinstance(tie_tol, (int, float, np.floating)) and math.isfinite(tie_tol)
             and tie_tol >= 0):
         raise InputError("tie_tol", "a finite number >= 0", repr(tie_tol))
     for name, value in (("chunk_size", chunk_size), ("block_chunks", block_chunks)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise InputError(name, "an integer >= 1", repr(value))
-    return jnp.asarray(w_star_arr, dtype=dtype), float(tie_tol)
+    return w_star_arr, float(tie_tol)
+
+
+def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks):
+    w_star_arr, tol = _options_on_host(n, dtype, balance_variant, w_star, tie_tol, chunk_size,
+                                       block_chunks)
+    return jnp.asarray(w_star_arr, dtype=dtype), tol
 
 
 def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
@@ -147,11 +183,146 @@ def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
     return winner, margin, best
 
 
-def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
-    """One chunk: ``w`` (c, n), ``valid`` (c,) -> per-point results or counts."""
+#: Largest ``n`` (agents) and ``K`` (candidates) for the column-wise kernel; beyond them the
+#: vectorised kernel (reductions over the trailing axes) is used.
+COLUMN_MAX_AGENTS = 16
+COLUMN_MAX_CANDIDATES = 32
+
+#: Weight points of the single-array kernel are split into a part whose length is a multiple
+#: of this and a short tail: measured on XLA:CPU, the fused loop over an odd number of points
+#: ran 3-5x slower than over an even (or aligned) one. The points are independent and the
+#: arithmetic per point is the same in both parts, so the split changes no result; joining
+#: the parts costs one copy of the outputs.
+_ALIGN = 64
+
+
+def _columnwise(K: int, n: int) -> bool:
+    """Static choice of the kernel form for ``K`` candidates and ``n`` agents."""
+    return n <= COLUMN_MAX_AGENTS and K <= COLUMN_MAX_CANDIDATES
+
+
+def _slack(dtype) -> float:
+    return 1e-6 if dtype == jnp.float64 else 4e-4
+
+
+def _balance_constants(w_star, variant, dtype) -> np.ndarray:
+    r"""``(2n + 1,)`` NumPy constants of :func:`_balance_columns`:
+    $\mathbf w^*$, $1 / w^*_i$ and $1 / (n \lVert\mathbf w^*\rVert^2)$ (``"formula"``) or
+    $1 / n$ (``"reported"``), computed once on the host in float64 and rounded to ``dtype``."""
+    ws = np.asarray(w_star).astype(dtype)
+    n = ws.shape[0]
+    ws64 = ws.astype(np.float64)
+    scale = 1.0 / (n * np.sum(ws64**2)) if variant == "formula" else 1.0 / n
+    return np.concatenate([ws64, 1.0 / ws64, [scale]]).astype(dtype)
+
+
+def _balance_columns(w_cols, consts):
+    r"""$B$ (eq. 6, as :func:`jaxreasons._aggregate.balance`) from the ``n`` weight columns.
+
+    ``consts`` is :func:`_balance_constants` (the variant is folded into it). Written with
+    multiplications by host-computed reciprocals instead of divisions, as
+    $B = \big(1 - \sqrt{\textstyle\sum_i (w_i - w^*_i)^2 \cdot s}\big)\,
+    \min_i w_i \cdot (1 / w^*_i)$: with divisions by these broadcast scalars, XLA:CPU
+    compiled the sharded program differently from the one-device one and the last bit of $B$
+    moved at a fifth of the points (a division by a broadcast scalar may be rewritten as a
+    multiplication by its reciprocal); with no division in the kernel every point gets the
+    same arithmetic in every program. Sums over agents are in
+    agent order. Equal to :func:`jaxreasons._aggregate.balance` up to round-off.
+    """
+    n = len(w_cols)
+    w_star, inv_star, scale = consts[:n], consts[n:2 * n], consts[2 * n]
+    dev2 = (w_cols[0] - w_star[0]) ** 2
+    for i in range(1, n):
+        dev2 = dev2 + (w_cols[i] - w_star[i]) ** 2
+    deviation = jnp.sqrt(dev2 * scale)
+    ratio = w_cols[0] * inv_star[0]
+    for i in range(1, n):
+        ratio = jnp.minimum(ratio, w_cols[i] * inv_star[i])
+    return (1.0 - deviation) * ratio
+
+
+def _winner_margin_columns(cols, tol):
+    """:func:`winner_margin` on ``K`` score columns by a running comparison over ``k``.
+
+    Strictly greater replaces the best, so the lowest index wins exact ties, as ``argmax``; the
+    second best is the largest of the others, as in :func:`winner_margin`.
+    """
+    best = cols[0]
+    arg = jnp.zeros(best.shape, jnp.int32)
+    if len(cols) == 1:
+        margin = jnp.full(best.shape, jnp.inf, best.dtype)
+    else:
+        second = jnp.full(best.shape, -jnp.inf, best.dtype)
+        for k in range(1, len(cols)):
+            c = cols[k]
+            better = c > best
+            second = jnp.where(better, best, jnp.maximum(second, c))
+            arg = jnp.where(better, jnp.int32(k), arg)
+            best = jnp.where(better, c, best)
+        margin = best - second
+    winner = jnp.where(margin <= tol * jnp.abs(best), jnp.int32(-1), arg)
+    return winner, margin, best
+
+
+def _columns_outputs(S, w, valid, consts, tie_tol, variant, mode):
+    """:func:`_chunk_outputs` for small ``n`` and ``K``, written on columns.
+
+    Every quantity is a ``(c,)`` column built by unrolled elementwise operations
+    (``S_w[:, k] = sum_i w[:, i] * S[k, i]`` in agent order, $B$ from unrolled sums, the
+    winner by a running comparison over ``k``): the same arithmetic per point for any chunk
+    length, layout or device, and no reduction over the tiny trailing axes.
+    ``valid`` is ``None`` when every point is real; ``consts`` is :func:`_balance_constants`.
+    """
+    dtype = S.dtype
+    K, n = S.shape
+    w_cols = [w[:, i] for i in range(n)]
+    b = _balance_columns(w_cols, consts)
+    cols = []
+    for k in range(K):
+        sw = w_cols[0] * S[k, 0]
+        for i in range(1, n):
+            sw = sw + w_cols[i] * S[k, i]
+        cols.append(b * sw)
+    if mode == "full":
+        # The scores and B are outputs anyway: materialise them once, so that XLA does not
+        # recompute them inside each of the winner / margin / best loops.
+        scores, b = jax.lax.optimization_barrier((jnp.stack(cols, axis=1), b))
+        cols = [scores[:, k] for k in range(K)]
+    winner, margin, best = _winner_margin_columns(cols, tie_tol)
+    slack = _slack(dtype)
+    ok = jnp.isfinite(w_cols[0]) & (w_cols[0] >= -slack)
+    total = w_cols[0]
+    for i in range(1, n):
+        ok = ok & jnp.isfinite(w_cols[i]) & (w_cols[i] >= -slack)
+        total = total + w_cols[i]
+    ok = ok & (jnp.abs(total - 1) <= slack)
+    bad = ~ok if valid is None else valid & ~ok
+    if mode == "counts":
+        # One variadic reduction: the K win counts, the ties and the invalid rows in a single
+        # pass (K + 2 separate sums would each recompute the scores).
+        hits = [winner == k for k in range(K)] + [winner < 0]
+        if valid is not None:
+            hits = [valid & h for h in hits]
+        sums = jax.lax.reduce(tuple(h.astype(jnp.int32) for h in hits + [bad]),
+                              (jnp.int32(0),) * (K + 2),
+                              lambda xs, ys: tuple(x + y for x, y in zip(xs, ys, strict=True)),
+                              (0,))
+        return jnp.stack(sums[:K]), sums[K], sums[K + 1]
+    invalid = jnp.sum(bad, dtype=jnp.int32)
+    if mode == "full":
+        return scores, winner, margin, best, b, invalid
+    return winner, margin, best, invalid
+
+
+def _chunk_outputs(S, w, valid, consts, tie_tol, variant, mode):
+    r"""One chunk: ``w`` (c, n), ``valid`` (c,) -> per-point results or counts.
+
+    ``consts`` is :func:`_balance_constants` (its first ``n`` entries are $\mathbf w^*$)."""
     dtype = S.dtype
     K = S.shape[0]
-    b = balance(w, w_star, variant)  # (c,)
+    if _columnwise(K, S.shape[1]):
+        return _columns_outputs(S, w, valid, consts, tie_tol, variant, mode)
+    b = balance(w, consts[:S.shape[1]], variant)  # (c,)
     # Elementwise products summed over n in a fixed order (not a dot or a reduce): the same
     # arithmetic per point whatever the chunk's size or placement, so sharded and chunked
     # sweeps are bit-identical.
@@ -160,7 +331,7 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
         sw = sw + w[:, i:i + 1] * S[None, :, i]
     scores = b[:, None] * sw
     winner, margin, best = winner_margin(scores, tie_tol)
-    slack = 1e-6 if dtype == jnp.float64 else 4e-4
+    slack = _slack(dtype)
     ok = (jnp.all(jnp.isfinite(w), axis=-1) & jnp.all(w >= -slack, axis=-1)
           & (jnp.abs(jnp.sum(w, axis=-1) - 1) <= slack))
     invalid = jnp.sum(valid & ~ok)
@@ -174,17 +345,52 @@ def _chunk_outputs(S, w, valid, w_star, tie_tol, variant, mode):
 
 
 @partial(jax.jit, static_argnames=("variant", "mode"))
-def _block_kernel(S, w_block, count, w_star, tie_tol, *, variant, mode):
-    """A device block ``w_block`` (m, c, n) whose first ``count`` points are real (the rest is
-    padding): ``lax.map`` of :func:`_chunk_outputs` over the ``m`` chunks."""
+def _array_kernel(S, w, consts, tie_tol, *, variant, mode):
+    """All of a ``(W, n)`` weight array on one device, no padding (small ``n`` and ``K``).
+
+    The points are split into a leading part whose length is a multiple of ``_ALIGN`` and the
+    remaining tail, each run through :func:`_columns_outputs`, and the outputs joined.
+    """
     global TRACE_COUNT
     TRACE_COUNT += 1
     tol = jnp.asarray(tie_tol, S.dtype)
-    m, c = w_block.shape[:2]
+    w = w.astype(S.dtype)
+    W = w.shape[0]
+    head = W - W % _ALIGN
+    with jax.named_scope("jaxreasons.sweep"):
+        parts = [_columns_outputs(S, w[a:b], None, consts, tol, variant, mode)
+                 for a, b in ((0, head), (head, W)) if b > a]
+    if len(parts) == 1:
+        return parts[0]
+    (*x, inv_x), (*y, inv_y) = parts
+    if mode == "counts":
+        return x[0] + y[0], x[1] + y[1], inv_x + inv_y
+    # The barrier keeps the join a plain copy: fused into it, the arithmetic would run in a
+    # loop of the unaligned length W again.
+    x, y = jax.lax.optimization_barrier((x, y))
+    return tuple(jnp.concatenate([a, b]) for a, b in zip(x, y, strict=True)) + (inv_x + inv_y,)
+
+
+@partial(jax.jit, static_argnames=("variant", "mode", "flat"))
+def _block_kernel(S, w_block, count, consts, tie_tol, *, variant, mode, flat=False):
+    """A device block ``w_block`` (m, c, n) whose first ``count`` points are real (the rest is
+    padding): ``lax.map`` of :func:`_chunk_outputs` over the ``m`` chunks, or with ``flat``
+    (one device, small ``n`` and ``K``) :func:`_columns_outputs` on all ``m * c`` points."""
+    global TRACE_COUNT
+    TRACE_COUNT += 1
+    tol = jnp.asarray(tie_tol, S.dtype)
+    m, c, n = w_block.shape
+    if flat:
+        # One device, small n and K: the column-wise kernel needs no chunking (it keeps no
+        # (c, K) intermediates), so the block is one flat array of m * c points.
+        valid = jnp.arange(m * c) < count
+        with jax.named_scope("jaxreasons.sweep"):
+            return _columns_outputs(S, w_block.reshape(m * c, n).astype(S.dtype), valid,
+                                    consts, tol, variant, mode)
     valid = jnp.arange(m * c).reshape(m, c) < count
     with jax.named_scope("jaxreasons.sweep"):
         outs = jax.lax.map(
-            lambda args: _chunk_outputs(S, args[0], args[1], w_star, tol, variant, mode),
+            lambda args: _chunk_outputs(S, args[0], args[1], consts, tol, variant, mode),
             (w_block.astype(S.dtype), valid),
         )
     if mode == "counts":
@@ -260,30 +466,50 @@ def _check_block(arr, n: int):
 
 def _run(agent_scores, weights, *, balance_variant, w_star, tie_tol, chunk_size, block_chunks,
          devices, progress, mode):
-    S = check_agent_scores(agent_scores)
-    n = S.shape[1]
-    w_star_arr, tol = _check_options(n, S.dtype, balance_variant, w_star, tie_tol, chunk_size,
-                                     block_chunks)
+    # The checks run in NumPy on the small (K, n) matrix; the kernels take NumPy arguments
+    # (or the caller's own array) directly, with no separate conversion dispatches.
+    S_host = _scores_on_host(agent_scores)
+    S = (agent_scores if isinstance(agent_scores, jax.Array)
+         and agent_scores.dtype == S_host.dtype else S_host)
+    n = S_host.shape[1]
+    w_star_arr, tol = _options_on_host(n, S_host.dtype, balance_variant, w_star, tie_tol,
+                                       chunk_size, block_chunks)
+    consts = _balance_constants(w_star_arr.astype(S_host.dtype), balance_variant, S_host.dtype)
     mesh = _mesh(devices)
     if mesh is not None:
         S = jax.device_put(S, NamedSharding(mesh, PartitionSpec()))
-        w_star_arr = jax.device_put(w_star_arr, NamedSharding(mesh, PartitionSpec()))
+        consts = jax.device_put(consts, NamedSharding(mesh, PartitionSpec()))
     source, total = _as_weight_source(weights, n)
-    blocker = _Blocker(n, S.dtype, chunk_size, block_chunks, mesh, total)
-    done = 0
-    invalid = 0
-    for arr in source:
-        arr = arr if hasattr(arr, "shape") else np.asarray(arr)
+    invalid = []
+    if mesh is None and total is not None and _columnwise(S.shape[0], n):
+        # One array on one device: a single call on the whole array, no padding, no blocks
+        # to join. Its memory is that of the outputs, which the caller keeps anyway.
+        arr = source[0]
         _check_block(arr, n)
-        for w_block, count in blocker.blocks(arr):
-            out = _block_kernel(S, w_block, count, w_star_arr, tol, variant=balance_variant,
-                                mode=mode)
-            invalid += int(out[-1])
-            yield out[:-1], count
-            done += count
+        if total:
+            out = _array_kernel(S, arr, consts, tol, variant=balance_variant, mode=mode)
+            invalid.append(out[-1])
+            yield out[:-1], total
             if progress is not None:
-                progress(done, total)
-    bad = int(invalid)
+                progress(total, total)
+    else:
+        blocker = _Blocker(n, S.dtype, chunk_size, block_chunks, mesh, total)
+        flat = mesh is None and _columnwise(S.shape[0], n)
+        done = 0
+        for arr in source:
+            arr = arr if hasattr(arr, "shape") else np.asarray(arr)
+            _check_block(arr, n)
+            for w_block, count in blocker.blocks(arr):
+                out = _block_kernel(S, w_block, count, consts, tol,
+                                    variant=balance_variant, mode=mode, flat=flat)
+                # Waiting for each block keeps a stream from queueing up ahead of the device
+                # (memory) and makes ``progress`` report finished points.
+                invalid.append(int(out[-1]))
+                yield out[:-1], count
+                done += count
+                if progress is not None:
+                    progress(done, total)
+    bad = sum(int(x) for x in invalid)
     if bad:
         raise InputError("weights", "finite rows on the simplex (w_i >= 0, sum 1)",
                          f"{bad} invalid row(s)")
@@ -303,7 +529,9 @@ def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=Non
       see :func:`jaxreasons._aggregate.balance`.
     - ``w_star``: the balanced weights $\mathbf w^*$, ``(n,)``, default uniform.
     - ``tie_tol``: relative tie tolerance on the balanced score (module docstring).
-    - ``chunk_size``, ``block_chunks``: points per ``lax.map`` step and steps per device block.
+    - ``chunk_size``, ``block_chunks``: points per chunk and chunks per device block, for
+      streams, several devices and large ``n`` or ``K`` (a single array on one device with
+      small ``n`` and ``K`` is swept in one call; module docstring).
     - ``keep_scores``: with ``False`` the ``(W, K)`` scores and ``(W,)`` balance are not kept.
     - ``devices``: the devices to shard over (default: all of ``jax.devices()``).
     - ``progress``: optional callback ``progress(points_done, total_or_None)`` after each block.
@@ -317,8 +545,12 @@ def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=Non
                       devices=devices, progress=progress, mode=mode))
     if not parts:
         raise InputError("weights", "at least one weight point", "none")
-    fields = [jnp.concatenate([p[i][:count] for p, count in parts]) if len(parts) > 1
-              else parts[0][0][i][:parts[0][1]] for i in range(len(parts[0][0]))]
+    if len(parts) > 1:
+        fields = [jnp.concatenate([p[i][:count] for p, count in parts])
+                  for i in range(len(parts[0][0]))]
+    else:
+        (out, count), = parts
+        fields = [f if f.shape[0] == count else f[:count] for f in out]
     if keep_scores:
         scores, winner, margin, best, b = fields
         return SweepResult(scores, winner, margin, best, b)
