@@ -139,7 +139,18 @@ def per_step_values(scenario: Scenario, params: Params | None = None,
 
 @functools.partial(jax.jit, static_argnames=("phi",))
 def _agent_scores_jit(scenario, params, phi, discount, temperature, alpha):
-    return _agent_scores(scenario, params, phi, discount, temperature, alpha)[2]
+    if phi not in ("mean", "min"):
+        return _agent_scores(scenario, params, phi, discount, temperature, alpha)[2]
+    # The mean and the min fold over time inside each scan: no (T, K) values are stored.
+    inputs = _time_major_inputs(scenario)
+    ctx = _context(scenario, params, temperature)
+    reasons, owner = flat_reasons(scenario.agents)
+    fold = "sum" if phi == "mean" else "min"
+    folded = jnp.stack([run_reason_on_candidates(r, inputs, ctx, fold) for r in reasons], axis=1)
+    reason_values = folded / inputs.t.shape[0] if phi == "mean" else folded
+    dtype = reason_values.dtype
+    alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
+    return agent_aggregate(reason_values, alpha, owner, len(scenario.agents))
 
 
 def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str = "mean",

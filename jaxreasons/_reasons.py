@@ -85,10 +85,6 @@ def _close(d_vc: Array, threshold: Array, temperature: Array | None) -> Array:
     return jax.nn.sigmoid((threshold - d_vc) / temperature)
 
 
-def _decay(rate: Array, excess: Array) -> Array:
-    """$e^{-k \\max(x, 0)}$: 1 below the threshold, exponential decay above it."""
-    return jnp.exp(-rate * jnp.maximum(excess, 0.0))
-
 
 def _lane_compliance_step(carry, x: StepInputs, ctx: Context):
     value = jnp.exp(ctx.params.k1 * jnp.minimum(x.d_veh, 0.0))
@@ -102,7 +98,12 @@ def _time_efficiency_init(ctx: Context) -> Array:
 def _time_efficiency_step(t_elapsed: Array, x: StepInputs, ctx: Context):
     p = ctx.params
     close = _close(x.d_vc, p.d_driver, ctx.temperature)
-    value = 1.0 - close * (1.0 - _decay(p.k2, t_elapsed - p.t_driver))
+    overdue = jnp.maximum(t_elapsed - p.t_driver, 0.0)
+    if ctx.temperature is None:
+        # With a 0/1 gate, 1 - g (1 - e^{-a}) = e^{-g a}: one exp, the same value.
+        value = jnp.exp(-p.k2 * close * overdue)
+    else:
+        value = 1.0 - close * (1.0 - jnp.exp(-p.k2 * overdue))
     return t_elapsed + ctx.dt * close, value
 
 
@@ -112,10 +113,15 @@ def _safety_comfort_init(ctx: Context) -> Array:
 
 def _safety_comfort_step(t_follow: Array, x: StepInputs, ctx: Context):
     p = ctx.params
-    safety = _decay(p.k3, p.d_th - x.d_vc)
+    shortfall = jnp.maximum(p.d_th - x.d_vc, 0.0)
     close = _close(x.d_vc, p.d_th, ctx.temperature)
-    comfort = 1.0 - close * (1.0 - _decay(p.k4, t_follow - p.t_th))
-    return t_follow + ctx.dt * close, safety * comfort
+    overdue = jnp.maximum(t_follow - p.t_th, 0.0)
+    if ctx.temperature is None:
+        # R_sa R_cp as one exp: with a 0/1 gate the comfort factor is e^{-g k4 overdue}.
+        value = jnp.exp(-(p.k3 * shortfall + p.k4 * close * overdue))
+    else:
+        value = jnp.exp(-p.k3 * shortfall) * (1.0 - close * (1.0 - jnp.exp(-p.k4 * overdue)))
+    return t_follow + ctx.dt * close, value
 
 
 lane_compliance = Reason("lane_compliance", None, _lane_compliance_step)
@@ -151,23 +157,45 @@ UNROLL = 10
 _PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0)
 
 
-def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
+def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context,
+                             reduce: str | None = None) -> Array:
     """Per-step values ``(T, K)`` of one reason over time-major inputs of ``K`` candidates.
 
     ``inputs`` has ``t (T,)``, ``ego (T, K, 3)``, ``entities (T, Q, 2)``, ``d_veh (T, K)``,
     ``d_vc (T, K)``. The step sees one candidate (vmapped over ``K``); the scan runs over
     time with a carry of shape ``(K, ...)``, so no array is transposed inside the loop.
+
+    ``reduce="sum"`` or ``"min"`` folds the values over time inside the scan carry and
+    returns ``(K,)`` without storing the ``(T, K)`` values (the fast path of
+    :func:`jaxreasons.agent_scores`).
     """
     with jax.named_scope(reason.name):
         if reason.init is None:
             one = jax.vmap(lambda x: reason.step(None, x, ctx)[1], in_axes=(_PER_CANDIDATE,))
-            return jax.vmap(one)(inputs)
+            values = jax.vmap(one)(inputs)
+            if reduce == "sum":
+                return jnp.sum(values, axis=0)
+            if reduce == "min":
+                return jnp.min(values, axis=0)
+            return values
         num_candidates = inputs.d_vc.shape[1]
         carry = jax.tree_util.tree_map(
             lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx))
         step = jax.vmap(reason.step, in_axes=(0, _PER_CANDIDATE, None))
-        _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
-        return values
+        if reduce is None:
+            _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
+            return values
+        fold = jnp.add if reduce == "sum" else jnp.minimum
+        start = jnp.full((num_candidates,), 0.0 if reduce == "sum" else jnp.inf,
+                         inputs.d_vc.dtype)
+
+        def body(state, x):
+            inner, acc = state
+            inner, value = step(inner, x, ctx)
+            return (inner, fold(acc, value)), None
+
+        (_, acc), _ = jax.lax.scan(body, (carry, start), inputs)
+        return acc
 
 
 def flat_reasons(agents: tuple[Agent, ...]) -> tuple[tuple[Reason, ...], tuple[int, ...]]:

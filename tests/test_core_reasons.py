@@ -291,3 +291,19 @@ def test_vmap_over_parameters_equals_loop():
 def test_default_parameters_are_the_papers():
     assert PARAMETER_DEFAULTS == {"k1": 0.2, "k2": 0.2, "k3": 0.2, "k4": 0.2, "d_th": 10.0,
                                   "t_th": 5.0, "d_driver": 12.0, "t_driver": 8.0}
+
+
+@pytest.mark.parametrize("phi", ["mean", "min", "trapezoid"])
+@pytest.mark.parametrize("temperature", [None, 0.5])
+def test_agent_scores_fold_equals_per_step_values(dtype, phi, temperature):
+    s = random_scenario(12, dtype=dtype)
+    f = np.asarray(jr.per_step_values(s, temperature=temperature), float)
+    if phi == "mean":
+        expected = f.mean(-1)
+    elif phi == "min":
+        expected = f.min(-1)
+    else:
+        expected = np.trapezoid(f, dx=1.0, axis=-1) / (f.shape[-1] - 1)
+    got = jr.agent_scores(s, phi=phi, temperature=temperature)
+    assert got.dtype == dtype
+    assert_close(got, expected, dtype)
