@@ -699,8 +699,8 @@ def kernel_profile(config: Config, ceilings: Ceilings,
 
     ``whole`` is the row's own timing of ``agent_scores`` at this size, if there is one.
     The pieces follow the engine's own layout: its time-major input builder and per-reason
-    kernel where it has them (``_time_major_inputs``, ``run_reason_on_candidates``), else
-    ``step_inputs`` and a vmap of ``run_reason``. ``--quick`` profiles one reason only.
+    kernel (``_time_major_inputs``, ``run_reason_on_candidates``). ``--quick`` profiles one
+    reason only.
     """
     import jax
     import jax.numpy as jnp
@@ -714,17 +714,11 @@ def kernel_profile(config: Config, ceilings: Ceilings,
     K, T = config.planner_target
     scenario = synthetic_scenario(K, T, config)
     c, e = scenario.candidates, scenario.entities
-    build = getattr(ev, "_time_major_inputs", None)
-    time_major = build is not None
-    build = build or ev.step_inputs
-    run_one = getattr(rs, "run_reason_on_candidates", None)
-    if run_one is None or not time_major:
-        def run_one(r, x, ctx):
-            return jax.vmap(lambda xi: rs.run_reason(r, xi, ctx))(x)
-    x, y, h = (c.x.T, c.y.T, c.heading.T) if time_major else (c.x, c.y, c.heading)
-    cx = e.x[scenario.cyclist][:, None] if time_major else e.x[scenario.cyclist][None, :]
-    cy = e.y[scenario.cyclist][:, None] if time_major else e.y[scenario.cyclist][None, :]
-    layout = "(T, K)" if time_major else "(K, T)"
+    build = ev._time_major_inputs
+    run_one = rs.run_reason_on_candidates
+    x, y, h = c.x, c.y, c.heading
+    cx, cy = e.x[scenario.cyclist][None, :], e.y[scenario.cyclist][None, :]
+    layout = "(K, T)"
     rows = []
     timings: dict[str, Timing] = {}
 

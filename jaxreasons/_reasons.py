@@ -144,16 +144,6 @@ PAPER_AGENTS: tuple[Agent, ...] = (
 """
 
 
-def run_reason(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
-    """Per-step values ``(T,)`` of one reason over one candidate's ``(T, ...)`` inputs."""
-    with jax.named_scope(reason.name):
-        if reason.init is None:
-            return jax.vmap(lambda x: reason.step(None, x, ctx)[1])(inputs)
-        _, values = jax.lax.scan(lambda c, x: reason.step(c, x, ctx), reason.init(ctx), inputs)
-        return values
-
-
-UNROLL = 10
 _PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0)
 
 
