@@ -117,11 +117,17 @@ def _agent_scores(scenario, params, phi, discount, temperature, alpha):
 
 
 def _anonymous(scenario: Scenario) -> Scenario:
-    """The scenario without candidate and entity names, so names never key the jit cache."""
-    return scenario.replace(
-        candidates=dataclasses.replace(scenario.candidates, names=()),
-        entities=dataclasses.replace(scenario.entities, names=()),
-    )
+    """The scenario without candidate and entity names, so names never key the jit cache.
+
+    Built with the constructors directly: this runs on every call of the public entry points.
+    """
+    c, e = scenario.candidates, scenario.entities
+    if not c.names and not e.names:
+        return scenario
+    return Scenario(scenario.dt, scenario.road,
+                    Candidates(c.x, c.y, c.heading, c.length, c.width, ()),
+                    Entities(e.x, e.y, ()), scenario.initial, scenario.params,
+                    scenario.weights, scenario.cyclist, scenario.agents)
 
 
 _per_step_jit = jax.jit(_per_step)
