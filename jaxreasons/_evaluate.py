@@ -55,17 +55,15 @@ def step_inputs(scenario: Scenario) -> StepInputs:
 
 
 def _step_inputs(scenario: Scenario) -> StepInputs:
-    c, e = scenario.candidates, scenario.entities
-    num_candidates, num_steps = c.x.shape
-    dtype = c.x.dtype
-    t = jnp.arange(num_steps, dtype=dtype) * scenario.dt
-    d_veh = lane_margin(c.x, c.y, c.heading, c.length, c.width, scenario.road.divider)
-    cx, cy = e.x[scenario.cyclist], e.y[scenario.cyclist]
-    d_vc = distance(c.x, c.y, cx[None, :], cy[None, :])
-    ego = jnp.stack([c.x, c.y, c.heading], axis=-1)
-    entities = jnp.broadcast_to(jnp.stack([e.x, e.y], axis=-1).transpose(1, 0, 2),
-                                (num_candidates, num_steps, e.x.shape[0], 2))
-    return StepInputs(jnp.broadcast_to(t, (num_candidates, num_steps)), ego, entities, d_veh, d_vc)
+    x = _time_major_inputs(scenario)
+    num_steps, num_candidates = x.d_vc.shape
+    return StepInputs(
+        jnp.broadcast_to(x.t, (num_candidates, num_steps)),
+        x.ego.transpose(1, 0, 2),
+        jnp.broadcast_to(x.entities, (num_candidates, *x.entities.shape)),
+        x.d_veh.T,
+        x.d_vc.T,
+    )
 
 
 _step_inputs_jit = jax.jit(_step_inputs)
@@ -110,10 +108,15 @@ def _agent_scores(scenario, params, phi, discount, temperature, alpha):
     per_step = _per_step_time_major(scenario, params, temperature)
     dtype = per_step.dtype
     reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype), axis=1).T
+    return per_step, reason_values, _by_agent(scenario, reason_values, alpha)
+
+
+def _by_agent(scenario: Scenario, reason_values: Array, alpha) -> Array:
+    """``F (K, R) -> S_i (K, n)`` with the given or the agents' own $\alpha$."""
     _, owner = flat_reasons(scenario.agents)
+    dtype = reason_values.dtype
     alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
-    return per_step, reason_values, agent_aggregate(reason_values, alpha, owner,
-                                                    len(scenario.agents))
+    return agent_aggregate(reason_values, alpha, owner, len(scenario.agents))
 
 
 def _anonymous(scenario: Scenario) -> Scenario:
@@ -150,13 +153,11 @@ def _agent_scores_jit(scenario, params, phi, discount, temperature, alpha):
     # The mean and the min fold over time inside each scan: no (T, K) values are stored.
     inputs = _time_major_inputs(scenario)
     ctx = _context(scenario, params, temperature)
-    reasons, owner = flat_reasons(scenario.agents)
+    reasons, _ = flat_reasons(scenario.agents)
     fold = "sum" if phi == "mean" else "min"
     folded = jnp.stack([run_reason_on_candidates(r, inputs, ctx, fold) for r in reasons], axis=1)
     reason_values = folded / inputs.t.shape[0] if phi == "mean" else folded
-    dtype = reason_values.dtype
-    alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
-    return agent_aggregate(reason_values, alpha, owner, len(scenario.agents))
+    return _by_agent(scenario, reason_values, alpha)
 
 
 def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str = "mean",
