@@ -45,7 +45,8 @@ import optax
 from jax import lax
 
 from . import _inverse_geometry as geo
-from ._aggregate import BALANCE_VARIANTS, balance, select
+from ._aggregate import BALANCE_VARIANTS
+from ._sweep import sweep
 from ._errors import InputError
 
 PAPER_AGENT_NAMES = ("policymaker", "driver", "cyclist")
@@ -391,33 +392,16 @@ def _start_bucket(m: int) -> int:
     return _bucket(m) if m <= 512 else -(-m // 256) * 256
 
 
-@functools.partial(jax.jit, static_argnames=("variant",))
-def _forward(w, scores, w_star, variant):
-    """Exact forward evaluation at points ``w (W, n)``: ``B (W,)``, ``B S_w (W, K)``, winner."""
-    b = balance(w, w_star, variant)
-    final = b[:, None] * (w @ scores.T)
-    return b, final, select(final)
-
-
-_CHUNK = 4096
-
-
 def forward_padded(points, scores, w_star, variant: str):
-    """:func:`_forward` over fixed-size chunks of points (the last one padded), so one shape
-    compiles per score matrix shape whatever the number of points."""
+    """Exact forward evaluation at points ``(W, n)``: ``B (W,)``, ``B S_w (W, K)`` and the
+    winner (lowest index on exact ties), through :func:`jaxreasons.sweep`."""
     points = np.asarray(points)
     dtype = (jax.dtypes.canonicalize_dtype(points.dtype) if np.issubdtype(points.dtype, np.floating)
              else jnp.result_type(float))
-    count, n = points.shape
-    total = max(_CHUNK, -(-count // _CHUNK) * _CHUNK)
-    padded = np.full((total, n), 1.0 / n, dtype=dtype)
-    padded[:count] = points
-    star = jnp.full((n,), 1.0 / n, dtype) if w_star is None else jnp.asarray(w_star, dtype)
-    s = jnp.asarray(scores, dtype)
-    outs = [_forward(jnp.asarray(padded[i:i + _CHUNK]), s, star, variant)
-            for i in range(0, total, _CHUNK)]
-    b, final, winner = (np.concatenate([np.asarray(o[j]) for o in outs]) for j in range(3))
-    return b[:count], final[:count], winner[:count]
+    result = sweep(np.asarray(scores, dtype), points.astype(dtype, copy=False),
+                   balance_variant=variant, w_star=w_star)
+    final = np.asarray(result.scores)
+    return np.asarray(result.balance), final, np.argmax(final, axis=-1)
 
 
 def _explained_kernel(problem: Problem, w: jax.Array) -> tuple[np.ndarray, np.ndarray]:
