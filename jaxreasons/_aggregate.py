@@ -113,7 +113,10 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
         w_star = jnp.full((n,), 1.0 / n, dtype=w.dtype)
     else:
         w_star = jnp.asarray(w_star, dtype=w.dtype)
-    rms = jnp.sqrt(_sum_agents((w - w_star) ** 2) / n)
+    mean_sq = _sum_agents((w - w_star) ** 2) / n
+    # NaN-safe square root: B has a kink at w = w*, and its gradient must stay finite there.
+    positive = mean_sq > 0
+    rms = jnp.where(positive, jnp.sqrt(jnp.where(positive, mean_sq, 1.0)), 0.0)
     if variant == "formula":
         deviation = rms / jnp.sqrt(_sum_agents(w_star**2))
     elif variant == "reported":

@@ -32,7 +32,7 @@ import optax
 
 from ._aggregate import balance, select
 from ._errors import InputError
-from ._inverse import _check_variant, _learning_rate, _optimise, _project, _smooth_balance, _starts
+from ._inverse import _check_variant, _learning_rate, _optimise, _project, _starts
 
 
 @dataclass(frozen=True)
@@ -221,7 +221,7 @@ def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr,
     def loss(p):
         theta, w = p
         s = _scores_all(groups, _params_of(base, fit, theta), temperature, num_scenes, k_max, n)
-        logits = beta * _smooth_balance(w, w_star, variant) * (s @ w)
+        logits = beta * balance(w, w_star, variant) * (s @ w)
         logits = jnp.where(valid, logits, -jnp.inf)
         return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs])
 

@@ -45,9 +45,9 @@ import optax
 from jax import lax
 
 from . import _inverse_geometry as geo
-from ._aggregate import BALANCE_VARIANTS
-from ._sweep import sweep
+from ._aggregate import BALANCE_VARIANTS, balance
 from ._errors import InputError
+from ._sweep import sweep
 
 PAPER_AGENT_NAMES = ("policymaker", "driver", "cyclist")
 _FLOOR = 1e-7  # every w_i >= _FLOOR during the searches, so that B(w) > 0
@@ -445,20 +445,10 @@ def _project(w: jax.Array) -> jax.Array:
     return out.astype(w.dtype)
 
 
-def _smooth_balance(w: jax.Array, w_star: jax.Array, variant: str) -> jax.Array:
-    r"""$B$ as :func:`jaxreasons.balance`, with a NaN-safe square root (finite gradient at
-    $\mathbf w = \mathbf w^*$, where the RMS has a kink); equal in value."""
-    sq = jnp.mean((w - w_star) ** 2, axis=-1)
-    positive = sq > 0
-    rms = jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
-    deviation = rms / jnp.sqrt(jnp.sum(w_star**2)) if variant == "formula" else rms
-    return (1.0 - deviation) * jnp.min(w / w_star, axis=-1)
-
-
 def _constraints(w: jax.Array, arrays: dict, variant: str) -> tuple[jax.Array, jax.Array]:
     """Normalised constraint values ``g(w)`` (>= 0 when satisfied) and their activity mask."""
     lin = arrays["A"] @ w - arrays["c"]
-    thr = _smooth_balance(w, arrays["w_star"], variant) * (arrays["T"] @ w) - arrays["theta"]
+    thr = balance(w, arrays["w_star"], variant) * (arrays["T"] @ w) - arrays["theta"]
     return jnp.concatenate([lin, thr]), jnp.concatenate([arrays["lin_on"], arrays["thr_on"]])
 
 
@@ -592,7 +582,7 @@ def _augmented_lagrangian(w0s, arrays, variant, reference, target, objective, ou
     def objective_fn(w):
         if objective == "nearest":
             return 0.5 * jnp.sum((w - reference) ** 2)
-        return -_smooth_balance(w, arrays["w_star"], variant)
+        return -balance(w, arrays["w_star"], variant)
 
     def lagrangian(w, lam):
         g, on = _constraints(w, arrays, variant)

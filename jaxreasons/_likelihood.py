@@ -53,7 +53,6 @@ from ._inverse import (
     _learning_rate,
     _optimise,
     _project,
-    _smooth_balance,
     _starts,
     parse_scenes,
 )
@@ -95,7 +94,7 @@ class LikelihoodFit:
 
 
 def _log_probs(w, log_beta, scores, valid, w_star, variant, include_balance):
-    b = _smooth_balance(w, w_star, variant) if include_balance else 1.0
+    b = balance(w, w_star, variant) if include_balance else 1.0
     logits = jnp.exp(log_beta) * b * (scores @ w)  # (S, K)
     logits = jnp.where(valid, logits, -jnp.inf)
     return jax.nn.log_softmax(logits, axis=-1)

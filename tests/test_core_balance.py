@@ -51,3 +51,10 @@ def test_balance_variant_is_checked():
 def test_select_breaks_exact_ties_by_lowest_index():
     assert int(jr.select(jnp.asarray([0.2, 0.5, 0.5, 0.1]))) == 1
     assert int(jr.select(jnp.zeros(4))) == 0
+
+
+def test_balance_gradient_is_finite_at_the_ideal():
+    for w_star in (None, jnp.asarray([0.5, 0.3, 0.2])):
+        w = jnp.full(3, 1 / 3) if w_star is None else w_star
+        grad = jax.grad(lambda v: jr.balance(v, w_star))(w)
+        assert np.all(np.isfinite(np.asarray(grad)))
