@@ -81,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         plotted = plot_scaling(sections, plot_path, config)
     text = render(sections, machine, ceilings, config, stamp, elapsed, args,
                   plot_path.name if plotted else None)
-    from jaxreasons._files import write_text
+    from jaxreasons.io._atomic import write_text
 
     write_text(out, text)
     print(f"[benchmarks] wrote {out} ({elapsed:.0f} s)", file=sys.stderr)
@@ -246,7 +246,7 @@ def plot_scaling(sections, path: Path, config) -> bool:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from jaxreasons._files import save_figure
+    from jaxreasons.io._atomic import save_figure
 
     fig, axes = plt.subplots(1, len(panels), figsize=(6.0 * len(panels), 4.5), squeeze=False)
     titles = {"dense": ("Dense weight maps (K = 4)", "weight points W"),

@@ -221,7 +221,7 @@ def paper_scenario(config: Config) -> tuple[Any, str]:
     key = (config.dtype, config.paper_builder)
     if key in _PAPER_CACHE:
         return _PAPER_CACHE[key]
-    from jaxreasons._evaluate import scenario_with_dtype
+    from jaxreasons.engine._evaluate import scenario_with_dtype
 
     scenario = None
     if config.paper_builder:
@@ -258,8 +258,8 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
     """
     import jax.numpy as jnp
 
-    from jaxreasons._reasons import PAPER_AGENTS
-    from jaxreasons._types import Candidates, Entities, Initial, Params, Road, Scenario
+    from jaxreasons.engine._reasons import PAPER_AGENTS
+    from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Road, Scenario
 
     dtype = _jnp_dtype(config)
     rng = np.random.default_rng(seed)
@@ -289,7 +289,7 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
 
 def _subset(scenario: Any, count: int) -> Any:
     """The first ``count`` candidates of a scenario (for the Python baseline's timed subset)."""
-    from jaxreasons._types import Candidates
+    from jaxreasons.engine._types import Candidates
 
     c = scenario.candidates
     return scenario.replace(candidates=Candidates(c.x[:count], c.y[:count], c.heading[:count],
@@ -320,9 +320,9 @@ def _bare_exp(count: int, dtype: Any, repeat: int, budget: float) -> Timing:
 
 
 def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons._evaluate import agent_scores
-    from jaxreasons._simplex import simplex_grid
-    from jaxreasons._sweep import sweep
+    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.weights._simplex import simplex_grid
+    from jaxreasons.weights._sweep import sweep
 
     scenario, source = paper_scenario(config)
     dtype = _jnp_dtype(config)
@@ -440,9 +440,9 @@ def _numpy_target(name: str, rows: list[Row], factor: float = 1.0, why: str = ""
 
 
 def dense_maps(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons._evaluate import agent_scores
-    from jaxreasons._simplex import dirichlet_samples
-    from jaxreasons._sweep import sweep
+    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.weights._simplex import dirichlet_samples
+    from jaxreasons.weights._sweep import sweep
 
     scenario, source = paper_scenario(config)
     dtype = _jnp_dtype(config)
@@ -561,9 +561,9 @@ def sweep_profile(config: Config) -> tuple[str, dict[str, Timing]]:
     import jax
     import jax.numpy as jnp
 
-    from jaxreasons._aggregate import balance
-    from jaxreasons._simplex import dirichlet_samples
-    from jaxreasons._sweep import sweep
+    from jaxreasons.engine._aggregate import balance
+    from jaxreasons.weights._simplex import dirichlet_samples
+    from jaxreasons.weights._sweep import sweep
 
     W = 10**6 if not config.quick else 10**4
     dtype = _jnp_dtype(config)
@@ -611,7 +611,7 @@ def sweep_profile(config: Config) -> tuple[str, dict[str, Timing]]:
 
 
 def planner_scale(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons._evaluate import agent_scores
+    from jaxreasons.engine._evaluate import agent_scores
 
     section = Section(
         "planner", "reason kernels", "Planner scale: the reason kernels",
@@ -705,9 +705,9 @@ def kernel_profile(config: Config, ceilings: Ceilings,
     import jax
     import jax.numpy as jnp
 
-    import jaxreasons._evaluate as ev
-    import jaxreasons._reasons as rs
-    from jaxreasons._geometry import distance, lane_margin
+    import jaxreasons.engine._evaluate as ev
+    import jaxreasons.engine._reasons as rs
+    from jaxreasons.engine._geometry import distance, lane_margin
 
     from ._harness import markdown_table
 
@@ -778,8 +778,8 @@ def kernel_profile(config: Config, ceilings: Ceilings,
 def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
     import jax.numpy as jnp
 
-    from jaxreasons._simplex import dirichlet_samples
-    from jaxreasons._sweep import sweep
+    from jaxreasons.weights._simplex import dirichlet_samples
+    from jaxreasons.weights._sweep import sweep
 
     dtype = _jnp_dtype(config)
     K, W = config.agents_candidates, config.agents_points
@@ -827,7 +827,7 @@ def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
 
 def _lattice64(divisions: int) -> np.ndarray:
     """The 3-agent simplex lattice in float64 NumPy (exact k / N), whatever JAX's x64 setting."""
-    from jaxreasons._simplex import grid_size, simplex_grid_blocks
+    from jaxreasons.weights._simplex import grid_size, simplex_grid_blocks
 
     size = grid_size(3, divisions)
     return next(simplex_grid_blocks(3, divisions, block_size=size, dtype=np.float64))
@@ -846,15 +846,15 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
         "until IoU >= 0.98. Authors' loop: their 0.02-grid per-point sweep and its winning "
         "points' hull. *exact* is the engine's own exact polytope (`Problem.exact_polytope`), "
         "the oracle.")
-    if importlib.util.find_spec("jaxreasons._inverse") is None:
-        section.notes.append("Not run: `jaxreasons._inverse` does not exist in this checkout.")
+    if importlib.util.find_spec("jaxreasons.inverse._inverse") is None:
+        section.notes.append("Not run: `jaxreasons.inverse._inverse` does not exist in this checkout.")
         section.targets.append(Target("inverse: >= NumPy baseline speed", "module missing",
                                       None))
         return section
 
-    from jaxreasons import _inverse_geometry as geo
-    from jaxreasons._evaluate import agent_scores
-    from jaxreasons._inverse import consistent_region
+    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.inverse import _geometry as geo
+    from jaxreasons.inverse._inverse import consistent_region
 
     from ._harness import markdown_table
 
@@ -987,7 +987,7 @@ def _grid_divisions(points: int) -> int:
 
 
 def streaming(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons._evaluate import agent_scores
+    from jaxreasons.engine._evaluate import agent_scores
 
     scenario, _ = paper_scenario(config)
     S = np.asarray(agent_scores(scenario)).astype(np.float64)
@@ -1012,8 +1012,8 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
         + f"S = np.array({S.tolist()!r})\n")
     engine_code = setup + (
         "import jax, jax.numpy as jnp\n"
-        "from jaxreasons._sweep import sweep_summary\n"
-        "from jaxreasons._simplex import simplex_grid, simplex_grid_blocks\n"
+        "from jaxreasons.weights._sweep import sweep_summary\n"
+        "from jaxreasons.weights._simplex import simplex_grid, simplex_grid_blocks\n"
         f"S = jnp.asarray(S, '{config.dtype}')\n"
         f"sweep_summary(S, iter([simplex_grid(3, 10, dtype='{config.dtype}')]))\n"
         "print('FLOOR_KIB', _peak_kib())\n"
@@ -1050,8 +1050,8 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     np_counts = np.array(np_fields[3:3 + S.shape[0]], dtype=np.int64)
     np_scaled = np_s * W / np_total
     # Agreement: the engine's counts on the same first blocks against the NumPy process's.
-    from jaxreasons._simplex import simplex_grid_blocks
-    from jaxreasons._sweep import sweep_summary
+    from jaxreasons.weights._simplex import simplex_grid_blocks
+    from jaxreasons.weights._sweep import sweep_summary
 
     first = list(itertools.islice(simplex_grid_blocks(3, N, block_size=block,
                                                       dtype=config.np_dtype),
@@ -1111,7 +1111,7 @@ def _cli_argv() -> list[str]:
 
 
 def cold_start(config: Config, ceilings: Ceilings) -> Section:
-    has_reproduce = importlib.util.find_spec("jaxreasons._cli_reproduce") is not None
+    has_reproduce = importlib.util.find_spec("jaxreasons.cli._reproduce") is not None
     use_reproduce = has_reproduce and config.cold_reproduce
     tmp = tempfile.mkdtemp(prefix="jaxreasons-bench-")
     example = REPO_ROOT / "jaxreasons" / "data" / "example.json"

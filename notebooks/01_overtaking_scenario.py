@@ -34,7 +34,7 @@ if not os.environ.get("MPLBACKEND"):
 import numpy as np
 
 import jaxreasons
-from jaxreasons import _figures_overtaking as figs
+from jaxreasons import paper as figs
 from jaxreasons.scenarios import overtaking
 
 case = overtaking("paper")
@@ -92,7 +92,7 @@ fig.savefig("timeline.png", dpi=200, bbox_inches="tight")
 # ## The results table, beside the authors' printed one
 
 # %%
-from jaxreasons._reproduce import AUTHORS_TABLE  # noqa: E402
+from jaxreasons.paper import AUTHORS_TABLE  # noqa: E402
 
 s_i = np.asarray(ev.agent_scores)
 print(f"{'':4}{'P':>7}{'D':>7}{'C':>7}{'S':>7}   authors: P, D, C, S")

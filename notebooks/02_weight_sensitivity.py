@@ -29,8 +29,8 @@ if not os.environ.get("MPLBACKEND"):
 
 import numpy as np
 
-from jaxreasons import _figures_overtaking as figs
-from jaxreasons._reproduce import reproduce
+from jaxreasons import paper as figs
+from jaxreasons.paper import reproduce
 
 # a dense lattice by default; the test suite sets a coarse one to stay fast
 DIVISIONS = int(os.environ.get("JAXREASONS_NOTEBOOK_DIVISIONS", "300"))

@@ -31,7 +31,7 @@ if not os.environ.get("MPLBACKEND"):
 import numpy as np
 
 import jaxreasons
-from jaxreasons import _figures_overtaking as figs
+from jaxreasons import paper as figs
 
 w = np.array([0.2, 0.6, 0.2])
 print(f"B(1/3, 1/3, 1/3) = {float(jaxreasons.balance(np.full(3, 1 / 3))):.5f}")

@@ -29,7 +29,7 @@ def small_scenario():
 
 
 def test_python_and_numpy_reasons_match_engine(small_scenario):
-    from jaxreasons._evaluate import agent_scores, per_step_values
+    from jaxreasons.engine._evaluate import agent_scores, per_step_values
 
     arrays = base.scenario_arrays(small_scenario)
     engine_steps = np.asarray(jax.jit(per_step_values)(small_scenario))
@@ -46,7 +46,7 @@ def test_python_and_numpy_reasons_match_engine(small_scenario):
 
 
 def test_python_signed_lateral_distance_on_a_bent_divider():
-    from jaxreasons._geometry import signed_lateral_distance
+    from jaxreasons.engine._geometry import signed_lateral_distance
 
     divider = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 5.0], [30.0, 5.0]])
     rng = np.random.default_rng(0)
@@ -59,8 +59,8 @@ def test_python_signed_lateral_distance_on_a_bent_divider():
 
 
 def test_numpy_and_python_sweeps_match_engine():
-    from jaxreasons._simplex import dirichlet_samples
-    from jaxreasons._sweep import sweep
+    from jaxreasons.weights._simplex import dirichlet_samples
+    from jaxreasons.weights._sweep import sweep
 
     rng = np.random.default_rng(1)
     for n in (3, 5):
@@ -80,9 +80,9 @@ def test_numpy_and_python_sweeps_match_engine():
 
 
 def test_authors_loop_matches_engine_end_to_end(small_scenario):
-    from jaxreasons._evaluate import agent_scores
-    from jaxreasons._simplex import simplex_grid
-    from jaxreasons._sweep import sweep
+    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.weights._simplex import simplex_grid
+    from jaxreasons.weights._sweep import sweep
 
     grid = simplex_grid(3, 6, dtype=jnp.float64)
     engine = sweep(agent_scores(small_scenario), grid)
@@ -94,7 +94,7 @@ def test_authors_loop_matches_engine_end_to_end(small_scenario):
 
 
 def test_numpy_lattice_blocks_match_simplex_grid_blocks():
-    from jaxreasons._simplex import simplex_grid_blocks
+    from jaxreasons.weights._simplex import simplex_grid_blocks
 
     ours = np.concatenate(list(base.numpy_lattice_blocks(37, 100)))
     engine = np.concatenate(list(simplex_grid_blocks(3, 37, block_size=100)))
@@ -155,10 +155,10 @@ def test_quick_run_writes_every_section(tmp_path):
 def test_bench_command_finds_the_checkout_or_says_where(tmp_path, monkeypatch, capsys):
     import argparse
 
-    from jaxreasons import _cli_bench
+    from jaxreasons.cli import _bench as _cli_bench
 
     assert _cli_bench.find_checkout(tmp_path) == ROOT
-    fake = tmp_path / "site-packages" / "jaxreasons" / "_cli_bench.py"
+    fake = tmp_path / "site-packages" / "jaxreasons" / "cli" / "_bench.py"
     monkeypatch.setattr(_cli_bench, "__file__", str(fake))
     assert _cli_bench.find_checkout(tmp_path) is None
     monkeypatch.chdir(tmp_path)

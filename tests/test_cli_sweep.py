@@ -32,9 +32,9 @@ figures = {figures}
 
 
 def test_weights_sweep_from_matrix(tmp_path, capsys):
-    from jaxreasons._regions import winner_regions
-    from jaxreasons._simplex import simplex_grid
-    from jaxreasons._sweep import sweep
+    from jaxreasons.weights._regions import winner_regions
+    from jaxreasons.weights._simplex import simplex_grid
+    from jaxreasons.weights._sweep import sweep
 
     out = tmp_path / "out"
     assert main(["sweep", write(tmp_path, MATRIX_TOML.format(figures="true")), "--out",
@@ -142,7 +142,7 @@ def test_missing_file(tmp_path, capsys):
 
 
 def test_shipped_definitions_parse():
-    from jaxreasons._cli_sweep import parse_config
+    from jaxreasons.cli._sweep import parse_config
 
     for name in ("paper_weights", "dense_weights", "dth_tth"):
         with open(os.path.join(ROOT, "sweeps", f"{name}.toml"), encoding="utf-8") as fh:
@@ -155,7 +155,7 @@ def test_shipped_definitions_parse():
 def test_progress_bar_waits_then_draws():
     import io
 
-    from jaxreasons._cli_sweep import ProgressBar
+    from jaxreasons.cli._sweep import ProgressBar
 
     buf = io.StringIO()
     bar = ProgressBar("sweep", stream=buf, delay=0.0, width=10)

@@ -9,7 +9,7 @@ from _reference import d_veh as ref_d_veh
 from _reference import reasons as ref_reasons
 
 import jaxreasons as jr
-from jaxreasons._types import PARAMETER_DEFAULTS
+from jaxreasons.engine._types import PARAMETER_DEFAULTS
 
 DIVIDER_STRAIGHT = [[-100.0, 0.0], [300.0, 0.0]]
 DIVIDER_BENT = [[-100.0, 0.0], [20.0, 0.0], [60.0, 4.0], [300.0, 10.0]]
@@ -81,7 +81,7 @@ def test_kernels_match_plain_python_loop(dtype, divider):
 def test_d_veh_matches_reference_on_bent_divider():
     rng = np.random.default_rng(3)
     x, y, h = rng.uniform(-20, 120, 200), rng.uniform(-6, 12, 200), rng.uniform(-3, 3, 200)
-    from jaxreasons._geometry import lane_margin
+    from jaxreasons.engine._geometry import lane_margin
 
     got = jax.jit(lane_margin)(jnp.asarray(x), jnp.asarray(y), jnp.asarray(h), jnp.asarray(4.5),
                       jnp.asarray(2.0), jnp.asarray(DIVIDER_BENT))
@@ -269,7 +269,7 @@ def test_new_weights_and_parameters_do_not_retrace():
     s = random_scenario(10, dtype=np.float32)
     jr.evaluate(s, [0.2, 0.3, 0.5])
     jr.agent_scores(s, s.params.replace(d_th=jnp.asarray(9.0, jnp.float32)))
-    from jaxreasons import _evaluate
+    from jaxreasons.engine import _evaluate
 
     sizes = (_evaluate._evaluate_arrays._cache_size(), _evaluate._agent_scores_jit._cache_size())
     jr.evaluate(s, [0.6, 0.3, 0.1])

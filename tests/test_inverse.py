@@ -229,7 +229,7 @@ def test_optimiser_loop_keeps_float32_carry_under_x64():
     import jax.numpy as jnp
     import optax
 
-    from jaxreasons import _inverse
+    from jaxreasons.inverse import _inverse
 
     target = jnp.asarray([0.5, 0.3, 0.2], jnp.float64)  # strong float64: promotes the grad
 

@@ -96,7 +96,7 @@ def test_trigger_is_the_first_step_below_threshold(case):
 def test_only_the_overtakes_cross_the_dividing_line(case):
     import jax
 
-    from jaxreasons._geometry import lane_margin
+    from jaxreasons.engine._geometry import lane_margin
 
     c = case.scenario.candidates
     d_veh = np.asarray(jax.jit(lane_margin)(c.x, c.y, c.heading, c.length, c.width,

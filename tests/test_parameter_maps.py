@@ -3,8 +3,8 @@ import pytest
 
 import jaxreasons
 from jaxreasons._errors import InputError
-from jaxreasons._parameter_maps import parameter_grid, parameter_map
-from jaxreasons._regions import winner_regions
+from jaxreasons.weights._parameter_maps import parameter_grid, parameter_map
+from jaxreasons.weights._regions import winner_regions
 
 EXAMPLE = "jaxreasons/data/example.json"
 

@@ -5,15 +5,15 @@ import numpy as np
 import pytest
 
 from jaxreasons._errors import InputError
-from jaxreasons._regions import (
+from jaxreasons.weights._regions import (
     rank_acceptability,
     region_areas_3,
     simplex_polytope,
     stability_radius,
     winner_regions,
 )
-from jaxreasons._simplex import simplex_grid, to_plane
-from jaxreasons._sweep import sweep
+from jaxreasons.weights._simplex import simplex_grid, to_plane
+from jaxreasons.weights._sweep import sweep
 
 
 def uniform_samples(seed, n, num):

@@ -7,7 +7,7 @@ import pytest
 
 import jaxreasons
 from jaxreasons import cli
-from jaxreasons._reproduce import AUTHORS_TABLE, reproduce
+from jaxreasons.paper._reproduce import AUTHORS_TABLE, reproduce
 from jaxreasons.scenarios import overtaking
 
 FIGURES = ("scenario", "timeline", "balance", "weight_map")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from jaxreasons._errors import InputError
-from jaxreasons._simplex import (
+from jaxreasons.weights._simplex import (
     TRIANGLE_VERTICES,
     dirichlet_blocks,
     dirichlet_samples,

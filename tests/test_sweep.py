@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from _helpers import assert_close
 
-from jaxreasons import _sweep
 from jaxreasons._errors import InputError
-from jaxreasons._simplex import simplex_grid, simplex_grid_blocks
-from jaxreasons._sweep import sweep, sweep_summary
+from jaxreasons.weights import _sweep
+from jaxreasons.weights._simplex import simplex_grid, simplex_grid_blocks
+from jaxreasons.weights._sweep import sweep, sweep_summary
 
 
 def uniform_samples(seed, n, num):
@@ -139,7 +139,7 @@ SHARDED = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
-    from jaxreasons._sweep import sweep, sweep_summary
+    from jaxreasons.weights._sweep import sweep, sweep_summary
     assert len(jax.devices()) == 4, jax.devices()
     S = np.random.default_rng(7).random((5, 3))
     W = np.random.default_rng(0).dirichlet(np.ones(3), size=2049)
@@ -179,7 +179,7 @@ def test_sharded_equals_one_device():
 def test_columnwise_balance_matches_aggregate(dtype, variant):
     import jax
 
-    from jaxreasons._aggregate import balance
+    from jaxreasons.engine._aggregate import balance
 
     w_star = np.array([0.2, 0.5, 0.3])
     W = np.concatenate([np.asarray(simplex_grid(3, 30, dtype=dtype)),

@@ -7,25 +7,25 @@
   :class:`ComfortLimits` holds the kinematic bounds they are checked against.
 """
 
-from ._candidates import ComfortLimits as ComfortLimits
-from ._candidates import Geometry as Geometry
-from ._candidates import Kinematics as Kinematics
-from ._candidates import ManoeuvreStart as ManoeuvreStart
-from ._candidates import Trajectories as Trajectories
-from ._candidates import concatenate as concatenate
-from ._candidates import following as following
-from ._candidates import lattice as lattice
-from ._candidates import overtakes as overtakes
-from ._history import History as History
-from ._history import follow_history as follow_history
-from ._overtaking import CANDIDATE_NAMES as CANDIDATE_NAMES
-from ._overtaking import PRESETS as PRESETS
-from ._overtaking import RUNNING as RUNNING
-from ._overtaking import TRIGGERS as TRIGGERS
-from ._overtaking import Overtaking as Overtaking
-from ._overtaking import OvertakingConfig as OvertakingConfig
-from ._overtaking import overtaking as overtaking
-from ._overtaking import overtaking_config as overtaking_config
+from jaxreasons.scenarios._candidates import ComfortLimits as ComfortLimits
+from jaxreasons.scenarios._candidates import Geometry as Geometry
+from jaxreasons.scenarios._candidates import Kinematics as Kinematics
+from jaxreasons.scenarios._candidates import ManoeuvreStart as ManoeuvreStart
+from jaxreasons.scenarios._candidates import Trajectories as Trajectories
+from jaxreasons.scenarios._candidates import concatenate as concatenate
+from jaxreasons.scenarios._candidates import following as following
+from jaxreasons.scenarios._candidates import lattice as lattice
+from jaxreasons.scenarios._candidates import overtakes as overtakes
+from jaxreasons.scenarios._history import History as History
+from jaxreasons.scenarios._history import follow_history as follow_history
+from jaxreasons.scenarios._overtaking import CANDIDATE_NAMES as CANDIDATE_NAMES
+from jaxreasons.scenarios._overtaking import PRESETS as PRESETS
+from jaxreasons.scenarios._overtaking import RUNNING as RUNNING
+from jaxreasons.scenarios._overtaking import TRIGGERS as TRIGGERS
+from jaxreasons.scenarios._overtaking import Overtaking as Overtaking
+from jaxreasons.scenarios._overtaking import OvertakingConfig as OvertakingConfig
+from jaxreasons.scenarios._overtaking import overtaking as overtaking
+from jaxreasons.scenarios._overtaking import overtaking_config as overtaking_config
 
 __all__ = [
     "CANDIDATE_NAMES", "PRESETS", "RUNNING", "TRIGGERS", "ComfortLimits", "Geometry", "History",

@@ -50,8 +50,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from .._errors import InputError
-from .._validate import number
+from jaxreasons._checks import number
+from jaxreasons._errors import InputError
 
 _BISECTION_STEPS = 60
 _FINE = 4  # feasibility grid: this many sub-steps per dt

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpy as np
 
-from .._aggregate import balance
-from .._errors import InputError
-from .._reasons import default_alpha, flat_reasons
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._reasons import default_alpha, flat_reasons
 
 
 @dataclass(frozen=True)
@@ -105,8 +105,8 @@ def _first_below(series: np.ndarray, threshold: float) -> int | None:
 
 def follow_history(config) -> History:
     """Run the history phase of ``config`` (an :class:`OvertakingConfig`) and find the trigger."""
-    from .._evaluate import make_scenario, per_step_values
-    from .._geometry import distance
+    from jaxreasons.engine._evaluate import make_scenario, per_step_values
+    from jaxreasons.engine._geometry import distance
 
     dt = config.dt
     num = int(round(config.history_max / dt)) + 1

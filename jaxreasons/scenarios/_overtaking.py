@@ -25,12 +25,18 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import InputError
-from .._types import PARAMETER_DEFAULTS, PARAMETER_NAMES, Scenario
-from .._validate import check_parameters, number
-from ._candidates import ComfortLimits, Geometry, ManoeuvreStart, Trajectories, concatenate
-from ._candidates import following as _following
-from ._candidates import overtakes as _overtakes
+from jaxreasons._checks import check_parameters, number
+from jaxreasons._errors import InputError
+from jaxreasons.engine._types import PARAMETER_DEFAULTS, PARAMETER_NAMES, Scenario
+from jaxreasons.scenarios._candidates import (
+    ComfortLimits,
+    Geometry,
+    ManoeuvreStart,
+    Trajectories,
+    concatenate,
+)
+from jaxreasons.scenarios._candidates import following as _following
+from jaxreasons.scenarios._candidates import overtakes as _overtakes
 
 PRESETS: tuple[str, ...] = ("paper", "authors-code")
 TRIGGERS: tuple[str, ...] = ("score", "any-reason")
@@ -293,7 +299,7 @@ class Overtaking:
 
         import jax.numpy as jnp
 
-        from .._types import Candidates
+        from jaxreasons.engine._types import Candidates
 
         keep = np.asarray(trajectories.feasible if feasible_only
                           else np.ones(len(trajectories.names), bool))
@@ -362,8 +368,8 @@ def overtaking(preset: str = "paper", **overrides: Any) -> Overtaking:
     **Returns:** :class:`Overtaking`; ``.scenario`` is ready for :func:`jaxreasons.evaluate`.
     Raises :class:`jaxreasons.InputError` naming the field for bad values.
     """
-    from .._evaluate import make_scenario
-    from ._history import follow_history
+    from jaxreasons.engine._evaluate import make_scenario
+    from jaxreasons.scenarios._history import follow_history
 
     config = overtaking_config(preset, **overrides)
     history = follow_history(config)

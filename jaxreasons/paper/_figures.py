@@ -3,7 +3,7 @@ r"""Publication figures of the overtaking experiment (matplotlib, imported lazil
 Every function returns a ``matplotlib.figure.Figure`` sized for one IEEE column (3.5 in wide)
 with axes labelled in units. Colours are the Okabe-Ito colour-blind-safe palette: T1 blue,
 T2 bluish green, T3 orange (the paper's "yellow"), T4 vermillion (the paper's "red"), ties
-grey. Ternary panels use the triangle of :func:`jaxreasons._simplex.to_plane`: policymaker
+grey. Ternary panels use the triangle of :func:`jaxreasons.weights._simplex.to_plane`: policymaker
 bottom left, driver bottom right, cyclist at the top.
 """
 
@@ -125,7 +125,7 @@ def _footprint(ax, Polygon, x, y, heading, cfg, col, fill):
 # ---------------------------------------------------------------------------- timeline
 def per_step_scores(evaluation, agents=None, weights=None) -> np.ndarray:
     r"""Per-step score $B\sum_i w_i \sum_b \alpha_{ib} f_{ib,l}$ of each candidate, ``(K, T)``."""
-    from ._aggregate import balance
+    from jaxreasons.engine._aggregate import balance
 
     f = np.asarray(evaluation.per_step, dtype=float)  # (K, R, T)
     n = len(evaluation.agent_names)
@@ -137,7 +137,7 @@ def per_step_scores(evaluation, agents=None, weights=None) -> np.ndarray:
 
 def _agent_matrix(agents) -> np.ndarray:
     """``(R, n)``: the weight alpha of each reason in its agent's score (default: the paper's)."""
-    from ._reasons import PAPER_AGENTS, default_alpha, flat_reasons
+    from jaxreasons.engine._reasons import PAPER_AGENTS, default_alpha, flat_reasons
 
     agents = agents or PAPER_AGENTS
     reasons, owner = flat_reasons(agents)
@@ -191,7 +191,7 @@ def timeline_figure(case, evaluation):
 # ---------------------------------------------------------------------------- ternary helpers
 def _ternary_axes(ax, labels: tuple[str, str, str]) -> None:
     """The triangle frame, ticks every 0.2 and agent names (the shared ternary toolkit)."""
-    from ._ternary import ternary_axes
+    from jaxreasons.plot._ternary import ternary_axes
 
     ternary_axes(ax, labels, ticks=5, grid=True, fontsize=7.0)
 
@@ -208,9 +208,9 @@ def balance_figure(divisions: int = 150, agent_names=("policymaker", "driver", "
     import jax.numpy as jnp
     import matplotlib.tri as mtri
 
-    from ._aggregate import balance
-    from ._simplex import simplex_grid, to_plane
-    from ._ternary import plot_field
+    from jaxreasons.engine._aggregate import balance
+    from jaxreasons.plot._ternary import plot_field
+    from jaxreasons.weights._simplex import simplex_grid, to_plane
 
     w = np.asarray(simplex_grid(3, divisions), dtype=float)
     b = np.asarray(balance(jnp.asarray(w)), dtype=float)
@@ -249,8 +249,8 @@ def weight_map_figure(rep):
     import matplotlib.tri as mtri
     from matplotlib.patches import Patch
 
-    from ._simplex import to_plane
-    from ._ternary import plot_polygon
+    from jaxreasons.plot._ternary import plot_polygon
+    from jaxreasons.weights._simplex import to_plane
 
     names = rep.candidate_names
     w = np.asarray(rep.weights, dtype=float)

@@ -1,8 +1,8 @@
 """Figure-level plots of sweeps, regions, acceptability and parameter maps (matplotlib, lazy).
 
 Each function returns a new ``matplotlib.figure.Figure``; save it with
-``jaxreasons._files.save_figure``. The building blocks for ternary axes are in
-``jaxreasons._ternary`` (:func:`ternary_axes`, :func:`plot_field`, :func:`plot_winner_map`,
+``jaxreasons.io._atomic.save_figure``. The building blocks for ternary axes are in
+``jaxreasons.plot._ternary`` (:func:`ternary_axes`, :func:`plot_field`, :func:`plot_winner_map`,
 :func:`plot_polygon`, :func:`plot_points`). matplotlib is imported inside the functions, with the
 Agg backend when ``MPLBACKEND`` is unset.
 """
@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._ternary import (
+from jaxreasons.plot._ternary import (
     OKABE_ITO,
     candidate_color,
     plot_field,
@@ -23,12 +23,6 @@ from ._ternary import (
     ternary_axes,
     use_agg_if_headless,
 )
-
-__all__ = [
-    "OKABE_ITO", "acceptability_figure", "field_figure", "parameter_map_figure",
-    "plot_field", "plot_points", "plot_polygon", "plot_winner_map", "polygons_figure",
-    "ternary_axes", "winner_map_figure",
-]
 
 
 def _figure(**kwargs):

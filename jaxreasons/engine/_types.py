@@ -124,7 +124,7 @@ class Params:
     @classmethod
     def default(cls, dtype=None, **overrides: float) -> Params:
         """The defaults (k = 0.2, d_th = 10 m, t_th = 5 s, d_driver = 12 m, t_driver = 8 s)."""
-        from ._validate import check_parameters
+        from jaxreasons._checks import check_parameters
 
         values = check_parameters({**PARAMETER_DEFAULTS, **overrides}, "parameters")
         dtype = dtype or jnp.result_type(float)

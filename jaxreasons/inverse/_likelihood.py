@@ -45,9 +45,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._aggregate import balance
-from ._errors import InputError
-from ._inverse import (
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import balance
+from jaxreasons.inverse._inverse import (
     _check_variant,
     _dtype,
     _learning_rate,

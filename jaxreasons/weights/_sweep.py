@@ -28,7 +28,7 @@ $k$ (strictly greater replaces the best, so the lowest index wins exact ties). O
 avoids reductions over the tiny trailing ``n`` and ``K`` axes, which are many times slower than
 the same arithmetic on columns. Larger ``n`` or ``K`` use the vectorised form (a ``lax.map``
 over chunks of ``(chunk_size, K)`` products). $B$ from the column-wise kernel equals
-:func:`jaxreasons._aggregate.balance` to round-off (a few ulp).
+:func:`jaxreasons.engine._aggregate.balance` to round-off (a few ulp).
 
 **Memory.** A single weight array on one device is swept by one jit-compiled call on the whole
 array (no padding, no blocks to join: its memory is that of the outputs). Streams of blocks,
@@ -58,8 +58,8 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._aggregate import BALANCE_VARIANTS, balance
-from ._errors import InputError
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, balance
 
 #: Number of times the block kernel has been traced (a recompile guard for tests).
 TRACE_COUNT = 0
@@ -217,7 +217,7 @@ def _balance_constants(w_star, variant, dtype) -> np.ndarray:
 
 
 def _balance_columns(w_cols, consts):
-    r"""$B$ (eq. 6, as :func:`jaxreasons._aggregate.balance`) from the ``n`` weight columns.
+    r"""$B$ (eq. 6, as :func:`jaxreasons.engine._aggregate.balance`) from the ``n`` weight columns.
 
     ``consts`` is :func:`_balance_constants` (the variant is folded into it). Written with
     multiplications by host-computed reciprocals instead of divisions, as
@@ -227,7 +227,7 @@ def _balance_columns(w_cols, consts):
     moved at a fifth of the points (a division by a broadcast scalar may be rewritten as a
     multiplication by its reciprocal); with no division in the kernel every point gets the
     same arithmetic in every program. Sums over agents are in
-    agent order. Equal to :func:`jaxreasons._aggregate.balance` up to round-off.
+    agent order. Equal to :func:`jaxreasons.engine._aggregate.balance` up to round-off.
     """
     n = len(w_cols)
     w_star, inv_star, scale = consts[:n], consts[n:2 * n], consts[2 * n]
@@ -526,7 +526,7 @@ def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=Non
     - ``weights``: $\mathbf w$, ``(W, n)`` rows on the simplex (:func:`jaxreasons.simplex_grid`),
       or an iterable of such blocks.
     - ``balance_variant``: ``"formula"`` (eq. 6 as printed) or ``"reported"``,
-      see :func:`jaxreasons._aggregate.balance`.
+      see :func:`jaxreasons.engine._aggregate.balance`.
     - ``w_star``: the balanced weights $\mathbf w^*$, ``(n,)``, default uniform.
     - ``tie_tol``: relative tie tolerance on the balanced score (module docstring).
     - ``chunk_size``, ``block_chunks``: points per chunk and chunks per device block, for

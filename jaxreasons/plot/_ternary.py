@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._simplex import TRIANGLE_VERTICES, to_plane
+from jaxreasons.weights._simplex import TRIANGLE_VERTICES, to_plane
 
 #: Okabe-Ito colours (without black), colour-blind safe; candidate ``a`` gets ``OKABE_ITO[a % 7]``.
 OKABE_ITO = ("#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7")
@@ -44,7 +44,7 @@ def candidate_color(index: int) -> str:
 
 
 def _check3(w, field: str) -> np.ndarray:
-    from ._errors import InputError
+    from jaxreasons._errors import InputError
 
     arr = np.asarray(w, dtype=np.float64)
     if arr.ndim < 1 or arr.shape[-1] != 3:
@@ -60,7 +60,7 @@ def ternary_axes(ax, labels: Sequence[str] = ("agent 1", "agent 2", "agent 3"), 
     ``labels[i]`` is written at the corner $w_i = 1$. Returns ``ax``.
     """
     if len(labels) != 3:
-        from ._errors import InputError
+        from jaxreasons._errors import InputError
 
         raise InputError("labels", "three agent names", f"{len(labels)}")
     v = TRIANGLE_VERTICES

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from ._errors import InputError
+from jaxreasons._errors import InputError
 
 #: Cartesian coordinates of the triangle's corners, one row per agent (see the module docstring).
 TRIANGLE_VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(3.0) / 2.0]])

@@ -1,6 +1,6 @@
 """The inverse report: every query for one set of observations, as Markdown, JSON and a figure.
 
-Files (all written atomically through :mod:`jaxreasons._files`):
+Files (all written atomically through :mod:`jaxreasons.io._atomic`):
 
 - ``inverse.json``: the full machine-readable answer;
 - ``inverse.md``: the same for people, stating for each answer whether it is exact or
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from . import _files
-from ._inverse import consistent_region, minimal_shift, most_balanced
+from jaxreasons.inverse._inverse import consistent_region, minimal_shift, most_balanced
+from jaxreasons.io import _atomic as _files
 
 
 @dataclass(frozen=True)
@@ -104,13 +104,18 @@ def build_markdown(data: dict) -> str:
 
 def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None = None):
     """Ternary figure of a :class:`ConsistentRegion` (``n = 3``); returns the figure."""
-    from ._ternary import plot_points, plot_polygon, ternary_axes, use_agg_if_headless
+    from jaxreasons.plot._ternary import (
+        plot_points,
+        plot_polygon,
+        ternary_axes,
+        use_agg_if_headless,
+    )
 
     use_agg_if_headless()
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
-    from ._simplex import to_plane
+    from jaxreasons.weights._simplex import to_plane
 
     if ax is None:
         fig, ax = plt.subplots(figsize=(6.2, 5.6))

@@ -20,8 +20,8 @@ import json
 import sys
 from pathlib import Path
 
-from ._cli_evaluate import _number as _float
-from ._errors import InputError
+from jaxreasons._errors import InputError
+from jaxreasons.cli._evaluate import _number as _float
 
 
 def register(subparsers) -> None:
@@ -151,7 +151,7 @@ def _parse_orders(items: list[str]):
 
 
 def run(args) -> int:
-    from .io import load_scenario
+    from jaxreasons.io._scenario_file import load_scenario
 
     scenes, cand_names, agent_names = [], [], None
     for path in args.scenarios:
@@ -173,7 +173,7 @@ def run(args) -> int:
         raise InputError("input", "a scenario file or --scores FILE", "none")
     if len(args.observed) != len(scenes):
         raise InputError("--observed", f"one per scene ({len(scenes)})", f"{len(args.observed)}")
-    from ._inverse_report import inverse_report
+    from jaxreasons.inverse._report import inverse_report
 
     if len(scenes) == 1:
         scores, observed, names = scenes[0], args.observed[0], cand_names[0]
@@ -187,7 +187,7 @@ def run(args) -> int:
         figure=not args.no_figure)
     data = report.data
     if args.likelihood:
-        from ._likelihood import max_likelihood
+        from jaxreasons.inverse._likelihood import max_likelihood
 
         fit = max_likelihood(scores if len(scenes) > 1 else [scores],
                              observed if len(scenes) > 1 else [observed],
@@ -196,7 +196,7 @@ def run(args) -> int:
                              balance_variant=args.balance_variant, seed=args.seed)
         data["max_likelihood"] = fit.to_dict()
         if args.out is not None:
-            from . import _files
+            from jaxreasons.io import _atomic as _files
 
             _files.write_text(Path(args.out) / "inverse.json", json.dumps(data, indent=2) + "\n")
     if args.json:

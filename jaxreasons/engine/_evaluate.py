@@ -18,8 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from . import _validate as check
-from ._aggregate import (
+from jaxreasons import _checks as check
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import (
     BALANCE_VARIANTS,
     PHI_NAMES,
     agent_aggregate,
@@ -28,9 +29,8 @@ from ._aggregate import (
     temporal_aggregate,
     weighted_score,
 )
-from ._errors import InputError
-from ._geometry import distance, lane_margin
-from ._reasons import (
+from jaxreasons.engine._geometry import distance, lane_margin
+from jaxreasons.engine._reasons import (
     PAPER_AGENTS,
     Agent,
     Context,
@@ -39,7 +39,7 @@ from ._reasons import (
     flat_reasons,
     run_reason_on_candidates,
 )
-from ._types import Candidates, Entities, Initial, Params, Road, Scenario
+from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Road, Scenario
 
 DEFAULT_EGO_LENGTH = 4.5
 DEFAULT_EGO_WIDTH = 2.0

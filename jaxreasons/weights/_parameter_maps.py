@@ -21,10 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from ._aggregate import balance
-from ._errors import InputError
-from ._sweep import _check_options, winner_margin
-from ._types import PARAMETER_NAMES, PARAMETER_UNITS, Params
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, Params
+from jaxreasons.weights._sweep import _check_options, winner_margin
 
 
 class ParameterMap(NamedTuple):
@@ -96,7 +96,7 @@ def parameter_scores(scenario, params: Params, **kwargs) -> Array:
 
     One vmapped call of :func:`jaxreasons.agent_scores` (``kwargs`` are passed to it).
     """
-    from ._evaluate import agent_scores
+    from jaxreasons.engine._evaluate import agent_scores
 
     shape = params.k1.shape
     flat = jax.tree_util.tree_map(lambda x: x.reshape(-1), params)
@@ -122,7 +122,7 @@ def parameter_map(scenario, axes: Mapping[str, Sequence[float]], weights=None, *
 
     **Returns:** a :class:`ParameterMap`.
     """
-    from ._regions import region_areas_3, winner_regions
+    from jaxreasons.weights._regions import region_areas_3, winner_regions
 
     names, values = _check_axes(axes)
     n = len(scenario.agents)

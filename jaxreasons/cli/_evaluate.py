@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from ._errors import InputError
+from jaxreasons._errors import InputError
 
 AGENT_ORDER = ("policymaker", "driver", "cyclist")
 
@@ -53,9 +53,9 @@ def _table(report: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import _files
-    from ._evaluate import evaluate
-    from .io import load_scenario
+    from jaxreasons.engine._evaluate import evaluate
+    from jaxreasons.io import _atomic as _files
+    from jaxreasons.io._scenario_file import load_scenario
 
     scenario = load_scenario(args.scenario)
     weights = None if args.weights is None else parse_weights(args.weights,

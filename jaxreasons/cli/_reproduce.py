@@ -36,7 +36,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ._errors import InputError
+    from jaxreasons._errors import InputError
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dpi < 10:
         raise InputError("--dpi", "an integer >= 10", str(args.dpi))
     start = time.perf_counter()
-    from ._reproduce import reproduce, write_report
+    from jaxreasons.paper._reproduce import reproduce, write_report
 
     rep = reproduce(args.preset, divisions=args.divisions)
     written = write_report(rep, out, figures=not args.no_figures, dpi=args.dpi)

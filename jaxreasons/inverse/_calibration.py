@@ -30,9 +30,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._aggregate import balance, select
-from ._errors import InputError
-from ._inverse import _check_variant, _learning_rate, _optimise, _project, _starts
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import balance, select
+from jaxreasons.inverse._inverse import _check_variant, _learning_rate, _optimise, _project, _starts
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ def _groups(scenarios: Sequence[Any]) -> list[tuple[list[int], Any]]:
 
 
 def _scores_all(groups, params, temperature, num_scenes, k_max, n):
-    from ._evaluate import agent_scores
+    from jaxreasons.engine._evaluate import agent_scores
 
     out = jnp.zeros((num_scenes, k_max, n), dtype=params.k1.dtype)
     for idx, stacked in groups:
@@ -115,7 +115,7 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
 
     **Returns:** a :class:`Calibration`, evaluated exactly at the fitted values.
     """
-    from ._types import PARAMETER_NAMES, Params, Scenario
+    from jaxreasons.engine._types import PARAMETER_NAMES, Params, Scenario
 
     scenarios = list(scenarios)
     if not scenarios:
@@ -132,7 +132,7 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
         if scen.agent_names != agents:
             raise InputError(f"scenarios[{i}].agents", f"the agents {', '.join(agents)}",
                              ", ".join(scen.agent_names))
-    from ._inverse import _resolve_observed
+    from jaxreasons.inverse._inverse import _resolve_observed
 
     obs = np.asarray([_resolve_observed(o, tuple(s.candidate_names), f"observed[{i}]")
                       for i, (o, s) in enumerate(zip(observed, scenarios))])

@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from ._errors import InputError
+from jaxreasons._errors import InputError
 
 TOP_KEYS = {"title", "kind", "scores", "weights", "parameters", "output"}
 SCORES_KEYS = {"scenario", "matrix", "file", "candidates", "agents", "phi", "discount"}
@@ -179,8 +179,8 @@ def load_scores(spec: dict, base: Path):
                          ", ".join(sources) or "none")
     source = sources[0]
     if source == "scenario":
-        from ._evaluate import agent_scores
-        from .io import load_scenario
+        from jaxreasons.engine._evaluate import agent_scores
+        from jaxreasons.io._scenario_file import load_scenario
 
         for key in ("candidates", "agents"):
             if key in spec:
@@ -242,7 +242,7 @@ def parse_config(text: str) -> dict:
 
 
 def _common(section: dict, field: str, n: int) -> dict:
-    from ._aggregate import BALANCE_VARIANTS
+    from jaxreasons.engine._aggregate import BALANCE_VARIANTS
 
     out: dict[str, Any] = {}
     variant = section.get("balance_variant", "formula")
@@ -279,7 +279,7 @@ def _csv_text(header: list[str], rows) -> str:
 def _points_csv(path: Path, weights, result, agents, cands) -> None:
     import numpy as np
 
-    from . import _files
+    from jaxreasons.io import _atomic as _files
 
     cols = [np.asarray(weights, np.float64)]
     names = [f"w_{a}" for a in agents]
@@ -321,10 +321,10 @@ def _run_weights(cfg, scores, cands, agents, out: Path, show_figures: bool, dpi:
     import jax
     import numpy as np
 
-    from . import _files
-    from ._regions import rank_acceptability, winner_regions
-    from ._simplex import dirichlet_samples, grid_size, simplex_grid
-    from ._sweep import sweep
+    from jaxreasons.io import _atomic as _files
+    from jaxreasons.weights._regions import rank_acceptability, winner_regions
+    from jaxreasons.weights._simplex import dirichlet_samples, grid_size, simplex_grid
+    from jaxreasons.weights._sweep import sweep
 
     section = _table(cfg.get("weights", {}), "weights", WEIGHTS_KEYS)
     k, n = scores.shape
@@ -403,7 +403,7 @@ def _run_weights(cfg, scores, cands, agents, out: Path, show_figures: bool, dpi:
                  *(f"{x:.6g}" for x in acc.central_weights[a])] for a in range(k)]
         written.append(_files.write_text(out / "acceptability.csv", _csv_text(header, rows)))
     if show_figures:
-        from .plot import acceptability_figure, field_figure, winner_map_figure
+        from jaxreasons.plot._figures import acceptability_figure, field_figure, winner_map_figure
 
         figs = []
         if n == 3:
@@ -448,7 +448,7 @@ def _run_weights(cfg, scores, cands, agents, out: Path, show_figures: bool, dpi:
 def _axis_values(axis: Any, field: str):
     import numpy as np
 
-    from ._types import PARAMETER_NAMES
+    from jaxreasons.engine._types import PARAMETER_NAMES
 
     axis = _table(axis, field, AXIS_KEYS)
     name = axis.get("name")
@@ -478,8 +478,8 @@ def _run_parameters(cfg, scenario, score_kwargs, cands, agents, out: Path, show_
                     dpi: int, log) -> dict:
     import numpy as np
 
-    from . import _files
-    from ._parameter_maps import parameter_map
+    from jaxreasons.io import _atomic as _files
+    from jaxreasons.weights._parameter_maps import parameter_map
 
     if scenario is None:
         raise InputError("scores.scenario", "a scenario source: a parameter map re-runs the "
@@ -537,7 +537,7 @@ def _run_parameters(cfg, scenario, score_kwargs, cands, agents, out: Path, show_
     if show_figures:
         import matplotlib.pyplot as plt
 
-        from .plot import parameter_map_figure
+        from jaxreasons.plot._figures import parameter_map_figure
 
         fig = parameter_map_figure(pm, title=cfg.get("title"))
         written.append(_files.save_figure(fig, out / "parameter_map.png", dpi=dpi))
@@ -558,8 +558,8 @@ def _run_parameters(cfg, scenario, score_kwargs, cands, agents, out: Path, show_
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import _files
-    from ._sweep import check_agent_scores
+    from jaxreasons.io import _atomic as _files
+    from jaxreasons.weights._sweep import check_agent_scores
 
     path = Path(args.file)
     cfg = parse_config(path.read_text(encoding="utf-8"))

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _files
-from ._errors import InputError
-from ._evaluate import make_scenario
-from ._types import PARAMETER_NAMES, Scenario
+from jaxreasons._errors import InputError
+from jaxreasons.engine._evaluate import make_scenario
+from jaxreasons.engine._types import PARAMETER_NAMES, Scenario
+from jaxreasons.io import _atomic as _files
 
 FORMAT_VERSION = 1
 _TOP_LEVEL = {"format", "description", "metadata", "dt", "road", "ego", "candidates",

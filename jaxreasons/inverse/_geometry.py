@@ -4,7 +4,7 @@ Everything here is exact up to floating-point rounding and involves no optimisat
 
 - :func:`convex_hull3`: the convex hull of points on the 2-simplex (monotone chain).
 - :func:`polygon_area3`, :func:`polygon_iou3`: areas as a fraction of the simplex, intersection
-  over union of two convex polygons (clipped with :func:`jaxreasons._regions._clip`).
+  over union of two convex polygons (clipped with :func:`jaxreasons.weights._regions._clip`).
 - :func:`nearest_in_polytope`: the exact Euclidean projection of a point onto
   $\{\mathbf w \in \Delta^{n-1} : G\mathbf w \ge \mathbf h\}$ by enumerating candidate faces.
 - :func:`triangle_cells`: the centroids of the $D^2$ congruent small triangles that tile the
@@ -115,7 +115,7 @@ def _halfplanes_of(poly: np.ndarray) -> np.ndarray:
 
 def polygon_iou3(first: np.ndarray, second: np.ndarray) -> float:
     """Intersection over union of two convex polygons on the 2-simplex (1.0 if both are empty)."""
-    from ._regions import _clip
+    from jaxreasons.weights._regions import _clip
 
     area_a, area_b = polygon_area3(first), polygon_area3(second)
     if area_a == 0.0 and area_b == 0.0:

@@ -25,7 +25,7 @@ def find_checkout(start: Path | None = None) -> Path | None:
     Looked for above the imported package first (an editable install or a run from the
     checkout), then in ``start`` (default: the current folder) and its parents.
     """
-    package = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parent.parent
     candidates = [package.parent]
     here = (start or Path.cwd()).resolve()
     candidates += [here, *here.parents]

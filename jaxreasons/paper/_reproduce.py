@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _files
+from jaxreasons.io import _atomic as _files
 
 #: The authors' printed table (values printed by their published code): P, D, C, S at equal weights.
 AUTHORS_TABLE: dict[str, tuple[float, float, float, float]] = {
@@ -70,7 +70,7 @@ class Reproduction:
     - ``evaluation``: :class:`jaxreasons.Evaluation` at equal weights;
     - ``weights`` ``(W, 3)``, ``sweep``: the dense sweep's :class:`SweepResult`
       (``divisions`` per edge);
-    - ``regions``: the exact winner regions (:func:`jaxreasons._regions.winner_regions`,
+    - ``regions``: the exact winner regions (:func:`jaxreasons.weights._regions.winner_regions`,
       ``area`` as a share of the triangle);
     - ``points``: named weight points with their winners and scores;
     - ``balance_values``: B at equal weights and at (0.2, 0.6, 0.2), both variants;
@@ -253,17 +253,17 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
     """
     import jax.numpy as jnp
 
-    from ._aggregate import balance
-    from ._evaluate import evaluate
-    from ._regions import winner_regions
-    from ._simplex import simplex_grid
-    from ._sweep import sweep
-    from .scenarios import overtaking
+    from jaxreasons.engine._aggregate import balance
+    from jaxreasons.engine._evaluate import evaluate
+    from jaxreasons.scenarios import overtaking
+    from jaxreasons.weights._regions import winner_regions
+    from jaxreasons.weights._simplex import simplex_grid
+    from jaxreasons.weights._sweep import sweep
 
     start = time.perf_counter()
     if isinstance(divisions, bool) or not isinstance(divisions, int | np.integer) \
             or divisions < 2:
-        from ._errors import InputError
+        from jaxreasons._errors import InputError
         raise InputError("divisions", "an integer >= 2", repr(divisions))
     case = overtaking(preset, **overrides)
     ev = evaluate(case.scenario)
@@ -451,7 +451,7 @@ def write_report(rep: Reproduction, out_dir: str | Path, *, figures: bool = True
 
     **Returns:** the paths written, in order.
     """
-    from . import _figures_overtaking as figs
+    from jaxreasons.paper import _figures as figs
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import InputError
+from jaxreasons._errors import InputError
 
 WEIGHT_SUM_TOLERANCE = 1e-6
 
@@ -62,7 +62,7 @@ def array(value: Any, field: str, *, ndim: int, length: int | None = None,
 
 def check_parameters(values: Mapping[str, Any], field: str) -> dict[str, float]:
     """Known reason parameters with finite values; rates >= 0 and thresholds >= 0."""
-    from ._types import PARAMETER_NAMES
+    from jaxreasons.engine._types import PARAMETER_NAMES
 
     if not isinstance(values, Mapping):
         raise InputError(field, "an object of parameter values", _describe(values))

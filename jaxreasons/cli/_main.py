@@ -17,14 +17,14 @@ import sys
 import tomllib
 from collections.abc import Sequence
 
-from ._errors import InputError
+from jaxreasons._errors import InputError
 
 _SUBCOMMAND_MODULES = (
-    "_cli_evaluate",
-    "_cli_sweep",
-    "_cli_reproduce",
-    "_cli_inverse",
-    "_cli_bench",
+    "evaluate",
+    "sweep",
+    "reproduce",
+    "inverse",
+    "bench",
 )
 
 
@@ -34,15 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
         description="Score candidate trajectories against human agents' reasons; "
         "map which weights make which trajectory win.",
     )
-    from . import __version__
+    from jaxreasons import __version__
 
     parser.add_argument("--version", action="version", version=f"jaxreasons {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in _SUBCOMMAND_MODULES:
         try:
-            module = importlib.import_module(f"jaxreasons.{name}")
+            module = importlib.import_module(f"jaxreasons.cli._{name}")
         except ModuleNotFoundError as err:
-            if err.name == f"jaxreasons.{name}":
+            if err.name == f"jaxreasons.cli._{name}":
                 continue
             raise
         module.register(subparsers)

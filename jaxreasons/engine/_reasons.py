@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from ._types import Initial, Params
+from jaxreasons.engine._types import Initial, Params
 
 
 class StepInputs(NamedTuple):

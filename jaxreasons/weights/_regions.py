@@ -37,8 +37,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import InputError
-from ._simplex import to_plane
+from jaxreasons._errors import InputError
+from jaxreasons.weights._simplex import to_plane
 
 #: Largest number of constraint subsets :func:`simplex_polytope` enumerates.
 MAX_SUBSETS = 2_000_000
@@ -288,7 +288,7 @@ def _candidate_names(names, k: int) -> tuple[str, ...]:
 
 
 def _scores_np(agent_scores) -> np.ndarray:
-    from ._sweep import check_agent_scores
+    from jaxreasons.weights._sweep import check_agent_scores
 
     check_agent_scores(agent_scores)
     return np.asarray(agent_scores, dtype=np.float64)
@@ -538,7 +538,7 @@ def region_areas_3(agent_scores) -> tuple[np.ndarray, np.ndarray]:
     (Sutherland-Hodgman); meant for many score matrices (parameter maps). Candidates tied with
     another everywhere get area 0; centroids of empty regions are NaN.
     """
-    from ._simplex import TRIANGLE_VERTICES, from_plane
+    from jaxreasons.weights._simplex import TRIANGLE_VERTICES, from_plane
 
     S = np.asarray(agent_scores, dtype=np.float64)
     k = S.shape[0]

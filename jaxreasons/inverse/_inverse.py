@@ -44,10 +44,10 @@ import numpy as np
 import optax
 from jax import lax
 
-from . import _inverse_geometry as geo
-from ._aggregate import BALANCE_VARIANTS, balance
-from ._errors import InputError
-from ._sweep import sweep
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, balance
+from jaxreasons.inverse import _geometry as geo
+from jaxreasons.weights._sweep import sweep
 
 PAPER_AGENT_NAMES = ("policymaker", "driver", "cyclist")
 _FLOOR = 1e-7  # every w_i >= _FLOOR during the searches, so that B(w) > 0
@@ -74,7 +74,7 @@ class Scene:
 
 
 def _is_scenario(x: Any) -> bool:
-    from ._types import Scenario
+    from jaxreasons.engine._types import Scenario
 
     return isinstance(x, Scenario)
 
@@ -82,7 +82,7 @@ def _is_scenario(x: Any) -> bool:
 def _scene_scores(item: Any, field_name: str, phi: str) -> tuple[np.ndarray, tuple | None,
                                                                  tuple | None]:
     if _is_scenario(item):
-        from ._evaluate import agent_scores
+        from jaxreasons.engine._evaluate import agent_scores
 
         scores = np.asarray(agent_scores(item, phi=phi), dtype=np.float64)
         return scores, tuple(item.candidate_names), tuple(item.agent_names)
@@ -424,7 +424,7 @@ def _explained_kernel(problem: Problem, w: jax.Array) -> tuple[np.ndarray, np.nd
 def _exact_polytope(G: np.ndarray, h: np.ndarray, n: int):
     r"""``(vertices (V, n), area)`` of $\{\mathbf w \in \Delta : G\mathbf w \ge \mathbf h\}$ by
     :func:`jaxreasons.simplex_polytope`; ``(0, n)`` vertices and area 0 when empty."""
-    from ._regions import simplex_polytope
+    from jaxreasons.weights._regions import simplex_polytope
 
     poly = simplex_polytope(np.asarray(G, np.float64).reshape(-1, n), np.asarray(h, np.float64))
     if poly.empty:
@@ -617,7 +617,7 @@ def _starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> np.ndarray:
 
 @functools.lru_cache(maxsize=32)
 def _starts_cached(n: int, num: int, seed: int, dtype: str, lattice: int) -> np.ndarray:
-    from ._simplex import dirichlet_samples, simplex_grid
+    from jaxreasons.weights._simplex import dirichlet_samples, simplex_grid
 
     # draw a bucketed number of samples and keep the first `num`: one compile for many sizes
     parts = [np.asarray(dirichlet_samples(seed, n, _bucket(max(num, 256)), dtype=dtype))[:num]]
@@ -728,7 +728,7 @@ def _classify_cells(problem: Problem, n: int, resolution: int, num_samples: int,
         cells = cells.astype(dtype)
         method = "raster"
     else:
-        from ._simplex import dirichlet_samples
+        from jaxreasons.weights._simplex import dirichlet_samples
 
         cells = dirichlet_samples(seed + 1, n, num_samples, dtype=dtype)
         method = "monte-carlo"

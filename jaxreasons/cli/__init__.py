@@ -1,0 +1,5 @@
+"""The command line: ``jaxreasons COMMAND``; one module per command."""
+
+from jaxreasons.cli._main import main as main
+
+__all__ = ["main"]
