@@ -1,0 +1,189 @@
+"""The strict JSON and TOML readers behind every file the project reads.
+
+:func:`read_json` (and :func:`parse_json` for text already in memory) is what scenario files,
+score files and any other JSON input go through; :func:`read_toml` does the same for sweep
+definitions. Every way a file can be malformed ends in one :class:`jaxreasons.InputError`
+whose field is the user's path:
+
+- bytes that are not UTF-8 (the byte and its offset are named); a leading BOM is allowed;
+- JSON syntax errors (line and column), nesting deeper than :data:`MAX_DEPTH`;
+- a key that appears twice in one object (both places named, by line and column);
+- the non-standard literals ``NaN``, ``Infinity``, ``-Infinity``, and number literals that
+  no float64 can hold (``1e400``) or that are too long to convert;
+- TOML decode errors.
+
+Types inside the parsed document are checked by the accessors of ``jaxreasons._checks``
+(``number``, ``integer``, ``boolean``, ``string``, ``array``), which refuse a bool or a
+string where a number belongs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from jaxreasons._errors import InputError
+
+#: Deepest nesting of arrays and objects accepted (a scenario needs 4).
+MAX_DEPTH = 64
+
+
+class _Duplicate(Exception):
+    def __init__(self, key: str):
+        super().__init__(key)
+        self.key = key
+
+
+def _pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _Duplicate(key)
+        out[key] = value
+    return out
+
+
+class _Literal(Exception):
+    def __init__(self, text: str):
+        super().__init__(text)
+        self.text = text
+
+
+def _constant(name: str) -> Any:
+    raise _Literal(name)
+
+
+def _float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _Literal(text)
+    return value
+
+
+def decode_utf8(data: bytes, source: str) -> str:
+    """``data`` as text; :class:`InputError` naming the first byte that is not UTF-8."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(source, "UTF-8 text",
+                         f"byte 0x{data[err.start]:02x} at offset {err.start}") from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+def _line_col(text: str, pos: int) -> str:
+    line = text.count("\n", 0, pos) + 1
+    col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+    return f"line {line} column {col}"
+
+
+_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[{}\[\]:,]')
+
+
+def _duplicate_places(text: str, key: str) -> tuple[str, str, str] | None:
+    """Find the first key that repeats within one object: ``(path, first, second)``."""
+    # stack entries: [kind, keys seen {key: pos}, path, key awaiting its value, index]
+    stack: list[list[Any]] = []
+    last_string: tuple[str, int] | None = None
+    for match in _TOKEN.finditer(text):
+        tok = match.group()
+        if tok[0] == '"':
+            last_string = (tok, match.start())
+            continue
+        if tok == ":" and stack and stack[-1][0] == "{" and last_string is not None:
+            name = json.loads(last_string[0])
+            frame = stack[-1]
+            if name in frame[1]:
+                path = f"{frame[2]}.{name}" if frame[2] else name
+                return (path, _line_col(text, frame[1][name]),
+                        _line_col(text, last_string[1]))
+            frame[1][name] = last_string[1]
+            frame[3] = name
+        elif tok in "{[":
+            parent = stack[-1] if stack else None
+            if parent is None:
+                path = ""
+            elif parent[0] == "{":
+                path = f"{parent[2]}.{parent[3]}" if parent[2] else str(parent[3])
+            else:
+                path = f"{parent[2]}[{parent[4]}]"
+            stack.append([tok, {}, path, None, 0])
+        elif tok in "}]" and stack:
+            stack.pop()
+        elif tok == "," and stack and stack[-1][0] == "[":
+            stack[-1][4] += 1
+        last_string = None
+    return None
+
+
+def _check_depth(text: str, source: str) -> None:
+    depth = 0
+    for match in re.finditer(r'"(?:[^"\\]|\\.)*"|[{}\[\]]', text):
+        tok = match.group()
+        if tok in "{[":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise InputError(source, f"JSON nested at most {MAX_DEPTH} levels deep",
+                                 f"deeper nesting at {_line_col(text, match.start())}")
+        elif tok in "}]":
+            depth -= 1
+
+
+def parse_json(text: str, source: str) -> Any:
+    """Parse JSON text strictly; ``source`` (the user's path) is the field of every error."""
+    _check_depth(text, source)
+    try:
+        return json.loads(text, object_pairs_hook=_pairs, parse_constant=_constant,
+                          parse_float=_float)
+    except json.JSONDecodeError as err:
+        raise InputError(source, "valid JSON",
+                         f"{err.msg} at line {err.lineno} column {err.colno}") from None
+    except _Duplicate as dup:
+        found = _duplicate_places(text, dup.key)
+        if found is None:
+            raise InputError(source, "each key once per object",
+                             f"{dup.key!r} twice") from None
+        path, first, second = found
+        raise InputError(f"{source}: {path}", "each key once per object",
+                         f"a duplicate at {first} and {second}") from None
+    except _Literal as lit:
+        raise InputError(source, "standard JSON numbers (finite, no NaN or Infinity)",
+                         lit.text) from None
+    except RecursionError:
+        _check_depth(text, source)
+        raise InputError(source, f"JSON nested at most {MAX_DEPTH} levels deep",
+                         "deeper nesting") from None
+    except ValueError as err:  # an integer literal too long to convert
+        raise InputError(source, "numbers of ordinary length", str(err).split(";")[0]) from None
+
+
+def read_json(path: str | os.PathLike, source: str | None = None) -> Any:
+    """Read and parse a JSON file strictly (module docstring); errors name ``source`` or the path.
+
+    Raises ``FileNotFoundError`` / ``IsADirectoryError`` for a missing path or a folder, which
+    the CLI reports in one line too.
+    """
+    path = Path(path)
+    source = str(path) if source is None else source
+    return parse_json(decode_utf8(path.read_bytes(), source), source)
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """Parse TOML text; :class:`InputError` naming ``source`` for a decode error."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(source, "valid TOML", str(err)) from None
+    except RecursionError:
+        raise InputError(source, "TOML nested less deeply", "deeper nesting") from None
+
+
+def read_toml(path: str | os.PathLike, source: str | None = None) -> dict[str, Any]:
+    """Read and parse a TOML file (UTF-8 checked as for JSON)."""
+    path = Path(path)
+    source = str(path) if source is None else source
+    return parse_toml(decode_utf8(path.read_bytes(), source), source)
