@@ -269,15 +269,16 @@ def test_new_weights_and_parameters_do_not_retrace():
     s = random_scenario(10, dtype=np.float32)
     jr.evaluate(s, [0.2, 0.3, 0.5])
     jr.agent_scores(s, s.params.replace(d_th=jnp.asarray(9.0, jnp.float32)))
-    from jaxreasons.engine import _evaluate
+    from jaxreasons.engine import _evaluate, _kernels
 
-    sizes = (_evaluate._evaluate_arrays._cache_size(), _evaluate._agent_scores_jit._cache_size())
+    sizes = (_evaluate._evaluate_arrays._cache_size(), _kernels._agent_scores_jit._cache_size())
     jr.evaluate(s, [0.6, 0.3, 0.1])
     jr.evaluate(s, [0.1, 0.1, 0.8])
     for d_th in (7.0, 11.0, 13.5):
         jr.agent_scores(s, s.params.replace(d_th=jnp.asarray(d_th, jnp.float32),
                                             k3=jnp.asarray(0.3, jnp.float32)))
-    assert (_evaluate._evaluate_arrays._cache_size(), _evaluate._agent_scores_jit._cache_size()) == sizes
+    assert (_evaluate._evaluate_arrays._cache_size(),
+            _kernels._agent_scores_jit._cache_size()) == sizes
 
 
 def test_vmap_over_parameters_equals_loop():

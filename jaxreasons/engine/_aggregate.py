@@ -90,7 +90,7 @@ def _sum_agents(x: Array) -> Array:
 
 
 def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "formula") -> Array:
-    r"""Agent balance $B(\mathbf w, \mathbf w^*)$, batched over leading axes of ``w`` (``(..., n)``).
+    r"""Agent balance $B(\mathbf w, \mathbf w^*)$, batched over the leading axes of ``w (..., n)``.
 
     ``variant="formula"`` is the paper's printed eq. (6):
 

@@ -1,15 +1,12 @@
-r"""From a scenario to per-step values, trajectory values, agent scores, balanced scores and $T^*$.
+r"""The result type :class:`Evaluation` and :func:`evaluate`: scores, balance and $T^*$.
 
 Axis order: candidates ``K``, reasons ``R``, agents ``n``, time steps ``T = p + 1``.
-The public entry points are jit-compiled once per shape and static flag; weights, reason
-parameters, $\alpha$ and the temperature are traced, so new values never retrace.
+Weights and $\mathbf w^*$ are traced, so new values never retrace.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,153 +20,22 @@ from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import (
     BALANCE_VARIANTS,
     PHI_NAMES,
-    agent_aggregate,
     balance,
     select,
-    temporal_aggregate,
     weighted_score,
 )
-from jaxreasons.engine._geometry import distance, lane_margin
-from jaxreasons.engine._reasons import (
-    PAPER_AGENTS,
-    Agent,
-    Context,
-    StepInputs,
-    default_alpha,
-    flat_reasons,
-    run_reason_on_candidates,
-)
-from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Road, Scenario
+from jaxreasons.engine._construct import make_scenario as make_scenario
+from jaxreasons.engine._construct import scenario_with_dtype as scenario_with_dtype
+from jaxreasons.engine._kernels import _agent_scores, _anonymous
+from jaxreasons.engine._kernels import _time_major_inputs as _time_major_inputs
+from jaxreasons.engine._kernels import agent_scores as agent_scores
+from jaxreasons.engine._kernels import per_step_values as per_step_values
+from jaxreasons.engine._kernels import step_inputs as step_inputs
+from jaxreasons.engine._reasons import flat_reasons
+from jaxreasons.engine._types import Params, Scenario
 
-DEFAULT_EGO_LENGTH = 4.5
-DEFAULT_EGO_WIDTH = 2.0
-
-
-def step_inputs(scenario: Scenario) -> StepInputs:
-    r"""The :class:`StepInputs` of every candidate and step, leading axes ``(K, T)``.
-
-    $d_{veh}$ and $d_{vc}$ are computed here once, vectorised over candidates and time
-    (jit-compiled; the kernels themselves use the same values in time-major layout).
-    """
-    return _step_inputs_jit(_anonymous(scenario))
-
-
-def _step_inputs(scenario: Scenario) -> StepInputs:
-    x = _time_major_inputs(scenario)
-    num_steps, num_candidates = x.d_vc.shape
-    return StepInputs(
-        jnp.broadcast_to(x.t, (num_candidates, num_steps)),
-        x.ego.transpose(1, 0, 2),
-        jnp.broadcast_to(x.entities, (num_candidates, *x.entities.shape)),
-        x.d_veh.T,
-        x.d_vc.T,
-    )
-
-
-_step_inputs_jit = jax.jit(_step_inputs)
-
-
-def _time_major_inputs(scenario: Scenario) -> StepInputs:
-    """:class:`StepInputs` with time leading: ``t (T,)``, ``ego (T, K, 3)``, ``entities
-    (T, Q, 2)``, ``d_veh`` and ``d_vc`` ``(T, K)``; the layout the scan kernels consume."""
-    c, e = scenario.candidates, scenario.entities
-    # Geometry in the input layout, then only what the scans read is transposed; ego and
-    # entity arrays that no reason reads are removed by jit's dead-code elimination.
-    t = jnp.arange(c.x.shape[1], dtype=c.x.dtype) * scenario.dt
-    d_veh = lane_margin(c.x, c.y, c.heading, c.length, c.width, scenario.road.divider).T
-    cx, cy = e.x[scenario.cyclist][None, :], e.y[scenario.cyclist][None, :]
-    d_vc = distance(c.x, c.y, cx, cy).T
-    ego = jnp.stack([c.x.T, c.y.T, c.heading.T], axis=-1)
-    entities = jnp.stack([e.x.T, e.y.T], axis=-1)
-    return StepInputs(t, ego, entities, d_veh, d_vc)
-
-
-def _context(scenario: Scenario, params: Params | None, temperature) -> Context:
-    params = scenario.params if params is None else params
-    if temperature is not None:
-        temperature = jnp.asarray(temperature, dtype=scenario.candidates.x.dtype)
-    return Context(scenario.dt, params, scenario.initial, temperature)
-
-
-def _per_step_time_major(scenario: Scenario, params: Params | None, temperature) -> Array:
-    """Per-step values in the kernels' layout, ``(R, T, K)``."""
-    inputs = _time_major_inputs(scenario)
-    ctx = _context(scenario, params, temperature)
-    reasons, _ = flat_reasons(scenario.agents)
-    return jnp.stack([run_reason_on_candidates(r, inputs, ctx) for r in reasons], axis=0)
-
-
-def _per_step(scenario: Scenario, params: Params | None, temperature) -> Array:
-    return _per_step_time_major(scenario, params, temperature).transpose(2, 0, 1)
-
-
-def _agent_scores(scenario, params, phi, discount, temperature, alpha):
-    """``(f (R, T, K), F (K, R), S_i (K, n))``; time is reduced in the kernels' layout."""
-    per_step = _per_step_time_major(scenario, params, temperature)
-    dtype = per_step.dtype
-    reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype), axis=1).T
-    return per_step, reason_values, _by_agent(scenario, reason_values, alpha)
-
-
-def _by_agent(scenario: Scenario, reason_values: Array, alpha) -> Array:
-    """``F (K, R) -> S_i (K, n)`` with the given or the agents' own $\alpha$."""
-    _, owner = flat_reasons(scenario.agents)
-    dtype = reason_values.dtype
-    alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
-    return agent_aggregate(reason_values, alpha, owner, len(scenario.agents))
-
-
-def _anonymous(scenario: Scenario) -> Scenario:
-    """The scenario without candidate and entity names, so names never key the jit cache.
-
-    Built with the constructors directly: this runs on every call of the public entry points.
-    """
-    c, e = scenario.candidates, scenario.entities
-    if not c.names and not e.names:
-        return scenario
-    return Scenario(scenario.dt, scenario.road,
-                    Candidates(c.x, c.y, c.heading, c.length, c.width, ()),
-                    Entities(e.x, e.y, ()), scenario.initial, scenario.params,
-                    scenario.weights, scenario.cyclist, scenario.agents)
-
-
-_per_step_jit = jax.jit(_per_step)
-
-
-def per_step_values(scenario: Scenario, params: Params | None = None,
-                    temperature=None) -> Array:
-    r"""Per-step reason values $f_{ib}(s_{al}, \mathcal E_l, t_l)$, shape ``(K, R, T)``.
-
-    One ``lax.scan`` over time per stateful reason, vmapped over the candidates. ``params``
-    overrides ``scenario.params``; ``temperature`` ($\tau$, m) relaxes the distance gates.
-    """
-    return _per_step_jit(_anonymous(scenario), params, temperature)
-
-
-@functools.partial(jax.jit, static_argnames=("phi",))
-def _agent_scores_jit(scenario, params, phi, discount, temperature, alpha):
-    if phi not in ("mean", "min"):
-        return _agent_scores(scenario, params, phi, discount, temperature, alpha)[2]
-    # The mean and the min fold over time inside each scan: no (T, K) values are stored.
-    inputs = _time_major_inputs(scenario)
-    ctx = _context(scenario, params, temperature)
-    reasons, _ = flat_reasons(scenario.agents)
-    fold = "sum" if phi == "mean" else "min"
-    folded = jnp.stack([run_reason_on_candidates(r, inputs, ctx, fold) for r in reasons], axis=1)
-    reason_values = folded / inputs.t.shape[0] if phi == "mean" else folded
-    return _by_agent(scenario, reason_values, alpha)
-
-
-def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str = "mean",
-                 discount=0.95, temperature=None, alpha=None) -> Array:
-    r"""Agent scores $S_i(T_a) = \sum_b \alpha_{ib}\,\Phi(f_{ib})$, shape ``(K, n)``.
-
-    The hinge of the system: everything in weight space needs only this matrix. Pure and
-    vmappable over ``params`` (a :class:`Params` with batched leaves) or over scenarios with
-    batched arrays. ``alpha`` is the flat ``(R,)`` vector of reason weights in agent order
-    (default: each agent's own, or equal).
-    """
-    return _agent_scores_jit(_anonymous(scenario), params, phi, discount, temperature, alpha)
+# make_scenario, agent_scores, per_step_values, step_inputs, scenario_with_dtype and
+# _time_major_inputs are re-exported here for modules that still import them from this path.
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "balance_variant"))
@@ -284,171 +150,3 @@ def evaluate(scenario: Scenario, weights: Any = None, *, params: Params | None =
                       scenario.candidate_names, names, tuple(r.name for r in reasons),
                       phi, balance_variant)
 
-
-def _heading_from_path(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Heading along the path (rad): forward differences, the last step repeats the previous.
-
-    Steps without motion keep the previous heading (0 before the first motion).
-    """
-    dx, dy = np.diff(x), np.diff(y)
-    heading = np.zeros_like(x)
-    current = 0.0
-    moving = np.hypot(dx, dy) > 1e-9
-    for l in range(len(dx)):
-        if moving[l]:
-            current = float(np.arctan2(dy[l], dx[l]))
-        heading[l] = current
-    if len(x) > 1:
-        heading[-1] = heading[-2]
-    return heading
-
-
-def _check_agents(agents: Any) -> tuple[Agent, ...]:
-    if not isinstance(agents, Sequence) or not agents:
-        raise InputError("agents", "a non-empty sequence of Agent")
-    seen = set()
-    for i, agent in enumerate(agents):
-        if not isinstance(agent, Agent):
-            raise InputError(f"agents[{i}]", "an Agent", type(agent).__name__)
-        if agent.name in seen:
-            raise InputError(f"agents[{i}].name", "a unique agent name", repr(agent.name))
-        seen.add(agent.name)
-        if not agent.reasons:
-            raise InputError(f"agents.{agent.name}.reasons", "at least one reason")
-        if agent.alpha is not None:
-            alpha = check.array(agent.alpha, f"agents.{agent.name}.alpha", ndim=1,
-                                length=len(agent.reasons))
-            if np.any(alpha < 0) or abs(alpha.sum() - 1) > check.WEIGHT_SUM_TOLERANCE:
-                raise InputError(f"agents.{agent.name}.alpha",
-                                 "non-negative reason weights summing to 1")
-    return tuple(agents)
-
-
-def make_scenario(*, dt: float, divider: Any, lane_width: float,
-                  candidates: Mapping[str, Mapping[str, Any]],
-                  entities: Mapping[str, Mapping[str, Any]],
-                  ego_length: float = DEFAULT_EGO_LENGTH, ego_width: float = DEFAULT_EGO_WIDTH,
-                  initial: Mapping[str, float] | None = None,
-                  parameters: Mapping[str, float] | None = None,
-                  weights: Any = None, agents: Sequence[Agent] | None = None,
-                  cyclist: str | None = None, dtype: Any = None) -> Scenario:
-    r"""Build a checked :class:`Scenario` from plain Python / NumPy values.
-
-    **Arguments:**
-
-    - ``dt``: $\Delta t$, s, > 0.
-    - ``divider``: ``[[x, y], ...]`` the dividing line in the direction of travel (own lane on
-      its right), m, at least two distinct vertices.
-    - ``lane_width``: m, > 0.
-    - ``candidates``: ``{name: {"x": [...], "y": [...], "heading": [...] (optional)}}``, m and
-      rad; heading is derived from the path when absent.
-    - ``entities``: ``{name: {"x": [...], "y": [...]}}``, m.
-    - ``ego_length``, ``ego_width``: footprint size, m.
-    - ``initial``: ``{"t_elapsed": s, "t_follow": s}``, default 0.
-    - ``parameters``: any of ``k1..k4, d_th, t_th, d_driver, t_driver``.
-    - ``weights``: $\mathbf w$ by agent name or in agent order (default equal).
-    - ``agents``: the agent model (default :data:`PAPER_AGENTS`).
-    - ``cyclist``: the entity $d_{vc}$ is measured to (default ``"cyclist"``, or the only one).
-    - ``dtype``: float dtype of the arrays (default JAX's default float).
-
-    Every array of a scenario has the same length $p + 1$. Raises :class:`InputError`.
-    """
-    dt = check.number(dt, "dt", positive=True)
-    lane_width = check.number(lane_width, "road.lane_width", positive=True)
-    divider = check.array(divider, "road.divider", ndim=2, min_length=2)
-    if divider.shape[1] != 2:
-        raise InputError("road.divider", "a list of [x, y] pairs", f"rows of {divider.shape[1]}")
-    if np.any(np.hypot(*np.diff(divider, axis=0).T) <= 0):
-        raise InputError("road.divider", "consecutive vertices that differ", "a repeated vertex")
-    ego_length = check.number(ego_length, "ego.length", positive=True)
-    ego_width = check.number(ego_width, "ego.width", positive=True)
-    agents = _check_agents(PAPER_AGENTS if agents is None else agents)
-    agent_names = tuple(a.name for a in agents)
-
-    if not isinstance(candidates, Mapping) or not candidates:
-        raise InputError("candidates", "at least one named candidate trajectory")
-    if not isinstance(entities, Mapping) or not entities:
-        raise InputError("entities", "at least one named entity (the cyclist)")
-    length = None
-    cx, cy, ch = [], [], []
-    for name, traj in candidates.items():
-        field = f"candidates.{name}"
-        if not isinstance(traj, Mapping):
-            raise InputError(field, "an object with x, y and optional heading")
-        unknown = set(traj) - {"x", "y", "heading"}
-        if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only x, y and heading")
-        for key in ("x", "y"):
-            if key not in traj:
-                raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
-        x = check.array(traj["x"], f"{field}.x", ndim=1, length=length)
-        length = x.shape[0]
-        y = check.array(traj["y"], f"{field}.y", ndim=1, length=length)
-        if traj.get("heading") is None:
-            h = _heading_from_path(x, y)
-        else:
-            h = check.array(traj["heading"], f"{field}.heading", ndim=1, length=length)
-        cx.append(x)
-        cy.append(y)
-        ch.append(h)
-    ex, ey = [], []
-    for name, ent in entities.items():
-        field = f"entities.{name}"
-        if not isinstance(ent, Mapping):
-            raise InputError(field, "an object with x and y")
-        unknown = set(ent) - {"x", "y"}
-        if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only x and y")
-        for key in ("x", "y"):
-            if key not in ent:
-                raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
-        ex.append(check.array(ent["x"], f"{field}.x", ndim=1, length=length))
-        ey.append(check.array(ent["y"], f"{field}.y", ndim=1, length=length))
-    entity_names = tuple(entities)
-    if cyclist is None:
-        if "cyclist" in entities:
-            cyclist = "cyclist"
-        elif len(entities) == 1:
-            cyclist = entity_names[0]
-        else:
-            raise InputError("entities", "an entity named 'cyclist' (or exactly one entity)")
-    if cyclist not in entities:
-        raise InputError("cyclist", f"an entity name ({', '.join(entity_names)})", repr(cyclist))
-
-    initial = dict(initial or {})
-    unknown = set(initial) - {"t_elapsed", "t_follow"}
-    if unknown:
-        raise InputError(f"initial.{sorted(unknown)[0]}", "only t_elapsed and t_follow")
-    t_elapsed = check.number(initial.get("t_elapsed", 0.0), "initial.t_elapsed",
-                             nonnegative=True)
-    t_follow = check.number(initial.get("t_follow", 0.0), "initial.t_follow", nonnegative=True)
-    params = check.parameters_or_default(parameters)
-    if weights is None:
-        w = np.full(len(agents), 1.0 / len(agents))
-    else:
-        w = check.simplex_weights(weights, agent_names, "weights")
-
-    dtype = dtype or jnp.result_type(float)
-    arr = functools.partial(jnp.asarray, dtype=dtype)
-    return Scenario(
-        dt=arr(dt),
-        road=Road(arr(divider), arr(lane_width)),
-        candidates=Candidates(arr(np.stack(cx)), arr(np.stack(cy)), arr(np.stack(ch)),
-                              arr(ego_length), arr(ego_width), tuple(candidates)),
-        entities=Entities(arr(np.stack(ex)), arr(np.stack(ey)), entity_names),
-        initial=Initial(arr(t_elapsed), arr(t_follow)),
-        params=Params.default(dtype, **params),
-        weights=arr(w),
-        cyclist=entity_names.index(cyclist),
-        agents=agents,
-    )
-
-
-def scenario_with_dtype(scenario: Scenario, dtype: Any) -> Scenario:
-    """The same scenario with every float array cast to ``dtype``."""
-    return jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), scenario)
-
-
-def replace_candidates(scenario: Scenario, **arrays: Any) -> Scenario:
-    """A copy with some candidate arrays (``x``, ``y``, ``heading``) replaced (may be traced)."""
-    return scenario.replace(candidates=dataclasses.replace(scenario.candidates, **arrays))

@@ -34,18 +34,6 @@ def _corners_xy(x, y, heading, length, width) -> list[tuple[Array, Array]]:
     return out
 
 
-def footprint_corners(x: Array, y: Array, heading: Array, length: Array, width: Array) -> Array:
-    """Corners of the rectangular footprint centred at (x, y), heading-aware.
-
-    **Arguments:** ``x``, ``y`` (m), ``heading`` (rad, counter-clockwise from +x), broadcastable;
-    ``length``, ``width`` (m).
-
-    **Returns:** ``(..., 4, 2)``: front-left, front-right, rear-right, rear-left.
-    """
-    corners = _corners_xy(x, y, heading, length, width)
-    return jnp.stack([jnp.stack(c, axis=-1) for c in corners], axis=-2)
-
-
 def _segment_signed(px, py, a, b, first: Array | bool, last: Array | bool) -> Array:
     """Signed distance of points to segment a-b (a line beyond a first/last end)."""
     dx, dy = b[0] - a[0], b[1] - a[1]

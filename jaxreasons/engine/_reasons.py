@@ -50,7 +50,7 @@ class StepInputs(NamedTuple):
 
 
 class Context(NamedTuple):
-    r"""Scenario-wide inputs of every step: $\Delta t$ (s), parameters, initial counters, $\tau$ (m)."""
+    r"""Scenario-wide inputs of every step: $\Delta t$ (s), parameters, counters, $\tau$ (m)."""
 
     dt: Array
     params: Params
