@@ -176,11 +176,11 @@ def _exact_array(value: Any, field: str, ndim: int) -> np.ndarray:
     """``value`` as float64 when every entry is an exact number (lists) or the dtype is real."""
     if isinstance(value, list | tuple):
         if not _leaves_ok(value, ndim):
-            where, leaf, depth = _first_bad_leaf(value, ndim, field)
-            if depth == 0:
-                raise InputError(where, "a number", _kind(leaf))
-            raise InputError(where, "a list of numbers" if depth == 1 else
-                             f"a {depth}-d array of numbers", _kind(leaf))
+            where, leaf, depth = _first_bad_leaf(value, ndim, "")
+            what = "a number" if depth == 0 else "a list"
+            raise InputError(field, f"a {ndim}-d array of numbers",
+                             f"{_kind(leaf)} at {where} where {what} belongs" if where
+                             else _kind(leaf))
         try:
             return np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError, OverflowError):
@@ -210,9 +210,9 @@ def array(value: Any, field: str, *, ndim: int, length: int | None = None,
                          f"{out.shape[0]}")
     bad = ~np.isfinite(out)
     if bad.any():
-        index = "".join(f"[{i}]" for i in np.argwhere(bad)[0])
-        raise InputError(f"{field}{index}", "a finite number",
-                         plain(out[tuple(np.argwhere(bad)[0])]))
+        where = tuple(np.argwhere(bad)[0])
+        raise InputError(field, "finite numbers (no NaN or inf)",
+                         f"{plain(out[where])} at {''.join(f'[{i}]' for i in where)}")
     return out
 
 
