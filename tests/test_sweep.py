@@ -11,6 +11,7 @@ from jaxreasons._errors import InputError
 from jaxreasons.weights import _sweep
 from jaxreasons.weights._simplex import simplex_grid, simplex_grid_blocks
 from jaxreasons.weights._sweep import sweep, sweep_summary
+from jaxreasons.weights._ties import winner_margin
 
 
 def uniform_samples(seed, n, num):
@@ -99,15 +100,27 @@ def test_summary_streams_and_counts():
     np.testing.assert_allclose(summary.fraction, summary.counts / summary.total)
 
 
-def test_no_retrace_for_new_weights():
+def test_no_retrace_for_new_weights(caplog):
+    import logging
+
+    import jax
+
     S = np.random.default_rng(5).random((3, 3))
     W1 = uniform_samples(1, 3, 500)
     W2 = uniform_samples(2, 3, 500)
     sweep(S, W1, chunk_size=128)
-    before = _sweep.TRACE_COUNT
-    r2 = sweep(S, W2, chunk_size=128)
-    sweep(S * 0.5, W1, chunk_size=128)
-    assert _sweep.TRACE_COUNT == before
+    sweep_summary(S, iter([W1]), chunk_size=128)
+    jax.config.update("jax_log_compiles", True)
+    try:
+        with caplog.at_level(logging.DEBUG, logger="jax"):
+            caplog.clear()
+            r2 = sweep(S, W2, chunk_size=128)
+            sweep(S * 0.5, W1, chunk_size=128)
+            sweep_summary(S * 0.25, iter([W2]), chunk_size=128)
+    finally:
+        jax.config.update("jax_log_compiles", False)
+    compiles = [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+    assert compiles == []
     ref = reference_sweep(S, W2, 64 * np.finfo(np.float64).eps)
     np.testing.assert_allclose(np.asarray(r2.best), ref[3], rtol=1e-12)
 
@@ -203,14 +216,17 @@ def test_running_comparison_matches_winner_margin(K):
     scores = rng.integers(0, 4, size=(400, K)).astype(np.float64) / 4  # many exact ties
     scores[:50] = rng.random((50, K))
     tol = jnp.asarray(1e-12)
-    want = _sweep.winner_margin(jnp.asarray(scores), tol)
+    want = winner_margin(jnp.asarray(scores), tol)
     got = _sweep._winner_margin_columns([jnp.asarray(scores[:, k]) for k in range(K)], tol)
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     if K >= 2:
-        order = np.argsort(-scores, axis=1, kind="stable")[:, 0]  # lowest index among equals
-        clear = np.asarray(want[0]) >= 0
-        np.testing.assert_array_equal(np.asarray(got[0])[clear], order[clear])
+        top = np.sort(scores, axis=1)
+        exact_tie = top[:, -1] == top[:, -2]
+        assert np.all(np.asarray(got[0])[exact_tie] == -1)  # never "the lowest index"
+        clear = ~exact_tie
+        np.testing.assert_array_equal(np.asarray(got[0])[clear],
+                                      np.argmax(scores, axis=1)[clear])
 
 
 @pytest.mark.parametrize("num", [3001, 64, 5])
@@ -240,9 +256,9 @@ def test_vectorised_fallback_for_many_candidates(monkeypatch):
     assert_close(res.best, best)
     np.testing.assert_array_equal(np.asarray(res.winner), winner)
     monkeypatch.setattr(_sweep, "COLUMN_MAX_CANDIDATES", K)  # same sweep, column-wise
-    before = _sweep.TRACE_COUNT
+    before = _sweep._array_kernel._cache_size()
     cols = sweep(S, W, tie_tol=1e-9)
-    assert _sweep.TRACE_COUNT == before + 1  # a different kernel was traced
+    assert _sweep._array_kernel._cache_size() == before + 1  # the column-wise kernel ran
     np.testing.assert_array_equal(np.asarray(cols.winner), np.asarray(res.winner))
     assert_close(cols.scores, res.scores)
 

@@ -24,7 +24,8 @@ from jax import Array
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import balance
 from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, Params
-from jaxreasons.weights._sweep import _check_options, winner_margin
+from jaxreasons.weights._sweep import _check_options
+from jaxreasons.weights._ties import winner_margin
 
 
 class ParameterMap(NamedTuple):

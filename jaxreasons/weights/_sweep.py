@@ -9,22 +9,18 @@ $$S_a(\mathbf w) = B(\mathbf w, \mathbf w^*)\, \sum_i w_i S_{ai},$$
 with the agent scores $S_{ai}$ (``(K, n)``, from :func:`jaxreasons.evaluate` or any matrix) fixed:
 a sweep never re-runs the reason kernels, it is a ``(W, n) x (n, K)`` product scaled by $B$.
 
-**Ties.** The winner is the arg max, except that a point whose best and second-best scores differ
-by at most ``tie_tol * |best|`` (a *relative* tolerance, dimensionless) is a tie, reported as
-winner ``-1``. Relative, because round-off in a score is relative to its size, and because $B$
-scales every score of a point alike: the tie test is then the same as on the unbalanced $S_w$,
-so the small $B$ near the simplex edges does not widen the tie band there. On the edges
-themselves ($w_i = 0$ for some $i$) $B = 0$, every score is 0 and the point is a tie for any
-``tie_tol >= 0``. The default ``tie_tol`` is ``64 * eps`` of the score dtype (about ``7.6e-6``
-in float32, ``1.4e-14`` in float64), i.e. only round-off ties; ``tie_tol=0`` reports exact ties
-only.
+**Ties.** The one tie rule of weight space (:mod:`jaxreasons.weights._ties`, documented in
+docs/sensitivity.md): the winner is the arg max, except that a point whose best and second-best
+scores differ by at most ``tie_tol * |best|`` (relative; default ``64 * eps`` of the score
+dtype) is a tie, reported as ``-1``; exact ties and the simplex edges ($B = 0$, every score 0)
+are ties too. ``tie_tol=0`` reports exact ties only.
 
 **Kernels.** For up to ``COLUMN_MAX_AGENTS`` (16) agents and ``COLUMN_MAX_CANDIDATES`` (32)
 candidates (decided in Python from the static shapes) the kernel is written column-wise: every
 quantity is a ``(W,)`` column built by unrolled elementwise operations,
 $S_w[:, k] = \sum_i w[:, i]\, S_{ki}$ as multiply-adds in agent order, $B$ from unrolled sums
 and reciprocals of $w^*_i$ computed once on the host, the winner by a running comparison over
-$k$ (strictly greater replaces the best, so the lowest index wins exact ties). On XLA:CPU this
+$k$ (an exact tie has margin 0, so it is ``-1``). On XLA:CPU this
 avoids reductions over the tiny trailing ``n`` and ``K`` axes, which are many times slower than
 the same arithmetic on columns. Larger ``n`` or ``K`` use the vectorised form (a ``lax.map``
 over chunks of ``(chunk_size, K)`` products). $B$ from the column-wise kernel equals
@@ -47,7 +43,6 @@ computed by the same arithmetic as on one device, so the results are identical.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable
 from functools import partial
 from typing import NamedTuple
@@ -60,9 +55,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BALANCE_VARIANTS, balance
-
-#: Number of times the block kernel has been traced (a recompile guard for tests).
-TRACE_COUNT = 0
+from jaxreasons.weights._ties import check_tie_tol, winner_margin
 
 Progress = Callable[[int, "int | None"], None]
 
@@ -127,9 +120,6 @@ def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
     return jnp.asarray(arr, dtype=jnp.result_type(float))
 
 
-_EPS: dict = {}
-
-
 def _options_on_host(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size,
                      block_chunks) -> tuple[np.ndarray, float]:
     """The checks of :func:`_check_options`; ``w_star`` as a float64 NumPy array."""
@@ -143,14 +133,7 @@ def _options_on_host(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size
         if w_star_arr.shape != (n,) or not np.all(np.isfinite(w_star_arr)) or np.any(
                 w_star_arr <= 0):
             raise InputError("w_star", f"{n} positive finite weights", repr(w_star_arr.tolist()))
-    if tie_tol is None:
-        key = np.dtype(dtype)
-        if key not in _EPS:
-            _EPS[key] = float(jnp.finfo(dtype).eps)
-        tie_tol = 64.0 * _EPS[key]
-    if not (isinstance(tie_tol, (int, float, np.floating)) and math.isfinite(tie_tol)
-            and tie_tol >= 0):
-        raise InputError("tie_tol", "a finite number >= 0", repr(tie_tol))
+    tie_tol = check_tie_tol(tie_tol, dtype)
     for name, value in (("chunk_size", chunk_size), ("block_chunks", block_chunks)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise InputError(name, "an integer >= 1", repr(value))
@@ -161,26 +144,6 @@ def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, 
     w_star_arr, tol = _options_on_host(n, dtype, balance_variant, w_star, tie_tol, chunk_size,
                                        block_chunks)
     return jnp.asarray(w_star_arr, dtype=dtype), tol
-
-
-def winner_margin(scores: Array, tie_tol) -> tuple[Array, Array, Array]:
-    """``scores (..., K)`` -> ``(winner, margin, best)``, each ``(...)``: the module's tie rule.
-
-    ``winner`` is the arg max (int32) or ``-1`` where best minus second best
-    ``<= tie_tol * |best|``;
-    ``margin`` is ``inf`` when ``K = 1``.
-    """
-    K = scores.shape[-1]
-    best = jnp.max(scores, axis=-1)
-    if K >= 2:
-        arg = jnp.argmax(scores, axis=-1)
-        others = jnp.where(jnp.arange(K) == arg[..., None], -jnp.inf, scores)
-        margin = best - jnp.max(others, axis=-1)
-    else:
-        arg = jnp.zeros(best.shape, jnp.int32)
-        margin = jnp.full(best.shape, jnp.inf, scores.dtype)
-    winner = jnp.where(margin <= tie_tol * jnp.abs(best), -1, arg).astype(jnp.int32)
-    return winner, margin, best
 
 
 #: Largest ``n`` (agents) and ``K`` (candidates) for the column-wise kernel; beyond them the
@@ -244,8 +207,9 @@ def _balance_columns(w_cols, consts):
 def _winner_margin_columns(cols, tol):
     """:func:`winner_margin` on ``K`` score columns by a running comparison over ``k``.
 
-    Strictly greater replaces the best, so the lowest index wins exact ties, as ``argmax``; the
-    second best is the largest of the others, as in :func:`winner_margin`.
+    Strictly greater replaces the best; the second best is the largest of the others, as in
+    :func:`jaxreasons.weights._ties.winner_margin`, so an exact tie has margin 0 and is ``-1``.
+    The scores are finite here (the inputs are checked), so no NaN handling is needed.
     """
     best = cols[0]
     arg = jnp.zeros(best.shape, jnp.int32)
@@ -351,8 +315,6 @@ def _array_kernel(S, w, consts, tie_tol, *, variant, mode):
     The points are split into a leading part whose length is a multiple of ``_ALIGN`` and the
     remaining tail, each run through :func:`_columns_outputs`, and the outputs joined.
     """
-    global TRACE_COUNT
-    TRACE_COUNT += 1
     tol = jnp.asarray(tie_tol, S.dtype)
     w = w.astype(S.dtype)
     W = w.shape[0]
@@ -376,8 +338,6 @@ def _block_kernel(S, w_block, count, consts, tie_tol, *, variant, mode, flat=Fal
     """A device block ``w_block`` (m, c, n) whose first ``count`` points are real (the rest is
     padding): ``lax.map`` of :func:`_chunk_outputs` over the ``m`` chunks, or with ``flat``
     (one device, small ``n`` and ``K``) :func:`_columns_outputs` on all ``m * c`` points."""
-    global TRACE_COUNT
-    TRACE_COUNT += 1
     tol = jnp.asarray(tie_tol, S.dtype)
     m, c, n = w_block.shape
     if flat:
