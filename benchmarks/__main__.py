@@ -1,8 +1,10 @@
-"""``python -m benchmarks [--quick] [--out benchmarks/RESULTS.md]``: run every workload and write
-RESULTS.md and the log-log scaling plot beside it (``scaling.png``).
+"""``python -m benchmarks [--quick] [--out PATH]``: run every workload and write RESULTS.md and
+the log-log scaling plot beside it (``scaling.png``).
 
-Run from the repository root. ``--quick`` uses tiny sizes (the test suite runs it so the harness
-cannot rot); its timings mean nothing. The full run takes a few minutes on 2 cores.
+Run from the repository root. The full run writes benchmarks/RESULTS.md (a few minutes on 2
+cores). ``--quick`` uses tiny sizes (the test suite runs it so the harness cannot rot); its
+timings mean nothing, so without ``--out`` it writes into a new temporary folder and leaves the
+committed results alone. The workloads are listed in :data:`benchmarks.workloads.WORKLOADS`.
 """
 
 from __future__ import annotations
@@ -11,10 +13,13 @@ import argparse
 import datetime
 import os
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+from .workloads import WORKLOADS
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "RESULTS.md"
 
@@ -26,15 +31,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "vectorised NumPy baseline, with the machine's ceilings.")
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes, few repeats (for the test suite; timings meaningless)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help="Markdown results file (default benchmarks/RESULTS.md); the plot "
-                             "goes beside it as scaling.png")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="Markdown results file (default benchmarks/RESULTS.md, or a new "
+                             "temporary folder with --quick); the plot goes beside it as "
+                             "scaling.png")
     parser.add_argument("--dtype", choices=("float32", "float64"), default="float32",
                         help="float dtype of engine and NumPy baseline (default float32, JAX's "
                              "default)")
     parser.add_argument("--only", nargs="+", metavar="WORKLOAD", default=None,
-                        help="run only these workloads (paper dense planner agents inverse "
-                             "stream cold)")
+                        help="run only these workloads (" + " ".join(WORKLOADS) + ")")
     parser.add_argument("--no-plot", action="store_true", help="skip scaling.png")
     return parser
 
@@ -47,25 +52,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         jax.config.update("jax_enable_x64", True)
 
     from . import _harness as h
-    from . import _workloads as wl
+    from . import workloads as wl
 
     config = wl.Config.small(args.dtype) if args.quick else wl.Config.full(args.dtype)
-    names = [name for name, _ in wl.WORKLOADS]
     if args.only:
-        unknown = sorted(set(args.only) - set(names))
+        unknown = sorted(set(args.only) - set(WORKLOADS))
         if unknown:
-            print(f"python -m benchmarks: error: --only: expected some of {', '.join(names)}, "
-                  f"got {', '.join(unknown)}", file=sys.stderr)
+            print(f"python -m benchmarks: error: --only: expected some of "
+                  f"{', '.join(WORKLOADS)}, got {', '.join(unknown)}", file=sys.stderr)
             return 2
+    if args.out is not None:
+        out = Path(args.out)
+    elif args.quick:
+        out = Path(tempfile.mkdtemp(prefix="jaxreasons-bench-quick-")) / "RESULTS.md"
+    else:
+        out = DEFAULT_OUT
     started = time.perf_counter()
     stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     machine = h.machine_info()
     ceilings = h.measure_ceilings(nbytes=(32 if args.quick else 256) * 2**20,
                                   repeat=2 if args.quick else 5)
     sections = []
-    for name, run in wl.WORKLOADS:
+    for name in WORKLOADS:
         if args.only and name not in args.only:
             continue
+        run = wl.load(name)
         t0, c0 = time.perf_counter(), time.process_time()
         print(f"[benchmarks] {name} ...", file=sys.stderr, flush=True)
         section = run(config, ceilings)
@@ -74,7 +85,6 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"({time.process_time() - c0:.1f} s CPU in this process)", file=sys.stderr,
               flush=True)
     elapsed = time.perf_counter() - started
-    out = Path(args.out)
     plot_path = out.with_name("scaling.png")
     plotted = False
     if not args.no_plot:

@@ -1,8 +1,8 @@
 r"""The two baselines every JAX figure is compared with, written independently of the engine.
 
-(a) **The authors' approach** (their published simulation code): for each weight point, re-evaluate every
-    candidate's per-step reasons in plain Python loops over time steps, with Python floats and
-    ``math``; uniform mean over time; $S = B(\mathbf w)\sum_i w_i S_i$; argmax.
+(a) **The authors' approach** (their published simulation code): for each weight point,
+    re-evaluate every candidate's per-step reasons in plain Python loops over time steps, with
+    Python floats and ``math``; uniform mean over time; $S = B(\mathbf w)\sum_i w_i S_i$; argmax.
 (b) **A careful NumPy user**: geometry vectorised over candidates and steps, one Python loop
     over time steps for the two follow-time counters (vectorised over candidates), reasons
     computed once, then the sweep as one ``(W, n) @ (n, K)`` product, $B$ and argmax.

@@ -156,7 +156,7 @@ def measure_ceilings(nbytes: int = 256 * 2**20, repeat: int = 5) -> Ceilings:
     dst = np.empty_like(src)
     copy_s, _, _ = repeat_timer(lambda: np.copyto(dst, src), repeat=repeat)
     fill_s, _, _ = repeat_timer(lambda: dst.fill(2.0), repeat=repeat)
-    del src, dst
+    src = dst = None  # free both buffers before the exp timing
 
     n_exp = 2**24
     x = jnp.linspace(-3.0, 0.0, n_exp, dtype=jnp.float32)

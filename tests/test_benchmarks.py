@@ -19,7 +19,8 @@ import jax.numpy as jnp  # noqa: E402
 
 from benchmarks import _baselines as base  # noqa: E402
 from benchmarks import _harness as harness  # noqa: E402
-from benchmarks import _workloads as wl  # noqa: E402
+from benchmarks import workloads as wl  # noqa: E402
+from benchmarks.workloads import _common  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -104,11 +105,11 @@ def test_numpy_lattice_blocks_match_simplex_grid_blocks():
 
 def test_agreement_checks_fail_loudly():
     with pytest.raises(AssertionError, match="disagrees"):
-        wl._assert_close("x", np.zeros(3), np.array([0.0, 1e-3, 0.0]), 1e-5)
+        _common.assert_close("x", np.zeros(3), np.array([0.0, 1e-3, 0.0]), 1e-5)
     with pytest.raises(AssertionError, match="winners differ"):
-        wl._assert_winners("x", np.array([0, 1]), np.array([0.5, 0.5]), np.array([0, 2]))
+        _common.assert_winners("x", np.array([0, 1]), np.array([0.5, 0.5]), np.array([0, 2]))
     # Ties (-1) and round-off margins are not compared.
-    assert wl._assert_winners("x", np.array([-1, 1]), np.array([0.0, 1e-6]),
+    assert _common.assert_winners("x", np.array([-1, 1]), np.array([0.0, 1e-6]),
                               np.array([0, 2])) == 0
 
 
