@@ -1,30 +1,173 @@
 """Writing output files atomically: a temporary file in the target folder, then a rename.
 
-A reader never sees a half-written file, and a failure leaves the previous file (or none).
+A reader never sees a half-written file, and a failure leaves the previous file (or none):
+
+- The temporary file is ``.<name>.<pid>.<random><suffix>`` beside the target. While it exists,
+  SIGTERM is handled like Ctrl-C (SIGINT): the temporary file is removed and the process exits
+  with status 143 (:class:`Terminated`). A later write to the same target removes temporary files
+  of this naming whose process is no longer alive (left by a ``kill -9`` or a power cut).
+- The final file gets the permissions of an ordinary new file, ``0o666 & ~umask``
+  (``mkstemp`` alone would leave it ``0o600``).
+- :func:`check_output_file` and :func:`check_output_dir` check a target before any computation,
+  so a path through or onto an existing regular file fails in one line, naming the user's path,
+  never the temporary file.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
+
+from jaxreasons._errors import InputError
+
+
+class Terminated(SystemExit):
+    """Raised by the SIGTERM handler while a temporary file exists (exit status 143)."""
+
+    def __init__(self) -> None:
+        super().__init__(128 + signal.SIGTERM)
+
+
+_LIVE: set[Path] = set()
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    for tmp in list(_LIVE):
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_cleans_up() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGTERM)
+    if previous not in (signal.SIG_DFL, None):
+        yield  # the program handles SIGTERM itself (or we are nested)
+        return
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _umask() -> int:
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(path: str | os.PathLike) -> list[Path]:
+    """Remove temporary files of ``path`` left by processes that no longer run."""
+    path = Path(path)
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.(\d+)\.[A-Za-z0-9_]+{re.escape(path.suffix)}")
+    removed = []
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        match = pattern.fullmatch(entry.name)
+        if match and not _alive(int(match.group(1))) and entry.is_file():
+            with contextlib.suppress(OSError):
+                entry.unlink()
+                removed.append(entry)
+    return removed
+
+
+def _blocking_ancestor(path: Path) -> Path | None:
+    """The nearest existing ancestor of ``path`` if it is not a folder."""
+    for parent in path.parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def check_output_file(path: str | os.PathLike, field: str = "--out") -> Path:
+    """Refuse an output file path onto a folder or through a regular file, before any work."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(field, "a file path", f"{path} is an existing folder")
+    blocker = _blocking_ancestor(path)
+    if blocker is not None:
+        raise InputError(field, "a path whose folders are folders",
+                         f"{blocker} is a file, so {path} cannot be created")
+    return path
+
+
+def check_output_dir(path: str | os.PathLike, field: str = "--out", *,
+                     allow_nonempty: bool = True) -> Path:
+    """Refuse an output folder that is a regular file, lies below one, or (unless allowed) holds
+    files already."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(field, "a folder", f"{path} is a file")
+    blocker = _blocking_ancestor(path)
+    if blocker is not None:
+        raise InputError(field, "a path whose folders are folders",
+                         f"{blocker} is a file, so {path} cannot be created")
+    if not allow_nonempty and path.is_dir() and any(path.iterdir()):
+        raise InputError(field, "an empty or new folder (or --force to write into it)",
+                         f"{path} is not empty")
+    return path
 
 
 @contextlib.contextmanager
 def _temporary_beside(path: Path, suffix: str) -> Iterator[Path]:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    check_output_file(path, "output file")
     try:
-        yield tmp_path
-        os.replace(tmp_path, path)
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(str(path), "a folder that can be created",
+                         err.strerror or type(err).__name__) from None
+    remove_stale(path)
+    with _sigterm_cleans_up():
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=suffix,
+                                       dir=path.parent)
+        except OSError as err:
+            raise InputError(str(path), "a folder this process can write to",
+                             err.strerror or type(err).__name__) from None
+        os.close(fd)
+        tmp_path = Path(tmp)
+        _LIVE.add(tmp_path)
+        try:
+            yield tmp_path
+            os.chmod(tmp_path, 0o666 & ~_umask())
+            os.replace(tmp_path, path)
+        finally:
+            _LIVE.discard(tmp_path)
+            if tmp_path.exists():
+                tmp_path.unlink()
 
 
 def write_with(path: str | os.PathLike, writer: Callable[[Path], Any]) -> Path:
@@ -49,14 +192,11 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return write_with(path, lambda tmp: tmp.write_bytes(data))
 
 
-@contextlib.contextmanager
-def open_atomic(path: str | os.PathLike, mode: str = "w") -> Iterator[IO[Any]]:
-    """Open a temporary file for writing; it replaces ``path`` only if the block succeeds."""
-    path = Path(path)
-    with _temporary_beside(path, suffix=path.suffix) as tmp:
-        encoding = None if "b" in mode else "utf-8"
-        with open(tmp, mode, encoding=encoding, newline="" if encoding else None) as handle:
-            yield handle
+def write_json(path: str | os.PathLike, data: Any, *, indent: int | None = 2) -> Path:
+    """Write ``data`` as standard JSON (NaN and infinities become ``null``), atomically."""
+    from jaxreasons.io._json import dumps_json
+
+    return write_text(path, dumps_json(data, indent=indent) + "\n")
 
 
 def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:

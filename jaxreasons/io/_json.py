@@ -161,6 +161,31 @@ def parse_json(text: str, source: str) -> Any:
         raise InputError(source, "numbers of ordinary length", str(err).split(";")[0]) from None
 
 
+def _standard(value: Any) -> Any:
+    """``value`` with NumPy/JAX values as Python ones and non-finite floats as ``None``."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _standard(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_standard(v) for v in value]
+    if isinstance(value, str | int | bool) or value is None:
+        return value
+    tolist = getattr(value, "tolist", None)
+    if tolist is not None:  # NumPy and JAX scalars and arrays
+        return _standard(tolist())
+    return value
+
+
+def dumps_json(data: Any, *, indent: int | None = 2) -> str:
+    """Standard JSON text of ``data``: NaN and infinities are written as ``null``.
+
+    Every JSON the CLI writes goes through here (``allow_nan=False`` then guarantees that no
+    ``NaN`` literal, which is not JSON, can reach a file or stdout).
+    """
+    return json.dumps(_standard(data), indent=indent, allow_nan=False)
+
+
 def read_json(path: str | os.PathLike, source: str | None = None) -> Any:
     """Read and parse a JSON file strictly (module docstring); errors name ``source`` or the path.
 

@@ -17,6 +17,7 @@ from jaxreasons._errors import InputError
 from jaxreasons.engine._evaluate import make_scenario
 from jaxreasons.engine._types import PARAMETER_NAMES, Scenario
 from jaxreasons.io import _atomic as _files
+from jaxreasons.io._json import read_json
 
 FORMAT_VERSION = 1
 _TOP_LEVEL = {"format", "description", "metadata", "dt", "road", "ego", "candidates",
@@ -83,12 +84,7 @@ def load_scenario(path: str | os.PathLike, dtype: Any = None) -> Scenario:
     or invalid content.
     """
     path = Path(path)
-    text = path.read_text(encoding="utf-8")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(str(path), "valid JSON",
-                         f"{err.msg} at line {err.lineno} column {err.colno}") from None
+    data = read_json(path)
     return scenario_from_dict(data, source=str(path), dtype=dtype)
 
 
