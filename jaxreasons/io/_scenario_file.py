@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._evaluate import make_scenario
 from jaxreasons.engine._types import PARAMETER_NAMES, Scenario
@@ -51,8 +52,13 @@ def scenario_from_dict(data: Any, source: str = "", dtype: Any = None) -> Scenar
     if unknown:
         raise InputError(f"{prefix}{sorted(unknown)[0]}",
                          f"a known key ({', '.join(sorted(_TOP_LEVEL))})", "an unknown key")
-    if data.get("format", FORMAT_VERSION) != FORMAT_VERSION:
-        raise InputError(f"{prefix}format", f"{FORMAT_VERSION}", repr(data.get("format")))
+    fmt = data.get("format", FORMAT_VERSION)
+    if isinstance(fmt, bool) or fmt != FORMAT_VERSION:
+        raise InputError(f"{prefix}format", f"{FORMAT_VERSION}", check.plain(fmt))
+    if "description" in data:
+        check.string(data["description"], f"{prefix}description", nonempty=False)
+    if "metadata" in data:
+        check.mapping(data["metadata"], f"{prefix}metadata")
     for key in ("dt", "road", "candidates", "entities"):
         if key not in data:
             raise InputError(f"{prefix}{key}", "a value", "nothing")
