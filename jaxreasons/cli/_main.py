@@ -30,6 +30,7 @@ _SUBCOMMAND_MODULES = (
     "reproduce",
     "inverse",
     "bench",
+    "convert",
 )
 
 

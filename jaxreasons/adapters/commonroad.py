@@ -1,0 +1,167 @@
+r"""CommonRoad scenarios as format-2 scenes (needs the ``commonroad`` extra for reading files).
+
+``pip install "jaxreasons[commonroad]"`` installs commonroad-io (>= 2024.3); importing this
+module does not import it, only :func:`read_scenario` and :func:`convert` do.
+
+- :func:`read_scenario`: a CommonRoad file (XML or protobuf) -> commonroad-io scenario and
+  planning-problem set.
+- :func:`scene_from_recording`: the scene around a recorded obstacle (``--ego ID``) at a
+  decision time (``--at SECONDS``); its recorded trajectory from then on is the observed
+  candidate ``recorded``.
+- :func:`convert`: file in, scene dict (or one per planner step) out; what
+  ``jaxreasons convert commonroad`` runs.
+
+What the scene holds is described in docs/commonroad.md: the route and its road lines, the
+speed limit, every obstacle as a typed entity with a validity mask, the follow-time counters
+from the ego's history, coordinates re-centred on the ego.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxreasons._errors import InputError
+from jaxreasons.adapters import _tracks
+from jaxreasons.adapters._extras import require
+from jaxreasons.adapters._scene import Ego, Options, assemble
+from jaxreasons.adapters._tracks import DT_TOLERANCE, ENTITY_TYPES, TimeStepWarning
+
+__all__ = ["DT_TOLERANCE", "ENTITY_TYPES", "TimeStepWarning", "convert", "read_scenario",
+           "scene_from_recording"]
+
+
+def read_scenario(path: str | os.PathLike):
+    """``(scenario, planning_problem_set)`` of a CommonRoad file, through commonroad-io.
+
+    Raises ``FileNotFoundError`` for a missing file and :class:`jaxreasons.InputError` for one
+    commonroad-io cannot read, or when the ``commonroad`` extra is not installed.
+    """
+    require("commonroad")
+    from commonroad.common.file_reader import CommonRoadFileReader
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(2, "No such file", str(path))
+    try:
+        with warnings.catch_warnings():
+            # commonroad-io warns about content it fills with defaults; the checks here are ours
+            warnings.simplefilter("ignore")
+            scenario, problems = CommonRoadFileReader(str(path)).open()
+    except Exception as err:  # the reader raises many types for a malformed file
+        text = f"{type(err).__name__}: {err}".splitlines()[0]
+        raise InputError(str(path), "a CommonRoad scenario file (XML or protobuf)",
+                         text[:100]) from None
+    return scenario, problems
+
+
+def _step_of(at: float, dt: float, field: str) -> int:
+    if not (isinstance(at, int | float) and math.isfinite(at)):
+        raise InputError(field, "a time in seconds", repr(at))
+    k = round(at / dt)
+    if abs(k * dt - at) > 1e-6 + 1e-3 * dt:
+        raise InputError(field, f"a multiple of the time step {dt:g} s", f"{at:g} s")
+    return int(k)
+
+
+def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None = None,
+                         dt: float | None = None, alternatives: int = 0,
+                         parameters: dict[str, float] | None = None,
+                         description: str | None = None) -> dict[str, Any]:
+    r"""The format-2 scene of obstacle ``ego`` deciding at ``at`` s.
+
+    **Arguments:**
+
+    - ``scenario``: a commonroad-io ``Scenario``.
+    - ``ego``: the id of a dynamic obstacle; its recording from ``at`` on is the candidate
+      ``recorded`` and the scene's observed choice; its history before ``at`` gives the
+      follow-time counters.
+    - ``at``: the decision time, s (a multiple of the time step, with at least one recorded
+      step after it).
+    - ``horizon``: s of recording to keep after ``at`` (default: all of it).
+    - ``dt``: replaces the declared time step (a :class:`TimeStepWarning` says so); without it
+      a declared step the positions and velocities contradict by more than
+      ``DT_TOLERANCE`` is refused.
+    - ``alternatives``: add this many generated candidates
+      (:func:`jaxreasons.adapters.lattice.lattice_candidates`) from the recorded state.
+    - ``parameters``: reason parameters written to the scene (``d_th`` and ``d_driver`` also
+      set the counters' distance thresholds).
+
+    **Returns:** the scene dict, for :func:`jaxreasons.io.scenario_from_dict` or a JSON file.
+    """
+    all_tracks = _tracks.tracks(scenario)
+    step_dt = _tracks.time_step(float(scenario.dt), all_tracks.values(), dt)
+    if ego not in all_tracks or all_tracks[ego].static:
+        dynamic = sorted(i for i, t in all_tracks.items() if not t.static)
+        sample = ", ".join(str(i) for i in dynamic[:8]) + (", ..." if len(dynamic) > 8 else "")
+        raise InputError("--ego", f"the id of a dynamic obstacle of the scenario ({sample})",
+                         str(ego))
+    me = all_tracks[ego]
+    k0 = _step_of(at, step_dt, "--at")
+    first, last = int(me.steps[0]), int(me.steps[-1])
+    if not first <= k0 < last:
+        raise InputError("--at", f"a time within obstacle {ego}'s recording with a step after "
+                         f"it ({first * step_dt:g} to {(last - 1) * step_dt:g} s)", f"{at:g} s")
+    end = last
+    if horizon is not None:
+        if not (isinstance(horizon, int | float) and horizon > 0):
+            raise InputError("--horizon", "a duration > 0 in seconds", repr(horizon))
+        end = min(last, k0 + max(round(horizon / step_dt), 1))
+    steps = end - k0 + 1
+    j0 = k0 - first
+    window = slice(j0, j0 + steps)
+    recorded: dict[str, Any] = {"x": me.x[window].tolist(), "y": me.y[window].tolist(),
+                                "heading": me.heading[window].tolist()}
+    if np.all(np.isfinite(me.speed[window])):
+        recorded["v"] = me.speed[window].tolist()
+    if np.all(np.isfinite(me.accel[window])):
+        recorded["a"] = me.accel[window].tolist()
+    speed0 = float(me.speed[j0]) if math.isfinite(me.speed[j0]) else float(
+        np.hypot(me.x[j0 + 1] - me.x[j0], me.y[j0 + 1] - me.y[j0]) / step_dt)
+    state = Ego(x=float(me.x[j0]), y=float(me.y[j0]), heading=float(me.heading[j0]),
+                speed=speed0, length=me.length, width=me.width,
+                history=np.column_stack([me.x[:j0], me.y[:j0]]), history_steps=me.steps[:j0],
+                path=np.column_stack([me.x[window], me.y[window]]), skip_id=ego)
+    others = {i: t for i, t in all_tracks.items() if i != ego}
+    options = Options(alternatives=alternatives, parameters=dict(parameters or {}),
+                      description=description)
+    metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")), "ego_id": ego,
+                "decision_time": k0 * step_dt, "declared_dt": float(scenario.dt),
+                "entities": {f"{t.entity_type}_{i}": {"commonroad_id": i,
+                                                      "commonroad_type": t.kind}
+                             for i, t in others.items()}}
+    return assemble(scenario.lanelet_network, state, others, {"recorded": recorded},
+                    "recorded", k0=k0, steps=steps, dt=step_dt, options=options,
+                    metadata=metadata)
+
+
+def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None = None,
+            horizon: float | None = None, planner_log: str | os.PathLike | None = None,
+            step: int | None = None, alternatives: int = 0, dt: float | None = None,
+            parameters: dict[str, float] | None = None) -> dict[str, Any] | dict[int, dict]:
+    """Convert a CommonRoad file: with ``ego`` and ``at`` the scene of a recorded obstacle
+    (:func:`scene_from_recording`); with ``planner_log`` the scene of planner step ``step``,
+    or ``{step: scene}`` for every step when ``step`` is ``None``
+    (:func:`jaxreasons.adapters.planner_log.planner_scenes`)."""
+    scenario, problems = read_scenario(path)
+    if planner_log is not None:
+        if ego is not None or at is not None:
+            raise InputError("--planner-log", "either --planner-log or --ego/--at, not both")
+        from jaxreasons.adapters.planner_log import planner_scenes, read_planner_log
+
+        log = read_planner_log(planner_log)
+        scenes = planner_scenes(scenario, problems, log, steps=None if step is None else [step],
+                                dt=dt, alternatives=alternatives, parameters=parameters)
+        return scenes[step] if step is not None else scenes
+    if step is not None:
+        raise InputError("--step", "--planner-log with it")
+    if ego is None or at is None:
+        raise InputError("--ego", "--ego ID and --at SECONDS (or --planner-log FILE)")
+    return scene_from_recording(scenario, ego=ego, at=at, horizon=horizon, dt=dt,
+                                alternatives=alternatives, parameters=parameters,
+                                description=f"{Path(path).name}: obstacle {ego} at {at:g} s")
