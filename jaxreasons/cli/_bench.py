@@ -54,6 +54,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from jaxreasons.io._atomic import check_output_file
+
+    if args.out is not None:
+        check_output_file(args.out, "--out")
     root = find_checkout()
     if root is None:
         print(f"jaxreasons bench: error: no source checkout found; {_HINT}", file=sys.stderr)

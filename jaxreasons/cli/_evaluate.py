@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
+import math
+import re
 import sys
 
 from jaxreasons._errors import InputError
+
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
 AGENT_ORDER = ("policymaker", "driver", "cyclist")
 
@@ -29,10 +32,14 @@ def parse_weights(text: str, names: tuple[str, ...] = AGENT_ORDER, field: str = 
 
 
 def _number(text: str, field: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(field, "a number", repr(text)) from None
+    """A command-line number: finite, written as a decimal (no ``nan``, ``inf``, ``1_0``)."""
+    text = text.strip()
+    if _NUMBER.fullmatch(text) is None:
+        raise InputError(field, "a finite number", repr(text))
+    value = float(text)
+    if not math.isfinite(value):
+        raise InputError(field, "a number a float64 can hold", repr(text))
+    return value
 
 
 def _table(report: dict) -> str:
@@ -53,19 +60,30 @@ def _table(report: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from jaxreasons import _checks as check
     from jaxreasons.engine._evaluate import evaluate
     from jaxreasons.io import _atomic as _files
+    from jaxreasons.io._json import dumps_json
     from jaxreasons.io._scenario_file import load_scenario
 
+    if args.out:
+        _files.check_output_file(args.out, "--out")
     scenario = load_scenario(args.scenario)
-    weights = None if args.weights is None else parse_weights(args.weights,
-                                                              scenario.agent_names)
+    weights = None
+    if args.weights is not None:
+        weights = check.simplex_weights(parse_weights(args.weights, scenario.agent_names),
+                                        scenario.agent_names, "--weights")
     result = evaluate(scenario, weights, phi=args.phi, balance_variant=args.balance_variant)
     report = result.to_dict()
+    bad = [name for name, entry in report["candidates"].items()
+           if not all(math.isfinite(v) for k, v in entry.items() if k != "reasons")]
+    if bad:
+        raise InputError(str(args.scenario), "values the compute dtype can hold",
+                         f"non-finite scores for {', '.join(bad)}")
     report["scenario"] = str(args.scenario)
-    text = json.dumps(report, indent=2) if args.json else _table(report)
+    text = dumps_json(report) if args.json else _table(report)
     if args.out:
-        _files.write_text(args.out, json.dumps(report, indent=2) + "\n")
+        _files.write_json(args.out, report)
     sys.stdout.write(text + "\n")
     return 0
 

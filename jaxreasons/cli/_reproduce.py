@@ -28,26 +28,30 @@ def register(subparsers) -> None:
                    help="write into DIR even if it is not empty (files of the same name are "
                    "replaced)")
     p.add_argument("--divisions", type=int, default=300, metavar="N",
-                   help="weight lattice resolution, spacing 1/N (default 300: 45,451 points)")
-    p.add_argument("--dpi", type=int, default=300, help="resolution of the PNG figures "
-                   "(default 300)")
+                   help="weight lattice resolution, spacing 1/N, 2 to 1000 (default 300: 45,451 "
+                   "points)")
+    p.add_argument("--dpi", type=int, default=300, help="resolution of the PNG figures, "
+                   "10 to 1200 (default 300)")
     p.add_argument("--no-figures", action="store_true", help="write only the report files")
     p.set_defaults(func=run)
 
 
+#: Largest lattice resolution accepted: 1,000 divisions is 501,501 points, about a minute.
+MAX_DIVISIONS = 1000
+#: Largest figure resolution (dots per inch).
+MAX_DPI = 1200
+
+
 def run(args: argparse.Namespace) -> int:
-    from jaxreasons._errors import InputError
+    from jaxreasons import _checks as check
+    from jaxreasons.io import _atomic as _files
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", "a folder", f"{out} is a file")
-    if out.is_dir() and any(out.iterdir()) and not args.force:
-        raise InputError("--out", "an empty or new folder (or --force to write into it)",
-                         f"{out} is not empty")
-    if args.divisions < 2:
-        raise InputError("--divisions", "an integer >= 2", str(args.divisions))
-    if args.dpi < 10:
-        raise InputError("--dpi", "an integer >= 10", str(args.dpi))
+    _files.check_output_dir(out, "--out", allow_nonempty=args.force)
+    check.integer(args.divisions, "--divisions", 2, MAX_DIVISIONS)
+    check.integer(args.dpi, "--dpi", 10, MAX_DPI)
+    points = (args.divisions + 1) * (args.divisions + 2) // 2
+    check.fits_memory("--divisions", args.divisions, points * 400)
     start = time.perf_counter()
     from jaxreasons.paper._reproduce import reproduce, write_report
 

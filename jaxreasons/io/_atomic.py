@@ -119,8 +119,8 @@ def check_output_file(path: str | os.PathLike, field: str = "--out") -> Path:
         raise InputError(field, "a file path", f"{path} is an existing folder")
     blocker = _blocking_ancestor(path)
     if blocker is not None:
-        raise InputError(field, "a path whose folders are folders",
-                         f"{blocker} is a file, so {path} cannot be created")
+        raise InputError(field, "a path through folders only",
+                         f"{blocker} is a file")
     return path
 
 
@@ -133,8 +133,8 @@ def check_output_dir(path: str | os.PathLike, field: str = "--out", *,
         raise InputError(field, "a folder", f"{path} is a file")
     blocker = _blocking_ancestor(path)
     if blocker is not None:
-        raise InputError(field, "a path whose folders are folders",
-                         f"{blocker} is a file, so {path} cannot be created")
+        raise InputError(field, "a path through folders only",
+                         f"{blocker} is a file")
     if not allow_nonempty and path.is_dir() and any(path.iterdir()):
         raise InputError(field, "an empty or new folder (or --force to write into it)",
                          f"{path} is not empty")
