@@ -7,8 +7,6 @@ import pytest
 
 from jaxreasons.cli import main
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
 
 def write(tmp_path, text, name="s.toml"):
     path = tmp_path / name
@@ -60,7 +58,7 @@ def test_weights_sweep_from_matrix(tmp_path, capsys):
     assert summary["points"] == 231 and summary["candidates"] == ["A", "B", "C", "D"]
 
 
-def test_csv_source_and_parameters_kind(tmp_path, capsys):
+def test_csv_source_and_parameters_kind(tmp_path, capsys, example_path):
     (tmp_path / "scores.csv").write_text("candidate,a,b\nX,0.2,0.8\nY,0.7,0.1\n")
     path = write(tmp_path, """
 kind = "weights"
@@ -77,7 +75,7 @@ figures = false
     data = np.load(tmp_path / "o1" / "sweep.npz")
     assert list(data["candidates"]) == ["X", "Y"] and list(data["agents"]) == ["a", "b"]
     assert data["weights"].shape == (500, 2)
-    scen = os.path.join(ROOT, "jaxreasons", "data", "example.json")
+    scen = str(example_path)
     path = write(tmp_path, f"""
 kind = "parameters"
 [scores]
@@ -112,9 +110,11 @@ figures = true
     ('kind = "weights"\n[scores]\nmatrix=[[0.1,nan],[0.3,0.4]]\n[weights]\ndivisions = 4',
      r"scores.matrix\[0\]\[1\]: expected a finite score"),
     ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4,0.5]]\n[weights]\ndivisions = 4',
-     "scores.matrix: expected rows of equal length"),
+     r"scores.matrix\[1\]: expected 2 scores"),
     ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 4\n'
-     'w_star = [0.3, 0.3, 0.4]', "weights.w_star: expected 2 positive weights"),
+     'w_star = [0.3, 0.3, 0.4]', "weights.w_star: expected 2 weights"),
+    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 4\n'
+     'w_star = [0.3, 0.3]', r"weights.w_star: expected weights summing to 1"),
     ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\nagents=["a","b","c"]\n'
      '[weights]\ndivisions = 4', "scores.agents: expected a list of 2 names"),
     ('kind = "weights"\n[scores]\nscenario = "builtin:nope"\n[weights]\ndivisions = 4',
@@ -125,7 +125,7 @@ figures = true
      "weights: expected exactly one of divisions"),
     ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2]]\n[weights]\ndivisions = 4\n[output]\n'
      'colour = true', "output.colour: expected one of the keys"),
-    ("kind = [", "malformed TOML"),
+    ("kind = [", "expected valid TOML"),
 ])
 def test_bad_definitions(tmp_path, capsys, text, message):
     import re
@@ -141,21 +141,21 @@ def test_missing_file(tmp_path, capsys):
     assert "file not found" in capsys.readouterr().err
 
 
-def test_shipped_definitions_parse():
-    from jaxreasons.cli._sweep import parse_config
+def test_shipped_definitions_parse(source_root):
+    from jaxreasons.io._sweep_def import read_sweep_definition
 
+    folder = os.path.join(source_root, "sweeps")
     for name in ("paper_weights", "dense_weights", "dth_tth"):
-        with open(os.path.join(ROOT, "sweeps", f"{name}.toml"), encoding="utf-8") as fh:
-            cfg = parse_config(fh.read())
-        assert cfg["scores"]["scenario"] == "builtin:example"
-    with open(os.path.join(ROOT, "sweeps", "paper_weights.toml"), encoding="utf-8") as fh:
-        assert parse_config(fh.read())["weights"]["divisions"] == 50
+        defn = read_sweep_definition(os.path.join(folder, f"{name}.toml"))
+        assert defn.scores.scenario == "builtin:example"
+    assert read_sweep_definition(os.path.join(folder, "paper_weights.toml")).weights.divisions \
+        == 50
 
 
 def test_progress_bar_waits_then_draws():
     import io
 
-    from jaxreasons.cli._sweep import ProgressBar
+    from jaxreasons.cli._progress import ProgressBar
 
     buf = io.StringIO()
     bar = ProgressBar("sweep", stream=buf, delay=0.0, width=10)
