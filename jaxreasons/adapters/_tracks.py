@@ -90,8 +90,11 @@ def _value(state, name: str) -> float:
 
 def _speed(state) -> float:
     v = _value(state, "velocity")
-    vy = _value(state, "velocity_y")
-    return math.hypot(v, vy) if not math.isnan(vy) else abs(v)
+    if math.isnan(_value(state, "orientation")):
+        # a point-mass state: velocity and velocity_y are the x and y components
+        vy = _value(state, "velocity_y")
+        return math.hypot(v, vy) if not math.isnan(vy) else abs(v)
+    return abs(v)
 
 
 def _body_box(obstacle, step: int, position: np.ndarray, heading: float):
