@@ -31,6 +31,7 @@ _SUBCOMMAND_MODULES = (
     "inverse",
     "bench",
     "convert",
+    "batch",
 )
 
 
