@@ -1,0 +1,121 @@
+r"""Shape buckets: scenes of different sizes padded to a few shapes, so a collection compiles a
+handful of kernels instead of one per scene.
+
+The candidate count $K$ and the step count $T$ are rounded up to the next size of the ladder
+8, 12, 16, 24, 32, 48, 64, ... (powers of two and their midpoints: at most a third is padding).
+Padded candidates repeat the last real one and padded steps repeat the last real state; the
+evaluation masks both out (the reason kernels are causal, so padding after the last real step
+leaves the real steps' values unchanged). Everything else about a scene (its road polyline,
+its entities, its agents) must match exactly within a bucket and is part of the bucket's key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import numpy as np
+
+from jaxreasons.engine import Scenario
+
+#: The smallest padded size of an axis.
+MIN_SIZE = 8
+#: Target number of (scene, candidate, step) cells in one padded chunk; bounds the memory
+#: of one kernel call (about 12 bytes a cell for the three reasons in float32).
+CHUNK_CELLS = 1 << 20
+#: The most scenes in one padded chunk.
+MAX_CHUNK = 64
+
+
+def padded_size(size: int) -> int:
+    """The next size of the ladder 8, 12, 16, 24, 32, 48, ... that is at least ``size``."""
+    if size <= MIN_SIZE:
+        return MIN_SIZE
+    power = 1 << (size - 1).bit_length()
+    half = power // 2 + power // 4
+    return half if size <= half else power
+
+
+def chunk_size(num_candidates: int, num_steps: int) -> int:
+    """Scenes per padded chunk of a bucket ``(K, T)``: a power of two, at most
+    :data:`MAX_CHUNK`, keeping the chunk near :data:`CHUNK_CELLS` cells."""
+    fit = max(1, CHUNK_CELLS // (num_candidates * num_steps))
+    return min(MAX_CHUNK, 1 << (fit.bit_length() - 1))
+
+
+def _strip_names(scenario: Scenario) -> Scenario:
+    """The scenario without its (static) candidate and entity names: names never split
+    buckets or key the compile cache."""
+    changes = {}
+    for part in ("candidates", "entities"):
+        value = getattr(scenario, part)
+        if dataclasses.is_dataclass(value) and getattr(value, "names", ()):
+            changes[part] = dataclasses.replace(value, names=())
+    return dataclasses.replace(scenario, **changes) if changes else scenario
+
+
+def _axes(path: tuple, leaf: Any, k: int, t: int) -> tuple[bool, bool]:
+    """Whether ``leaf`` has a candidate axis (first) and a time axis (last)."""
+    names = [getattr(p, "name", None) for p in path]
+    shape = np.shape(leaf)
+    if names and names[0] == "candidates":
+        has_k = len(shape) >= 1 and shape[0] == k
+        return has_k, has_k and len(shape) >= 2 and shape[-1] == t
+    if names and names[0] == "entities":
+        return False, len(shape) >= 2 and shape[-1] == t
+    return False, False
+
+
+class Bucket(NamedTuple):
+    """A bucket key: padded sizes, the chunk size, and the exact rest of the structure."""
+
+    num_candidates: int
+    num_steps: int
+    chunk: int
+    treedef: Any
+    fixed: tuple
+
+
+def bucket_of(scenario: Scenario) -> tuple[Bucket, Scenario]:
+    """The bucket of ``scenario`` and the scenario without names (what gets padded)."""
+    bare = _strip_names(scenario)
+    k, t = int(bare.candidates.x.shape[0]), bare.num_steps
+    kb, tb = padded_size(k), padded_size(t)
+    flat, treedef = jax.tree_util.tree_flatten_with_path(bare)
+    fixed = []
+    for path, leaf in flat:
+        has_k, has_t = _axes(path, leaf, k, t)
+        shape = list(np.shape(leaf))
+        if has_k:
+            shape[0] = kb
+        if has_t:
+            shape[-1] = tb
+        fixed.append((tuple(shape), np.dtype(leaf.dtype).str))
+    return Bucket(kb, tb, chunk_size(kb, tb), treedef, tuple(fixed)), bare
+
+
+def pad(scenario: Scenario, bucket: Bucket) -> list[np.ndarray]:
+    """The leaves of ``scenario`` (names stripped) padded to ``bucket`` (edge values)."""
+    k, t = int(scenario.candidates.x.shape[0]), scenario.num_steps
+    flat, _ = jax.tree_util.tree_flatten_with_path(scenario)
+    out = []
+    for path, leaf in flat:
+        leaf = np.asarray(leaf)
+        has_k, has_t = _axes(path, leaf, k, t)
+        widths = [(0, 0)] * leaf.ndim
+        if has_k:
+            widths[0] = (0, bucket.num_candidates - k)
+        if has_t:
+            widths[-1] = (0, bucket.num_steps - t)
+        out.append(np.pad(leaf, widths, mode="edge") if has_k or has_t else leaf)
+    return out
+
+
+def stack(bucket: Bucket, padded: list[list[np.ndarray]]) -> Scenario:
+    """One batched scenario (leading axis: scenes) from padded leaves, filled up to the
+    bucket's chunk size with copies of the first scene (their results are dropped), so every
+    chunk of a bucket has one shape."""
+    rows = padded + [padded[0]] * (bucket.chunk - len(padded))
+    leaves = [np.stack(column) for column in zip(*rows, strict=True)]
+    return jax.tree_util.tree_unflatten(bucket.treedef, leaves)

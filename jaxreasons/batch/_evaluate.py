@@ -1,0 +1,237 @@
+r"""Batch evaluation: one jitted kernel per shape bucket, vmapped over the scenes of a chunk.
+
+Per scene it gives what :func:`jaxreasons.evaluate` gives: agent scores $S_i$ ``(K, n)``,
+$S_w$, $B$, $S = B\,S_w$ and the selected candidate (lowest index on exact ties), plus the
+margin (best minus second-best $S$) and the stability radius of the weights
+(:func:`jaxreasons.stability_radius`, on the candidates that can win). Padded candidates never
+win and never set a margin; padded steps are left out of $\Phi$.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxreasons import _checks as check
+from jaxreasons._errors import InputError
+from jaxreasons.batch import _buckets
+from jaxreasons.engine import Scenario, balance, per_step_values
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How every scene of a batch is evaluated (the options of :func:`jaxreasons.evaluate`).
+
+    ``weights``: $\mathbf w$ in agent order for every scene, or ``None`` for each scene's own.
+    """
+
+    weights: tuple[float, ...] | None = None
+    phi: str = "mean"
+    discount: float = 0.95
+    balance_variant: str = "formula"
+    w_star: tuple[float, ...] | None = None
+    radius: bool = True
+
+    def checked(self) -> Settings:
+        if self.phi not in PHI_NAMES:
+            raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(self.phi))
+        if self.balance_variant not in BALANCE_VARIANTS:
+            raise InputError("balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}",
+                             repr(self.balance_variant))
+        discount = check.number(self.discount, "discount", positive=True)
+        if discount > 1:
+            raise InputError("discount", "a per-step factor in (0, 1]", repr(discount))
+        for name in ("weights", "w_star"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            w = np.asarray(value, np.float64)
+            if w.ndim != 1 or w.size < 2 or not np.all(np.isfinite(w)) or np.any(w < 0) or abs(
+                    w.sum() - 1.0) > check.WEIGHT_SUM_TOLERANCE:
+                raise InputError(name, "non-negative weights in agent order summing to 1",
+                                 repr(list(value)))
+            if name == "w_star" and np.any(w <= 0):
+                raise InputError(name, "every ideal weight > 0", repr(list(value)))
+        return self
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    r"""One scene's evaluation (host arrays, the scene's own ``K``).
+
+    ``agent_scores`` $S_i$ ``(K, n)``; ``weighted`` $S_w$ ``(K,)``; ``scores`` $S$ ``(K,)``;
+    ``balance`` $B$; ``selected`` the index of $T^*$; ``margin`` best minus second-best $S$
+    (``inf`` for ``K = 1``); ``radius``/``across`` from :func:`jaxreasons.stability_radius`
+    (NaN / ``-1`` when not computed); ``weights`` $\mathbf w$ used.
+    """
+
+    agent_scores: np.ndarray
+    weighted: np.ndarray
+    scores: np.ndarray
+    balance: float
+    selected: int
+    margin: float
+    radius: float
+    across: int
+    weights: np.ndarray
+
+
+def _membership(agents: tuple) -> np.ndarray:
+    r"""$M$ ``(R, n)`` with $S_i = F M$: each reason's $\alpha_{ib}$ in its agent's column."""
+    rows = []
+    for i, agent in enumerate(agents):
+        m = len(agent.reasons)
+        alpha = agent.alpha if agent.alpha is not None else [1.0 / m] * m
+        for a in alpha:
+            row = np.zeros(len(agents))
+            row[i] = a
+            rows.append(row)
+    return np.asarray(rows)
+
+
+def masked_phi(f, num_steps, phi: str, discount):
+    r"""$\Phi$ over the last axis of ``f`` using only its first ``num_steps`` entries.
+
+    The same four aggregations as :func:`jaxreasons.temporal_aggregate`; the padded steps
+    after ``num_steps`` (a traced count) are left out."""
+    steps = f.shape[-1]
+    index = jnp.arange(steps)
+    valid = index < num_steps
+    count = jnp.asarray(num_steps, f.dtype)
+    if phi == "mean":
+        return jnp.sum(jnp.where(valid, f, 0.0), axis=-1) / count
+    if phi == "min":
+        return jnp.min(jnp.where(valid, f, jnp.inf), axis=-1)
+    if phi == "discounted":
+        gamma = jnp.where(valid, jnp.asarray(discount, f.dtype) ** index.astype(f.dtype), 0.0)
+        return jnp.sum(f * gamma, axis=-1) / jnp.sum(gamma)
+    if phi == "trapezoid":
+        total = jnp.sum(jnp.where(valid, f, 0.0), axis=-1)
+        first = f[..., 0]
+        last = jnp.take(f, jnp.maximum(num_steps - 1, 0), axis=-1)
+        inner = (total - 0.5 * (first + last)) / jnp.maximum(count - 1, 1)
+        return jnp.where(num_steps > 1, inner, first)
+    raise ValueError(f"phi: expected one of {', '.join(PHI_NAMES)}, got {phi!r}")
+
+
+@functools.partial(jax.jit, static_argnames=("phi", "variant"))
+def _chunk_kernel(batch, num_candidates, num_steps, weights, w_star, discount, membership,
+                  phi, variant):
+    """Scores of a padded chunk: ``(S_i (C, K, n), S_w (C, K), S (C, K), B (C,), selected
+    (C,), margin (C,))``."""
+
+    def one(scenario, k, t, w):
+        f = per_step_values(scenario)  # (K, R, T)
+        reason_values = masked_phi(f, t, phi, discount)
+        s_i = reason_values @ membership.astype(f.dtype)
+        w = w.astype(f.dtype)
+        s_w = s_i @ w
+        b = balance(w, w_star, variant)
+        scores = b * s_w
+        real = jnp.arange(scores.shape[0]) < k
+        ranked = jnp.where(real, scores, -jnp.inf)
+        selected = jnp.argmax(ranked)
+        best = ranked[selected]
+        second = jnp.max(jnp.where(jnp.arange(scores.shape[0]) == selected, -jnp.inf, ranked))
+        margin = jnp.where(k > 1, best - second, jnp.inf)
+        return s_i, s_w, scores, b, selected, margin
+
+    return jax.vmap(one)(batch, num_candidates, num_steps, weights)
+
+
+def _scene_weights(scenario: Scenario, settings: Settings) -> np.ndarray:
+    if settings.weights is None:
+        return np.asarray(scenario.weights)
+    return check.simplex_weights(list(settings.weights), scenario.agent_names, "weights")
+
+
+def _w_star(settings: Settings, agents: tuple, dtype) -> Any:
+    if settings.w_star is None:
+        return None
+    names = tuple(a.name for a in agents)
+    w_star = check.simplex_weights(list(settings.w_star), names, "w_star")
+    if np.any(w_star <= 0):
+        raise InputError("w_star", "every ideal weight > 0", "a zero weight")
+    return jnp.asarray(w_star, dtype)
+
+
+def winnable_rows(agent_scores: np.ndarray) -> np.ndarray:
+    """Indices (ascending) of the candidates that can win somewhere on the simplex: only
+    their rows shape any winner region (:func:`jaxreasons.weights.prune`)."""
+    from jaxreasons.weights._hull import prune
+
+    kept, _ = prune(np.asarray(agent_scores, np.float64))
+    return np.sort(np.asarray(kept, np.int64))
+
+
+def _radius(s_i: np.ndarray, w: np.ndarray) -> tuple[float, int]:
+    """Stability radius of ``w`` and the candidate across the boundary (original index)."""
+    from jaxreasons.weights import stability_radius
+
+    if s_i.shape[0] == 1:
+        return float("inf"), -1
+    kept = winnable_rows(s_i)
+    if kept.size == 1:
+        return float("inf"), -1
+    result = stability_radius(s_i[kept], w)
+    across = int(result.across)
+    return float(result.radius), int(kept[across]) if across >= 0 else -1
+
+
+def evaluate_bucket(bucket: _buckets.Bucket, scenarios: Sequence[Scenario],
+                    settings: Settings) -> list[SceneResult]:
+    """Evaluate scenes of one bucket (at most ``bucket.chunk``; names already stripped)."""
+    first = scenarios[0]
+    dtype = first.candidates.x.dtype
+    leaves = [_buckets.pad(s, bucket) for s in scenarios]
+    batch = _buckets.stack(bucket, leaves)
+    count = len(scenarios)
+    fill = bucket.chunk - count
+    ks = np.array([s.candidates.x.shape[0] for s in scenarios] + [1] * fill, np.int32)
+    ts = np.array([s.num_steps for s in scenarios] + [1] * fill, np.int32)
+    ws = np.stack([_scene_weights(s, settings) for s in scenarios])
+    ws = np.concatenate([ws, np.repeat(ws[:1], fill, axis=0)])
+    out = _chunk_kernel(batch, jnp.asarray(ks), jnp.asarray(ts), jnp.asarray(ws, dtype),
+                        _w_star(settings, first.agents, dtype),
+                        jnp.asarray(settings.discount, dtype),
+                        jnp.asarray(_membership(first.agents), dtype), settings.phi,
+                        settings.balance_variant)
+    s_i, s_w, scores, b, selected, margin = (np.asarray(x) for x in out)
+    results = []
+    for j in range(count):
+        k = int(ks[j])
+        w = ws[j].astype(np.float64)
+        if settings.radius:
+            radius, across = _radius(s_i[j, :k].astype(np.float64), w)
+        else:
+            radius, across = float("nan"), -1
+        results.append(SceneResult(s_i[j, :k], s_w[j, :k], scores[j, :k], float(b[j]),
+                                   int(selected[j]), float(margin[j]), radius, across,
+                                   ws[j].astype(np.asarray(s_i).dtype)))
+    return results
+
+
+def evaluate_scenarios(scenarios: Iterable[Scenario], settings: Settings | None = None
+                       ) -> list[SceneResult]:
+    """Evaluate in-memory scenes, bucketed and chunked; results in input order."""
+    settings = (settings or Settings()).checked()
+    scenes = list(scenarios)
+    groups: dict[_buckets.Bucket, list[tuple[int, Scenario]]] = {}
+    for i, scenario in enumerate(scenes):
+        bucket, bare = _buckets.bucket_of(scenario)
+        groups.setdefault(bucket, []).append((i, bare))
+    results: list[SceneResult | None] = [None] * len(scenes)
+    for bucket, members in groups.items():
+        for start in range(0, len(members), bucket.chunk):
+            part = members[start:start + bucket.chunk]
+            for (i, _), result in zip(part, evaluate_bucket(bucket, [s for _, s in part],
+                                                            settings), strict=True):
+                results[i] = result
+    return [r for r in results if r is not None]
