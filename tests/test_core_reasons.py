@@ -11,6 +11,9 @@ from _reference import reasons as ref_reasons
 import jaxreasons as jr
 from jaxreasons.engine._types import PARAMETER_DEFAULTS
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 DIVIDER_STRAIGHT = [[-100.0, 0.0], [300.0, 0.0]]
 DIVIDER_BENT = [[-100.0, 0.0], [20.0, 0.0], [60.0, 4.0], [300.0, 10.0]]
 
@@ -290,8 +293,9 @@ def test_vmap_over_parameters_equals_loop():
 
 
 def test_default_parameters_are_the_papers():
-    assert PARAMETER_DEFAULTS == {"k1": 0.2, "k2": 0.2, "k3": 0.2, "k4": 0.2, "d_th": 10.0,
-                                  "t_th": 5.0, "d_driver": 12.0, "t_driver": 8.0}
+    paper = {"k1": 0.2, "k2": 0.2, "k3": 0.2, "k4": 0.2, "d_th": 10.0, "t_th": 5.0,
+             "d_driver": 12.0, "t_driver": 8.0}
+    assert {k: PARAMETER_DEFAULTS[k] for k in paper} == paper
 
 
 @pytest.mark.parametrize("phi", ["mean", "min", "trapezoid"])

@@ -137,6 +137,7 @@ def select(scores: Array) -> Array:
 
     Where every score is equal (for example on the simplex edges, where $B = 0$) the lowest
     index is returned too; callers that must report "no preference" compare the best and
-    second-best scores (see :func:`jaxreasons.sweep`).
+    second-best scores (see :func:`jaxreasons.sweep`). A NaN score is never selected (it
+    ranks below every number); where every score is NaN the lowest index is returned.
     """
-    return jnp.argmax(scores, axis=-1)
+    return jnp.argmax(jnp.where(jnp.isnan(scores), -jnp.inf, scores), axis=-1)

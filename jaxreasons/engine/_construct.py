@@ -3,7 +3,6 @@ the frozen :class:`Scenario` pytree; every failure names the field."""
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -13,29 +12,34 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
-from jaxreasons.engine._reasons import PAPER_AGENTS, Agent
-from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Road, Scenario
+from jaxreasons.engine._kernels import _selection
+from jaxreasons.engine._library import ENTITY_TYPES
+from jaxreasons.engine._paths import (
+    heading_from_path,
+    masked_heading,
+    masked_series,
+    masked_speed,
+    polyline,
+    search_window,
+    validity,
+)
+from jaxreasons.engine._reasons import PAPER_AGENTS, Agent, flat_reasons
+from jaxreasons.engine._types import (
+    LINE_KINDS,
+    Candidates,
+    Entities,
+    Initial,
+    Params,
+    Road,
+    Scenario,
+)
 
 DEFAULT_EGO_LENGTH = 4.5
 DEFAULT_EGO_WIDTH = 2.0
-
-
-def _heading_from_path(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Heading along the path (rad): forward differences, the last step repeats the previous.
-
-    Steps without motion keep the previous heading (0 before the first motion).
-    """
-    dx, dy = np.diff(x), np.diff(y)
-    heading = np.zeros_like(x)
-    current = 0.0
-    moving = np.hypot(dx, dy) > 1e-9
-    for step in range(len(dx)):
-        if moving[step]:
-            current = float(np.arctan2(dy[step], dx[step]))
-        heading[step] = current
-    if len(x) > 1:
-        heading[-1] = heading[-2]
-    return heading
+DEFAULT_LANE_WIDTH = 3.5
+REFERENCES = ("centre", "rear_axle")
+ORIGIN_GRID = 1024.0
+"""Re-centring origins are multiples of this (m): the first road vertex rounded to it."""
 
 
 def _check_agents(agents: Any) -> tuple[Agent, ...]:
@@ -59,60 +63,46 @@ def _check_agents(agents: Any) -> tuple[Agent, ...]:
     return tuple(agents)
 
 
-def make_scenario(*, dt: float, divider: Any, lane_width: float,
-                  candidates: Mapping[str, Mapping[str, Any]],
-                  entities: Mapping[str, Mapping[str, Any]],
-                  ego_length: float = DEFAULT_EGO_LENGTH, ego_width: float = DEFAULT_EGO_WIDTH,
-                  initial: Mapping[str, float] | None = None,
-                  parameters: Mapping[str, float] | None = None,
-                  weights: Any = None, agents: Sequence[Agent] | None = None,
-                  cyclist: str | None = None, dtype: Any = None) -> Scenario:
-    r"""Build a checked :class:`Scenario` from plain Python / NumPy values.
+def _lines(lines: Any) -> tuple[list[np.ndarray], list[str], list[str]]:
+    if not isinstance(lines, list | tuple):
+        raise InputError("road.lines", "a list of {kind, points} objects", type(lines).__name__)
+    points, kinds, sides = [], [], []
+    for i, line in enumerate(lines):
+        field = f"road.lines[{i}]"
+        if not isinstance(line, Mapping):
+            raise InputError(field, "an object with kind and points", type(line).__name__)
+        unknown = set(line) - {"kind", "points", "road_on"}
+        if unknown:
+            raise InputError(f"{field}.{sorted(unknown)[0]}", "only kind, points and road_on",
+                             "an unknown key")
+        for key in ("kind", "points"):
+            if key not in line:
+                raise InputError(f"{field}.{key}", "a value", "nothing")
+        kind = check.string(line["kind"], f"{field}.kind", choices=LINE_KINDS)
+        side = line.get("road_on", "left")
+        if "road_on" in line and kind != "road_edge":
+            raise InputError(f"{field}.road_on", "nothing (only a road_edge has a road side)",
+                             check.plain(side))
+        side = check.string(side, f"{field}.road_on", choices=("left", "right"))
+        points.append(polyline(line["points"], f"{field}.points"))
+        kinds.append(kind)
+        sides.append(side)
+    return points, kinds, sides
 
-    **Arguments:**
 
-    - ``dt``: $\Delta t$, s, > 0.
-    - ``divider``: ``[[x, y], ...]`` the dividing line in the direction of travel (own lane on
-      its right), m, at least two distinct vertices.
-    - ``lane_width``: m, > 0.
-    - ``candidates``: ``{name: {"x": [...], "y": [...], "heading": [...] (optional)}}``, m and
-      rad; heading is derived from the path when absent.
-    - ``entities``: ``{name: {"x": [...], "y": [...]}}``, m.
-    - ``ego_length``, ``ego_width``: footprint size, m.
-    - ``initial``: ``{"t_elapsed": s, "t_follow": s}``, default 0.
-    - ``parameters``: any of ``k1..k4, d_th, t_th, d_driver, t_driver``.
-    - ``weights``: $\mathbf w$ by agent name or in agent order (default equal).
-    - ``agents``: the agent model (default :data:`PAPER_AGENTS`).
-    - ``cyclist``: the entity $d_{vc}$ is measured to (default ``"cyclist"``, or the only one).
-    - ``dtype``: float dtype of the arrays (default JAX's default float).
-
-    Every array of a scenario has the same length $p + 1$. Raises :class:`InputError`.
-    """
-    dt = check.number(dt, "dt", positive=True)
-    lane_width = check.number(lane_width, "road.lane_width", positive=True)
-    divider = check.array(divider, "road.divider", ndim=2, min_length=2)
-    if divider.shape[1] != 2:
-        raise InputError("road.divider", "a list of [x, y] pairs", f"rows of {divider.shape[1]}")
-    if np.any(np.hypot(*np.diff(divider, axis=0).T) <= 0):
-        raise InputError("road.divider", "consecutive vertices that differ", "a repeated vertex")
-    ego_length = check.number(ego_length, "ego.length", positive=True)
-    ego_width = check.number(ego_width, "ego.width", positive=True)
-    agents = _check_agents(PAPER_AGENTS if agents is None else agents)
-    agent_names = tuple(a.name for a in agents)
-
+def _candidates(candidates: Any, reference: str, offset: float):
     if not isinstance(candidates, Mapping) or not candidates:
         raise InputError("candidates", "at least one named candidate trajectory")
-    if not isinstance(entities, Mapping) or not entities:
-        raise InputError("entities", "at least one named entity (the cyclist)")
     length = None
-    cx, cy, ch = [], [], []
+    out = {"x": [], "y": [], "heading": [], "v": [], "a": []}
+    allowed = {"x", "y", "heading", "v", "a"}
     for name, traj in candidates.items():
         field = f"candidates.{name}"
         if not isinstance(traj, Mapping):
-            raise InputError(field, "an object with x, y and optional heading")
-        unknown = set(traj) - {"x", "y", "heading"}
+            raise InputError(field, "an object with x, y and optional heading, v, a")
+        unknown = set(traj) - allowed
         if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only x, y and heading")
+            raise InputError(f"{field}.{sorted(unknown)[0]}", "only x, y, heading, v and a")
         for key in ("x", "y"):
             if key not in traj:
                 raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
@@ -120,66 +110,238 @@ def make_scenario(*, dt: float, divider: Any, lane_width: float,
         length = x.shape[0]
         y = check.array(traj["y"], f"{field}.y", ndim=1, length=length)
         if traj.get("heading") is None:
-            h = _heading_from_path(x, y)
+            h = heading_from_path(x, y, f"{field}.heading")
         else:
             h = check.array(traj["heading"], f"{field}.heading", ndim=1, length=length)
-        cx.append(x)
-        cy.append(y)
-        ch.append(h)
-    ex, ey = [], []
+        if reference == "rear_axle":
+            x, y = x + offset * np.cos(h), y + offset * np.sin(h)
+        for key, value in (("x", x), ("y", y), ("heading", h)):
+            out[key].append(value)
+        for key in ("v", "a"):
+            given = traj.get(key)
+            out[key].append(None if given is None else
+                            check.array(given, f"{field}.{key}", ndim=1, length=length))
+    for key in ("v", "a"):
+        given = [v is not None for v in out[key]]
+        if any(given) and not all(given):
+            missing = list(candidates)[given.index(False)]
+            raise InputError(f"candidates.{missing}.{key}",
+                             f"a {key} for every candidate (or for none)", "nothing")
+        out[key] = np.stack(out[key]) if all(given) else None
+    return {k: (np.stack(v) if isinstance(v, list) else v) for k, v in out.items()}, length
+
+
+def _entities(entities: Any, length: int, dt: float, required: bool):
+    if not isinstance(entities, Mapping) or (required and not entities):
+        raise InputError("entities", "at least one named entity (the cyclist)")
+    cols: dict[str, list] = {k: [] for k in ("x", "y", "heading", "length", "width", "valid",
+                                             "v", "type")}
+    detailed = False
     for name, ent in entities.items():
         field = f"entities.{name}"
         if not isinstance(ent, Mapping):
             raise InputError(field, "an object with x and y")
-        unknown = set(ent) - {"x", "y"}
+        allowed = {"x", "y", "type", "length", "width", "heading", "valid"}
+        unknown = set(ent) - allowed
         if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only x and y")
+            raise InputError(f"{field}.{sorted(unknown)[0]}",
+                             "only type, length, width, x, y, heading and valid")
         for key in ("x", "y"):
             if key not in ent:
                 raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
-        ex.append(check.array(ent["x"], f"{field}.x", ndim=1, length=length))
-        ey.append(check.array(ent["y"], f"{field}.y", ndim=1, length=length))
-    entity_names = tuple(entities)
-    if cyclist is None:
-        if "cyclist" in entities:
-            cyclist = "cyclist"
-        elif len(entities) == 1:
-            cyclist = entity_names[0]
+        valid = validity(ent.get("valid"), f"{field}.valid", length)
+        x = masked_series(ent["x"], f"{field}.x", length, valid)
+        y = masked_series(ent["y"], f"{field}.y", length, valid)
+        kind = ent.get("type", "cyclist")
+        check.string(kind, f"{field}.type", choices=tuple(ENTITY_TYPES))
+        detailed = detailed or len(set(ent) - {"x", "y"}) > 0
+        if ent.get("heading") is None:
+            h = masked_heading(x, y, valid, f"{field}.heading") if "length" in ent else \
+                np.zeros(length)
         else:
-            raise InputError("entities", "an entity named 'cyclist' (or exactly one entity)")
-    if cyclist not in entities:
-        raise InputError("cyclist", f"an entity name ({', '.join(entity_names)})", repr(cyclist))
+            h = masked_series(ent["heading"], f"{field}.heading", length, valid)
+        size = [check.number(ent.get(k, 0.0), f"{field}.{k}", nonnegative=True)
+                for k in ("length", "width")]
+        if "length" in ent or "width" in ent:
+            for k, v in zip(("length", "width"), size, strict=True):
+                if k not in ent or v <= 0:
+                    raise InputError(f"{field}.{k}", "a number > 0 (m)",
+                                     check.plain(ent.get(k)) if k in ent else "nothing")
+        for key, value in (("x", x), ("y", y), ("heading", h), ("length", size[0]),
+                           ("width", size[1]), ("valid", valid.astype(float)),
+                           ("v", masked_speed(x, y, valid, dt)), ("type", kind)):
+            cols[key].append(value)
+    return cols, detailed
 
+
+def _initial(initial: Any, entity_names: tuple[str, ...]):
     initial = dict(initial or {})
     unknown = set(initial) - {"t_elapsed", "t_follow"}
     if unknown:
         raise InputError(f"initial.{sorted(unknown)[0]}", "only t_elapsed and t_follow")
     t_elapsed = check.number(initial.get("t_elapsed", 0.0), "initial.t_elapsed",
                              nonnegative=True)
-    t_follow = check.number(initial.get("t_follow", 0.0), "initial.t_follow", nonnegative=True)
-    params = check.parameters_or_default(parameters)
-    if weights is None:
-        w = np.full(len(agents), 1.0 / len(agents))
-    else:
-        w = check.simplex_weights(weights, agent_names, "weights")
+    follow = initial.get("t_follow", 0.0)
+    if isinstance(follow, Mapping):
+        t_follow = np.zeros(len(entity_names))
+        for name, value in follow.items():
+            if name not in entity_names:
+                raise InputError(f"initial.t_follow.{name}",
+                                 f"an entity name ({', '.join(entity_names)})", "an unknown entity")
+            t_follow[entity_names.index(name)] = check.number(
+                value, f"initial.t_follow.{name}", nonnegative=True)
+        return t_elapsed, t_follow
+    return t_elapsed, check.number(follow, "initial.t_follow", nonnegative=True)
 
-    dtype = dtype or jnp.result_type(float)
-    arr = functools.partial(jnp.asarray, dtype=dtype)
+
+def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
+                  entities: Mapping[str, Mapping[str, Any]] | None = None,
+                  divider: Any = None, lines: Sequence[Mapping[str, Any]] | None = None,
+                  lane_width: float = DEFAULT_LANE_WIDTH, speed_limit: float | None = None,
+                  ego_length: float = DEFAULT_EGO_LENGTH, ego_width: float = DEFAULT_EGO_WIDTH,
+                  ego_reference: str = "centre", rear_axle_offset: float | None = None,
+                  initial: Mapping[str, Any] | None = None,
+                  parameters: Mapping[str, float] | None = None,
+                  weights: Any = None, agents: Sequence[Agent] | None = None,
+                  cyclist: str | None = None, observed: str | None = None,
+                  dtype: Any = None) -> Scenario:
+    r"""Build a checked :class:`Scenario` from plain Python / NumPy values.
+
+    **Main arguments:**
+
+    - ``dt``: $\Delta t$, s, > 0.
+    - ``candidates``: ``{name: {"x", "y", "heading"?, "v"?, "a"?}}``, m, rad, m/s, m/s^2;
+      heading derived from the path when absent (docs/scenario-format.md), v and a derived in
+      the kernels when absent.
+    - ``entities``: ``{name: {"x", "y"}}`` (points, format 1) or ``{name: {"type", "length",
+      "width", "x", "y", "heading"?, "valid"?}}`` (road users; ``None`` positions allowed at
+      invalid steps).
+    - ``divider``: ``[[x, y], ...]`` format 1's dividing line (own lane on its right, ends
+      extended), or ``lines``: ``[{"kind", "points", "road_on"?}, ...]`` (format 2's).
+
+    **Other arguments:** ``lane_width`` (m), ``speed_limit`` (m/s), ``ego_length``,
+    ``ego_width`` (m), ``ego_reference`` (``"centre"`` or ``"rear_axle"``) with
+    ``rear_axle_offset`` (m, rear axle to centre), ``initial`` (``{"t_elapsed": s,
+    "t_follow": s or {entity: s}}``), ``parameters`` (docs/reasons.md), ``weights``
+    ($\mathbf w$ by agent name or in agent order), ``agents`` (default :data:`PAPER_AGENTS`),
+    ``cyclist`` (the entity $d_{vc}$ is measured to: default ``"cyclist"``, the only entity
+    or the first of type cyclist), ``observed`` (the chosen candidate's name), ``dtype``.
+
+    Coordinates are re-centred in float64 (``Scenario.origin``) before the cast to ``dtype``;
+    every value must be finite in ``dtype``. Raises :class:`InputError` naming the field.
+    """
+    dtype = np.dtype(dtype or jnp.result_type(float))
+    dt = check.number(dt, "dt", positive=True)
+    lane_width = check.number(lane_width, "road.lane_width", positive=True)
+    if divider is None and lines is None:
+        raise InputError("road", "a divider (format 1) or lines (format 2)", "neither")
+    div = None if divider is None else polyline(divider, "road.divider")
+    points, kinds, sides = _lines(lines) if lines is not None else ([], [], [])
+    if speed_limit is not None:
+        speed_limit = check.number(speed_limit, "road.speed_limit", positive=True)
+    ego_length = check.number(ego_length, "ego.length", positive=True)
+    ego_width = check.number(ego_width, "ego.width", positive=True)
+    ego_reference = check.string(ego_reference, "ego.reference", choices=REFERENCES)
+    offset = 0.0
+    if ego_reference == "rear_axle":
+        if rear_axle_offset is None:
+            raise InputError("ego.rear_axle_offset", "a number >= 0 (m) with rear_axle",
+                             "nothing")
+        offset = check.number(rear_axle_offset, "ego.rear_axle_offset", nonnegative=True)
+    elif rear_axle_offset is not None:
+        raise InputError("ego.rear_axle_offset", 'nothing (only with "reference": "rear_axle")',
+                         check.plain(rear_axle_offset))
+    agents = _check_agents(PAPER_AGENTS if agents is None else agents)
+    agent_names = tuple(a.name for a in agents)
+    cand, length = _candidates(candidates, ego_reference, offset)
+    ents, _ = _entities({} if entities is None else entities, length, dt, divider is not None)
+    entity_names = tuple(entities or {})
+    types = tuple(ents["type"])
+    cyclist_index = _cyclist(cyclist, entity_names, types, divider is not None)
+    t_elapsed, t_follow = _initial(initial, entity_names)
+    params = check.parameters_or_default(parameters)
+    w = (np.full(len(agents), 1.0 / len(agents)) if weights is None
+         else check.simplex_weights(weights, agent_names, "weights"))
+    _selection(agents, entity_names, types)
+    for reason in flat_reasons(agents)[0]:
+        if "speed_limit" in reason.requires and speed_limit is None:
+            raise InputError("road.speed_limit", f"a speed limit (m/s): reason {reason.name!r} "
+                             "needs one", "nothing")
+    if observed is not None and observed not in candidates:
+        raise InputError("observed", f"a candidate name ({', '.join(candidates)})",
+                         check.plain(observed))
+
+    firsts = [div] if div is not None else points[:1]
+    origin = (firsts[0][0] if firsts else np.array([cand["x"][0, 0], cand["y"][0, 0]]))
+    # A coarse grid keeps the shift exact in float64 and leaves scenes near the origin as given.
+    ox, oy = (float(ORIGIN_GRID * round(float(v) / ORIGIN_GRID)) for v in origin)
+    shift = np.array([ox, oy])
+
+    def arr(value, field):
+        value = np.asarray(value, np.float64)
+        check.fits_dtype(value, dtype, field)
+        return jnp.asarray(value, dtype=dtype)
+
+    cx, cy = cand["x"] - ox, cand["y"] - oy
+    window = search_window(points, cx, cy, cand["heading"], ego_length, ego_width)
+    road = Road(None if div is None else arr(div - shift, "road.divider"), arr(lane_width,
+                "road.lane_width"),
+                tuple(arr(p - shift, f"road.lines[{i}].points") for i, p in enumerate(points)),
+                None if speed_limit is None else arr(speed_limit, "road.speed_limit"),
+                tuple(kinds), tuple(sides), window)
+    q = len(entity_names)
+    ex = np.stack(ents["x"]) - ox if q else np.zeros((0, length))
+    ey = np.stack(ents["y"]) - oy if q else np.zeros((0, length))
+
+    def stacked(key):
+        return np.stack(ents[key]) if q else np.zeros((0, length))
+
+    names = tuple(candidates)
     return Scenario(
-        dt=arr(dt),
-        road=Road(arr(divider), arr(lane_width)),
-        candidates=Candidates(arr(np.stack(cx)), arr(np.stack(cy)), arr(np.stack(ch)),
-                              arr(ego_length), arr(ego_width), tuple(candidates)),
-        entities=Entities(arr(np.stack(ex)), arr(np.stack(ey)), entity_names),
-        initial=Initial(arr(t_elapsed), arr(t_follow)),
-        params=Params.default(dtype, **params),
-        weights=arr(w),
-        cyclist=entity_names.index(cyclist),
+        dt=arr(dt, "dt"), road=road,
+        candidates=Candidates(arr(cx, "candidates.x"), arr(cy, "candidates.y"),
+                              arr(cand["heading"], "candidates.heading"),
+                              arr(ego_length, "ego.length"), arr(ego_width, "ego.width"), names,
+                              None if cand["v"] is None else arr(cand["v"], "candidates.v"),
+                              None if cand["a"] is None else arr(cand["a"], "candidates.a")),
+        entities=Entities(arr(ex, "entities.x"), arr(ey, "entities.y"), entity_names,
+                          arr(stacked("heading"), "entities.heading"),
+                          arr(np.asarray(ents["length"], float), "entities.length"),
+                          arr(np.asarray(ents["width"], float), "entities.width"),
+                          arr(stacked("valid"), "entities.valid"), types,
+                          arr(stacked("v"), "entities.v")),
+        initial=Initial(arr(t_elapsed, "initial.t_elapsed"), arr(t_follow, "initial.t_follow")),
+        params=_params(params, dtype),
+        weights=arr(w, "weights"),
+        cyclist=cyclist_index,
         agents=agents,
+        observed=observed,
+        origin=(ox, oy),
     )
+
+
+def _params(params: dict[str, float], dtype) -> Params:
+    for name, value in params.items():
+        check.fits_dtype(value, dtype, f"parameters.{name}")
+    return Params.default(dtype, **params)
+
+
+def _cyclist(cyclist, names, types, required: bool) -> int:
+    if cyclist is None:
+        if "cyclist" in names:
+            return names.index("cyclist")
+        if len(names) == 1 and required:
+            return 0
+        if "cyclist" in types and not required:
+            return types.index("cyclist")
+        if required:
+            raise InputError("entities", "an entity named 'cyclist' (or exactly one entity)")
+        return -1
+    if cyclist not in names:
+        raise InputError("cyclist", f"an entity name ({', '.join(names)})", repr(cyclist))
+    return names.index(cyclist)
 
 
 def scenario_with_dtype(scenario: Scenario, dtype: Any) -> Scenario:
     """The same scenario with every float array cast to ``dtype``."""
     return jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), scenario)
-

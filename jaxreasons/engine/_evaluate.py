@@ -26,7 +26,7 @@ from jaxreasons.engine._aggregate import (
 )
 from jaxreasons.engine._construct import make_scenario as make_scenario
 from jaxreasons.engine._construct import scenario_with_dtype as scenario_with_dtype
-from jaxreasons.engine._kernels import _agent_scores, _anonymous
+from jaxreasons.engine._kernels import _agent_scores, _prepare
 from jaxreasons.engine._kernels import _time_major_inputs as _time_major_inputs
 from jaxreasons.engine._kernels import agent_scores as agent_scores
 from jaxreasons.engine._kernels import per_step_values as per_step_values
@@ -38,11 +38,11 @@ from jaxreasons.engine._types import Params, Scenario
 # _time_major_inputs are re-exported here for modules that still import them from this path.
 
 
-@functools.partial(jax.jit, static_argnames=("phi", "balance_variant"))
-def _evaluate_arrays(scenario, weights, params, phi, discount, balance_variant, w_star,
-                     temperature):
-    per_step, reason_values, s_i = _agent_scores(scenario, params, phi, discount, temperature,
-                                                 None)
+@functools.partial(jax.jit, static_argnames=("phi", "balance_variant", "selection"))
+def _evaluate_arrays(scenario, selection, overrides, weights, params, phi, discount,
+                     balance_variant, w_star, temperature):
+    per_step, reason_values, s_i = _agent_scores(scenario, selection, overrides, params, phi,
+                                                 discount, temperature, None)
     per_step = per_step.transpose(2, 0, 1)
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)
@@ -142,9 +142,13 @@ def evaluate(scenario: Scenario, weights: Any = None, *, params: Params | None =
         w_star = jnp.asarray(w_star, dtype)
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
-    out = _evaluate_arrays(_anonymous(scenario), w, params, phi, discount, balance_variant, w_star,
-                           temperature)
+    anon, selection, overrides = _prepare(scenario)
+    out = _evaluate_arrays(anon, selection, overrides, w, params, phi, discount, balance_variant,
+                           w_star, temperature)
     per_step, reason_values, s_i, s_w, b, scores, selected = out
+    if bool(jnp.isnan(scores[selected])):
+        raise InputError("scenario", "inputs that give a finite score to some candidate",
+                         "NaN for every candidate")
     reasons, _ = flat_reasons(scenario.agents)
     return Evaluation(per_step, reason_values, s_i, s_w, b, scores, int(selected), w,
                       scenario.candidate_names, names, tuple(r.name for r in reasons),

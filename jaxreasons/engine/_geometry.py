@@ -112,3 +112,160 @@ def lane_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
 def distance(ax: Array, ay: Array, bx: Array, by: Array) -> Array:
     r"""Euclidean distance between reference points, m (used for $d_{vc}$)."""
     return _hypot(ax - bx, ay - by)
+
+
+# --- Format-2 road lines: polylines that apply only alongside themselves -----------------------
+
+def _segment_eval(px, py, ax, ay, dx, dy, first, last, extend: bool):
+    """Signed distance (right-positive), arc parameter and 'beyond the line' of points to one
+    segment ``a -> a + (dx, dy)``; ``first``/``last`` flag the line's end segments."""
+    seg_len2 = dx * dx + dy * dy
+    rx, ry = px - ax, py - ay
+    t = (rx * dx + ry * dy) / seg_len2
+    if extend:
+        lo = jnp.where(first, -jnp.inf, 0.0)
+        hi = jnp.where(last, jnp.inf, 1.0)
+    else:
+        lo, hi = 0.0, 1.0
+    t_clamped = jnp.clip(t, lo, hi)
+    cross = dx * ry - dy * rx
+    perpendicular = -cross / jnp.sqrt(seg_len2)
+    to_vertex = _hypot(rx - t_clamped * dx, ry - t_clamped * dy)
+    signed = jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex), perpendicular)
+    beyond = (first & (t < 0)) | (last & (t > 1))
+    return signed, jnp.where(first | last, t, t_clamped), beyond
+
+
+class _Segments:
+    """A polyline as segment arrays: starts, directions, arc length at each start."""
+
+    def __init__(self, line: Array):
+        self.ax, self.ay = line[:-1, 0], line[:-1, 1]
+        self.dx, self.dy = line[1:, 0] - line[:-1, 0], line[1:, 1] - line[:-1, 1]
+        seg = jnp.sqrt(self.dx * self.dx + self.dy * self.dy)
+        self.length = seg
+        self.start = jnp.concatenate([jnp.zeros((1,), line.dtype), jnp.cumsum(seg)[:-1]])
+        self.count = line.shape[0] - 1
+
+    def at(self, px, py, j, extend):
+        n = self.count
+        return _segment_eval(px, py, self.ax[j], self.ay[j], self.dx[j], self.dy[j],
+                             j == 0, j == n - 1, extend)
+
+
+def _best(state, cand, j):
+    """Keep the nearer of two (signed, t, beyond, index) projections (the earlier on a tie)."""
+    signed, t, beyond, idx = state
+    s, tt, b = cand
+    better = jnp.abs(s) < jnp.abs(signed)
+    return (jnp.where(better, s, signed), jnp.where(better, tt, t),
+            jnp.where(better, b, beyond), jnp.where(better, j, idx))
+
+
+def _nearest_all(px, py, seg: _Segments, extend: bool):
+    """Exhaustive nearest-segment projection of points ``px, py`` (any shape)."""
+    zero = jnp.zeros(jnp.shape(px), jnp.int32)
+    s, t, b = seg.at(px, py, zero, extend)
+    state = (s, t, b, zero)
+    if seg.count <= _UNROLL_SEGMENTS:
+        for j in range(1, seg.count):
+            jj = jnp.full(jnp.shape(px), j, jnp.int32)
+            state = _best(state, seg.at(px, py, jj, extend), jj)
+        return state
+
+    def body(j, st):
+        jj = jnp.full(jnp.shape(px), j, jnp.int32)
+        return _best(st, seg.at(px, py, jj, extend), jj)
+
+    return jax.lax.fori_loop(1, seg.count, body, state)
+
+
+def _nearest_window(px, py, seg: _Segments, extend: bool, previous, window: int):
+    """Nearest segment among ``previous - window .. previous + window`` (clipped)."""
+    lo = jnp.clip(previous - window, 0, seg.count - 1)
+    s, t, b = seg.at(px, py, lo, extend)
+    state = (s, t, b, lo)
+    for o in range(-window + 1, window + 1):
+        jj = jnp.clip(previous + o, 0, seg.count - 1)
+        state = _best(state, seg.at(px, py, jj, extend), jj)
+    return state
+
+
+def _projection_values(state, seg: _Segments, side):
+    signed, t, beyond, idx = state
+    margin = jnp.where(beyond, jnp.inf, side * signed)
+    arc = seg.start[idx] + t * seg.length[idx]
+    return margin, arc
+
+
+def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array, line: Array,
+                *, side: float = 1.0, window: int = 0) -> tuple[Array, Array]:
+    r"""Footprint margin to a road line and the centre's arc coordinate along it, ``(K, T)``.
+
+    The margin is the smallest signed distance of the four footprint corners to the line,
+    times ``side`` (+1: positive on the line's right, -1: on its left), in m; a corner whose
+    nearest point is beyond an end of the line is not affected (+inf). The arc coordinate
+    (m) is the arc length of the centre's projection, measured from the first vertex and
+    continued along the end segments beyond the ends.
+
+    With ``window > 0`` the nearest segment of each point is searched exhaustively at the
+    first step only and, at each later step, among ``window`` segments either side of the
+    previous step's (one ``lax.scan`` over time): a line of many vertices then costs
+    ``2 window + 1`` segment evaluations per point instead of ``V - 1``. The window must cover
+    how far a point's nearest segment moves in one step (:func:`jaxreasons.make_scenario`
+    sizes it from the candidates).
+    """
+    seg = _Segments(line)
+    points = [(x, y), *_corners_xy(x, y, heading, length, width)]
+    if window == 0 or 2 * window + 1 >= seg.count:
+        values = [_projection_values(_nearest_all(px, py, seg, False), seg, side)
+                  for px, py in points]
+    else:
+        px0 = jnp.stack([p[0][:, 0] for p in points])
+        py0 = jnp.stack([p[1][:, 0] for p in points])
+        first = _nearest_all(px0, py0, seg, False)[3]
+        xs = (jnp.stack([p[0] for p in points]).transpose(2, 0, 1),
+              jnp.stack([p[1] for p in points]).transpose(2, 0, 1))
+
+        def step(previous, pts):
+            state = _nearest_window(pts[0], pts[1], seg, False, previous, window)
+            return state[3], _projection_values(state, seg, side)
+
+        _, (margins, arcs) = jax.lax.scan(step, first, xs)
+        margins, arcs = margins.transpose(1, 2, 0), arcs.transpose(1, 2, 0)
+        values = [(margins[i], arcs[i]) for i in range(5)]
+    margin = values[1][0]
+    for m, _ in values[2:]:
+        margin = jnp.minimum(margin, m)
+    return margin, values[0][1]
+
+
+def footprint_gap(ax, ay, ah, al, aw, bx, by, bh, bl, bw) -> Array:
+    r"""Distance between two rectangular footprints (0 where they overlap), m.
+
+    Each footprint: centre ``(x, y)`` (m), heading (rad), length and width (m); broadcastable.
+    Separation by the separating-axis test on the four edge normals; otherwise the distance
+    of the nearest corner-edge pair (for convex polygons the nearest points are a corner and
+    an edge).
+    """
+    ca, sa, cb, sb = jnp.cos(ah), jnp.sin(ah), jnp.cos(bh), jnp.sin(bh)
+    dx, dy = bx - ax, by - ay
+    overlap = True
+    for ux, uy in ((ca, sa), (-sa, ca), (cb, sb), (-sb, cb)):
+        ra = 0.5 * al * jnp.abs(ux * ca + uy * sa) + 0.5 * aw * jnp.abs(-ux * sa + uy * ca)
+        rb = 0.5 * bl * jnp.abs(ux * cb + uy * sb) + 0.5 * bw * jnp.abs(-ux * sb + uy * cb)
+        overlap = overlap & (jnp.abs(dx * ux + dy * uy) <= ra + rb)
+    corners_a = _corners_xy(ax, ay, ah, al, aw)
+    corners_b = _corners_xy(bx, by, bh, bl, bw)
+    best = None
+    for pts, poly in ((corners_a, corners_b), (corners_b, corners_a)):
+        for i in range(4):
+            (qx, qy), (rx, ry) = poly[i], poly[(i + 1) % 4]
+            ex, ey = rx - qx, ry - qy
+            e2 = ex * ex + ey * ey
+            safe = jnp.where(e2 > 0, e2, 1.0)
+            for px, py in pts:
+                t = jnp.clip(((px - qx) * ex + (py - qy) * ey) / safe, 0.0, 1.0)
+                d = _hypot(px - qx - t * ex, py - qy - t * ey)
+                best = d if best is None else jnp.minimum(best, d)
+    return jnp.where(overlap, 0.0, best)

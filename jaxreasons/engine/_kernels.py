@@ -1,8 +1,13 @@
 r"""The jitted kernels: scenario -> step inputs -> per-step values -> trajectory values -> $S_i$.
 
-Axis order: candidates ``K``, reasons ``R``, agents ``n``, time steps ``T = p + 1``.
-The public entry points are jit-compiled once per shape and static flag; reason parameters,
-$\alpha$ and the temperature are traced, so new values never retrace.
+Axis order: candidates ``K``, entities ``Q``, reasons ``R``, agents ``n``, time steps
+``T = p + 1``. The public entry points are jit-compiled once per shape and static flag;
+reason parameters (the scenario-wide ones and each reason's overrides), $\alpha$ and the
+temperature are traced, so new values never retrace.
+
+Each reason sees the entities its selector picks (resolved in Python before the jitted call,
+so names never key the jit cache) as a ``(T, Q)`` batch with a validity mask; what no reason
+reads is removed by jit's dead-code elimination, so the paper's case pays for nothing else.
 """
 
 from __future__ import annotations
@@ -14,106 +19,249 @@ import jax.numpy as jnp
 from jax import Array
 
 from jaxreasons.engine._aggregate import agent_aggregate, temporal_aggregate
-from jaxreasons.engine._geometry import distance, lane_margin
+from jaxreasons.engine._geometry import distance, lane_margin, line_margin
+from jaxreasons.engine._library import resolve_entities
 from jaxreasons.engine._reasons import (
+    Agent,
     Context,
     StepInputs,
     default_alpha,
     flat_reasons,
     run_reason_on_candidates,
 )
-from jaxreasons.engine._types import Candidates, Entities, Params, Scenario
+from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Scenario
+
+
+def _gradient(f: Array, dt: Array) -> Array:
+    """Central differences along the last axis, one-sided at the ends (0 for one sample)."""
+    steps = f.shape[-1]
+    if steps == 1:
+        return jnp.zeros_like(f)
+    first = (f[..., 1:2] - f[..., 0:1]) / dt
+    last = (f[..., -1:] - f[..., -2:-1]) / dt
+    if steps == 2:
+        return jnp.concatenate([first, last], axis=-1)
+    return jnp.concatenate([first, (f[..., 2:] - f[..., :-2]) / (2.0 * dt), last], axis=-1)
+
+
+def _path_speed(x: Array, y: Array, dt: Array) -> Array:
+    return jnp.sqrt(_gradient(x, dt) ** 2 + _gradient(y, dt) ** 2)
+
+
+def _motion(c: Candidates, dt: Array) -> Array:
+    """``(K, T, 5)``: $v$, $a_{lon}$, $a_{lat} = v\\dot\\psi$, $j_{lon}$, $j_{lat}$."""
+    v = _path_speed(c.x, c.y, dt) if c.v is None else c.v
+    a = _gradient(v, dt) if c.a is None else c.a
+    a_lat = v * _gradient(jnp.unwrap(c.heading, axis=-1), dt)
+    return jnp.stack([v, a, a_lat, _gradient(a, dt), _gradient(a_lat, dt)], axis=-1)
+
+
+def _entity_fields(e: Entities, dt: Array):
+    shape, dtype = e.x.shape, e.x.dtype
+    heading = jnp.zeros(shape, dtype) if e.heading is None else e.heading
+    valid = jnp.ones(shape, dtype) if e.valid is None else e.valid
+    speed = _path_speed(e.x, e.y, dt) if e.v is None else e.v
+    return heading, valid, speed
+
+
+def _margins(scenario: Scenario) -> tuple[Array, Array, Array]:
+    """$d_{veh}$, the road-edge margin and the distance made good, each ``(K, T)``, m."""
+    c, road = scenario.candidates, scenario.road
+    args = (c.x, c.y, c.heading, c.length, c.width)
+    inf = jnp.full(c.x.shape, jnp.inf, c.x.dtype)
+    d_veh = inf if road.divider is None else lane_margin(*args, road.divider)
+    d_edge = inf
+    for line, kind, side in zip(road.lines, road.kinds, road.road_on, strict=True):
+        if kind == "lane_line":
+            continue
+        sign = -1.0 if kind == "road_edge" and side == "left" else 1.0
+        margin = line_margin(*args, line, side=sign, window=road.window)[0]
+        if kind == "no_passing":
+            d_veh = jnp.minimum(d_veh, margin)
+        else:
+            d_edge = jnp.minimum(d_edge, margin)
+    # The reference line of progress: the divider, else the first no_passing line, else the
+    # first line; a road without lines measures the path length.
+    passing = road.lines_of("no_passing")
+    reference = (road.divider if road.divider is not None
+                 else passing[0] if passing else road.lines[0] if road.lines else None)
+    if reference is None:
+        step = distance(c.x[:, 1:], c.y[:, 1:], c.x[:, :-1], c.y[:, :-1])
+        made_good = jnp.concatenate([jnp.zeros_like(c.x[:, :1]), jnp.cumsum(step, axis=1)],
+                                    axis=1)
+    else:
+        arc = line_margin(*args, reference, window=road.window)[1]
+        made_good = arc - arc[:, :1]
+    return d_veh, d_edge, made_good
+
+
+def _time_major_inputs(scenario: Scenario) -> StepInputs:
+    """:class:`StepInputs` with time leading: ``t (T,)``, ``ego (T, K, 3)``, ``entities
+    (T, Q, 2)``, ``d_veh``, ``d_vc``, ``d_edge``, ``made_good`` ``(T, K)``, ``motion
+    (T, K, 5)``, entity fields ``(T, Q)``; the layout the scan kernels consume."""
+    c, e = scenario.candidates, scenario.entities
+    # Geometry in the input layout, then only what the scans read is transposed; arrays that
+    # no reason reads are removed by jit's dead-code elimination.
+    t = jnp.arange(c.x.shape[1], dtype=c.x.dtype) * scenario.dt
+    d_veh, d_edge, made_good = _margins(scenario)
+    if scenario.cyclist >= 0:
+        cx, cy = e.x[scenario.cyclist][None, :], e.y[scenario.cyclist][None, :]
+        d_vc = distance(c.x, c.y, cx, cy).T
+    else:
+        d_vc = jnp.full(c.x.shape[::-1], jnp.inf, c.x.dtype)
+    ego = jnp.stack([c.x.T, c.y.T, c.heading.T], axis=-1)
+    entities = jnp.stack([e.x.T, e.y.T], axis=-1)
+    heading, valid, speed = _entity_fields(e, scenario.dt)
+    motion = _motion(c, scenario.dt).transpose(1, 0, 2)
+    return StepInputs(t, ego, entities, d_veh.T, d_vc, motion, d_edge.T, made_good.T,
+                      heading.T, valid.T, speed.T)
+
+
+def _select(inputs: StepInputs, idx: tuple[int, ...] | None) -> StepInputs:
+    if idx is None:
+        return inputs
+    sel = jnp.asarray(idx, jnp.int32)
+    return inputs._replace(entities=inputs.entities[:, sel],
+                           entity_heading=inputs.entity_heading[:, sel],
+                           entity_valid=inputs.entity_valid[:, sel],
+                           entity_speed=inputs.entity_speed[:, sel])
+
+
+def _reason_context(scenario: Scenario, params: Params, temperature, idx, overrides) -> Context:
+    c, e = scenario.candidates, scenario.entities
+    t_follow = jnp.asarray(scenario.initial.t_follow)
+    if idx is None:
+        if t_follow.ndim == 1:
+            t_follow = t_follow[scenario.cyclist] if scenario.cyclist >= 0 else t_follow[:0].sum()
+        sizes = _entity_sizes(e)
+    else:
+        sel = jnp.asarray(idx, jnp.int32)
+        if t_follow.ndim == 1:
+            t_follow = t_follow[sel]
+        sizes = _entity_sizes(e)[sel]
+    if overrides:
+        dtype = c.x.dtype
+        params = params.replace(**{k: jnp.asarray(v, dtype) for k, v in overrides.items()})
+    return Context(scenario.dt, params, Initial(scenario.initial.t_elapsed, t_follow),
+                   temperature, jnp.stack([c.length, c.width]), sizes, scenario.road.speed_limit)
+
+
+def _entity_sizes(e: Entities) -> Array:
+    count = e.x.shape[0]
+    zeros = jnp.zeros((count,), e.x.dtype)
+    length = zeros if e.length is None else e.length
+    width = zeros if e.width is None else e.width
+    return jnp.stack([length, width], axis=-1)
+
+
+def _run_all(scenario, selection, overrides, params, temperature, fold=None) -> list[Array]:
+    inputs = _time_major_inputs(scenario)
+    params = scenario.params if params is None else params
+    if temperature is not None:
+        temperature = jnp.asarray(temperature, dtype=scenario.candidates.x.dtype)
+    reasons, _ = flat_reasons(scenario.agents)
+    out = []
+    for r, reason in enumerate(reasons):
+        idx = selection[r] if selection else None
+        ctx = _reason_context(scenario, params, temperature, idx,
+                              overrides[r] if overrides else None)
+        out.append(run_reason_on_candidates(reason, _select(inputs, idx), ctx, fold))
+    return out
 
 
 def step_inputs(scenario: Scenario) -> StepInputs:
     r"""The :class:`StepInputs` of every candidate and step, leading axes ``(K, T)``.
 
-    $d_{veh}$ and $d_{vc}$ are computed here once, vectorised over candidates and time
-    (jit-compiled; the kernels themselves use the same values in time-major layout).
+    $d_{veh}$, $d_{vc}$ and the other geometry are computed here once, vectorised over
+    candidates and time (jit-compiled; the kernels use the same values in time-major layout).
+    Entity fields are broadcast over the candidates.
     """
-    return _step_inputs_jit(_anonymous(scenario))
+    anon, _, _ = _prepare(scenario)
+    return _step_inputs_jit(anon)
 
 
 def _step_inputs(scenario: Scenario) -> StepInputs:
     x = _time_major_inputs(scenario)
     num_steps, num_candidates = x.d_vc.shape
+
+    def per_entity(a):
+        return jnp.broadcast_to(a, (num_candidates, *a.shape))
+
     return StepInputs(
         jnp.broadcast_to(x.t, (num_candidates, num_steps)),
-        x.ego.transpose(1, 0, 2),
-        jnp.broadcast_to(x.entities, (num_candidates, *x.entities.shape)),
-        x.d_veh.T,
-        x.d_vc.T,
-    )
+        x.ego.transpose(1, 0, 2), per_entity(x.entities), x.d_veh.T, x.d_vc.T,
+        x.motion.transpose(1, 0, 2), x.d_edge.T, x.made_good.T, per_entity(x.entity_heading),
+        per_entity(x.entity_valid), per_entity(x.entity_speed))
 
 
 _step_inputs_jit = jax.jit(_step_inputs)
 
 
-def _time_major_inputs(scenario: Scenario) -> StepInputs:
-    """:class:`StepInputs` with time leading: ``t (T,)``, ``ego (T, K, 3)``, ``entities
-    (T, Q, 2)``, ``d_veh`` and ``d_vc`` ``(T, K)``; the layout the scan kernels consume."""
-    c, e = scenario.candidates, scenario.entities
-    # Geometry in the input layout, then only what the scans read is transposed; ego and
-    # entity arrays that no reason reads are removed by jit's dead-code elimination.
-    t = jnp.arange(c.x.shape[1], dtype=c.x.dtype) * scenario.dt
-    d_veh = lane_margin(c.x, c.y, c.heading, c.length, c.width, scenario.road.divider).T
-    cx, cy = e.x[scenario.cyclist][None, :], e.y[scenario.cyclist][None, :]
-    d_vc = distance(c.x, c.y, cx, cy).T
-    ego = jnp.stack([c.x.T, c.y.T, c.heading.T], axis=-1)
-    entities = jnp.stack([e.x.T, e.y.T], axis=-1)
-    return StepInputs(t, ego, entities, d_veh, d_vc)
-
-
-def _context(scenario: Scenario, params: Params | None, temperature) -> Context:
-    params = scenario.params if params is None else params
-    if temperature is not None:
-        temperature = jnp.asarray(temperature, dtype=scenario.candidates.x.dtype)
-    return Context(scenario.dt, params, scenario.initial, temperature)
-
-
-def _per_step_time_major(scenario: Scenario, params: Params | None, temperature) -> Array:
-    """Per-step values in the kernels' layout, ``(R, T, K)``."""
-    inputs = _time_major_inputs(scenario)
-    ctx = _context(scenario, params, temperature)
-    reasons, _ = flat_reasons(scenario.agents)
-    return jnp.stack([run_reason_on_candidates(r, inputs, ctx) for r in reasons], axis=0)
-
-
-def _per_step(scenario: Scenario, params: Params | None, temperature) -> Array:
-    return _per_step_time_major(scenario, params, temperature).transpose(2, 0, 1)
-
-
-def _agent_scores(scenario, params, phi, discount, temperature, alpha):
-    """``(f (R, T, K), F (K, R), S_i (K, n))``; time is reduced in the kernels' layout."""
-    per_step = _per_step_time_major(scenario, params, temperature)
-    dtype = per_step.dtype
-    reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype), axis=1).T
-    return per_step, reason_values, _by_agent(scenario, reason_values, alpha)
-
-
 def _by_agent(scenario: Scenario, reason_values: Array, alpha) -> Array:
-    """``F (K, R) -> S_i (K, n)`` with the given or the agents' own $\alpha$."""
+    r"""``F (K, R) -> S_i (K, n)`` with the given or the agents' own $\alpha$."""
     _, owner = flat_reasons(scenario.agents)
     dtype = reason_values.dtype
     alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
     return agent_aggregate(reason_values, alpha, owner, len(scenario.agents))
 
 
-def _anonymous(scenario: Scenario) -> Scenario:
-    """The scenario without candidate and entity names, so names never key the jit cache.
+def _per_step_time_major(scenario, selection, overrides, params, temperature) -> Array:
+    """Per-step values in the kernels' layout, ``(R, T, K)``."""
+    return jnp.stack(_run_all(scenario, selection, overrides, params, temperature), axis=0)
+
+
+def _agent_scores(scenario, selection, overrides, params, phi, discount, temperature, alpha):
+    """``(f (R, T, K), F (K, R), S_i (K, n))``; time is reduced in the kernels' layout."""
+    per_step = _per_step_time_major(scenario, selection, overrides, params, temperature)
+    dtype = per_step.dtype
+    reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype), axis=1).T
+    return per_step, reason_values, _by_agent(scenario, reason_values, alpha)
+
+
+@functools.lru_cache(maxsize=256)
+def _stripped_agents(agents: tuple[Agent, ...]):
+    """Agents without their reasons' parameter values (static), and those values (traced)."""
+    stripped, overrides = [], []
+    for agent in agents:
+        reasons = []
+        for reason in agent.reasons:
+            overrides.append(dict(reason.parameters))
+            reasons.append(reason._replace(parameters=()) if reason.parameters else reason)
+        stripped.append(agent._replace(reasons=tuple(reasons)))
+    return tuple(stripped), tuple(overrides)
+
+
+@functools.lru_cache(maxsize=256)
+def _selection(agents, names, types):
+    reasons, _ = flat_reasons(agents)
+    if all(r.entities is None for r in reasons):
+        return ()
+    types = types or ("cyclist",) * len(names)
+    return tuple(resolve_entities(r, names, types, f"reasons.{r.name}") for r in reasons)
+
+
+def _prepare(scenario: Scenario):
+    """``(scenario without names and reason parameter values, entity selection, overrides)``.
 
     Built with the constructors directly: this runs on every call of the public entry points.
     """
     c, e = scenario.candidates, scenario.entities
-    if not c.names and not e.names:
-        return scenario
-    return Scenario(scenario.dt, scenario.road,
-                    Candidates(c.x, c.y, c.heading, c.length, c.width, ()),
-                    Entities(e.x, e.y, ()), scenario.initial, scenario.params,
-                    scenario.weights, scenario.cyclist, scenario.agents)
+    selection = _selection(scenario.agents, e.names, e.types)
+    agents, overrides = _stripped_agents(scenario.agents)
+    if not any(overrides):
+        overrides = ()
+    anon = Scenario(scenario.dt, scenario.road,
+                    Candidates(c.x, c.y, c.heading, c.length, c.width, (), c.v, c.a),
+                    Entities(e.x, e.y, (), e.heading, e.length, e.width, e.valid, (), e.v),
+                    scenario.initial, scenario.params, scenario.weights, scenario.cyclist,
+                    agents)
+    return anon, selection, overrides
 
 
-_per_step_jit = jax.jit(_per_step)
+@functools.partial(jax.jit, static_argnames=("selection",))
+def _per_step_jit(scenario, selection, overrides, params, temperature):
+    return _per_step_time_major(scenario, selection, overrides, params,
+                                temperature).transpose(2, 0, 1)
 
 
 def per_step_values(scenario: Scenario, params: Params | None = None,
@@ -123,20 +271,22 @@ def per_step_values(scenario: Scenario, params: Params | None = None,
     One ``lax.scan`` over time per stateful reason, vmapped over the candidates. ``params``
     overrides ``scenario.params``; ``temperature`` ($\tau$, m) relaxes the distance gates.
     """
-    return _per_step_jit(_anonymous(scenario), params, temperature)
+    anon, selection, overrides = _prepare(scenario)
+    return _per_step_jit(anon, selection, overrides, params, temperature)
 
 
-@functools.partial(jax.jit, static_argnames=("phi",))
-def _agent_scores_jit(scenario, params, phi, discount, temperature, alpha):
+@functools.partial(jax.jit, static_argnames=("phi", "selection"))
+def _agent_scores_jit(scenario, selection, overrides, params, phi, discount, temperature,
+                      alpha):
     if phi not in ("mean", "min"):
-        return _agent_scores(scenario, params, phi, discount, temperature, alpha)[2]
+        return _agent_scores(scenario, selection, overrides, params, phi, discount,
+                             temperature, alpha)[2]
     # The mean and the min fold over time inside each scan: no (T, K) values are stored.
-    inputs = _time_major_inputs(scenario)
-    ctx = _context(scenario, params, temperature)
-    reasons, _ = flat_reasons(scenario.agents)
     fold = "sum" if phi == "mean" else "min"
-    folded = jnp.stack([run_reason_on_candidates(r, inputs, ctx, fold) for r in reasons], axis=1)
-    reason_values = folded / inputs.t.shape[0] if phi == "mean" else folded
+    folded = jnp.stack(_run_all(scenario, selection, overrides, params, temperature, fold),
+                       axis=1)
+    steps = scenario.candidates.x.shape[1]
+    reason_values = folded / steps if phi == "mean" else folded
     return _by_agent(scenario, reason_values, alpha)
 
 
@@ -149,5 +299,6 @@ def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str =
     batched arrays. ``alpha`` is the flat ``(R,)`` vector of reason weights in agent order
     (default: each agent's own, or equal).
     """
-    return _agent_scores_jit(_anonymous(scenario), params, phi, discount, temperature, alpha)
-
+    anon, selection, overrides = _prepare(scenario)
+    return _agent_scores_jit(anon, selection, overrides, params, phi, discount, temperature,
+                             alpha)

@@ -40,6 +40,12 @@ class StepInputs(NamedTuple):
     - ``entities``: ``(Q, 2)`` entity positions, m.
     - ``d_veh``: $d_{veh}$, signed lateral margin of the footprint to the divider, m.
     - ``d_vc``: $d_{vc}$, distance from the ego's centre to the cyclist, m.
+    - ``motion``: ``(5,)`` ego speed $v$ (m/s), longitudinal and lateral acceleration
+      $a_{lon}$, $a_{lat}$ (m/s^2), longitudinal and lateral jerk $j_{lon}$, $j_{lat}$ (m/s^3).
+    - ``d_edge``: signed margin of the footprint to the road edges, m (positive inside).
+    - ``made_good``: distance made good along the road's reference line since $t_0$, m.
+    - ``entity_heading``, ``entity_valid``, ``entity_speed``: ``(Q,)`` heading (rad), 1/0
+      presence, speed (m/s) of each entity the reason looks at.
     """
 
     t: Array
@@ -47,23 +53,46 @@ class StepInputs(NamedTuple):
     entities: Array
     d_veh: Array
     d_vc: Array
+    motion: Array | None = None
+    d_edge: Array | None = None
+    made_good: Array | None = None
+    entity_heading: Array | None = None
+    entity_valid: Array | None = None
+    entity_speed: Array | None = None
 
 
 class Context(NamedTuple):
-    r"""Scenario-wide inputs of every step: $\Delta t$ (s), parameters, counters, $\tau$ (m)."""
+    r"""Scenario-wide inputs of every step: $\Delta t$ (s), parameters, counters, $\tau$ (m).
+
+    Also ``ego_size`` ``(2,)`` (length, width, m), ``entity_size`` ``(Q, 2)`` of the entities
+    the reason looks at, and the road's ``speed_limit`` (m/s, or ``None``).
+    """
 
     dt: Array
     params: Params
     initial: Initial
     temperature: Array | None = None
+    ego_size: Array | None = None
+    entity_size: Array | None = None
+    speed_limit: Array | None = None
 
 
 class Reason(NamedTuple):
-    """A reason: its name and its ``init``/``step`` pair (see the module docstring)."""
+    """A reason: its name and its ``init``/``step`` pair (see the module docstring).
+
+    - ``entities``: which entities the step sees in ``StepInputs.entities``: ``None`` (all),
+      ``("names", (NAME, ...))`` or ``("type", TYPE)``; see :func:`jaxreasons.with_entities`.
+    - ``parameters``: per-reason parameter overrides, ``((NAME, value), ...)``; applied to
+      ``ctx.params`` for this reason only (traced, so new values do not recompile).
+    - ``requires``: what the scenario must provide (``"speed_limit"``), checked on construction.
+    """
 
     name: str
     init: Callable[[Context], Any] | None
     step: Callable[[Any, StepInputs, Context], tuple[Any, Array]]
+    entities: tuple | None = None
+    parameters: tuple = ()
+    requires: tuple[str, ...] = ()
 
 
 class Agent(NamedTuple):
@@ -144,7 +173,9 @@ PAPER_AGENTS: tuple[Agent, ...] = (
 """
 
 
-_PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0)
+_PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0, motion=0, d_edge=0,
+                            made_good=0, entity_heading=None, entity_valid=None,
+                            entity_speed=None)
 
 
 def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context,

@@ -27,19 +27,38 @@ def _static(**kwargs):
     return field(metadata={"static": True}, **kwargs)
 
 
+LINE_KINDS: tuple[str, ...] = ("no_passing", "lane_line", "road_edge")
+
+
 @_pytree
 class Road:
-    """The road: a dividing line (polyline in the direction of travel) and the lane width.
+    """The road: its lines, the lane width and an optional speed limit.
 
-    The ego's own lane lies to the right of ``divider`` (looking along it).
-
-    - ``divider``: ``(V, 2)`` vertices ``[x, y]``, m, ``V >= 2``. The first and last segments
-      extend beyond their end vertices as straight lines.
+    - ``divider``: ``(V, 2)`` vertices ``[x, y]`` (m, ``V >= 2``) of format 1's dividing line,
+      or ``None``. The own lane lies to its right (looking along it); the first and last
+      segments extend beyond their end vertices as straight lines.
     - ``lane_width``: width of one lane, m.
+    - ``lines``: further polylines ``(V_i, 2)`` in the direction of travel, of kind
+      ``kinds[i]`` (``no_passing``, ``lane_line`` or ``road_edge``); they apply only alongside
+      themselves (a point beyond an end vertex is not affected).
+    - ``speed_limit``: m/s, or ``None``.
+    - ``kinds``, ``road_on``: static, one per line; ``road_on[i]`` is ``"left"`` or ``"right"``,
+      the side of a ``road_edge`` on which the road lies.
+    - ``window``: static nearest-segment search window (segments either side of the previous
+      step's nearest one), chosen by :func:`jaxreasons.make_scenario` for its candidates;
+      0 searches every segment.
     """
 
-    divider: Array
+    divider: Array | None
     lane_width: Array
+    lines: tuple[Array, ...] = ()
+    speed_limit: Array | None = None
+    kinds: tuple[str, ...] = _static(default=())
+    road_on: tuple[str, ...] = _static(default=())
+    window: int = _static(default=0)
+
+    def lines_of(self, kind: str) -> tuple[Array, ...]:
+        return tuple(line for line, k in zip(self.lines, self.kinds, strict=True) if k == kind)
 
 
 @_pytree
@@ -50,6 +69,8 @@ class Candidates:
     - ``heading``: ``(K, T)`` rad, counter-clockwise from the +x axis.
     - ``length``, ``width``: footprint size, m.
     - ``names``: static, one name per candidate.
+    - ``v``, ``a``: ``(K, T)`` speed (m/s) and longitudinal acceleration (m/s^2), or ``None``
+      to derive them from the positions (central differences, one-sided at the ends).
     """
 
     x: Array
@@ -58,19 +79,33 @@ class Candidates:
     length: Array
     width: Array
     names: tuple[str, ...] = _static()
+    v: Array | None = None
+    a: Array | None = None
 
 
 @_pytree
 class Entities:
     r"""Dynamic entities $E_1..E_Q$ (positions at the same time steps as the candidates).
 
-    - ``x``, ``y``: ``(Q, T)`` reference points, m.
+    - ``x``, ``y``: ``(Q, T)`` reference points (footprint centres), m.
     - ``names``: static, one name per entity.
+    - ``heading``: ``(Q, T)`` rad, or ``None`` (0).
+    - ``length``, ``width``: ``(Q,)`` footprint size, m, or ``None`` (points).
+    - ``valid``: ``(Q, T)`` 1 where the road user is in the scene, 0 where not, or ``None``
+      (always); positions at invalid steps are finite placeholders that no reason reads.
+    - ``types``: static, one type per entity (``cyclist``, ``pedestrian``, ``vehicle``, ...).
+    - ``v``: ``(Q, T)`` speed, m/s, or ``None`` (derived from the positions).
     """
 
     x: Array
     y: Array
     names: tuple[str, ...] = _static()
+    heading: Array | None = None
+    length: Array | None = None
+    width: Array | None = None
+    valid: Array | None = None
+    types: tuple[str, ...] = _static(default=())
+    v: Array | None = None
 
 
 @_pytree
@@ -78,7 +113,8 @@ class Initial:
     r"""Follow-time counters at $t_0$, carried over from the history before the candidates.
 
     - ``t_elapsed``: driver's follow time $t_{\text{elapsed},0}$, s.
-    - ``t_follow``: cyclist's follow time $t_{\text{follow},0}$, s.
+    - ``t_follow``: cyclist's follow time $t_{\text{follow},0}$, s: a scalar (every entity)
+      or ``(Q,)``, one counter per entity.
     """
 
     t_elapsed: Array
@@ -87,14 +123,22 @@ class Initial:
 
 PARAMETER_NAMES: tuple[str, ...] = (
     "k1", "k2", "k3", "k4", "d_th", "t_th", "d_driver", "t_driver",
+    "k_edge", "k_speed", "k_comfort", "a_accel_max", "a_brake_max", "a_lat_max", "jerk_max",
+    "k_headway", "t_headway", "t_ttc",
 )
 PARAMETER_DEFAULTS: dict[str, float] = {
     "k1": 0.2, "k2": 0.2, "k3": 0.2, "k4": 0.2,
     "d_th": 10.0, "t_th": 5.0, "d_driver": 12.0, "t_driver": 8.0,
+    "k_edge": 1.0, "k_speed": 0.3, "k_comfort": 0.5,
+    "a_accel_max": 2.40, "a_brake_max": 4.05, "a_lat_max": 4.89, "jerk_max": 8.37,
+    "k_headway": 0.5, "t_headway": 1.8, "t_ttc": 3.0,
 }
 PARAMETER_UNITS: dict[str, str] = {
     "k1": "1/m", "k2": "1/s", "k3": "1/m", "k4": "1/s",
     "d_th": "m", "t_th": "s", "d_driver": "m", "t_driver": "s",
+    "k_edge": "1/m", "k_speed": "s/m", "k_comfort": "1",
+    "a_accel_max": "m/s^2", "a_brake_max": "m/s^2", "a_lat_max": "m/s^2", "jerk_max": "m/s^3",
+    "k_headway": "1/s", "t_headway": "s", "t_ttc": "s",
 }
 
 
@@ -110,6 +154,9 @@ class Params:
     - ``t_th``: cyclist time threshold $t_{th}$, s.
     - ``d_driver``: driver distance threshold $d_{driver}$, m.
     - ``t_driver``: driver time threshold $t_{driver}$, s.
+    - ``k_edge`` (1/m), ``k_speed`` (s/m), ``k_comfort`` (dimensionless), ``a_accel_max``,
+      ``a_brake_max``, ``a_lat_max`` (m/s^2), ``jerk_max`` (m/s^3), ``k_headway`` (1/s),
+      ``t_headway``, ``t_ttc`` (s): the reason library's, see docs/reasons.md.
     """
 
     k1: Array
@@ -120,10 +167,21 @@ class Params:
     t_th: Array
     d_driver: Array
     t_driver: Array
+    k_edge: Array
+    k_speed: Array
+    k_comfort: Array
+    a_accel_max: Array
+    a_brake_max: Array
+    a_lat_max: Array
+    jerk_max: Array
+    k_headway: Array
+    t_headway: Array
+    t_ttc: Array
 
     @classmethod
     def default(cls, dtype=None, **overrides: float) -> Params:
-        """The defaults (k = 0.2, d_th = 10 m, t_th = 5 s, d_driver = 12 m, t_driver = 8 s)."""
+        """The defaults (:data:`PARAMETER_DEFAULTS`; the paper's: k = 0.2, d_th = 10 m,
+        t_th = 5 s, d_driver = 12 m, t_driver = 8 s)."""
         from jaxreasons._checks import check_parameters
 
         values = check_parameters({**PARAMETER_DEFAULTS, **overrides}, "parameters")
@@ -145,8 +203,12 @@ class Scenario:
     - ``dt``: time step $\Delta t$, s.
     - ``road``, ``candidates``, ``entities``, ``initial``, ``params``: as above.
     - ``weights``: agent weights $\mathbf w$, ``(n,)``, on the simplex.
-    - ``cyclist``: static index of the entity the paper's reasons measure $d_{vc}$ to.
+    - ``cyclist``: static index of the entity the paper's reasons measure $d_{vc}$ to
+      (-1: none, $d_{vc} = \infty$).
     - ``agents``: static agent model (names, reasons and $\alpha$), see :class:`jaxreasons.Agent`.
+    - ``observed``: static, the name of the candidate that was actually chosen, or ``None``.
+    - ``origin``: static ``(x, y)``, m (float64): the shift subtracted from every coordinate
+      before the cast to the compute dtype (:func:`jaxreasons.make_scenario` re-centres).
     """
 
     dt: Array
@@ -158,6 +220,8 @@ class Scenario:
     weights: Array
     cyclist: int = _static()
     agents: tuple = _static()
+    observed: str | None = _static(default=None)
+    origin: tuple[float, float] = _static(default=(0.0, 0.0))
 
     @property
     def agent_names(self) -> tuple[str, ...]:
