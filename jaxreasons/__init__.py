@@ -21,6 +21,18 @@ from jaxreasons.engine._evaluate import evaluate as evaluate
 from jaxreasons.engine._evaluate import make_scenario as make_scenario
 from jaxreasons.engine._evaluate import per_step_values as per_step_values
 from jaxreasons.engine._evaluate import step_inputs as step_inputs
+from jaxreasons.engine._library import FORMAT2_AGENTS as FORMAT2_AGENTS
+from jaxreasons.engine._library import comfort as comfort
+from jaxreasons.engine._library import headway as headway
+from jaxreasons.engine._library import make_reason as make_reason
+from jaxreasons.engine._library import progress as progress
+from jaxreasons.engine._library import reason_names as reason_names
+from jaxreasons.engine._library import register_entity_type as register_entity_type
+from jaxreasons.engine._library import register_reason as register_reason
+from jaxreasons.engine._library import road_edge_compliance as road_edge_compliance
+from jaxreasons.engine._library import safety_comfort_entities as safety_comfort_entities
+from jaxreasons.engine._library import speed_compliance as speed_compliance
+from jaxreasons.engine._library import with_entities as with_entities
 from jaxreasons.engine._reasons import PAPER_AGENTS as PAPER_AGENTS
 from jaxreasons.engine._reasons import Agent as Agent
 from jaxreasons.engine._reasons import Context as Context
@@ -38,17 +50,17 @@ from jaxreasons.engine._types import Scenario as Scenario
 from jaxreasons.io import _scenario_file as _scenario_file
 from jaxreasons.io import load_scenario as load_scenario
 from jaxreasons.io import save_scenario as save_scenario
+from jaxreasons.weights._acceptability import Acceptability as Acceptability
+from jaxreasons.weights._acceptability import rank_acceptability as rank_acceptability
+from jaxreasons.weights._hull import prune as prune
+from jaxreasons.weights._hull import winnable as winnable
 from jaxreasons.weights._parameter_maps import ParameterMap as ParameterMap
 from jaxreasons.weights._parameter_maps import parameter_grid as parameter_grid
 from jaxreasons.weights._parameter_maps import parameter_map as parameter_map
 from jaxreasons.weights._parameter_maps import parameter_scores as parameter_scores
-from jaxreasons.weights._regions import Acceptability as Acceptability
-from jaxreasons.weights._regions import Polytope as Polytope
+from jaxreasons.weights._polytopes import Polytope as Polytope
+from jaxreasons.weights._polytopes import simplex_polytope as simplex_polytope
 from jaxreasons.weights._regions import Region as Region
-from jaxreasons.weights._regions import StabilityRadius as StabilityRadius
-from jaxreasons.weights._regions import rank_acceptability as rank_acceptability
-from jaxreasons.weights._regions import simplex_polytope as simplex_polytope
-from jaxreasons.weights._regions import stability_radius as stability_radius
 from jaxreasons.weights._regions import winner_regions as winner_regions
 from jaxreasons.weights._simplex import dirichlet_blocks as dirichlet_blocks
 from jaxreasons.weights._simplex import dirichlet_samples as dirichlet_samples
@@ -56,6 +68,8 @@ from jaxreasons.weights._simplex import from_plane as from_plane
 from jaxreasons.weights._simplex import simplex_grid as simplex_grid
 from jaxreasons.weights._simplex import simplex_grid_blocks as simplex_grid_blocks
 from jaxreasons.weights._simplex import to_plane as to_plane
+from jaxreasons.weights._stability import StabilityRadius as StabilityRadius
+from jaxreasons.weights._stability import stability_radius as stability_radius
 from jaxreasons.weights._sweep import SweepResult as SweepResult
 from jaxreasons.weights._sweep import SweepSummary as SweepSummary
 from jaxreasons.weights._sweep import sweep as sweep
@@ -100,6 +114,7 @@ __all__ = [
     "parameter_grid",
     "parameter_map",
     "parameter_scores",
+    "prune",
     "per_step_values",
     "rank_acceptability",
     "safety_comfort",
@@ -115,8 +130,21 @@ __all__ = [
     "sweep_summary",
     "temporal_aggregate",
     "time_efficiency",
+    "comfort",
+    "headway",
+    "make_reason",
+    "progress",
+    "reason_names",
+    "register_entity_type",
+    "register_reason",
+    "road_edge_compliance",
+    "safety_comfort_entities",
+    "speed_compliance",
+    "with_entities",
+    "FORMAT2_AGENTS",
     "to_plane",
     "weights",
+    "winnable",
     "winner_regions",
 ]
 

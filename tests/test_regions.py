@@ -5,15 +5,18 @@ import numpy as np
 import pytest
 
 from jaxreasons._errors import InputError
-from jaxreasons.weights._regions import (
+from jaxreasons.weights import (
     rank_acceptability,
-    region_areas_3,
     simplex_polytope,
     stability_radius,
     winner_regions,
 )
+from jaxreasons.weights._regions import region_areas_3
 from jaxreasons.weights._simplex import simplex_grid, to_plane
 from jaxreasons.weights._sweep import sweep
+
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
 
 
 def uniform_samples(seed, n, num):
@@ -63,6 +66,7 @@ def test_monte_carlo_acceptability_matches_exact_areas(n):
     areas = np.array([r.area for r in regions])
     se = np.sqrt(areas * (1 - areas) / acc.num_samples)
     assert np.all(np.abs(acc.rank[:, 0] - areas) <= 3 * se + 1e-12)
+    assert acc.ties == 0.0  # no sample of a continuous law lands on a boundary
     np.testing.assert_allclose(acc.rank.sum(axis=0), 1.0)
     np.testing.assert_allclose(acc.rank.sum(axis=1), 1.0)
     off = ~np.eye(5, dtype=bool)
@@ -105,24 +109,82 @@ def _mc_share(S, a):
     return np.mean(np.argmax(W @ S.T, axis=1) == a)
 
 
-def test_n3_vertices_ordered_and_areas_independent():
-    rng = np.random.default_rng(4)
-    for _ in range(5):
-        S = rng.random((6, 3))
+def clipped_regions(S):
+    """Winner polygons for n = 3 by clipping the triangle (Sutherland-Hodgman), in the chart
+    (w1, w2): an implementation independent of the package's half-space intersection."""
+    out = []
+    for a in range(S.shape[0]):
+        poly = [np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([0.0, 1.0])]
+        for b in range(S.shape[0]):
+            if b == a or not poly:
+                continue
+            d = S[a] - S[b]
+            if np.all(d == 0):
+                poly = []
+                break
+            f = [d[2] + (d[0] - d[2]) * p[0] + (d[1] - d[2]) * p[1] for p in poly]
+            new = []
+            for i in range(len(poly)):
+                j = (i + 1) % len(poly)
+                if f[i] >= 0:
+                    new.append(poly[i])
+                if (f[i] >= 0) != (f[j] >= 0):
+                    t = f[i] / (f[i] - f[j])
+                    new.append(poly[i] + t * (poly[j] - poly[i]))
+            poly = new
+        if len(poly) < 3:
+            out.append((0.0, np.full(3, np.nan)))
+            continue
+        x = np.array([p[0] for p in poly])
+        y = np.array([p[1] for p in poly])
+        cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+        area2 = cross.sum()
+        cx = ((x + np.roll(x, -1)) * cross).sum() / (3 * area2)
+        cy = ((y + np.roll(y, -1)) * cross).sum() / (3 * area2)
+        out.append((abs(area2), np.array([cx, cy, 1 - cx - cy])))  # the chart simplex: 1/2
+    return out
+
+
+@pytest.mark.parametrize("K", [3, 6, 40, 300])
+def test_n3_regions_against_polygon_clipping(K):
+    rng = np.random.default_rng(4 + K)
+    for _ in range(3 if K < 100 else 1):
+        S = rng.random((K, 3))
         regions = winner_regions(S)
         fast_areas, fast_centroids = region_areas_3(S)
-        for r in regions:
+        for r, (area, centroid) in zip(regions, clipped_regions(S), strict=True):
+            assert math.isclose(r.area, area, rel_tol=1e-9, abs_tol=1e-12)
+            assert r.can_win == (area > 1e-12)
+            assert math.isclose(fast_areas[r.index], area, rel_tol=1e-9, abs_tol=1e-12)
             if not r.can_win:
-                assert fast_areas[r.index] == 0
                 continue
+            np.testing.assert_allclose(r.centroid, centroid, atol=1e-9)
+            np.testing.assert_allclose(fast_centroids[r.index], centroid, atol=1e-9)
             assert math.isclose(shoelace_fraction(r.vertices), r.area, rel_tol=1e-9)
             # counter-clockwise order: positive signed area
             xy = to_plane(r.vertices)
             signed = np.dot(xy[:, 0], np.roll(xy[:, 1], -1)) - np.dot(xy[:, 1],
                                                                      np.roll(xy[:, 0], -1))
             assert signed > 0
-            assert math.isclose(fast_areas[r.index], r.area, rel_tol=1e-9, abs_tol=1e-12)
-            np.testing.assert_allclose(fast_centroids[r.index], r.centroid, atol=1e-9)
+        assert math.isclose(sum(r.area for r in regions), 1.0, abs_tol=1e-9)
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_regions_independent_of_candidate_order(n):
+    rng = np.random.default_rng(30 + n)
+    S = rng.random((25, n))
+    S[7] = S[3]  # an identical pair stays an identical pair
+    perm = rng.permutation(25)
+    first = winner_regions(S)
+    second = winner_regions(S[perm])
+    for j, a in enumerate(perm):
+        r, q = first[a], second[j]
+        assert r.can_win == q.can_win
+        assert math.isclose(r.area, q.area, rel_tol=1e-9, abs_tol=1e-12)
+        assert {int(perm[b]) for b in q.neighbours} == set(r.neighbours)
+        if r.can_win:
+            np.testing.assert_allclose(r.centroid, q.centroid, atol=1e-9)
+    assert not first[3].can_win and not first[7].can_win
 
 
 def test_simplex_polytope_constraints():
@@ -160,7 +222,7 @@ def test_stability_radius_is_distance_to_polygon_edges():
     S = rng.random((5, 3))
     regions = winner_regions(S)
     W = uniform_samples(9, 3, 200)
-    res = stability_radius(S, W, regions=regions)
+    res = stability_radius(S, W)
     for p, w in enumerate(W):
         r = regions[int(res.winner[p])]
         V = r.vertices
@@ -202,7 +264,9 @@ def test_stability_radius_n4_against_sampling():
 def test_stability_radius_ties_and_errors():
     S = np.array([[0.6, 0.2, 0.4], [0.2, 0.6, 0.4]])
     res = stability_radius(S, [0.3, 0.3, 0.4])
-    assert res.radius == 0 and int(res.across) == 1
+    assert res.radius == 0 and int(res.across) == 1 and int(res.winner) == -1
+    edge = stability_radius(S, [0.7, 0.0, 0.3])  # B = 0: a tie, whoever leads S_w
+    assert edge.radius == 0 and int(edge.winner) == -1 and int(edge.across) == -1
     alone = stability_radius(np.array([[0.5, 0.5, 0.5]]), [0.2, 0.3, 0.5])
     assert np.isinf(alone.radius) and int(alone.across) == -1
     with pytest.raises(InputError, match="^w"):

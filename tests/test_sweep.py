@@ -5,13 +5,16 @@ import textwrap
 
 import numpy as np
 import pytest
-from _helpers import assert_close
+from _helpers import assert_close, count_compiles
 
 from jaxreasons._errors import InputError
-from jaxreasons.weights import _sweep
+from jaxreasons.weights import _sweep_kernels
 from jaxreasons.weights._simplex import simplex_grid, simplex_grid_blocks
 from jaxreasons.weights._sweep import sweep, sweep_summary
 from jaxreasons.weights._ties import winner_margin
+
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
 
 
 def uniform_samples(seed, n, num):
@@ -100,27 +103,17 @@ def test_summary_streams_and_counts():
     np.testing.assert_allclose(summary.fraction, summary.counts / summary.total)
 
 
-def test_no_retrace_for_new_weights(caplog):
-    import logging
-
-    import jax
-
+def test_no_retrace_for_new_weights():
     S = np.random.default_rng(5).random((3, 3))
     W1 = uniform_samples(1, 3, 500)
     W2 = uniform_samples(2, 3, 500)
     sweep(S, W1, chunk_size=128)
     sweep_summary(S, iter([W1]), chunk_size=128)
-    jax.config.update("jax_log_compiles", True)
-    try:
-        with caplog.at_level(logging.DEBUG, logger="jax"):
-            caplog.clear()
-            r2 = sweep(S, W2, chunk_size=128)
-            sweep(S * 0.5, W1, chunk_size=128)
-            sweep_summary(S * 0.25, iter([W2]), chunk_size=128)
-    finally:
-        jax.config.update("jax_log_compiles", False)
-    compiles = [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
-    assert compiles == []
+    with count_compiles() as seen:
+        r2 = sweep(S, W2, chunk_size=128)
+        sweep(S * 0.5, W1, chunk_size=128)
+        sweep_summary(S * 0.25, iter([W2]), chunk_size=128)
+    assert seen.compiles == 0 and seen.traces == 0, seen.names
     ref = reference_sweep(S, W2, 64 * np.finfo(np.float64).eps)
     np.testing.assert_allclose(np.asarray(r2.best), ref[3], rtol=1e-12)
 
@@ -197,10 +190,10 @@ def test_columnwise_balance_matches_aggregate(dtype, variant):
     w_star = np.array([0.2, 0.5, 0.3])
     W = np.concatenate([np.asarray(simplex_grid(3, 30, dtype=dtype)),
                         uniform_samples(8, 3, 500).astype(dtype)])
-    consts = _sweep._balance_constants(w_star, variant, dtype)
-    cols = jax.jit(lambda w, c: _sweep._balance_columns([w[:, i] for i in range(3)], c))
+    consts = _sweep_kernels._balance_constants(w_star, variant, dtype)
+    cols = jax.jit(lambda w, c: _sweep_kernels._balance_columns([w[:, i] for i in range(3)], c))
     got = np.asarray(cols(W, consts))
-    want = np.asarray(balance(W, w_star.astype(dtype), variant))
+    want = np.asarray(balance(W, w_star.astype(dtype)[None], variant))
     eps = np.finfo(dtype).eps
     np.testing.assert_allclose(got, want, rtol=16 * eps, atol=16 * eps)
     on_edge = np.any(W == 0, axis=1)
@@ -217,7 +210,7 @@ def test_running_comparison_matches_winner_margin(K):
     scores[:50] = rng.random((50, K))
     tol = jnp.asarray(1e-12)
     want = winner_margin(jnp.asarray(scores), tol)
-    got = _sweep._winner_margin_columns([jnp.asarray(scores[:, k]) for k in range(K)], tol)
+    got = _sweep_kernels._winner_margin_columns([jnp.asarray(scores[:, k]) for k in range(K)], tol)
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     if K >= 2:
@@ -246,7 +239,7 @@ def test_single_array_path_equals_block_path(num):
 
 
 def test_vectorised_fallback_for_many_candidates(monkeypatch):
-    K = _sweep.COLUMN_MAX_CANDIDATES + 1
+    K = _sweep_kernels.COLUMN_MAX_CANDIDATES + 1
     S = np.random.default_rng(11).random((K, 3))
     W = np.asarray(simplex_grid(3, 20))
     res = sweep(S, W, tie_tol=1e-9)
@@ -255,10 +248,10 @@ def test_vectorised_fallback_for_many_candidates(monkeypatch):
     assert_close(res.margin, margin)
     assert_close(res.best, best)
     np.testing.assert_array_equal(np.asarray(res.winner), winner)
-    monkeypatch.setattr(_sweep, "COLUMN_MAX_CANDIDATES", K)  # same sweep, column-wise
-    before = _sweep._array_kernel._cache_size()
+    monkeypatch.setattr(_sweep_kernels, "COLUMN_MAX_CANDIDATES", K)  # same sweep, column-wise
+    before = _sweep_kernels._array_kernel._cache_size()
     cols = sweep(S, W, tie_tol=1e-9)
-    assert _sweep._array_kernel._cache_size() == before + 1  # the column-wise kernel ran
+    assert _sweep_kernels._array_kernel._cache_size() == before + 1  # the column-wise kernel ran
     np.testing.assert_array_equal(np.asarray(cols.winner), np.asarray(res.winner))
     assert_close(cols.scores, res.scores)
 

@@ -104,8 +104,11 @@ def _lp_margin(S: np.ndarray, a: int, rivals: np.ndarray) -> tuple[float, float]
     return float(-res.fun), float(np.min((S[a] - S[rivals]) @ w))
 
 
-def hull_info(agent_scores) -> HullInfo:
-    """The hull pass of the module docstring on a ``(K, n)`` matrix (internal)."""
+def hull_info(agent_scores, exact: bool = True) -> HullInfo:
+    """The hull pass of the module docstring on a ``(K, n)`` matrix (internal).
+
+    With ``exact=False`` step 4 (the LPs) is skipped: every undominated row is kept and only the
+    probe certificates are recorded, for callers whose own geometry decides the rest."""
     S = _matrix(agent_scores)
     K, n = S.shape
     scale = float(np.max(np.abs(S)))
@@ -129,9 +132,9 @@ def hull_info(agent_scores) -> HullInfo:
         for p in np.nonzero(top2[:, 1] - top2[:, 0] > WIN_TOL)[0]:
             j = arg[p]
             margin_u[idx[j]] = max(margin_u[idx[j]], top2[p, 1] - top2[p, 0])
-        lp_u[idx] = margin_u[idx]
+        lp_u[idx] = margin_u[idx] if exact else np.inf
         for j, a in enumerate(idx):
-            if margin_u[a] > WIN_TOL:
+            if margin_u[a] > WIN_TOL or not exact:
                 continue
             lp_u[a], margin_u[a] = _lp_margin(U, a, np.delete(idx, j))
     rep_of = reps[inverse]

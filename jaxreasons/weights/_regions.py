@@ -1,91 +1,76 @@
-r"""Exact winner regions, stability radii and SMAA acceptability indices in weight space.
+r"""Exact winner regions in weight space.
 
-Axis order: candidates ``K``, agents ``n``, vertices ``V``, constraints ``M``, points ``P``.
+Axis order: candidates ``K``, agents ``n``, vertices ``V``.
 
-Because $S_w(T_a) = \sum_i w_i S_{ai}$ is linear in $\mathbf w$ and $B(\mathbf w) \ge 0$ scales
-every candidate alike, candidate $a$ wins exactly on the convex polytope
+Because $S_w(T_a) = \sum_i w_i S_{ai}$ is linear in $\mathbf w$ and $B(\mathbf w) > 0$ scales
+every candidate alike in the open simplex, candidate $a$ wins exactly on the convex polytope
 
 $$R_a = \{\mathbf w \in \Delta^{n-1} : (S_a - S_b)\cdot\mathbf w \ge 0 \ \ \forall b \ne a\},$$
 
-the closure of the set where $a$ is the unique best (the simplex edges, where $B = 0$ and the
-sweep reports ties, have measure zero). Its $(n-1)$-volume as a fraction of the simplex is the
-exact first-rank acceptability of SMAA under uniform weights, its centroid the exact central
-weight vector. A candidate whose score vector is not on the upper convex hull of the others'
-(dominated, or inside their hull) has a region of dimension $< n - 1$: ``area == 0``,
-``can_win == False``. Two candidates with identical scores tie everywhere: both get empty regions.
+the closure of the set where $a$ is the unique best (its boundary, where the tie rule of
+docs/sensitivity.md reports ``-1``, has measure zero). Its $(n-1)$-volume as a fraction of the
+simplex is the exact first-rank acceptability of SMAA under uniform weights, its centroid the
+exact central weight vector.
 
-Everything here is plain NumPy in float64 (exact geometry, not a hot path), except the Monte
-Carlo :func:`rank_acceptability`, which is jit-compiled JAX.
+**Pruning first.** Only candidates on the upper hull of the rows of $S$ seen from the simplex
+cone can win (:func:`jaxreasons.weights.prune`); the others get ``area == 0``,
+``can_win == False`` and no vertices (``polytope.method == "pruned"``). A group of identical
+rows ties wherever it leads: its members get empty regions too, and that area is a tie area.
 
-**Method and limits.** :func:`simplex_polytope` enumerates vertices by solving every
-$(n-1)$-subset of the $M + n$ constraints (the given ones and $w_i \ge 0$) together with
-$\sum_i w_i = 1$, keeping the feasible solutions (tolerance ``tol``, default 1e-9). That is
-$\binom{M+n}{n-1}$ small solves: instant for $n = 3$ and any practical $K$, fine for $n \le 6$
-with tens of constraints; more than :data:`MAX_SUBSETS` subsets is refused. The volume and
-centroid come from a recursive pyramid (cone) decomposition over the faces, which is exact for
-convex polytopes of any dimension; for ``n = 3`` the vertices are returned in counter-clockwise
-order in the plane of :func:`jaxreasons.to_plane`.
+**n = 3: the upper envelope.** The regions are the faces of the upper envelope of the planes
+$z = S_w(T_a)$ over the triangle, i.e. of the 3-D polytope
+$\{(w_1, w_2, z) : z \ge S_w(T_a)\ \forall a,\ \mathbf w \in \Delta,\ z \le z_{top}\}$. One
+Qhull half-space intersection (``scipy.spatial.HalfspaceIntersection``) of these ``K + 4``
+half-spaces gives every vertex of every region at once, in $O(K \log K)$; a region's vertices
+are those whose dual facet lists its candidate. Half-space intersection rather than a 2-D
+clipping per candidate because one call answers all regions, and rather than a hand-written
+envelope because Qhull handles the degenerate (non-simple) vertices.
+
+**n >= 4.** One :func:`jaxreasons.simplex_polytope` per winnable candidate against the other
+kept rows (Qhull vertices from a Chebyshev-centre interior point, exact cone-decomposition
+volume). The cost grows with the number of vertices; before starting, it is bounded by the
+upper bound theorem (McMullen) summed over the regions, and a bound above ``max_vertices`` is
+refused (``method="exact"``) or answered by Monte Carlo (``method="auto"``), or the caller asks
+for Monte Carlo directly (``method="monte_carlo"``): areas and centroids from uniform samples,
+with the binomial standard error, and no vertices.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxreasons._errors import InputError
-from jaxreasons.weights._simplex import to_plane
+from jaxreasons.weights._hull import WIN_TOL, hull_info
+from jaxreasons.weights._polytopes import (
+    Polytope,
+    facets,
+    normalise_constraints,
+    polytope_from_vertices,
+    simplex_polytope,
+)
+from jaxreasons.weights._ties import ranked_winner_np, tie_tolerance
 
-#: Largest number of constraint subsets :func:`simplex_polytope` enumerates.
-MAX_SUBSETS = 2_000_000
+RegionMethod = Literal["exact", "monte_carlo", "auto"]
 
-
-class Polytope(NamedTuple):
-    r"""The polytope $\{\mathbf w \in \Delta^{n-1} : A\mathbf w \ge \mathbf b\}$.
-
-    - ``vertices``: ``(V, n)`` barycentric (for ``n = 3`` counter-clockwise in the plane).
-    - ``area``: $(n-1)$-volume as a fraction of the simplex's (length for ``n = 2``), in [0, 1].
-    - ``centroid``: ``(n,)`` centre of mass (of the vertices when the polytope is lower-dimensional;
-      NaN when empty).
-    - ``empty``: no weight satisfies the constraints.
-    - ``dimension``: affine dimension, ``-1`` when empty, ``n - 1`` when full-dimensional.
-    - ``normals``, ``offsets``: ``(M', n)``, ``(M',)`` the constraints as used, normalised so that
-      ``normals @ w - offsets`` is the signed Euclidean distance (in the simplex plane) to the
-      constraint's hyperplane; the given constraints first, then ``w_i >= 0``.
-    - ``labels``: ``(M',)`` index of the given constraint each row came from, ``-1 - i`` for
-      ``w_i >= 0``.
-    - ``active``: ``(V, M')`` which constraints hold with equality at each vertex.
-    - ``names``: the given constraints' names (or ``None``).
-    """
-
-    vertices: np.ndarray
-    area: float
-    centroid: np.ndarray
-    empty: bool
-    dimension: int
-    normals: np.ndarray
-    offsets: np.ndarray
-    labels: np.ndarray
-    active: np.ndarray
-    names: tuple[str, ...] | None = None
-
-    def facets(self, labels_only: bool = False) -> list[tuple[int, np.ndarray]]:
-        """``[(label, vertex indices)]`` of the facets (faces of dimension ``dimension - 1``)."""
-        return [(lab, idx) for lab, idx in _facets(self) if not labels_only or lab >= 0]
+#: Default bound (upper bound theorem, summed over the regions) above which exact regions
+#: are refused or replaced by Monte Carlo.
+MAX_VERTICES = 5_000_000
 
 
 class Region(NamedTuple):
     """The winner region of one candidate (see the module docstring).
 
     - ``index``, ``name``: the candidate.
-    - ``vertices``, ``area``, ``centroid``: as in :class:`Polytope`.
+    - ``vertices``, ``area``, ``centroid``: as in :class:`Polytope` (``(0, n)`` vertices and the
+      Monte Carlo estimates with ``method == "monte_carlo"``).
     - ``can_win``: the region is full-dimensional (some weights make it the unique best).
     - ``neighbours``: candidates across the region's decision edges (facets not on the simplex).
-    - ``polytope``: the full :class:`Polytope`.
+    - ``polytope``: the full :class:`Polytope` (``None`` for Monte Carlo).
+    - ``standard_error``: of ``area`` (0 when exact).
+    - ``method``: ``"exact"`` or ``"monte_carlo"``.
     """
 
     index: int
@@ -95,190 +80,12 @@ class Region(NamedTuple):
     centroid: np.ndarray
     can_win: bool
     neighbours: tuple[int, ...]
-    polytope: Polytope
+    polytope: Polytope | None
+    standard_error: float = 0.0
+    method: str = "exact"
 
 
-def _affine_rank(points: np.ndarray, tol: float) -> int:
-    if points.shape[0] == 0:
-        return -1
-    if points.shape[0] == 1:
-        return 0
-    s = np.linalg.svd(points[1:] - points[0], compute_uv=False)
-    return int(np.sum(s > tol))
-
-
-def _affine_basis(points: np.ndarray, tol: float) -> np.ndarray:
-    """Orthonormal rows spanning the directions of aff(points)."""
-    if points.shape[0] <= 1:
-        return np.zeros((0, points.shape[1]))
-    _, s, vt = np.linalg.svd(points[1:] - points[0], full_matrices=False)
-    return vt[s > tol]
-
-
-def _normalise(normals: np.ndarray, offsets: np.ndarray, tol: float):
-    """In-plane normals: on the simplex ``a.w >= b`` is ``g.w >= c`` with ``g = a - mean(a)``."""
-    mean = normals.mean(axis=1)
-    g = normals - mean[:, None]
-    c = offsets - mean
-    norm = np.linalg.norm(g, axis=1)
-    scale = np.maximum(1.0, np.abs(normals).max(axis=1, initial=0.0))
-    constant = norm <= tol * scale
-    return g, c, norm, constant
-
-
-def _check_constraints(normals, offsets, n=None):
-    a = np.asarray(normals, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] < 2 or (n is not None and a.shape[1] != n):
-        want = f"(M, {n})" if n is not None else "(M, n) with n >= 2"
-        raise InputError("normals", f"a {want} matrix", f"shape {a.shape}")
-    b = np.zeros(a.shape[0]) if offsets is None else np.asarray(offsets, dtype=np.float64)
-    if b.shape != (a.shape[0],):
-        raise InputError("offsets", f"({a.shape[0]},) values, one per normal", f"shape {b.shape}")
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-        raise InputError("normals", "finite numbers (normals and offsets)", "NaN or inf")
-    return a, b
-
-
-def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) -> Polytope:
-    r"""The polytope $\{\mathbf w \in \Delta^{n-1} : A\mathbf w \ge \mathbf b\}$, exactly.
-
-    **Arguments:**
-
-    - ``normals``: $A$, ``(M, n)`` (``M`` may be 0: the whole simplex).
-    - ``offsets``: $\mathbf b$, ``(M,)``, default zeros.
-    - ``names``: optional names of the ``M`` constraints (kept in the result).
-    - ``tol``: feasibility and degeneracy tolerance (in simplex-plane distance).
-
-    Examples: ``w_cyclist >= w_driver`` is the row ``e_cyclist - e_driver`` with offset 0;
-    a bound ``w_i >= l`` is ``e_i`` with offset ``l``; ``w_i <= u`` is ``-e_i`` with ``-u``.
-
-    **Returns:** a :class:`Polytope` (see its fields).
-    """
-    a, b = _check_constraints(normals, offsets)
-    m, n = a.shape
-    if names is not None:
-        names = tuple(str(x) for x in names)
-        if len(names) != m:
-            raise InputError("names", f"{m} constraint names", f"{len(names)}")
-    g, c, norm, constant = _normalise(a, b, tol)
-    infeasible = bool(np.any(constant & (c > tol)))
-    keep = ~constant
-    eye = np.eye(n)
-    sg = eye - 1.0 / n
-    sn = math.sqrt(1.0 - 1.0 / n)
-    normals_used = np.concatenate([g[keep] / norm[keep, None], sg / sn], axis=0)
-    offsets_used = np.concatenate([c[keep] / norm[keep], np.full(n, -1.0 / n / sn)])
-    labels = np.concatenate([np.nonzero(keep)[0], -1 - np.arange(n)]).astype(np.int64)
-    d = n - 1
-    total = math.comb(normals_used.shape[0], d)
-    if total > MAX_SUBSETS:
-        raise InputError("normals", f"at most {MAX_SUBSETS} constraint subsets for vertex "
-                         f"enumeration (n = {n})", f"{total} from {m} constraints")
-    empty_poly = Polytope(np.zeros((0, n)), 0.0, np.full(n, np.nan), True, -1, normals_used,
-                          offsets_used, labels, np.zeros((0, len(labels)), bool), names)
-    if infeasible:
-        return empty_poly
-    combos = np.array(list(itertools.combinations(range(normals_used.shape[0]), d)),
-                      dtype=np.int64).reshape(-1, d)
-    mats = np.concatenate([normals_used[combos], np.ones((combos.shape[0], 1, n))], axis=1)
-    rhs = np.concatenate([offsets_used[combos], np.ones((combos.shape[0], 1))], axis=1)
-    det = np.linalg.det(mats)
-    ok = np.abs(det) > 1e-12
-    if not ok.any():
-        return empty_poly
-    pts = np.linalg.solve(mats[ok], rhs[ok][..., None])[..., 0]
-    feasible = np.all(pts @ normals_used.T >= offsets_used - tol, axis=1)
-    pts = pts[feasible]
-    if pts.shape[0] == 0:
-        return empty_poly
-    verts = _dedupe(pts, 10 * tol)
-    active = np.abs(verts @ normals_used.T - offsets_used) <= 10 * tol
-    dim = _affine_rank(verts, 10 * tol)
-    if n == 3 and verts.shape[0] >= 3:
-        xy = to_plane(verts)
-        angle = np.arctan2(*(xy - xy.mean(axis=0)).T[::-1])
-        order = np.argsort(angle, kind="stable")
-        verts, active = verts[order], active[order]
-    if dim < d:
-        return Polytope(verts, 0.0, verts.mean(axis=0), False, dim, normals_used, offsets_used,
-                        labels, active, names)
-    vol, centroid = _volume_centroid(verts, active, tol)
-    simplex_volume = math.sqrt(n) / math.factorial(n - 1)
-    return Polytope(verts, float(min(vol / simplex_volume, 1.0)), centroid, False, dim,
-                    normals_used, offsets_used, labels, active, names)
-
-
-def _dedupe(pts: np.ndarray, tol: float) -> np.ndarray:
-    out: list[np.ndarray] = []
-    for p in pts[np.lexsort(pts.T[::-1])]:
-        if not any(np.max(np.abs(p - q)) <= tol for q in out):
-            out.append(p)
-    return np.array(out)
-
-
-def _subfaces(verts, active, idx: np.ndarray, k: int, tol: float):
-    """Distinct faces of dimension ``k - 1`` of the face ``idx`` (dimension ``k``)."""
-    seen, out = set(), []
-    for j in range(active.shape[1]):
-        sub = idx[active[idx, j]]
-        key = tuple(sub.tolist())
-        if len(sub) == len(idx) or len(sub) < k or key in seen:
-            continue
-        seen.add(key)
-        if _affine_rank(verts[sub], tol) == k - 1:
-            out.append((j, sub))
-    return out
-
-
-def _volume_centroid(verts, active, tol):
-    """$(n-1)$-volume and centroid of the full-dimensional polytope, by cones over facets."""
-    cache: dict[tuple[int, ...], tuple[float, np.ndarray]] = {}
-
-    def face(idx: np.ndarray, k: int):
-        key = tuple(idx.tolist())
-        if key in cache:
-            return cache[key]
-        pts = verts[idx]
-        if k == 0:
-            res = (1.0, pts[0])
-        elif k == 1:
-            lo, hi = _segment_ends(pts)
-            res = (float(np.linalg.norm(hi - lo)), 0.5 * (lo + hi))
-        else:
-            apex = pts.mean(axis=0)
-            vol, moment = 0.0, np.zeros(verts.shape[1])
-            for _, sub in _subfaces(verts, active, idx, k, 10 * tol):
-                sub_vol, sub_centroid = face(sub, k - 1)
-                base = verts[sub]
-                q = _affine_basis(base, 10 * tol)
-                r = (apex - base[0]) - q.T @ (q @ (apex - base[0]))
-                cone = float(np.linalg.norm(r)) * sub_vol / k
-                vol += cone
-                moment += cone * (apex + k * sub_centroid) / (k + 1)
-            res = (vol, moment / vol if vol > 0 else apex)
-        cache[key] = res
-        return res
-
-    return face(np.arange(verts.shape[0]), verts.shape[1] - 1)
-
-
-def _segment_ends(pts):
-    direction = pts[-1] - pts[0]
-    if np.linalg.norm(direction) == 0:
-        return pts[0], pts[0]
-    t = (pts - pts[0]) @ direction
-    return pts[np.argmin(t)], pts[np.argmax(t)]
-
-
-def _facets(poly: Polytope):
-    if poly.empty or poly.dimension < 1:
-        return []
-    idx = np.arange(poly.vertices.shape[0])
-    return [(int(poly.labels[j]), sub) for j, sub in
-            _subfaces(poly.vertices, poly.active, idx, poly.dimension, 1e-8)]
-
-
-def _candidate_names(names, k: int) -> tuple[str, ...]:
+def candidate_names(names, k: int) -> tuple[str, ...]:
     if names is None:
         return tuple(f"T{a + 1}" for a in range(k))
     names = tuple(str(x) for x in names)
@@ -287,289 +94,195 @@ def _candidate_names(names, k: int) -> tuple[str, ...]:
     return names
 
 
-def _scores_np(agent_scores) -> np.ndarray:
-    from jaxreasons.weights._sweep import check_agent_scores
+def scores_np(agent_scores) -> np.ndarray:
+    """The checked ``(K, n)`` matrix in float64 NumPy."""
+    from jaxreasons.weights._sweep import _scores_on_host
 
-    check_agent_scores(agent_scores)
+    _scores_on_host(agent_scores)
     return np.asarray(agent_scores, dtype=np.float64)
 
 
-def winner_regions(agent_scores, names=None, *, tol: float = 1e-9) -> list[Region]:
-    r"""The exact winner region $R_a$ of every candidate, in candidate order.
+def _empty_polytope(n: int, method: str) -> Polytope:
+    arrays = [np.zeros((0, n)), np.full(n, np.nan), np.zeros((0, n)), np.zeros(0),
+              np.zeros(0, np.int64), np.zeros((0, 0), bool)]
+    for x in arrays:
+        x.flags.writeable = False  # shared by every pruned candidate's region
+    v, c, g, h, lab, act = arrays
+    return Polytope(v, 0.0, c, True, -1, g, h, lab, act, None, method)
 
-    **Arguments:**
 
-    - ``agent_scores``: $S$, ``(K, n)``.
-    - ``names``: candidate names (default ``T1..TK``).
-    - ``tol``: geometric tolerance, see :func:`simplex_polytope`.
+def _region(a: int, name: str, poly: Polytope, labels: np.ndarray) -> Region:
+    n = poly.vertices.shape[1]
+    poly = poly._replace(labels=np.array([labels[lab] if lab >= 0 else lab
+                                          for lab in poly.labels], np.int64))
+    full = not poly.empty and poly.dimension == n - 1 and poly.area > 0
+    neighbours = tuple(sorted({lab for lab, _ in facets(poly) if lab >= 0})) if full else ()
+    return Region(a, name, poly.vertices, poly.area if full else 0.0, poly.centroid, full,
+                  neighbours, poly)
 
-    **Returns:** a list of :class:`Region`; the areas of the regions that can win sum to 1.
-    """
-    S = _scores_np(agent_scores)
-    k, n = S.shape
-    names = _candidate_names(names, k)
+
+def _envelope3(S: np.ndarray, rows: np.ndarray, tol: float) -> dict:
+    """``{a: (vertices, rivals)}``: the barycentric vertices of each candidate's face of the
+    upper envelope (``n = 3``) and the candidates whose planes meet it at those vertices (its
+    polygon is cut out by these rivals and the simplex alone)."""
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    P = S[rows]
+    top = float(np.max(np.abs(P))) + 1.0
+    # z >= P2 + (P0 - P2) w1 + (P1 - P2) w2, in the form A x + b <= 0 with x = (w1, w2, z)
+    planes = np.stack([P[:, 0] - P[:, 2], P[:, 1] - P[:, 2], -np.ones(len(rows)), P[:, 2]], 1)
+    box = np.array([[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [1.0, 1.0, 0, -1.0], [0, 0, 1.0, -top]])
+    hs = np.vstack([planes, box])
+    centre_z = 0.5 * (float(np.max(P.mean(axis=1))) + top)
+    inner = np.array([1 / 3, 1 / 3, centre_z])
+    try:
+        H = HalfspaceIntersection(hs, inner)
+    except QhullError:
+        H = HalfspaceIntersection(hs, inner, qhull_options="QJ")
+    pts = H.intersections
+    members: dict[int, list[int]] = {}
+    for v, facet in enumerate(H.dual_facets):
+        for i in facet:
+            if i < len(rows):
+                members.setdefault(i, []).append(v)
+    at_vertex = [[int(rows[i]) for i in f if i < len(rows)] for f in H.dual_facets]
+    out = {}
+    for i, vs in members.items():
+        xy = pts[vs, :2]
+        touching = sorted({b for v in vs for b in at_vertex[v]} - {int(rows[i])})
+        out[int(rows[i])] = (np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1),
+                             np.array(touching, np.int64))
+    return out
+
+
+def _ubt(m: int, d: int) -> float:
+    """Upper bound theorem: most vertices of a d-polytope with m facets."""
+    if m <= d:
+        return float(m)
+    return float(math.comb(m - (d + 1) // 2, d // 2) + math.comb(m - d // 2 - 1, (d - 1) // 2))
+
+
+def _monte_carlo(S, kept, names, num_samples, seed, tie) -> list[Region]:
+    K, n = S.shape
+    rng = np.random.default_rng(seed)
+    counts = np.zeros(K)
+    moment = np.zeros((K, n))
+    rows = np.nonzero(kept)[0]
+    done = 0
+    while done < num_samples:
+        m = min(100_000, num_samples - done)
+        w = rng.dirichlet(np.ones(n), size=m)
+        win = ranked_winner_np(w @ S[rows].T, w, tie)
+        ok = win >= 0
+        counts[rows] += np.bincount(win[ok], minlength=rows.size)
+        np.add.at(moment, rows[win[ok]], w[ok])
+        done += m
     regions = []
-    for a in range(k):
-        others = [b for b in range(k) if b != a]
-        diff = S[a] - S[others] if others else np.zeros((0, n))
-        g, c, _, constant = _normalise(diff, np.zeros(len(others)), tol)
-        if np.any(constant & (np.abs(c) <= tol)):
-            # Identical (up to a constant 0) to another candidate: tied everywhere.
-            poly = simplex_polytope(np.ones((1, n)), [2.0], tol=tol)
-        else:
-            poly = simplex_polytope(diff, np.zeros(len(others)),
-                                    [names[b] for b in others], tol=tol)
-            poly = poly._replace(labels=np.array(
-                [others[lab] if lab >= 0 else lab for lab in poly.labels], np.int64))
-        full = not poly.empty and poly.dimension == n - 1
-        neighbours = tuple(sorted({lab for lab, _ in _facets(poly) if lab >= 0})) if full else ()
-        regions.append(Region(a, names[a], poly.vertices, poly.area if full else 0.0,
-                              poly.centroid, full, neighbours, poly))
+    for a in range(K):
+        f = counts[a] / num_samples
+        centroid = moment[a] / counts[a] if counts[a] else np.full(n, np.nan)
+        regions.append(Region(a, names[a], np.zeros((0, n)), float(f), centroid, bool(kept[a]),
+                              (), None, float(math.sqrt(f * (1 - f) / num_samples)),
+                              "monte_carlo"))
     return regions
 
 
-class StabilityRadius(NamedTuple):
-    r"""Result of :func:`stability_radius`, batched like ``w``.
+def winner_regions(agent_scores, names=None, *, tol: float = 1e-9,
+                   method: RegionMethod = "exact", max_vertices: int = MAX_VERTICES,
+                   num_samples: int = 1_000_000, seed: int = 0) -> list[Region]:
+    r"""The winner region $R_a$ of every candidate, in candidate order.
 
-    - ``radius``: Euclidean distance (in the simplex plane, weight units) from $\mathbf w$ to the
-      nearest point of the winner region's decision boundary (its facets that are not on a
-      simplex face); ``inf`` when the winner wins everywhere; 0 at a tie.
-    - ``across``: the candidate whose region lies across that nearest boundary (``-1`` if none).
-    - ``winner``: the winner under $S_w$ (lowest index among exact ties).
-    - ``nearest``: ``(..., n)`` the nearest boundary point (``w`` itself at a tie, NaN if none).
-    """
-
-    radius: np.ndarray
-    across: np.ndarray
-    winner: np.ndarray
-    nearest: np.ndarray
-
-
-def stability_radius(agent_scores, w, *, regions: list[Region] | None = None,
-                     tie_tol: float = 1e-12) -> StabilityRadius:
-    r"""How far the weights can move within the simplex before the winner changes.
-
-    The winner is ranked by $S_w$ (no balance: $B > 0$ scales every candidate alike in the interior;
-    on the simplex edges, where $B = 0$ and :func:`jaxreasons.sweep` reports a tie, the radius is
-    that of the $S_w$ winner). The radius is $\min_F \operatorname{dist}(\mathbf w, F)$ over the
-    decision facets $F$ of the winner's region, each a convex polytope, computed exactly as the
-    smallest distance to the affine hull of a face of $F$ whose foot lies in the region. At a tie
-    (best and second-best $S_w$ within ``tie_tol``) the radius is 0 and ``across`` is the
-    second-best candidate.
-
-    **Arguments:**
+    **Main arguments:**
 
     - ``agent_scores``: $S$, ``(K, n)``.
-    - ``w``: ``(n,)`` or ``(P, n)`` weights on the simplex.
-    - ``regions``: the output of :func:`winner_regions`, to reuse across calls.
-    - ``tie_tol``: absolute tolerance on $S_w$ for a tie.
+    - ``names``: candidate names (default ``T1..TK``).
+    - ``method``: ``"exact"`` (refuses, with :class:`InputError`, a size whose vertex bound
+      exceeds ``max_vertices``), ``"monte_carlo"``, or ``"auto"`` (exact when within the bound,
+      else Monte Carlo). ``n = 3`` is always exact.
+
+    **Other arguments:** ``tol`` the geometric tolerance (see :func:`simplex_polytope`);
+    ``max_vertices`` the bound of the module docstring; ``num_samples`` and ``seed`` of the
+    Monte Carlo estimate (uniform weights).
+
+    **Returns:** a list of :class:`Region`; the areas of the regions that can win sum to 1 minus
+    the area where identical rows lead.
     """
-    S = _scores_np(agent_scores)
-    k, n = S.shape
-    w = np.asarray(w, dtype=np.float64)
-    if w.shape[-1:] != (n,) or w.ndim not in (1, 2):
-        raise InputError("w", f"(n,) or (P, n) weights with n = {n}", f"shape {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < -1e-9) or np.any(
-            np.abs(w.sum(axis=-1) - 1) > 1e-6):
-        raise InputError("w", "finite weights on the simplex (w_i >= 0, sum 1)")
-    single = w.ndim == 1
-    pts = np.atleast_2d(w)
-    regions = winner_regions(S) if regions is None else regions
-    sw = pts @ S.T
-    winner = np.argmax(sw, axis=1)
-    order = np.sort(sw, axis=1)
-    margin = order[:, -1] - order[:, -2] if k > 1 else np.full(len(pts), np.inf)
-    second = np.argsort(-sw, axis=1, kind="stable")[:, 1] if k > 1 else np.full(len(pts), -1)
-    radius = np.full(len(pts), np.inf)
-    across = np.full(len(pts), -1, np.int64)
-    nearest = np.full(pts.shape, np.nan)
-    tie = margin <= tie_tol
-    radius[tie], across[tie], nearest[tie] = 0.0, second[tie], pts[tie]
-    for a in range(k):
-        sel = np.nonzero((winner == a) & ~tie)[0]
-        if sel.size == 0 or not regions[a].can_win:
-            continue
-        poly = regions[a].polytope
-        x = pts[sel]
-        best_d = np.full(sel.size, np.inf)
-        best_lab = np.full(sel.size, -1, np.int64)
-        best_p = np.full(x.shape, np.nan)
-        for lab, idx in sorted(_facets(poly), key=lambda t: t[0]):
-            if lab < 0:
+    if method not in ("exact", "monte_carlo", "auto"):
+        raise InputError("method", "one of exact, monte_carlo, auto", repr(method))
+    for field, value in (("max_vertices", max_vertices), ("num_samples", num_samples)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise InputError(field, "an integer >= 1", repr(value))
+    S = scores_np(agent_scores)
+    K, n = S.shape
+    names = candidate_names(names, K)
+    info = hull_info(S, exact=n != 3)
+    rows = np.nonzero(info.keep)[0]
+    alone = info.group_size == 1
+    if n >= 4 and method != "monte_carlo":
+        bound = sum(_ubt(rows.size - 1 + n, n - 1) for a in rows if alone[a])
+        if bound > max_vertices:
+            if method == "exact":
+                raise InputError(
+                    "agent_scores", f"at most max_vertices = {max_vertices} region vertices "
+                    "(upper bound theorem) for method='exact'; use method='auto' or "
+                    "'monte_carlo'", f"a bound of {bound:.3g} (n = {n}, {rows.size} "
+                    "candidates on the hull)")
+            method = "monte_carlo"
+    if n >= 4 and method == "monte_carlo":
+        regions = _monte_carlo(S, info.keep, names, int(num_samples), seed,
+                               tie_tolerance(np.float64))
+        winnable = alone & (info.margin > WIN_TOL)
+        return [r._replace(can_win=bool(winnable[r.index])) for r in regions]
+    none = _empty_polytope(n, "pruned")
+    regions = [Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none)
+               for a in range(K)]
+    if n == 3 and rows.size >= 2:
+        faces = _envelope3(S, rows, tol)
+        for a in rows:
+            if not alone[a] or a not in faces:
                 continue
-            dist, foot = _distance_to_face(poly, idx, x)
-            better = dist < best_d
-            best_d[better], best_lab[better], best_p[better] = dist[better], lab, foot[better]
-        radius[sel], across[sel], nearest[sel] = best_d, best_lab, best_p
-    if single:
-        return StabilityRadius(radius[0], across[0], winner[0], nearest[0])
-    return StabilityRadius(radius, across, winner, nearest)
-
-
-def _distance_to_face(poly: Polytope, idx: np.ndarray, x: np.ndarray):
-    """Distance from points ``x`` (P, n) to the convex face ``idx`` of ``poly``, with the foot."""
-    verts, active = poly.vertices, poly.active
-    best_d = np.full(x.shape[0], np.inf)
-    best_p = np.full(x.shape, np.nan)
-    stack = [(idx, _affine_rank(verts[idx], 1e-8))]
-    seen = set()
-    while stack:
-        face, k = stack.pop()
-        key = tuple(face.tolist())
-        if key in seen:
+            verts, others = faces[a]
+            g, c, norm, _ = normalise_constraints(S[a] - S[others], np.zeros(others.size), tol)
+            sg = np.eye(3) - 1.0 / 3
+            sn = math.sqrt(2.0 / 3.0)
+            normals = np.concatenate([g / norm[:, None], sg / sn])
+            offsets = np.concatenate([c / norm, np.full(3, -1.0 / 3 / sn)])
+            labels = np.concatenate([np.arange(others.size), -1 - np.arange(3)])
+            verts = _unique_rows(verts, 10 * tol)
+            poly = polytope_from_vertices(verts, normals, offsets, labels,
+                                          tuple(names[b] for b in others), "qhull", tol)
+            regions[a] = _region(int(a), names[a], poly, others)
+        return regions
+    for a in rows:
+        if not alone[a]:
             continue
-        seen.add(key)
-        base = verts[face]
-        q = _affine_basis(base, 1e-8)
-        rel = x - base[0]
-        foot = base[0] + (rel @ q.T) @ q
-        inside = np.all(foot @ poly.normals.T >= poly.offsets - 1e-9, axis=1)
-        dist = np.where(inside, np.linalg.norm(x - foot, axis=1), np.inf)
-        better = dist < best_d
-        best_d[better], best_p[better] = dist[better], foot[better]
-        if k >= 1:
-            stack.extend((sub, k - 1) for _, sub in _subfaces(verts, active, face, k, 1e-8))
-    return best_d, best_p
+        others = rows[rows != a]
+        poly = simplex_polytope(S[a] - S[others], np.zeros(others.size),
+                                [names[b] for b in others], tol=tol)
+        regions[a] = _region(int(a), names[a], poly, others)
+    return regions
 
 
-class Acceptability(NamedTuple):
-    r"""SMAA indices estimated from weight samples (:func:`rank_acceptability`).
-
-    - ``rank``: ``(K, K)`` $b_a^r$, the fraction of samples where candidate ``a`` has rank ``r``
-      (0 = best); each row and each column sums to 1.
-    - ``pairwise``: ``(K, K)`` $p_{ab}$, the fraction where $S_w(T_a) > S_w(T_b)$.
-    - ``central_weights``: ``(K, n)`` mean weight over the samples where ``a`` ranks first (NaN if
-      it never does): the Monte Carlo central weight vector.
-    - ``standard_error``: ``(K, K)`` binomial standard error of ``rank``.
-    - ``num_samples``: number of samples.
-    """
-
-    rank: np.ndarray
-    pairwise: np.ndarray
-    central_weights: np.ndarray
-    standard_error: np.ndarray
-    num_samples: int
-
-
-@jax.jit
-def _acceptability_chunks(S, samples, valid):
-    k = S.shape[0]
-
-    def one(args):
-        w, v = args
-        sw = w @ S.T  # (c, K)
-        order = jnp.argsort(-sw, axis=1, stable=True)  # order[:, r] = candidate at rank r
-        vf = v.astype(S.dtype)
-        rank_counts = jnp.einsum("c,crk->kr", vf, jax.nn.one_hot(order, k, dtype=S.dtype))
-        pair = jnp.einsum("c,cab->ab", vf, (sw[:, :, None] > sw[:, None, :]).astype(S.dtype))
-        first = jax.nn.one_hot(order[:, 0], k, dtype=S.dtype) * vf[:, None]
-        return rank_counts, pair, first.T @ w
-
-    rank, pair, wsum = jax.lax.map(one, (samples, valid))
-    return rank.sum(0), pair.sum(0), wsum.sum(0)
-
-
-def rank_acceptability(agent_scores, samples, *, chunk_size: int = 16384) -> Acceptability:
-    r"""Monte Carlo SMAA: rank acceptability, pairwise winning indices and central weights.
-
-    **Arguments:**
-
-    - ``agent_scores``: $S$, ``(K, n)``.
-    - ``samples``: ``(N, n)`` weights on the simplex, e.g. :func:`jaxreasons.dirichlet_samples`
-      (uniform: the SMAA default of no preference information).
-    - ``chunk_size``: samples per ``lax.map`` step (bounded memory).
-
-    Candidates are ranked by $S_w$ (the balance $B$ is positive inside the simplex and does not
-    change ranks); exact ties rank the lower index first. With uniform samples ``rank[:, 0]``
-    estimates :attr:`Region.area` and ``central_weights`` :attr:`Region.centroid`.
-    """
-    S = jnp.asarray(_scores_np(agent_scores), dtype=jnp.result_type(float))
-    k, n = S.shape
-    w = jnp.asarray(samples, dtype=S.dtype)
-    if w.ndim != 2 or w.shape[1] != n or w.shape[0] < 1:
-        raise InputError("samples", f"a (N, {n}) array of weights", f"shape {tuple(w.shape)}")
-    num = w.shape[0]
-    chunk = min(chunk_size, num)
-    m = -(-num // chunk)
-    pad = m * chunk - num
-    valid = jnp.arange(m * chunk) < num
-    w_pad = jnp.concatenate([w, jnp.full((pad, n), 1.0 / n, S.dtype)]) if pad else w
-    rank, pair, wsum = _acceptability_chunks(S, w_pad.reshape(m, chunk, n),
-                                             valid.reshape(m, chunk))
-    rank = np.asarray(rank, np.float64) / num
-    pair = np.asarray(pair, np.float64) / num
-    firsts = rank[:, 0] * num
-    with np.errstate(invalid="ignore", divide="ignore"):
-        central = np.where(firsts[:, None] > 0, np.asarray(wsum) / firsts[:, None], np.nan)
-    return Acceptability(rank, pair, central, np.sqrt(rank * (1 - rank) / num), int(num))
-
-
-_TRIANGLE_AREA = math.sqrt(3.0) / 4.0
-
-
-def _clip(poly: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """Sutherland-Hodgman: keep the part of the convex polygon ``poly`` (V, 2) with
-    ``coef[0] + coef[1] x + coef[2] y >= 0``."""
-    if poly.shape[0] == 0:
-        return poly
-    val = coef[0] + poly @ coef[1:]
-    inside = val >= 0
-    if inside.all():
-        return poly
-    if not inside.any():
-        return poly[:0]
-    out = []
-    v = poly.shape[0]
-    for i in range(v):
-        j = (i + 1) % v
-        if inside[i]:
-            out.append(poly[i])
-        if inside[i] != inside[j]:
-            t = val[i] / (val[i] - val[j])
-            out.append(poly[i] + t * (poly[j] - poly[i]))
-    return np.array(out)
+def _unique_rows(pts: np.ndarray, tol: float) -> np.ndarray:
+    key = np.round(pts / tol).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    return pts[np.sort(first)]
 
 
 def region_areas_3(agent_scores) -> tuple[np.ndarray, np.ndarray]:
-    r"""Areas ``(K,)`` and centroids ``(K, 3)`` of the winner regions for ``n = 3``, fast.
+    r"""Areas ``(K,)`` and centroids ``(K, 3)`` of the winner regions for ``n = 3``.
 
-    The same regions as :func:`winner_regions`, by clipping the triangle of
-    :func:`jaxreasons.to_plane` with the half-planes $(S_a - S_b)\cdot\mathbf w \ge 0$
-    (Sutherland-Hodgman); meant for many score matrices (parameter maps). Candidates tied with
-    another everywhere get area 0; centroids of empty regions are NaN.
+    The same regions as :func:`winner_regions` (through it), for callers that need only the
+    areas and centroids of many score matrices (parameter maps). Regions that cannot win get
+    area 0 and NaN centroids.
     """
-    from jaxreasons.weights._simplex import TRIANGLE_VERTICES, from_plane
-
-    S = np.asarray(agent_scores, dtype=np.float64)
-    k = S.shape[0]
-    # w = from_plane(x, y) is affine: w = w0 + x * wx + y * wy.
-    w0 = from_plane(np.zeros(2))
-    wx = from_plane(np.array([1.0, 0.0])) - w0
-    wy = from_plane(np.array([0.0, 1.0])) - w0
-    areas = np.zeros(k)
-    centroids = np.full((k, 3), np.nan)
-    for a in range(k):
-        poly = TRIANGLE_VERTICES.copy()
-        for b in range(k):
-            if b == a:
-                continue
-            d = S[a] - S[b]
-            coef = np.array([d @ w0, d @ wx, d @ wy])
-            if np.all(np.abs(coef) <= 1e-12):
-                poly = poly[:0]
-            poly = _clip(poly, coef)
-            if poly.shape[0] == 0:
-                break
-        if poly.shape[0] < 3:
-            continue
-        x, y = poly[:, 0], poly[:, 1]
-        xn, yn = np.roll(x, -1), np.roll(y, -1)
-        cross = x * yn - xn * y
-        area2 = cross.sum()
-        if abs(area2) <= 1e-15:
-            continue
-        cx = ((x + xn) * cross).sum() / (3 * area2)
-        cy = ((y + yn) * cross).sum() / (3 * area2)
-        areas[a] = 0.5 * abs(area2) / _TRIANGLE_AREA
-        centroids[a] = from_plane(np.array([cx, cy]))
+    regions = winner_regions(agent_scores)
+    areas = np.array([r.area for r in regions])
+    centroids = np.array([r.centroid if r.can_win else np.full(3, np.nan) for r in regions])
     return areas, centroids
+
+
+# Old import paths still used elsewhere in the package (cli/_sweep.py, inverse/_geometry.py)
+# until those modules import from jaxreasons.weights / weights._polytopes.
+from jaxreasons.weights._acceptability import rank_acceptability  # noqa: E402, F401
+from jaxreasons.weights._polytopes import clip_polygon as _clip  # noqa: E402, F401

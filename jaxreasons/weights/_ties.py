@@ -64,7 +64,8 @@ def winner_margin(scores: Array, tie_tol=None) -> tuple[Array, Array, Array]:
     best = jnp.max(scores, axis=-1)
     if K >= 2:
         arg = jnp.argmax(scores, axis=-1)
-        others = jnp.where(jnp.arange(K) == arg[..., None], -jnp.inf, scores)
+        index = jnp.arange(K).reshape((1,) * arg.ndim + (K,))
+        others = jnp.where(index == arg[..., None], -jnp.inf, scores)
         margin = best - jnp.max(others, axis=-1)
     else:
         arg = jnp.zeros(best.shape, jnp.int32)
