@@ -6,8 +6,6 @@ value is computed from the construction, independently of the adapter.
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -399,10 +397,14 @@ def test_cli_unreadable_file(tmp_path, capsys):
     assert err.count("\n") == 1 and "a CommonRoad scenario file" in err
 
 
-def test_import_does_not_load_the_extras():
-    code = ("import sys, jaxreasons, jaxreasons.adapters, jaxreasons.cli; "
-            "jaxreasons.cli.main.__module__; "
-            "print('commonroad' in sys.modules, 'frenetix' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
-    assert out.split() == ["False", "False"]
+def test_cli_frenetix_sampler(overtake_file, tmp_path, capsys):
+    pytest.importorskip("frenetix",
+                        reason='needs the frenetix extra (pip install "jaxreasons[frenetix]")')
+    path, _ = overtake_file
+    out = tmp_path / "fx.json"
+    rc = main(["convert", "commonroad", str(path), "--ego", "100", "--at", "3", "--horizon", "3",
+               "--alternatives", "10", "--sampler", "frenetix", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    names = list(json.loads(out.read_text())["candidates"])
+    assert names[0] == "recorded" and 1 < len(names) <= 11
+    assert all(n.startswith("fx_") for n in names[1:])

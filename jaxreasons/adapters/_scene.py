@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxreasons._errors import InputError
 from jaxreasons.adapters import _road
 from jaxreasons.adapters._tracks import Track
 
@@ -45,6 +46,7 @@ class Options:
     """Conversion options shared by the recorded and the planner-log paths."""
 
     alternatives: int = 0
+    sampler: str = "lattice"
     parameters: dict[str, float] = field(default_factory=dict)
     description: str | None = None
 
@@ -169,5 +171,12 @@ def alternatives(network, route_ids, start: int, ego: Ego, steps: int, dt: float
     vmax = limit if limit is not None else max(1.25 * ego.speed, 1.0)
     limits = ComfortLimits(speed_limit=vmax)
     state = LatticeStart(ego.x, ego.y, ego.heading, ego.speed)
+    if options.sampler == "frenetix":
+        from jaxreasons.adapters._frenetix import frenetix_candidates
+
+        return frenetix_candidates(centre, state, steps=steps, dt=dt, n=options.alternatives,
+                                   road=extent, ego_width=ego.width, speed_limit=vmax)
+    if options.sampler != "lattice":
+        raise InputError("--sampler", "lattice or frenetix", repr(options.sampler))
     return lattice_candidates(centre, state, steps=steps, dt=dt, n=options.alternatives,
                               road=extent, ego_width=ego.width, limits=limits)

@@ -71,7 +71,7 @@ def _step_of(at: float, dt: float, field: str) -> int:
 
 def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None = None,
                          dt: float | None = None, alternatives: int = 0,
-                         parameters: dict[str, float] | None = None,
+                         sampler: str = "lattice", parameters: dict[str, float] | None = None,
                          description: str | None = None) -> dict[str, Any]:
     r"""The format-2 scene of obstacle ``ego`` deciding at ``at`` s.
 
@@ -87,8 +87,10 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
     - ``dt``: replaces the declared time step (a :class:`TimeStepWarning` says so); without it
       a declared step the positions and velocities contradict by more than
       ``DT_TOLERANCE`` is refused.
-    - ``alternatives``: add this many generated candidates
-      (:func:`jaxreasons.adapters.lattice.lattice_candidates`) from the recorded state.
+    - ``alternatives``: add this many generated candidates from the recorded state;
+      ``sampler``: ``"lattice"`` (the project's,
+      :func:`jaxreasons.adapters.lattice.lattice_candidates`) or ``"frenetix"`` (frenetix's
+      sampler, the ``frenetix`` extra).
     - ``parameters``: reason parameters written to the scene (``d_th`` and ``d_driver`` also
       set the counters' distance thresholds).
 
@@ -128,8 +130,8 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
                 history=np.column_stack([me.x[:j0], me.y[:j0]]), history_steps=me.steps[:j0],
                 path=np.column_stack([me.x[window], me.y[window]]), skip_id=ego)
     others = {i: t for i, t in all_tracks.items() if i != ego}
-    options = Options(alternatives=alternatives, parameters=dict(parameters or {}),
-                      description=description)
+    options = Options(alternatives=alternatives, sampler=sampler,
+                      parameters=dict(parameters or {}), description=description)
     metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")), "ego_id": ego,
                 "decision_time": k0 * step_dt, "declared_dt": float(scenario.dt),
                 "entities": {f"{t.entity_type}_{i}": {"commonroad_id": i,
@@ -142,8 +144,9 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
 
 def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None = None,
             horizon: float | None = None, planner_log: str | os.PathLike | None = None,
-            step: int | None = None, alternatives: int = 0, dt: float | None = None,
-            parameters: dict[str, float] | None = None) -> dict[str, Any] | dict[int, dict]:
+            step: int | None = None, alternatives: int = 0, sampler: str = "lattice",
+            dt: float | None = None, parameters: dict[str, float] | None = None
+            ) -> dict[str, Any] | dict[int, dict]:
     """Convert a CommonRoad file: with ``ego`` and ``at`` the scene of a recorded obstacle
     (:func:`scene_from_recording`); with ``planner_log`` the scene of planner step ``step``,
     or ``{step: scene}`` for every step when ``step`` is ``None``
@@ -156,12 +159,14 @@ def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None
 
         log = read_planner_log(planner_log)
         scenes = planner_scenes(scenario, problems, log, steps=None if step is None else [step],
-                                dt=dt, alternatives=alternatives, parameters=parameters)
+                                dt=dt, alternatives=alternatives, sampler=sampler,
+                                parameters=parameters)
         return scenes[step] if step is not None else scenes
     if step is not None:
         raise InputError("--step", "--planner-log with it")
     if ego is None or at is None:
         raise InputError("--ego", "--ego ID and --at SECONDS (or --planner-log FILE)")
     return scene_from_recording(scenario, ego=ego, at=at, horizon=horizon, dt=dt,
-                                alternatives=alternatives, parameters=parameters,
+                                alternatives=alternatives, sampler=sampler,
+                                parameters=parameters,
                                 description=f"{Path(path).name}: obstacle {ego} at {at:g} s")

@@ -94,6 +94,29 @@ def _longitudinal(s0: float, v0: float, v1: float, tau: float, t: np.ndarray):
     return s, v, a, j
 
 
+def grid(d0: float, v0: float, road: tuple[float, float], width: float, speed_limit: float,
+         horizon: float, offsets=None, speeds=None, durations=None):
+    """The target offsets (m), speeds (m/s) and durations (s) of a lattice; ``None`` takes the
+    defaults described in :func:`lattice_candidates`."""
+    lo, hi = road[0] + 0.5 * width + 0.1, road[1] - 0.5 * width - 0.1
+    if offsets is None:
+        offsets = sorted({round(v, 2) for v in [*np.linspace(lo, hi, 9), d0]})
+    if speeds is None:
+        speeds = sorted({round(min(max(v0 + dv, 0.0), speed_limit), 2)
+                         for dv in DEFAULT_SPEED_STEPS} | {round(speed_limit, 2)})
+    if durations is None:
+        durations = sorted({min(tau, horizon) for tau in DEFAULT_DURATIONS})
+    return list(offsets), list(speeds), list(durations)
+
+
+def subsample(named: list, n: int) -> list:
+    """``n`` entries evenly spaced in order (all when there are at most ``n``)."""
+    if len(named) <= n:
+        return named
+    keep = np.unique(np.linspace(0, len(named) - 1, n).round().astype(int))
+    return [named[i] for i in keep]
+
+
 def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: int, dt: float,
                        n: int, road: tuple[float, float], ego_width: float,
                        limits=None, offsets=None, speeds=None, durations=None,
@@ -127,15 +150,8 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
     v_lon0 = start.speed * math.cos(dpsi)
     v_lat0 = start.speed * math.sin(dpsi)
     horizon = (steps - 1) * dt
-    lo, hi = road[0] + 0.5 * ego_width + 0.1, road[1] - 0.5 * ego_width - 0.1
-    if offsets is None:
-        offsets = sorted({round(v, 2) for v in [*np.linspace(lo, hi, 9), d0]})
-    if speeds is None:
-        vmax = limits.speed_limit
-        speeds = sorted({round(min(max(v_lon0 + dv, 0.0), vmax), 2)
-                         for dv in DEFAULT_SPEED_STEPS} | {round(vmax, 2)})
-    if durations is None:
-        durations = sorted({min(tau, horizon) for tau in DEFAULT_DURATIONS})
+    offsets, speeds, durations = grid(d0, v_lon0, road, ego_width, limits.speed_limit, horizon,
+                                      offsets, speeds, durations)
     t = np.arange(steps) * dt
     tf = np.arange((steps - 1) * _FINE + 1) * (dt / _FINE)
     out: list[tuple[str, dict]] = []
@@ -149,10 +165,7 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
                     cand["metadata"] = {"target_offset": float(d1), "target_speed": float(v1),
                                         "duration": float(tau)}
                     out.append((name, cand))
-    if len(out) > n:
-        keep = np.unique(np.linspace(0, len(out) - 1, n).round().astype(int))
-        out = [out[i] for i in keep]
-    return dict(out)
+    return dict(subsample(out, n))
 
 
 def _kinematics(path: Path, s, d, sd, dd):

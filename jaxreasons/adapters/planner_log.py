@@ -177,7 +177,8 @@ def match_executed(step: PlannerStep) -> tuple[str, float]:
 
 
 def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float | None = None,
-                   alternatives: int = 0, parameters: dict[str, float] | None = None,
+                   alternatives: int = 0, sampler: str = "lattice",
+                   parameters: dict[str, float] | None = None,
                    vehicle: tuple[float, float, float] = VEHICLE_TYPE_2) -> dict[int, dict]:
     r"""``{time_step: scene}`` for the planner steps ``steps`` (default: all).
 
@@ -232,7 +233,8 @@ def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float
                   history_steps=np.array(hist, dtype=int),
                   path=np.column_stack([path["x"], path["y"]]))
         steps_n = len(first["x"])
-        options = Options(alternatives=alternatives, parameters=dict(parameters or {}),
+        options = Options(alternatives=alternatives, sampler=sampler,
+                          parameters=dict(parameters or {}),
                           description=f"{Path(log.source).name}: planner step {k}")
         metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")),
                     "planner_step": k, "decision_time": k * step_dt,

@@ -66,11 +66,12 @@ def run(args: argparse.Namespace) -> int:
             scenes = planner_scenes(scenario, problems, log,
                                     steps=None if args.step is None else [args.step],
                                     dt=args.dt, alternatives=args.alternatives,
-                                    vehicle=vehicle)
+                                    sampler=args.sampler, vehicle=vehicle)
         else:
             scenes = {None: commonroad.convert(args.scenario, ego=args.ego, at=args.at,
                                                horizon=args.horizon, step=args.step,
-                                               alternatives=args.alternatives, dt=args.dt)}
+                                               alternatives=args.alternatives,
+                                               sampler=args.sampler, dt=args.dt)}
     for w in caught:
         if issubclass(w.category, commonroad.TimeStepWarning):
             print(f"jaxreasons convert: warning: {w.message}", file=sys.stderr)
@@ -121,7 +122,10 @@ def register(subparsers) -> None:
     p.add_argument("--step", type=int, metavar="N",
                    help="planner time step to convert (default: every step, into the --out folder)")
     p.add_argument("--alternatives", type=int, default=0, metavar="N",
-                   help="add N generated candidates from the ego's state (the project's lattice)")
+                   help="add N generated candidates from the ego's state (see --sampler)")
+    p.add_argument("--sampler", choices=["lattice", "frenetix"], default="lattice",
+                   help="generator of --alternatives: the project's lattice (default) or "
+                   'frenetix\'s sampler (pip install "jaxreasons[frenetix]")')
     p.add_argument("--dt", type=float, metavar="S",
                    help="time step, s, replacing the declared one (a warning says so)")
     p.add_argument("--ego-size", metavar="L,W",
