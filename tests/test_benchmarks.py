@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# benchmarks/ beside tests/: the checkout, or the sdist's copy that .ci/run tests the wheel from
+# (that copy has no jaxreasons/, so the installed package is the one imported).
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
@@ -29,6 +31,7 @@ def small_scenario():
     return wl.synthetic_scenario(7, 60, config, seed=5)
 
 
+@pytest.mark.x64
 def test_python_and_numpy_reasons_match_engine(small_scenario):
     from jaxreasons.engine._evaluate import agent_scores, per_step_values
 
@@ -46,6 +49,7 @@ def test_python_and_numpy_reasons_match_engine(small_scenario):
     assert (numpy_steps[:, 1] < 1).any() and (numpy_steps[:, 2] < 1).any()
 
 
+@pytest.mark.x64
 def test_python_signed_lateral_distance_on_a_bent_divider():
     from jaxreasons.engine._geometry import signed_lateral_distance
 
@@ -59,6 +63,7 @@ def test_python_signed_lateral_distance_on_a_bent_divider():
     np.testing.assert_allclose(numpy, engine, rtol=0, atol=1e-10)
 
 
+@pytest.mark.x64
 def test_numpy_and_python_sweeps_match_engine():
     from jaxreasons.weights._simplex import dirichlet_samples
     from jaxreasons.weights._sweep import sweep
@@ -80,6 +85,7 @@ def test_numpy_and_python_sweeps_match_engine():
         np.testing.assert_array_equal(py_winner, winner[:50])
 
 
+@pytest.mark.x64
 def test_authors_loop_matches_engine_end_to_end(small_scenario):
     from jaxreasons.engine._evaluate import agent_scores
     from jaxreasons.weights._simplex import simplex_grid
@@ -94,6 +100,7 @@ def test_authors_loop_matches_engine_end_to_end(small_scenario):
     assert base.python_balance([0.2, 0.6, 0.2], reported=True) == pytest.approx(0.487, abs=1e-3)
 
 
+@pytest.mark.x64
 def test_numpy_lattice_blocks_match_simplex_grid_blocks():
     from jaxreasons.weights._simplex import simplex_grid_blocks
 
@@ -130,6 +137,7 @@ def test_timers_and_formatting():
     assert {"CPU", "RAM", "python", "jax", "jaxlib", "numpy"} <= set(info)
 
 
+@pytest.mark.slow
 def test_quick_run_writes_every_section(tmp_path):
     from benchmarks.__main__ import main
 
@@ -158,9 +166,15 @@ def test_bench_command_finds_the_checkout_or_says_where(tmp_path, monkeypatch, c
 
     from jaxreasons.cli import _bench as _cli_bench
 
-    assert _cli_bench.find_checkout(tmp_path) == ROOT
+    # As from an installed wheel: nothing above the package is a checkout.
     fake = tmp_path / "site-packages" / "jaxreasons" / "cli" / "_bench.py"
     monkeypatch.setattr(_cli_bench, "__file__", str(fake))
+    checkout = tmp_path / "checkout"
+    (checkout / "benchmarks").mkdir(parents=True)
+    (checkout / "benchmarks" / "__main__.py").write_text("", encoding="utf-8")
+    (checkout / "jaxreasons").mkdir()
+    (checkout / "docs").mkdir()
+    assert _cli_bench.find_checkout(checkout / "docs") == checkout.resolve()
     assert _cli_bench.find_checkout(tmp_path) is None
     monkeypatch.chdir(tmp_path)
     args = argparse.Namespace(quick=True, out=None, dtype=None, only=None)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+# notebooks/ beside tests/: the checkout, or the sdist's copy that .ci/run tests the wheel from.
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("[0-9]*.py"))
 
 
@@ -18,6 +19,7 @@ def test_there_are_notebooks_in_percent_format():
         assert {"markdown", "code"} <= kinds, path.name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     import matplotlib.pyplot as plt

@@ -7,8 +7,11 @@ import pytest
 
 import jaxreasons
 from jaxreasons import cli
-from jaxreasons.paper._reproduce import AUTHORS_TABLE, reproduce
+from jaxreasons.paper import AUTHORS_TABLE, reproduce
 from jaxreasons.scenarios import overtaking
+
+# End to end, with float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = [pytest.mark.x64, pytest.mark.slow]
 
 FIGURES = ("scenario", "timeline", "balance", "weight_map")
 
