@@ -5,7 +5,8 @@ lateral offset $d$, positive to the left), from the recorded state at the decisi
 
 - *lateral*: a quintic from the start offset $d_0$ and lateral rate $\dot d_0 = v_0\sin\Delta\psi$
   ($\Delta\psi$ the heading against the lane) to the target offset $d_1$ with zero rate and
-  acceleration after the duration $\tau$, then held;
+  acceleration after the duration $\tau$, then held; or, for a manoeuvre that returns (an
+  overtake), held for $h$ s and moved back to $d_0$ along $\sigma_5$ over another $\tau$;
 - *longitudinal*: the speed moves from $v_0$ to the target $v_1$ along the quintic smooth step
   $\sigma_5(t/\tau) = 10u^3 - 15u^4 + 6u^5$ (zero acceleration and jerk at both ends), then
   held;
@@ -13,7 +14,8 @@ lateral offset $d$, positive to the left), from the recorded state at the decisi
   $\theta(s) + \operatorname{atan2}(\dot d, \dot s(1 - \kappa d))$, defined also when stopped
   (the lane's direction).
 
-The grid is every target offset (across the road, inside its edges) x target speed x duration.
+The grid is every target offset (across the road, inside its edges) x target speed x duration
+x hold.
 Each is checked on a grid four times finer than $\Delta t$ against
 :class:`jaxreasons.scenarios.ComfortLimits`: speed at most the limit, longitudinal acceleration
 $\ddot s$ within the bounds, lateral acceleration $v\dot\psi$ and yaw rate $\dot\psi$ (finite
@@ -35,6 +37,8 @@ from jaxreasons.adapters._polyline import Path
 _FINE = 4
 DEFAULT_SPEED_STEPS = (-6.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0)
 DEFAULT_DURATIONS = (2.0, 3.0, 4.0, 5.0, 6.0)
+DEFAULT_HOLDS = (None, 0.0, 1.0, 2.0, 3.0)
+RETURN_MIN_OFFSET = 0.5  # m: smaller lateral moves are not worth a return
 
 
 @dataclass(frozen=True)
@@ -70,8 +74,19 @@ def _quintic(d0: float, v0: float, d1: float, tau: float) -> np.ndarray:
     return np.array([d0, v0, 0.0, c3, c4, c5])
 
 
-def _lateral(coef: np.ndarray, tau: float, t: np.ndarray):
-    """d and its first three time derivatives; held after tau."""
+def _sigma5_derivatives(u):
+    """sigma_5 and its first three derivatives in u (zero outside (0, 1), sigma_5 clipped)."""
+    inside = (u > 0.0) & (u < 1.0)
+    uc = np.clip(u, 0.0, 1.0)
+    d1 = np.where(inside, 30.0 * uc**2 * (1.0 - uc) ** 2, 0.0)
+    d2 = np.where(inside, 60.0 * uc - 180.0 * uc**2 + 120.0 * uc**3, 0.0)
+    d3 = np.where(inside, 60.0 - 360.0 * uc + 360.0 * uc**2, 0.0)
+    return _smooth5(u), d1, d2, d3
+
+
+def _lateral(coef: np.ndarray, tau: float, t: np.ndarray, back: tuple | None = None):
+    """d and its first three time derivatives: the quintic until tau, then held; with
+    ``back = (t_back, dd)`` a second move by ``dd`` along sigma_5 from t_back over tau."""
     tc = np.minimum(t, tau)
     powers = [tc**k for k in range(6)]
     d = sum(coef[k] * powers[k] for k in range(6))
@@ -79,7 +94,13 @@ def _lateral(coef: np.ndarray, tau: float, t: np.ndarray):
     ddd = sum(k * (k - 1) * coef[k] * tc ** (k - 2) for k in range(2, 6))
     dddd = sum(k * (k - 1) * (k - 2) * coef[k] * tc ** (k - 3) for k in range(3, 6))
     after = t > tau
-    return d, np.where(after, 0.0, dd), np.where(after, 0.0, ddd), np.where(after, 0.0, dddd)
+    out = [d, np.where(after, 0.0, dd), np.where(after, 0.0, ddd), np.where(after, 0.0, dddd)]
+    if back is not None:
+        t_back, delta = back
+        terms = _sigma5_derivatives((t - t_back) / tau)
+        out = [o + delta * term / tau**i for i, (o, term) in enumerate(zip(out, terms,
+                                                                         strict=True))]
+    return tuple(out)
 
 
 def _longitudinal(s0: float, v0: float, v1: float, tau: float, t: np.ndarray):
@@ -120,7 +141,7 @@ def subsample(named: list, n: int) -> list:
 def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: int, dt: float,
                        n: int, road: tuple[float, float], ego_width: float,
                        limits=None, offsets=None, speeds=None, durations=None,
-                       prefix: str = "alt") -> dict[str, dict]:
+                       holds=None, prefix: str = "alt") -> dict[str, dict]:
     r"""Up to ``n`` feasible lattice candidates of ``steps`` samples at ``dt`` s.
 
     **Arguments:**
@@ -130,13 +151,16 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
       from the centre line (m, negative and positive); ``ego_width``: m.
     - ``limits``: :class:`jaxreasons.scenarios.ComfortLimits` (its ``speed_limit`` is the
       largest target speed).
-    - ``offsets`` (m), ``speeds`` (m/s), ``durations`` (s): the grid; defaults: nine offsets
-      across the road inside its edges plus the start offset; $v_0$ plus
+    - ``offsets`` (m), ``speeds`` (m/s), ``durations`` (s), ``holds`` (s): the grid; defaults:
+      nine offsets across the road inside its edges plus the start offset; $v_0$ plus
       ``DEFAULT_SPEED_STEPS`` and the limit, in [0, limit]; ``DEFAULT_DURATIONS`` up to the
-      horizon.
+      horizon; ``DEFAULT_HOLDS`` (``None``: stay at the target offset; a number: hold it that
+      long, then move back to the start offset over the same duration, when that ends within
+      the horizon and the move is at least ``RETURN_MIN_OFFSET``).
 
     **Returns:** ``{name: {"x", "y", "heading", "v", "a", "metadata"}}`` (lists; metadata holds
-    the target offset, speed and duration), names ``{prefix}_d{d1}_v{v1}_t{tau}``.
+    the target offset, speed, duration and hold), names ``{prefix}_d{d1}_v{v1}_t{tau}`` with
+    ``_h{hold}`` for a manoeuvre that returns.
     """
     from jaxreasons.scenarios import ComfortLimits
 
@@ -154,16 +178,26 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
                                       offsets, speeds, durations)
     t = np.arange(steps) * dt
     tf = np.arange((steps - 1) * _FINE + 1) * (dt / _FINE)
+    holds = DEFAULT_HOLDS if holds is None else tuple(holds)
     out: list[tuple[str, dict]] = []
     for d1 in offsets:
         for v1 in speeds:
             for tau in durations:
-                cand = _one(path, s0, d0, v_lon0, v_lat0, float(d1), float(v1), float(tau), t,
-                            tf, limits, road, ego_width)
-                if cand is not None:
+                for hold in holds:
+                    if hold is not None and (abs(d1 - d0) < RETURN_MIN_OFFSET
+                                             or 2 * tau + hold > horizon + 1e-9):
+                        continue
+                    back = None if hold is None else (tau + hold, d0 - d1)
+                    cand = _one(path, s0, d0, v_lon0, v_lat0, float(d1), float(v1), float(tau),
+                                back, t, tf, limits, road, ego_width)
+                    if cand is None:
+                        continue
                     name = f"{prefix}_d{d1:+.2f}_v{v1:.2f}_t{tau:g}"
                     cand["metadata"] = {"target_offset": float(d1), "target_speed": float(v1),
                                         "duration": float(tau)}
+                    if hold is not None:
+                        name += f"_h{hold:g}"
+                        cand["metadata"]["hold"] = float(hold)
                     out.append((name, cand))
     return dict(subsample(out, n))
 
@@ -176,10 +210,10 @@ def _kinematics(path: Path, s, d, sd, dd):
     return speed, np.unwrap(heading)
 
 
-def _one(path, s0, d0, v_lon0, v_lat0, d1, v1, tau, t, tf, limits, road, width):
+def _one(path, s0, d0, v_lon0, v_lat0, d1, v1, tau, back, t, tf, limits, road, width):
     coef = _quintic(d0, v_lat0, d1, tau)
     s_f, sd_f, sdd_f, sddd_f = _longitudinal(s0, v_lon0, v1, tau, tf)
-    d_f, dd_f, _, dddd_f = _lateral(coef, tau, tf)
+    d_f, dd_f, _, dddd_f = _lateral(coef, tau, tf, back)
     speed_f, psi_f = _kinematics(path, s_f, d_f, sd_f, dd_f)
     yaw_rate = np.gradient(psi_f, tf[1] - tf[0])
     tol = 1e-6
@@ -194,7 +228,7 @@ def _one(path, s0, d0, v_lon0, v_lat0, d1, v1, tau, t, tf, limits, road, width):
     if not feasible:
         return None
     s, sd, _, _ = _longitudinal(s0, v_lon0, v1, tau, t)
-    d, dd, _, _ = _lateral(coef, tau, t)
+    d, dd, _, _ = _lateral(coef, tau, t, back)
     x, y = path.frame(s, d)
     speed, heading = _kinematics(path, s, d, sd, dd)
     accel = np.gradient(speed, t) if len(t) > 1 else np.zeros_like(t)
