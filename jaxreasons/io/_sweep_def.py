@@ -373,7 +373,7 @@ def parameter_weights(defn: SweepDefinition, agents: tuple[str, ...]) -> np.ndar
 
 #: Longest estimated run accepted (seconds); the estimates below are for a 2-core CPU.
 SECONDS_LIMIT = 2 * 3600
-_SWEEP_SECONDS = 1e-8  # per weight point and candidate (streamed sweep_summary)
+_SWEEP_SECONDS = 2e-7  # per weight point and candidate (streamed sweep_summary)
 _ACCEPT_SECONDS = 5e-7  # per acceptability sample and candidate
 _KERNEL_SECONDS = 2e-8  # per parameter point, candidate and time step (agent_scores)
 _REGION_SECONDS = 2e-3  # per parameter point and 4 candidates (exact regions, n = 3)
