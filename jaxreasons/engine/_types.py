@@ -12,19 +12,27 @@ no checking, because JAX rebuilds them from traced leaves.
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
 from jax import Array
 
-
-def _pytree(cls):
-    return jax.tree_util.register_dataclass(dataclass(frozen=True)(cls))
+_T = typing.TypeVar("_T")
 
 
 def _static(**kwargs):
     return field(metadata={"static": True}, **kwargs)
+
+
+@typing.dataclass_transform(frozen_default=True, field_specifiers=(field, _static))
+def _pytree(cls: type[_T]) -> type[_T]:
+    """A frozen dataclass registered as a pytree (``static`` fields as metadata).
+
+    ``dataclass_transform`` lets type checkers and IDEs see the generated constructor.
+    """
+    return jax.tree_util.register_dataclass(dataclass(frozen=True)(cls))
 
 
 LINE_KINDS: tuple[str, ...] = ("no_passing", "lane_line", "road_edge")
