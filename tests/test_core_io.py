@@ -12,8 +12,6 @@ import jaxreasons as jr
 from jaxreasons import cli
 from jaxreasons.io import scenario_from_dict, scenario_to_dict
 
-EXAMPLE = "jaxreasons/data/example.json"
-
 
 def small():
     return {
@@ -110,11 +108,11 @@ def run_cli(*args, cwd=None):
                           text=True, cwd=cwd)
 
 
-def test_cli_evaluate_example_json():
-    out = run_cli("evaluate", EXAMPLE, "--weights", "0.2,0.6,0.2", "--json")
+def test_cli_evaluate_example_json(example_path):
+    out = run_cli("evaluate", str(example_path), "--weights", "0.2,0.6,0.2", "--json")
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
-    s = jr.load_scenario(EXAMPLE)
+    s = jr.load_scenario(example_path)
     expected = jr.evaluate(s, [0.2, 0.6, 0.2])
     assert report["selected"] == expected.selected_name
     assert_close(report["balance"], 0.6 * (1 - np.sqrt(24) / 15), np.float32)

@@ -9,6 +9,9 @@ import jaxreasons
 from jaxreasons import InputError
 from jaxreasons.scenarios import overtaking, overtaking_config
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 
 @pytest.fixture(scope="module")
 def case():
@@ -25,24 +28,24 @@ def numpy_history(cfg):
     f = np.zeros((3, n))
     t_el = t_fo = 0.0
     counters = np.zeros((2, n))
-    for l in range(n):
-        d_veh = -(ey[l] + cfg.ego_width / 2)  # heading 0: the left corners are nearest
-        d_vc = np.hypot(ex[l] - cx[l], ey[l] - cy[l])
-        f[0, l] = 1.0 if d_veh > 0 else np.exp(p["k1"] * d_veh)
+    for step in range(n):
+        d_veh = -(ey[step] + cfg.ego_width / 2)  # heading 0: the left corners are nearest
+        d_vc = np.hypot(ex[step] - cx[step], ey[step] - cy[step])
+        f[0, step] = 1.0 if d_veh > 0 else np.exp(p["k1"] * d_veh)
         far_d = t_el < p["t_driver"] or d_vc > p["d_driver"]
-        f[1, l] = 1.0 if far_d else np.exp(-p["k2"] * (t_el - p["t_driver"]))
+        f[1, step] = 1.0 if far_d else np.exp(-p["k2"] * (t_el - p["t_driver"]))
         r_sa = 1.0 if d_vc > p["d_th"] else np.exp(-p["k3"] * (p["d_th"] - d_vc))
         far_c = t_fo < p["t_th"] or d_vc > p["d_th"]
         r_cp = 1.0 if far_c else np.exp(-p["k4"] * (t_fo - p["t_th"]))
-        f[2, l] = r_sa * r_cp
-        counters[:, l] = t_el, t_fo
+        f[2, step] = r_sa * r_cp
+        counters[:, step] = t_el, t_fo
         t_el += cfg.dt if d_vc <= p["d_driver"] else 0.0
         t_fo += cfg.dt if d_vc <= p["d_th"] else 0.0
     return t, f, counters
 
 
 def first_below(series, thr):
-    idx = [l for l, v in enumerate(series) if v < thr]
+    idx = [step for step, v in enumerate(series) if v < thr]
     return idx[0] if idx else None
 
 
@@ -129,12 +132,12 @@ def test_lattice_from_the_trigger_state_contains_t1_t2_t3(case):
 
 def test_candidates_start_from_the_trigger_state(case):
     h = case.history
-    l = h.trigger_step
+    step = h.trigger_step
     c = case.scenario.candidates
-    np.testing.assert_allclose(np.asarray(c.x)[:, 0], h.ego_x[l])
-    np.testing.assert_allclose(np.asarray(c.y)[:, 0], h.ego_y[l])
+    np.testing.assert_allclose(np.asarray(c.x)[:, 0], h.ego_x[step])
+    np.testing.assert_allclose(np.asarray(c.y)[:, 0], h.ego_y[step])
     ent = case.scenario.entities
-    assert float(ent.x[0, 0]) == pytest.approx(h.cyclist_x[l])
+    assert float(ent.x[0, 0]) == pytest.approx(h.cyclist_x[step])
 
 
 def test_other_trigger_rules_and_forced_time():

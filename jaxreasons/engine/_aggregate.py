@@ -113,6 +113,7 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
         w_star = jnp.full((n,), 1.0 / n, dtype=w.dtype)
     else:
         w_star = jnp.asarray(w_star, dtype=w.dtype)
+    w_star = jnp.broadcast_to(w_star, w.shape)
     mean_sq = _sum_agents((w - w_star) ** 2) / n
     # NaN-safe square root: B has a kink at w = w*, and its gradient must stay finite there.
     positive = mean_sq > 0

@@ -277,9 +277,18 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
     ox, oy = (float(ORIGIN_GRID * round(float(v) / ORIGIN_GRID)) for v in origin)
     shift = np.array([ox, oy])
 
-    def arr(value, field):
+    def arr(value, field, names=None):
         value = np.asarray(value, np.float64)
-        check.fits_dtype(value, dtype, field)
+        try:
+            check.fits_dtype(value, dtype, field)
+        except InputError as err:
+            if names is None:
+                raise
+            # name the candidate or entity and the step, as the user wrote them
+            where = np.argwhere(np.abs(value) > np.finfo(dtype).max)[0]
+            group, key = field.split(".")
+            raise InputError(f"{group}.{names[where[0]]}.{key}[{where[1]}]", err.expected,
+                             err.got) from None
         return jnp.asarray(value, dtype=dtype)
 
     cx, cy = cand["x"] - ox, cand["y"] - oy
@@ -299,17 +308,20 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
     names = tuple(candidates)
     return Scenario(
         dt=arr(dt, "dt"), road=road,
-        candidates=Candidates(arr(cx, "candidates.x"), arr(cy, "candidates.y"),
-                              arr(cand["heading"], "candidates.heading"),
+        candidates=Candidates(arr(cx, "candidates.x", names), arr(cy, "candidates.y", names),
+                              arr(cand["heading"], "candidates.heading", names),
                               arr(ego_length, "ego.length"), arr(ego_width, "ego.width"), names,
-                              None if cand["v"] is None else arr(cand["v"], "candidates.v"),
-                              None if cand["a"] is None else arr(cand["a"], "candidates.a")),
-        entities=Entities(arr(ex, "entities.x"), arr(ey, "entities.y"), entity_names,
-                          arr(stacked("heading"), "entities.heading"),
+                              None if cand["v"] is None else arr(cand["v"], "candidates.v",
+                                                                 names),
+                              None if cand["a"] is None else arr(cand["a"], "candidates.a",
+                                                                 names)),
+        entities=Entities(arr(ex, "entities.x", entity_names),
+                          arr(ey, "entities.y", entity_names), entity_names,
+                          arr(stacked("heading"), "entities.heading", entity_names),
                           arr(np.asarray(ents["length"], float), "entities.length"),
                           arr(np.asarray(ents["width"], float), "entities.width"),
                           arr(stacked("valid"), "entities.valid"), types,
-                          arr(stacked("v"), "entities.v")),
+                          arr(stacked("v"), "entities.v", entity_names)),
         initial=Initial(arr(t_elapsed, "initial.t_elapsed"), arr(t_follow, "initial.t_follow")),
         params=_params(params, dtype),
         weights=arr(w, "weights"),

@@ -32,8 +32,8 @@ lateral acceleration $|a_{lat}| = |\dot x\ddot y - \dot y\ddot x|/v$ $\le$ ``lat
 jerk $\lVert\dddot{\mathbf r}\rVert$ $\le$ ``jerk_max``; yaw rate $|\dot\psi| \le$
 ``yaw_rate_max``; the footprint stays on the two-lane road; the achieved clearance to the
 cyclist while alongside is at least $c$; the ego is back in its lane, straight, by the end of
-the horizon. The default limits are the comfort bounds of a widely used planning benchmark
-(a widely used planning benchmark's comfort metric): $a_{lon} \in [-4.05, 2.40]$ m/s², $|a_{lat}| \le 4.89$ m/s²,
+the horizon. The default limits are the comfort bounds of a widely used planning benchmark's
+comfort metric: $a_{lon} \in [-4.05, 2.40]$ m/s², $|a_{lat}| \le 4.89$ m/s²,
 jerk $\le 8.37$ m/s³, yaw rate $\le 0.95$ rad/s.
 """
 
@@ -297,6 +297,7 @@ def _corners(x, y, heading, length, width):
     lx = jnp.array([hl, hl, -hl, -hl], dtype=jnp.result_type(x))
     ly = jnp.array([hw, -hw, -hw, hw], dtype=jnp.result_type(x))
     c, s = jnp.cos(heading)[..., None], jnp.sin(heading)[..., None]
+    lx, ly = jnp.broadcast_to(lx, (*c.shape[:-1], 4)), jnp.broadcast_to(ly, (*c.shape[:-1], 4))
     return jnp.stack([x[..., None] + c * lx - s * ly, y[..., None] + s * lx + c * ly], axis=-1)
 
 
