@@ -19,3 +19,7 @@ class InputError(ValueError):
         if got is not None:
             message += f", got {got}"
         super().__init__(message)
+
+    def __reduce__(self):
+        # Rebuilt from its three parts, so the error survives pickling (worker processes).
+        return (type(self), (self.field, self.expected, self.got))

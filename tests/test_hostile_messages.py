@@ -52,3 +52,11 @@ def test_no_numpy_reprs_in_messages(tmp_path, capsys):
     line = refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], "scores.matrix[0][1]",
                    tmp_path / "o")
     assert line.endswith("got nan")
+
+
+def test_input_error_survives_pickling():
+    import pickle
+
+    err = pickle.loads(pickle.dumps(jr.InputError("weights.driver", "a number", "'x'")))
+    assert (err.field, err.expected, err.got) == ("weights.driver", "a number", "'x'")
+    assert str(err) == "weights.driver: expected a number, got 'x'"

@@ -118,3 +118,16 @@ def test_atomic_writer_refuses_folder_and_file_in_the_way(tmp_path):
     with pytest.raises(jr.InputError, match="is a file"):
         write_text(tmp_path / "f" / "out.txt", "x")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f", "folder"]
+
+
+def test_special_files_are_refused_not_read_forever(tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    for path in (fifo, "/dev/zero"):
+        with pytest.raises(jr.InputError, match="regular file"):
+            read_json(path)
+        refused(capsys, ["evaluate", path], str(path), contains="regular file")
+    refused(capsys, ["sweep", fifo, "--out", tmp_path / "o"], str(fifo), tmp_path / "o")
+    refused(capsys, ["evaluate", tmp_path], str(tmp_path), contains="folder")

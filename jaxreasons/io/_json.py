@@ -23,6 +23,7 @@ import json
 import math
 import os
 import re
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,29 @@ def _float(text: str) -> float:
     if not math.isfinite(value):
         raise _Literal(text)
     return value
+
+
+#: Largest input file read (bytes); a scenario of thousands of candidates is a few MB.
+MAX_FILE_BYTES = 1 << 30
+
+
+def read_input_bytes(path: str | os.PathLike, source: str | None = None) -> bytes:
+    """The bytes of a regular input file of at most :data:`MAX_FILE_BYTES`.
+
+    A device, FIFO or socket (``/dev/zero``, a pipe) is refused rather than read forever;
+    a missing path raises ``FileNotFoundError`` and a folder ``IsADirectoryError``.
+    """
+    path = Path(path)
+    source = str(path) if source is None else source
+    info = os.stat(path)
+    if stat.S_ISDIR(info.st_mode):
+        raise IsADirectoryError(21, "Is a directory", str(path))
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(source, "a regular file", "a device, pipe or socket")
+    if info.st_size > MAX_FILE_BYTES:
+        raise InputError(source, f"a file of at most {MAX_FILE_BYTES >> 20} MB",
+                         f"{info.st_size / 2**20:.0f} MB")
+    return path.read_bytes()
 
 
 def decode_utf8(data: bytes, source: str) -> str:
@@ -194,7 +218,7 @@ def read_json(path: str | os.PathLike, source: str | None = None) -> Any:
     """
     path = Path(path)
     source = str(path) if source is None else source
-    return parse_json(decode_utf8(path.read_bytes(), source), source)
+    return parse_json(decode_utf8(read_input_bytes(path, source), source), source)
 
 
 def parse_toml(text: str, source: str) -> dict[str, Any]:
@@ -211,4 +235,4 @@ def read_toml(path: str | os.PathLike, source: str | None = None) -> dict[str, A
     """Read and parse a TOML file (UTF-8 checked as for JSON)."""
     path = Path(path)
     source = str(path) if source is None else source
-    return parse_toml(decode_utf8(path.read_bytes(), source), source)
+    return parse_toml(decode_utf8(read_input_bytes(path, source), source), source)

@@ -33,7 +33,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
-from jaxreasons.io._json import decode_utf8, read_json
+from jaxreasons.io._json import decode_utf8, read_input_bytes, read_json
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)",
                      re.IGNORECASE)
@@ -190,4 +190,4 @@ def read_scores(path: str | os.PathLike, source: str | None = None) -> ScoreTabl
     source = str(path) if source is None else source
     if path.suffix.lower() == ".json":
         return scores_from_json(read_json(path, source), source)
-    return scores_from_csv(decode_utf8(path.read_bytes(), source), source)
+    return scores_from_csv(decode_utf8(read_input_bytes(path, source), source), source)

@@ -20,7 +20,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
-from jaxreasons.io._json import decode_utf8, parse_toml
+from jaxreasons.io._json import decode_utf8, parse_toml, read_input_bytes
 
 TOP_KEYS = {"title", "kind", "scores", "weights", "parameters", "output"}
 SCORES_KEYS = {"scenario", "matrix", "file", "candidates", "agents", "phi", "discount"}
@@ -292,8 +292,8 @@ def parse_sweep_definition(text: str, source: str = "FILE",
 def read_sweep_definition(path: str | os.PathLike) -> SweepDefinition:
     """Read and check a sweep definition file (UTF-8 TOML); relative paths start beside it."""
     path = Path(path)
-    return parse_sweep_definition(decode_utf8(path.read_bytes(), str(path)), str(path),
-                                  path.parent)
+    text = decode_utf8(read_input_bytes(path), str(path))
+    return parse_sweep_definition(text, str(path), path.parent)
 
 
 def builtin_scenario(name: str) -> Path:
