@@ -102,3 +102,31 @@ def test_huge_number_literals_refused(tmp_path):
         with pytest.raises(jr.InputError) as info:
             jr.load_scenario(path)
         assert info.value.field == str(path)
+
+
+def test_names_that_break_csv_are_quoted(tmp_path, capsys):
+    import csv
+
+    scores = tmp_path / "s.csv"
+    scores.write_text('name,"a,1","b""q"\n"A,x",0.1,0.9\n"B\nline",0.8,0.2\n', encoding="utf-8")
+    toml = tmp_path / "s.toml"
+    toml.write_text('kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n'
+                    "acceptability_samples = 0\n[output]\nfigures = false\n", encoding="utf-8")
+    assert main(["sweep", str(toml), "--out", str(tmp_path / "o")]) == 0
+    with open(tmp_path / "o" / "points.csv", encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:3] == ["winner", "w_a,1", 'w_b"q']
+    assert len(rows) == 6 and all(len(r) == len(rows[0]) for r in rows)
+    assert {r[0] for r in rows[1:]} <= {"A,x", "B\nline", "tie"}
+    with open(tmp_path / "o" / "regions.csv", encoding="utf-8", newline="") as fh:
+        assert [r[0] for r in csv.reader(fh)][1:] == ["A,x", "B\nline"]
+
+
+def test_empty_out_is_refused(tmp_path, capsys, example_path):
+    from _hostile import refused
+
+    toml = tmp_path / "s.toml"
+    toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
+                    "[weights]\ndivisions = 4\n", encoding="utf-8")
+    refused(capsys, ["sweep", toml, "--out", ""], "--out", tmp_path)
+    refused(capsys, ["evaluate", example_path, "--out", " "], "--out", tmp_path)

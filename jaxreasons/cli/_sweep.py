@@ -39,6 +39,13 @@ def _join_rows(block) -> np.ndarray:
     return np.array(buf.getvalue().splitlines())
 
 
+def _cell(text: str) -> str:
+    """A CSV cell: quoted when the name holds a comma, a quote or a line break."""
+    if any(c in text for c in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
 def _points_csv(path: Path, weights, result, agents, cands) -> None:
     cols = [np.asarray(weights, np.float64)]
     names = [f"w_{a}" for a in agents]
@@ -52,12 +59,12 @@ def _points_csv(path: Path, weights, result, agents, cands) -> None:
         cols.append(np.asarray(result.scores, np.float64))
         names += [f"score_{c}" for c in cands]
     table = np.concatenate(cols, axis=1)
-    label = np.array(list(cands) + ["tie"])
+    label = np.array([_cell(c) for c in cands] + ["tie"])
     winner = np.asarray(result.winner)
 
     def write(tmp: Path) -> None:
         with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(",".join(["winner", *names]) + "\n")
+            fh.write(",".join(_cell(c) for c in ["winner", *names]) + "\n")
             step = 100_000
             for s in range(0, table.shape[0], step):
                 body = np.char.add(np.char.add(label[winner[s:s + step]], ","),
@@ -294,8 +301,10 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
 def run(args: argparse.Namespace) -> int:
     path = Path(args.file)
     defn = sweep_def.read_sweep_definition(path)
-    out = Path(args.out) if args.out else Path("sweep-out") / path.stem
-    _files.check_output_dir(out, "--out" if args.out else "output folder")
+    if args.out is not None:
+        _files.check_output_dir(args.out, "--out")
+    out = Path(args.out) if args.out is not None else Path("sweep-out") / path.stem
+    _files.check_output_dir(out, "--out" if args.out is not None else "output folder")
     loaded = sweep_def.load_scores(defn)
     if loaded.scenario is not None:
         check.score_matrix(loaded.scores, f"{sweep_def.scenario_path(defn)}: agent scores")

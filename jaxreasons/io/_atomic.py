@@ -112,8 +112,14 @@ def _blocking_ancestor(path: Path) -> Path | None:
     return None
 
 
+def _not_empty(path: str | os.PathLike, field: str) -> None:
+    if not str(os.fspath(path)).strip():
+        raise InputError(field, "a path", "an empty string")
+
+
 def check_output_file(path: str | os.PathLike, field: str = "--out") -> Path:
     """Refuse an output file path onto a folder or through a regular file, before any work."""
+    _not_empty(path, field)
     path = Path(path)
     if path.is_dir():
         raise InputError(field, "a file path", f"{path} is an existing folder")
@@ -128,6 +134,7 @@ def check_output_dir(path: str | os.PathLike, field: str = "--out", *,
                      allow_nonempty: bool = True) -> Path:
     """Refuse an output folder that is a regular file, lies below one, or (unless allowed) holds
     files already."""
+    _not_empty(path, field)
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(field, "a folder", f"{path} is a file")
