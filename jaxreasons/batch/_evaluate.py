@@ -27,7 +27,7 @@ from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES
 
 @dataclass(frozen=True)
 class Settings:
-    """How every scene of a batch is evaluated (the options of :func:`jaxreasons.evaluate`).
+    r"""How every scene of a batch is evaluated (the options of :func:`jaxreasons.evaluate`).
 
     ``weights``: $\mathbf w$ in agent order for every scene, or ``None`` for each scene's own.
     """
@@ -102,7 +102,8 @@ def masked_phi(f, num_steps, phi: str, discount):
     The same four aggregations as :func:`jaxreasons.temporal_aggregate`; the padded steps
     after ``num_steps`` (a traced count) are left out."""
     steps = f.shape[-1]
-    index = jnp.arange(steps)
+    num_steps = jnp.asarray(num_steps)
+    index = jnp.arange(steps, dtype=num_steps.dtype).reshape((1,) * (f.ndim - 1) + (steps,))
     valid = index < num_steps
     count = jnp.asarray(num_steps, f.dtype)
     if phi == "mean":
@@ -135,11 +136,11 @@ def _chunk_kernel(batch, num_candidates, num_steps, weights, w_star, discount, m
         s_w = s_i @ w
         b = balance(w, w_star, variant)
         scores = b * s_w
-        real = jnp.arange(scores.shape[0]) < k
-        ranked = jnp.where(real, scores, -jnp.inf)
-        selected = jnp.argmax(ranked)
+        position = jnp.arange(scores.shape[0], dtype=k.dtype)
+        ranked = jnp.where(position < k, scores, -jnp.inf)
+        selected = jnp.argmax(ranked).astype(k.dtype)
         best = ranked[selected]
-        second = jnp.max(jnp.where(jnp.arange(scores.shape[0]) == selected, -jnp.inf, ranked))
+        second = jnp.max(jnp.where(position == selected, -jnp.inf, ranked))
         margin = jnp.where(k > 1, best - second, jnp.inf)
         return s_i, s_w, scores, b, selected, margin
 

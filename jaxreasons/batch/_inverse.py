@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -91,9 +91,14 @@ class PooledInverse:
 
 
 def pool(rows: list[dict[str, Any]], *, balance_variant: str = "formula",
-         w_star: Any = None, reference: Any = None, dtype: Any = None) -> tuple:
+         w_star: Any = None, reference: Any = None, dtype: Any = None,
+         search: Mapping[str, Any] | None = None) -> tuple:
     """The reduce step on reduced scenes (rows of ``constraints.parquet``, any order):
-    ``(region, minimal_shift, most_balanced, scene names)``."""
+    ``(region, minimal_shift, most_balanced, scene names)``.
+
+    ``search``: keyword arguments for the searches of :func:`jaxreasons.inverse.consistent_region`
+    (``num_starts``, ``lattice``, ``steps``, ``resolution``, ``num_samples``, ``seed``); those
+    the point queries also take (``num_starts``, ``steps``, ``seed``) go to them too."""
     from jaxreasons import inverse
 
     if not rows:
@@ -111,9 +116,11 @@ def pool(rows: list[dict[str, Any]], *, balance_variant: str = "formula",
     scene_names = [r["scene"] for r in rows]
     common = {"names": names, "agent_names": agents, "balance_variant": balance_variant,
               "w_star": w_star, "scene_names": scene_names, "dtype": dtype}
-    region = inverse.consistent_region(scores, observed, **common)
-    shift = inverse.minimal_shift(scores, observed, reference, **common)
-    balanced = inverse.most_balanced(scores, observed, reference=reference, **common)
+    search = dict(search or {})
+    point = {k: v for k, v in search.items() if k in ("num_starts", "steps", "seed")}
+    region = inverse.consistent_region(scores, observed, **common, **search)
+    shift = inverse.minimal_shift(scores, observed, reference, **common, **point)
+    balanced = inverse.most_balanced(scores, observed, reference=reference, **common, **point)
     return region, shift, balanced, tuple(scene_names)
 
 
@@ -132,8 +139,8 @@ def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
                        dtype: Any = None, strict: bool = False, workers: int | None = None,
                        scheduler: str | None = None, block_size: int = DEFAULT_BLOCK,
                        on_error: Callable[[str, str], None] | None = None,
-                       progress: Callable[[int, int | None], None] | None = None
-                       ) -> PooledInverse:
+                       progress: Callable[[int, int | None], None] | None = None,
+                       search: Mapping[str, Any] | None = None) -> PooledInverse:
     """The pooled consistent region of every observed choice in the collection ``scenes``.
 
     Writes into the folder ``out``: ``constraints.parquet`` (each scene's hull constraints,
@@ -141,8 +148,11 @@ def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
     ``inverse.json`` (:meth:`PooledInverse.to_dict`). ``settings`` give $\\Phi$, the balance
     variant and $\\mathbf w^*$ (its ``weights`` are not used); ``reference`` is the point of
     the minimal shift (default equal weights). Other arguments as for
-    :func:`jaxreasons.batch.evaluate_collection`.
+    :func:`jaxreasons.batch.evaluate_collection`; ``search`` as for :func:`pool`.
     """
+    import time
+
+    start = time.perf_counter()
     settings = (settings or Settings()).checked()
     dtype = dtype_name(dtype)
     size = check_block_size(block_size)
@@ -172,10 +182,11 @@ def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
     _, pq = pyarrow()
     rows = pq.read_table(parts.out).to_pylist()
     summary.rows = len(rows)
+    summary.seconds = time.perf_counter() - start
     region, shift, balanced, names = pool(
         rows, balance_variant=settings.balance_variant,
         w_star=None if settings.w_star is None else np.asarray(settings.w_star),
-        reference=reference, dtype=dtype)
+        reference=reference, dtype=dtype, search=search)
     conflicts = violated = ()
     if region.inconsistency is not None:
         conflicts = _scene_names(region.inconsistency.conflicts, region, names)

@@ -1,0 +1,267 @@
+"""Batch evaluation and the pooled inverse over collections (jaxreasons.batch, `jaxreasons batch`).
+
+References: per-scene :func:`jaxreasons.evaluate` and :func:`jaxreasons.stability_radius`
+(unpadded, one call per scene), :func:`jaxreasons.temporal_aggregate` on the unpadded steps,
+and :func:`jaxreasons.inverse.consistent_region` over the full score matrices in one call.
+The scenes come in two shape buckets, so the module compiles a handful of kernels.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+import jaxreasons as jr
+from jaxreasons import batch
+from jaxreasons.batch._buckets import padded_size
+from jaxreasons.batch._evaluate import masked_phi
+from jaxreasons.batch._tasks import reduce_block
+from jaxreasons.cli import main
+from tests._helpers import assert_close
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+
+#: (K, T) of the generated scenes: buckets (8, 16) and (12, 16).
+SHAPES = [(5, 12), (8, 16), (11, 14), (5, 12), (8, 16), (11, 14), (5, 12), (8, 16)]
+W_TRUE = (0.3, 0.4, 0.3)
+FAR = [(0.9, 0.05, 0.05), (0.05, 0.9, 0.05), (0.05, 0.05, 0.9)]
+WEIGHTS = (0.2, 0.5, 0.3)
+
+
+def scene_dict(rng: np.random.Generator, k: int, t: int, dt: float = 0.25) -> dict:
+    """A format-1 scene: ``k`` overtaking-like candidates of ``t`` steps behind a cyclist."""
+    time_s = np.arange(t) * dt
+    speed = rng.uniform(4.0, 9.0, (k, 1))
+    swerve = rng.uniform(0.0, 4.0, (k, 1))
+    onset = rng.uniform(0.2, 0.5 * t * dt, (k, 1))
+    duration = rng.uniform(1.0, 2.5, (k, 1))
+    rise = 1.0 / (1.0 + np.exp(-(time_s - onset) * 6.0 / duration))
+    fall = 1.0 / (1.0 + np.exp((time_s - onset - duration) * 6.0 / duration))
+    x, y = speed * time_s, -1.75 + swerve * rise * fall
+    return {
+        "format": 1, "dt": dt,
+        "road": {"divider": [[-50.0, 0.0], [500.0, 0.0]], "lane_width": 3.5},
+        "candidates": {f"c{j}": {"x": x[j].tolist(), "y": y[j].tolist()} for j in range(k)},
+        "entities": {"cyclist": {"x": (6.0 + 1.39 * time_s).tolist(), "y": [-2.5] * t}},
+        "initial": {"t_elapsed": float(rng.uniform(0, 8)), "t_follow": float(rng.uniform(0, 5))},
+    }
+
+
+def winner_at(scores: np.ndarray, w) -> int:
+    return int(np.argmax(np.asarray(scores, np.float64) @ np.asarray(w)))
+
+
+@pytest.fixture(scope="module")
+def collection(tmp_path_factory):
+    """A folder of 10 scenes (two of them a planted conflict) and one malformed file.
+
+    Each scene's observed choice is its winner at ``W_TRUE``, except that ``s09`` is ``s08``
+    again with another candidate chosen (one that wins elsewhere): no weight explains the two
+    together.
+    """
+    folder = tmp_path_factory.mktemp("scenes")
+    rng = np.random.default_rng(7)
+    dicts = [scene_dict(rng, k, t) for k, t in SHAPES]
+    observed = []
+    for d in dicts:
+        s = jr.io.scenario_from_dict(d, dtype=np.float32)
+        observed.append(f"c{winner_at(jr.evaluate(s, W_TRUE).agent_scores, W_TRUE)}")
+    while True:  # a scene with two candidates that win at far-apart weights
+        twin = scene_dict(rng, 5, 12)
+        s = jr.evaluate(jr.io.scenario_from_dict(twin, dtype=np.float32), W_TRUE).agent_scores
+        a = winner_at(s, W_TRUE)
+        b = next((winner_at(s, w) for w in FAR if winner_at(s, w) != a), None)
+        if b is not None:
+            break
+    dicts += [twin, twin]
+    observed += [f"c{a}", f"c{b}"]
+    for i, (d, o) in enumerate(zip(dicts, observed, strict=True)):
+        d = dict(d, metadata={"name": f"s{i:02d}", "time": 0.5 * i, "observed": o})
+        (folder / f"s{i:02d}.json").write_text(json.dumps(d))
+    (folder / "s99_broken.json").write_text(json.dumps({"format": 1, "dt": 0.25}))
+    return folder
+
+
+def _scenarios(folder: Path, dtype) -> list:
+    files = sorted(p for p in folder.glob("s0*.json"))
+    return [jr.load_scenario(p, dtype=dtype) for p in files]
+
+
+# ------------------------------------------------------------------------------ pieces
+
+
+def test_padded_sizes_follow_the_ladder():
+    expected = {1: 8, 8: 8, 9: 12, 12: 12, 13: 16, 17: 24, 24: 24, 25: 32, 31: 32, 33: 48,
+                100: 128, 200: 256, 300: 384, 800: 1024}
+    assert {n: padded_size(n) for n in expected} == expected
+
+
+@pytest.mark.parametrize("phi", ["mean", "min", "discounted", "trapezoid"])
+def test_masked_phi_equals_phi_of_the_real_steps(phi, dtype):
+    rng = np.random.default_rng(3)
+    f = rng.uniform(0, 1, (4, 3, 16)).astype(dtype)
+    kernel = jax.jit(lambda f, t: masked_phi(f, t, phi, np.asarray(0.9, dtype)))
+    for steps in (1, 2, 9, 16):
+        expected = jr.temporal_aggregate(f[..., :steps], phi, np.asarray(0.9, dtype))
+        assert_close(kernel(f, np.int32(steps)), expected, dtype)
+
+
+# ------------------------------------------------------------------------------ evaluation
+
+
+def _check_against_evaluate(scenes, results, settings, dtype):
+    for s, r in zip(scenes, results, strict=True):
+        ref = jr.evaluate(s, None if settings.weights is None else list(settings.weights),
+                          phi=settings.phi, balance_variant=settings.balance_variant)
+        assert_close(r.agent_scores, ref.agent_scores, dtype)
+        assert_close(r.weighted, ref.weighted, dtype)
+        assert_close(r.scores, ref.scores, dtype)
+        assert_close(r.balance, ref.balance, dtype)
+        assert r.selected == ref.selected
+        ordered = np.sort(np.asarray(ref.scores, np.float64))[::-1]
+        assert_close(r.margin, ordered[0] - ordered[1], dtype)
+        if settings.radius:
+            full = jr.stability_radius(np.asarray(r.agent_scores, np.float64), r.weights)
+            # The batch computes the radius on the winnable rows only: another set of facets
+            # for the polytope routines, whose vertices carry their geometric tolerance 1e-9
+            # (amplified by the conditioning of near-parallel facets), not float64 round-off.
+            assert_close(r.radius, full.radius, np.float64, rtol=1e-7)
+            assert r.across == int(full.across)
+
+
+def test_batch_equals_per_scene_evaluate(collection, dtype):
+    scenes = _scenarios(collection, dtype)
+    if dtype == np.float32:
+        settings = batch.Settings(weights=WEIGHTS)
+    else:  # each scene's own weights, the other balance variant; one bucket
+        settings = batch.Settings(balance_variant="reported")
+        scenes = [s for s in scenes if s.candidates.x.shape[0] <= 8]
+    _check_against_evaluate(scenes, batch.evaluate_scenarios(scenes, settings), settings, dtype)
+
+
+def test_collection_reads_names_times_observed_and_names_the_broken_file(collection, tmp_path):
+    records = list(batch.Collection(collection))
+    assert [r.name for r in records] == [f"s{i:02d}" for i in range(10)] + ["s99_broken"]
+    assert [r.time for r in records[:3]] == [0.0, 0.5, 1.0]
+    assert all(r.error is None for r in records[:10])
+    lines = [json.dumps({"name": "first", "time": 1.5, "observed": "c1",
+                         "scene": json.loads((collection / "s00.json").read_text())}),
+             "", "{not json", json.dumps(json.loads((collection / "s01.json").read_text()))]
+    jsonl = tmp_path / "drive.jsonl"
+    jsonl.write_text("\n".join(lines) + "\n")
+    got = list(batch.Collection(jsonl))
+    assert [(r.name, r.time, r.observed) for r in got[::2]] == [("first", 1.5, "c1"),
+                                                                 ("s01", 0.5, got[2].observed)]
+    assert got[1].error is not None and got[1].name == "drive:3" and "JSON" in got[1].error
+    assert len(batch.Collection(jsonl)) == 3
+
+
+@pytest.fixture(scope="module")
+def table_uninterrupted(collection, tmp_path_factory):
+    out = tmp_path_factory.mktemp("whole") / "results.parquet"
+    errors = []
+    summary = batch.evaluate_collection(collection, out, settings=batch.Settings(WEIGHTS),
+                                        dtype="float32", block_size=3,
+                                        on_error=lambda n, m: errors.append((n, m)))
+    return out, summary, errors
+
+
+def test_table_rows_match_evaluate_and_skip_the_broken_scene(collection, table_uninterrupted):
+    out, summary, errors = table_uninterrupted
+    assert [n for n, _ in errors] == ["s99_broken"] and "road" in errors[0][1]
+    assert (summary.total, summary.evaluated, summary.rows) == (11, 10, 10)
+    assert not out.with_name(out.name + ".parts").exists()
+    table = pq.read_table(out)
+    rows = table.to_pylist()
+    assert [r["scene"] for r in rows] == [f"s{i:02d}" for i in range(10)]
+    meta = json.loads(table.schema.metadata[b"jaxreasons.batch"])
+    assert meta["weights"] == list(WEIGHTS) and meta["dtype"] == "float32"
+    for row, s in zip(rows, _scenarios(collection, np.float32), strict=True):
+        ref = jr.evaluate(s, list(WEIGHTS))
+        assert row["candidate_names"] == list(s.candidate_names)
+        assert_close(np.asarray(row["agent_scores"]), ref.agent_scores, np.float32)
+        assert row["selected_name"] == ref.selected_name
+        truth = s.candidate_names[winner_at(ref.agent_scores, WEIGHTS)]
+        assert row["observed_selected"] == (row["observed"] == truth)
+
+
+def test_resume_refuses_other_options(collection, table_uninterrupted, tmp_path, capsys):
+    out, _, _ = table_uninterrupted
+    code = main(["batch", "evaluate", str(collection), "--out", str(out), "--weights",
+                 "0.4,0.3,0.3"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "same options" in err[0]
+
+
+def test_strict_stops_at_the_first_bad_scene(tmp_path, collection, capsys):
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    (folder / "a_bad.json").write_text("[1, 2]")
+    (folder / "b.json").write_text((collection / "s00.json").read_text())
+    code = main(["batch", "evaluate", str(folder), "--out", str(tmp_path / "r.parquet"),
+                 "--strict", "--block-size", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("jaxreasons batch: error: scene a_bad")
+    assert not (tmp_path / "r.parquet").exists()
+
+
+def test_missing_cluster_extra_is_one_line(collection, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    code = main(["batch", "evaluate", str(collection), "--out", str(tmp_path / "r.parquet"),
+                 "--workers", "2"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "jaxreasons[cluster]" in err[0]
+
+
+# ------------------------------------------------------------------------------ pooled inverse
+
+SEARCH = {"num_starts": 32, "lattice": 4, "steps": 100, "resolution": 40}
+
+
+def test_pooled_region_equals_the_single_call_region(collection):
+    # The inverse searches of this checkout promote dtypes implicitly (optax internals).
+    with jax.numpy_dtype_promotion("standard"):
+        _pooled_equals_single(collection)
+
+
+def _pooled_equals_single(collection):
+    records = list(batch.Collection(collection))
+    result = reduce_block(records, batch.Settings(), "float32")
+    assert [f[1] for f in result.failed] == ["s99_broken"]
+    rows = result.rows
+    assert [r["scene"] for r in rows] == [f"s{i:02d}" for i in range(10)]
+    scenes = _scenarios(collection, np.float32)
+    full = [np.asarray(jr.evaluate(s, W_TRUE).agent_scores, np.float64) for s in scenes]
+    names = [tuple(s.candidate_names) for s in scenes]
+    observed = [r["observed"] for r in rows]
+    # each scene's hull constraints cut out the same polytope as all its candidates' rows
+    for r, S, o, cands in zip(rows, full, observed, names, strict=True):
+        kept = np.asarray(r["kept_scores"])
+        assert kept.shape[0] <= S.shape[0] and r["kept_names"][r["observed_kept"]] == o
+        assert_close(kept, S[[cands.index(k) for k in r["kept_names"]]], np.float32)
+        a = jr.simplex_polytope(kept[r["observed_kept"]] - kept, np.zeros(len(kept)))
+        b = jr.simplex_polytope(S[cands.index(o)] - S, np.zeros(len(S)))
+        assert_close(a.area, b.area, np.float32)
+    # the observations but the second of the planted pair: consistent, one exact region
+    keep = list(range(9))
+    pooled, shift, _, pooled_names = batch.pool([rows[i] for i in keep], dtype="float32",
+                                                search=SEARCH)
+    assert pooled_names == tuple(f"s{i:02d}" for i in keep)
+    single = jr.inverse.consistent_region([full[i] for i in keep], [observed[i] for i in keep],
+                                          names=[names[i] for i in keep], dtype="float32",
+                                          **SEARCH)
+    assert single.exact_area > 0
+    assert_close(pooled.exact_area, single.exact_area, np.float32)
+    assert_close(np.sort(pooled.exact_vertices, axis=0), np.sort(single.exact_vertices, axis=0),
+                 np.float32)
+    assert pooled.consistent == single.consistent
+    exact = jr.inverse.minimal_shift([full[i] for i in keep], [observed[i] for i in keep],
+                                     names=[names[i] for i in keep], dtype="float32",
+                                     num_starts=32, steps=100)
+    assert_close(shift.exact_weight, exact.exact_weight, np.float32)
