@@ -63,3 +63,44 @@ def test_cli_bad_input_one_line_exit_2(tmp_path, capsys):
     assert "expected a number" in capsys.readouterr().err
     assert main(["inverse", "--observed", "A"]) == 2
     assert main(["inverse", EXAMPLE, "--observed", "T1", "--order", "driver"]) == 2
+
+
+def _one_line_error(capsys, *fragments):
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in captured.err, captured.err
+    for fragment in fragments:
+        assert fragment in err[0], err[0]
+    return err[0]
+
+
+def test_cli_ranges_sizes_and_outputs_refused_up_front(tmp_path, capsys):
+    csv = tmp_path / "scores.csv"
+    csv.write_text("candidate,policymaker,driver,cyclist\nA,0.9,0.2,0.5\nB,0.3,0.9,0.4\n")
+    base = ["inverse", "--scores", str(csv), "--observed", "A", "--no-figure"]
+    for value in ("1.5", "-0.1", "nan"):
+        assert main(base + ["--threshold", value]) == 2
+        _one_line_error(capsys, "--threshold")
+    assert main(base + ["--bound", "cyclist=0.6:0.2"]) == 2
+    _one_line_error(capsys, "--bound cyclist", "low <= high")
+    assert main(base + ["--bound", "cyclist=-0.2:"]) == 2
+    _one_line_error(capsys, "--bound cyclist")
+    assert main(base + ["--resolution", "1000000"]) == 2
+    _one_line_error(capsys, "--resolution", "memory")
+    assert main(base + ["--resolution", "0"]) == 2
+    _one_line_error(capsys, "--resolution", "integer >= 1")
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("keep me")
+    for out in (blocker, blocker / "sub"):
+        assert main(base + ["--out", str(out)]) == 2
+        _one_line_error(capsys, "--out", str(blocker))
+        assert blocker.read_text() == "keep me"
+
+
+def test_cli_duplicate_candidate_rows_refused_naming_both(tmp_path, capsys):
+    csv = tmp_path / "dup.csv"
+    csv.write_text("candidate,policymaker,driver,cyclist\nA,0.9,0.2,0.5\nB,0.3,0.9,0.4\n"
+                   "A,0.1,0.1,0.1\n")
+    assert main(["inverse", "--scores", str(csv), "--observed", "A", "--no-figure"]) == 2
+    line = _one_line_error(capsys, str(csv), "A")
+    assert "2" in line and "4" in line  # both rows (file lines) are named

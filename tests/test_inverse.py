@@ -5,6 +5,10 @@ import pytest
 
 import jaxreasons as jr
 from jaxreasons import inverse
+from jaxreasons.inverse import Scene
+
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
 
 FAST = dict(num_starts=128, lattice=12, steps=250, resolution=60)
 
@@ -111,7 +115,7 @@ def test_multi_scene_is_intersection():
     pairs = [(a, b) for a in range(4) for b in range(4)
              if (np_explained(S1, a, FINE) & np_explained(S2, b, FINE)).mean() > 0.01]
     a, b = pairs[0]
-    multi = inverse.consistent_region([S1, S2], [a, b], **FAST)
+    multi = inverse.consistent_region(scenes=[Scene(S1, a), Scene(S2, b)], **FAST)
     one = inverse.consistent_region(S1, a, **FAST)
     two = inverse.consistent_region(S2, b, **FAST)
     np.testing.assert_array_equal(multi.mask, one.mask & two.mask)
@@ -119,7 +123,7 @@ def test_multi_scene_is_intersection():
     truth = np_explained(S1, a, FINE) & np_explained(S2, b, FINE)
     assert iou(in_convex_polygon(multi.boundary, FINE), truth) >= 0.98
     assert (np_explained(S1, a, multi.points) & np_explained(S2, b, multi.points)).all()
-    assert multi.observations == ("scene 0: T%d" % (a + 1), "scene 1: T%d" % (b + 1))
+    assert multi.observations == (f"scene 0: T{a + 1}", f"scene 1: T{b + 1}")
 
 
 def test_threshold_region_nonconvex():
@@ -229,7 +233,7 @@ def test_optimiser_loop_keeps_float32_carry_under_x64():
     import jax.numpy as jnp
     import optax
 
-    from jaxreasons.inverse import _inverse
+    from jaxreasons.inverse import _optim
 
     target = jnp.asarray([0.5, 0.3, 0.2], jnp.float64)  # strong float64: promotes the grad
 
@@ -238,8 +242,8 @@ def test_optimiser_loop_keeps_float32_carry_under_x64():
 
     w0 = jnp.full(3, 1.0 / 3.0, jnp.float32)
     sched = optax.exponential_decay(0.1, transition_steps=200, decay_rate=0.01)
-    opt = optax.adam(_inverse._learning_rate(sched, jnp.float32))
-    run = jax.jit(lambda w: _inverse._optimise(opt, jax.grad(loss), w, 200, _inverse._project))
+    opt = optax.adam(_optim.learning_rate(sched, jnp.float32))
+    run = jax.jit(lambda w: _optim.optimise(opt, jax.grad(loss), w, 200, _optim.project))
     w = run(w0)
     assert w.dtype == jnp.float32
     np.testing.assert_allclose(np.asarray(w), [0.5, 0.3, 0.2], atol=2e-3)
@@ -336,7 +340,8 @@ def test_planted_inconsistency_is_detected_and_named():
             break
     scenes.append(P)
     observed.append(o)
-    r = inverse.consistent_region(scenes, observed, **FAST)
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in zip(scenes, observed)],
+                                 **FAST)
     assert not r.consistent and len(r.points) == 0
     inc = r.inconsistency
     planted = r.observations[-1]
@@ -360,7 +365,7 @@ def test_planted_inconsistency_is_detected_and_named():
     assert explained >= counts.max()
     assert len(inc.violated) == len(scenes) - explained
     # the point queries say so too
-    m = inverse.minimal_shift(scenes, observed)
+    m = inverse.minimal_shift(scenes=[Scene(S, o) for S, o in zip(scenes, observed)])
     assert not m.consistent and not m.verified
 
 
@@ -383,7 +388,8 @@ def test_max_likelihood_recovers_planted_weights():
     p = np.exp(u - u.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
     obs = [int(rng.choice(4, p=pi)) for pi in p]
-    fit = inverse.max_likelihood(list(Ss), obs, steps=600, num_starts=4)
+    fit = inverse.max_likelihood(scenes=[Scene(S, o) for S, o in zip(Ss, obs)], steps=600,
+                                 num_starts=4)
     assert fit.beta_fitted and 15.0 < fit.beta < 60.0
     assert np.abs(fit.weight - w_true).max() < 0.06
     # no lattice weight has a higher likelihood at the fitted beta (brute force)
@@ -398,7 +404,8 @@ def test_max_likelihood_recovers_planted_weights():
 def test_max_likelihood_separable_hits_beta_bound():
     S = random_scores(0)
     o = int(np.argmax(S @ np.full(3, 1 / 3)))  # wins somewhere, so the data are separable
-    fit = inverse.max_likelihood([S, S], [o, o], beta_bounds=(0.1, 50.0), include_balance=False)
+    fit = inverse.max_likelihood(scenes=[Scene(S, o), Scene(S, o)], beta_bounds=(0.1, 50.0),
+                                 include_balance=False)
     assert fit.beta_at_bound and fit.explained.all()
 
 
@@ -410,13 +417,17 @@ def test_bad_queries_get_clear_errors():
     with pytest.raises(jr.InputError, match=r"observed: expected one of the candidates T1, T2"):
         inverse.consistent_region(S, "T9")
     with pytest.raises(jr.InputError, match="non-empty list of scenes"):
-        inverse.consistent_region([], [])
+        inverse.consistent_region(scenes=[])
     with pytest.raises(jr.InputError, match="candidate index in 0..3"):
         inverse.minimal_shift(S, 7)
-    with pytest.raises(jr.InputError, match="one observation per scene"):
-        inverse.consistent_region([S, S], [0])
+    with pytest.raises(jr.InputError, match=r"observed: .*scenes=\[inverse.Scene"):
+        inverse.consistent_region(S, [0, 1])
+    with pytest.raises(jr.InputError, match=r"agent_scores: .*scenes=\[inverse.Scene"):
+        inverse.consistent_region(np.stack([S, S]), 0)
+    with pytest.raises(jr.InputError, match="either agent_scores and observed"):
+        inverse.consistent_region(S, 0, scenes=[Scene(S, 0)])
     with pytest.raises(jr.InputError, match="agent columns"):
-        inverse.consistent_region([S, S[:, :2]], [0, 0])
+        inverse.consistent_region(scenes=[Scene(S, 0), Scene(S[:, :2], 0)])
     with pytest.raises(jr.InputError, match="orderings"):
         inverse.consistent_region(S, 0, orderings=[("cyclist", "nobody")])
     with pytest.raises(jr.InputError, match="reference"):

@@ -31,8 +31,12 @@ import numpy as np
 import optax
 
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import balance, select
-from jaxreasons.inverse._inverse import _check_variant, _learning_rate, _optimise, _project, _starts
+from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._types import PARAMETER_NAMES, Params, Scenario
+from jaxreasons.inverse._optim import learning_rate as as_learning_rate
+from jaxreasons.inverse._optim import optimise, project, starts
+from jaxreasons.inverse._scenes import check_variant, compute_dtype, resolve_observed
+from jaxreasons.weights._ties import winners_at
 
 
 @dataclass(frozen=True)
@@ -115,8 +119,6 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
 
     **Returns:** a :class:`Calibration`, evaluated exactly at the fitted values.
     """
-    from jaxreasons.engine._types import PARAMETER_NAMES, Params, Scenario
-
     scenarios = list(scenarios)
     if not scenarios:
         raise InputError("scenarios", "a non-empty list of scenarios", "an empty list")
@@ -132,9 +134,7 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
         if scen.agent_names != agents:
             raise InputError(f"scenarios[{i}].agents", f"the agents {', '.join(agents)}",
                              ", ".join(scen.agent_names))
-    from jaxreasons.inverse._inverse import _resolve_observed
-
-    obs = np.asarray([_resolve_observed(o, tuple(s.candidate_names), f"observed[{i}]")
+    obs = np.asarray([resolve_observed(o, tuple(s.candidate_names), f"observed[{i}]")
                       for i, (o, s) in enumerate(zip(observed, scenarios))])
     fit = tuple(fit)
     for name in fit:
@@ -143,8 +143,8 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
                              repr(name))
     if len(set(fit)) != len(fit):
         raise InputError("fit", "distinct parameter names", repr(fit))
-    variant = _check_variant(balance_variant)
-    dtype = jnp.dtype(dtype) if dtype is not None else jnp.result_type(float)
+    variant = check_variant(balance_variant)
+    dtype = compute_dtype(dtype)
     if init is None:
         base = scenarios[0].params
     elif isinstance(init, Params):
@@ -179,7 +179,7 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
     theta0 = log0[None, :] + jit0
     if fixed_w is None:
         w0 = jnp.concatenate([jnp.full((1, n), 1.0 / n, dtype),
-                              _starts(n, max(int(num_starts) - 1, 1), seed, dtype)])[
+                              starts(n, max(int(num_starts) - 1, 1), seed, dtype)])[
                                   : int(num_starts)]
     else:
         w0 = jnp.broadcast_to(jnp.asarray(fixed_w, dtype), (int(num_starts), n))
@@ -195,10 +195,9 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
     fitted_params = _params_of(base, fit, theta)
     # Exact evaluation of the reported result.
     exact = np.asarray(_scores_all(groups, fitted_params, None, len(scenarios), k_max, n))
-    b = balance(jnp.asarray(w, dtype), None, variant)
-    scores = np.where(valid, np.asarray(b) * (exact @ w), -np.inf)
-    choice = np.asarray(select(jnp.asarray(scores)))
-    explained = (choice == obs) & (float(b) > 0)
+    choice = np.asarray([winners_at(exact[i, valid[i]], w[None], variant=variant)[0]
+                         for i in range(len(scenarios))])
+    explained = choice == obs
     values = {k: float(getattr(fitted_params, k)) for k in PARAMETER_NAMES}
     return Calibration(values, w, explained, float(explained.mean()), float(losses[best]), fit,
                        fixed_w is None, float(temperature), float(beta), tuple(agents))
@@ -225,7 +224,7 @@ def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr,
         logits = jnp.where(valid, logits, -jnp.inf)
         return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs])
 
-    opt = optax.adam(_learning_rate(optax.cosine_decay_schedule(lr, steps, alpha=0.01),
+    opt = optax.adam(as_learning_rate(optax.cosine_decay_schedule(lr, steps, alpha=0.01),
                                     w0.dtype))
 
     def grad(p):
@@ -233,10 +232,10 @@ def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr,
         return g if fit_w else (g[0], jnp.zeros_like(g[1]))
 
     def post(p):
-        return (p[0], _project(p[1])) if fit_w else p
+        return (p[0], project(p[1])) if fit_w else p
 
     def one(t0, w_init):
-        p = _optimise(opt, grad, post((t0.astype(w0.dtype), w_init.astype(w0.dtype))), steps,
+        p = optimise(opt, grad, post((t0.astype(w0.dtype), w_init.astype(w0.dtype))), steps,
                       post)
         return p[0], p[1], loss(p)
 

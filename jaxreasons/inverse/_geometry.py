@@ -3,8 +3,8 @@ r"""Exact geometry for the inverse queries (plain NumPy, float64): the oracle si
 Everything here is exact up to floating-point rounding and involves no optimisation:
 
 - :func:`convex_hull3`: the convex hull of points on the 2-simplex (monotone chain).
-- :func:`polygon_area3`, :func:`polygon_iou3`: areas as a fraction of the simplex, intersection
-  over union of two convex polygons (clipped with :func:`jaxreasons.weights._regions._clip`).
+- :func:`polygon_iou3`: intersection over union of two convex polygons on the 2-simplex (areas
+  and clipping by the package's polygon routines, ``jaxreasons/weights/_polytopes.py``).
 - :func:`nearest_in_polytope`: the exact Euclidean projection of a point onto
   $\{\mathbf w \in \Delta^{n-1} : G\mathbf w \ge \mathbf h\}$ by enumerating candidate faces.
 - :func:`triangle_cells`: the centroids of the $D^2$ congruent small triangles that tile the
@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from jaxreasons.weights._polytopes import clip_polygon, polygon_area3
+
 _EPS = 1e-12
 
 
@@ -33,17 +35,6 @@ def _chart(points: np.ndarray) -> np.ndarray:
 def _unchart(xy: np.ndarray) -> np.ndarray:
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     return np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1)
-
-
-def polygon_area3(vertices: np.ndarray) -> float:
-    """Area of a polygon on the 2-simplex (ordered barycentric vertices), as a fraction of it."""
-    vertices = np.asarray(vertices, dtype=np.float64)
-    if vertices.shape[0] < 3:
-        return 0.0
-    x, y = _chart(vertices).T
-    twice = np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))
-    # The simplex has area 1/2 in the (w1, w2) chart.
-    return float(abs(twice) / 2.0 / 0.5)
 
 
 def convex_hull3(points: np.ndarray) -> np.ndarray:
@@ -115,8 +106,6 @@ def _halfplanes_of(poly: np.ndarray) -> np.ndarray:
 
 def polygon_iou3(first: np.ndarray, second: np.ndarray) -> float:
     """Intersection over union of two convex polygons on the 2-simplex (1.0 if both are empty)."""
-    from jaxreasons.weights._regions import _clip
-
     area_a, area_b = polygon_area3(first), polygon_area3(second)
     if area_a == 0.0 and area_b == 0.0:
         return 1.0
@@ -124,7 +113,7 @@ def polygon_iou3(first: np.ndarray, second: np.ndarray) -> float:
         return 0.0
     poly = _chart(first)
     for coef in _halfplanes_of(np.asarray(second, np.float64)):
-        poly = _clip(poly, coef)
+        poly = clip_polygon(poly, coef)
         if poly.shape[0] < 3:
             return 0.0
     inter = polygon_area3(_unchart(poly))

@@ -45,17 +45,12 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxreasons import _checks
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import balance
-from jaxreasons.inverse._inverse import (
-    _check_variant,
-    _dtype,
-    _learning_rate,
-    _optimise,
-    _project,
-    _starts,
-    parse_scenes,
-)
+from jaxreasons.inverse._optim import learning_rate, optimise, project, starts
+from jaxreasons.inverse._scenes import check_variant, compute_dtype, resolve_scenes, scene_list
+from jaxreasons.weights._ties import winners_at
 
 
 @dataclass(frozen=True)
@@ -65,7 +60,8 @@ class LikelihoodFit:
     - ``weight`` $\hat{\mathbf w}$ ``(n,)``; ``beta`` $\hat\beta$ (given or fitted, 1/score).
     - ``log_likelihood``: $\sum_s \log P(o_s \mid \hat{\mathbf w}, \hat\beta)$ (nats).
     - ``probabilities``: ``(S,)`` the fitted probability of each observed choice.
-    - ``predicted``: ``(S,)`` names of the argmax choice at $\hat{\mathbf w}$ (exact evaluation).
+    - ``predicted``: ``(S,)`` names of the choice at $\hat{\mathbf w}$ by the one tie rule
+      (``"tie"`` where no candidate wins).
     - ``explained``: ``(S,)`` whether that argmax equals the observation.
     - ``beta_fitted``, ``beta_at_bound``: see the module docstring.
     """
@@ -111,43 +107,50 @@ def _fit(w0s, lb0s, scores, valid, observed, w_star, lb_lo, lb_hi, variant, incl
         return -jnp.mean(lp[rows, observed])
 
     schedule = optax.exponential_decay(0.05, transition_steps=steps, decay_rate=2e-4)
-    opt = optax.adam(_learning_rate(schedule, w0s.dtype))
+    opt = optax.adam(learning_rate(schedule, w0s.dtype))
 
     def grad(p):
         g = jax.grad(nll)(p)
         return g if fit_beta else (g[0], jnp.zeros_like(g[1]))
 
     def post(p):
-        return _project(p[0]), jnp.clip(p[1], lb_lo, lb_hi)
+        return project(p[0]), jnp.clip(p[1], lb_lo, lb_hi)
 
     def one(w0, lb0):
-        w, lb = _optimise(opt, grad, post((w0, lb0.astype(w0.dtype))), steps, post)
+        w, lb = optimise(opt, grad, post((w0, lb0.astype(w0.dtype))), steps, post)
         return w, lb, nll((w, lb))
 
     return jax.vmap(one)(w0s, lb0s)
 
 
-def max_likelihood(agent_scores: Any, observed: Any, *, beta: float | None = None,
-                   include_balance: bool = True, balance_variant: str = "formula",
-                   w_star: Any = None, beta_bounds: tuple[float, float] = (1e-2, 1e4),
-                   names: Any = None, agent_names: Sequence[str] | None = None,
-                   num_starts: int = 16, steps: int = 1500, seed: int = 0,
-                   scene_names: Sequence[str] | None = None, phi: str = "mean",
+def max_likelihood(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
+                   beta: float | None = None, include_balance: bool = True,
+                   balance_variant: str = "formula", w_star: Any = None,
+                   beta_bounds: tuple[float, float] = (1e-2, 1e4), names: Any = None,
+                   agent_names: Sequence[str] | None = None, num_starts: int = 16,
+                   steps: int = 1500, seed: int = 0, phi: str = "mean",
                    dtype: Any = None) -> LikelihoodFit:
     r"""Maximum-likelihood $\hat{\mathbf w}$ (and $\hat\beta$ unless ``beta`` is given) under the
     logit choice model of the module docstring.
 
-    **Arguments:** as for :func:`jaxreasons.inverse.consistent_region` (one scene or a list;
-    repeated scenes with different observed choices are allowed: that is what noisy data look
-    like), plus ``beta`` (given, 1/score; ``None`` fits it within ``beta_bounds``) and
-    ``include_balance`` (multiply the scores by $B(\mathbf w)$ as the paper's $S$ does).
+    **Main arguments:** ``agent_scores`` and ``observed`` (one scene) or ``scenes`` (a list
+    of :class:`jaxreasons.inverse.Scene`; repeated scenes with different observed choices are
+    allowed: that is what noisy data look like); ``beta`` (given, 1/score; ``None`` fits it
+    within ``beta_bounds``); ``include_balance`` (multiply the scores by $B(\mathbf w)$ as the
+    paper's $S$ does).
+
+    **Other arguments (keyword-only):** ``balance_variant``, ``w_star``, ``beta_bounds``,
+    ``names``, ``agent_names``, ``num_starts``, ``steps``, ``seed``, ``phi``, ``dtype``, as
+    for :func:`jaxreasons.inverse.consistent_region`.
 
     **Returns:** a :class:`LikelihoodFit`.
     """
-    scenes, agents = parse_scenes(agent_scores, observed, names=names, agent_names=agent_names,
-                                  scene_names=scene_names, phi=phi)
-    variant = _check_variant(balance_variant)
-    dtype = _dtype(dtype)
+    items = scene_list(agent_scores, observed, scenes, names)
+    scenes, agents = resolve_scenes(items, agent_names, phi)
+    variant = check_variant(balance_variant)
+    dtype = compute_dtype(dtype)
+    num_starts = _checks.integer(num_starts, "num_starts")
+    steps = _checks.integer(steps, "steps")
     n = agents.__len__()
     try:
         lo, hi = (float(x) for x in beta_bounds)
@@ -161,9 +164,7 @@ def max_likelihood(agent_scores: Any, observed: Any, *, beta: float | None = Non
         if not (beta > 0 and math.isfinite(beta)):
             raise InputError("beta", "a positive number (1/score)", repr(beta))
         lo = hi = beta
-    star = np.full(n, 1.0 / n) if w_star is None else np.asarray(w_star, np.float64)
-    if star.shape != (n,) or np.any(star <= 0):
-        raise InputError("w_star", f"{n} positive reference weights", repr(w_star))
+    star = _checks.w_star(w_star, n)
     k_max = max(s.scores.shape[0] for s in scenes)
     scores = np.zeros((len(scenes), k_max, n))
     valid = np.zeros((len(scenes), k_max), bool)
@@ -171,7 +172,7 @@ def max_likelihood(agent_scores: Any, observed: Any, *, beta: float | None = Non
         scores[i, : s.scores.shape[0]] = s.scores
         valid[i, : s.scores.shape[0]] = True
     obs = np.asarray([s.observed for s in scenes])
-    w0s = _starts(n, int(num_starts), seed, dtype)
+    w0s = starts(n, int(num_starts), seed, dtype)
     lb0s = jnp.linspace(math.log(lo), math.log(hi), int(num_starts), dtype=dtype)
     lb0s = jnp.asarray(np.random.default_rng(seed).permutation(np.asarray(lb0s)), dtype)
     w, lb, loss = _fit(w0s, lb0s, jnp.asarray(scores, dtype), jnp.asarray(valid),
@@ -186,12 +187,12 @@ def max_likelihood(agent_scores: Any, observed: Any, *, beta: float | None = Non
                                jnp.asarray(valid), jnp.asarray(star), variant,
                                bool(include_balance)))
     probs = np.exp(lp[np.arange(len(scenes)), obs])
-    b = float(balance(jnp.asarray(weight), jnp.asarray(star), variant))
     predicted, explained = [], []
     for s in scenes:
-        choice = int(np.argmax(b * (s.scores @ weight)))
-        predicted.append(s.candidate_names[choice])
-        explained.append(choice == s.observed and b > 0)
+        choice = int(winners_at(s.scores.astype(dtype), weight[None], w_star=star,
+                                variant=variant)[0])
+        predicted.append(s.candidate_names[choice] if choice >= 0 else "tie")
+        explained.append(choice == s.observed)
     at_bound = beta is None and log_beta >= math.log(hi) - 1e-6
     return LikelihoodFit(weight, float(math.exp(log_beta)), float(np.sum(np.log(probs))), probs,
                          tuple(predicted), np.asarray(explained), beta is None, bool(at_bound),

@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from jaxreasons.inverse._inverse import consistent_region, minimal_shift, most_balanced
+from jaxreasons.inverse._minimal_shift import minimal_shift
+from jaxreasons.inverse._most_balanced import most_balanced
+from jaxreasons.inverse._region import consistent_region
 from jaxreasons.io import _atomic as _files
 
 
@@ -161,19 +163,30 @@ def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None
     return fig
 
 
-def inverse_report(agent_scores: Any, observed: Any, *, out_dir: str | os.PathLike | None = None,
-                   reference: Any = None, threshold: Any = None, bounds: Any = None,
-                   orderings: Any = None, balance_variant: str = "formula",
-                   names: Any = None, agent_names: Sequence[str] | None = None,
-                   seed: int = 0, resolution: int = 200, figure: bool = True,
+def inverse_report(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
+                   out_dir: str | os.PathLike | None = None, reference: Any = None,
+                   threshold: Any = None, bounds: Any = None, orderings: Any = None,
+                   balance_variant: str = "formula", names: Any = None,
+                   agent_names: Sequence[str] | None = None, seed: int = 0,
+                   resolution: int = 200, figure: bool = True, dtype: Any = None,
                    **region_kwargs: Any) -> InverseReport:
     """Run every query and (if ``out_dir``) write ``inverse.json``, ``inverse.md``, ``inverse.png``.
+
+    **Main arguments:** the scenes (``agent_scores`` and ``observed``, or ``scenes``),
+    ``out_dir`` (checked before any computation), ``reference``, ``threshold``, ``bounds``,
+    ``orderings``, as for :func:`consistent_region` and :func:`minimal_shift`.
+
+    **Other arguments (keyword-only):** ``balance_variant``, ``names``, ``agent_names``,
+    ``seed``, ``resolution``, ``dtype``, ``figure`` (write ``inverse.png`` for $n = 3$) and
+    further keywords of :func:`consistent_region`.
 
     The minimal shift and the region use ``balance_variant``; the most balanced weight is
     reported for both variants.
     """
-    common = dict(names=names, agent_names=agent_names, threshold=threshold, bounds=bounds,
-                  orderings=orderings, seed=seed)
+    if out_dir is not None:
+        _files.check_output_dir(out_dir, "out_dir")
+    common = dict(scenes=scenes, names=names, agent_names=agent_names, threshold=threshold,
+                  bounds=bounds, orderings=orderings, seed=seed, dtype=dtype)
     region = consistent_region(agent_scores, observed, balance_variant=balance_variant,
                                resolution=resolution, **common, **region_kwargs)
     shift = minimal_shift(agent_scores, observed, reference, balance_variant=balance_variant,

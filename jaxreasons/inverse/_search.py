@@ -1,0 +1,115 @@
+r"""The searches behind every query, the exact feasibility oracle and the diagnosis of
+inconsistent observations.
+
+- :func:`search`: move every start into the consistent set (the exact dual projection where
+  the set is linear, squared-hinge Adam where a threshold makes it non-convex) and verify each
+  end point by the exact oracle (:meth:`Problem.consistent`, the one tie rule).
+- :func:`strict_point`: for a linear set, the linear program (HiGHS) that maximises the
+  smallest margin $t$ of the scene rows (with the dtype's tie band) and of $w_i \ge t$ (so
+  $B > 0$), the priors held closed. The set has a winner somewhere exactly when $t^* > 0$ and
+  the oracle confirms the optimum; this decides ``consistent`` for linear problems.
+- :func:`diagnose`: the least-violating weight and a minimal conflicting set (deletion filter).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from jaxreasons.inverse._optim import dual_projection, dual_step, penalty_search
+from jaxreasons.inverse._problem import TARGET, Problem
+
+
+def search(problem: Problem, starts: np.ndarray, steps: int, active: np.ndarray | None = None):
+    """``(points (N, n), loss (N,), verified (N,))`` from ``starts`` for the active items."""
+    arrays = problem.arrays(active)
+    if problem.linear:
+        rows = problem.rows_of(active)
+        points, loss = dual_projection(starts, None, arrays, dual_step(problem.A[rows]), steps,
+                                       TARGET)
+    else:
+        points, loss = penalty_search(starts, arrays, problem.variant, steps, TARGET)
+    return np.asarray(points), np.asarray(loss), problem.consistent(points, active)
+
+
+def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarray | None:
+    """The most interior point of a linear problem's active rows, or ``None`` when the
+    largest margin is not positive (nothing wins there under the tie rule)."""
+    n = problem.n
+    rows = problem.rows_of(active)
+    scene_row = problem.row_item < len(problem.scenes)
+    strict = rows & scene_row
+    closed = rows & ~scene_row
+    # variables (w_1..w_n, t): maximise t
+    a_strict = np.concatenate([problem.A[strict], np.eye(n)])
+    b_strict = np.concatenate([problem.strict[strict], np.zeros(n)])
+    A_ub = np.concatenate([
+        np.concatenate([-a_strict, np.ones((len(a_strict), 1))], axis=1),
+        np.concatenate([-problem.A[closed], np.zeros((int(closed.sum()), 1))], axis=1)])
+    b_ub = np.concatenate([-b_strict, -problem.c[closed]])
+    res = linprog(np.r_[np.zeros(n), -1.0], A_ub=A_ub, b_ub=b_ub,
+                  A_eq=np.r_[np.ones(n), 0.0][None], b_eq=[1.0],
+                  bounds=[(0.0, 1.0)] * n + [(None, 1.0)], method="highs")
+    if res.status != 0 or -res.fun <= 0:
+        return None
+    return np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
+
+
+def feasible(problem: Problem, active: np.ndarray, starts: np.ndarray, steps: int) -> bool:
+    """Exact where linear (:func:`strict_point` confirmed by the oracle); for thresholds, some
+    search end point verified."""
+    if problem.linear:
+        point = strict_point(problem, active)
+        if point is None:
+            return False
+        if problem.consistent(point[None], active)[0]:
+            return True
+    _, _, ok = search(problem, starts, steps, active)
+    return bool(ok.any())
+
+
+@dataclass(frozen=True)
+class Inconsistency:
+    """Why no weight explains every observation.
+
+    - ``least_violating``: the weight that explains the most observations (ties: the smallest
+      total squared-hinge violation), ``(n,)``.
+    - ``violated``: the observations (and priors) it does not explain.
+    - ``conflicts``: a minimal conflicting set (an irreducible infeasible subset, found by a
+      deletion filter): these observations cannot all be explained, but any of them can be
+      dropped to resolve this particular conflict.
+    - ``explained_fraction``: the share of observations and priors explained there.
+    """
+
+    least_violating: np.ndarray
+    violated: tuple[str, ...]
+    conflicts: tuple[str, ...]
+    explained_fraction: float
+
+    def to_dict(self) -> dict:
+        return {"least_violating": self.least_violating.tolist(), "violated": list(self.violated),
+                "conflicts": list(self.conflicts),
+                "explained_fraction": self.explained_fraction}
+
+
+def diagnose(problem: Problem, points: np.ndarray, loss: np.ndarray, cells: np.ndarray,
+             starts: np.ndarray, steps: int) -> Inconsistency:
+    """The least-violating weight among ``points`` and ``cells``, and a deletion filter: drop
+    every item whose removal keeps the rest infeasible."""
+    pool = np.concatenate([points, np.asarray(cells, points.dtype)], axis=0)
+    pool_loss = np.concatenate([loss, np.full(len(cells), np.inf)])
+    scene_ok, prior_ok = problem.explained(pool)
+    ok = np.concatenate([scene_ok, prior_ok], axis=1)
+    count = ok.sum(axis=1)
+    best = np.lexsort((pool_loss, -count))[0]
+    violated = tuple(problem.items[i] for i in np.flatnonzero(~ok[best]))
+    active = np.ones(len(problem.items), bool)
+    for i in range(len(problem.items)):
+        active[i] = False
+        if feasible(problem, active, starts, steps):
+            active[i] = True
+    conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
+    return Inconsistency(np.asarray(pool[best], np.float64), violated, conflicts,
+                         float(count[best]) / len(problem.items))
