@@ -52,7 +52,7 @@ class Parser(argparse.ArgumentParser):
         # negative numbers, not "-0.2,0.6,0.6").
         self._negative_number_matcher = re.compile(r"^-\.?\d")
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):
         raise ArgumentError(self.prog, " ".join(message.split()))
 
 

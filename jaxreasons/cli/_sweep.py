@@ -218,10 +218,10 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
             plt.close(fig)
     log(f"{num:,} weight points ({point_kind}) x {k} candidates in {elapsed:.2f} s; "
         f"ties: {counts[0]:,}")
-    header = f"{'candidate':<12}{'grid share':>11}"
+    title = f"{'candidate':<12}{'grid share':>11}"
     if regions is not None:
-        header += f"{'exact area':>12}  centroid ({', '.join(agents)})"
-    log(header)
+        title += f"{'exact area':>12}  centroid ({', '.join(agents)})"
+    log(title)
     for a in range(k):
         line = f"{cands[a]:<12}{counts[a + 1] / num:>11.4f}"
         if regions is not None:
@@ -249,7 +249,8 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
                        **loaded.score_kwargs)
     elapsed = time.perf_counter() - t0
     winner = np.asarray(pm.winner)
-    arrays = {f"values_{name}": v for name, v in zip(pm.names, pm.values, strict=True)}
+    arrays: dict[str, Any] = {f"values_{name}": v
+                              for name, v in zip(pm.names, pm.values, strict=True)}
     arrays.update(parameters=np.array(pm.names), agent_scores=np.asarray(pm.agent_scores),
                   scores=np.asarray(pm.scores), winner=winner, margin=np.asarray(pm.margin),
                   weights=np.asarray(pm.weights), candidates=np.array(cands),

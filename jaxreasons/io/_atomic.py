@@ -90,7 +90,7 @@ def remove_stale(path: str | os.PathLike) -> list[Path]:
     """Remove temporary files of ``path`` left by processes that no longer run."""
     path = Path(path)
     pattern = re.compile(rf"\.{re.escape(path.name)}\.(\d+)\.[A-Za-z0-9_]+{re.escape(path.suffix)}")
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(path.parent.iterdir())
     except OSError:

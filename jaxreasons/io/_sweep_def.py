@@ -52,7 +52,7 @@ class AxisSpec:
         """The axis values (float64), built only when asked for."""
         if self.given is not None:
             return np.array(self.given)
-        return np.linspace(self.start, self.stop, self.num)
+        return np.linspace(float(self.start or 0.0), float(self.stop or 0.0), self.num)
 
 
 @dataclass(frozen=True)
@@ -133,6 +133,18 @@ class LoadedScores:
     agents: tuple[str, ...]
     scenario: Any
     score_kwargs: dict[str, Any]
+
+
+def _weights(defn: SweepDefinition) -> WeightsSpec:
+    if defn.weights is None:
+        raise InputError("kind", '"weights" for a weight map', repr(defn.kind))
+    return defn.weights
+
+
+def _parameters(defn: SweepDefinition) -> ParametersSpec:
+    if defn.parameters is None:
+        raise InputError("kind", '"parameters" for a parameter map', repr(defn.kind))
+    return defn.parameters
 
 
 def _table(data: Any, field: str, allowed: set[str]) -> dict:
@@ -351,7 +363,8 @@ def load_scores(defn: SweepDefinition) -> LoadedScores:
 
 def resolve_options(defn: SweepDefinition, n: int) -> dict[str, Any]:
     """``balance_variant``, ``w_star``, ``tie_tol`` for the sweep functions, checked for ``n``."""
-    section = defn.weights if defn.kind == "weights" else defn.parameters
+    section: WeightsSpec | ParametersSpec = (
+        _weights(defn) if defn.kind == "weights" else _parameters(defn))
     field = defn.kind
     out: dict[str, Any] = {"balance_variant": section.balance_variant}
     if section.w_star is not None:
@@ -363,7 +376,7 @@ def resolve_options(defn: SweepDefinition, n: int) -> dict[str, Any]:
 
 def parameter_weights(defn: SweepDefinition, agents: tuple[str, ...]) -> np.ndarray | None:
     """The fixed weights of a parameter map, checked against the agents (or ``None``)."""
-    weights = defn.parameters.weights
+    weights = _parameters(defn).weights
     if weights is None:
         return None
     return check.simplex_weights(list(weights), agents, "parameters.weights")
@@ -405,10 +418,10 @@ def fits_time(field: str, value: Any, seconds: float, limit: float = SECONDS_LIM
 
 def weight_points(defn: SweepDefinition, n: int) -> int:
     """Number of weight points: ``comb(divisions + n - 1, n - 1)`` or ``samples``."""
-    spec = defn.weights
+    spec = _weights(defn)
     if spec.divisions is not None:
         return math.comb(spec.divisions + n - 1, n - 1)
-    return spec.samples
+    return int(spec.samples or 0)
 
 
 def plan_weights(defn: SweepDefinition, k: int, n: int, itemsize: int,
@@ -421,7 +434,7 @@ def plan_weights(defn: SweepDefinition, k: int, n: int, itemsize: int,
     :data:`SECONDS_LIMIT` is refused, as are chunk sizes and acceptability samples that do not
     fit in memory or time.
     """
-    spec = defn.weights
+    spec = _weights(defn)
     limit = check.memory_limit() if limit is None else limit
     field, value = (("weights.divisions", spec.divisions) if spec.divisions is not None
                     else ("weights.samples", spec.samples))
@@ -446,7 +459,7 @@ def plan_weights(defn: SweepDefinition, k: int, n: int, itemsize: int,
 def plan_parameters(defn: SweepDefinition, k: int, n: int, steps: int, itemsize: int,
                     limit: int | None = None) -> None:
     """Refuse a parameter grid whose kernels, regions or tables do not fit memory or time."""
-    spec = defn.parameters
+    spec = _parameters(defn)
     limit = check.memory_limit() if limit is None else limit
     grid = spec.grid_points
     big = max(range(len(spec.axes)), key=lambda i: spec.axes[i].num)
