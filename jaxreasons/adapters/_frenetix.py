@@ -83,9 +83,9 @@ def frenetix_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: 
         if not traj.feasible:
             continue
         c = traj.cartesian
-        th = np.asarray(c.theta, dtype=float)[:steps]
-        x = np.asarray(c.x, dtype=float)[:steps] + b * np.cos(th)
-        y = np.asarray(c.y, dtype=float)[:steps] + b * np.sin(th)
+        th = np.array(c.theta, dtype=float)[:steps]  # a copy: the views die with the sample
+        x = np.array(c.x, dtype=float)[:steps] + b * np.cos(th)
+        y = np.array(c.y, dtype=float)[:steps] + b * np.sin(th)
         if len(x) != steps:
             continue
         _, d = path.project(np.column_stack([x, y]))

@@ -179,7 +179,8 @@ def match_executed(step: PlannerStep) -> tuple[str, float]:
 def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float | None = None,
                    alternatives: int = 0, sampler: str = "lattice",
                    parameters: dict[str, float] | None = None,
-                   vehicle: tuple[float, float, float] = VEHICLE_TYPE_2) -> dict[int, dict]:
+                   vehicle: tuple[float, float, float] = VEHICLE_TYPE_2,
+                   exclude: tuple[int, ...] = ()) -> dict[int, dict]:
     r"""``{time_step: scene}`` for the planner steps ``steps`` (default: all).
 
     **Arguments:**
@@ -191,6 +192,8 @@ def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float
       :func:`jaxreasons.adapters.commonroad.scene_from_recording`); the log's ``dt`` must equal
       the one used.
     - ``vehicle``: the ego's length, width and rear-axle-to-centre offset, m.
+    - ``exclude``: obstacle ids that are not entities (e.g. a recorded vehicle the planner
+      replaces).
     """
     from jaxreasons.adapters import _tracks
     from jaxreasons.adapters._scene import Ego, Options, assemble
@@ -198,6 +201,7 @@ def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float
     del problems
     all_tracks = _tracks.tracks(scenario)
     step_dt = _tracks.time_step(float(scenario.dt), all_tracks.values(), dt)
+    others = {i: t for i, t in all_tracks.items() if i not in set(exclude)}
     wanted = sorted(log.steps) if steps is None else list(steps)
     length, width, offset = vehicle
     out = {}
@@ -240,7 +244,7 @@ def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float
                     "planner_step": k, "decision_time": k * step_dt,
                     "declared_dt": float(scenario.dt), "planner_rows": step.rows,
                     "rear_axle_offset": offset}
-        out[k] = assemble(scenario.lanelet_network, ego, all_tracks, cands, observed, k0=k,
+        out[k] = assemble(scenario.lanelet_network, ego, others, cands, observed, k0=k,
                           steps=steps_n, dt=step_dt, options=options, metadata=metadata)
     return out
 
