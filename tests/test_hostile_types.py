@@ -162,3 +162,9 @@ def test_checks_accessors():
         check.array(np.array(["1.0"]), "a", ndim=1)
     with pytest.raises(jr.InputError, match=r"at \[1\]"):
         check.array([1.0, True], "a", ndim=1)
+
+
+def test_cli_weights_named_twice(tmp_path, capsys, example_path):
+    refused(capsys, ["evaluate", example_path, "--weights",
+                     "driver=0.6,driver=0.2,cyclist=0.2", "--out", tmp_path / "r.json"],
+            "--weights", tmp_path / "r.json", contains="twice")

@@ -21,7 +21,10 @@ def parse_weights(text: str, names: tuple[str, ...] = AGENT_ORDER, field: str = 
         out = {}
         for part in parts:
             key, _, value = part.partition("=")
-            out[key.strip()] = _number(value, f"{field} {key.strip()}")
+            key = key.strip()
+            if key in out:
+                raise InputError(field, "each agent once", f"{key!r} twice")
+            out[key] = _number(value, f"{field} {key}")
         return out
     if any("=" in p for p in parts):
         raise InputError(field, "either all NAME=VALUE or all plain numbers")

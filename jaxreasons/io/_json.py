@@ -66,8 +66,9 @@ def _float(text: str) -> float:
     return value
 
 
-#: Largest input file read (bytes); a scenario of thousands of candidates is a few MB.
-MAX_FILE_BYTES = 1 << 30
+#: Largest input file read (bytes): parsed JSON takes about ten times its size in memory, and a
+#: scenario of thousands of candidates is a few MB.
+MAX_FILE_BYTES = 256 << 20
 
 
 def read_input_bytes(path: str | os.PathLike, source: str | None = None) -> bytes:
