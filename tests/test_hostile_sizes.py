@@ -104,3 +104,28 @@ def test_memory_limit_is_conservative():
     assert 0 < limit <= check.MEMORY_CAP
     with pytest.raises(jr.InputError, match="needing about 2 GB"):
         check.fits_memory("x", 5, 2 * 2**30, limit=2**30)
+
+
+def test_streamed_lattice_counts_match_a_numpy_loop(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(check, "memory_limit", lambda: 10**6)
+    toml = tmp_path / "s.toml"
+    toml.write_text(WEIGHTS + "divisions = 4000\nchunk_size = 256\nacceptability_samples = 0\n"
+                    "[output]\nfigures = false\n", encoding="utf-8")
+    out = tmp_path / "o"
+    assert jr.cli.main(["sweep", str(toml), "--out", str(out)]) == 0
+    assert "streaming 4,001 points" in capsys.readouterr().out
+    with np.load(out / "sweep.npz") as data:
+        won, ties = data["points_won"], int(data["ties"])
+    S = np.array([[0.1, 0.9], [0.8, 0.2], [0.5, 0.5]])
+    counts, ref_ties = np.zeros(3, int), 0
+    tol = 64 * float(np.finfo(np.float32).eps)
+    for i in range(4001):
+        w = np.array([i / 4000, 1 - i / 4000], np.float32).astype(np.float64)
+        values = sorted(((float(w @ s), -a) for a, s in enumerate(S)), reverse=True)
+        # B = 0 on the two corners (a zero weight): every score is 0 there, a tie
+        if min(w) == 0 or values[0][0] - values[1][0] <= tol * abs(values[0][0]):
+            ref_ties += 1
+        else:
+            counts[-values[0][1]] += 1
+    np.testing.assert_array_equal(won, counts)
+    assert ties == ref_ties
