@@ -116,3 +116,17 @@ def test_failed_writer_leaves_nothing(tmp_path):
         write_with(tmp_path / "r.txt", broken)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.txt"]
     assert (tmp_path / "r.txt").read_text(encoding="utf-8") == "old\n"
+
+
+def test_outputs_never_overwrite_inputs(tmp_path, capsys, example_path):
+    from _hostile import refused
+
+    scenario = tmp_path / "scene.json"
+    scenario.write_bytes(example_path.read_bytes())
+    refused(capsys, ["evaluate", scenario, "--out", scenario], "--out", scenario)
+    scores = tmp_path / "regions.csv"
+    scores.write_text("c,a,b\nX,0.1,0.9\nY,0.8,0.2\n", encoding="utf-8")
+    toml = tmp_path / "s.toml"
+    toml.write_text('kind = "weights"\n[scores]\nfile = "regions.csv"\n[weights]\ndivisions = 4\n',
+                    encoding="utf-8")
+    refused(capsys, ["sweep", toml, "--out", tmp_path], "--out", tmp_path)

@@ -6,6 +6,7 @@ import argparse
 import math
 import re
 import sys
+from pathlib import Path
 
 from jaxreasons._errors import InputError
 
@@ -71,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out:
         _files.check_output_file(args.out, "--out")
+        _files.check_not_input([Path(args.out)], [Path(args.scenario)])
     scenario = load_scenario(args.scenario)
     weights = None
     if args.weights is not None:

@@ -21,6 +21,9 @@ from jaxreasons.cli._progress import ProgressBar
 from jaxreasons.io import _atomic as _files
 from jaxreasons.io import _sweep_def as sweep_def
 
+OUTPUT_NAMES = ("sweep.npz", "points.csv", "regions.csv", "acceptability.csv", "summary.json",
+                "winner_map.png", "balance_map.png", "acceptability.png", "parameter_map.npz",
+                "parameter_map.csv", "parameter_map.png")
 FIGURE_MAX_POINTS = 80_000
 FIGURE_DIVISIONS = 200
 
@@ -306,6 +309,12 @@ def run(args: argparse.Namespace) -> int:
         _files.check_output_dir(args.out, "--out")
     out = Path(args.out) if args.out is not None else Path("sweep-out") / path.stem
     _files.check_output_dir(out, "--out" if args.out is not None else "output folder")
+    inputs = [path]
+    if defn.scores.file is not None:
+        inputs.append(defn.base / defn.scores.file)
+    if defn.scores.scenario is not None:
+        inputs.append(sweep_def.scenario_path(defn))
+    _files.check_not_input([out / name for name in OUTPUT_NAMES], inputs)
     loaded = sweep_def.load_scores(defn)
     if loaded.scenario is not None:
         check.score_matrix(loaded.scores, f"{sweep_def.scenario_path(defn)}: agent scores")

@@ -148,6 +148,16 @@ def check_output_dir(path: str | os.PathLike, field: str = "--out", *,
     return path
 
 
+def check_not_input(outputs: list[Path], inputs: list[Path], field: str = "--out") -> None:
+    """Refuse an output that would overwrite one of the run's input files."""
+    for out in outputs:
+        for source in inputs:
+            with contextlib.suppress(OSError):
+                if out.exists() and source.exists() and os.path.samefile(out, source):
+                    raise InputError(field, "outputs that do not overwrite an input",
+                                     f"{out} is the input {source}")
+
+
 @contextlib.contextmanager
 def _temporary_beside(path: Path, suffix: str) -> Iterator[Path]:
     check_output_file(path, "output file")
