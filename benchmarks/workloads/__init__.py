@@ -23,6 +23,7 @@ WORKLOADS: tuple[str, ...] = (
     "planner",
     "agents",
     "inverse",
+    "inverse_planner",
     "stream",
     "cold",
 )

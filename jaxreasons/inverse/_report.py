@@ -93,6 +93,11 @@ def build_markdown(data: dict) -> str:
             if mb["exact_balance"] is not None else "none"
         lines.append(f"| most balanced ({variant}) | {_fmt_w(mb['weight'], agents)} | "
                      f"{mb['distance']:.6f} | {mb['balance']:.4f} | {exact} | {mb['verified']} |")
+    notes = [f"- {label} {answer['note']}." for label, answer in
+             [("The minimal shift", sh)] + [(f"The most balanced weight ({v})", mb)
+                                            for v, mb in data["most_balanced"].items()]
+             if answer.get("note")]
+    lines += [""] + notes if notes else []
     lines += ["", f"Reference weight: {_fmt_w(sh['reference'], agents)}.", "",
               "Method: gradient searches with optax (many starts vmapped in one jit; projection "
               "onto the simplex); every reported weight is checked by exact forward evaluation "
@@ -105,62 +110,11 @@ def build_markdown(data: dict) -> str:
 
 
 def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None = None):
-    """Ternary figure of a :class:`ConsistentRegion` (``n = 3``); returns the figure."""
-    from jaxreasons.plot._ternary import (
-        plot_points,
-        plot_polygon,
-        ternary_axes,
-        use_agg_if_headless,
-    )
+    """Ternary figure of a :class:`ConsistentRegion` (``n = 3``) with the point answers;
+    returns the figure (drawn by :func:`jaxreasons.plot.region_figure`)."""
+    from jaxreasons.plot._inverse import region_figure
 
-    use_agg_if_headless()
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
-
-    from jaxreasons.weights._simplex import to_plane
-
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6.2, 5.6))
-    else:
-        fig = ax.figure
-    ternary_axes(ax, region.agent_names)
-    inside = region.cells[region.mask]
-    if len(inside):
-        xy = to_plane(inside)
-        ax.scatter(xy[:, 0], xy[:, 1], s=1.0, c="#56B4E9", alpha=0.5, linewidths=0,
-                   label="consistent (verified raster)")
-    if len(region.points):
-        pts = to_plane(region.points)
-        ax.scatter(pts[:, 0], pts[:, 1], s=3.0, c="#0072B2", linewidths=0, zorder=4,
-                   label="verified gradient points")
-    if region.outline is not None and len(region.outline):
-        segs = to_plane(region.outline.reshape(-1, 3)).reshape(-1, 2, 2)
-        ax.add_collection(LineCollection(segs, colors="#0072B2", linewidths=0.6))
-    if region.exact_vertices is not None and len(region.exact_vertices):
-        plot_polygon(ax, region.exact_vertices, color="black", linewidth=1.2,
-                     label="exact polytope")
-    if region.boundary is not None and len(region.boundary) >= 3:
-        plot_polygon(ax, region.boundary, color="#D55E00", linestyle="--", linewidth=1.0,
-                     label="gradient hull")
-    if shift is not None:
-        plot_points(ax, shift.reference, marker="s", color="grey", size=40, label="reference")
-        if shift.consistent:
-            plot_points(ax, shift.weight, marker="*", color="#CC79A7", size=110,
-                        label="minimal shift")
-            ax.plot(*to_plane(np.stack([shift.reference, shift.weight])).T, color="#CC79A7",
-                    linewidth=0.8)
-    markers = {"formula": "D", "reported": "^"}
-    for variant, mb in (balanced or {}).items():
-        if mb.consistent:
-            plot_points(ax, mb.weight, marker=markers.get(variant, "o"), color="#009E73",
-                        size=45, label=f"most balanced ({variant})")
-    if region.inconsistency is not None:
-        plot_points(ax, region.inconsistency.least_violating, marker="X", color="red", size=70,
-                    label="least violating")
-    ax.legend(loc="upper right", fontsize=7, frameon=False, markerscale=1.5)
-    if title:
-        ax.set_title(title, fontsize=10)
-    return fig
+    return region_figure(region, shift, balanced, ax=ax, title=title)
 
 
 def inverse_report(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
