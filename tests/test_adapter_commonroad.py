@@ -408,3 +408,16 @@ def test_cli_frenetix_sampler(overtake_file, tmp_path, capsys):
     names = list(json.loads(out.read_text())["candidates"])
     assert names[0] == "recorded" and 1 < len(names) <= 11
     assert all(n.startswith("fx_") for n in names[1:])
+
+
+def test_set_based_prediction_refused():
+    from commonroad.prediction.prediction import SetBasedPrediction
+
+    sc, _ = overtake_scenario()
+    init = InitialState(time_step=0, position=np.array([60.0, -1.75]), orientation=0.0,
+                        velocity=0.0, acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    sc.add_objects(DynamicObstacle(700, ObstacleType.CAR, rect(4.5, 1.8), init,
+                                   SetBasedPrediction(1, {})))
+    with pytest.raises(InputError, match="a recorded trajectory, got a SetBasedPrediction") as e:
+        adapter.scene_from_recording(sc, ego=100, at=3.0)
+    assert e.value.field == "obstacle 700 prediction"

@@ -57,8 +57,8 @@ def frenetix_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: 
     b = REAR_AXLE_OFFSET
     rear = np.array([start.x - b * math.cos(start.heading), start.y - b * math.sin(start.heading)])
     # the start turns with the lane (steering to the lane's curvature), as the lattice assumes
-    s_start = float(path.project(np.array([[start.x, start.y]]))[0][0])
-    steer = math.atan(_WHEELBASE * float(path.curvature(s_start)))
+    s_start = path.project(np.array([[start.x, start.y]]))[0]
+    steer = math.atan(_WHEELBASE * float(path.curvature(s_start)[0]))
     state = frenetix.CartesianPlannerState(rear, start.heading, start.speed, 0.0, steer)
     cl = frenetix.compute_initial_state(system, state, _WHEELBASE, False)
     s0, d0 = (float(v[0]) for v in path.project(np.array([[start.x, start.y]])))

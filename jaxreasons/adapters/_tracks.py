@@ -119,6 +119,10 @@ def track(obstacle) -> Track:
     oid = int(obstacle.obstacle_id)
     kind = getattr(obstacle.obstacle_type, "name", str(obstacle.obstacle_type))
     static = type(obstacle).__name__ == "StaticObstacle"
+    prediction = getattr(obstacle, "prediction", None)
+    if prediction is not None and getattr(prediction, "trajectory", None) is None:
+        raise InputError(f"obstacle {oid} prediction", "a recorded trajectory",
+                         f"a {type(prediction).__name__}")
     states = _states(obstacle)
     steps = np.array(sorted(states), dtype=int)
     if len(steps) > 1 and np.any(np.diff(steps) != 1):

@@ -170,7 +170,7 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
     path = Path(centre_line)
     s0a, d0a = path.project(np.array([[start.x, start.y]]))
     s0, d0 = float(s0a[0]), float(d0a[0])
-    dpsi = (start.heading - float(path.heading(s0)) + math.pi) % (2 * math.pi) - math.pi
+    dpsi = (start.heading - float(path.heading(s0a[0])) + math.pi) % (2 * math.pi) - math.pi
     v_lon0 = start.speed * math.cos(dpsi)
     v_lat0 = start.speed * math.sin(dpsi)
     horizon = (steps - 1) * dt

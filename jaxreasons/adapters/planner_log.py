@@ -114,7 +114,8 @@ def read_planner_log(path: str | os.PathLike, executed: str | os.PathLike | None
             raise InputError(f"{where}: dt", f"the step's dt {step.dt:g} s", f"{dt:g} s")
         if row["feasible"].strip() != "True":
             continue
-        cand = {key: _array(row[col], f"{where}: {col}") for key, col in _ARRAYS.items()}
+        cand: dict[str, Any] = {key: _array(row[col], f"{where}: {col}")
+                                for key, col in _ARRAYS.items()}
         lengths = {len(v) for v in cand.values()}
         if len(lengths) != 1 or min(lengths) < 2:
             raise InputError(f"{where}", "x, y, theta, v and a arrays of one length >= 2",
@@ -166,6 +167,8 @@ def to_centre(cand: dict[str, Any], offset: float) -> dict[str, Any]:
 
 def match_executed(step: PlannerStep) -> tuple[str, float]:
     """The candidate nearest the executed trajectory (largest sample distance, m, rear axle)."""
+    if step.executed is None:
+        raise InputError(f"logs.csv step {step.time_step}", "an executed trajectory", "none")
     ex, ey = step.executed
     best, dist = "", math.inf
     for name, c in step.candidates.items():

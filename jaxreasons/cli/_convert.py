@@ -7,6 +7,7 @@ import json
 import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 from jaxreasons._errors import InputError
 
@@ -43,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from jaxreasons.adapters.planner_log import VEHICLE_TYPE_2
     from jaxreasons.io import _atomic
 
-    vehicle = VEHICLE_TYPE_2
+    vehicle: tuple[float, ...] = VEHICLE_TYPE_2
     if args.ego_size is not None or args.rear_axle_offset is not None:
         size = _pair(args.ego_size, "--ego-size", 2) if args.ego_size else vehicle[:2]
         offset = vehicle[2] if args.rear_axle_offset is None else args.rear_axle_offset
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         vehicle = (*size, offset)
     if args.alternatives < 0:
         raise InputError("--alternatives", "an integer >= 0", str(args.alternatives))
+    scenes: dict[Any, dict]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", commonroad.TimeStepWarning)
         if args.planner_log is not None:
@@ -66,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
             scenes = planner_scenes(scenario, problems, log,
                                     steps=None if args.step is None else [args.step],
                                     dt=args.dt, alternatives=args.alternatives,
-                                    sampler=args.sampler, vehicle=vehicle)
+                                    sampler=args.sampler,
+                                    vehicle=(vehicle[0], vehicle[1], vehicle[2]))
         else:
             scenes = {None: commonroad.convert(args.scenario, ego=args.ego, at=args.at,
                                                horizon=args.horizon, step=args.step,
