@@ -244,7 +244,8 @@ def test_optimiser_loop_keeps_float32_carry_under_x64():
     sched = optax.exponential_decay(0.1, transition_steps=200, decay_rate=0.01)
     opt = optax.adam(_optim.learning_rate(sched, jnp.float32))
     run = jax.jit(lambda w: _optim.optimise(opt, jax.grad(loss), w, 200, _optim.project))
-    w = run(w0)
+    with jax.numpy_dtype_promotion("standard"):  # the promotion under test is implicit
+        w = run(w0)
     assert w.dtype == jnp.float32
     np.testing.assert_allclose(np.asarray(w), [0.5, 0.3, 0.2], atol=2e-3)
     state = jax.eval_shape(opt.init, w0)
