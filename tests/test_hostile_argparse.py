@@ -19,7 +19,7 @@ from jaxreasons.cli import main
     (["reproduce", "--divisions", "many"], "--divisions"),
     (["reproduce", "--dpi"], "--dpi"),
     (["sweep"], "file"),
-    (["inverse", "--scores", "s.csv"], "--observed"),
+    (["inverse", "--threshold"], "--threshold"),
 ])
 def test_argument_errors_one_line(tmp_path, capsys, argv, field):
     line = refused(capsys, argv, field, tmp_path)
