@@ -290,3 +290,27 @@ def test_unknown_entity_in_selector_is_refused():
     with pytest.raises(jr.InputError) as err:
         _scene(np.float32, _one_agent(jr.make_reason("headway", entities=["bus"])))
     assert "entities" in err.value.field
+
+
+def test_long_format1_divider_uses_the_window_and_matches_reference(dtype):
+    """A 201-vertex format-1 divider (ends extended): windowed search, exhaustive reference."""
+    t = np.arange(31) * 0.1
+    xs = np.linspace(-50.0, 150.0, 201)
+    divider = np.stack([xs, 0.002 * (xs + 50.0) ** 2], axis=1)
+    rng = np.random.default_rng(5)
+    candidates = {}
+    for k in range(3):
+        x = rng.uniform(0, 20) + rng.uniform(5, 12) * t
+        candidates[f"C{k}"] = {"x": x, "y": 0.002 * (x + 50.0) ** 2 - 1.0
+                               + rng.uniform(-0.8, 1.2) * np.sin(np.pi * t / t[-1])}
+    s = jr.make_scenario(dt=0.1, divider=divider.tolist(), lane_width=3.5,
+                         candidates=candidates, dtype=dtype,
+                         entities={"cyclist": {"x": 30 + 4 * t, "y": np.full(31, 5.0)}})
+    assert s.road.window > 0
+    got = np.asarray(jr.step_inputs(s).d_veh)
+    line = np.asarray(s.road.divider, float).tolist()
+    c = s.candidates
+    for k in range(3):
+        want = [ref.d_veh(x, y, h, float(c.length), float(c.width), line)
+                for x, y, h in zip(_floats(c.x[k]), _floats(c.y[k]), _floats(c.heading[k]))]
+        assert_close(got[k], want, dtype, atol=2e-5 if dtype == np.float32 else 1e-10)

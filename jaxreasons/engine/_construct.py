@@ -292,7 +292,8 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
         return jnp.asarray(value, dtype=dtype)
 
     cx, cy = cand["x"] - ox, cand["y"] - oy
-    window = search_window(points, cx, cy, cand["heading"], ego_length, ego_width)
+    window = search_window(points + ([] if div is None else [div]), cx, cy, cand["heading"],
+                           ego_length, ego_width)
     road = Road(None if div is None else arr(div - shift, "road.divider"), arr(lane_width,
                 "road.lane_width"),
                 tuple(arr(p - shift, f"road.lines[{i}].points") for i, p in enumerate(points)),

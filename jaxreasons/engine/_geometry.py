@@ -191,22 +191,24 @@ def _nearest_window(px, py, seg: _Segments, extend: bool, previous, window: int)
     return state
 
 
-def _projection_values(state, seg: _Segments, side):
+def _projection_values(state, seg: _Segments, side, extend=False):
     signed, t, beyond, idx = state
-    margin = jnp.where(beyond, jnp.inf, side * signed)
+    margin = signed if extend else jnp.where(beyond, jnp.inf, side * signed)
     arc = seg.start[idx] + t * seg.length[idx]
     return margin, arc
 
 
 def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array, line: Array,
-                *, side: float = 1.0, window: int = 0) -> tuple[Array, Array]:
+                *, side: float = 1.0, window: int = 0, extend: bool = False
+                ) -> tuple[Array, Array]:
     r"""Footprint margin to a road line and the centre's arc coordinate along it, ``(K, T)``.
 
     The margin is the smallest signed distance of the four footprint corners to the line,
     times ``side`` (+1: positive on the line's right, -1: on its left), in m; a corner whose
     nearest point is beyond an end of the line is not affected (+inf). The arc coordinate
     (m) is the arc length of the centre's projection, measured from the first vertex and
-    continued along the end segments beyond the ends.
+    continued along the end segments beyond the ends. ``extend=True``: the end segments
+    extend as straight lines (format 1's divider) and every corner is affected.
 
     With ``window > 0`` the nearest segment of each point is searched exhaustively at the
     first step only and, at each later step, among ``window`` segments either side of the
@@ -218,18 +220,18 @@ def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
     seg = _Segments(line)
     points = [(x, y), *_corners_xy(x, y, heading, length, width)]
     if window == 0 or 2 * window + 1 >= seg.count:
-        values = [_projection_values(_nearest_all(px, py, seg, False), seg, side)
+        values = [_projection_values(_nearest_all(px, py, seg, extend), seg, side, extend)
                   for px, py in points]
     else:
         px0 = jnp.stack([p[0][:, 0] for p in points])
         py0 = jnp.stack([p[1][:, 0] for p in points])
-        first = _nearest_all(px0, py0, seg, False)[3]
+        first = _nearest_all(px0, py0, seg, extend)[3]
         xs = (jnp.stack([p[0] for p in points]).transpose(2, 0, 1),
               jnp.stack([p[1] for p in points]).transpose(2, 0, 1))
 
         def step(previous, pts):
-            state = _nearest_window(pts[0], pts[1], seg, False, previous, window)
-            return state[3], _projection_values(state, seg, side)
+            state = _nearest_window(pts[0], pts[1], seg, extend, previous, window)
+            return state[3], _projection_values(state, seg, side, extend)
 
         _, (margins, arcs) = jax.lax.scan(step, first, xs)
         margins, arcs = margins.transpose(1, 2, 0), arcs.transpose(1, 2, 0)

@@ -69,7 +69,13 @@ def _margins(scenario: Scenario) -> tuple[Array, Array, Array]:
     c, road = scenario.candidates, scenario.road
     args = (c.x, c.y, c.heading, c.length, c.width)
     inf = jnp.full(c.x.shape, jnp.inf, c.x.dtype)
-    d_veh = inf if road.divider is None else lane_margin(*args, road.divider)
+    if road.divider is None:
+        d_veh = inf
+    elif road.window and road.divider.shape[0] - 1 > 2 * road.window + 1:
+        # a long divider: the windowed search finds the same nearest segments
+        d_veh = line_margin(*args, road.divider, window=road.window, extend=True)[0]
+    else:
+        d_veh = lane_margin(*args, road.divider)
     d_edge = inf
     for line, kind, side in zip(road.lines, road.kinds, road.road_on, strict=True):
         if kind == "lane_line":
