@@ -48,7 +48,7 @@ def rect(length, width):
     return RectObstacleShape(width=width, length=length)
 
 
-def write(scenario, path):
+def write(scenario, path, problems=None):
     kwargs = {}
     try:
         from commonroad.common.util import FileFormat
@@ -56,9 +56,10 @@ def write(scenario, path):
         kwargs["file_format"] = FileFormat.XML
     except ImportError:
         pass
-    CommonRoadFileWriter(scenario, PlanningProblemSet(), author="tests", affiliation="tests",
-                         source="tests", tags=set(), decimal_precision=10, **kwargs).write_to_file(
-        str(path), OverwriteExistingFile.ALWAYS)
+    writer = CommonRoadFileWriter(scenario, problems or PlanningProblemSet(), author="tests",
+                                  affiliation="tests", source="tests", tags=set(),
+                                  decimal_precision=10, **kwargs)
+    writer.write_to_file(str(path), OverwriteExistingFile.ALWAYS)
     return path
 
 
@@ -421,3 +422,72 @@ def test_set_based_prediction_refused():
     with pytest.raises(InputError, match="a recorded trajectory, got a SetBasedPrediction") as e:
         adapter.scene_from_recording(sc, ego=100, at=3.0)
     assert e.value.field == "obstacle 700 prediction"
+
+
+def planning_problems(x=10.0, speed=8.0):
+    from commonroad.common.util import Interval
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem
+
+    init = InitialState(time_step=0, position=np.array([x, -W / 2]), orientation=0.0,
+                        velocity=speed, acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    goal = GoalRegion([CustomState(time_step=Interval(20, 60))])
+    return PlanningProblemSet([PlanningProblem(7, init, goal)])
+
+
+def test_planning_problem_scene(tmp_path, capsys):
+    sc, (t, x, y, h, v, cx) = overtake_scenario()
+    path = write(sc, tmp_path / "pp.xml", planning_problems())
+    scene = adapter.convert(path, planning_problem=True, alternatives=15, horizon=4.0)
+    assert "observed" not in scene and 1 <= len(scene["candidates"]) <= 15
+    assert scene["metadata"]["origin"] == pytest.approx([10.0, -W / 2])
+    assert scene["metadata"]["planning_problem"] == 7
+    for c in scene["candidates"].values():
+        assert len(c["x"]) == 41 and c["x"][0] == pytest.approx(0.0, abs=1e-9)
+        assert c["v"][0] == pytest.approx(8.0)
+    assert scene["ego"] == {"length": 4.508, "width": 1.61, "reference": "centre"}
+    assert scene["initial"]["t_elapsed"] == 0.0
+    assert set(scene["initial"]["t_follow"].values()) == {0.0}
+    # every obstacle is an entity here, the recorded car 100 included
+    assert {"vehicle_100", "cyclist_200"} <= set(scene["entities"])
+    out = tmp_path / "pp.json"
+    assert main(["convert", "commonroad", str(path), "--planning-problem", "--alternatives",
+                 "5", "--out", str(out)]) == 0
+    assert len(json.loads(out.read_text())["candidates"]) <= 5
+    assert main(["convert", "commonroad", str(path), "--planning-problem", "9",
+                 "--alternatives", "5", "--out", str(out)]) == 2
+    assert "--planning-problem: expected one of the ids 7, got 9" in capsys.readouterr().err
+
+
+def test_planning_problem_errors(overtake_file, tmp_path, capsys):
+    path, _ = overtake_file
+    with pytest.raises(InputError, match="a scenario file with a planning problem"):
+        adapter.convert(path, planning_problem=True, alternatives=5)
+    sc, _ = overtake_scenario()
+    with_problem = write(sc, tmp_path / "pp.xml", planning_problems())
+    with pytest.raises(InputError, match="an integer >= 1") as err:
+        adapter.convert(with_problem, planning_problem=True)
+    assert err.value.field == "--alternatives"
+    assert main(["convert", "commonroad", str(with_problem), "--planning-problem", "--ego", "1",
+                 "--out", str(tmp_path / "o.json")]) == 2
+    assert "no --ego, --at or --step with it" in capsys.readouterr().err
+
+
+def test_route_reaches_beyond_the_path(tmp_path):
+    """A planning problem has no path: the route follows first successors for as far as the
+    fastest candidate goes (here 4 s x (8 + 6) m/s + 20 m = 76 m: one successor)."""
+    sc = Scenario(DT, ScenarioID(map_name="Reach"))
+    kind = {LaneletType.URBAN}
+    for lid, x0, x1 in ((1, 0.0, 100.0), (3, 100.0, 200.0), (5, 200.0, 300.0)):
+        xs = np.linspace(x0, x1, 11)
+        f = lambda yy: np.column_stack([xs, 0 * xs + yy])  # noqa: E731, B023
+        sc.add_objects(Lanelet(f(0.0), f(-W / 2), f(-W), lid,
+                               successor=[lid + 2] if lid < 5 else None,
+                               predecessor=[lid - 2] if lid > 1 else None,
+                               line_marking_left_vertices=LineMarking.SOLID,
+                               line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind))
+    path = write(sc, tmp_path / "reach.xml", planning_problems(x=90.0))
+    scene = adapter.convert(path, planning_problem=True, alternatives=3, horizon=4.0)
+    assert scene["metadata"]["route_lanelets"] == [1, 3]
+    scene = adapter.convert(path, planning_problem=True, alternatives=3, horizon=10.0)
+    assert scene["metadata"]["route_lanelets"] == [1, 3, 5]

@@ -125,10 +125,12 @@ def section_lines(section: list[tuple[Any, bool]]) -> list[dict[str, Any]]:
     return lines
 
 
-def route(network, start: int, path_xy: np.ndarray, back_xy: np.ndarray) -> list[int]:
+def route(network, start: int, path_xy: np.ndarray, back_xy: np.ndarray,
+          reach: float = 0.0) -> list[int]:
     """The route lanelets in order: predecessors covering ``back_xy`` (the history), ``start``,
     successors covering ``path_xy`` (the future), each chosen by the most points in its
-    cross-section; at least one successor and one predecessor where the network has one."""
+    cross-section; beyond the path, first successors until the successors' centre lines add up
+    to ``reach`` m; at least one successor and one predecessor where the network has one."""
     def hits(lid: int, pts: np.ndarray) -> int:
         if len(pts) == 0:
             return 0
@@ -136,10 +138,11 @@ def route(network, start: int, path_xy: np.ndarray, back_xy: np.ndarray) -> list
         found = network.find_lanelet_by_position(list(pts))
         return sum(1 for f in found if ids.intersection(f))
 
-    def extend(first: int, pts: np.ndarray, attr: str) -> list[int]:
+    def extend(first: int, pts: np.ndarray, attr: str, reach: float) -> list[int]:
         out: list[int] = []
         current = first
         remaining = pts
+        length = 0.0
         while len(out) < _MAX_ROUTE:
             options = list(getattr(network.find_lanelet_by_id(current), attr) or [])
             options = [o for o in options if o not in out and o != first]
@@ -147,21 +150,25 @@ def route(network, start: int, path_xy: np.ndarray, back_xy: np.ndarray) -> list
                 break
             scores = [hits(o, remaining) for o in options]
             best = options[int(np.argmax(scores))]
-            if max(scores) == 0 and out:
+            if max(scores) == 0 and out and length >= reach:
                 break
             out.append(best)
+            centre = np.asarray(network.find_lanelet_by_id(best).center_vertices, dtype=float)
+            length += float(np.sum(np.linalg.norm(np.diff(centre, axis=0), axis=1)))
+            current = best
             if max(scores) == 0:
-                break
+                remaining = remaining[:0]
+                continue
             ids = {lan.lanelet_id for lan, _ in cross_section(network, best)}
             found = network.find_lanelet_by_position(list(remaining))
             # keep the points beyond this lanelet's cross-section for the next choice
             last_in = max((k for k, f in enumerate(found) if ids.intersection(f)), default=-1)
             remaining = remaining[last_in + 1:]
-            current = best
         return out
 
-    ahead = extend(start, np.asarray(path_xy, dtype=float).reshape(-1, 2), "successor")
-    behind = extend(start, np.asarray(back_xy, dtype=float).reshape(-1, 2)[::-1], "predecessor")
+    ahead = extend(start, np.asarray(path_xy, dtype=float).reshape(-1, 2), "successor", reach)
+    behind = extend(start, np.asarray(back_xy, dtype=float).reshape(-1, 2)[::-1], "predecessor",
+                    0.0)
     return [*reversed(behind), start, *ahead]
 
 

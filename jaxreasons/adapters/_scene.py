@@ -26,7 +26,7 @@ class Ego:
       m/s); ``length``, ``width``: m.
     - ``history``: ``(H, 2)`` footprint centres at the steps ``history_steps`` before ``k0``.
     - ``path``: ``(P, 2)`` positions it is recorded or planned to take after ``k0`` (the
-      route follows them).
+      route follows them); ``reach``: m of road the route covers beyond them.
     """
 
     x: float
@@ -38,7 +38,7 @@ class Ego:
     history: np.ndarray
     history_steps: np.ndarray
     path: np.ndarray
-    skip_id: int | None = None
+    reach: float = 0.0
 
 
 @dataclass
@@ -110,7 +110,7 @@ def assemble(network, ego: Ego, others: dict[int, Track], candidates: dict[str, 
     from jaxreasons.engine._types import PARAMETER_DEFAULTS
 
     start = _road.start_lanelet(network, np.array([ego.x, ego.y]), ego.heading, "ego")
-    route_ids = _road.route(network, start, ego.path, ego.history)
+    route_ids = _road.route(network, start, ego.path, ego.history, ego.reach)
     lines = _road.road_lines(network, route_ids)
     limit = _road.speed_limit(network, route_ids)
     width = _road.lane_width(network, start)

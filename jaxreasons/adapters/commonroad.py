@@ -8,6 +8,8 @@ module does not import it, only :func:`read_scenario` and :func:`convert` do.
 - :func:`scene_from_recording`: the scene around a recorded obstacle (``--ego ID``) at a
   decision time (``--at SECONDS``); its recorded trajectory from then on is the observed
   candidate ``recorded``.
+- :func:`scene_from_planning_problem`: the scene at a planning problem's initial state, with
+  generated candidates only (no observed choice).
 - :func:`convert`: file in, scene dict (or one per planner step) out; what
   ``jaxreasons convert commonroad`` runs.
 
@@ -33,7 +35,7 @@ from jaxreasons.adapters._scene import Ego, Options, assemble
 from jaxreasons.adapters._tracks import DT_TOLERANCE, ENTITY_TYPES, TimeStepWarning
 
 __all__ = ["DT_TOLERANCE", "ENTITY_TYPES", "TimeStepWarning", "convert", "read_scenario",
-           "scene_from_recording"]
+           "scene_from_planning_problem", "scene_from_recording"]
 
 
 def read_scenario(path: str | os.PathLike):
@@ -128,7 +130,7 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
     state = Ego(x=float(me.x[j0]), y=float(me.y[j0]), heading=float(me.heading[j0]),
                 speed=speed0, length=me.length, width=me.width,
                 history=np.column_stack([me.x[:j0], me.y[:j0]]), history_steps=me.steps[:j0],
-                path=np.column_stack([me.x[window], me.y[window]]), skip_id=ego)
+                path=np.column_stack([me.x[window], me.y[window]]))
     others = {i: t for i, t in all_tracks.items() if i != ego}
     options = Options(alternatives=alternatives, sampler=sampler,
                       parameters=dict(parameters or {}), description=description)
@@ -142,16 +144,102 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
                     metadata=metadata)
 
 
+def _goal_points(problem) -> np.ndarray:
+    """Centres of the goal region's positions (any shape the library gives), ``(G, 2)``."""
+    points = []
+    for state in getattr(problem.goal, "state_list", None) or ():
+        position = getattr(state, "position", None)
+        if position is None:
+            continue
+        geometry = getattr(position, "shapely_object", None)
+        if geometry is not None:
+            c = geometry.centroid
+            points.append((float(c.x), float(c.y)))
+        elif hasattr(position, "center"):
+            c = np.asarray(position.center, dtype=float).ravel()
+            points.append((float(c[0]), float(c[1])))
+    return np.array(points, dtype=float).reshape(-1, 2)
+
+
+def scene_from_planning_problem(scenario, problems, *, problem: int | None = None,
+                                horizon: float = 5.0, alternatives: int = 40,
+                                sampler: str = "lattice", dt: float | None = None,
+                                vehicle: tuple[float, float] = (4.508, 1.61),
+                                parameters: dict[str, float] | None = None,
+                                description: str | None = None) -> dict[str, Any]:
+    r"""The format-2 scene at a planning problem's initial state: ``alternatives`` generated
+    candidates over ``horizon`` s, every obstacle as an entity, no observed choice and zero
+    counters (a planning problem has no history).
+
+    The initial position is taken as the vehicle's centre; ``vehicle`` is its length and width
+    (default CommonRoad vehicle type 2, m). The route follows the successors towards the goal
+    region where the goal lies in them, else the first successors, for as far as the fastest
+    candidate can go.
+    """
+    all_tracks = _tracks.tracks(scenario)
+    step_dt = _tracks.time_step(float(scenario.dt), all_tracks.values(), dt)
+    found = dict(getattr(problems, "planning_problem_dict", None) or {})
+    if not found:
+        raise InputError("--planning-problem", "a scenario file with a planning problem",
+                         "none")
+    if problem is None:
+        if len(found) > 1:
+            raise InputError("--planning-problem", "one of the ids "
+                             + ", ".join(str(i) for i in sorted(found)), "no id")
+        problem = next(iter(found))
+    if problem not in found:
+        raise InputError("--planning-problem", "one of the ids "
+                         + ", ".join(str(i) for i in sorted(found)), str(problem))
+    if not (isinstance(alternatives, int) and alternatives >= 1):
+        raise InputError("--alternatives", "an integer >= 1 (a planning problem has no "
+                         "recorded candidate)", repr(alternatives))
+    if not (isinstance(horizon, int | float) and horizon > 0):
+        raise InputError("--horizon", "a duration > 0 in seconds", repr(horizon))
+    init = found[problem].initial_state
+    pos = getattr(init, "position", None)
+    if not isinstance(pos, np.ndarray) or pos.shape != (2,):
+        raise InputError(f"planning problem {problem} initial position", "an exact position",
+                         type(pos).__name__)
+    speed = float(getattr(init, "velocity", 0.0) or 0.0)
+    k0 = int(init.time_step)
+    steps = max(round(horizon / step_dt), 1) + 1
+    state = Ego(x=float(pos[0]), y=float(pos[1]),
+                heading=float(getattr(init, "orientation", 0.0) or 0.0), speed=speed,
+                length=float(vehicle[0]), width=float(vehicle[1]),
+                history=np.zeros((0, 2)), history_steps=np.zeros(0, dtype=int),
+                path=_goal_points(found[problem]), reach=horizon * (speed + 6.0) + 20.0)
+    options = Options(alternatives=alternatives, sampler=sampler,
+                      parameters=dict(parameters or {}), description=description)
+    metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")),
+                "planning_problem": int(problem), "decision_time": k0 * step_dt,
+                "declared_dt": float(scenario.dt),
+                "entities": {f"{t.entity_type}_{i}": {"commonroad_id": i,
+                                                      "commonroad_type": t.kind}
+                             for i, t in all_tracks.items()}}
+    return assemble(scenario.lanelet_network, state, all_tracks, {}, None, k0=k0, steps=steps,
+                    dt=step_dt, options=options, metadata=metadata)
+
+
 def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None = None,
             horizon: float | None = None, planner_log: str | os.PathLike | None = None,
             step: int | None = None, alternatives: int = 0, sampler: str = "lattice",
-            dt: float | None = None, parameters: dict[str, float] | None = None
-            ) -> dict[str, Any] | dict[int, dict]:
+            dt: float | None = None, parameters: dict[str, float] | None = None,
+            planning_problem: int | bool | None = None) -> dict[str, Any] | dict[int, dict]:
     """Convert a CommonRoad file: with ``ego`` and ``at`` the scene of a recorded obstacle
     (:func:`scene_from_recording`); with ``planner_log`` the scene of planner step ``step``,
     or ``{step: scene}`` for every step when ``step`` is ``None``
-    (:func:`jaxreasons.adapters.planner_log.planner_scenes`)."""
+    (:func:`jaxreasons.adapters.planner_log.planner_scenes`); with ``planning_problem`` (an id,
+    or ``True`` for the file's only one) the scene at its initial state
+    (:func:`scene_from_planning_problem`)."""
     scenario, problems = read_scenario(path)
+    if planning_problem is not None and planning_problem is not False:
+        if ego is not None or at is not None or planner_log is not None:
+            raise InputError("--planning-problem", "no --ego, --at or --planner-log with it")
+        pid = None if planning_problem is True else int(planning_problem)
+        return scene_from_planning_problem(
+            scenario, problems, problem=pid, horizon=5.0 if horizon is None else horizon,
+            alternatives=alternatives, sampler=sampler, dt=dt, parameters=parameters,
+            description=f"{Path(path).name}: planning problem")
     if planner_log is not None:
         if ego is not None or at is not None:
             raise InputError("--planner-log", "either --planner-log or --ego/--at, not both")
@@ -165,7 +253,8 @@ def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None
     if step is not None:
         raise InputError("--step", "--planner-log with it")
     if ego is None or at is None:
-        raise InputError("--ego", "--ego ID and --at SECONDS (or --planner-log FILE)")
+        raise InputError("--ego", "--ego ID and --at SECONDS (or --planner-log FILE, or "
+                         "--planning-problem)")
     return scene_from_recording(scenario, ego=ego, at=at, horizon=horizon, dt=dt,
                                 alternatives=alternatives, sampler=sampler,
                                 parameters=parameters,

@@ -23,6 +23,13 @@ def _pair(text: str, field: str, count: int) -> tuple[float, ...]:
     return values
 
 
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise InputError("--planning-problem", "a planning-problem id", repr(text)) from None
+
+
 def _summary(name: str, scene: dict) -> str:
     steps = len(next(iter(scene["candidates"].values()))["x"])
     observed = scene.get("observed")
@@ -50,8 +57,10 @@ def run(args: argparse.Namespace) -> int:
         offset = vehicle[2] if args.rear_axle_offset is None else args.rear_axle_offset
         if not offset >= 0:
             raise InputError("--rear-axle-offset", "a distance >= 0 in m", repr(offset))
-        if args.planner_log is None:
-            raise InputError("--ego-size", "--planner-log with it (a recorded ego has its size)")
+        if args.planner_log is None and (args.planning_problem is None
+                                         or args.rear_axle_offset is not None):
+            raise InputError("--ego-size", "--planner-log or --planning-problem with it "
+                             "(a recorded ego has its size)")
         vehicle = (*size, offset)
     if args.alternatives < 0:
         raise InputError("--alternatives", "an integer >= 0", str(args.alternatives))
@@ -70,6 +79,18 @@ def run(args: argparse.Namespace) -> int:
                                     dt=args.dt, alternatives=args.alternatives,
                                     sampler=args.sampler,
                                     vehicle=(vehicle[0], vehicle[1], vehicle[2]))
+        elif args.planning_problem is not None:
+            if args.ego is not None or args.at is not None or args.step is not None:
+                raise InputError("--planning-problem", "no --ego, --at or --step with it")
+            scenario, problems = commonroad.read_scenario(args.scenario)
+            pid = None if args.planning_problem == "only" else _integer(args.planning_problem)
+            size = _pair(args.ego_size, "--ego-size", 2) if args.ego_size else VEHICLE_TYPE_2[:2]
+            scenes = {None: commonroad.scene_from_planning_problem(
+                scenario, problems, problem=pid,
+                horizon=5.0 if args.horizon is None else args.horizon,
+                alternatives=args.alternatives, sampler=args.sampler, dt=args.dt,
+                vehicle=(size[0], size[1]),
+                description=f"{Path(args.scenario).name}: planning problem")}
         else:
             scenes = {None: commonroad.convert(args.scenario, ego=args.ego, at=args.at,
                                                horizon=args.horizon, step=args.step,
@@ -105,8 +126,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "convert", help="convert a real scene (CommonRoad, planner log) to a scene file",
         description="Convert a CommonRoad scenario into a format-2 scene file: the scene around "
-        "a recorded obstacle at a decision time (--ego, --at), or one scene per step of a "
-        "sampling planner's candidate log (--planner-log). Needs the commonroad extra: "
+        "a recorded obstacle at a decision time (--ego, --at), one scene per step of a "
+        "sampling planner's candidate log (--planner-log), or the scene at a planning "
+        "problem's initial state (--planning-problem). Needs the commonroad extra: "
         'pip install "jaxreasons[commonroad]". See docs/commonroad.md.',
         epilog="examples: jaxreasons convert commonroad road.xml --ego 100 --at 3 "
         "--alternatives 40 --out scene.json; jaxreasons convert commonroad road.xml "
@@ -124,6 +146,9 @@ def register(subparsers) -> None:
                    help="the planner's logs.csv (default: logs.csv beside --planner-log)")
     p.add_argument("--step", type=int, metavar="N",
                    help="planner time step to convert (default: every step, into the --out folder)")
+    p.add_argument("--planning-problem", nargs="?", const="only", metavar="ID",
+                   help="the scene at this planning problem's initial state (default: the "
+                   "file's only one), generated candidates only")
     p.add_argument("--alternatives", type=int, default=0, metavar="N",
                    help="add N generated candidates from the ego's state (see --sampler)")
     p.add_argument("--sampler", choices=["lattice", "frenetix"], default="lattice",
