@@ -1,57 +1,36 @@
-r"""Publication figures of the overtaking experiment (matplotlib, imported lazily, Agg backend).
+r"""Publication figures of the overtaking experiment (matplotlib and mpltern, imported lazily).
 
 Every function returns a ``matplotlib.figure.Figure`` sized for one IEEE column (3.5 in wide)
-with axes labelled in units. Colours are the Okabe-Ito colour-blind-safe palette: T1 blue,
+with axes labelled in units, in the house palette and style of :mod:`jaxreasons.plot`: T1 blue,
 T2 bluish green, T3 orange (the paper's "yellow"), T4 vermillion (the paper's "red"), ties
-grey. Ternary panels use the triangle of :func:`jaxreasons.weights._simplex.to_plane`: policymaker
-bottom left, driver bottom right, cyclist at the top.
+grey. Ternary panels put the policymaker at the bottom left, the driver at the bottom right and
+the cyclist at the top (the triangle of :func:`jaxreasons.to_plane`).
 """
 
 from __future__ import annotations
 
 import math
-import os
-from typing import Any
 
 import numpy as np
 
-COLUMN_WIDTH = 3.5  # in
-CANDIDATE_COLOURS = {"T1": "#0072B2", "T2": "#009E73", "T3": "#E69F00", "T4": "#D55E00"}
-EXTRA_COLOURS = ("#CC79A7", "#56B4E9", "#F0E442", "#000000")
-TIE_COLOUR = "#999999"
-HISTORY_COLOUR = "#D55E00"
-AFTER_COLOUR = "#0072B2"
+from jaxreasons.plot._style import COLUMN_WIDTH, PALETTE, TIE_COLOUR, candidate_colour, pyplot
+from jaxreasons.plot._style import close as close
+from jaxreasons.plot._style import rc as _style
+from jaxreasons.plot._ternary import plot_contours, plot_field, plot_polygon, ternary_axes
 
-
-def _pyplot():
-    import matplotlib
-
-    if not os.environ.get("MPLBACKEND"):
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _style() -> dict[str, Any]:
-    return {"font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fontsize": 7,
-            "xtick.labelsize": 7, "ytick.labelsize": 7, "lines.linewidth": 1.2,
-            "axes.linewidth": 0.6, "savefig.dpi": 300, "pdf.fonttype": 42}
+HISTORY_COLOUR = PALETTE[3]
+AFTER_COLOUR = PALETTE[0]
 
 
 def colour(name: str, index: int = 0) -> str:
-    """The colour of a candidate (by name, else by position in the extra palette)."""
-    return CANDIDATE_COLOURS.get(name, EXTRA_COLOURS[index % len(EXTRA_COLOURS)])
-
-
-def close(fig) -> None:
-    _pyplot().close(fig)
+    """The colour of candidate number ``index`` (``name`` is kept for the callers' clarity)."""
+    return candidate_colour(index)
 
 
 # ---------------------------------------------------------------------------- spatial view
 def scenario_figure(case, evaluation=None):
     """Road, cyclist and the candidates T1-T4 in the road frame (x along, y across, m)."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.patches import Polygon, Rectangle
 
     cfg = case.config
@@ -149,7 +128,7 @@ def _agent_matrix(agents) -> np.ndarray:
 
 def timeline_figure(case, evaluation):
     """Score over time: the history (red) up to the trigger, the candidates (blue) after it."""
-    plt = _pyplot()
+    plt = pyplot()
     h = case.history
     l_star = h.trigger_step
     t_hist = h.t[: l_star + 1]
@@ -189,108 +168,97 @@ def timeline_figure(case, evaluation):
 
 
 # ---------------------------------------------------------------------------- ternary helpers
-def _ternary_axes(ax, labels: tuple[str, str, str]) -> None:
-    """The triangle frame, ticks every 0.2 and agent names (the shared ternary toolkit)."""
-    from jaxreasons.plot._ternary import ternary_axes
-
-    ternary_axes(ax, labels, ticks=5, grid=True, fontsize=7.0)
-
-
 def _agent_labels(names) -> tuple[str, str, str]:
-    return tuple(f"{n}\n$w_{i + 1}$ = 1" if i < 2 else f"{n}, $w_{i + 1}$ = 1"
-                 for i, n in enumerate(names))
+    a, b, c = (f"{n} ($w_{i + 1}$)" for i, n in enumerate(names))
+    return a, b, c
+
+
+def _ternary(plt, height: float):
+    fig = plt.figure(figsize=(COLUMN_WIDTH, height), layout="constrained")
+    return fig
+
+
+def _mark(ax, w, text: str, *, marker: str, size: float, colour: str = "white",
+          offset: tuple[float, float] = (5, 2)) -> None:
+    """A marker at barycentric ``w`` with a short label beside it."""
+    top, left, right = float(w[2]), float(w[0]), float(w[1])
+    ax.plot([top], [left], [right], marker=marker, color=colour, ms=size, mec="black", mew=0.5,
+            ls="none", zorder=12)
+    x, y = ax.transProjection.transform([[top, left, right]])[0]
+    ax.annotate(text, (x, y), xytext=offset, textcoords="offset points", color=colour,
+                fontsize=6.5, zorder=12)
 
 
 # ---------------------------------------------------------------------------- balance
 def balance_figure(divisions: int = 150, agent_names=("policymaker", "driver", "cyclist")):
     r"""$B(\mathbf w, \mathbf w^*)$ (eq. 6 as printed, uniform $\mathbf w^*$) over the simplex."""
-    plt = _pyplot()
+    plt = pyplot()
     import jax.numpy as jnp
-    import matplotlib.tri as mtri
 
     from jaxreasons.engine._aggregate import balance
-    from jaxreasons.plot._ternary import plot_field
-    from jaxreasons.weights._simplex import simplex_grid, to_plane
+    from jaxreasons.weights._simplex import simplex_grid
 
     w = np.asarray(simplex_grid(3, divisions), dtype=float)
     b = np.asarray(balance(jnp.asarray(w)), dtype=float)
-    xy = to_plane(w)
-    triang = mtri.Triangulation(xy[:, 0], xy[:, 1])
     with plt.rc_context(_style()):
-        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.6), layout="constrained")
-        _ternary_axes(ax, _agent_labels(agent_names))
+        fig = _ternary(plt, 3.7)
+        ax = ternary_axes(fig, _agent_labels(agent_names), fontsize=7.0)
         pcm = plot_field(ax, w, b, cmap="viridis", colorbar=False, vmin=0.0, vmax=1.0)
-        ax.tricontour(triang, b, levels=[0.2, 0.4, 0.6, 0.8], colors="white", linewidths=0.6)
-        eq = to_plane(np.full(3, 1 / 3))
-        ax.plot(*eq, marker="*", color="white", ms=7, mec="black", mew=0.5, zorder=12)
-        ax.annotate("B = 1", eq, xytext=(6, 2), textcoords="offset points", color="white",
-                    fontsize=6.5)
+        plot_contours(ax, w, b, [0.2, 0.4, 0.6, 0.8], colour="white", fontsize=5.5)
+        _mark(ax, np.full(3, 1 / 3), "B = 1", marker="*", size=7, offset=(-26, 5))
         p = np.array([0.2, 0.6, 0.2])
         bp = float(balance(jnp.asarray(p)))
         br = float(balance(jnp.asarray(p), variant="reported"))
-        xp = to_plane(p)
-        ax.plot(*xp, marker="o", color="white", ms=4, mec="black", mew=0.5, zorder=12)
-        ax.annotate("a", xp, xytext=(5, -1), textcoords="offset points", fontsize=6.5,
-                    color="white", va="top")
-        cb = fig.colorbar(pcm, ax=ax, shrink=0.75, pad=0.01, orientation="horizontal",
+        _mark(ax, p, "a", marker="o", size=4, offset=(5, -8))
+        cb = fig.colorbar(pcm, ax=ax, shrink=0.75, pad=0.14, orientation="horizontal",
                           location="bottom", aspect=30)
         cb.set_label("balance $B(\\mathbf{w}, \\mathbf{w}^*)$ (–)")
         ax.set_title("Balance function, eq. (6), $\\mathbf{w}^*$ uniform; 0 on the edges\n"
                      f"a: w = (0.2, 0.6, 0.2), B = {bp:.5f}; the paper's 0.487 is {br:.5f},\n"
                      "the same formula without the division by $\\|\\mathbf{w}^*\\|_2$",
-                     fontsize=6.5)
+                     fontsize=6.5, pad=16)
     return fig
 
 
 # ---------------------------------------------------------------------------- weight map
 def weight_map_figure(rep):
-    """Winner regions over the weight simplex (exact polygons), ties, white score contours."""
-    plt = _pyplot()
-    import matplotlib.tri as mtri
+    """Winner regions over the weight simplex (exact polygons), ties, white score contours.
+
+    The legend lists what is drawn: the candidates whose region is not empty (with its share
+    of the simplex), and the lattice's ties where there are any.
+    """
+    plt = pyplot()
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from jaxreasons.plot._ternary import plot_polygon
-    from jaxreasons.weights._simplex import to_plane
-
-    names = rep.candidate_names
     w = np.asarray(rep.weights, dtype=float)
-    xy = to_plane(w)
     best = np.asarray(rep.sweep.best, dtype=float)
     winner = np.asarray(rep.sweep.winner)
-    triang = mtri.Triangulation(xy[:, 0], xy[:, 1])
-    areas = {r.name: float(r.area) for r in rep.regions}
     with plt.rc_context(_style()):
-        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.7), layout="constrained")
-        _ternary_axes(ax, _agent_labels(rep.agent_names))
-        drawn = set()
+        fig = _ternary(plt, 3.8)
+        ax = ternary_axes(fig, _agent_labels(rep.agent_names), fontsize=7.0)
+        handles: list = []
         for r in rep.regions:
             if not r.can_win or len(r.vertices) < 3:
                 continue
-            plot_polygon(ax, r.vertices, fill=True, color=colour(r.name, r.index), alpha=1.0,
-                         zorder=2, lw=0.4)
-            plot_polygon(ax, r.vertices, color="black", lw=0.5, zorder=3)
-            drawn.add(r.name)
-        if not drawn:  # no polygons: colour the dense lattice instead
-            for k, name in enumerate(names):
-                sel = winner == k
-                ax.plot(xy[sel, 0], xy[sel, 1], ls="none", marker="s", ms=0.8,
-                        color=colour(name, k), zorder=2)
-                drawn.add(name)
-        cs = ax.tricontour(triang, best, levels=np.arange(0.1, 1.0, 0.1), colors="white",
-                           linewidths=0.6, zorder=5)
-        ax.clabel(cs, fmt="%.1f", fontsize=5, inline=True)
+            col = colour(r.name, r.index)
+            plot_polygon(ax, r.vertices, fill=True, color=col, alpha=1.0, zorder=1, lw=0.0)
+            plot_polygon(ax, r.vertices, color="black", lw=0.5, zorder=2)
+            handles.append(Patch(facecolor=col, edgecolor="black", lw=0.4,
+                                 label=f"{r.name} wins ({float(r.area):.1%})"))
+        plot_contours(ax, w, best, np.arange(0.1, 1.0, 0.1), colour="white", fmt="%.1f",
+                      fontsize=5.0, zorder=3)
         tie = winner < 0
-        ax.plot(xy[tie, 0], xy[tie, 1], ls="none", marker="o", ms=1.2, color=TIE_COLOUR,
-                zorder=6)
-        handles = [Patch(facecolor=colour(n, k), edgecolor="black", lw=0.4,
-                         label=f"{n} wins ({areas.get(n, 0.0):.1%})")
-                   for k, n in enumerate(names)]
-        handles.append(Patch(facecolor=TIE_COLOUR,
-                             label="tie: no unique best (edges: B = 0, all S = 0)"))
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+        if tie.any():
+            ax.plot(w[tie, 2], w[tie, 0], w[tie, 1], ls="none", marker="o", ms=1.2,
+                    color=TIE_COLOUR, zorder=4)
+            handles.append(Line2D([], [], ls="none", marker="o", ms=3, color=TIE_COLOUR,
+                                  label="tie: no unique best (edges: B = 0, all S = 0)"))
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1),
                   frameon=False, fontsize=6, handlelength=1.0, ncol=2, columnspacing=1.0)
         ax.set_title(f"Winner at each weight (exact regions); white: best score S\n"
-                     f"ties from a {w.shape[0]:,}-point lattice (authors: 1,326)", fontsize=7)
+                     f"ties from a {w.shape[0]:,}-point lattice (authors: 1,326)", fontsize=7,
+                     pad=16)
     return fig
 
 

@@ -1,10 +1,9 @@
 """Figure-level plots of sweeps, regions, acceptability and parameter maps (matplotlib, lazy).
 
-Each function returns a new ``matplotlib.figure.Figure``; save it with
-``jaxreasons.io._atomic.save_figure``. The building blocks for ternary axes are in
-``jaxreasons.plot._ternary`` (:func:`ternary_axes`, :func:`plot_field`, :func:`plot_winner_map`,
-:func:`plot_polygon`, :func:`plot_points`). matplotlib is imported inside the functions, with the
-Agg backend when ``MPLBACKEND`` is unset.
+Each function returns a new ``matplotlib.figure.Figure``; save it with ``fig.savefig`` (the CLI
+writes through a temporary file). The ternary building blocks are :func:`ternary_axes`,
+:func:`plot_field`, :func:`plot_winner_map`, :func:`plot_polygon` and :func:`plot_points`;
+colours come from :data:`PALETTE`.
 """
 
 from __future__ import annotations
@@ -13,44 +12,44 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from jaxreasons.plot._style import candidate_colour, pyplot
 from jaxreasons.plot._ternary import (
-    OKABE_ITO,
-    candidate_color,
+    axis_titles,
     plot_field,
     plot_points,
     plot_polygon,
     plot_winner_map,
     ternary_axes,
-    use_agg_if_headless,
 )
 
 
 def _figure(**kwargs):
-    use_agg_if_headless()
-    import matplotlib.pyplot as plt
+    return pyplot().subplots(layout="constrained", **kwargs)
 
-    return plt.subplots(**kwargs)
+
+def _ternary_figure(agent_names: Sequence[str], figsize: tuple[float, float]):
+    fig = pyplot().figure(figsize=figsize, layout="constrained")
+    return fig, ternary_axes(fig, axis_titles(agent_names))
 
 
 def winner_map_figure(weights, winner, agent_names: Sequence[str], candidate_names: Sequence[str],
-                      *, regions=None, best=None, title: str | None = None,
+                      *, regions=None, best=None, scores=None, title: str | None = None,
                       mark_centroids: bool = True):
-    """Ternary winner map of a sweep, with the exact region edges (and centroids) drawn over it.
+    """Ternary winner map of a sweep: the exact region polygons (and centroids) when given.
 
     ``weights (W, 3)``, ``winner (W,)`` (from :func:`jaxreasons.sweep`), optional ``regions``
-    (:func:`jaxreasons.winner_regions`) and ``best (W,)`` for iso-lines of the best score.
+    (:func:`jaxreasons.winner_regions`), ``scores (W, K)`` (the sweep's, for interpolated
+    boundaries without regions) and ``best (W,)`` for iso-lines of the best score.
     """
-    fig, ax = _figure(figsize=(6.0, 5.4))
-    ternary_axes(ax, agent_names)
-    plot_winner_map(ax, weights, winner, candidate_names, regions=regions, contours_of=best)
+    fig, ax = _ternary_figure(agent_names, (6.0, 5.4))
+    plot_winner_map(ax, weights, winner, candidate_names, regions=regions, scores=scores,
+                    contours_of=best)
     if regions is not None and mark_centroids:
         for r in regions:
             if r.can_win:
-                plot_points(ax, r.centroid, color="black", marker="x", size=25)
-                plot_points(ax, r.centroid, labels=[r.name], color="none", size=1)
+                plot_points(ax, r.centroid, labels=[r.name], color="black", marker="x", size=25)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -58,14 +57,12 @@ def field_figure(weights, values, agent_names: Sequence[str], *, label: str = ""
                  contours: Sequence[float] | None = None, cmap: str = "viridis",
                  title: str | None = None, points=None, point_labels=None):
     """Ternary map of a scalar field (e.g. the balance $B$ or the margin) over lattice points."""
-    fig, ax = _figure(figsize=(6.0, 5.0))
-    ternary_axes(ax, agent_names)
+    fig, ax = _ternary_figure(agent_names, (6.0, 5.0))
     plot_field(ax, weights, values, cmap=cmap, contours=contours, label=label)
     if points is not None:
         plot_points(ax, points, labels=point_labels, color="red", marker="*", size=60)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -85,7 +82,7 @@ def acceptability_figure(candidate_names: Sequence[str], rank=None, exact_areas=
         bottom = np.zeros(k)
         alphas = np.linspace(1.0, 0.25, k)
         for r in range(k):
-            ax.bar(x, rank[:, r], bottom=bottom, color=[candidate_color(a) for a in range(k)],
+            ax.bar(x, rank[:, r], bottom=bottom, color=[candidate_colour(a) for a in range(k)],
                    alpha=float(alphas[r]), edgecolor="white",
                    label=f"rank {r + 1}" if r < 3 else None)
             bottom += rank[:, r]
@@ -101,7 +98,6 @@ def acceptability_figure(candidate_names: Sequence[str], rank=None, exact_areas=
     ax.legend(fontsize=8, frameon=False, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -117,10 +113,10 @@ def parameter_map_figure(pmap, *, title: str | None = None):
     winner = np.asarray(pmap.winner)
     names = pmap.candidate_names
     k = len(names)
-    cmap = ListedColormap([candidate_color(-1)] + [candidate_color(a) for a in range(k)])
+    cmap = ListedColormap([candidate_colour(-1)] + [candidate_colour(a) for a in range(k)])
     norm = BoundaryNorm(np.arange(-1.5, k), cmap.N)
     axis_label = [f"{n} ({u})" for n, u in zip(pmap.names, pmap.units, strict=True)]
-    handles = [Patch(facecolor=candidate_color(a), label=names[a] if a >= 0 else "tie")
+    handles = [Patch(facecolor=candidate_colour(a), label=names[a] if a >= 0 else "tie")
                for a in sorted({int(a) for a in np.unique(winner)})]
     areas = None if pmap.areas is None else np.asarray(pmap.areas)
     if len(pmap.names) == 1:
@@ -136,7 +132,7 @@ def parameter_map_figure(pmap, *, title: str | None = None):
                        loc="lower left", bbox_to_anchor=(0, 1.25))
         if areas is not None:
             for a in range(k):
-                axes[1].plot(v, areas[:, a], color=candidate_color(a), label=names[a], lw=1.5)
+                axes[1].plot(v, areas[:, a], color=candidate_colour(a), label=names[a], lw=1.5)
             axes[1].set_ylabel("winner-region area")
             axes[1].legend(fontsize=8, frameon=False)
         axes[1].set_xlabel(axis_label[0])
@@ -158,7 +154,6 @@ def parameter_map_figure(pmap, *, title: str | None = None):
             fig.colorbar(mesh, ax=ax, shrink=0.8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -173,17 +168,17 @@ def _edges(v):
 def polygons_figure(polytopes, agent_names: Sequence[str], *, labels: Sequence[str] | None = None,
                     points=None, point_labels=None, title: str | None = None):
     """Filled polygons on ternary axes (e.g. consistent weight regions), one colour each."""
-    fig, ax = _figure(figsize=(5.6, 5.0))
-    ternary_axes(ax, agent_names)
+    fig, ax = _ternary_figure(agent_names, (5.6, 5.0))
     for i, p in enumerate(polytopes):
         verts = p.vertices if hasattr(p, "vertices") else np.asarray(p)
-        plot_polygon(ax, verts, fill=True, color=OKABE_ITO[i % len(OKABE_ITO)],
+        colour = candidate_colour(i)
+        plot_polygon(ax, verts, fill=True, color=colour, zorder=1,
                      label=None if labels is None else labels[i])
+        plot_polygon(ax, verts, color=colour, linewidth=1.0, zorder=2)
     if points is not None:
         plot_points(ax, points, labels=point_labels)
     if labels is not None:
         ax.legend(fontsize=8, frameon=False, loc="upper left")
     if title:
         ax.set_title(title)
-    fig.tight_layout()
     return fig
