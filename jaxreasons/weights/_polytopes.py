@@ -4,9 +4,11 @@ Axis order: vertices ``V``, constraints ``M``, agents ``n``; barycentric points 
 
 - :func:`simplex_polytope`: $\{\mathbf w \in \Delta^{n-1} : A\mathbf w \ge \mathbf b\}$, its
   vertices from Qhull's half-space intersection (``scipy.spatial.HalfspaceIntersection``) with an
-  interior point from a Chebyshev-centre LP (``scipy.optimize.linprog``, HiGHS), its volume and
-  centroid from an exact cone (pyramid) decomposition over the faces (:func:`volume_centroid`,
-  faster than Qhull's own volume at $n = 10$), for $n = 3$ the shoelace formula.
+  interior point from a Chebyshev-centre LP (``scipy.optimize.linprog``, HiGHS); its volume and
+  centroid for $n \le 6$ from Qhull's triangulated hull of the vertices, above that (or when
+  Qhull fails) from the exact cone (pyramid) decomposition over the faces
+  (:func:`volume_centroid`, which finished at $n = 10$ where Qhull's hull did not); for
+  $n = 3$ the shoelace formula.
 - :func:`polygon_area3`, :func:`polygon_centroid3`: a polygon on the 2-simplex (ordered
   barycentric vertices) as a fraction of the simplex, and its centre of mass.
 - :func:`clip_polygon` (Sutherland-Hodgman in any 2-D chart) and :func:`clip_simplex_polygon`
@@ -350,7 +352,10 @@ def polytope_from_vertices(verts, normals_used, offsets_used, labels, names, met
         lo, hi = verts[np.argmin(verts[:, 0])], verts[np.argmax(verts[:, 0])]
         area, centroid = float(np.linalg.norm(hi - lo) / math.sqrt(2.0)), 0.5 * (lo + hi)
     else:
-        vol, centroid = volume_centroid(verts, active, tol)
+        vol, centroid = (hull_volume_centroid(verts) if n <= QHULL_VOLUME_MAX_AGENTS
+                         else (None, None))
+        if vol is None:
+            vol, centroid = volume_centroid(verts, active, tol)
         area = vol / (math.sqrt(n) / math.factorial(n - 1))
     return Polytope(verts, float(min(area, 1.0)), centroid, False, dim, normals_used,
                     offsets_used, labels, active, names, method)
@@ -369,6 +374,35 @@ def subfaces(verts, active, idx: np.ndarray, k: int, tol: float):
         if k <= 2 or affine_rank(verts[sub], tol) == k - 1:
             out.append((j, sub))
     return out
+
+
+#: Largest ``n`` whose polytope volumes come from Qhull's triangulated hull; above it (and when
+#: Qhull fails) the cone decomposition over the face lattice. Measured on random winner regions
+#: (benchmarks/workloads/regions_planner.py): at n = 6, K = 100 Qhull took 1.9 s for every
+#: region against 31 s; at n = 8, K = 50 it was slower (617 s against 451 s) and its areas
+#: summed to 1.0006 (merged facets), and at n = 10 its hull failed with a wide-merge error.
+QHULL_VOLUME_MAX_AGENTS = 6
+
+
+def hull_volume_centroid(verts: np.ndarray):
+    """$(n-1)$-volume and centroid from Qhull's triangulated convex hull of the vertices (cones
+    from their mean over the boundary simplices); ``(None, None)`` when Qhull fails."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    n = verts.shape[1]
+    Q = plane_basis(n)
+    x = (verts - verts.mean(axis=0)) @ Q
+    try:
+        hull = ConvexHull(x)
+    except QhullError:
+        return None, None
+    simplices = x[hull.simplices]  # (F, d, d), cones from the origin (the vertices' mean)
+    vols = np.abs(np.linalg.det(simplices)) / math.factorial(n - 1)
+    total = float(vols.sum())
+    if total <= 0:
+        return None, None
+    centre = (vols[:, None] * simplices.sum(axis=1)).sum(axis=0) / ((n) * total)
+    return total, verts.mean(axis=0) + Q @ centre
 
 
 def volume_centroid(verts, active, tol):

@@ -1,0 +1,152 @@
+"""Exact winner regions at planner scale: n = 3 with 10^3 and 10^4 candidates, and every
+region's vertices and volume at n = 6, K = 100 and n = 8, K = 50, beside scipy's own calls
+and a NumPy Monte Carlo estimate of the same areas."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._harness import fmt_time, time_python
+from ._common import Config, Row, Section, Target
+
+#: The plan's targets for n = 3 winner_regions (s), by K.
+TARGETS_S = {10**3: 0.05, 10**4: 0.5}
+_MC_SAMPLES = 10**6
+
+
+def planner_step(seed: int, k: int, n: int) -> np.ndarray:
+    """A (K, n) matrix with rows near a concave front (many candidates on the hull)."""
+    rng = np.random.default_rng(seed)
+    d = np.abs(rng.normal(size=(k, n))) + 0.05
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.clip(d * (0.95 - np.abs(rng.normal(0.0, 0.02, (k, 1)))), 0.0, 1.0)
+
+
+def numpy_monte_carlo(S: np.ndarray, num: int, seed: int = 0) -> np.ndarray:
+    """What a user would write instead: uniform weights, arg max, win shares (chunked)."""
+    rng = np.random.default_rng(seed)
+    counts = np.zeros(S.shape[0])
+    done = 0
+    while done < num:
+        m = min(50_000, num - done)
+        w = rng.dirichlet(np.ones(S.shape[1]), size=m)
+        counts += np.bincount(np.argmax(w @ S.T, axis=1), minlength=S.shape[0])
+        done += m
+    return counts / num
+
+
+def scipy_regions(S: np.ndarray, kept: np.ndarray) -> float:
+    """scipy's own calls for the same regions: per kept candidate one HalfspaceIntersection
+    (interior point from linprog) and one ConvexHull volume; returns the summed area."""
+    from scipy.optimize import linprog
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    n = S.shape[1]
+    u, _, _ = np.linalg.svd(np.eye(n) - 1.0 / n)
+    Q = u[:, : n - 1]
+    w0 = np.full(n, 1.0 / n)
+    simplex = ConvexHull((np.eye(n) - w0) @ Q).volume
+    total = 0.0
+    for a in kept:
+        others = kept[kept != a]
+        G = np.vstack([(S[a] - S[others]) @ Q, Q])  # (S_a - S_b).w >= 0 and w >= 0
+        h = np.concatenate([-(S[a] - S[others]) @ w0, -w0])
+        norm = np.linalg.norm(G, axis=1)
+        G, h = G / norm[:, None], h / norm
+        res = linprog(np.r_[np.zeros(n - 1), -1.0], A_ub=np.hstack([-G, np.ones((len(G), 1))]),
+                      b_ub=-h, bounds=[(None, None)] * (n - 1) + [(None, 1.0)], method="highs")
+        if res.status != 0 or res.x[-1] <= 1e-9:
+            continue
+        pts = HalfspaceIntersection(np.hstack([-G, h[:, None]]), res.x[:-1]).intersections
+        total += ConvexHull(pts).volume / simplex
+    return total
+
+
+def run(config: Config, ceilings) -> Section:
+    from scipy.spatial import HalfspaceIntersection
+
+    from jaxreasons.weights import prune, winner_regions
+
+    section = Section(
+        "regions_planner", "regions", "Exact winner regions at planner scale",
+        "`winner_regions(S)` on random (K, n) matrices: hull pruning first, then for n = 3 one "
+        "Qhull half-space intersection of the upper envelope (every region at once), for "
+        "n >= 4 one Qhull intersection per winnable candidate with a Chebyshev-centre "
+        "interior point and the region's volume. *NumPy*: a Monte Carlo estimate of the same "
+        f"areas from {_MC_SAMPLES:,} uniform weights (what a user would write instead). "
+        "*bare*: scipy's own calls (n = 3: the envelope's one HalfspaceIntersection; n >= 4: "
+        "per region linprog + HalfspaceIntersection + ConvexHull volume).")
+    rng = np.random.default_rng(0)
+    sizes = [(3, 10**3), (3, 10**4), (6, 100), (8, 50)]
+    if config.quick:
+        sizes = [(3, 200), (5, 20)]
+    repeat = min(config.repeat, 5)
+    for n, k in sizes:
+        S = rng.random((k, n))
+        regions = winner_regions(S)
+        area = sum(r.area for r in regions)
+        if abs(area - 1.0) > 1e-9:
+            raise AssertionError(f"regions n = {n}, K = {k}: areas sum to {area}")
+        mc_n = _MC_SAMPLES if not config.quick else 20_000
+        mc = numpy_monte_carlo(S, mc_n)
+        exact = np.array([r.area for r in regions])
+        se = np.sqrt(np.maximum(exact * (1 - exact), 1e-12) / mc_n)
+        if np.any(np.abs(mc - exact) > 5 * se + 1e-12):
+            raise AssertionError(f"regions n = {n}, K = {k}: Monte Carlo disagrees")
+        heavy = n >= 6
+        engine = time_python(lambda S=S: winner_regions(S), repeat=1 if heavy else repeat,
+                             warmup=0 if heavy else 1, budget_s=config.budget_s)
+        numpy_t = time_python(lambda S=S, m=mc_n: numpy_monte_carlo(S, m), repeat=1, warmup=0)
+        kept, _ = prune(S)
+        if n == 3:
+            def envelope(P=S[kept]):
+                top = float(np.max(np.abs(P))) + 1.0
+                planes = np.stack([P[:, 0] - P[:, 2], P[:, 1] - P[:, 2], -np.ones(len(P)),
+                                   P[:, 2]], 1)
+                box = np.array([[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [1.0, 1.0, 0, -1.0],
+                                [0, 0, 1.0, -top]])
+                inner = np.array([1 / 3, 1 / 3, 0.5 * (float(np.max(P.mean(axis=1))) + top)])
+                return HalfspaceIntersection(np.vstack([planes, box]), inner)
+            bare = time_python(envelope, repeat=repeat, budget_s=config.budget_s)
+        else:
+            scipy_area = []
+            bare = time_python(lambda S=S, kept=kept: scipy_area.append(scipy_regions(S, kept)),
+                               repeat=1, warmup=0)
+        winners = sum(r.can_win for r in regions)
+        vertices = sum(len(r.vertices) for r in regions)
+        scipy_sum = f"{scipy_area[0]:.12g}" if n > 3 else "-"
+        section.rows.append(Row(
+            f"n = {n}, K = {k}", k, engine, numpy_t, None, None, bare,
+            {"winnable": str(winners), "vertices": str(vertices),
+             "max |MC - exact| / SE": f"{float(np.max(np.abs(mc - exact) / se)):.2f}",
+             "area sum (engine / scipy)": f"{area:.12g} / {scipy_sum}"},
+            group=f"n = {n}"))
+        if n == 3 and k in TARGETS_S and not config.quick:
+            goal = f"n = 3 winner_regions at K = {k} under {fmt_time(TARGETS_S[k])}"
+            section.targets.append(Target(goal, fmt_time(engine.steady),
+                                          engine.steady < TARGETS_S[k],
+                                          "" if engine.steady < TARGETS_S[k] else
+                                          "per-region polygon bookkeeping in Python"))
+    section.extra_columns = ("winnable", "vertices", "max |MC - exact| / SE",
+                             "area sum (engine / scipy)")
+    section.notes.append(
+        "Exact areas sum to 1 and the NumPy Monte Carlo shares agree with them within 5 "
+        "standard errors (checked in this run). Planner-like fronts (rows near a concave "
+        "front, most candidates winnable) cost more than uniform random rows: "
+        f"{_front_note(winner_regions)}.")
+    return section
+
+
+def _front_note(winner_regions) -> str:
+    import time
+
+    S = planner_step(1, 757, 3)
+    start = time.perf_counter()
+    regions = winner_regions(S)
+    took = time.perf_counter() - start
+    winners = sum(r.can_win for r in regions)
+    if not math.isclose(sum(r.area for r in regions), 1.0, abs_tol=1e-9):
+        raise AssertionError("regions: a planner front's areas do not sum to 1")
+    return f"757 such candidates at n = 3 ({winners} winnable) took {fmt_time(took)}"
