@@ -18,7 +18,6 @@ import numpy as np
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import balance
 from jaxreasons.inverse._scenes import (
     Prior,
     Scene,
@@ -160,10 +159,10 @@ class Problem:
     # ---- the exact oracle ---------------------------------------------------------------
 
     def balance_at(self, points: Any) -> np.ndarray:
-        r"""$B(\mathbf w)$ at points ``(W, n)`` in the problem's dtype (by :func:`balance`)."""
-        w = jnp.asarray(np.asarray(points), self.dtype)
-        star = jnp.broadcast_to(jnp.asarray(self.w_star, self.dtype), w.shape)
-        return np.asarray(balance(w, star, self.variant))
+        r"""$B(\mathbf w)$ at points ``(W, n)`` (the points in the problem's dtype), in float64
+        as the tie-rule oracle (:func:`jaxreasons.weights.winners_at`) computes it."""
+        w = np.asarray(points).astype(self.dtype).astype(np.float64)
+        return balance_np(w, self.w_star, self.variant)
 
     def explained(self, points: Any) -> tuple[np.ndarray, np.ndarray]:
         r"""Exact check of points ``(W, n)``: ``(explained (W, scenes), prior_ok (W, priors))``.
@@ -175,8 +174,7 @@ class Problem:
             raise InputError("points", f"an array (W, {self.n})", f"shape {tuple(w.shape)}")
         w = w.astype(self.dtype, copy=False)
         w64 = w.astype(np.float64)
-        b = self.balance_at(w) if self.thresholds is not None else None
-        b64 = balance_np(w64, self.w_star, self.variant)
+        b64 = self.balance_at(w64)
         cols = []
         for s, scene in enumerate(self.scenes):
             # A necessary condition first (o's own rows hold); the tie rule then runs on the
@@ -189,8 +187,8 @@ class Problem:
                 idx = todo[lo:lo + block]
                 ok[idx] = _observed_wins(scene, w64[idx], b64[idx], self.dtype)
             if self.thresholds is not None:
-                scores = scene.scores.astype(self.dtype)
-                ok &= b * (w @ scores[scene.observed]) >= self.thresholds[s]
+                chosen = scene.scores[scene.observed].astype(self.dtype).astype(np.float64)
+                ok &= b64 * (w64 @ chosen) >= self.thresholds[s]
             cols.append(ok)
         scene_ok = np.stack(cols, axis=1)
         if self.prior.rows.shape[0]:
