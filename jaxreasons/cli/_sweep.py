@@ -221,12 +221,13 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
             plt.close(fig)
     log(f"{num:,} weight points ({point_kind}) x {k} candidates in {elapsed:.2f} s; "
         f"ties: {counts[0]:,}")
-    title = f"{'candidate':<12}{'grid share':>11}"
+    width = max(12, *(len(c) + 2 for c in cands))
+    title = f"{'candidate':<{width}}{'grid share':>11}"
     if regions is not None:
         title += f"{'exact area':>12}  centroid ({', '.join(agents)})"
     log(title)
     for a in range(k):
-        line = f"{cands[a]:<12}{counts[a + 1] / num:>11.4f}"
+        line = f"{cands[a]:<{width}}{counts[a + 1] / num:>11.4f}"
         if regions is not None:
             r = regions[a]
             cen = ", ".join(f"{x:.3f}" for x in r.centroid) if r.can_win else "cannot win"
