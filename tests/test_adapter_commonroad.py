@@ -358,6 +358,11 @@ def test_cli_convert_then_evaluate(overtake_file, tmp_path, capsys):
     assert rc == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report["candidates"]) == set(scene["candidates"])
+    # inverse asks about the scene's observed choice when --observed is not given
+    rc = main(["inverse", str(out), "--json", "--resolution", "30", "--no-figure"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "recorded" in captured.out
 
 
 @pytest.mark.parametrize("args, text", [
