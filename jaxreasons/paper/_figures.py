@@ -104,13 +104,15 @@ def _footprint(ax, Polygon, x, y, heading, cfg, col, fill):
 # ---------------------------------------------------------------------------- timeline
 def per_step_scores(evaluation, agents=None, weights=None) -> np.ndarray:
     r"""Per-step score $B\sum_i w_i \sum_b \alpha_{ib} f_{ib,l}$ of each candidate, ``(K, T)``."""
+    import jax.numpy as jnp
+
     from jaxreasons.engine._aggregate import balance
 
     f = np.asarray(evaluation.per_step, dtype=float)  # (K, R, T)
     n = len(evaluation.agent_names)
     w = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
     agent = _agent_matrix(agents)  # (R, n)
-    b = float(balance(np.asarray(w)))
+    b = float(balance(jnp.asarray(w)))
     return b * np.einsum("krt,rn,n->kt", f, agent, w)
 
 
@@ -237,7 +239,7 @@ def weight_map_figure(rep):
     with plt.rc_context(_style()):
         fig = _ternary(plt, 3.8)
         ax = ternary_axes(fig, _agent_labels(rep.agent_names), fontsize=7.0)
-        handles: list = []
+        handles = []
         for r in rep.regions:
             if not r.can_win or len(r.vertices) < 3:
                 continue

@@ -292,7 +292,7 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
             points[f"{agent}={level:g}"] = at(_strong_point(i, n, level))
 
     w_eq = jnp.full((n,), 1.0 / n, dtype=dtype)
-    balance_values = {
+    balance_values: dict[str, Any] = {
         "equal_formula": float(balance(w_eq)),
         "equal_reported": float(balance(w_eq, variant="reported")),
     }
@@ -357,8 +357,8 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
     decided = balanced >= 0
     same = bool(np.all(unbalanced[decided] == balanced[decided]))
     claims.append(Claim("balance-winner", "B never changes which trajectory wins at a given w "
-                        "(B scales every candidate alike; the paper's discussion suggests updating B "
-                        "to change decisions)", same,
+                        "(B scales every candidate alike; the paper's discussion suggests "
+                        "updating B to change decisions)", same,
                         f"at all {int(decided.sum())} decided interior lattice points the "
                         f"winner of B*S_w equals that of S_w: B only scales the scores"))
     areas = {r.name: float(r.area) for r in regions}

@@ -137,7 +137,8 @@ def parameter_map_figure(pmap, *, title: str | None = None):
             axes[1].legend(fontsize=8, frameon=False)
         axes[1].set_xlabel(axis_label[0])
     else:
-        show = [a for a in range(k) if areas is not None and areas[..., a].max() > 0]
+        show = [] if areas is None else [(a, areas[..., a]) for a in range(k)
+                                         if areas[..., a].max() > 0]
         ncols = 1 + len(show)
         fig, axes = _figure(ncols=ncols, figsize=(3.6 * ncols, 3.4), squeeze=False)
         axes = axes[0]
@@ -147,8 +148,8 @@ def parameter_map_figure(pmap, *, title: str | None = None):
         axes[0].set_ylabel(axis_label[1])
         axes[0].set_title("winner at fixed w")
         axes[0].legend(handles=handles, fontsize=7, frameon=False, loc="upper right")
-        for ax, a in zip(axes[1:], show, strict=True):
-            mesh = ax.pcolormesh(ex, ey, areas[..., a].T, cmap="viridis", vmin=0, vmax=1)
+        for ax, (a, area) in zip(axes[1:], show, strict=True):
+            mesh = ax.pcolormesh(ex, ey, area.T, cmap="viridis", vmin=0, vmax=1)
             ax.set_title(f"area of {names[a]}'s region")
             ax.set_xlabel(axis_label[0])
             fig.colorbar(mesh, ax=ax, shrink=0.8)
