@@ -71,7 +71,7 @@ class PlannerLog:
 
 def _array(text: str, field_name: str) -> np.ndarray:
     try:
-        values = np.array([float(v) for v in text.split(",")], dtype=float)
+        values = np.array(text.split(","), dtype=float)
     except ValueError:
         raise InputError(field_name, "comma-separated numbers", repr(text[:30])) from None
     return values

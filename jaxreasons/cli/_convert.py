@@ -139,7 +139,8 @@ def register(subparsers) -> None:
     p.add_argument("--ego", type=int, metavar="ID", help="id of the recorded obstacle that decides")
     p.add_argument("--at", type=float, metavar="SECONDS", help="decision time, s")
     p.add_argument("--horizon", type=float, metavar="SECONDS",
-                   help="seconds of the recording to keep after --at (default: all)")
+                   help="seconds to keep after --at (default: the rest of the recording; 5 s "
+                   "for --planning-problem)")
     p.add_argument("--planner-log", metavar="FILE",
                    help="the planner's trajectories.csv (Frenetix layout)")
     p.add_argument("--executed", metavar="FILE",
