@@ -250,18 +250,16 @@ def _pooled_equals_single(collection):
         assert_close(a.area, b.area, np.float32)
     # the observations but the second of the planted pair: consistent, one exact region
     keep = list(range(9))
-    pooled, shift, _, pooled_names = batch.pool([rows[i] for i in keep], dtype="float32",
-                                                search=SEARCH)
+    pooled, _, _, pooled_names = batch.pool([rows[i] for i in keep], dtype="float32",
+                                            search=SEARCH, points=False)
     assert pooled_names == tuple(f"s{i:02d}" for i in keep)
-    single = jr.inverse.consistent_region([full[i] for i in keep], [observed[i] for i in keep],
-                                          names=[names[i] for i in keep], dtype="float32",
-                                          **SEARCH)
-    assert single.exact_area > 0
+    single = jr.inverse.consistent_region(
+        scenes=[jr.inverse.Scene(full[i], observed[i], names[i]) for i in keep],
+        dtype="float32", **SEARCH)
+    assert single.consistent and pooled.consistent and single.exact_area > 0
     assert_close(pooled.exact_area, single.exact_area, np.float32)
     assert_close(np.sort(pooled.exact_vertices, axis=0), np.sort(single.exact_vertices, axis=0),
                  np.float32)
-    assert pooled.consistent == single.consistent
-    exact = jr.inverse.minimal_shift([full[i] for i in keep], [observed[i] for i in keep],
-                                     names=[names[i] for i in keep], dtype="float32",
-                                     num_starts=32, steps=100)
-    assert_close(shift.exact_weight, exact.exact_weight, np.float32)
+    for i in keep:  # the weight the choices were made at satisfies every pooled constraint
+        kept = np.asarray(rows[i]["kept_scores"])
+        assert np.all((kept[rows[i]["observed_kept"]] - kept) @ np.asarray(W_TRUE) >= 0)

@@ -128,7 +128,8 @@ def test_pooled_inverse_names_the_conflicting_scenes(collection, in_process_inve
     observed = [r.observed for r in list(batch.Collection(collection))[:10]]
     with jax.numpy_dtype_promotion("standard"):
         single = jr.inverse.consistent_region(
-            full, observed, names=[tuple(s.candidate_names) for s in scenes],
-            scene_names=[f"s{i:02d}" for i in range(10)], dtype="float32", **SEARCH)
+            scenes=[jr.inverse.Scene(S, o, s.candidate_names, f"s{i:02d}")
+                    for i, (S, o, s) in enumerate(zip(full, observed, scenes, strict=True))],
+            dtype="float32", **SEARCH)
     assert not single.consistent
     assert single.inconsistency.conflicts == result.region.inconsistency.conflicts

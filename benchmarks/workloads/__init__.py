@@ -26,6 +26,7 @@ WORKLOADS: tuple[str, ...] = (
     "inverse_planner",
     "stream",
     "cold",
+    "batch",
 )
 
 

@@ -4,9 +4,10 @@ handful of kernels instead of one per scene.
 The candidate count $K$ and the step count $T$ are rounded up to the next size of the ladder
 8, 12, 16, 24, 32, 48, 64, ... (powers of two and their midpoints: at most a third is padding).
 Padded candidates repeat the last real one and padded steps repeat the last real state; the
-evaluation masks both out (the reason kernels are causal, so padding after the last real step
-leaves the real steps' values unchanged). Everything else about a scene (its road polyline,
-its entities, its agents) must match exactly within a bucket and is part of the bucket's key.
+evaluation masks both out. Steps are padded only for the paper's reasons, whose kernels are
+causal (padding after the last real step leaves the real steps' values unchanged); a scene
+with other reasons keeps its exact $T$. Everything else about a scene (its road lines, its
+entities, its agents) must match exactly within a bucket and is part of the bucket's key.
 """
 
 from __future__ import annotations
@@ -45,13 +46,22 @@ def chunk_size(num_candidates: int, num_steps: int) -> int:
 
 
 def _strip_names(scenario: Scenario) -> Scenario:
-    """The scenario without its (static) candidate and entity names: names never split
-    buckets or key the compile cache."""
-    changes = {}
-    for part in ("candidates", "entities"):
-        value = getattr(scenario, part)
-        if dataclasses.is_dataclass(value) and getattr(value, "names", ()):
-            changes[part] = dataclasses.replace(value, names=())
+    """The scenario without what only names or locates it: candidate names, the observed
+    choice, the re-centring origin, and entity names and types where no reason picks its
+    road users by them. These are static, so they would otherwise split buckets."""
+    changes: dict = {}
+    candidates = scenario.candidates
+    if candidates.names:
+        changes["candidates"] = dataclasses.replace(candidates, names=())
+    reasons = [r for agent in scenario.agents for r in agent.reasons]
+    entities = scenario.entities
+    if all(getattr(r, "entities", None) is None for r in reasons):
+        strip = {key: () for key in ("names", "types") if getattr(entities, key, ())}
+        if strip:
+            changes["entities"] = dataclasses.replace(entities, **strip)
+    for key, plain in (("observed", None), ("origin", (0.0, 0.0))):
+        if getattr(scenario, key, plain) != plain:
+            changes[key] = plain
     return dataclasses.replace(scenario, **changes) if changes else scenario
 
 
@@ -77,11 +87,30 @@ class Bucket(NamedTuple):
     fixed: tuple
 
 
+def _causal_steps() -> tuple:
+    """The step functions of the reasons whose value at a step reads that step's state and
+    the counters only: the paper's three. Other reasons of the library may read later steps
+    (``comfort`` differentiates the path over the next steps), so padding after the last
+    real step would change their last values."""
+    from jaxreasons.engine import PAPER_AGENTS
+
+    return tuple(r.step for agent in PAPER_AGENTS for r in agent.reasons)
+
+
+def pads_time(scenario: Scenario) -> bool:
+    """Whether the steps of ``scenario`` may be padded: every reason is causal."""
+    causal = _causal_steps()
+    return all(any(r.step is c for c in causal) for a in scenario.agents for r in a.reasons)
+
+
 def bucket_of(scenario: Scenario) -> tuple[Bucket, Scenario]:
-    """The bucket of ``scenario`` and the scenario without names (what gets padded)."""
+    """The bucket of ``scenario`` and the scenario stripped of its names (what is padded).
+
+    $T$ is padded only where :func:`pads_time`; otherwise scenes share a bucket only with
+    scenes of the same step count."""
     bare = _strip_names(scenario)
     k, t = int(bare.candidates.x.shape[0]), bare.num_steps
-    kb, tb = padded_size(k), padded_size(t)
+    kb, tb = padded_size(k), padded_size(t) if pads_time(bare) else t
     flat, treedef = jax.tree_util.tree_flatten_with_path(bare)
     fixed = []
     for path, leaf in flat:

@@ -92,13 +92,14 @@ class PooledInverse:
 
 def pool(rows: list[dict[str, Any]], *, balance_variant: str = "formula",
          w_star: Any = None, reference: Any = None, dtype: Any = None,
-         search: Mapping[str, Any] | None = None) -> tuple:
+         search: Mapping[str, Any] | None = None, points: bool = True) -> tuple:
     """The reduce step on reduced scenes (rows of ``constraints.parquet``, any order):
     ``(region, minimal_shift, most_balanced, scene names)``.
 
     ``search``: keyword arguments for the searches of :func:`jaxreasons.inverse.consistent_region`
     (``num_starts``, ``lattice``, ``steps``, ``resolution``, ``num_samples``, ``seed``); those
-    the point queries also take (``num_starts``, ``steps``, ``seed``) go to them too."""
+    the point queries also take (``num_starts``, ``steps``, ``seed``) go to them too.
+    ``points=False`` leaves out the two point queries (``None`` in their places)."""
     from jaxreasons import inverse
 
     if not rows:
@@ -110,17 +111,18 @@ def pool(rows: list[dict[str, Any]], *, balance_variant: str = "formula",
         if tuple(r["agent_names"]) != agents:
             raise InputError(f"scene {r['scene']}", f"the agents {', '.join(agents)} of the "
                              "first scene", ", ".join(r["agent_names"]))
-    scores = [np.asarray(r["kept_scores"], np.float64) for r in rows]
-    observed = [int(r["observed_kept"]) for r in rows]
-    names = [tuple(r["kept_names"]) for r in rows]
+    scenes = [inverse.Scene(np.asarray(r["kept_scores"], np.float64), int(r["observed_kept"]),
+                            tuple(r["kept_names"]), r["scene"]) for r in rows]
     scene_names = [r["scene"] for r in rows]
-    common = {"names": names, "agent_names": agents, "balance_variant": balance_variant,
-              "w_star": w_star, "scene_names": scene_names, "dtype": dtype}
+    common = {"scenes": scenes, "agent_names": agents, "balance_variant": balance_variant,
+              "w_star": w_star, "dtype": dtype}
     search = dict(search or {})
     point = {k: v for k, v in search.items() if k in ("num_starts", "steps", "seed")}
-    region = inverse.consistent_region(scores, observed, **common, **search)
-    shift = inverse.minimal_shift(scores, observed, reference, **common, **point)
-    balanced = inverse.most_balanced(scores, observed, reference=reference, **common, **point)
+    region = inverse.consistent_region(**common, **search)
+    if not points:
+        return region, None, None, tuple(scene_names)
+    shift = inverse.minimal_shift(reference=reference, **common, **point)
+    balanced = inverse.most_balanced(reference=reference, **common, **point)
     return region, shift, balanced, tuple(scene_names)
 
 
