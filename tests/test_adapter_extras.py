@@ -37,7 +37,7 @@ def test_importing_jaxreasons_loads_no_extra():
     code = ("import sys, jaxreasons, jaxreasons.adapters, jaxreasons.adapters.commonroad, "
             "jaxreasons.adapters.planner_log, jaxreasons.adapters.lattice, jaxreasons.cli; "
             "jaxreasons.cli.build_parser() if hasattr(jaxreasons.cli, 'build_parser') else None; "
-            "print('commonroad' in sys.modules, 'frenetix' in sys.modules)")
+            "print(*(sys.modules.get(m) is not None for m in ('commonroad', 'frenetix')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.split() == ["False", "False"]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from jaxreasons import InputError
-from jaxreasons.adapters.planner_log import VEHICLE_TYPE_2, read_planner_log
+from jaxreasons.adapters.planner_log import VEHICLE_TYPE_2, planner_scenes, read_planner_log
 from jaxreasons.cli import main
 
 DATA = Path(__file__).parent / "data" / "frenetix"
@@ -90,21 +90,19 @@ def test_bad_logs(tmp_path, edit, field, text):
     assert field in err.value.field and text in str(err.value)
 
 
-cr = pytest.importorskip("commonroad", reason="needs the commonroad extra "
-                         '(pip install "jaxreasons[commonroad]")')
-
-from commonroad.common.common_lanelet import LaneletType, LineMarking  # noqa: E402
-from commonroad.scenario.lanelet import Lanelet  # noqa: E402
-from commonroad.scenario.obstacle import ObstacleType  # noqa: E402
-from commonroad.scenario.scenario import Scenario, ScenarioID  # noqa: E402
-from test_adapter_commonroad import add_mover, write  # noqa: E402
-
-from jaxreasons.adapters.planner_log import planner_scenes  # noqa: E402
+EXTRA = 'needs the commonroad extra (pip install "jaxreasons[commonroad]")'
 
 
 def road_scenario(dt=0.1):
     """A straight two-lane road under the logged positions (the own lane y in [-3, 0.5]), a
     cyclist 8 m ahead of the vehicle's logged start on the same line, riding at 5 m/s."""
+    pytest.importorskip("commonroad", reason=EXTRA)
+    from commonroad.common.common_lanelet import LaneletType, LineMarking
+    from commonroad.scenario.lanelet import Lanelet
+    from commonroad.scenario.obstacle import ObstacleType
+    from commonroad.scenario.scenario import Scenario, ScenarioID
+    from test_adapter_commonroad import add_mover
+
     sc = Scenario(dt, ScenarioID(map_name="PlannerLog"))
     xs = np.linspace(0.0, 250.0, 26)
     f = lambda yy: np.column_stack([xs, 0 * xs + yy])  # noqa: E731
@@ -194,6 +192,8 @@ def test_step_and_dt_errors(tmp_path):
 
 def test_cli_every_step_into_a_folder(tmp_path, capsys):
     sc, _ = road_scenario()
+    from test_adapter_commonroad import write
+
     xml = write(sc, tmp_path / "road.xml")
     out = tmp_path / "steps"
     rc = main(["convert", "commonroad", str(xml), "--planner-log",
@@ -214,6 +214,8 @@ def test_cli_every_step_into_a_folder(tmp_path, capsys):
 
 def test_cli_step_errors(tmp_path, capsys):
     sc, _ = road_scenario()
+    from test_adapter_commonroad import write
+
     xml = write(sc, tmp_path / "road.xml")
     rc = main(["convert", "commonroad", str(xml), "--planner-log",
                str(DATA / "trajectories.csv"), "--step", "9", "--out", str(tmp_path / "o.json")])
