@@ -334,15 +334,23 @@ def test_bad_inputs(overtake_file, kwargs, field, text):
     assert err.value.field == field and text in str(err.value)
 
 
-def test_no_lanelet_under_ego(tmp_path):
+def test_no_lanelet_under_ego(tmp_path, capsys):
     sc = Scenario(DT, ScenarioID(map_name="OffRoad"))
     add_road(sc)
     t = np.arange(21) * DT
     add_mover(sc, 5, ObstacleType.PEDESTRIAN, (0.5, 0.5), 0, 20 + t, 0 * t - 12.0, 0 * t,
               0 * t + 1)
+    path = write(sc, tmp_path / "off.xml")
     with pytest.raises(InputError, match="on no lanelet") as err:
-        adapter.convert(write(sc, tmp_path / "off.xml"), ego=5, at=1.0)
+        adapter.convert(path, ego=5, at=1.0)
     assert err.value.field == "ego"
+    out = tmp_path / "off.json"
+    assert main(["convert", "commonroad", str(path), "--ego", "5", "--at", "1",
+                 "--out", str(out)]) == 2
+    err_text = capsys.readouterr().err
+    assert err_text == ("jaxreasons convert: error: ego: expected a position on a lanelet of the "
+                        "scenario at the decision time, got (21.00, -12.00), on no lanelet\n")
+    assert not out.exists()
 
 
 def test_cli_convert_then_evaluate(overtake_file, tmp_path, capsys):
