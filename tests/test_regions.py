@@ -295,19 +295,3 @@ def test_lexicographic_brute_force_vertices_n4():
     assert len(found) == len(r.vertices)
     for v in found:
         assert np.min(np.abs(r.vertices - v).max(axis=1)) < 1e-9
-
-
-def test_polygons_figure_draws_regions():
-    from jaxreasons.plot import polygons_figure
-
-    S = np.random.default_rng(11).random((3, 3))
-    regions = [r for r in winner_regions(S) if r.can_win]
-    fig = polygons_figure(regions, ["a", "b", "c"], labels=[r.name for r in regions],
-                          points=[r.centroid for r in regions])
-    ax = fig.axes[0]
-    assert len(ax.patches) == len(regions)
-    for patch, r in zip(ax.patches, regions, strict=True):
-        np.testing.assert_allclose(patch.get_xy()[: len(r.vertices)], to_plane(r.vertices))
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)

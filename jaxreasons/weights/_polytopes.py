@@ -336,13 +336,14 @@ def polytope_from_vertices(verts, normals_used, offsets_used, labels, names, met
     """The :class:`Polytope` with these vertices and constraints (order, area, centroid)."""
     n = verts.shape[1]
     active = np.abs(verts @ normals_used.T - offsets_used) <= 10 * tol
-    dim = affine_rank(verts, 10 * tol)
     if n == 3 and verts.shape[0] >= 3:
         xy = verts[:, :2] - verts[:, :2].mean(axis=0)
         # counter-clockwise in the (w1, w2) chart is counter-clockwise in to_plane's too
         # (the map between them has positive determinant)
         order = np.argsort(np.arctan2(xy[:, 1], xy[:, 0]), kind="stable")
         verts, active = verts[order], active[order]
+    # a polygon with a positive area is 2-dimensional (no SVD needed for the common case)
+    dim = 2 if n == 3 and polygon_area3(verts) > tol * tol else affine_rank(verts, 10 * tol)
     if dim < n - 1:
         return Polytope(verts, 0.0, verts.mean(axis=0), False, dim, normals_used, offsets_used,
                         labels, active, names, method)

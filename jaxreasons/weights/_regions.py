@@ -139,15 +139,20 @@ def _envelope3(S: np.ndarray, rows: np.ndarray, tol: float) -> dict:
         H = HalfspaceIntersection(hs, inner)
     except QhullError:
         H = HalfspaceIntersection(hs, inner, qhull_options="QJ")
-    pts = H.intersections
-    members: dict[int, list[int]] = {}
-    for v, facet in enumerate(H.dual_facets):
+    # Degenerate (or joggled) vertices can come out several times: one copy each.
+    key = np.round(H.intersections[:, :2] / (10 * tol)).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    pts = H.intersections[first]
+    members: dict[int, set[int]] = {}
+    at_vertex: list[set[int]] = [set() for _ in range(len(first))]
+    for v, facet in zip(inverse.reshape(-1).tolist(), H.dual_facets, strict=True):
         for i in facet:
             if i < len(rows):
-                members.setdefault(i, []).append(v)
-    at_vertex = [[int(rows[i]) for i in f if i < len(rows)] for f in H.dual_facets]
+                members.setdefault(i, set()).add(v)
+                at_vertex[v].add(int(rows[i]))
     out = {}
-    for i, vs in members.items():
+    for i, vset in members.items():
+        vs = sorted(vset)
         xy = pts[vs, :2]
         touching = sorted({b for v in vs for b in at_vertex[v]} - {int(rows[i])})
         out[int(rows[i])] = (np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1),
@@ -248,7 +253,6 @@ def winner_regions(agent_scores, names=None, *, tol: float = 1e-9,
             normals = np.concatenate([g / norm[:, None], sg / sn])
             offsets = np.concatenate([c / norm, np.full(3, -1.0 / 3 / sn)])
             labels = np.concatenate([np.arange(others.size), -1 - np.arange(3)])
-            verts = _unique_rows(verts, 10 * tol)
             poly = polytope_from_vertices(verts, normals, offsets, labels,
                                           tuple(names[b] for b in others), "qhull", tol)
             regions[a] = _region(int(a), names[a], poly, others)
@@ -261,12 +265,6 @@ def winner_regions(agent_scores, names=None, *, tol: float = 1e-9,
                                 [names[b] for b in others], tol=tol)
         regions[a] = _region(int(a), names[a], poly, others)
     return regions
-
-
-def _unique_rows(pts: np.ndarray, tol: float) -> np.ndarray:
-    key = np.round(pts / tol).astype(np.int64)
-    _, first = np.unique(key, axis=0, return_index=True)
-    return pts[np.sort(first)]
 
 
 def region_areas_3(agent_scores) -> tuple[np.ndarray, np.ndarray]:
