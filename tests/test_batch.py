@@ -225,12 +225,6 @@ SEARCH = {"num_starts": 32, "lattice": 4, "steps": 100, "resolution": 40}
 
 
 def test_pooled_region_equals_the_single_call_region(collection):
-    # The inverse searches of this checkout promote dtypes implicitly (optax internals).
-    with jax.numpy_dtype_promotion("standard"):
-        _pooled_equals_single(collection)
-
-
-def _pooled_equals_single(collection):
     records = list(batch.Collection(collection))
     result = reduce_block(records, batch.Settings(), "float32")
     assert [f[1] for f in result.failed] == ["s99_broken"]

@@ -13,7 +13,6 @@ import subprocess
 import sys
 import time
 
-import jax
 import numpy as np
 import pytest
 
@@ -21,6 +20,7 @@ import jaxreasons as jr
 from jaxreasons import batch
 from jaxreasons.batch._evaluate import Settings
 from jaxreasons.batch._tasks import reduce_block
+from tests._helpers import assert_close
 from tests.test_batch import (  # noqa: F401
     SEARCH,
     WEIGHTS,
@@ -97,9 +97,8 @@ def test_local_cluster_gives_the_same_tables(collection, table_uninterrupted,  #
     assert pq.read_table(out).equals(pq.read_table(table_uninterrupted[0]))
     # the map step of the pooled inverse: the same hull constraints as in this process
     here = reduce_block(list(batch.Collection(collection)), Settings(), "float32").rows
-    with jax.numpy_dtype_promotion("standard"):
-        result = batch.inverse_collection(collection, tmp_path / "inverse", dtype="float32",
-                                          workers=2, block_size=3, search=SEARCH)
+    result = batch.inverse_collection(collection, tmp_path / "inverse", dtype="float32",
+                                      workers=2, block_size=3, search=SEARCH)
     rows = pq.read_table(tmp_path / "inverse" / "constraints.parquet").to_pylist()
     assert rows == here
     assert result.conflicts == in_process_inverse[1].conflicts
@@ -110,9 +109,7 @@ def test_local_cluster_gives_the_same_tables(collection, table_uninterrupted,  #
 @pytest.fixture(scope="module")
 def in_process_inverse(collection, tmp_path_factory):  # noqa: F811
     folder = tmp_path_factory.mktemp("inverse")
-    # The inverse searches of this checkout promote dtypes implicitly (optax internals).
-    with jax.numpy_dtype_promotion("standard"):
-        result = batch.inverse_collection(collection, folder, dtype="float32", search=SEARCH)
+    result = batch.inverse_collection(collection, folder, dtype="float32", search=SEARCH)
     return folder, result
 
 
@@ -126,10 +123,32 @@ def test_pooled_inverse_names_the_conflicting_scenes(collection, in_process_inve
     scenes = _scenarios(collection, np.float32)
     full = [np.asarray(jr.evaluate(s).agent_scores, np.float64) for s in scenes]
     observed = [r.observed for r in list(batch.Collection(collection))[:10]]
-    with jax.numpy_dtype_promotion("standard"):
-        single = jr.inverse.consistent_region(
-            scenes=[jr.inverse.Scene(S, o, s.candidate_names, f"s{i:02d}")
-                    for i, (S, o, s) in enumerate(zip(full, observed, scenes, strict=True))],
-            dtype="float32", **SEARCH)
+    single = jr.inverse.consistent_region(
+        scenes=[jr.inverse.Scene(S, o, s.candidate_names, f"s{i:02d}")
+                for i, (S, o, s) in enumerate(zip(full, observed, scenes, strict=True))],
+        dtype="float32", **SEARCH)
     assert not single.consistent
     assert single.inconsistency.conflicts == result.region.inconsistency.conflicts
+
+
+def test_format2_scenes_pad_candidates_but_not_steps(example_path):
+    """The packaged real scene (format 2: 4 agents, the non-causal ``comfort`` reason) and a
+    copy with two candidates fewer: one bucket, K padded, T exact; equal to ``evaluate``."""
+    from jaxreasons.batch._buckets import bucket_of
+
+    data = json.loads((example_path.parent / "real_scene.json").read_text())
+    smaller = json.loads(json.dumps(data))
+    for name in list(smaller["candidates"])[-2:]:
+        if name != smaller.get("observed"):
+            del smaller["candidates"][name]
+    scenes = [jr.io.scenario_from_dict(d) for d in (data, smaller)]
+    buckets = [bucket_of(s)[0] for s in scenes]
+    assert buckets[0] == buckets[1]
+    assert buckets[0].num_steps == scenes[0].num_steps
+    assert buckets[0].num_candidates == 8
+    settings = batch.Settings(radius=False)
+    for s, r in zip(scenes, batch.evaluate_scenarios(scenes, settings), strict=True):
+        ref = jr.evaluate(s)
+        assert_close(r.agent_scores, ref.agent_scores)
+        assert_close(r.scores, ref.scores)
+        assert r.selected == ref.selected
