@@ -11,6 +11,10 @@ import numpy as np
 from .._harness import fmt_time, time_python
 from ._common import Config, Row, Section, Target
 
+#: The (n, K) sizes of the full run, in order (``--quick``: ``QUICK_SIZES``).
+SIZES: tuple[tuple[int, int], ...] = ((3, 10**3), (3, 10**4), (6, 100), (8, 50))
+QUICK_SIZES: tuple[tuple[int, int], ...] = ((3, 200), (5, 20))
+
 #: The plan's targets for n = 3 winner_regions (s), by K.
 TARGETS_S = {10**3: 0.05, 10**4: 0.5}
 _MC_SAMPLES = 10**6
@@ -79,9 +83,7 @@ def run(config: Config, ceilings) -> Section:
         "*bare*: scipy's own calls (n = 3: the envelope's one HalfspaceIntersection; n >= 4: "
         "per region linprog + HalfspaceIntersection + ConvexHull volume).")
     rng = np.random.default_rng(0)
-    sizes = [(3, 10**3), (3, 10**4), (6, 100), (8, 50)]
-    if config.quick:
-        sizes = [(3, 200), (5, 20)]
+    sizes = QUICK_SIZES if config.quick else SIZES
     repeat = min(config.repeat, 5)
     for n, k in sizes:
         S = rng.random((k, n))

@@ -8,7 +8,7 @@ the whole grid: :func:`jaxreasons.agent_scores` is traced once and evaluated on 
 :class:`jaxreasons.Params` whose leaves carry the grid axes. Everything after that is weight-space
 analysis of a ``(K, n)`` matrix per grid point: the winner at fixed weights (with the tie rule of
 :func:`jaxreasons.sweep`) and the exact winner-region areas and centroids
-(:func:`jaxreasons.winner_regions`; a fast half-plane clipping for ``n = 3``).
+(:func:`jaxreasons.winner_regions`, for ``n = 3`` one half-space intersection per matrix).
 """
 
 from __future__ import annotations
