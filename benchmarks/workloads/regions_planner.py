@@ -18,6 +18,8 @@ QUICK_SIZES: tuple[tuple[int, int], ...] = ((3, 200), (5, 20))
 #: The plan's targets for n = 3 winner_regions (s), by K.
 TARGETS_S = {10**3: 0.05, 10**4: 0.5}
 _MC_SAMPLES = 10**6
+#: Cap on samples x candidates of the NumPy Monte Carlo baseline (its time grows with both).
+_MC_WORK = 10**9
 
 
 def planner_step(seed: int, k: int, n: int) -> np.ndarray:
@@ -79,7 +81,8 @@ def run(config: Config, ceilings) -> Section:
         "Qhull half-space intersection of the upper envelope (every region at once), for "
         "n >= 4 one Qhull intersection per winnable candidate with a Chebyshev-centre "
         "interior point and the region's volume. *NumPy*: a Monte Carlo estimate of the same "
-        f"areas from {_MC_SAMPLES:,} uniform weights (what a user would write instead). "
+        f"areas from min({_MC_SAMPLES:,}, 10^9 / K) uniform weights (what a user would write "
+        "instead). "
         "*bare*: scipy's own calls (n = 3: the envelope's one HalfspaceIntersection; n >= 4: "
         "per region linprog + HalfspaceIntersection + ConvexHull volume).")
     rng = np.random.default_rng(0)
@@ -91,7 +94,7 @@ def run(config: Config, ceilings) -> Section:
         area = sum(r.area for r in regions)
         if abs(area - 1.0) > 1e-9:
             raise AssertionError(f"regions n = {n}, K = {k}: areas sum to {area}")
-        mc_n = _MC_SAMPLES if not config.quick else 20_000
+        mc_n = min(_MC_SAMPLES, _MC_WORK // k) if not config.quick else 20_000
         mc = numpy_monte_carlo(S, mc_n)
         exact = np.array([r.area for r in regions])
         se = np.sqrt(np.maximum(exact * (1 - exact), 1e-12) / mc_n)
