@@ -161,3 +161,27 @@ def test_sizes_and_ranges_are_refused_up_front():
         inverse.minimal_shift(S, 0, bounds={"driver": (-0.1, None)})
     with pytest.raises(jr.InputError, match=r"^names\[1\]: expected distinct names"):
         inverse.consistent_region(S, 0, names=["A", "A", "B"])
+
+
+def test_many_agents_exact_volume_and_oversize_choice():
+    rng = np.random.default_rng(3)
+    n = 5
+    mats = [rng.uniform(0, 1, (40, n)) for _ in range(2)]
+    w = rng.dirichlet(np.ones(n))
+    scenes = [Scene(S, int(np.argmax(S @ w))) for S in mats]
+    r = inverse.consistent_region(scenes=scenes, num_starts=64, steps=100, num_samples=20_000)
+    W = np.random.default_rng(4).dirichlet(np.ones(n), 400_000)
+    truth = np.ones(len(W), bool)
+    for S, s in zip(mats, scenes):
+        truth &= np_winner(S, W) == s.observed
+    se = np.sqrt(truth.mean() * (1 - truth.mean()) / len(W))
+    assert r.consistent and not r.exact_skipped
+    assert abs(r.exact_area - truth.mean()) < 4 * se + 1e-4
+    assert abs(r.area - truth.mean()) < 4 * r.area_se + 4 * se
+    big = [Scene(S, int(np.argmax(S @ w8))) for S, w8 in
+           [(rng.uniform(0, 1, (60, 8)), np.full(8, 1 / 8)) for _ in range(3)]]
+    with pytest.raises(jr.InputError, match=r"^oversize: expected an exact polytope of at most"):
+        inverse.consistent_region(scenes=big, num_starts=8, steps=10, num_samples=1000,
+                                  oversize="raise")
+    mc = inverse.consistent_region(scenes=big, num_starts=8, steps=10, num_samples=1000)
+    assert mc.exact_skipped and mc.exact_area is None and mc.area_se is not None

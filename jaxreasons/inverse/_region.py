@@ -143,7 +143,7 @@ def bucket_rows(problem: Problem) -> int:
 def exact_polytope_or_skip(problem: Problem, oversize: str):
     """The exact polytope ``(vertices, area)``, or ``None`` when McMullen's bound on its
     vertices exceeds :data:`MAX_EXACT_VERTICES` and ``oversize == "monte-carlo"``."""
-    G, _ = problem.facet_rows() if problem.n > 3 else (problem.G, None)
+    G = problem.G  # already the facets of each scene's region, plus the priors
     estimate = upper_bound_vertices(len(G) + problem.n, problem.n - 1)
     if estimate > MAX_EXACT_VERTICES:
         if oversize == "monte-carlo":
@@ -162,7 +162,7 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
                       num_starts: int = 1024, lattice: int = 30, steps: int = 400,
                       resolution: int = 200, num_samples: int = 20_000, seed: int = 0,
                       phi: str = "mean", dtype: Any = None,
-                      oversize: Oversize = "raise") -> ConsistentRegion:
+                      oversize: Oversize = "monte-carlo") -> ConsistentRegion:
     r"""Every weight $\mathbf w$ on the simplex under which the observed candidate(s) win.
 
     **Main arguments:**
@@ -187,8 +187,9 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
       samples for $n > 3$. Sizes whose memory or estimated time do not fit are refused.
     - ``dtype``: the compute dtype (default float64 with x64, else float32).
     - ``oversize``: when the exact polytope could exceed 1,000,000 vertices (McMullen's bound,
-      estimated up front): ``"raise"`` refuses; ``"monte-carlo"`` skips it (the area is then
-      the uniform-sample estimate with its standard error, ``exact_skipped`` is true).
+      estimated up front): ``"monte-carlo"`` (default) skips it (the area is then the
+      uniform-sample estimate with its standard error, and ``exact_skipped`` is true);
+      ``"raise"`` refuses in one line naming the bound.
 
     **Returns:** a :class:`ConsistentRegion`.
     """

@@ -71,8 +71,12 @@ def build_markdown(data: dict) -> str:
     lines.append(f"- area: {reg['area']:.6f} of the simplex ({reg['area_method']}, every cell "
                  "classified by exact forward evaluation"
                  + (f", standard error {reg['area_se']:.2g}" if reg["area_se"] else "") + ")")
-    if reg["linear"]:
-        lines.append(f"- exact polytope area: {_fmt(reg['exact_area'])} (vertex enumeration)")
+    if reg["linear"] and reg.get("exact_skipped"):
+        lines.append("- exact polytope: skipped (its estimated size exceeds 1,000,000 vertices); "
+                     "the area above is the Monte Carlo estimate")
+    elif reg["linear"]:
+        lines.append(f"- exact polytope area: {_fmt(reg['exact_area'])} (Qhull half-space "
+                     "intersection)")
         if reg["iou_gradient_vs_exact"] is not None:
             lines.append(f"- gradient-recovered region (hull of {reg['num_points']} verified "
                          f"points from {reg['num_starts']} starts) vs exact polytope: IoU "
