@@ -77,8 +77,14 @@ class ProblemArrays:
 
 
 def bucket(m: int) -> int:
-    """A padded row count: at least 8, then the next power of two (few compiles)."""
+    """A padded count: at least 8, then the next power of two (few compiles)."""
     return max(8, 1 << max(m - 1, 0).bit_length())
+
+
+def row_bucket(m: int) -> int:
+    """A padded constraint-row count: :func:`bucket` up to 16, then the next multiple of 16
+    (padded rows are computed too, so coarse powers of two would waste up to half the work)."""
+    return bucket(m) if m <= 16 else -(-m // 16) * 16
 
 
 class Problem:
@@ -145,8 +151,8 @@ class Problem:
         lin_on = self.rows_of(active_items)
         thr_on = (np.ones(len(self.thr_item), bool) if active_items is None
                   else np.asarray(active_items, bool)[self.thr_item])
-        m, m_pad = len(lin_on), bucket(len(lin_on))
-        t, t_pad = len(thr_on), bucket(len(thr_on)) if len(thr_on) else 0
+        m, m_pad = len(lin_on), row_bucket(len(lin_on))
+        t, t_pad = len(thr_on), row_bucket(len(thr_on)) if len(thr_on) else 0
         return ProblemArrays(
             A=jnp.asarray(np.pad(self.A, ((0, m_pad - m), (0, 0))), dtype),
             c=jnp.asarray(np.pad(self.strict, (0, m_pad - m)), dtype),

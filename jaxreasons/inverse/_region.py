@@ -19,8 +19,8 @@ from jaxreasons.inverse import _geometry as geo
 from jaxreasons.inverse._optim import start_bucket, starts
 from jaxreasons.inverse._problem import (
     Problem,
-    bucket,
     build,
+    row_bucket,
     upper_bound_vertices,
 )
 from jaxreasons.inverse._scenes import scene_list
@@ -137,7 +137,7 @@ def preflight(problem: Problem, *, num_starts: int, steps: int, lattice: int,
 
 
 def bucket_rows(problem: Problem) -> int:
-    return bucket(len(problem.row_item)) + len(problem.thr_item)
+    return row_bucket(len(problem.row_item)) + len(problem.thr_item)
 
 
 def exact_polytope_or_skip(problem: Problem, oversize: str):
