@@ -179,7 +179,7 @@ def register(subparsers) -> None:
     e.add_argument("--weights", metavar="P,D,C",
                    help="agent weights in agent order for every scene (default: each scene's)")
     e.add_argument("--no-radius", action="store_true",
-                   help="leave out the stability radius (the column is NaN)")
+                   help="leave out the stability radius (the column is null)")
     e.set_defaults(func=run_evaluate)
     i = sub.add_parser(
         "inverse", help="the weights consistent with every observed choice of SCENES",
