@@ -112,7 +112,8 @@ def _row(record: SceneRecord, scenario, index: int | None, r: SceneResult) -> di
         "weighted": r.weighted.astype(np.float64).tolist(),
         "scores": r.scores.astype(np.float64).tolist(), "balance": r.balance,
         "selected": r.selected, "selected_name": names[r.selected], "margin": r.margin,
-        "stability_radius": None if np.isnan(r.radius) else r.radius, "across": names[r.across] if r.across >= 0 else None,
+        "stability_radius": None if np.isnan(r.radius) else r.radius,
+        "across": names[r.across] if r.across >= 0 else None,
         "observed": None if index is None else names[index], "observed_index": index,
         "observed_selected": None if index is None else bool(index == r.selected),
     }
