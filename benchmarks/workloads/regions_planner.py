@@ -47,7 +47,7 @@ def scipy_regions(S: np.ndarray, kept: np.ndarray) -> float:
     """scipy's own calls for the same regions: per kept candidate one HalfspaceIntersection
     (interior point from linprog) and one ConvexHull volume; returns the summed area."""
     from scipy.optimize import linprog
-    from scipy.spatial import ConvexHull, HalfspaceIntersection
+    from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
     n = S.shape[1]
     u, _, _ = np.linalg.svd(np.eye(n) - 1.0 / n)
@@ -66,7 +66,11 @@ def scipy_regions(S: np.ndarray, kept: np.ndarray) -> float:
         if res.status != 0 or res.x[-1] <= 1e-9:
             continue
         pts = HalfspaceIntersection(np.hstack([-G, h[:, None]]), res.x[:-1]).intersections
-        total += ConvexHull(pts).volume / simplex
+        pts = np.unique(np.round(pts, 12), axis=0)  # a degenerate vertex comes out repeatedly
+        try:
+            total += ConvexHull(pts).volume / simplex
+        except QhullError:
+            total += ConvexHull(pts, qhull_options="QJ").volume / simplex
     return total
 
 
