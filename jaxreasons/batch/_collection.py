@@ -3,8 +3,9 @@
 Each scene keeps its name, its time and its observed choice. A line of a JSON-lines file is
 either a scene object itself or an envelope ``{"name": ..., "time": ..., "observed": ...,
 "scene": {...}}``. Without an envelope the three come from the scene's own top-level keys
-(format 2) or its ``metadata`` (format 1); the default name is the file's stem, or
-``FILE:LINE`` for a line. Nothing is held beyond the scene being read.
+(format 2) or its ``metadata`` (format 1; ``metadata.decision_time`` of a converted planner
+log is a time too); the default name is the file's stem, or ``FILE:LINE`` for a line.
+Nothing is held beyond the scene being read.
 """
 
 from __future__ import annotations
@@ -100,7 +101,10 @@ def _record(index: int, default_name: str, source: str, obj: Any) -> SceneRecord
         name = default_name
     if not isinstance(name, str) or not name:
         raise InputError(f"{source}: name", "a non-empty string", repr(name))
-    return SceneRecord(index, name, source, _time(pick("time"), source),
+    when = pick("time")
+    if when is None:  # the per-step scenes of `jaxreasons convert --planner-log`
+        when = meta.get("decision_time")
+    return SceneRecord(index, name, source, _time(when, source),
                        _observed(pick("observed"), source), scene)
 
 
