@@ -10,7 +10,6 @@ Nothing is held beyond the scene being read.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Iterator, Mapping
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from jaxreasons._errors import InputError
+from jaxreasons.io._json import parse_json
 
 _ENVELOPE_KEYS = {"name", "time", "observed", "scene"}
 JSONL_SUFFIXES = (".jsonl", ".ndjson")
@@ -42,20 +42,6 @@ class SceneRecord:
     observed: str | int | None
     data: Mapping[str, Any] | None
     error: str | None = None
-
-
-def _parse_json(text: str, source: str) -> Any:
-    try:
-        from jaxreasons.io._json import parse_json
-    except ImportError:  # the strict reader is optional here; plain json is strict enough
-        parse_json = None
-    if parse_json is not None:
-        return parse_json(text, source)
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(source, "valid JSON",
-                         f"{err.msg} at line {err.lineno} column {err.colno}") from None
 
 
 def _time(value: Any, source: str) -> float | None:
@@ -88,7 +74,8 @@ def _record(index: int, default_name: str, source: str, obj: Any) -> SceneRecord
         scene, outer = obj, {}
     if not isinstance(scene, Mapping):
         raise InputError(f"{source}: scene", "a JSON object", type(scene).__name__)
-    meta = scene.get("metadata") if isinstance(scene.get("metadata"), Mapping) else {}
+    found = scene.get("metadata")
+    meta: Mapping[str, Any] = found if isinstance(found, Mapping) else {}
 
     def pick(key: str) -> Any:
         for place in (outer, scene, meta):
@@ -167,7 +154,7 @@ class Collection:
                 source = str(file)
                 try:
                     text = file.read_text(encoding="utf-8")
-                    yield _record(index, file.stem, source, _parse_json(text, source))
+                    yield _record(index, file.stem, source, parse_json(text, source))
                 except (InputError, OSError, UnicodeDecodeError) as err:
                     yield _failed(index, file.stem, source, err)
             return
@@ -190,7 +177,7 @@ class Collection:
                 source = f"{self.path}:{line_no}"
                 default = f"{self.path.stem}:{line_no}"
                 try:
-                    yield _record(index, default, source, _parse_json(line, source))
+                    yield _record(index, default, source, parse_json(line, source))
                 except InputError as err:
                     yield _failed(index, default, source, err)
                 index += 1

@@ -189,7 +189,8 @@ def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
         rows, balance_variant=settings.balance_variant,
         w_star=None if settings.w_star is None else np.asarray(settings.w_star),
         reference=reference, dtype=dtype, search=search)
-    conflicts = violated = ()
+    conflicts: tuple[str, ...] = ()
+    violated: tuple[str, ...] = ()
     if region.inconsistency is not None:
         conflicts = _scene_names(region.inconsistency.conflicts, region, names)
         violated = _scene_names(region.inconsistency.violated, region, names)

@@ -39,7 +39,7 @@ def _use_dtype(dtype: str) -> Any:
     (a Dask worker starts with JAX's default of 32 bits)."""
     import jax
 
-    if dtype == "float64" and not jax.config.jax_enable_x64:
+    if dtype == "float64" and not jax.config.read("jax_enable_x64"):
         jax.config.update("jax_enable_x64", True)
     return np.dtype(dtype)
 
