@@ -6,6 +6,9 @@ import pytest
 import jaxreasons as jr
 from jaxreasons import inverse
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 
 def synthetic_scenes(seed, num, steps=20, k=4):
     """Straight road, a cyclist ahead in the own lane, candidates at random gaps, speeds and

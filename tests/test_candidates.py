@@ -13,6 +13,9 @@ from jaxreasons.scenarios import (
     overtakes,
 )
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 START = ManoeuvreStart(ego_x=10.0, ego_y=-1.75, ego_speed=5 / 3.6, cyclist_x=18.0,
                        cyclist_y=-2.75, cyclist_speed=5 / 3.6)
 GEOM = Geometry(ego_length=4.5, ego_width=2.0, cyclist_length=1.8, cyclist_width=0.6,

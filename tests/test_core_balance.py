@@ -9,6 +9,9 @@ from _reference import balance as ref_balance
 
 import jaxreasons as jr
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 
 def test_balance_values_quoted_by_the_paper(dtype):
     balance = jax.jit(jr.balance, static_argnames="variant")

@@ -6,6 +6,9 @@ from jaxreasons._errors import InputError
 from jaxreasons.weights._parameter_maps import parameter_grid, parameter_map
 from jaxreasons.weights._regions import winner_regions
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 EXAMPLE = "jaxreasons/data/example.json"
 
 

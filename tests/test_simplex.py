@@ -16,6 +16,9 @@ from jaxreasons.weights._simplex import (
     to_plane,
 )
 
+# Float64 references to 1e-12: the whole module runs with x64 on.
+pytestmark = pytest.mark.x64
+
 
 @pytest.mark.parametrize("n,divisions", [(2, 1), (2, 7), (3, 4), (4, 5), (5, 3)])
 def test_grid_is_every_lattice_point_once(n, divisions):
