@@ -34,7 +34,6 @@ def argmax_choices(scenes, params, w):
             for s in scenes]
 
 
-PLANTED = jr.Params.default(d_th=7.0)
 W_TRUE = np.array([0.25, 0.25, 0.5])
 FIT = dict(fit=("d_th",), num_starts=2, steps=150, learning_rate=0.05)
 
@@ -42,7 +41,8 @@ FIT = dict(fit=("d_th",), num_starts=2, steps=150, learning_rate=0.05)
 @pytest.fixture(scope="module")
 def planted_data():
     scenes = synthetic_scenes(0, 48)
-    observed = argmax_choices(scenes, PLANTED, W_TRUE)
+    # built here, under the module's x64, so the planted parameters share the scenes' dtype
+    observed = argmax_choices(scenes, jr.Params.default(d_th=7.0), W_TRUE)
     return scenes, observed, inverse.calibrate(scenes, observed, **FIT)
 
 
