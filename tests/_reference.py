@@ -113,12 +113,20 @@ def line_signed(px, py, line):
 
 
 def line_margin(x, y, h, length, width, line, side=1.0):
-    out = math.inf
-    for cx, cy in corners(x, y, h, length, width):
-        signed, _, beyond = line_signed(cx, cy, line)
-        if not beyond:
-            out = min(out, side * signed)
-    return out
+    """Format-2 footprint margin: the centre's signed distance (times side) less the
+    footprint's half extent along the nearest segment's normal; inf beyond an end."""
+    best, best_j = None, 0
+    for j in range(len(line) - 1):
+        signed = line_signed(x, y, line[j:j + 2])
+        if best is None or abs(signed[0]) < abs(best[0]):
+            best, best_j = signed, j
+    signed, _, beyond = line_signed(x, y, line)
+    if beyond:
+        return math.inf
+    (ax, ay), (bx, by) = line[best_j], line[best_j + 1]
+    theta = math.atan2(by - ay, bx - ax)
+    return (side * signed - length / 2 * abs(math.sin(h - theta))
+            - width / 2 * abs(math.cos(h - theta)))
 
 
 def diff(values, dt):

@@ -21,6 +21,7 @@ WORKLOADS: tuple[str, ...] = (
     "paper",
     "dense",
     "planner",
+    "real_scenes",
     "agents",
     "inverse",
     "inverse_planner",

@@ -94,7 +94,7 @@ def _candidates(candidates: Any, reference: str, offset: float):
     if not isinstance(candidates, Mapping) or not candidates:
         raise InputError("candidates", "at least one named candidate trajectory")
     length = None
-    out = {"x": [], "y": [], "heading": [], "v": [], "a": []}
+    out: dict[str, Any] = {"x": [], "y": [], "heading": [], "v": [], "a": []}
     allowed = {"x", "y", "heading", "v", "a"}
     for name, traj in candidates.items():
         field = f"candidates.{name}"

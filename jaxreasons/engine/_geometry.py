@@ -10,6 +10,8 @@ XLA:CPU vectorises elementwise work over the big axes well and short-axis reduct
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 from jax import Array
@@ -122,6 +124,8 @@ def _segment_eval(px, py, ax, ay, dx, dy, first, last, extend: bool):
     seg_len2 = dx * dx + dy * dy
     rx, ry = px - ax, py - ay
     t = (rx * dx + ry * dy) / seg_len2
+    lo: Any
+    hi: Any
     if extend:
         lo = jnp.where(first, -jnp.inf, 0.0)
         hi = jnp.where(last, jnp.inf, 1.0)
@@ -198,30 +202,45 @@ def _projection_values(state, seg: _Segments, side, extend=False):
     return margin, arc
 
 
+def _frenet_margin(state, seg: _Segments, side, heading, length, width):
+    """The footprint's margin from the centre's projection: the centre's signed distance less
+    the footprint's half extent along the normal of the nearest segment."""
+    signed, t, beyond, idx = state
+    ux, uy = seg.dx[idx] / seg.length[idx], seg.dy[idx] / seg.length[idx]
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    along, across = c * ux + s * uy, s * ux - c * uy
+    margin = side * signed - 0.5 * length * jnp.abs(across) - 0.5 * width * jnp.abs(along)
+    return jnp.where(beyond, jnp.inf, margin), seg.start[idx] + t * seg.length[idx]
+
+
 def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array, line: Array,
                 *, side: float = 1.0, window: int = 0, extend: bool = False
                 ) -> tuple[Array, Array]:
     r"""Footprint margin to a road line and the centre's arc coordinate along it, ``(K, T)``.
 
-    The margin is the smallest signed distance of the four footprint corners to the line,
-    times ``side`` (+1: positive on the line's right, -1: on its left), in m; a corner whose
-    nearest point is beyond an end of the line is not affected (+inf). The arc coordinate
-    (m) is the arc length of the centre's projection, measured from the first vertex and
-    continued along the end segments beyond the ends. ``extend=True``: the end segments
-    extend as straight lines (format 1's divider) and every corner is affected.
+    Each state is projected onto the line once, at its centre: the nearest segment gives the
+    centre's signed distance (positive on the line's right, times ``side``) and its arc
+    coordinate (m, from the first vertex, continued along the end segments beyond the ends).
+    The margin (m) is that distance less the footprint's half extent along the segment's
+    normal, $	frac L2 |\sin(\psi - 	heta)| + 	frac W2 |\cos(\psi - 	heta)|$ (exactly the
+    nearest corner's distance while the footprint is alongside one segment). A centre whose
+    nearest point lies beyond an end of the line is not affected (+inf).
 
-    With ``window > 0`` the nearest segment of each point is searched exhaustively at the
-    first step only and, at each later step, among ``window`` segments either side of the
-    previous step's (one ``lax.scan`` over time): a line of many vertices then costs
-    ``2 window + 1`` segment evaluations per point instead of ``V - 1``. The window must cover
-    how far a point's nearest segment moves in one step (:func:`jaxreasons.make_scenario`
-    sizes it from the candidates).
+    ``extend=True`` (format 1's divider, ends extended as straight lines): the margin is the
+    smallest signed distance of the four corners, each projected on its own, as
+    :func:`lane_margin` computes it.
+
+    With ``window > 0`` the nearest segment is searched exhaustively at the first step only
+    and, at each later step, among ``window`` segments either side of the previous step's
+    (one ``lax.scan`` over time): ``2 window + 1`` segment evaluations per point instead of
+    ``V - 1``. The window must cover how far a point's nearest segment moves in one step
+    (:func:`jaxreasons.make_scenario` sizes it from the candidates).
     """
     seg = _Segments(line)
-    points = [(x, y), *_corners_xy(x, y, heading, length, width)]
+    points = [(x, y), *_corners_xy(x, y, heading, length, width)] if extend else [(x, y)]
+    count = len(points)
     if window == 0 or 2 * window + 1 >= seg.count:
-        values = [_projection_values(_nearest_all(px, py, seg, extend), seg, side, extend)
-                  for px, py in points]
+        states = [_nearest_all(px, py, seg, extend) for px, py in points]
     else:
         px0 = jnp.stack([p[0][:, 0] for p in points])
         py0 = jnp.stack([p[1][:, 0] for p in points])
@@ -231,11 +250,14 @@ def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
 
         def step(previous, pts):
             state = _nearest_window(pts[0], pts[1], seg, extend, previous, window)
-            return state[3], _projection_values(state, seg, side, extend)
+            return state[3], state
 
-        _, (margins, arcs) = jax.lax.scan(step, first, xs)
-        margins, arcs = margins.transpose(1, 2, 0), arcs.transpose(1, 2, 0)
-        values = [(margins[i], arcs[i]) for i in range(5)]
+        _, stacked = jax.lax.scan(step, first, xs)
+        stacked = [a.transpose(1, 2, 0) for a in stacked]
+        states = [tuple(a[i] for a in stacked) for i in range(count)]
+    if not extend:
+        return _frenet_margin(states[0], seg, side, heading, length, width)
+    values = [_projection_values(st, seg, side, extend) for st in states]
     margin = values[1][0]
     for m, _ in values[2:]:
         margin = jnp.minimum(margin, m)
@@ -259,7 +281,7 @@ def footprint_gap(ax, ay, ah, al, aw, bx, by, bh, bl, bw) -> Array:
         overlap = overlap & (jnp.abs(dx * ux + dy * uy) <= ra + rb)
     corners_a = _corners_xy(ax, ay, ah, al, aw)
     corners_b = _corners_xy(bx, by, bh, bl, bw)
-    best = None
+    best = jnp.full(jnp.shape(dx), jnp.inf, jnp.result_type(dx))
     for pts, poly in ((corners_a, corners_b), (corners_b, corners_a)):
         for i in range(4):
             (qx, qy), (rx, ry) = poly[i], poly[(i + 1) % 4]
@@ -269,5 +291,5 @@ def footprint_gap(ax, ay, ah, al, aw, bx, by, bh, bl, bw) -> Array:
             for px, py in pts:
                 t = jnp.clip(((px - qx) * ex + (py - qy) * ey) / safe, 0.0, 1.0)
                 d = _hypot(px - qx - t * ex, py - qy - t * ey)
-                best = d if best is None else jnp.minimum(best, d)
+                best = jnp.minimum(best, d)
     return jnp.where(overlap, 0.0, best)

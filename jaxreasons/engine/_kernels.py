@@ -13,6 +13,7 @@ reads is removed by jit's dead-code elimination, so the paper's case pays for no
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -123,7 +124,7 @@ def _time_major_inputs(scenario: Scenario) -> StepInputs:
                       heading.T, valid.T, speed.T)
 
 
-def _select(inputs: StepInputs, idx: tuple[int, ...] | None) -> StepInputs:
+def _select(inputs: Any, idx: tuple[int, ...] | None) -> Any:
     if idx is None:
         return inputs
     sel = jnp.asarray(idx, jnp.int32)
@@ -187,7 +188,7 @@ def step_inputs(scenario: Scenario) -> StepInputs:
 
 
 def _step_inputs(scenario: Scenario) -> StepInputs:
-    x = _time_major_inputs(scenario)
+    x: Any = _time_major_inputs(scenario)
     num_steps, num_candidates = x.d_vc.shape
 
     def per_entity(a):

@@ -48,17 +48,17 @@ class StepInputs(NamedTuple):
       presence, speed (m/s) of each entity the reason looks at.
     """
 
-    t: Array
-    ego: Array
-    entities: Array
-    d_veh: Array
-    d_vc: Array
-    motion: Array | None = None
-    d_edge: Array | None = None
-    made_good: Array | None = None
-    entity_heading: Array | None = None
-    entity_valid: Array | None = None
-    entity_speed: Array | None = None
+    t: Any
+    ego: Any
+    entities: Any
+    d_veh: Any
+    d_vc: Any
+    motion: Any = None
+    d_edge: Any = None
+    made_good: Any = None
+    entity_heading: Any = None
+    entity_valid: Any = None
+    entity_speed: Any = None
 
 
 class Context(NamedTuple):
@@ -71,10 +71,10 @@ class Context(NamedTuple):
     dt: Array
     params: Params
     initial: Initial
-    temperature: Array | None = None
-    ego_size: Array | None = None
-    entity_size: Array | None = None
-    speed_limit: Array | None = None
+    temperature: Any = None
+    ego_size: Any = None
+    entity_size: Any = None
+    speed_limit: Any = None
 
 
 class Reason(NamedTuple):
@@ -221,7 +221,8 @@ def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context,
 
 def flat_reasons(agents: tuple[Agent, ...]) -> tuple[tuple[Reason, ...], tuple[int, ...]]:
     """All reasons in agent order, and the agent index of each."""
-    reasons, owner = [], []
+    reasons: list[Reason] = []
+    owner: list[int] = []
     for i, agent in enumerate(agents):
         reasons.extend(agent.reasons)
         owner.extend([i] * len(agent.reasons))

@@ -28,8 +28,8 @@ TOP_LEVEL = {"format", "description", "metadata", "dt", "road", "ego", "candidat
 _ENTITY_REQUIRED = ("type", "length", "width", "x", "y")
 
 
-def _object(data: Mapping[str, Any], key: str, allowed: set[str], required: set[str] = frozenset()
-            ) -> dict[str, Any]:
+def _object(data: Mapping[str, Any], key: str, allowed: set[str],
+            required: frozenset[str] = frozenset()) -> dict[str, Any]:
     value = data.get(key, {})
     if not isinstance(value, Mapping):
         raise InputError(key, "a JSON object", type(value).__name__)
@@ -88,7 +88,7 @@ def _agents(value: Any) -> tuple[Agent, ...]:
     return tuple(agents)
 
 
-def _explicit_selectors(agents_value: Any, names: tuple[str, ...], types: list[str]) -> None:
+def _explicit_selectors(agents_value: Any, names: tuple[str, ...], types: list[Any]) -> None:
     """A selector written in the file must pick at least one entity."""
     for i, spec in enumerate(agents_value):
         for j, r in enumerate(spec["reasons"]):
