@@ -60,7 +60,8 @@ class DaskRunner:
                 raise InputError("--workers", "an integer >= 1", repr(workers))
             self.cluster = distributed.LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=logging.ERROR)
+                dashboard_address="127.0.0.1:0", scheduler_port=0,
+                silence_logs=logging.ERROR)
             self.client = distributed.Client(self.cluster)
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or
                            (workers or 1))
