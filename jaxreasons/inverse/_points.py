@@ -27,6 +27,7 @@ from jaxreasons.inverse._problem import (
 )
 from jaxreasons.inverse._region import classify_cells, preflight
 from jaxreasons.inverse._scenes import reference_weight, scene_list
+from jaxreasons.inverse._search import strict_point
 
 #: Default distance of a point answer from the simplex boundary (weight units).
 EDGE_MARGIN = 1e-4
@@ -165,6 +166,8 @@ def solve_with_margin(q: Query, solve) -> Any:
     result = solve(q.edge_margin)
     if result.consistent or q.edge_margin == 0.0:
         return result
+    if q.problem.linear and strict_point(q.problem) is None:
+        return result  # nothing is consistent at all: no second search
     fallback = solve(0.0)
     return fallback if fallback.consistent else result
 
