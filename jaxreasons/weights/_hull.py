@@ -136,7 +136,7 @@ def hull_info(agent_scores, exact: bool = True) -> HullInfo:
         for j, a in enumerate(idx):
             if margin_u[a] > WIN_TOL or not exact:
                 continue
-            lp_u[a], margin_u[a] = _lp_margin(U, a, np.delete(idx, j))
+            lp_u[a], margin_u[a] = _lp_margin(U, int(a), np.delete(idx, j))
     rep_of = reps[inverse]
     size = counts[inverse]
     margin = margin_u[inverse]

@@ -22,7 +22,7 @@ import numpy as np
 from jax import Array
 
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._aggregate import BalanceVariant, balance
 from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, Params
 from jaxreasons.weights._sweep import _check_options
 from jaxreasons.weights._ties import winner_margin
@@ -106,8 +106,9 @@ def parameter_scores(scenario, params: Params, **kwargs) -> Array:
 
 
 def parameter_map(scenario, axes: Mapping[str, Sequence[float]], weights=None, *,
-                  balance_variant: str = "formula", w_star=None, tie_tol: float | None = None,
-                  regions: bool = True, **score_kwargs) -> ParameterMap:
+                  balance_variant: BalanceVariant = "formula", w_star=None,
+                  tie_tol: float | None = None, regions: bool = True,
+                  **score_kwargs) -> ParameterMap:
     r"""Winner at fixed weights and winner regions over a grid of one or two reason parameters.
 
     **Arguments:**

@@ -266,7 +266,7 @@ def _vertices(G: np.ndarray, h: np.ndarray, tol: float) -> tuple[np.ndarray, str
         return _dedupe(pts, 10 * tol), method
     # Lower-dimensional: restrict to the affine hull of the implicit equalities.
     tight = np.nonzero(G @ centre - h <= 10 * tol)[0]
-    eq = np.array([i for i in tight if _max_slack(G, h, i, tol) <= 10 * tol], np.int64)
+    eq = np.array([i for i in tight if _max_slack(G, h, int(i), tol) <= 10 * tol], np.int64)
     if eq.size == 0:
         eq = tight[:1]
     _, s, vt = np.linalg.svd(G[eq])
@@ -347,17 +347,18 @@ def polytope_from_vertices(verts, normals_used, offsets_used, labels, names, met
     if dim < n - 1:
         return Polytope(verts, 0.0, verts.mean(axis=0), False, dim, normals_used, offsets_used,
                         labels, active, names, method)
+    centroid: np.ndarray
     if n == 3:
         area, centroid = polygon_area3(verts), polygon_centroid3(verts)
     elif n == 2:
         lo, hi = verts[np.argmin(verts[:, 0])], verts[np.argmax(verts[:, 0])]
         area, centroid = float(np.linalg.norm(hi - lo) / math.sqrt(2.0)), 0.5 * (lo + hi)
     else:
-        vol, centroid = (hull_volume_centroid(verts) if n <= QHULL_VOLUME_MAX_AGENTS
-                         else (None, None))
-        if vol is None:
-            vol, centroid = volume_centroid(verts, active, tol)
-        area = vol / (math.sqrt(n) / math.factorial(n - 1))
+        vol, cen = (hull_volume_centroid(verts) if n <= QHULL_VOLUME_MAX_AGENTS
+                    else (None, None))
+        if vol is None or cen is None:
+            vol, cen = volume_centroid(verts, active, tol)
+        area, centroid = vol / (math.sqrt(n) / math.factorial(n - 1)), cen
     return Polytope(verts, float(min(area, 1.0)), centroid, False, dim, normals_used,
                     offsets_used, labels, active, names, method)
 

@@ -73,7 +73,7 @@ class Region(NamedTuple):
     - ``method``: ``"exact"`` or ``"monte_carlo"``.
     """
 
-    index: int
+    index: int  # type: ignore[assignment]  # a field named like tuple.index, kept for the API
     name: str
     vertices: np.ndarray
     area: float

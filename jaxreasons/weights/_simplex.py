@@ -70,9 +70,9 @@ def _compositions(n: int, total: int) -> np.ndarray:
         first = np.arange(total + 1, dtype=np.int64)
         return np.stack([first, total - first], axis=1)
     parts = []
-    for first in range(total + 1):
-        rest = _compositions(n - 1, total - first)
-        parts.append(np.concatenate([np.full((rest.shape[0], 1), first, np.int64), rest], axis=1))
+    for head in range(total + 1):
+        rest = _compositions(n - 1, total - head)
+        parts.append(np.concatenate([np.full((rest.shape[0], 1), head, np.int64), rest], axis=1))
     return np.concatenate(parts, axis=0)
 
 
@@ -144,7 +144,7 @@ def _check_num(num, field: str = "num") -> int:
     return int(num)
 
 
-def _check_concentration(concentration, n: int) -> Array:
+def _check_concentration(concentration, n: int) -> np.ndarray:
     c = np.asarray(concentration, dtype=np.float64)
     if c.ndim not in (0, 1) or (c.ndim == 1 and c.shape[0] != n):
         raise InputError("concentration", f"a positive scalar or {n} values", repr(c.shape))

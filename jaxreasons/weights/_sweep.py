@@ -45,7 +45,7 @@ from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, BalanceVariant
 from jaxreasons.weights._sweep_kernels import (
     _array_kernel,
     _balance_constants,
@@ -258,7 +258,7 @@ def _run(agent_scores, weights, *, balance_variant, w_star, tie_tol, chunk_size,
                          f"{bad} invalid row(s)")
 
 
-def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=None,
+def sweep(agent_scores, weights, *, balance_variant: BalanceVariant = "formula", w_star=None,
           tie_tol: float | None = None, chunk_size: int = 8192, block_chunks: int = 32,
           keep_scores: bool = True, devices=None, progress: Progress | None = None) -> SweepResult:
     r"""Balanced scores, winners and margins of ``K`` candidates at ``W`` weight points.
@@ -301,9 +301,10 @@ def sweep(agent_scores, weights, *, balance_variant: str = "formula", w_star=Non
     return SweepResult(None, winner, margin, best, None)
 
 
-def sweep_summary(agent_scores, weights, *, balance_variant: str = "formula", w_star=None,
-                  tie_tol: float | None = None, chunk_size: int = 8192, block_chunks: int = 32,
-                  devices=None, progress: Progress | None = None) -> SweepSummary:
+def sweep_summary(agent_scores, weights, *, balance_variant: BalanceVariant = "formula",
+                  w_star=None, tie_tol: float | None = None, chunk_size: int = 8192,
+                  block_chunks: int = 32, devices=None,
+                  progress: Progress | None = None) -> SweepSummary:
     r"""Win counts over a (possibly streamed) set of weight points, in memory for one block.
 
     The arguments are those of :func:`sweep`; ``weights`` is typically a generator such as
