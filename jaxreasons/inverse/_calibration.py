@@ -31,7 +31,7 @@ import numpy as np
 import optax
 
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._aggregate import BalanceVariant, balance
 from jaxreasons.engine._types import PARAMETER_NAMES, Params, Scenario
 from jaxreasons.inverse._optim import learning_rate as as_learning_rate
 from jaxreasons.inverse._optim import optimise, project, starts
@@ -98,7 +98,7 @@ def _scores_all(groups, params, temperature, num_scenes, k_max, n):
 def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
               fit: Sequence[str] = ("d_th",), init: Any = None, weights: Any = None,
               temperature: float = 0.5, beta: float = 200.0,
-              balance_variant: str = "formula", num_starts: int = 4, steps: int = 300,
+              balance_variant: BalanceVariant = "formula", num_starts: int = 4, steps: int = 300,
               learning_rate: float = 0.03, jitter: float = 0.3, seed: int = 0,
               dtype: Any = None) -> Calibration:
     r"""Fit reason parameters (and weights) to observed choices across scenes.

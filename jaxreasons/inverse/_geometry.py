@@ -46,18 +46,18 @@ def convex_hull3(points: np.ndarray) -> np.ndarray:
     if xy.shape[0] < 3:
         return _unchart(xy)
     # Python floats (IEEE doubles, the same arithmetic as NumPy float64 scalars, much faster)
-    xy = [tuple(p) for p in _drop_interior(xy).tolist()]
+    pts = [tuple(p) for p in _drop_interior(xy).tolist()]
 
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
     lower: list = []
-    for p in xy:
+    for p in pts:
         while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
             lower.pop()
         lower.append(p)
     upper: list = []
-    for p in xy[::-1]:
+    for p in pts[::-1]:
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
             upper.pop()
         upper.append(p)
@@ -164,8 +164,8 @@ def nearest_in_polytope(normals: np.ndarray, offsets: np.ndarray, reference: np.
 
 @functools.lru_cache(maxsize=8)
 def _triangle_cells(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    i, j = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
-    i, j = i.ravel(), j.ravel()  # i major, j minor: the order of the cells
+    ii, jj = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
+    i, j = ii.ravel(), jj.ravel()  # i major, j minor: the order of the cells
     up_sel, down_sel = j < d - i, j < d - 1 - i
     up = np.stack([i[up_sel], j[up_sel], d - 1 - i[up_sel] - j[up_sel]], axis=1)
     down = np.stack([i[down_sel], j[down_sel], d - 2 - i[down_sel] - j[down_sel]], axis=1)

@@ -47,7 +47,7 @@ import optax
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._aggregate import BalanceVariant, balance
 from jaxreasons.inverse._optim import learning_rate, optimise, project, starts
 from jaxreasons.inverse._scenes import check_variant, compute_dtype, resolve_scenes, scene_list
 from jaxreasons.weights._ties import winners_at
@@ -75,7 +75,7 @@ class LikelihoodFit:
     beta_fitted: bool
     beta_at_bound: bool
     include_balance: bool
-    balance_variant: str
+    balance_variant: BalanceVariant
     agent_names: tuple[str, ...]
     observations: tuple[str, ...]
 
@@ -125,7 +125,7 @@ def _fit(w0s, lb0s, scores, valid, observed, w_star, lb_lo, lb_hi, variant, incl
 
 def max_likelihood(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
                    beta: float | None = None, include_balance: bool = True,
-                   balance_variant: str = "formula", w_star: Any = None,
+                   balance_variant: BalanceVariant = "formula", w_star: Any = None,
                    beta_bounds: tuple[float, float] = (1e-2, 1e4), names: Any = None,
                    agent_names: Sequence[str] | None = None, num_starts: int = 16,
                    steps: int = 1500, seed: int = 0, phi: str = "mean",

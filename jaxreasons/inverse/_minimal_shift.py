@@ -7,6 +7,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse import _geometry as geo
 from jaxreasons.inverse._optim import dual_projection, dual_step, nearest_lagrangian
 from jaxreasons.inverse._points import (
@@ -68,7 +69,7 @@ def _solve(q: Query, margin: float) -> PointAnswer:
 def minimal_shift(agent_scores: Any = None, observed: Any = None, reference: Any = None, *,
                   scenes: Any = None, threshold: Any = None, bounds: Any = None,
                   orderings: Any = None, names: Any = None, agent_names: Any = None,
-                  balance_variant: str = "formula", w_star: Any = None,
+                  balance_variant: BalanceVariant = "formula", w_star: Any = None,
                   edge_margin: float = EDGE_MARGIN, num_starts: int = 64, steps: int = 1500,
                   seed: int = 0, phi: str = "mean", dtype: Any = None) -> PointAnswer:
     r"""The consistent weight nearest ``reference`` (default equal weights $1/n$).

@@ -7,6 +7,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse._optim import (
     balanced_lagrangian,
     dual_projection,
@@ -99,12 +100,12 @@ def _solve(q: Query, margin: float) -> PointAnswer:
         # max B = max over levels t of (1 - c dist(t)) t, with dist(t) the distance from w*
         # to the set intersected with {w >= t w*}: a 1-D search over vmapped projections.
         rows = np.concatenate([problem.A, A_edge])
-        lo, hi, found = 0.0, 1.0, []
+        lo, hi, parts = 0.0, 1.0, []
         for _ in range(3):
             levels = np.linspace(lo, hi, 65)[1:]
             pts = _balance_levels(q, arrays, rows, levels)
             good = problem.consistent(pts)
-            found.append(pts[good])
+            parts.append(pts[good])
             if not good.any():
                 break
             values = np.where(good, -negative_balance(pts), -np.inf)
@@ -113,8 +114,8 @@ def _solve(q: Query, margin: float) -> PointAnswer:
             best = levels[len(levels) - 1 - int(np.argmax(values[::-1]))]
             width = (hi - lo) / 64.0
             lo, hi = max(best - 2 * width, 0.0), min(best + 2 * width, 1.0)
-        found.append(star[None])
-        found = np.concatenate(found, axis=0)
+        parts.append(star[None])
+        found = np.concatenate(parts, axis=0)
     else:
         pool = nonlinear_pool(q, arrays, margin, star)
         seeds, best = seeds_from(q, pool, negative_balance)
@@ -129,7 +130,7 @@ def _solve(q: Query, margin: float) -> PointAnswer:
 def most_balanced(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
                   threshold: Any = None, bounds: Any = None, orderings: Any = None,
                   reference: Any = None, names: Any = None, agent_names: Any = None,
-                  balance_variant: str = "formula", w_star: Any = None,
+                  balance_variant: BalanceVariant = "formula", w_star: Any = None,
                   edge_margin: float = EDGE_MARGIN, num_starts: int = 64, steps: int = 1500,
                   seed: int = 0, phi: str = "mean", dtype: Any = None) -> PointAnswer:
     r"""The consistent weight with the largest balance $B(\mathbf w, \mathbf w^*)$.

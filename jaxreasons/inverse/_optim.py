@@ -24,7 +24,7 @@ import numpy as np
 import optax
 from jax import lax
 
-from jaxreasons.engine._aggregate import balance
+from jaxreasons.engine._aggregate import BalanceVariant, balance
 from jaxreasons.inverse._problem import FLOOR, ProblemArrays, bucket
 
 
@@ -43,14 +43,14 @@ def project(w: jax.Array) -> jax.Array:
     return out.astype(w.dtype)
 
 
-def constraints(w: jax.Array, arrays: ProblemArrays, variant: str):
+def constraints(w: jax.Array, arrays: ProblemArrays, variant: BalanceVariant):
     """Normalised constraint values ``g(w)`` (>= 0 when satisfied) and their activity mask."""
     lin = arrays.A @ w - arrays.c
     thr = balance(w, arrays.w_star, variant) * (arrays.T @ w) - arrays.theta
     return jnp.concatenate([lin, thr]), jnp.concatenate([arrays.lin_on, arrays.thr_on])
 
 
-def violation(w: jax.Array, arrays: ProblemArrays, variant: str, target) -> jax.Array:
+def violation(w: jax.Array, arrays: ProblemArrays, variant: BalanceVariant, target) -> jax.Array:
     g, on = constraints(w, arrays, variant)
     return 0.5 * jnp.sum(jnp.where(on, jax.nn.relu(target - g) ** 2, 0.0))
 
@@ -170,7 +170,7 @@ def _penalty_search_jit(w0s, arrays: ProblemArrays, variant, steps, target):
     return jax.vmap(one)(w0s)
 
 
-def penalty_search(w0s, arrays: ProblemArrays, variant: str, steps: int, target: float):
+def penalty_search(w0s, arrays: ProblemArrays, variant: BalanceVariant, steps: int, target: float):
     """:func:`_penalty_search_jit` with the start count padded (to at least 512)."""
     dtype = arrays.A.dtype
     w0s = np.asarray(w0s)
@@ -181,8 +181,8 @@ def penalty_search(w0s, arrays: ProblemArrays, variant: str, steps: int, target:
     return np.asarray(w)[:count], np.asarray(loss)[:count]
 
 
-def _lagrangian_solve(objective: Callable, w0s, arrays: ProblemArrays, variant: str, target,
-                      outer: int = 25, inner: int = 120, rho: float = 10.0):
+def _lagrangian_solve(objective: Callable, w0s, arrays: ProblemArrays, variant: BalanceVariant,
+                      target, outer: int = 25, inner: int = 120, rho: float = 10.0):
     r"""Local solves of $\min f(\mathbf w)$ s.t. $g(\mathbf w) \ge \delta$ on the simplex by the
     augmented Lagrangian method (vmapped over starts): outer multiplier updates
     $\lambda \leftarrow \max(0, \lambda - \rho(g - \delta))$, inner projected Adam on
@@ -213,14 +213,14 @@ def _lagrangian_solve(objective: Callable, w0s, arrays: ProblemArrays, variant: 
 
 
 @functools.partial(jax.jit, static_argnames=("variant",))
-def nearest_lagrangian(w0s, arrays: ProblemArrays, variant: str, reference, target):
+def nearest_lagrangian(w0s, arrays: ProblemArrays, variant: BalanceVariant, reference, target):
     r"""Augmented-Lagrangian solves of $\min \tfrac12\lVert\mathbf w - \mathbf r\rVert^2$."""
     return _lagrangian_solve(lambda w: 0.5 * jnp.sum((w - reference) ** 2), w0s, arrays,
                              variant, target)
 
 
 @functools.partial(jax.jit, static_argnames=("variant",))
-def balanced_lagrangian(w0s, arrays: ProblemArrays, variant: str, target):
+def balanced_lagrangian(w0s, arrays: ProblemArrays, variant: BalanceVariant, target):
     r"""Augmented-Lagrangian solves of $\max B(\mathbf w, \mathbf w^*)$."""
     return _lagrangian_solve(lambda w: -balance(w, arrays.w_star, variant), w0s, arrays,
                              variant, target)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from jaxreasons import _checks
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse._optim import edge_rows, penalty_search, starts, with_rows
 from jaxreasons.inverse._problem import (
     TARGET,
@@ -54,7 +55,7 @@ class PointAnswer:
     weight: np.ndarray
     distance: float
     balance: float
-    balance_variant: str
+    balance_variant: BalanceVariant
     reference: np.ndarray
     verified: bool
     consistent: bool

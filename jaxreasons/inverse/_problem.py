@@ -18,6 +18,7 @@ import numpy as np
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse._scenes import (
     Prior,
     Scene,
@@ -96,7 +97,7 @@ class Problem:
     """
 
     def __init__(self, scenes: list[SceneData], prior: Prior, thresholds: np.ndarray | None,
-                 variant: str, w_star: np.ndarray, dtype: Any):
+                 variant: BalanceVariant, w_star: np.ndarray, dtype: Any):
         n = scenes[0].scores.shape[1]
         self.n, self.scenes, self.prior = n, scenes, prior
         self.variant, self.w_star, self.thresholds = variant, w_star, thresholds

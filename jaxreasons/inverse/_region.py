@@ -15,6 +15,7 @@ import numpy as np
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse import _geometry as geo
 from jaxreasons.inverse._optim import start_bucket, starts
 from jaxreasons.inverse._problem import (
@@ -158,7 +159,7 @@ def exact_polytope_or_skip(problem: Problem, oversize: str):
 def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
                       threshold: Any = None, bounds: Any = None, orderings: Any = None,
                       names: Any = None, agent_names: Any = None,
-                      balance_variant: str = "formula", w_star: Any = None,
+                      balance_variant: BalanceVariant = "formula", w_star: Any = None,
                       num_starts: int = 1024, lattice: int = 30, steps: int = 400,
                       resolution: int = 200, num_samples: int = 20_000, seed: int = 0,
                       phi: str = "mean", dtype: Any = None,
@@ -197,7 +198,7 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
     problem, agents = build(items, agent_names=agent_names, threshold=threshold, bounds=bounds,
                             orderings=orderings, balance_variant=balance_variant, w_star=w_star,
                             phi=phi, dtype=dtype)
-    oversize = _checks.string(oversize, "oversize", choices=("raise", "monte-carlo"))
+    mode = _checks.string(oversize, "oversize", choices=("raise", "monte-carlo"))
     n = problem.n
     num_starts = _checks.integer(num_starts, "num_starts")
     steps = _checks.integer(steps, "steps")
@@ -208,7 +209,7 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
     preflight(problem, num_starts=num_starts, steps=steps, lattice=lattice, cells=cells_count,
               cells_field="resolution" if n == 3 else "num_samples",
               cells_value=resolution if n == 3 else num_samples)
-    exact = exact_polytope_or_skip(problem, oversize) if problem.linear else None
+    exact = exact_polytope_or_skip(problem, mode) if problem.linear else None
     start = starts(n, num_starts, seed, problem.dtype, lattice)
     points, loss, ok = search(problem, start, steps)
     verified = points[ok]

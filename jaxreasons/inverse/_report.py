@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse._minimal_shift import minimal_shift
 from jaxreasons.inverse._most_balanced import most_balanced
 from jaxreasons.inverse._region import consistent_region
@@ -124,7 +125,7 @@ def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None
 def inverse_report(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
                    out_dir: str | os.PathLike | None = None, reference: Any = None,
                    threshold: Any = None, bounds: Any = None, orderings: Any = None,
-                   balance_variant: str = "formula", names: Any = None,
+                   balance_variant: BalanceVariant = "formula", names: Any = None,
                    agent_names: Sequence[str] | None = None, seed: int = 0,
                    resolution: int = 200, figure: bool = True, dtype: Any = None,
                    **region_kwargs: Any) -> InverseReport:

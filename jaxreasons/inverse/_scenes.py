@@ -29,7 +29,7 @@ import numpy as np
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, BalanceVariant
 from jaxreasons.engine._types import Scenario
 from jaxreasons.weights._hull import WIN_TOL
 from jaxreasons.weights._hull import _lp_margin as lp_margin
@@ -293,8 +293,9 @@ def parse_thresholds(threshold: Any, count: int) -> np.ndarray | None:
                        for v in values])
 
 
-def check_variant(variant: Any) -> str:
-    return _checks.string(variant, "balance_variant", choices=BALANCE_VARIANTS)
+def check_variant(variant: Any) -> BalanceVariant:
+    _checks.string(variant, "balance_variant", choices=BALANCE_VARIANTS)
+    return variant
 
 
 def compute_dtype(dtype: Any):
