@@ -5,7 +5,8 @@
 - x64 is off, as for a user who never touches it, unless a test asks for float64: the
   ``x64`` marker (on a test, a class, or a module's ``pytestmark = pytest.mark.x64``) or the
   float64 case of the ``dtype`` fixture. The switch is made before the test's fixtures are
-  built, so module fixtures of an ``x64`` module are float64 too.
+  built, and while an ``x64`` module is imported, so its module constants and fixtures are
+  float64 too.
   ``tests/test_float32_mode.py`` also runs the README's API path and the CLI in a fresh process
   without ``JAX_ENABLE_X64`` and without strict promotion.
 - ``slow`` marks the end-to-end tests; CI runs them all (``-m "not slow"`` for a quick pass).
@@ -16,6 +17,7 @@
 """
 
 import os
+import re
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -43,6 +45,22 @@ def _wants_x64(item: pytest.Item) -> bool:
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtest_setup(item: pytest.Item) -> None:
     jax.config.update("jax_enable_x64", _wants_x64(item))
+
+
+_MODULE_X64 = re.compile(r"^pytestmark\s*=.*\bx64\b", re.MULTILINE)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector):
+    # A module's constants are built when it is imported, at collection: in float64 for an
+    # x64 module (``pytestmark`` naming the marker), as its tests run.
+    if isinstance(collector, pytest.Module):
+        text = collector.path.read_text(encoding="utf-8")
+        jax.config.update("jax_enable_x64", bool(_MODULE_X64.search(text)))
+    try:
+        return (yield)
+    finally:
+        jax.config.update("jax_enable_x64", False)
 
 
 @pytest.fixture(params=["float32", "float64"])

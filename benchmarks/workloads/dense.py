@@ -138,7 +138,7 @@ def sweep_profile(config: Config) -> tuple[str, dict[str, Timing]]:
     add("sum", "`sum(w[:, None, :] * S[None], -1)` (the sweep's form)",
         lambda w, s: jnp.sum(w[:, None, :] * s[None, :, :], axis=-1), w, S)
     add("sum_unrolled", "the same sum written as `w[:, 0:1] * S[:, 0] + ...` (unrolled over n)",
-        lambda w, s: sum(w[:, i:i + 1] * s[:, i] for i in range(s.shape[1])), w, S)
+        lambda w, s: sum(w[:, i:i + 1] * s[None, :, i] for i in range(s.shape[1])), w, S)
     add("balance", "`balance(w)`", lambda w: balance(w), w)
     add("balance_unrolled", "`balance(w)` written with the n columns unrolled",
         balance_unrolled, w)

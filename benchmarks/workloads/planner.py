@@ -163,13 +163,20 @@ def kernel_profile(config: Config, ceilings: Ceilings,
                   vc_components, x, y, cx, cy)
     diff = assert_close("what-if d_vc", distance(x, y, cx, cy), vc_components(x, y, cx, cy),
                          config.atol)
-    inputs = jax.jit(build)(scenario)
-    ctx = ev._context(scenario, None, None)
-    for agent in rs.PAPER_AGENTS if not config.quick else rs.PAPER_AGENTS[2:]:
-        reason = agent.reasons[0]
+    # Each reason as the engine runs it: its entity selection and its context.
+    anon, selection, overrides = ev._prepare(scenario)
+    inputs = jax.jit(build)(anon)
+    reasons, _ = rs.flat_reasons(anon.agents)
+    for index, reason in enumerate(reasons):
+        if config.quick and index < len(reasons) - 1:
+            continue
+        idx = selection[index] if selection else None
+        ctx = ev._reason_context(anon, anon.params, None, idx,
+                                 overrides[index] if overrides else None)
         add(f"reason:{reason.name}", f"reason `{reason.name}` from precomputed inputs"
             + (" (lax.scan over T)" if reason.init is not None else ""),
-            lambda inputs, ctx, r=reason: run_one(r, inputs, ctx), inputs, ctx)
+            lambda inputs, ctx, r=reason, i=idx: run_one(r, ev._select(inputs, i), ctx),
+            inputs, ctx)
     itemsize = np.dtype(config.dtype).itemsize
     rows.append(["bandwidth floor: read x, y, heading once",
                  fmt_time(ceilings.move_time(3 * K * T * itemsize)), "-"])
