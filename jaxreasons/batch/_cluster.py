@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
@@ -79,7 +80,11 @@ class DaskRunner:
                 if block is None:
                     exhausted = True
                     break
-                pending.add(self.client.submit(fn, block, *args, pure=False))
+                with warnings.catch_warnings():
+                    # a block is data by nature; Dask's hint to load data in the graph
+                    # instead does not apply
+                    warnings.filterwarnings("ignore", "Sending large graph", UserWarning)
+                    pending.add(self.client.submit(fn, block, *args, pure=False))
                 in_flight += 1
             if in_flight == 0:
                 return
