@@ -1,12 +1,13 @@
 """``jaxreasons inverse`` end to end (in-process through jaxreasons.cli.main)."""
 
 import json
+from importlib import resources
 
 import numpy as np
 
 from jaxreasons.cli import main
 
-EXAMPLE = "jaxreasons/data/example.json"
+EXAMPLE = str(resources.files("jaxreasons") / "data" / "example.json")  # the installed copy
 
 
 def test_cli_paper_scenario_writes_report(tmp_path, capsys):

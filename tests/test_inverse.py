@@ -1,5 +1,7 @@
 """jaxreasons.inverse against plain NumPy brute force (independent references)."""
 
+from importlib import resources
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,8 @@ from jaxreasons.inverse import Scene
 
 # Float64 references to 1e-12: the whole module runs with x64 on.
 pytestmark = pytest.mark.x64
+
+EXAMPLE = str(resources.files("jaxreasons") / "data" / "example.json")  # the installed copy
 
 FAST = dict(num_starts=128, lattice=12, steps=250, resolution=60)
 
@@ -94,7 +98,7 @@ def test_region_matches_brute_force_polytope(seed):
 
 
 def test_paper_scenario_regions():
-    scen = jr.load_scenario("jaxreasons/data/example.json")
+    scen = jr.load_scenario(EXAMPLE)
     S = np.asarray(jr.agent_scores(scen), np.float64)
     winners = 0
     for o, name in enumerate(scen.candidate_names):
@@ -127,7 +131,7 @@ def test_multi_scene_is_intersection():
 
 
 def test_threshold_region_nonconvex():
-    scen = jr.load_scenario("jaxreasons/data/example.json")
+    scen = jr.load_scenario(EXAMPLE)
     S = np.asarray(jr.agent_scores(scen), np.float64)
     W = cell_centroids(60)
     r = inverse.consistent_region(S, 0, threshold=0.6, **FAST)
@@ -191,7 +195,7 @@ def test_float32_scores_with_x64_match_exact_polytope():
 
     assert jax.config.jax_enable_x64
     f32 = np.dtype("float32")
-    scen = jr.load_scenario("jaxreasons/data/example.json")
+    scen = jr.load_scenario(EXAMPLE)
     S32 = np.asarray(jr.agent_scores(scen), f32)
     S = S32.astype(np.float64)  # the matrix the searches see, for the exact references
     regions = jr.winner_regions(S)
@@ -297,7 +301,7 @@ def test_minimal_shift_zero_when_reference_consistent():
 
 
 def test_minimal_shift_with_threshold():
-    scen = jr.load_scenario("jaxreasons/data/example.json")
+    scen = jr.load_scenario(EXAMPLE)
     S = np.asarray(jr.agent_scores(scen), np.float64)
     ref = np.array([0.2, 0.6, 0.2])
     m = inverse.minimal_shift(S, 0, reference=ref, threshold=0.7)

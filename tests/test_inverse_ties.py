@@ -2,6 +2,7 @@
 point answers, planner-scale pruning, size preflights and ranges (independent NumPy references)."""
 
 import dataclasses
+from importlib import resources
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import jaxreasons as jr
 from jaxreasons import inverse
 from jaxreasons.inverse import Scene
 
+EXAMPLE = str(resources.files("jaxreasons") / "data" / "example.json")  # the installed copy
 FAST = dict(num_starts=64, lattice=8, steps=200, resolution=40)
 
 
@@ -134,7 +136,7 @@ def test_planner_scale_scenes_reduce_to_their_facets_and_match_brute_force():
 
 
 def test_observed_defaults_to_the_scenarios_choice():
-    scen = jr.load_scenario("jaxreasons/data/example.json")
+    scen = jr.load_scenario(EXAMPLE)
     chosen = dataclasses.replace(scen, observed="T4")
     r = inverse.consistent_region(chosen, **FAST)
     assert r.observations == ("scene: T4",)

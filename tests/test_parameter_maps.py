@@ -1,3 +1,5 @@
+from importlib import resources
+
 import numpy as np
 import pytest
 
@@ -9,15 +11,12 @@ from jaxreasons.weights._regions import winner_regions
 # Float64 references to 1e-12: the whole module runs with x64 on.
 pytestmark = pytest.mark.x64
 
-EXAMPLE = "jaxreasons/data/example.json"
+EXAMPLE = str(resources.files("jaxreasons") / "data" / "example.json")  # the installed copy
 
 
 @pytest.fixture(scope="module")
 def scenario():
-    import os
-
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    return jaxreasons.load_scenario(os.path.join(root, EXAMPLE))
+    return jaxreasons.load_scenario(EXAMPLE)
 
 
 def test_parameter_map_matches_pointwise_evaluation(scenario):
