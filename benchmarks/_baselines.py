@@ -35,10 +35,15 @@ def scenario_arrays(scenario: Any) -> dict[str, Any]:
     cand = scenario.candidates
     ent = scenario.entities
     out: dict[str, Any] = {
-        "x": np.asarray(cand.x), "y": np.asarray(cand.y), "heading": np.asarray(cand.heading),
-        "cx": np.asarray(ent.x)[scenario.cyclist], "cy": np.asarray(ent.y)[scenario.cyclist],
+        "x": np.asarray(cand.x),
+        "y": np.asarray(cand.y),
+        "heading": np.asarray(cand.heading),
+        "cx": np.asarray(ent.x)[scenario.cyclist],
+        "cy": np.asarray(ent.y)[scenario.cyclist],
         "divider": np.asarray(scenario.road.divider),
-        "length": float(cand.length), "width": float(cand.width), "dt": float(scenario.dt),
+        "length": float(cand.length),
+        "width": float(cand.width),
+        "dt": float(scenario.dt),
         "t_elapsed": float(scenario.initial.t_elapsed),
         "t_follow": float(scenario.initial.t_follow),
     }
@@ -61,9 +66,24 @@ class PythonScene:
         self.cx = arrays["cx"].tolist()
         self.cy = arrays["cy"].tolist()
         self.divider = [tuple(v) for v in arrays["divider"].tolist()]
-        self.p = {k: arrays[k] for k in ("length", "width", "dt", "t_elapsed", "t_follow",
-                                          "k1", "k2", "k3", "k4", "d_th", "t_th", "d_driver",
-                                          "t_driver")}
+        self.p = {
+            k: arrays[k]
+            for k in (
+                "length",
+                "width",
+                "dt",
+                "t_elapsed",
+                "t_follow",
+                "k1",
+                "k2",
+                "k3",
+                "k4",
+                "d_th",
+                "t_th",
+                "d_driver",
+                "t_driver",
+            )
+        }
 
     @property
     def num_candidates(self) -> int:
@@ -144,8 +164,9 @@ def python_candidate_values(scene: PythonScene, k: int) -> tuple[float, float, f
     return s1 / steps, s2 / steps, s3 / steps
 
 
-def python_balance(w: list[float], w_star: list[float] | None = None,
-                   reported: bool = False) -> float:
+def python_balance(
+    w: list[float], w_star: list[float] | None = None, reported: bool = False
+) -> float:
     r"""$B(\mathbf w, \mathbf w^*)$, the paper's eq. (6) (``reported`` drops the division)."""
     n = len(w)
     if w_star is None:
@@ -156,8 +177,9 @@ def python_balance(w: list[float], w_star: list[float] | None = None,
     return (1.0 - rms) * min(a / b for a, b in zip(w, w_star))
 
 
-def python_sweep(scene: PythonScene, weights: list[list[float]]) -> tuple[list[list[float]],
-                                                                          list[int]]:
+def python_sweep(
+    scene: PythonScene, weights: list[list[float]]
+) -> tuple[list[list[float]], list[int]]:
     """The authors' per-point loop over three agents: scores ``(W, K)`` and winners ``(W,)``.
 
     For each weight point every candidate's per-step reasons are re-evaluated (as in the
@@ -180,8 +202,9 @@ def python_sweep(scene: PythonScene, weights: list[list[float]]) -> tuple[list[l
     return all_scores, winners
 
 
-def python_sweep_matrix(agent_scores: list[list[float]],
-                        weights: list[list[float]]) -> tuple[list[list[float]], list[int]]:
+def python_sweep_matrix(
+    agent_scores: list[list[float]], weights: list[list[float]]
+) -> tuple[list[list[float]], list[int]]:
     """The per-point loop on a given ``(K, n)`` agent-score matrix (any number of agents)."""
     all_scores: list[list[float]] = []
     winners: list[int] = []
@@ -278,8 +301,9 @@ def numpy_balance(weights: np.ndarray) -> np.ndarray:
     return (1 - rms / math.sqrt(n * w_star * w_star)) * (weights.min(axis=-1) / w_star)
 
 
-def numpy_sweep(agent_scores: np.ndarray, weights: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def numpy_sweep(
+    agent_scores: np.ndarray, weights: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Scores ``(W, K) = B(w) * (w @ S.T)``, winners (argmax, lowest index), margins, best.
 
     The same outputs as the engine's sweep (the engine also flags near-ties as ``-1``).

@@ -47,8 +47,9 @@ def _median(values: Sequence[float]) -> float:
     return 0.5 * (ordered[mid - 1] + ordered[mid])
 
 
-def repeat_timer(call: Callable[[], Any], *, repeat: int, warmup: int = 1,
-                 budget_s: float | None = None) -> tuple[float, float, int]:
+def repeat_timer(
+    call: Callable[[], Any], *, repeat: int, warmup: int = 1, budget_s: float | None = None
+) -> tuple[float, float, int]:
     """Time ``call()`` ``repeat`` times after ``warmup`` untimed calls.
 
     ``call`` must block until its work is done (wrap JAX calls in ``block_until_ready``).
@@ -76,8 +77,13 @@ def repeat_timer(call: Callable[[], Any], *, repeat: int, warmup: int = 1,
     return min(times), _median(times), len(times)
 
 
-def time_jax(fn: Callable[..., Any], *args: Any, repeat: int = 10,
-             budget_s: float | None = None, check: Callable[[Any], Any] | None = None) -> Timing:
+def time_jax(
+    fn: Callable[..., Any],
+    *args: Any,
+    repeat: int = 10,
+    budget_s: float | None = None,
+    check: Callable[[Any], Any] | None = None,
+) -> Timing:
     """Compile ``fn`` for ``args`` (timed), run it once, then time the compiled call.
 
     The compile time is the wall time of ``jax.jit(fn).lower(*args).compile()`` (tracing,
@@ -102,8 +108,14 @@ def time_jax(fn: Callable[..., Any], *args: Any, repeat: int = 10,
     return Timing(steady=steady, median=median, compile=compile_s, repeat=count)
 
 
-def time_python(call: Callable[[], Any], *, repeat: int = 3, warmup: int = 1,
-                budget_s: float | None = None, scale: float = 1.0) -> Timing:
+def time_python(
+    call: Callable[[], Any],
+    *,
+    repeat: int = 3,
+    warmup: int = 1,
+    budget_s: float | None = None,
+    scale: float = 1.0,
+) -> Timing:
     """Time a plain Python/NumPy ``call()``.
 
     ``scale`` > 1 means ``call`` does ``1/scale`` of the full work (a subset timed because
@@ -111,8 +123,13 @@ def time_python(call: Callable[[], Any], *, repeat: int = 3, warmup: int = 1,
     i.e. linearly extrapolated, and ``extrapolated_from`` records ``1/scale``.
     """
     steady, median, count = repeat_timer(call, repeat=repeat, warmup=warmup, budget_s=budget_s)
-    return Timing(steady=steady * scale, median=median * scale, compile=None, repeat=count,
-                  extrapolated_from=None if scale == 1.0 else 1.0 / scale)
+    return Timing(
+        steady=steady * scale,
+        median=median * scale,
+        compile=None,
+        repeat=count,
+        extrapolated_from=None if scale == 1.0 else 1.0 / scale,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -162,8 +179,12 @@ def measure_ceilings(nbytes: int = 256 * 2**20, repeat: int = 5) -> Ceilings:
     x = jnp.linspace(-3.0, 0.0, n_exp, dtype=jnp.float32)
     kernel = jax.jit(lambda v: jnp.exp(v)).lower(x).compile()
     exp_s, _, _ = repeat_timer(lambda: jax.block_until_ready(kernel(x)), repeat=repeat)
-    return Ceilings(copy_bandwidth=2 * count * 8 / copy_s, write_bandwidth=count * 8 / fill_s,
-                    exp_rate=n_exp / exp_s, bytes=count * 8)
+    return Ceilings(
+        copy_bandwidth=2 * count * 8 / copy_s,
+        write_bandwidth=count * 8 / fill_s,
+        exp_rate=n_exp / exp_s,
+        bytes=count * 8,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -255,8 +276,9 @@ def _peak_kib():
 """
 
 
-def peak_rss_of(code: str, *, cwd: str | None = None, timeout: float = 600.0,
-                env: dict[str, str] | None = None) -> tuple[float, float, str]:
+def peak_rss_of(
+    code: str, *, cwd: str | None = None, timeout: float = 600.0, env: dict[str, str] | None = None
+) -> tuple[float, float, str]:
     """Run ``python -c code`` in a fresh process; return (peak RSS in bytes, wall s, stdout).
 
     The peak is read by the child itself at its end and printed as the last line, so other
@@ -270,8 +292,15 @@ def peak_rss_of(code: str, *, cwd: str | None = None, timeout: float = 600.0,
     code = PEAK_FUNCTION + "\n" + code
     wrapped = code + "\n" + _PEAK_REPORTER
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", wrapped], cwd=cwd, capture_output=True,
-                          text=True, timeout=timeout, env=env, check=False)
+    done = subprocess.run(
+        [sys.executable, "-c", wrapped],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise RuntimeError(f"subprocess failed ({done.returncode}):\n{done.stderr[-2000:]}")
@@ -285,21 +314,26 @@ def peak_rss_of(code: str, *, cwd: str | None = None, timeout: float = 600.0,
     return peak_kib * 1024.0, wall, done.stdout
 
 
-def run_command(argv: Sequence[str], *, cwd: str | None = None, timeout: float = 600.0,
-                env: dict[str, str] | None = None) -> tuple[float, float]:
+def run_command(
+    argv: Sequence[str],
+    *,
+    cwd: str | None = None,
+    timeout: float = 600.0,
+    env: dict[str, str] | None = None,
+) -> tuple[float, float]:
     """Run a command in a fresh process; return (wall s, peak RSS of the children in bytes).
 
     Raises ``RuntimeError`` with the tail of stderr when the command fails.
     """
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
-    done = subprocess.run(list(argv), cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env, check=False)
+    done = subprocess.run(
+        list(argv), cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env, check=False
+    )
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     if done.returncode != 0:
-        raise RuntimeError(
-            f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr[-2000:]}")
+        raise RuntimeError(f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr[-2000:]}")
     # RUSAGE_CHILDREN's ru_maxrss is the largest child so far: exact when this child is the
     # largest, a lower bound otherwise (then reported as max(before, after)).
     return wall, max(before, after) * 1024.0

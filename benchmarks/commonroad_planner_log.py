@@ -44,17 +44,27 @@ def _log(scenario, ego_id: int, first: int, steps: int, horizon: float, folder: 
     tr = _tracks.tracks(scenario)[ego_id]
     dt = float(scenario.dt)
     net = scenario.lanelet_network
-    start = _road.start_lanelet(net, np.array([tr.x[first], tr.y[first]]), tr.heading[first],
-                                "ego")
+    start = _road.start_lanelet(net, np.array([tr.x[first], tr.y[first]]), tr.heading[first], "ego")
     ids = _road.route(net, start, np.column_stack([tr.x, tr.y]), np.zeros((0, 2)))
     ref = fx._reference(_road.centre_line(net, ids))
     system = frenetix.CoordinateSystemWrapper(ref)
     limit = _road.speed_limit(net, ids) or 15.0
     b = fx.REAR_AXLE_OFFSET
     n_samples = int(round(horizon / dt)) + 1
-    header = ["time_step", "trajectory_number", "unique_id", "feasible", "horizon", "dt",
-              "x_positions_m", "y_positions_m", "theta_orientations_rad", "velocities_mps",
-              "accelerations_mps2", "costs_cumulative_weighted"]
+    header = [
+        "time_step",
+        "trajectory_number",
+        "unique_id",
+        "feasible",
+        "horizon",
+        "dt",
+        "x_positions_m",
+        "y_positions_m",
+        "theta_orientations_rad",
+        "velocities_mps",
+        "accelerations_mps2",
+        "costs_cumulative_weighted",
+    ]
     rows, logs = [], []
     fmt = lambda a: ",".join(f"{v:.6e}" for v in a)  # noqa: E731
     for k in range(first, first + steps):
@@ -64,21 +74,31 @@ def _log(scenario, ego_id: int, first: int, steps: int, horizon: float, folder: 
         state = frenetix.CartesianPlannerState(rear, h, v, 0.0, 0.0)
         cl = frenetix.compute_initial_state(system, state, fx._WHEELBASE, False)
         offsets, speeds, durations = _grid(v, limit)
-        matrix = np.array([[0.0, t1, *cl.x0_lon, v1, 0.0, *cl.x0_lat, d1, 0.0, 0.0]
-                           for d1 in offsets for v1 in speeds for t1 in durations])
+        matrix = np.array(
+            [
+                [0.0, t1, *cl.x0_lon, v1, 0.0, *cl.x0_lat, d1, 0.0, 0.0]
+                for d1 in offsets
+                for v1 in speeds
+                for t1 in durations
+            ]
+        )
         handler = frenetix.TrajectoryHandler(dt)
         handler.add_function(tf.FillCoordinates(False, h, system, horizon))
-        handler.add_feasability_function(ff.CheckYawRateConstraint(fx._DELTA_MAX,
-                                                                   fx._WHEELBASE, True))
-        handler.add_feasability_function(ff.CheckAccelerationConstraint(fx._V_SWITCH, fx._A_MAX,
-                                                                        True))
-        handler.add_feasability_function(ff.CheckCurvatureConstraint(fx._DELTA_MAX,
-                                                                     fx._WHEELBASE, True))
-        handler.add_feasability_function(ff.CheckCurvatureRateConstraint(
-            fx._WHEELBASE, fx._DELTA_RATE_MAX, True))
+        handler.add_feasability_function(
+            ff.CheckYawRateConstraint(fx._DELTA_MAX, fx._WHEELBASE, True)
+        )
+        handler.add_feasability_function(
+            ff.CheckAccelerationConstraint(fx._V_SWITCH, fx._A_MAX, True)
+        )
+        handler.add_feasability_function(
+            ff.CheckCurvatureConstraint(fx._DELTA_MAX, fx._WHEELBASE, True)
+        )
+        handler.add_feasability_function(
+            ff.CheckCurvatureRateConstraint(fx._WHEELBASE, fx._DELTA_RATE_MAX, True)
+        )
         handler.generate_trajectories(matrix, False)
         handler.evaluate_all_current_functions(True)
-        future = np.column_stack([tr.x[j:j + n_samples], tr.y[j:j + n_samples]])
+        future = np.column_stack([tr.x[j : j + n_samples], tr.y[j : j + n_samples]])
         best, best_d = None, math.inf
         for number, traj in enumerate(handler.get_sorted_trajectories()):
             c = traj.cartesian
@@ -89,8 +109,22 @@ def _log(scenario, ego_id: int, first: int, steps: int, horizon: float, folder: 
             dist = float(np.max(np.hypot(*(centre[:m] - future[:m]).T)))
             if traj.feasible and dist < best_d:
                 best, best_d = (x, y, th, vv, aa), dist
-            rows.append([k, number, traj.uniqueId or number, str(bool(traj.feasible)), horizon,
-                         dt, fmt(x), fmt(y), fmt(th), fmt(vv), fmt(aa), f"{dist:.6f}"])
+            rows.append(
+                [
+                    k,
+                    number,
+                    traj.uniqueId or number,
+                    str(bool(traj.feasible)),
+                    horizon,
+                    dt,
+                    fmt(x),
+                    fmt(y),
+                    fmt(th),
+                    fmt(vv),
+                    fmt(aa),
+                    f"{dist:.6f}",
+                ]
+            )
         x, y, th, vv, aa = best
         logs.append([k, repr(float(tr.x[j])), repr(float(tr.y[j])), fmt(x), fmt(y), fmt(th)])
     folder.mkdir(parents=True, exist_ok=True)
@@ -100,15 +134,24 @@ def _log(scenario, ego_id: int, first: int, steps: int, horizon: float, folder: 
         w.writerows(rows)
     with open(folder / "logs.csv", "w", newline="") as f:
         w = csv.writer(f, delimiter=";")
-        w.writerow(["trajectory_number", "x_position_vehicle_m", "y_position_vehicle_m",
-                    "x_positions_m", "y_positions_m", "theta_orientations_rad"])
+        w.writerow(
+            [
+                "trajectory_number",
+                "x_position_vehicle_m",
+                "y_position_vehicle_m",
+                "x_positions_m",
+                "y_positions_m",
+                "theta_orientations_rad",
+            ]
+        )
         w.writerows(logs)
     return len(rows)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.commonroad_planner_log",
-                                description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.commonroad_planner_log", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument("scenario")
     p.add_argument("--ego", type=int, required=True)
     p.add_argument("--at", type=float, default=3.0, help="first planner step, s")
@@ -146,13 +189,19 @@ def main(argv=None) -> int:
         jaxreasons.evaluate(scenario_from_dict(step)).to_dict()
         t_second = time.perf_counter() - t0
     samples = len(next(iter(step["candidates"].values()))["x"])
-    print(f"log: {args.steps} steps, {n_rows // args.steps} candidates per step "
-          f"({min(feasible)}-{max(feasible)} feasible), {samples} samples each; written by "
-          f"frenetix in {t_log:.2f} s")
-    print(f"read + convert every step: {t_convert:.2f} s ({t_convert / args.steps * 1e3:.0f} ms "
-          f"per step); write the scene files: {t_write:.2f} s")
-    print(f"load + evaluate step {first} ({feasible[0]} candidates, {len(step['entities'])} "
-          f"entities): {t_first:.2f} s first call (compiling), {t_second:.3f} s second call")
+    print(
+        f"log: {args.steps} steps, {n_rows // args.steps} candidates per step "
+        f"({min(feasible)}-{max(feasible)} feasible), {samples} samples each; written by "
+        f"frenetix in {t_log:.2f} s"
+    )
+    print(
+        f"read + convert every step: {t_convert:.2f} s ({t_convert / args.steps * 1e3:.0f} ms "
+        f"per step); write the scene files: {t_write:.2f} s"
+    )
+    print(
+        f"load + evaluate step {first} ({feasible[0]} candidates, {len(step['entities'])} "
+        f"entities): {t_first:.2f} s first call (compiling), {t_second:.3f} s second call"
+    )
     print(f"observed choice at step {first}: {step['observed']}")
     return 0
 

@@ -47,7 +47,6 @@ from jaxreasons.engine._types import Initial as Initial
 from jaxreasons.engine._types import Params as Params
 from jaxreasons.engine._types import Road as Road
 from jaxreasons.engine._types import Scenario as Scenario
-from jaxreasons.io import _scenario_file as _scenario_file
 from jaxreasons.io import load_scenario as load_scenario
 from jaxreasons.io import save_scenario as save_scenario
 from jaxreasons.weights._acceptability import Acceptability as Acceptability
@@ -97,7 +96,6 @@ __all__ = [
     "SweepResult",
     "SweepSummary",
     "__version__",
-    "_scenario_file",
     "agent_scores",
     "balance",
     "dirichlet_blocks",

@@ -66,12 +66,18 @@ def is_number(value: Any) -> bool:
         return False
     if isinstance(value, int | float | np.integer | np.floating):
         return True
-    return (isinstance(value, np.ndarray) and value.ndim == 0
-            and value.dtype.kind in "iuf")
+    return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"
 
 
-def number(value: Any, field: str, *, positive: bool = False, nonnegative: bool = False,
-           minimum: float | None = None, maximum: float | None = None) -> float:
+def number(
+    value: Any,
+    field: str,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    minimum: float | None = None,
+    maximum: float | None = None,
+) -> float:
     """A finite real number (bools and strings refused), optionally > 0, >= 0 or in a range."""
     if not is_number(value):
         raise InputError(field, "a number", _kind(value))
@@ -113,8 +119,9 @@ def boolean(value: Any, field: str) -> bool:
     return value
 
 
-def string(value: Any, field: str, *, choices: Sequence[str] | None = None,
-           nonempty: bool = True) -> str:
+def string(
+    value: Any, field: str, *, choices: Sequence[str] | None = None, nonempty: bool = True
+) -> str:
     """A ``str`` (non-empty unless told otherwise), optionally one of ``choices``."""
     if not isinstance(value, str):
         expected = f"one of {', '.join(choices)}" if choices else "a string"
@@ -143,8 +150,11 @@ def names(value: Any, field: str, count: int | None = None) -> tuple[str, ...]:
     for i, name in enumerate(value):
         string(name, f"{field}[{i}]")
         if name in seen:
-            raise InputError(f"{field}[{i}]", "distinct names",
-                             f"{plain(name)} again (first at {field}[{seen[name]}])")
+            raise InputError(
+                f"{field}[{i}]",
+                "distinct names",
+                f"{plain(name)} again (first at {field}[{seen[name]}])",
+            )
         seen[name] = i
     return tuple(value)
 
@@ -178,14 +188,17 @@ def _exact_array(value: Any, field: str, ndim: int) -> np.ndarray:
         if not _leaves_ok(value, ndim):
             where, leaf, depth = _first_bad_leaf(value, ndim, "")
             what = "a number" if depth == 0 else "a list"
-            raise InputError(field, f"a {ndim}-d array of numbers",
-                             f"{_kind(leaf)} at {where} where {what} belongs" if where
-                             else _kind(leaf))
+            raise InputError(
+                field,
+                f"a {ndim}-d array of numbers",
+                f"{_kind(leaf)} at {where} where {what} belongs" if where else _kind(leaf),
+            )
         try:
             return np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError, OverflowError):
-            raise InputError(field, f"a {ndim}-d array of numbers (not ragged)",
-                             "ragged data") from None
+            raise InputError(
+                field, f"a {ndim}-d array of numbers (not ragged)", "ragged data"
+            ) from None
     if isinstance(value, str | bytes | Mapping) or value is None or isinstance(value, bool):
         raise InputError(field, f"a {ndim}-d array of numbers", _kind(value))
     arr = np.asarray(value)
@@ -194,8 +207,9 @@ def _exact_array(value: Any, field: str, ndim: int) -> np.ndarray:
     return arr.astype(np.float64)
 
 
-def array(value: Any, field: str, *, ndim: int, length: int | None = None,
-          min_length: int = 1) -> np.ndarray:
+def array(
+    value: Any, field: str, *, ndim: int, length: int | None = None, min_length: int = 1
+) -> np.ndarray:
     """A finite float64 NumPy array with ``ndim`` dimensions; the first axis long enough.
 
     Lists must hold exact numbers (no bools, no numeric strings); arrays a real dtype.
@@ -206,13 +220,17 @@ def array(value: Any, field: str, *, ndim: int, length: int | None = None,
     if out.ndim >= 1 and out.shape[0] < min_length:
         raise InputError(field, f"at least {min_length} values", f"{out.shape[0]}")
     if length is not None and out.shape[0] != length:
-        raise InputError(field, f"{length} values (the same length as every other trajectory)",
-                         f"{out.shape[0]}")
+        raise InputError(
+            field, f"{length} values (the same length as every other trajectory)", f"{out.shape[0]}"
+        )
     bad = ~np.isfinite(out)
     if bad.any():
         where = tuple(np.argwhere(bad)[0])
-        raise InputError(field, "finite numbers (no NaN or inf)",
-                         f"{plain(out[where])} at {''.join(f'[{i}]' for i in where)}")
+        raise InputError(
+            field,
+            "finite numbers (no NaN or inf)",
+            f"{plain(out[where])} at {''.join(f'[{i}]' for i in where)}",
+        )
     return out
 
 
@@ -223,9 +241,11 @@ def fits_dtype(values: Any, dtype: Any, field: str) -> None:
     big = np.abs(arr) > limit
     if big.any():
         idx = tuple(np.argwhere(big)[0]) if arr.ndim else ()
-        raise InputError(field + "".join(f"[{i}]" for i in idx),
-                         f"a magnitude <= {limit:.4g} (the {np.dtype(dtype)} compute dtype)",
-                         plain(arr[idx]))
+        raise InputError(
+            field + "".join(f"[{i}]" for i in idx),
+            f"a magnitude <= {limit:.4g} (the {np.dtype(dtype)} compute dtype)",
+            plain(arr[idx]),
+        )
 
 
 def score_matrix(value: Any, field: str, *, unit_interval: bool = True) -> np.ndarray:
@@ -234,18 +254,25 @@ def score_matrix(value: Any, field: str, *, unit_interval: bool = True) -> np.nd
     Entries are exact numbers, finite, and (``unit_interval``) in [0, 1], where agent scores lie.
     A failing entry is named ``field[k][i]``.
     """
-    if isinstance(value, list | tuple) and value and all(isinstance(r, list | tuple)
-                                                          for r in value):
+    if (
+        isinstance(value, list | tuple)
+        and value
+        and all(isinstance(r, list | tuple) for r in value)
+    ):
         widths = {len(r) for r in value}
         if len(widths) != 1:
             first = len(value[0])
             k = next(i for i, r in enumerate(value) if len(r) != first)
-            raise InputError(f"{field}[{k}]", f"{first} scores, as in row 0 (rows of equal "
-                             "length: n agents)", f"{len(value[k])}")
+            raise InputError(
+                f"{field}[{k}]",
+                f"{first} scores, as in row 0 (rows of equal length: n agents)",
+                f"{len(value[k])}",
+            )
     arr = _exact_array(value, field, 2)
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
-        raise InputError(field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents",
-                         f"shape {arr.shape}")
+        raise InputError(
+            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {arr.shape}"
+        )
     bad = ~np.isfinite(arr)
     if unit_interval:
         bad |= (arr < 0) | (arr > 1)
@@ -272,8 +299,9 @@ def w_star(value: Any, n: int, field: str = "w_star") -> np.ndarray:
         if x <= 0:
             raise InputError(f"{field}[{i}]", "a weight > 0", plain(x))
     if abs(w.sum() - 1.0) > SIMPLEX_TOLERANCE:
-        raise InputError(field, f"weights summing to 1 (within {SIMPLEX_TOLERANCE:g})",
-                         f"a sum of {w.sum():.9g}")
+        raise InputError(
+            field, f"weights summing to 1 (within {SIMPLEX_TOLERANCE:g})", f"a sum of {w.sum():.9g}"
+        )
     return w
 
 
@@ -319,9 +347,12 @@ def fits_memory(field: str, value: Any, estimate_bytes: float, limit: int | None
     """Refuse a size whose estimated memory exceeds ``limit`` (default :func:`memory_limit`)."""
     limit = memory_limit() if limit is None else limit
     if estimate_bytes > limit:
-        raise InputError(field, f"a size whose memory fits the limit of {_bytes(limit)} "
-                         "(half the available memory, at most 16 GB)",
-                         f"{plain(value)}, needing about {_bytes(estimate_bytes)}")
+        raise InputError(
+            field,
+            f"a size whose memory fits the limit of {_bytes(limit)} "
+            "(half the available memory, at most 16 GB)",
+            f"{plain(value)}, needing about {_bytes(estimate_bytes)}",
+        )
 
 
 def simplex_weights(values: Any, names: Sequence[str], field: str) -> np.ndarray:
@@ -329,8 +360,9 @@ def simplex_weights(values: Any, names: Sequence[str], field: str) -> np.ndarray
     if isinstance(values, Mapping):
         unknown = [k for k in values if k not in names]
         if unknown:
-            raise InputError(f"{field}.{unknown[0]}", f"an agent name ({', '.join(names)})",
-                             "an unknown agent")
+            raise InputError(
+                f"{field}.{unknown[0]}", f"an agent name ({', '.join(names)})", "an unknown agent"
+            )
         missing = [k for k in names if k not in values]
         if missing:
             raise InputError(f"{field}.{missing[0]}", "a weight for every agent", "nothing")
@@ -343,8 +375,9 @@ def simplex_weights(values: Any, names: Sequence[str], field: str) -> np.ndarray
         if value < 0:
             raise InputError(f"{field}.{name}", "a weight >= 0", plain(value))
     if abs(w.sum() - 1.0) > SIMPLEX_TOLERANCE:
-        raise InputError(field, f"weights summing to 1 (within {SIMPLEX_TOLERANCE:g})",
-                         f"a sum of {w.sum():.9g}")
+        raise InputError(
+            field, f"weights summing to 1 (within {SIMPLEX_TOLERANCE:g})", f"a sum of {w.sum():.9g}"
+        )
     return w
 
 
@@ -357,8 +390,9 @@ def check_parameters(values: Mapping[str, Any], field: str) -> dict[str, float]:
     out = {}
     for name, value in values.items():
         if name not in PARAMETER_NAMES:
-            raise InputError(f"{field}.{name}", f"one of {', '.join(PARAMETER_NAMES)}",
-                             "an unknown parameter")
+            raise InputError(
+                f"{field}.{name}", f"one of {', '.join(PARAMETER_NAMES)}", "an unknown parameter"
+            )
         out[name] = number(value, f"{field}.{name}", nonnegative=True)
     return out
 

@@ -39,9 +39,11 @@ from jaxreasons.scenarios import overtaking
 
 case = overtaking("paper")
 cfg = case.config
-print(f"lanes {cfg.lane_width} m, limit {3.6 * cfg.speed_limit:.0f} km/h, "
-      f"cyclist {3.6 * cfg.cyclist_speed:.0f} km/h at y = {cfg.cyclist_y} m, "
-      f"following at {cfg.follow_distance} m")
+print(
+    f"lanes {cfg.lane_width} m, limit {3.6 * cfg.speed_limit:.0f} km/h, "
+    f"cyclist {3.6 * cfg.cyclist_speed:.0f} km/h at y = {cfg.cyclist_y} m, "
+    f"following at {cfg.follow_distance} m"
+)
 
 # %% [markdown]
 # ## History and the supervision trigger
@@ -54,8 +56,10 @@ print(f"lanes {cfg.lane_width} m, limit {3.6 * cfg.speed_limit:.0f} km/h, "
 
 # %%
 h = case.history
-print(f"trigger at t* = {h.trigger_time:.1f} s; counters carried over: "
-      f"t_elapsed = {h.trigger_t_elapsed:.1f} s, t_follow = {h.trigger_t_follow:.1f} s")
+print(
+    f"trigger at t* = {h.trigger_time:.1f} s; counters carried over: "
+    f"t_elapsed = {h.trigger_t_elapsed:.1f} s, t_follow = {h.trigger_t_follow:.1f} s"
+)
 for rule, t in h.trigger_times.items():
     print(f"  {rule:16s} {'never' if t is None else f'{t:.1f} s'}")
 
@@ -69,9 +73,11 @@ for rule, t in h.trigger_times.items():
 traj = case.trajectories
 for k, name in enumerate(traj.names):
     kin = traj.kinematics
-    print(f"{name}: max speed {kin.max_speed[k]:.2f} m/s, max accel {kin.max_accel[k]:.2f} "
-          f"m/s^2, max lateral accel {kin.max_lateral_accel[k]:.2f} m/s^2, "
-          f"feasible {bool(traj.feasible[k])}")
+    print(
+        f"{name}: max speed {kin.max_speed[k]:.2f} m/s, max accel {kin.max_accel[k]:.2f} "
+        f"m/s^2, max lateral accel {kin.max_lateral_accel[k]:.2f} m/s^2, "
+        f"feasible {bool(traj.feasible[k])}"
+    )
 
 # %%
 ev = jaxreasons.evaluate(case.scenario)
@@ -98,8 +104,11 @@ s_i = np.asarray(ev.agent_scores)
 print(f"{'':4}{'P':>7}{'D':>7}{'C':>7}{'S':>7}   authors: P, D, C, S")
 for k, name in enumerate(ev.candidate_names):
     mark = "*" if k == ev.selected else " "
-    print(f"{name}{mark}  " + "".join(f"{v:7.3f}" for v in s_i[k])
-          + f"{float(ev.scores[k]):7.3f}   {AUTHORS_TABLE[name]}")
+    print(
+        f"{name}{mark}  "
+        + "".join(f"{v:7.3f}" for v in s_i[k])
+        + f"{float(ev.scores[k]):7.3f}   {AUTHORS_TABLE[name]}"
+    )
 
 # %% [markdown]
 # ## Planner scale: a lattice of candidates from the same trigger state
@@ -112,13 +121,22 @@ for k, name in enumerate(ev.candidate_names):
 from jaxreasons.scenarios import lattice  # noqa: E402
 
 N = int(os.environ.get("JAXREASONS_NOTEBOOK_LATTICE", "20"))
-lat = lattice(case.start, cfg.geometry, clearances=np.linspace(1.0, 2.0, N),
-              accelerations=[2.0, 2.4], durations=np.linspace(1.0, 4.5, N),
-              horizon=cfg.horizon, dt=cfg.dt, limits=cfg.limits)
+lat = lattice(
+    case.start,
+    cfg.geometry,
+    clearances=np.linspace(1.0, 2.0, N),
+    accelerations=[2.0, 2.4],
+    durations=np.linspace(1.0, 4.5, N),
+    horizon=cfg.horizon,
+    dt=cfg.dt,
+    limits=cfg.limits,
+)
 print(f"{len(lat.names)} candidates, {int(lat.feasible.sum())} feasible")
 big = jaxreasons.evaluate(case.with_candidates(lat))  # or feasible_only=True
 scores = np.where(lat.feasible, np.asarray(big.scores), -np.inf)
 k = int(np.argmax(scores))
-print(f"best feasible at equal weights: clearance {lat.clearance[k]:.2f} m, "
-      f"acceleration {lat.acceleration[k]:.1f} m/s^2, duration {lat.duration[k]:.2f} s, "
-      f"S = {scores[k]:.3f}")
+print(
+    f"best feasible at equal weights: clearance {lat.clearance[k]:.2f} m, "
+    f"acceleration {lat.acceleration[k]:.1f} m/s^2, duration {lat.duration[k]:.2f} s, "
+    f"S = {scores[k]:.3f}"
+)

@@ -36,8 +36,10 @@ from jaxreasons import paper as figs
 w = np.array([0.2, 0.6, 0.2])
 print(f"B(1/3, 1/3, 1/3) = {float(jaxreasons.balance(np.full(3, 1 / 3))):.5f}")
 print(f"B(0.2, 0.6, 0.2) = {float(jaxreasons.balance(w)):.5f} (eq. 6 as printed)")
-print(f"                 = {float(jaxreasons.balance(w, variant='reported')):.5f} "
-      "(without the division by ||w*||)")
+print(
+    f"                 = {float(jaxreasons.balance(w, variant='reported')):.5f} "
+    "(without the division by ||w*||)"
+)
 
 # %% [markdown]
 # A plain NumPy check of the printed formula:

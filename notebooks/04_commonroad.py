@@ -83,16 +83,41 @@ def line_at(y):
 
 
 urban = {LaneletType.URBAN}
-sc.add_objects(Lanelet(line_at(0.0), line_at(-W / 2), line_at(-W), 1, adjacent_left=2,
-                       adjacent_left_same_direction=False,
-                       line_marking_left_vertices=LineMarking.SOLID,
-                       line_marking_right_vertices=LineMarking.SOLID, lanelet_type=urban))
-sc.add_objects(Lanelet(line_at(0.0)[::-1], line_at(W / 2)[::-1], line_at(W)[::-1], 2,
-                       adjacent_left=1, adjacent_left_same_direction=False,
-                       line_marking_left_vertices=LineMarking.SOLID,
-                       line_marking_right_vertices=LineMarking.SOLID, lanelet_type=urban))
-sc.add_objects(TrafficSign(10, [TrafficSignElement(TrafficSignIDZamunda.MAX_SPEED, ["13.89"])],
-                           {1}, np.array([0.0, -4.0])), {1})
+sc.add_objects(
+    Lanelet(
+        line_at(0.0),
+        line_at(-W / 2),
+        line_at(-W),
+        1,
+        adjacent_left=2,
+        adjacent_left_same_direction=False,
+        line_marking_left_vertices=LineMarking.SOLID,
+        line_marking_right_vertices=LineMarking.SOLID,
+        lanelet_type=urban,
+    )
+)
+sc.add_objects(
+    Lanelet(
+        line_at(0.0)[::-1],
+        line_at(W / 2)[::-1],
+        line_at(W)[::-1],
+        2,
+        adjacent_left=1,
+        adjacent_left_same_direction=False,
+        line_marking_left_vertices=LineMarking.SOLID,
+        line_marking_right_vertices=LineMarking.SOLID,
+        lanelet_type=urban,
+    )
+)
+sc.add_objects(
+    TrafficSign(
+        10,
+        [TrafficSignElement(TrafficSignIDZamunda.MAX_SPEED, ["13.89"])],
+        {1},
+        np.array([0.0, -4.0]),
+    ),
+    {1},
+)
 
 # %% [markdown]
 # ## Road users: the recorded car, the cyclist, the oncoming car
@@ -109,12 +134,25 @@ def smooth5(u):
 
 
 def add_obstacle(oid, kind, size, first_step, x, y, heading, speed):
-    init = InitialState(time_step=first_step, position=np.array([x[0], y[0]]),
-                        orientation=float(heading[0]), velocity=float(speed[0]),
-                        acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
-    states = [CustomState(time_step=first_step + i, position=np.array([x[i], y[i]]),
-                          orientation=float(heading[i]), velocity=float(speed[i]),
-                          acceleration=0.0) for i in range(1, len(x))]
+    init = InitialState(
+        time_step=first_step,
+        position=np.array([x[0], y[0]]),
+        orientation=float(heading[0]),
+        velocity=float(speed[0]),
+        acceleration=0.0,
+        yaw_rate=0.0,
+        slip_angle=0.0,
+    )
+    states = [
+        CustomState(
+            time_step=first_step + i,
+            position=np.array([x[i], y[i]]),
+            orientation=float(heading[i]),
+            velocity=float(speed[i]),
+            acceleration=0.0,
+        )
+        for i in range(1, len(x))
+    ]
     pred = TrajectoryPrediction(Trajectory(first_step + 1, states), rectangle(*size))
     sc.add_objects(DynamicObstacle(oid, kind, rectangle(*size), init, pred))
 
@@ -124,18 +162,49 @@ v_long = 4.0 + 4.0 * smooth5((t - 3.0) / 3.0)
 ego_x = 17.0 + np.concatenate([[0.0], np.cumsum(0.5 * (v_long[1:] + v_long[:-1]) * DT)])
 ego_y = -W / 2 + W * (smooth5((t - 3.0) / 3.0) - smooth5((t - 8.0) / 3.0))
 v_lat = np.gradient(ego_y, t)
-add_obstacle(100, ObstacleType.CAR, (4.5, 1.8), 0, ego_x, ego_y, np.arctan2(v_lat, v_long),
-             np.hypot(v_long, v_lat))
-add_obstacle(200, ObstacleType.BICYCLE, (1.8, 0.6), 0, 25.0 + 4.0 * t, np.full_like(t, -W / 2),
-             np.zeros_like(t), np.full_like(t, 4.0))
+add_obstacle(
+    100,
+    ObstacleType.CAR,
+    (4.5, 1.8),
+    0,
+    ego_x,
+    ego_y,
+    np.arctan2(v_lat, v_long),
+    np.hypot(v_long, v_lat),
+)
+add_obstacle(
+    200,
+    ObstacleType.BICYCLE,
+    (1.8, 0.6),
+    0,
+    25.0 + 4.0 * t,
+    np.full_like(t, -W / 2),
+    np.zeros_like(t),
+    np.full_like(t, 4.0),
+)
 tc = t[40:121]
-add_obstacle(300, ObstacleType.CAR, (4.6, 1.9), 40, 200.0 - 10.0 * (tc - 4.0),
-             np.full_like(tc, W / 2), np.full_like(tc, np.pi), np.full_like(tc, 10.0))
+add_obstacle(
+    300,
+    ObstacleType.CAR,
+    (4.6, 1.9),
+    40,
+    200.0 - 10.0 * (tc - 4.0),
+    np.full_like(tc, W / 2),
+    np.full_like(tc, np.pi),
+    np.full_like(tc, 10.0),
+)
 
 path = "cyclist_overtake.xml"
-CommonRoadFileWriter(sc, PlanningProblemSet(), author="jaxreasons", affiliation="example",
-                     source="notebooks/04_commonroad.py", tags=set(), decimal_precision=6,
-                     **WRITE_FORMAT).write_to_file(path, OverwriteExistingFile.ALWAYS)
+CommonRoadFileWriter(
+    sc,
+    PlanningProblemSet(),
+    author="jaxreasons",
+    affiliation="example",
+    source="notebooks/04_commonroad.py",
+    tags=set(),
+    decimal_precision=6,
+    **WRITE_FORMAT,
+).write_to_file(path, OverwriteExistingFile.ALWAYS)
 print("wrote", path)
 
 # %% [markdown]
@@ -151,8 +220,11 @@ print("wrote", path)
 N_ALT = int(os.environ.get("JAXREASONS_NOTEBOOK_ALTERNATIVES", "120"))
 scene = cr_adapter.convert(path, ego=100, at=3.0, horizon=8.0, alternatives=N_ALT)
 print(f"{len(scene['candidates'])} candidates, entities {sorted(scene['entities'])}")
-print("road lines:", [ln["kind"] for ln in scene["road"]["lines"]],
-      f"speed limit {scene['road']['speed_limit']} m/s")
+print(
+    "road lines:",
+    [ln["kind"] for ln in scene["road"]["lines"]],
+    f"speed limit {scene['road']['speed_limit']} m/s",
+)
 print("initial counters:", scene["initial"])
 car = scene["entities"]["vehicle_300"]
 print(f"the oncoming car is in the window at {sum(car['valid'])} of {len(car['valid'])} steps")
@@ -183,8 +255,11 @@ for k in [names.index("recorded"), *order[:5]]:
 observed = names.index("recorded")
 region = jaxreasons.inverse.consistent_region(S, observed, names=names, resolution=60)
 print(f"recorded overtake consistent with some weights: {region.consistent}")
-dominating = [names[k] for k in range(len(names))
-              if k != observed and np.all(S[k] >= S[observed]) and np.any(S[k] > S[observed])]
+dominating = [
+    names[k]
+    for k in range(len(names))
+    if k != observed and np.all(S[k] >= S[observed]) and np.any(S[k] > S[observed])
+]
 print(f"candidates at least as good for every agent: {len(dominating)}, e.g. {dominating[:3]}")
 
 # %% [markdown]
@@ -220,13 +295,17 @@ print(f"{len(past)} candidates get past the cyclist: {sub_names}")
 sub = S[past]
 obs = sub_names.index("recorded")
 region_past = jaxreasons.inverse.consistent_region(sub, obs, names=sub_names, resolution=60)
-print(f"recorded overtake best among them for some weights: {region_past.consistent}, "
-      f"area {region_past.area:.3f} of the simplex")
+print(
+    f"recorded overtake best among them for some weights: {region_past.consistent}, "
+    f"area {region_past.area:.3f} of the simplex"
+)
 if region_past.consistent:
     shift = jaxreasons.inverse.minimal_shift(sub, obs, names=sub_names)
     w = np.asarray(shift.weight)
-    print(f"nearest weights to equal: policymaker {w[0]:.3f}, driver {w[1]:.3f}, "
-          f"cyclist {w[2]:.3f} (distance {shift.distance:.3f})")
+    print(
+        f"nearest weights to equal: policymaker {w[0]:.3f}, driver {w[1]:.3f}, "
+        f"cyclist {w[2]:.3f} (distance {shift.distance:.3f})"
+    )
 
 # %% [markdown]
 # ## The scene

@@ -54,8 +54,11 @@ reasons = list(report["candidates"][names[0]]["reasons"])
 print(f"{'candidate':16s}" + "".join(f"{a:>17s}" for a in scene.agent_names) + "    score")
 for name in names:
     row = report["candidates"][name]
-    print(f"{name:16s}" + "".join(f"{row[a]:17.3f}" for a in scene.agent_names)
-          + f"{row['score']:9.3f}")
+    print(
+        f"{name:16s}"
+        + "".join(f"{row[a]:17.3f}" for a in scene.agent_names)
+        + f"{row['score']:9.3f}"
+    )
 print("selected at equal weights:", report["selected"])
 
 # %% [markdown]
@@ -73,23 +76,32 @@ for k, name in enumerate(scene.candidate_names):
 observed = scene.candidate_names.index(scene.observed)
 if np.any(winners == observed):
     mean_w = weights[winners == observed].mean(axis=0)
-    print("mean weights where the observed candidate wins:",
-          {a: round(float(v), 3) for a, v in zip(scene.agent_names, mean_w, strict=True)})
+    print(
+        "mean weights where the observed candidate wins:",
+        {a: round(float(v), 3) for a, v in zip(scene.agent_names, mean_w, strict=True)},
+    )
 
 # %% [markdown]
 # ## The scene and the reasons
 
 # %%
 fig, (ax, bars) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [3, 2]})
-styles = {"no_passing": dict(color="k", lw=2), "lane_line": dict(color="k", lw=1.5, ls="--"),
-          "road_edge": dict(color="0.5", lw=1)}
+styles = {
+    "no_passing": dict(color="k", lw=2),
+    "lane_line": dict(color="k", lw=1.5, ls="--"),
+    "road_edge": dict(color="0.5", lw=1),
+}
 for line, kind in zip(scene.road.lines, scene.road.kinds, strict=True):
     pts = np.asarray(line)
     ax.plot(pts[:, 0], pts[:, 1], **styles[kind])
 c, e = scene.candidates, scene.entities
 for k, name in enumerate(c.names):
-    ax.plot(np.asarray(c.x[k]), np.asarray(c.y[k]), lw=2.5 if name == scene.observed else 1.2,
-            label=name + (" (observed)" if name == scene.observed else ""))
+    ax.plot(
+        np.asarray(c.x[k]),
+        np.asarray(c.y[k]),
+        lw=2.5 if name == scene.observed else 1.2,
+        label=name + (" (observed)" if name == scene.observed else ""),
+    )
 valid = np.asarray(e.valid) > 0
 for q, name in enumerate(e.names):
     ax.plot(np.asarray(e.x[q])[valid[q]], np.asarray(e.y[q])[valid[q]], ":", color="crimson")
@@ -102,8 +114,9 @@ F = np.asarray(ev.reason_values)
 width = 0.8 / len(names)
 for k, name in enumerate(names):
     bars.bar(np.arange(len(reasons)) + k * width, F[k], width, label=name)
-bars.set_xticks(np.arange(len(reasons)) + 0.4 - width / 2, reasons, rotation=60, ha="right",
-                fontsize=8)
+bars.set_xticks(
+    np.arange(len(reasons)) + 0.4 - width / 2, reasons, rotation=60, ha="right", fontsize=8
+)
 bars.set_ylabel("trajectory value F (mean over steps)")
 bars.set_ylim(0, 1.05)
 fig.tight_layout()

@@ -40,8 +40,9 @@ def _compared_dtype(actual) -> np.dtype:
 
 def _is_array(value) -> bool:
     """An array, a number or a (nested) list or tuple of numbers, not a NamedTuple."""
-    return (isinstance(value, np.ndarray | jax.Array | numbers.Number | np.generic)
-            or (isinstance(value, list | tuple) and not hasattr(value, "_fields")))
+    return isinstance(value, np.ndarray | jax.Array | numbers.Number | np.generic) or (
+        isinstance(value, list | tuple) and not hasattr(value, "_fields")
+    )
 
 
 def assert_close(actual, expected, dtype=None, **override):
@@ -63,8 +64,9 @@ def assert_close(actual, expected, dtype=None, **override):
         pairs = list(zip(actual_leaves, expected_leaves, strict=True))
     for a, e in pairs:
         tol = {**tolerance(dtype if dtype is not None else _compared_dtype(a)), **override}
-        np.testing.assert_allclose(np.asarray(a, dtype=np.float64),
-                                   np.asarray(e, dtype=np.float64), **tol)
+        np.testing.assert_allclose(
+            np.asarray(a, dtype=np.float64), np.asarray(e, dtype=np.float64), **tol
+        )
 
 
 _TRACE_EVENT = "/jax/core/compile/jaxpr_trace_duration"
@@ -102,8 +104,9 @@ def count_compiles() -> Iterator[CompileCount]:
             seen.traces += 1
         else:
             seen.compiles += 1
-        seen.names.append(f"{'trace' if event == _TRACE_EVENT else 'compile'} "
-                          f"{kwargs.get('fun_name', '?')}")
+        seen.names.append(
+            f"{'trace' if event == _TRACE_EVENT else 'compile'} {kwargs.get('fun_name', '?')}"
+        )
 
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:

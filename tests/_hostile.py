@@ -29,8 +29,9 @@ def snapshot(*paths: str | os.PathLike) -> dict[str, tuple[bytes, int]]:
     return out
 
 
-def refused(capsys, argv: list[str], field: str, *watch: str | os.PathLike,
-            contains: str | None = None) -> str:
+def refused(
+    capsys, argv: list[str], field: str, *watch: str | os.PathLike, contains: str | None = None
+) -> str:
     """Run ``jaxreasons ARGV``; assert exit 2, one stderr line naming ``field``, nothing written.
 
     ``watch`` are files or folders that must be unchanged (and not created) afterwards.
@@ -55,12 +56,19 @@ def refused(capsys, argv: list[str], field: str, *watch: str | os.PathLike,
     return lines[0]
 
 
-def run_subprocess(argv: list[str], cwd: str | os.PathLike | None = None,
-                   timeout: float = 300) -> subprocess.CompletedProcess:
+def run_subprocess(
+    argv: list[str], cwd: str | os.PathLike | None = None, timeout: float = 300
+) -> subprocess.CompletedProcess:
     """``python -m jaxreasons ARGV`` in a fresh process (the real entry point)."""
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONWARNINGS="ignore")
-    return subprocess.run([sys.executable, "-m", "jaxreasons.cli", *map(str, argv)],
-                          capture_output=True, text=True, cwd=cwd, env=env, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "jaxreasons.cli", *map(str, argv)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=timeout,
+    )
 
 
 def example_dict(example_path: Path) -> dict:

@@ -11,8 +11,9 @@ def corners(x, y, h, length, width):
     out = []
     for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
         lx, ly = sl * length / 2, sw * width / 2
-        out.append((x + math.cos(h) * lx - math.sin(h) * ly,
-                    y + math.sin(h) * lx + math.cos(h) * ly))
+        out.append(
+            (x + math.cos(h) * lx - math.sin(h) * ly, y + math.sin(h) * lx + math.cos(h) * ly)
+        )
     return out
 
 
@@ -78,6 +79,7 @@ def balance(w, w_star=None, reported=False):
 
 # --- The reason library (format 2), written from docs/reasons.md ------------------------------
 
+
 def sigmoid(z):
     return 1.0 / (1.0 + math.exp(-z)) if z > -700 else 0.0
 
@@ -117,7 +119,7 @@ def line_margin(x, y, h, length, width, line, side=1.0):
     footprint's half extent along the nearest segment's normal; inf beyond an end."""
     best, best_j = None, 0
     for j in range(len(line) - 1):
-        signed = line_signed(x, y, line[j:j + 2])
+        signed = line_signed(x, y, line[j : j + 2])
         if best is None or abs(signed[0]) < abs(best[0]):
             best, best_j = signed, j
     signed, _, beyond = line_signed(x, y, line)
@@ -125,8 +127,9 @@ def line_margin(x, y, h, length, width, line, side=1.0):
         return math.inf
     (ax, ay), (bx, by) = line[best_j], line[best_j + 1]
     theta = math.atan2(by - ay, bx - ax)
-    return (side * signed - length / 2 * abs(math.sin(h - theta))
-            - width / 2 * abs(math.cos(h - theta)))
+    return (
+        side * signed - length / 2 * abs(math.sin(h - theta)) - width / 2 * abs(math.cos(h - theta))
+    )
 
 
 def diff(values, dt):
@@ -174,6 +177,7 @@ def point_in_rect(px, py, x, y, h, length, width):
 def _segments_cross(p, q, r, s):
     def orient(a, b, c):
         return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
     d1, d2 = orient(p, q, r), orient(p, q, s)
     d3, d4 = orient(r, s, p), orient(r, s, q)
     return d1 * d2 <= 0 and d3 * d4 <= 0
@@ -202,8 +206,7 @@ def rect_gap(a, b):
     return best
 
 
-def safety_comfort_entities(ego, ents, dt, p, t_follow0, combine="min", mode="centre",
-                            tau=None):
+def safety_comfort_entities(ego, ents, dt, p, t_follow0, combine="min", mode="centre", tau=None):
     """Per-step values of safety_comfort over entities. ego: list of (x, y, h, L, W);
     ents: per entity a list of (x, y, h, L, W, valid)."""
     counters = list(t_follow0)
@@ -243,8 +246,10 @@ def time_efficiency_entities(ego, ents, dt, p, t_elapsed0, tau=None):
         for ent in ents:
             ex, ey, _, _, _, valid = ent[step]
             if valid:
-                close = max(close, gate(math.hypot(ego[step][0] - ex, ego[step][1] - ey),
-                                        p["d_driver"], tau))
+                close = max(
+                    close,
+                    gate(math.hypot(ego[step][0] - ex, ego[step][1] - ey), p["d_driver"], tau),
+                )
         overdue = max(t_elapsed - p["t_driver"], 0.0)
         out.append(1.0 - close * (1.0 - math.exp(-p["k2"] * overdue)))
         t_elapsed += dt * close
@@ -284,8 +289,12 @@ def comfort(mot, p):
     out = []
     for v, a, a_lat, j_lon, j_lat in mot:
         r_lon = a / p["a_accel_max"] if a >= 0 else a / p["a_brake_max"]
-        load = r_lon ** 2 + (a_lat / p["a_lat_max"]) ** 2 + (j_lon / p["jerk_max"]) ** 2 \
+        load = (
+            r_lon**2
+            + (a_lat / p["a_lat_max"]) ** 2
+            + (j_lon / p["jerk_max"]) ** 2
             + (j_lat / p["jerk_max"]) ** 2
+        )
         out.append(math.exp(-p["k_comfort"] * load))
     return out
 

@@ -79,9 +79,12 @@ def example_path():
 @pytest.fixture(scope="session")
 def source_root() -> Path:
     """The folder holding ``tests/``, ``benchmarks/``, ``notebooks/`` and ``sweeps/``."""
-    missing = [name for name in ("benchmarks", "notebooks", "sweeps")
-               if not (SOURCE_ROOT / name).is_dir()]
+    missing = [
+        name for name in ("benchmarks", "notebooks", "sweeps") if not (SOURCE_ROOT / name).is_dir()
+    ]
     if missing:
-        pytest.fail(f"{SOURCE_ROOT} lacks {', '.join(missing)}: run the tests from a checkout or "
-                    "as .ci/run does (the sdist's tests/, benchmarks/, notebooks/ and sweeps/)")
+        pytest.fail(
+            f"{SOURCE_ROOT} lacks {', '.join(missing)}: run the tests from a checkout or "
+            "as .ci/run does (the sdist's tests/, benchmarks/, notebooks/ and sweeps/)"
+        )
     return SOURCE_ROOT

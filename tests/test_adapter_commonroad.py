@@ -13,8 +13,9 @@ import pytest
 from jaxreasons import InputError
 from jaxreasons.cli import main
 
-cr = pytest.importorskip("commonroad", reason="needs the commonroad extra "
-                         '(pip install "jaxreasons[commonroad]")')
+cr = pytest.importorskip(
+    "commonroad", reason='needs the commonroad extra (pip install "jaxreasons[commonroad]")'
+)
 
 from commonroad.common.common_lanelet import LaneletType, LineMarking  # noqa: E402
 from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile  # noqa: E402
@@ -56,9 +57,16 @@ def write(scenario, path, problems=None):
         kwargs["file_format"] = FileFormat.XML
     except ImportError:
         pass
-    writer = CommonRoadFileWriter(scenario, problems or PlanningProblemSet(), author="tests",
-                                  affiliation="tests", source="tests", tags=set(),
-                                  decimal_precision=10, **kwargs)
+    writer = CommonRoadFileWriter(
+        scenario,
+        problems or PlanningProblemSet(),
+        author="tests",
+        affiliation="tests",
+        source="tests",
+        tags=set(),
+        decimal_precision=10,
+        **kwargs,
+    )
     writer.write_to_file(str(path), OverwriteExistingFile.ALWAYS)
     return path
 
@@ -74,8 +82,15 @@ def centre_curve(s, radius):
     return pts, np.column_stack([-np.sin(phi), np.cos(phi)])
 
 
-def add_road(sc, length=200.0, radius=None, centre=LineMarking.SOLID, dashed_lane=False,
-             speed_limit=None, n=81):
+def add_road(
+    sc,
+    length=200.0,
+    radius=None,
+    centre=LineMarking.SOLID,
+    dashed_lane=False,
+    speed_limit=None,
+    n=81,
+):
     """A two-way road along the curve: own lane (id 1) right of the centre line, an opposite
     lane (id 2) left of it; with ``dashed_lane`` a second own-direction lane (id 3) between
     them, a dashed line between 1 and 3 and ``centre`` between 3 and 2."""
@@ -84,45 +99,102 @@ def add_road(sc, length=200.0, radius=None, centre=LineMarking.SOLID, dashed_lan
     off = lambda d: p + d * nrm  # noqa: E731
     kind = {LaneletType.URBAN}
     if not dashed_lane:
-        l1 = Lanelet(off(0.0), off(-W / 2), off(-W), 1, adjacent_left=2,
-                     adjacent_left_same_direction=False, line_marking_left_vertices=centre,
-                     line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind)
-        l2 = Lanelet(off(0.0)[::-1], off(W / 2)[::-1], off(W)[::-1], 2, adjacent_left=1,
-                     adjacent_left_same_direction=False, line_marking_left_vertices=centre,
-                     line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind)
+        l1 = Lanelet(
+            off(0.0),
+            off(-W / 2),
+            off(-W),
+            1,
+            adjacent_left=2,
+            adjacent_left_same_direction=False,
+            line_marking_left_vertices=centre,
+            line_marking_right_vertices=LineMarking.SOLID,
+            lanelet_type=kind,
+        )
+        l2 = Lanelet(
+            off(0.0)[::-1],
+            off(W / 2)[::-1],
+            off(W)[::-1],
+            2,
+            adjacent_left=1,
+            adjacent_left_same_direction=False,
+            line_marking_left_vertices=centre,
+            line_marking_right_vertices=LineMarking.SOLID,
+            lanelet_type=kind,
+        )
         lanelets = [l1, l2]
     else:
-        l1 = Lanelet(off(0.0), off(-W / 2), off(-W), 1, adjacent_left=3,
-                     adjacent_left_same_direction=True,
-                     line_marking_left_vertices=LineMarking.DASHED,
-                     line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind)
-        l3 = Lanelet(off(W), off(W / 2), off(0.0), 3, adjacent_right=1,
-                     adjacent_right_same_direction=True, adjacent_left=2,
-                     adjacent_left_same_direction=False, line_marking_left_vertices=centre,
-                     line_marking_right_vertices=LineMarking.DASHED, lanelet_type=kind)
-        l2 = Lanelet(off(W)[::-1], off(1.5 * W)[::-1], off(2 * W)[::-1], 2, adjacent_left=3,
-                     adjacent_left_same_direction=False, line_marking_left_vertices=centre,
-                     line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind)
+        l1 = Lanelet(
+            off(0.0),
+            off(-W / 2),
+            off(-W),
+            1,
+            adjacent_left=3,
+            adjacent_left_same_direction=True,
+            line_marking_left_vertices=LineMarking.DASHED,
+            line_marking_right_vertices=LineMarking.SOLID,
+            lanelet_type=kind,
+        )
+        l3 = Lanelet(
+            off(W),
+            off(W / 2),
+            off(0.0),
+            3,
+            adjacent_right=1,
+            adjacent_right_same_direction=True,
+            adjacent_left=2,
+            adjacent_left_same_direction=False,
+            line_marking_left_vertices=centre,
+            line_marking_right_vertices=LineMarking.DASHED,
+            lanelet_type=kind,
+        )
+        l2 = Lanelet(
+            off(W)[::-1],
+            off(1.5 * W)[::-1],
+            off(2 * W)[::-1],
+            2,
+            adjacent_left=3,
+            adjacent_left_same_direction=False,
+            line_marking_left_vertices=centre,
+            line_marking_right_vertices=LineMarking.SOLID,
+            lanelet_type=kind,
+        )
         lanelets = [l1, l3, l2]
     for lan in lanelets:
         sc.add_objects(lan)
     if speed_limit is not None:
-        sign = TrafficSign(500, [TrafficSignElement(TrafficSignIDZamunda.MAX_SPEED,
-                                                    [str(speed_limit)])], {1}, p[0] - 4 * nrm[0])
+        sign = TrafficSign(
+            500,
+            [TrafficSignElement(TrafficSignIDZamunda.MAX_SPEED, [str(speed_limit)])],
+            {1},
+            p[0] - 4 * nrm[0],
+        )
         sc.add_objects(sign, {1})
 
 
 def add_mover(sc, oid, kind, size, first_step, x, y, heading, v, static=False):
     """An obstacle with states at first_step, first_step + 1, ... (positions = shape centre)."""
-    init = InitialState(time_step=first_step, position=np.array([x[0], y[0]]),
-                        orientation=float(heading[0]), velocity=float(v[0]), acceleration=0.0,
-                        yaw_rate=0.0, slip_angle=0.0)
+    init = InitialState(
+        time_step=first_step,
+        position=np.array([x[0], y[0]]),
+        orientation=float(heading[0]),
+        velocity=float(v[0]),
+        acceleration=0.0,
+        yaw_rate=0.0,
+        slip_angle=0.0,
+    )
     if static:
         sc.add_objects(StaticObstacle(oid, kind, rect(*size), init))
         return
-    states = [CustomState(time_step=first_step + i, position=np.array([x[i], y[i]]),
-                          orientation=float(heading[i]), velocity=float(v[i]), acceleration=0.0)
-              for i in range(1, len(x))]
+    states = [
+        CustomState(
+            time_step=first_step + i,
+            position=np.array([x[i], y[i]]),
+            orientation=float(heading[i]),
+            velocity=float(v[i]),
+            acceleration=0.0,
+        )
+        for i in range(1, len(x))
+    ]
     pred = TrajectoryPrediction(Trajectory(first_step + 1, states), rect(*size))
     sc.add_objects(DynamicObstacle(oid, kind, rect(*size), init, pred))
 
@@ -153,10 +225,29 @@ def overtake_scenario(dt=DT, speed_limit=13.9):
     cx = 25.0 + 4.0 * t
     add_mover(sc, 200, ObstacleType.BICYCLE, (1.8, 0.6), 0, cx, 0 * t - W / 2, 0 * t, 0 * t + 4)
     tc = t[40:121]
-    add_mover(sc, 300, ObstacleType.CAR, (4.6, 1.9), 40, 200.0 - 10.0 * (tc - 4.0),
-              0 * tc + W / 2, 0 * tc + math.pi, 0 * tc + 10)
-    add_mover(sc, 400, ObstacleType.PARKED_VEHICLE, (4.0, 1.8), 0, [190.0], [-2.5], [0.0],
-              [0.0], static=True)
+    add_mover(
+        sc,
+        300,
+        ObstacleType.CAR,
+        (4.6, 1.9),
+        40,
+        200.0 - 10.0 * (tc - 4.0),
+        0 * tc + W / 2,
+        0 * tc + math.pi,
+        0 * tc + 10,
+    )
+    add_mover(
+        sc,
+        400,
+        ObstacleType.PARKED_VEHICLE,
+        (4.0, 1.8),
+        0,
+        [190.0],
+        [-2.5],
+        [0.0],
+        [0.0],
+        static=True,
+    )
     return sc, (t, x, y, h, v, cx)
 
 
@@ -235,12 +326,20 @@ def test_curved_road(tmp_path):
     s = 10.0 + 8.0 * t
     p, nrm = centre_curve(s, radius)
     ego = p - W / 2 * nrm
-    add_mover(sc, 11, ObstacleType.CAR, (4.5, 1.8), 0, ego[:, 0], ego[:, 1], s / radius,
-              0 * t + 8)
+    add_mover(sc, 11, ObstacleType.CAR, (4.5, 1.8), 0, ego[:, 0], ego[:, 1], s / radius, 0 * t + 8)
     pc, nc = centre_curve(s + 15.0, radius)
     bike = pc - 2.4 * nc
-    add_mover(sc, 12, ObstacleType.BICYCLE, (1.8, 0.6), 0, bike[:, 0], bike[:, 1],
-              (s + 15.0) / radius, 0 * t + 8)
+    add_mover(
+        sc,
+        12,
+        ObstacleType.BICYCLE,
+        (1.8, 0.6),
+        0,
+        bike[:, 0],
+        bike[:, 1],
+        (s + 15.0) / radius,
+        0 * t + 8,
+    )
     scene = adapter.convert(write(sc, tmp_path / "curve.xml"), ego=11, at=1.0)
     ox, oy = scene["metadata"]["origin"]
     centre = np.array([0.0, radius])
@@ -258,8 +357,7 @@ def test_dashed_lane_line(tmp_path):
     sc = Scenario(DT, ScenarioID(map_name="ThreeLanes"))
     add_road(sc, dashed_lane=True)
     t = np.arange(31) * DT
-    add_mover(sc, 11, ObstacleType.CAR, (4.5, 1.8), 0, 10 + 8 * t, 0 * t - W / 2, 0 * t,
-              0 * t + 8)
+    add_mover(sc, 11, ObstacleType.CAR, (4.5, 1.8), 0, 10 + 8 * t, 0 * t - W / 2, 0 * t, 0 * t + 8)
     scene = adapter.convert(write(sc, tmp_path / "three.xml"), ego=11, at=0.5)
     oy = scene["metadata"]["origin"][1]
     got = [(ln["kind"], np.array(ln["points"])[0, 1] + oy) for ln in scene["road"]["lines"]]
@@ -274,31 +372,54 @@ def test_successor_lanelets_join(tmp_path):
     polyline through both; a dashed centre part after a solid one starts a new line."""
     sc = Scenario(DT, ScenarioID(map_name="Join"))
     kind = {LaneletType.URBAN}
-    for lid, opp, x0, x1, mark in ((1, 2, 0.0, 100.0, LineMarking.SOLID),
-                                   (3, 4, 100.0, 200.0, LineMarking.DASHED)):
+    for lid, opp, x0, x1, mark in (
+        (1, 2, 0.0, 100.0, LineMarking.SOLID),
+        (3, 4, 100.0, 200.0, LineMarking.DASHED),
+    ):
         xs = np.linspace(x0, x1, 11)
         f = lambda yy: np.column_stack([xs, 0 * xs + yy])  # noqa: E731, B023
-        sc.add_objects(Lanelet(f(0.0), f(-W / 2), f(-W), lid, adjacent_left=opp,
-                               adjacent_left_same_direction=False,
-                               successor=[3] if lid == 1 else None,
-                               predecessor=[1] if lid == 3 else None,
-                               line_marking_left_vertices=mark,
-                               line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind))
-        sc.add_objects(Lanelet(f(0.0)[::-1], f(W / 2)[::-1], f(W)[::-1], opp, adjacent_left=lid,
-                               adjacent_left_same_direction=False,
-                               successor=[2] if opp == 4 else None,
-                               predecessor=[4] if opp == 2 else None,
-                               line_marking_left_vertices=mark,
-                               line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind))
+        sc.add_objects(
+            Lanelet(
+                f(0.0),
+                f(-W / 2),
+                f(-W),
+                lid,
+                adjacent_left=opp,
+                adjacent_left_same_direction=False,
+                successor=[3] if lid == 1 else None,
+                predecessor=[1] if lid == 3 else None,
+                line_marking_left_vertices=mark,
+                line_marking_right_vertices=LineMarking.SOLID,
+                lanelet_type=kind,
+            )
+        )
+        sc.add_objects(
+            Lanelet(
+                f(0.0)[::-1],
+                f(W / 2)[::-1],
+                f(W)[::-1],
+                opp,
+                adjacent_left=lid,
+                adjacent_left_same_direction=False,
+                successor=[2] if opp == 4 else None,
+                predecessor=[4] if opp == 2 else None,
+                line_marking_left_vertices=mark,
+                line_marking_right_vertices=LineMarking.SOLID,
+                lanelet_type=kind,
+            )
+        )
     t = np.arange(101) * DT
-    add_mover(sc, 9, ObstacleType.CAR, (4.5, 1.8), 0, 50 + 10 * t, 0 * t - W / 2, 0 * t,
-              0 * t + 10)
+    add_mover(sc, 9, ObstacleType.CAR, (4.5, 1.8), 0, 50 + 10 * t, 0 * t - W / 2, 0 * t, 0 * t + 10)
     scene = adapter.convert(write(sc, tmp_path / "join.xml"), ego=9, at=1.0)
     assert scene["metadata"]["route_lanelets"] == [1, 3]
     ox = scene["metadata"]["origin"][0]
     lines = scene["road"]["lines"]
-    assert sorted(ln["kind"] for ln in lines) == ["lane_line", "no_passing", "road_edge",
-                                                  "road_edge"]
+    assert sorted(ln["kind"] for ln in lines) == [
+        "lane_line",
+        "no_passing",
+        "road_edge",
+        "road_edge",
+    ]
     for ln in lines:
         xs = np.array(ln["points"])[:, 0] + ox
         span = {"road_edge": (0, 200), "no_passing": (0, 100), "lane_line": (100, 200)}
@@ -318,15 +439,18 @@ def test_wrong_declared_time_step(tmp_path):
     assert len(scene["candidates"]["recorded"]["x"]) == 111
 
 
-@pytest.mark.parametrize("kwargs, field, text", [
-    ({"ego": 999, "at": 3.0}, "--ego", "the id of a dynamic obstacle"),
-    ({"ego": 400, "at": 3.0}, "--ego", "the id of a dynamic obstacle"),
-    ({"ego": 100, "at": 14.0}, "--at", "0 to 13.9 s"),
-    ({"ego": 100, "at": -1.0}, "--at", "0 to 13.9 s"),
-    ({"ego": 300, "at": 1.0}, "--at", "4 to 11.9 s"),
-    ({"ego": 100, "at": 3.05}, "--at", "a multiple of the time step"),
-    ({"ego": 100}, "--ego", "--ego ID and --at SECONDS"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field, text",
+    [
+        ({"ego": 999, "at": 3.0}, "--ego", "the id of a dynamic obstacle"),
+        ({"ego": 400, "at": 3.0}, "--ego", "the id of a dynamic obstacle"),
+        ({"ego": 100, "at": 14.0}, "--at", "0 to 13.9 s"),
+        ({"ego": 100, "at": -1.0}, "--at", "0 to 13.9 s"),
+        ({"ego": 300, "at": 1.0}, "--at", "4 to 11.9 s"),
+        ({"ego": 100, "at": 3.05}, "--at", "a multiple of the time step"),
+        ({"ego": 100}, "--ego", "--ego ID and --at SECONDS"),
+    ],
+)
 def test_bad_inputs(overtake_file, kwargs, field, text):
     path, _ = overtake_file
     with pytest.raises(InputError) as err:
@@ -338,26 +462,44 @@ def test_no_lanelet_under_ego(tmp_path, capsys):
     sc = Scenario(DT, ScenarioID(map_name="OffRoad"))
     add_road(sc)
     t = np.arange(21) * DT
-    add_mover(sc, 5, ObstacleType.PEDESTRIAN, (0.5, 0.5), 0, 20 + t, 0 * t - 12.0, 0 * t,
-              0 * t + 1)
+    add_mover(sc, 5, ObstacleType.PEDESTRIAN, (0.5, 0.5), 0, 20 + t, 0 * t - 12.0, 0 * t, 0 * t + 1)
     path = write(sc, tmp_path / "off.xml")
     with pytest.raises(InputError, match="on no lanelet") as err:
         adapter.convert(path, ego=5, at=1.0)
     assert err.value.field == "ego"
     out = tmp_path / "off.json"
-    assert main(["convert", "commonroad", str(path), "--ego", "5", "--at", "1",
-                 "--out", str(out)]) == 2
+    assert (
+        main(["convert", "commonroad", str(path), "--ego", "5", "--at", "1", "--out", str(out)])
+        == 2
+    )
     err_text = capsys.readouterr().err
-    assert err_text == ("jaxreasons convert: error: ego: expected a position on a lanelet of the "
-                        "scenario at the decision time, got (21.00, -12.00), on no lanelet\n")
+    assert err_text == (
+        "jaxreasons convert: error: ego: expected a position on a lanelet of the "
+        "scenario at the decision time, got (21.00, -12.00), on no lanelet\n"
+    )
     assert not out.exists()
 
 
 def test_cli_convert_then_evaluate(overtake_file, tmp_path, capsys):
     path, _ = overtake_file
     out = tmp_path / "scene.json"
-    rc = main(["convert", "commonroad", str(path), "--ego", "100", "--at", "3",
-               "--horizon", "8", "--alternatives", "12", "--out", str(out)])
+    rc = main(
+        [
+            "convert",
+            "commonroad",
+            str(path),
+            "--ego",
+            "100",
+            "--at",
+            "3",
+            "--horizon",
+            "8",
+            "--alternatives",
+            "12",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     scene = json.loads(out.read_text())
     assert scene["observed"] == "recorded" and len(scene["candidates"]) >= 2
@@ -373,12 +515,15 @@ def test_cli_convert_then_evaluate(overtake_file, tmp_path, capsys):
     assert "recorded" in captured.out
 
 
-@pytest.mark.parametrize("args, text", [
-    (["--ego", "999", "--at", "3"], "--ego: expected the id of a dynamic obstacle"),
-    (["--ego", "100", "--at", "99"], "--at: expected a time within obstacle 100's recording"),
-    (["--ego", "100", "--at", "3", "--dt", "0"], "--dt: expected a time step > 0"),
-    (["--ego", "100", "--at", "3", "--alternatives", "-1"], "--alternatives"),
-])
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (["--ego", "999", "--at", "3"], "--ego: expected the id of a dynamic obstacle"),
+        (["--ego", "100", "--at", "99"], "--at: expected a time within obstacle 100's recording"),
+        (["--ego", "100", "--at", "3", "--dt", "0"], "--dt: expected a time step > 0"),
+        (["--ego", "100", "--at", "3", "--alternatives", "-1"], "--alternatives"),
+    ],
+)
 def test_cli_bad_input_one_line(overtake_file, tmp_path, capsys, args, text):
     path, _ = overtake_file
     out = tmp_path / "scene.json"
@@ -393,11 +538,29 @@ def test_cli_wrong_dt_file_and_override(tmp_path, capsys):
     sc, _ = overtake_scenario(dt=0.5)
     path = write(sc, tmp_path / "wrong_dt.xml")
     out = tmp_path / "s.json"
-    assert main(["convert", "commonroad", str(path), "--ego", "100", "--at", "3",
-                 "--out", str(out)]) == 2
+    assert (
+        main(["convert", "commonroad", str(path), "--ego", "100", "--at", "3", "--out", str(out)])
+        == 2
+    )
     assert "dt: expected a declared time step" in capsys.readouterr().err and not out.exists()
-    assert main(["convert", "commonroad", str(path), "--ego", "100", "--at", "3", "--dt", "0.1",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "commonroad",
+                str(path),
+                "--ego",
+                "100",
+                "--at",
+                "3",
+                "--dt",
+                "0.1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert err.startswith("jaxreasons convert: warning: using --dt 0.1 s") and out.exists()
 
@@ -405,19 +568,51 @@ def test_cli_wrong_dt_file_and_override(tmp_path, capsys):
 def test_cli_unreadable_file(tmp_path, capsys):
     bad = tmp_path / "bad.xml"
     bad.write_text("<commonRoad><nonsense")
-    assert main(["convert", "commonroad", str(bad), "--ego", "1", "--at", "0",
-                 "--out", str(tmp_path / "o.json")]) == 2
+    assert (
+        main(
+            [
+                "convert",
+                "commonroad",
+                str(bad),
+                "--ego",
+                "1",
+                "--at",
+                "0",
+                "--out",
+                str(tmp_path / "o.json"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "a CommonRoad scenario file" in err
 
 
 def test_cli_frenetix_sampler(overtake_file, tmp_path, capsys):
-    pytest.importorskip("frenetix",
-                        reason='needs the frenetix extra (pip install "jaxreasons[frenetix]")')
+    pytest.importorskip(
+        "frenetix", reason='needs the frenetix extra (pip install "jaxreasons[frenetix]")'
+    )
     path, _ = overtake_file
     out = tmp_path / "fx.json"
-    rc = main(["convert", "commonroad", str(path), "--ego", "100", "--at", "3", "--horizon", "3",
-               "--alternatives", "10", "--sampler", "frenetix", "--out", str(out)])
+    rc = main(
+        [
+            "convert",
+            "commonroad",
+            str(path),
+            "--ego",
+            "100",
+            "--at",
+            "3",
+            "--horizon",
+            "3",
+            "--alternatives",
+            "10",
+            "--sampler",
+            "frenetix",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     names = list(json.loads(out.read_text())["candidates"])
     assert names[0] == "recorded" and 1 < len(names) <= 11
@@ -428,10 +623,18 @@ def test_set_based_prediction_refused():
     from commonroad.prediction.prediction import SetBasedPrediction
 
     sc, _ = overtake_scenario()
-    init = InitialState(time_step=0, position=np.array([60.0, -1.75]), orientation=0.0,
-                        velocity=0.0, acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
-    sc.add_objects(DynamicObstacle(700, ObstacleType.CAR, rect(4.5, 1.8), init,
-                                   SetBasedPrediction(1, {})))
+    init = InitialState(
+        time_step=0,
+        position=np.array([60.0, -1.75]),
+        orientation=0.0,
+        velocity=0.0,
+        acceleration=0.0,
+        yaw_rate=0.0,
+        slip_angle=0.0,
+    )
+    sc.add_objects(
+        DynamicObstacle(700, ObstacleType.CAR, rect(4.5, 1.8), init, SetBasedPrediction(1, {}))
+    )
     with pytest.raises(InputError, match="a recorded trajectory, got a SetBasedPrediction") as e:
         adapter.scene_from_recording(sc, ego=100, at=3.0)
     assert e.value.field == "obstacle 700 prediction"
@@ -442,8 +645,15 @@ def planning_problems(x=10.0, speed=8.0):
     from commonroad.planning.goal import GoalRegion
     from commonroad.planning.planning_problem import PlanningProblem
 
-    init = InitialState(time_step=0, position=np.array([x, -W / 2]), orientation=0.0,
-                        velocity=speed, acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    init = InitialState(
+        time_step=0,
+        position=np.array([x, -W / 2]),
+        orientation=0.0,
+        velocity=speed,
+        acceleration=0.0,
+        yaw_rate=0.0,
+        slip_angle=0.0,
+    )
     goal = GoalRegion([CustomState(time_step=Interval(20, 60))])
     return PlanningProblemSet([PlanningProblem(7, init, goal)])
 
@@ -464,11 +674,38 @@ def test_planning_problem_scene(tmp_path, capsys):
     # every obstacle is an entity here, the recorded car 100 included
     assert {"vehicle_100", "cyclist_200"} <= set(scene["entities"])
     out = tmp_path / "pp.json"
-    assert main(["convert", "commonroad", str(path), "--planning-problem", "--alternatives",
-                 "5", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "commonroad",
+                str(path),
+                "--planning-problem",
+                "--alternatives",
+                "5",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert len(json.loads(out.read_text())["candidates"]) <= 5
-    assert main(["convert", "commonroad", str(path), "--planning-problem", "9",
-                 "--alternatives", "5", "--out", str(out)]) == 2
+    assert (
+        main(
+            [
+                "convert",
+                "commonroad",
+                str(path),
+                "--planning-problem",
+                "9",
+                "--alternatives",
+                "5",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert "--planning-problem: expected one of the ids 7, got 9" in capsys.readouterr().err
 
 
@@ -481,8 +718,21 @@ def test_planning_problem_errors(overtake_file, tmp_path, capsys):
     with pytest.raises(InputError, match="an integer >= 1") as err:
         adapter.convert(with_problem, planning_problem=True)
     assert err.value.field == "--alternatives"
-    assert main(["convert", "commonroad", str(with_problem), "--planning-problem", "--ego", "1",
-                 "--out", str(tmp_path / "o.json")]) == 2
+    assert (
+        main(
+            [
+                "convert",
+                "commonroad",
+                str(with_problem),
+                "--planning-problem",
+                "--ego",
+                "1",
+                "--out",
+                str(tmp_path / "o.json"),
+            ]
+        )
+        == 2
+    )
     assert "no --ego, --at or --step with it" in capsys.readouterr().err
 
 
@@ -494,11 +744,19 @@ def test_route_reaches_beyond_the_path(tmp_path):
     for lid, x0, x1 in ((1, 0.0, 100.0), (3, 100.0, 200.0), (5, 200.0, 300.0)):
         xs = np.linspace(x0, x1, 11)
         f = lambda yy: np.column_stack([xs, 0 * xs + yy])  # noqa: E731, B023
-        sc.add_objects(Lanelet(f(0.0), f(-W / 2), f(-W), lid,
-                               successor=[lid + 2] if lid < 5 else None,
-                               predecessor=[lid - 2] if lid > 1 else None,
-                               line_marking_left_vertices=LineMarking.SOLID,
-                               line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind))
+        sc.add_objects(
+            Lanelet(
+                f(0.0),
+                f(-W / 2),
+                f(-W),
+                lid,
+                successor=[lid + 2] if lid < 5 else None,
+                predecessor=[lid - 2] if lid > 1 else None,
+                line_marking_left_vertices=LineMarking.SOLID,
+                line_marking_right_vertices=LineMarking.SOLID,
+                lanelet_type=kind,
+            )
+        )
     path = write(sc, tmp_path / "reach.xml", planning_problems(x=90.0))
     scene = adapter.convert(path, planning_problem=True, alternatives=3, horizon=4.0)
     assert scene["metadata"]["route_lanelets"] == [1, 3]

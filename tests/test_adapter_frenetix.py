@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("frenetix",
-                    reason='needs the frenetix extra (pip install "jaxreasons[frenetix]")')
+pytest.importorskip(
+    "frenetix", reason='needs the frenetix extra (pip install "jaxreasons[frenetix]")'
+)
 
 from jaxreasons.adapters._frenetix import frenetix_candidates  # noqa: E402
 from jaxreasons.adapters.lattice import LatticeStart  # noqa: E402
@@ -17,8 +18,7 @@ LINE = np.array([[-50.0, -1.75], [250.0, -1.75]])
 
 
 def sample(**kw):
-    args = dict(steps=STEPS, dt=DT, n=1000, road=(-1.75, 5.25), ego_width=1.8,
-                speed_limit=13.9)
+    args = dict(steps=STEPS, dt=DT, n=1000, road=(-1.75, 5.25), ego_width=1.8, speed_limit=13.9)
     args.update(kw)
     start = args.pop("start", LatticeStart(10.0, -1.75, 0.0, 8.0))
     return frenetix_candidates(args.pop("line", LINE), start, **args)
@@ -31,8 +31,12 @@ def test_keep_lane_at_constant_speed_is_straight():
     np.testing.assert_allclose(c["y"], -1.75, atol=1e-6)
     np.testing.assert_allclose(c["heading"], 0.0, atol=1e-9)
     np.testing.assert_allclose(c["v"], 8.0, atol=1e-9)
-    assert c["metadata"] == {"sampler": "frenetix", "target_offset": 0.0, "target_speed": 8.0,
-                             "duration": 3.0}
+    assert c["metadata"] == {
+        "sampler": "frenetix",
+        "target_offset": 0.0,
+        "target_speed": 8.0,
+        "duration": 3.0,
+    }
 
 
 def test_targets_are_reached_and_the_start_is_the_recorded_centre():
@@ -59,8 +63,7 @@ def test_heading_start_on_a_curve():
     phi = np.linspace(0, 2.0, 300)
     line = np.column_stack([radius * np.sin(phi), radius * (1 - np.cos(phi))])
     start = LatticeStart(float(line[30, 0]), float(line[30, 1]), float(phi[30]), 8.0)
-    (c,) = sample(line=line, start=start, offsets=[0.0], speeds=[8.0],
-                  durations=[3.0]).values()
+    (c,) = sample(line=line, start=start, offsets=[0.0], speeds=[8.0], durations=[3.0]).values()
     r = np.hypot(np.asarray(c["x"]), np.asarray(c["y"]) - radius)
     # frenetix steers the rear axle (1.42 m behind the centre, 1.7 cm inside the lane centre
     # at the start) onto the target offset: the centre stays within a decimetre of the arc

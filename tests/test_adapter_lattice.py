@@ -126,13 +126,15 @@ def test_out_and_back_manoeuvre():
     assert list(cands) == ["alt_d+2.00_v8.00_t2.5", "alt_d+2.00_v8.00_t2.5_h0"]
     c = cands["alt_d+2.00_v8.00_t2.5_h0"]
     t = np.arange(STEPS) * DT
-    np.testing.assert_allclose(c["y"], -1.75 + 2.0 * (sigma5(t / 2.5) - sigma5((t - 2.5) / 2.5)),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        c["y"], -1.75 + 2.0 * (sigma5(t / 2.5) - sigma5((t - 2.5) / 2.5)), atol=1e-6
+    )
     np.testing.assert_allclose(c["x"], 10.0 + 8.0 * t, atol=1e-6)
     assert c["metadata"]["hold"] == 0.0
     assert not generate(offsets=[2.0], speeds=[8.0], durations=[2.0], holds=[None, 0.0])
 
 
 def test_no_return_for_a_small_move():
-    assert list(generate(offsets=[0.3], speeds=[8.0], durations=[2.0],
-                         holds=[None, 1.0])) == ["alt_d+0.30_v8.00_t2"]
+    assert list(generate(offsets=[0.3], speeds=[8.0], durations=[2.0], holds=[None, 1.0])) == [
+        "alt_d+0.30_v8.00_t2"
+    ]

@@ -44,15 +44,18 @@ def test_read_keeps_feasible_rows_and_cost_terms():
     assert meta["unique_id"] == 594 and meta["trajectory_number"] == 2
     assert meta["cost"]["cumulative_weighted"] == float(row["costs_cumulative_weighted"])
     assert meta["cost"]["distance_to_reference_path"] == float(
-        row["distance_to_reference_path_cost"])
+        row["distance_to_reference_path_cost"]
+    )
     cost_columns = [c for c in row if c.endswith("_cost")]
     assert len(meta["cost"]) == len(cost_columns) + 1
     assert "ego_risk" not in meta  # empty in this log
     # logs.csv beside it: the executed trajectory and the vehicle's centre
     executed = raw_rows("logs.csv")
     np.testing.assert_array_equal(log.steps[1].executed[0], floats(executed[1]["x_positions_m"]))
-    assert log.history[0] == (float(executed[0]["x_position_vehicle_m"]),
-                              float(executed[0]["y_position_vehicle_m"]))
+    assert log.history[0] == (
+        float(executed[0]["x_position_vehicle_m"]),
+        float(executed[0]["y_position_vehicle_m"]),
+    )
 
 
 def test_rear_axle_offset_matches_the_logged_vehicle_centre():
@@ -62,22 +65,28 @@ def test_rear_axle_offset_matches_the_logged_vehicle_centre():
     for row in raw_rows("logs.csv"):
         x0, y0 = floats(row["x_positions_m"])[0], floats(row["y_positions_m"])[0]
         th = floats(row["theta_orientations_rad"])[0]
-        assert x0 + B * math.cos(th) == pytest.approx(float(row["x_position_vehicle_m"]),
-                                                      abs=2e-3)
-        assert y0 + B * math.sin(th) == pytest.approx(float(row["y_position_vehicle_m"]),
-                                                      abs=2e-3)
+        assert x0 + B * math.cos(th) == pytest.approx(float(row["x_position_vehicle_m"]), abs=2e-3)
+        assert y0 + B * math.sin(th) == pytest.approx(float(row["y_position_vehicle_m"]), abs=2e-3)
 
 
-@pytest.mark.parametrize("edit, field, text", [
-    (lambda h, r: (h.replace("velocities_mps", "speeds"), r), "velocities_mps",
-     "a column of the Frenetix log layout"),
-    (lambda h, r: (h, [r[0].replace(";0.1;", ";abc;", 1)]), "dt", "a number"),
-    (lambda h, r: (h, [r[0].replace("2.85729e+01,", "2.85729e+01,x,", 1)]), "x_positions_m",
-     "comma-separated numbers"),
-    (lambda h, r: (h, [r[0].replace("2.85729e+01,", "", 1)]), "line 2",
-     "arrays of one length"),
-    (lambda h, r: (h, [r[4]]), "trajectories.csv", "at least one candidate row"),
-])
+@pytest.mark.parametrize(
+    "edit, field, text",
+    [
+        (
+            lambda h, r: (h.replace("velocities_mps", "speeds"), r),
+            "velocities_mps",
+            "a column of the Frenetix log layout",
+        ),
+        (lambda h, r: (h, [r[0].replace(";0.1;", ";abc;", 1)]), "dt", "a number"),
+        (
+            lambda h, r: (h, [r[0].replace("2.85729e+01,", "2.85729e+01,x,", 1)]),
+            "x_positions_m",
+            "comma-separated numbers",
+        ),
+        (lambda h, r: (h, [r[0].replace("2.85729e+01,", "", 1)]), "line 2", "arrays of one length"),
+        (lambda h, r: (h, [r[4]]), "trajectories.csv", "at least one candidate row"),
+    ],
+)
 def test_bad_logs(tmp_path, edit, field, text):
     lines = (DATA / "trajectories.csv").read_text().splitlines()
     header, rows = edit(lines[0], lines[1:])
@@ -107,18 +116,37 @@ def road_scenario(dt=0.1):
     xs = np.linspace(0.0, 250.0, 26)
     f = lambda yy: np.column_stack([xs, 0 * xs + yy])  # noqa: E731
     kind = {LaneletType.URBAN}
-    sc.add_objects(Lanelet(f(0.5), f(-1.25), f(-3.0), 1, adjacent_left=2,
-                           adjacent_left_same_direction=True,
-                           line_marking_left_vertices=LineMarking.DASHED,
-                           line_marking_right_vertices=LineMarking.SOLID, lanelet_type=kind))
-    sc.add_objects(Lanelet(f(4.0), f(2.25), f(0.5), 2, adjacent_right=1,
-                           adjacent_right_same_direction=True,
-                           line_marking_left_vertices=LineMarking.SOLID,
-                           line_marking_right_vertices=LineMarking.DASHED, lanelet_type=kind))
+    sc.add_objects(
+        Lanelet(
+            f(0.5),
+            f(-1.25),
+            f(-3.0),
+            1,
+            adjacent_left=2,
+            adjacent_left_same_direction=True,
+            line_marking_left_vertices=LineMarking.DASHED,
+            line_marking_right_vertices=LineMarking.SOLID,
+            lanelet_type=kind,
+        )
+    )
+    sc.add_objects(
+        Lanelet(
+            f(4.0),
+            f(2.25),
+            f(0.5),
+            2,
+            adjacent_right=1,
+            adjacent_right_same_direction=True,
+            line_marking_left_vertices=LineMarking.SOLID,
+            line_marking_right_vertices=LineMarking.DASHED,
+            lanelet_type=kind,
+        )
+    )
     t = np.arange(60) * dt
     x0 = float(raw_rows("logs.csv")[0]["x_position_vehicle_m"]) + 8.0
-    add_mover(sc, 50, ObstacleType.BICYCLE, (1.8, 0.6), 0, x0 + 5 * t, 0 * t - 1.15, 0 * t,
-              0 * t + 5)
+    add_mover(
+        sc, 50, ObstacleType.BICYCLE, (1.8, 0.6), 0, x0 + 5 * t, 0 * t - 1.15, 0 * t, 0 * t + 5
+    )
     return sc, x0
 
 
@@ -140,10 +168,12 @@ def test_one_scene_per_step_with_the_observed_choice():
         for r in mine:
             c = scene["candidates"]["traj" + r["trajectory_number"]]
             th = floats(r["theta_orientations_rad"])
-            np.testing.assert_allclose(np.array(c["x"]) + ox,
-                                       floats(r["x_positions_m"]) + B * np.cos(th), atol=1e-9)
-            np.testing.assert_allclose(np.array(c["y"]) + oy,
-                                       floats(r["y_positions_m"]) + B * np.sin(th), atol=1e-9)
+            np.testing.assert_allclose(
+                np.array(c["x"]) + ox, floats(r["x_positions_m"]) + B * np.cos(th), atol=1e-9
+            )
+            np.testing.assert_allclose(
+                np.array(c["y"]) + oy, floats(r["y_positions_m"]) + B * np.sin(th), atol=1e-9
+            )
             np.testing.assert_array_equal(c["heading"], th)
             np.testing.assert_array_equal(c["v"], floats(r["velocities_mps"]))
         assert scene["ego"] == {"length": 4.508, "width": 1.61, "reference": "centre"}
@@ -174,8 +204,7 @@ def test_executed_trajectory_must_match(tmp_path):
 def test_without_logs_csv_there_is_no_observed_choice(tmp_path):
     (tmp_path / "trajectories.csv").write_text((DATA / "trajectories.csv").read_text())
     sc, _ = road_scenario()
-    scene = planner_scenes(sc, None, read_planner_log(tmp_path / "trajectories.csv"),
-                           steps=[1])[1]
+    scene = planner_scenes(sc, None, read_planner_log(tmp_path / "trajectories.csv"), steps=[1])[1]
     assert "observed" not in scene and scene["initial"]["t_elapsed"] == 0.0
 
 
@@ -196,16 +225,39 @@ def test_cli_every_step_into_a_folder(tmp_path, capsys):
 
     xml = write(sc, tmp_path / "road.xml")
     out = tmp_path / "steps"
-    rc = main(["convert", "commonroad", str(xml), "--planner-log",
-               str(DATA / "trajectories.csv"), "--out", str(out)])
+    rc = main(
+        [
+            "convert",
+            "commonroad",
+            str(xml),
+            "--planner-log",
+            str(DATA / "trajectories.csv"),
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["step_0000.json", "step_0001.json"]
     assert "2 scenes (steps 0 to 1)" in capsys.readouterr().out
     scene = json.loads((out / "step_0001.json").read_text())
     assert scene["observed"] == "traj0" and scene["metadata"]["planner_step"] == 1
     one = tmp_path / "one.json"
-    assert main(["convert", "commonroad", str(xml), "--planner-log",
-                 str(DATA / "trajectories.csv"), "--step", "1", "--out", str(one)]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "commonroad",
+                str(xml),
+                "--planner-log",
+                str(DATA / "trajectories.csv"),
+                "--step",
+                "1",
+                "--out",
+                str(one),
+            ]
+        )
+        == 0
+    )
     assert json.loads(one.read_text()) == scene
     assert main(["evaluate", str(one), "--json"]) == 0
     report = json.loads(capsys.readouterr().out.split("\n", 1)[1])
@@ -217,10 +269,32 @@ def test_cli_step_errors(tmp_path, capsys):
     from test_adapter_commonroad import write
 
     xml = write(sc, tmp_path / "road.xml")
-    rc = main(["convert", "commonroad", str(xml), "--planner-log",
-               str(DATA / "trajectories.csv"), "--step", "9", "--out", str(tmp_path / "o.json")])
+    rc = main(
+        [
+            "convert",
+            "commonroad",
+            str(xml),
+            "--planner-log",
+            str(DATA / "trajectories.csv"),
+            "--step",
+            "9",
+            "--out",
+            str(tmp_path / "o.json"),
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "--step: expected a time step" in err
-    rc = main(["convert", "commonroad", str(xml), "--planner-log",
-               str(DATA / "trajectories.csv"), "--ego", "1", "--out", str(tmp_path / "o.json")])
+    rc = main(
+        [
+            "convert",
+            "commonroad",
+            str(xml),
+            "--planner-log",
+            str(DATA / "trajectories.csv"),
+            "--ego",
+            "1",
+            "--out",
+            str(tmp_path / "o.json"),
+        ]
+    )
     assert rc == 2 and "either --planner-log or --ego/--at" in capsys.readouterr().err

@@ -45,7 +45,8 @@ def scene_dict(rng: np.random.Generator, k: int, t: int, dt: float = 0.25) -> di
     fall = 1.0 / (1.0 + np.exp((time_s - onset - duration) * 6.0 / duration))
     x, y = speed * time_s, -1.75 + swerve * rise * fall
     return {
-        "format": 1, "dt": dt,
+        "format": 1,
+        "dt": dt,
         "road": {"divider": [[-50.0, 0.0], [500.0, 0.0]], "lane_width": 3.5},
         "candidates": {f"c{j}": {"x": x[j].tolist(), "y": y[j].tolist()} for j in range(k)},
         "entities": {"cyclist": {"x": (6.0 + 1.39 * time_s).tolist(), "y": [-2.5] * t}},
@@ -97,8 +98,22 @@ def _scenarios(folder: Path, dtype) -> list:
 
 
 def test_padded_sizes_follow_the_ladder():
-    expected = {1: 8, 8: 8, 9: 12, 12: 12, 13: 16, 17: 24, 24: 24, 25: 32, 31: 32, 33: 48,
-                100: 128, 200: 256, 300: 384, 800: 1024}
+    expected = {
+        1: 8,
+        8: 8,
+        9: 12,
+        12: 12,
+        13: 16,
+        17: 24,
+        24: 24,
+        25: 32,
+        31: 32,
+        33: 48,
+        100: 128,
+        200: 256,
+        300: 384,
+        800: 1024,
+    }
     assert {n: padded_size(n) for n in expected} == expected
 
 
@@ -117,8 +132,12 @@ def test_masked_phi_equals_phi_of_the_real_steps(phi, dtype):
 
 def _check_against_evaluate(scenes, results, settings, dtype):
     for s, r in zip(scenes, results, strict=True):
-        ref = jr.evaluate(s, None if settings.weights is None else list(settings.weights),
-                          phi=settings.phi, balance_variant=settings.balance_variant)
+        ref = jr.evaluate(
+            s,
+            None if settings.weights is None else list(settings.weights),
+            phi=settings.phi,
+            balance_variant=settings.balance_variant,
+        )
         assert_close(r.agent_scores, ref.agent_scores, dtype)
         assert_close(r.weighted, ref.weighted, dtype)
         assert_close(r.scores, ref.scores, dtype)
@@ -150,14 +169,26 @@ def test_collection_reads_names_times_observed_and_names_the_broken_file(collect
     assert [r.name for r in records] == [f"s{i:02d}" for i in range(10)] + ["s99_broken"]
     assert [r.time for r in records[:3]] == [0.0, 0.5, 1.0]
     assert all(r.error is None for r in records[:10])
-    lines = [json.dumps({"name": "first", "time": 1.5, "observed": "c1",
-                         "scene": json.loads((collection / "s00.json").read_text())}),
-             "", "{not json", json.dumps(json.loads((collection / "s01.json").read_text()))]
+    lines = [
+        json.dumps(
+            {
+                "name": "first",
+                "time": 1.5,
+                "observed": "c1",
+                "scene": json.loads((collection / "s00.json").read_text()),
+            }
+        ),
+        "",
+        "{not json",
+        json.dumps(json.loads((collection / "s01.json").read_text())),
+    ]
     jsonl = tmp_path / "drive.jsonl"
     jsonl.write_text("\n".join(lines) + "\n")
     got = list(batch.Collection(jsonl))
-    assert [(r.name, r.time, r.observed) for r in got[::2]] == [("first", 1.5, "c1"),
-                                                                 ("s01", 0.5, got[2].observed)]
+    assert [(r.name, r.time, r.observed) for r in got[::2]] == [
+        ("first", 1.5, "c1"),
+        ("s01", 0.5, got[2].observed),
+    ]
     assert got[1].error is not None and got[1].name == "drive:3" and "JSON" in got[1].error
     assert len(batch.Collection(jsonl)) == 3
 
@@ -166,9 +197,14 @@ def test_collection_reads_names_times_observed_and_names_the_broken_file(collect
 def table_uninterrupted(collection, tmp_path_factory):
     out = tmp_path_factory.mktemp("whole") / "results.parquet"
     errors = []
-    summary = batch.evaluate_collection(collection, out, settings=batch.Settings(WEIGHTS),
-                                        dtype="float32", block_size=3,
-                                        on_error=lambda n, m: errors.append((n, m)))
+    summary = batch.evaluate_collection(
+        collection,
+        out,
+        settings=batch.Settings(WEIGHTS),
+        dtype="float32",
+        block_size=3,
+        on_error=lambda n, m: errors.append((n, m)),
+    )
     return out, summary, errors
 
 
@@ -193,8 +229,9 @@ def test_table_rows_match_evaluate_and_skip_the_broken_scene(collection, table_u
 
 def test_resume_refuses_other_options(collection, table_uninterrupted, tmp_path, capsys):
     out, _, _ = table_uninterrupted
-    code = main(["batch", "evaluate", str(collection), "--out", str(out), "--weights",
-                 "0.4,0.3,0.3"])
+    code = main(
+        ["batch", "evaluate", str(collection), "--out", str(out), "--weights", "0.4,0.3,0.3"]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "same options" in err[0]
 
@@ -204,8 +241,18 @@ def test_strict_stops_at_the_first_bad_scene(tmp_path, collection, capsys):
     folder.mkdir()
     (folder / "a_bad.json").write_text("[1, 2]")
     (folder / "b.json").write_text((collection / "s00.json").read_text())
-    code = main(["batch", "evaluate", str(folder), "--out", str(tmp_path / "r.parquet"),
-                 "--strict", "--block-size", "1"])
+    code = main(
+        [
+            "batch",
+            "evaluate",
+            str(folder),
+            "--out",
+            str(tmp_path / "r.parquet"),
+            "--strict",
+            "--block-size",
+            "1",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[-1].startswith("jaxreasons batch: error: scene a_bad")
     assert not (tmp_path / "r.parquet").exists()
@@ -213,8 +260,17 @@ def test_strict_stops_at_the_first_bad_scene(tmp_path, collection, capsys):
 
 def test_missing_cluster_extra_is_one_line(collection, tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
-    code = main(["batch", "evaluate", str(collection), "--out", str(tmp_path / "r.parquet"),
-                 "--workers", "2"])
+    code = main(
+        [
+            "batch",
+            "evaluate",
+            str(collection),
+            "--out",
+            str(tmp_path / "r.parquet"),
+            "--workers",
+            "2",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "jaxreasons[cluster]" in err[0]
 
@@ -244,16 +300,20 @@ def test_pooled_region_equals_the_single_call_region(collection):
         assert_close(a.area, b.area, np.float32)
     # the observations but the second of the planted pair: consistent, one exact region
     keep = list(range(9))
-    pooled, _, _, pooled_names = batch.pool([rows[i] for i in keep], dtype="float32",
-                                            search=SEARCH, points=False)
+    pooled, _, _, pooled_names = batch.pool(
+        [rows[i] for i in keep], dtype="float32", search=SEARCH, points=False
+    )
     assert pooled_names == tuple(f"s{i:02d}" for i in keep)
     single = jr.inverse.consistent_region(
         scenes=[jr.inverse.Scene(full[i], observed[i], names[i]) for i in keep],
-        dtype="float32", **SEARCH)
+        dtype="float32",
+        **SEARCH,
+    )
     assert single.consistent and pooled.consistent and single.exact_area > 0
     assert_close(pooled.exact_area, single.exact_area, np.float32)
-    assert_close(np.sort(pooled.exact_vertices, axis=0), np.sort(single.exact_vertices, axis=0),
-                 np.float32)
+    assert_close(
+        np.sort(pooled.exact_vertices, axis=0), np.sort(single.exact_vertices, axis=0), np.float32
+    )
     for i in keep:  # the weight the choices were made at satisfies every pooled constraint
         kept = np.asarray(rows[i]["kept_scores"])
         assert np.all((kept[rows[i]["observed_kept"]] - kept) @ np.asarray(W_TRUE) >= 0)

@@ -34,8 +34,13 @@ pq = pytest.importorskip("pyarrow.parquet")
 
 
 def _run_cli(args, env=None, **kwargs):
-    return subprocess.run([sys.executable, "-m", "jaxreasons.cli", *args], env=env,
-                          capture_output=True, text=True, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", "jaxreasons.cli", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        **kwargs,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -48,14 +53,33 @@ def cache_env(tmp_path_factory):
     return env
 
 
-def test_resume_after_a_kill_gives_the_same_table(collection, table_uninterrupted,  # noqa: F811
-                                                  tmp_path, cache_env):
+def test_resume_after_a_kill_gives_the_same_table(
+    collection,  # noqa: F811
+    table_uninterrupted,  # noqa: F811
+    tmp_path,
+    cache_env,
+):
     out = tmp_path / "results.parquet"
-    args = ["batch", "evaluate", str(collection), "--out", str(out), "--weights",
-            ",".join(map(str, WEIGHTS)), "--dtype", "float32", "--block-size", "1"]
+    args = [
+        "batch",
+        "evaluate",
+        str(collection),
+        "--out",
+        str(out),
+        "--weights",
+        ",".join(map(str, WEIGHTS)),
+        "--dtype",
+        "float32",
+        "--block-size",
+        "1",
+    ]
     parts = out.with_name(out.name + ".parts")
-    proc = subprocess.Popen([sys.executable, "-m", "jaxreasons.cli", *args], env=cache_env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jaxreasons.cli", *args],
+        env=cache_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
@@ -81,29 +105,41 @@ def test_resume_after_a_kill_gives_the_same_table(collection, table_uninterrupte
     assert pq.read_table(out).equals(pq.read_table(table_uninterrupted[0]))
 
 
-def test_local_cluster_gives_the_same_tables(collection, table_uninterrupted,  # noqa: F811
-                                             in_process_inverse, tmp_path, cache_env,
-                                             monkeypatch):
-    pytest.importorskip("distributed", reason="the cluster extra (jaxreasons[cluster]) is not "
-                        "installed")
+def test_local_cluster_gives_the_same_tables(
+    collection,  # noqa: F811
+    table_uninterrupted,  # noqa: F811
+    in_process_inverse,
+    tmp_path,
+    cache_env,
+    monkeypatch,
+):
+    pytest.importorskip(
+        "distributed", reason="the cluster extra (jaxreasons[cluster]) is not installed"
+    )
     # the workers inherit the environment: one compile cache for both clusters
-    for key in ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
-                "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"):
+    for key in (
+        "JAX_COMPILATION_CACHE_DIR",
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES",
+    ):
         monkeypatch.setenv(key, cache_env[key])
     out = tmp_path / "cluster.parquet"
-    summary = batch.evaluate_collection(collection, out, settings=batch.Settings(WEIGHTS),
-                                        dtype="float32", block_size=2, workers=2)
+    summary = batch.evaluate_collection(
+        collection, out, settings=batch.Settings(WEIGHTS), dtype="float32", block_size=2, workers=2
+    )
     assert summary.rows == 10 and [n for n, _ in summary.failed] == ["s99_broken"]
     assert pq.read_table(out).equals(pq.read_table(table_uninterrupted[0]))
     # the map step of the pooled inverse: the same hull constraints as in this process
     here = reduce_block(list(batch.Collection(collection)), Settings(), "float32").rows
-    result = batch.inverse_collection(collection, tmp_path / "inverse", dtype="float32",
-                                      workers=2, block_size=3, search=SEARCH)
+    result = batch.inverse_collection(
+        collection, tmp_path / "inverse", dtype="float32", workers=2, block_size=3, search=SEARCH
+    )
     rows = pq.read_table(tmp_path / "inverse" / "constraints.parquet").to_pylist()
     assert rows == here
     assert result.conflicts == in_process_inverse[1].conflicts
     assert pq.read_table(tmp_path / "inverse" / "constraints.parquet").equals(
-        pq.read_table(in_process_inverse[0] / "constraints.parquet"))
+        pq.read_table(in_process_inverse[0] / "constraints.parquet")
+    )
 
 
 @pytest.fixture(scope="module")
@@ -124,9 +160,13 @@ def test_pooled_inverse_names_the_conflicting_scenes(collection, in_process_inve
     full = [np.asarray(jr.evaluate(s).agent_scores, np.float64) for s in scenes]
     observed = [r.observed for r in list(batch.Collection(collection))[:10]]
     single = jr.inverse.consistent_region(
-        scenes=[jr.inverse.Scene(S, o, s.candidate_names, f"s{i:02d}")
-                for i, (S, o, s) in enumerate(zip(full, observed, scenes, strict=True))],
-        dtype="float32", **SEARCH)
+        scenes=[
+            jr.inverse.Scene(S, o, s.candidate_names, f"s{i:02d}")
+            for i, (S, o, s) in enumerate(zip(full, observed, scenes, strict=True))
+        ],
+        dtype="float32",
+        **SEARCH,
+    )
     assert not single.consistent
     assert single.inconsistency.conflicts == result.region.inconsistency.conflicts
 

@@ -80,8 +80,7 @@ def test_numpy_and_python_sweeps_match_engine():
         clear = np.asarray(engine.winner) >= 0
         np.testing.assert_array_equal(winner[clear], np.asarray(engine.winner)[clear])
         py_scores, py_winner = base.python_sweep_matrix(S.tolist(), w[:50].tolist())
-        np.testing.assert_allclose(py_scores, np.asarray(engine.scores)[:50], rtol=0,
-                                   atol=1e-12)
+        np.testing.assert_allclose(py_scores, np.asarray(engine.scores)[:50], rtol=0, atol=1e-12)
         np.testing.assert_array_equal(py_winner, winner[:50])
 
 
@@ -116,8 +115,9 @@ def test_agreement_checks_fail_loudly():
     with pytest.raises(AssertionError, match="winners differ"):
         _common.assert_winners("x", np.array([0, 1]), np.array([0.5, 0.5]), np.array([0, 2]))
     # Ties (-1) and round-off margins are not compared.
-    assert _common.assert_winners("x", np.array([-1, 1]), np.array([0.0, 1e-6]),
-                              np.array([0, 2])) == 0
+    assert (
+        _common.assert_winners("x", np.array([-1, 1]), np.array([0.0, 1e-6]), np.array([0, 2])) == 0
+    )
 
 
 def test_timers_and_formatting():
@@ -144,14 +144,30 @@ def test_quick_run_writes_every_section(tmp_path):
     out = tmp_path / "RESULTS.md"
     assert main(["--quick", "--out", str(out)]) == 0
     text = out.read_text(encoding="utf-8")
-    for title in ("## Machine", "## Ceilings measured in this run", "## Targets", "## Summary",
-                  "## Paper sweep", "## Dense weight maps", "## Planner scale",
-                  "## Number of agents", "## Inverse queries", "## Streaming W = 1e8",
-                  "## Cold start of the main-job command", "Sweep profile", "Kernel profile"):
+    for title in (
+        "## Machine",
+        "## Ceilings measured in this run",
+        "## Targets",
+        "## Summary",
+        "## Paper sweep",
+        "## Dense weight maps",
+        "## Planner scale",
+        "## Number of agents",
+        "## Inverse queries",
+        "## Streaming W = 1e8",
+        "## Cold start of the main-job command",
+        "Sweep profile",
+        "Kernel profile",
+    ):
         assert title in text, title
     assert "Quick mode" in text
-    for goal in ("1e4x faster than the authors", "1e6-point map", "within 1.5 GB",
-                 "< 30 s cold", "3x the NumPy baseline"):
+    for goal in (
+        "1e4x faster than the authors",
+        "1e6-point map",
+        "within 1.5 GB",
+        "< 30 s cold",
+        "3x the NumPy baseline",
+    ):
         assert goal in text, goal
     # Every workload reports ratios to both baselines where both exist.
     summary = text.split("## Summary", 1)[1].split("\n## ", 1)[0]

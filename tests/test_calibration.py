@@ -21,17 +21,22 @@ def synthetic_scenes(seed, num, steps=20, k=4):
         for a in range(k):
             gap, v, lat = rng.uniform(4, 16), rng.uniform(0.5, 6.0), rng.uniform(-2.0, 1.5)
             cands[f"T{a + 1}"] = {"x": (-gap + v * t).tolist(), "y": [lat] * steps}
-        scenes.append(jr.make_scenario(
-            dt=0.2, divider=[[-100.0, 0.0], [300.0, 0.0]], lane_width=3.5, candidates=cands,
-            entities={"cyclist": {"x": (1.4 * t).tolist(), "y": [-2.6] * steps}},
-            initial={"t_elapsed": rng.uniform(0, 10), "t_follow": rng.uniform(0, 8)}))
+        scenes.append(
+            jr.make_scenario(
+                dt=0.2,
+                divider=[[-100.0, 0.0], [300.0, 0.0]],
+                lane_width=3.5,
+                candidates=cands,
+                entities={"cyclist": {"x": (1.4 * t).tolist(), "y": [-2.6] * steps}},
+                initial={"t_elapsed": rng.uniform(0, 10), "t_follow": rng.uniform(0, 8)},
+            )
+        )
     return scenes
 
 
 def argmax_choices(scenes, params, w):
     """Exact choices: argmax of B(w) S_w (B > 0 is the same for all candidates)."""
-    return [int(np.argmax(np.asarray(jr.agent_scores(s, params), np.float64) @ w))
-            for s in scenes]
+    return [int(np.argmax(np.asarray(jr.agent_scores(s, params), np.float64) @ w)) for s in scenes]
 
 
 W_TRUE = np.array([0.25, 0.25, 0.5])

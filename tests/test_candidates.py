@@ -16,10 +16,17 @@ from jaxreasons.scenarios import (
 # Float64 references to 1e-12: the whole module runs with x64 on.
 pytestmark = pytest.mark.x64
 
-START = ManoeuvreStart(ego_x=10.0, ego_y=-1.75, ego_speed=5 / 3.6, cyclist_x=18.0,
-                       cyclist_y=-2.75, cyclist_speed=5 / 3.6)
-GEOM = Geometry(ego_length=4.5, ego_width=2.0, cyclist_length=1.8, cyclist_width=0.6,
-                lane_width=3.5)
+START = ManoeuvreStart(
+    ego_x=10.0,
+    ego_y=-1.75,
+    ego_speed=5 / 3.6,
+    cyclist_x=18.0,
+    cyclist_y=-2.75,
+    cyclist_speed=5 / 3.6,
+)
+GEOM = Geometry(
+    ego_length=4.5, ego_width=2.0, cyclist_length=1.8, cyclist_width=0.6, lane_width=3.5
+)
 LIMITS = ComfortLimits()
 DT = 0.1
 HORIZON = 10.0
@@ -45,8 +52,16 @@ def finite_difference_kinematics(x, y):
 
 @pytest.fixture(scope="module")
 def three():
-    return overtakes(START, GEOM, clearance=np.array([1.0, 1.5, 2.0]), acceleration=2.0,
-                     duration=3.0, horizon=HORIZON, dt=DT, names=["T1", "T2", "T3"])
+    return overtakes(
+        START,
+        GEOM,
+        clearance=np.array([1.0, 1.5, 2.0]),
+        acceleration=2.0,
+        duration=3.0,
+        horizon=HORIZON,
+        dt=DT,
+        names=["T1", "T2", "T3"],
+    )
 
 
 def test_overtakes_respect_bounds_by_finite_differences(three):
@@ -64,7 +79,8 @@ def test_overtakes_respect_bounds_by_finite_differences(three):
         # the generator's own worst cases agree with the finite differences
         assert three.kinematics.max_accel[k] == pytest.approx(a_lon[inner].max(), abs=0.05)
         assert three.kinematics.max_lateral_accel[k] == pytest.approx(
-            np.abs(a_lat[inner]).max(), abs=0.1)
+            np.abs(a_lat[inner]).max(), abs=0.1
+        )
         # heading is the direction of motion
         h = np.arctan2(np.gradient(y, DT), np.gradient(x, DT))
         np.testing.assert_allclose(three.heading[k][1:-1], h[1:-1], atol=0.02)
@@ -89,8 +105,7 @@ def test_clearance_while_alongside_is_the_requested_one(three):
     for k, c in enumerate([1.0, 1.5, 2.0]):
         alongside = np.abs(three.x[k] - cx) < 0.5 * (GEOM.ego_length + GEOM.cyclist_length)
         assert alongside.any()
-        cy = corners_y(three.x[k], three.y[k], three.heading[k], GEOM.ego_length,
-                       GEOM.ego_width)
+        cy = corners_y(three.x[k], three.y[k], three.heading[k], GEOM.ego_length, GEOM.ego_width)
         gap = cy.min(axis=1) - (START.cyclist_y + GEOM.cyclist_width / 2)
         assert gap[alongside].min() >= c - 1e-3
         assert gap[alongside].min() <= c + 0.05
@@ -106,14 +121,20 @@ def test_following_never_crosses_the_divider():
 
 def test_lattice_is_the_vmapped_generator():
     c, a, d = [0.8, 1.5, 2.5], [1.0, 2.4], [1.0, 3.0, 4.5]
-    lat = lattice(START, GEOM, clearances=c, accelerations=a, durations=d, horizon=HORIZON,
-                  dt=DT)
+    lat = lattice(START, GEOM, clearances=c, accelerations=a, durations=d, horizon=HORIZON, dt=DT)
     assert lat.x.shape == (18, int(HORIZON / DT) + 1)
     grid = np.array(np.meshgrid(c, a, d, indexing="ij")).reshape(3, -1).T
     np.testing.assert_allclose(np.c_[lat.clearance, lat.acceleration, lat.duration], grid)
     k = 10
-    one = overtakes(START, GEOM, clearance=grid[k, 0], acceleration=grid[k, 1],
-                    duration=grid[k, 2], horizon=HORIZON, dt=DT)
+    one = overtakes(
+        START,
+        GEOM,
+        clearance=grid[k, 0],
+        acceleration=grid[k, 1],
+        duration=grid[k, 2],
+        horizon=HORIZON,
+        dt=DT,
+    )
     np.testing.assert_allclose(lat.x[k], one.x[0], rtol=1e-12)
     np.testing.assert_allclose(lat.y[k], one.y[0], rtol=1e-12)
     # a 1 s lateral move of 2.5 m clearance is far too violent: flagged, with reasons
@@ -126,11 +147,14 @@ def test_lattice_is_the_vmapped_generator():
         assert chord.max() <= LIMITS.speed_limit + 1e-9
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"clearance": -1.0}, "clearance"),
-    ({"acceleration": 0.0}, "acceleration"),
-    ({"duration": float("nan")}, "duration"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"clearance": -1.0}, "clearance"),
+        ({"acceleration": 0.0}, "acceleration"),
+        ({"duration": float("nan")}, "duration"),
+    ],
+)
 def test_generator_rejects_bad_values(kwargs, field):
     args = {"clearance": 1.0, "acceleration": 2.0, "duration": 3.0, **kwargs}
     with pytest.raises(InputError, match=f"^{field}:"):
@@ -139,8 +163,15 @@ def test_generator_rejects_bad_values(kwargs, field):
 
 def test_generator_rejects_bad_start():
     with pytest.raises(InputError, match="^start.ego_speed:"):
-        overtakes(START._replace(ego_speed=-1.0), GEOM, clearance=1.0, acceleration=2.0,
-                  duration=3.0, horizon=HORIZON, dt=DT)
+        overtakes(
+            START._replace(ego_speed=-1.0),
+            GEOM,
+            clearance=1.0,
+            acceleration=2.0,
+            duration=3.0,
+            horizon=HORIZON,
+            dt=DT,
+        )
     with pytest.raises(InputError, match="^start.cyclist_x:"):
         following(START._replace(cyclist_x=0.0), GEOM, horizon=HORIZON, dt=DT)
     with pytest.raises(InputError, match="^limits.jerk_max:"):

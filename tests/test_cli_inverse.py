@@ -26,10 +26,27 @@ def test_cli_paper_scenario_writes_report(tmp_path, capsys):
 
 def test_cli_score_matrix_csv_json(tmp_path, capsys):
     csv = tmp_path / "scores.csv"
-    csv.write_text("candidate,policymaker,driver,cyclist\n"
-                   "A,0.9,0.2,0.5\nB,0.3,0.9,0.4\nC,0.5,0.5,0.9\nD,0.2,0.2,0.2\n")
-    rc = main(["inverse", "--scores", str(csv), "--observed", "B", "--reference", "0.2,0.2,0.6",
-               "--order", "driver>=cyclist", "--json", "--resolution", "40", "--no-figure"])
+    csv.write_text(
+        "candidate,policymaker,driver,cyclist\n"
+        "A,0.9,0.2,0.5\nB,0.3,0.9,0.4\nC,0.5,0.5,0.9\nD,0.2,0.2,0.2\n"
+    )
+    rc = main(
+        [
+            "inverse",
+            "--scores",
+            str(csv),
+            "--observed",
+            "B",
+            "--reference",
+            "0.2,0.2,0.6",
+            "--order",
+            "driver>=cyclist",
+            "--json",
+            "--resolution",
+            "40",
+            "--no-figure",
+        ]
+    )
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     w = np.asarray(data["minimal_shift"]["weight"])
@@ -40,13 +57,33 @@ def test_cli_score_matrix_csv_json(tmp_path, capsys):
 
 
 def test_cli_json_scores_inconsistent_scenes(tmp_path, capsys):
-    scores = {"agents": ["policymaker", "driver", "cyclist"], "candidates": ["A", "B", "C", "D"],
-              "scores": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.1, 0.1, 0.1], [0.0, 0.0, 0.2]]}
+    scores = {
+        "agents": ["policymaker", "driver", "cyclist"],
+        "candidates": ["A", "B", "C", "D"],
+        "scores": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.1, 0.1, 0.1], [0.0, 0.0, 0.2]],
+    }
     path = tmp_path / "s.json"
     path.write_text(json.dumps(scores))
-    rc = main(["inverse", "--scores", str(path), "--scores", str(path), "--observed", "A",
-               "--observed", "B", "--bound", "policymaker=0.6:", "--no-figure",
-               "--out", str(tmp_path / "o"), "--resolution", "40"])
+    rc = main(
+        [
+            "inverse",
+            "--scores",
+            str(path),
+            "--scores",
+            str(path),
+            "--observed",
+            "A",
+            "--observed",
+            "B",
+            "--bound",
+            "policymaker=0.6:",
+            "--no-figure",
+            "--out",
+            str(tmp_path / "o"),
+            "--resolution",
+            "40",
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "inconsistent" in text and "conflicting observations" in text
@@ -100,8 +137,9 @@ def test_cli_ranges_sizes_and_outputs_refused_up_front(tmp_path, capsys):
 
 def test_cli_duplicate_candidate_rows_refused_naming_both(tmp_path, capsys):
     csv = tmp_path / "dup.csv"
-    csv.write_text("candidate,policymaker,driver,cyclist\nA,0.9,0.2,0.5\nB,0.3,0.9,0.4\n"
-                   "A,0.1,0.1,0.1\n")
+    csv.write_text(
+        "candidate,policymaker,driver,cyclist\nA,0.9,0.2,0.5\nB,0.3,0.9,0.4\nA,0.1,0.1,0.1\n"
+    )
     assert main(["inverse", "--scores", str(csv), "--observed", "A", "--no-figure"]) == 2
     line = _one_line_error(capsys, str(csv), "A")
     assert "2" in line and "4" in line  # both rows (file lines) are named

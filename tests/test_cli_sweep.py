@@ -35,12 +35,21 @@ def test_weights_sweep_from_matrix(tmp_path, capsys):
     from jaxreasons.weights._sweep import sweep
 
     out = tmp_path / "out"
-    assert main(["sweep", write(tmp_path, MATRIX_TOML.format(figures="true")), "--out",
-                 str(out)]) == 0
+    assert (
+        main(["sweep", write(tmp_path, MATRIX_TOML.format(figures="true")), "--out", str(out)]) == 0
+    )
     text = capsys.readouterr().out
     assert "231 weight points" in text and "exact area" in text
-    for name in ("sweep.npz", "points.csv", "regions.csv", "acceptability.csv",
-                 "summary.json", "winner_map.png", "balance_map.png", "acceptability.png"):
+    for name in (
+        "sweep.npz",
+        "points.csv",
+        "regions.csv",
+        "acceptability.csv",
+        "summary.json",
+        "winner_map.png",
+        "balance_map.png",
+        "acceptability.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     data = np.load(out / "sweep.npz")
     S = np.array([[0.9, 0.2, 0.3], [0.2, 0.9, 0.4], [0.3, 0.3, 0.9], [0.4, 0.4, 0.4]])
@@ -50,8 +59,7 @@ def test_weights_sweep_from_matrix(tmp_path, capsys):
     np.testing.assert_allclose(data["region_area"], areas)
     lines = (out / "regions.csv").read_text().splitlines()
     assert lines[0].startswith("candidate,points_won,fraction_won,exact_area,can_win")
-    assert len(lines) == 5 and math.isclose(float(lines[1].split(",")[3]), areas[0],
-                                            rel_tol=1e-8)
+    assert len(lines) == 5 and math.isclose(float(lines[1].split(",")[3]), areas[0], rel_tol=1e-8)
     rows = (out / "points.csv").read_text().splitlines()
     assert len(rows) == 232 and rows[0].startswith("winner,w_policymaker")
     summary = json.loads((out / "summary.json").read_text())
@@ -60,7 +68,9 @@ def test_weights_sweep_from_matrix(tmp_path, capsys):
 
 def test_csv_source_and_parameters_kind(tmp_path, capsys, example_path):
     (tmp_path / "scores.csv").write_text("candidate,a,b\nX,0.2,0.8\nY,0.7,0.1\n")
-    path = write(tmp_path, """
+    path = write(
+        tmp_path,
+        """
 kind = "weights"
 [scores]
 file = "scores.csv"
@@ -70,13 +80,16 @@ seed = 3
 acceptability_samples = 0
 [output]
 figures = false
-""")
+""",
+    )
     assert main(["sweep", path, "--out", str(tmp_path / "o1")]) == 0
     data = np.load(tmp_path / "o1" / "sweep.npz")
     assert list(data["candidates"]) == ["X", "Y"] and list(data["agents"]) == ["a", "b"]
     assert data["weights"].shape == (500, 2)
     scen = str(example_path)
-    path = write(tmp_path, f"""
+    path = write(
+        tmp_path,
+        f"""
 kind = "parameters"
 [scores]
 scenario = "{scen}"
@@ -92,7 +105,9 @@ stop = 6.0
 num = 2
 [output]
 figures = true
-""", "p.toml")
+""",
+        "p.toml",
+    )
     assert main(["sweep", path, "--out", str(tmp_path / "o2")]) == 0
     assert "parameter map d_th (3) x t_th (2)" in capsys.readouterr().out
     data = np.load(tmp_path / "o2" / "parameter_map.npz")
@@ -101,32 +116,64 @@ figures = true
     assert len((tmp_path / "o2" / "parameter_map.csv").read_text().splitlines()) == 7
 
 
-@pytest.mark.parametrize("text,message", [
-    ("", "empty TOML"),
-    ('kind = "weights"\nfoo = 1\n[scores]\nmatrix=[[1.0,2.0]]', "foo: expected one of the keys"),
-    ('kind = "maps"\n[scores]\nmatrix=[[1.0,2.0]]', "kind: expected one of"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 0',
-     "weights.divisions: expected an integer >= 1"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,nan],[0.3,0.4]]\n[weights]\ndivisions = 4',
-     r"scores.matrix\[0\]\[1\]: expected a finite score"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4,0.5]]\n[weights]\ndivisions = 4',
-     r"scores.matrix\[1\]: expected 2 scores"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 4\n'
-     'w_star = [0.3, 0.3, 0.4]', "weights.w_star: expected 2 weights"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 4\n'
-     'w_star = [0.3, 0.3]', r"weights.w_star: expected weights summing to 1"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\nagents=["a","b","c"]\n'
-     '[weights]\ndivisions = 4', "scores.agents: expected a list of 2 names"),
-    ('kind = "weights"\n[scores]\nscenario = "builtin:nope"\n[weights]\ndivisions = 4',
-     "scores.scenario: expected builtin:NAME"),
-    ('kind = "parameters"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[parameters]\n'
-     '[[parameters.axis]]\nname="d_th"\nvalues=[1.0]', "scores.scenario: expected a scenario"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2]]\n[weights]\ndivisions = 4\nsamples = 3',
-     "weights: expected exactly one of divisions"),
-    ('kind = "weights"\n[scores]\nmatrix=[[0.1,0.2]]\n[weights]\ndivisions = 4\n[output]\n'
-     'colour = true', "output.colour: expected one of the keys"),
-    ("kind = [", "expected valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("", "empty TOML"),
+        (
+            'kind = "weights"\nfoo = 1\n[scores]\nmatrix=[[1.0,2.0]]',
+            "foo: expected one of the keys",
+        ),
+        ('kind = "maps"\n[scores]\nmatrix=[[1.0,2.0]]', "kind: expected one of"),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 0',
+            "weights.divisions: expected an integer >= 1",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,nan],[0.3,0.4]]\n[weights]\ndivisions = 4',
+            r"scores.matrix\[0\]\[1\]: expected a finite score",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4,0.5]]\n'
+            "[weights]\ndivisions = 4",
+            r"scores.matrix\[1\]: expected 2 scores",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 4\n'
+            "w_star = [0.3, 0.3, 0.4]",
+            "weights.w_star: expected 2 weights",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[weights]\ndivisions = 4\n'
+            "w_star = [0.3, 0.3]",
+            r"weights.w_star: expected weights summing to 1",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\nagents=["a","b","c"]\n'
+            "[weights]\ndivisions = 4",
+            "scores.agents: expected a list of 2 names",
+        ),
+        (
+            'kind = "weights"\n[scores]\nscenario = "builtin:nope"\n[weights]\ndivisions = 4',
+            "scores.scenario: expected builtin:NAME",
+        ),
+        (
+            'kind = "parameters"\n[scores]\nmatrix=[[0.1,0.2],[0.3,0.4]]\n[parameters]\n'
+            '[[parameters.axis]]\nname="d_th"\nvalues=[1.0]',
+            "scores.scenario: expected a scenario",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2]]\n[weights]\ndivisions = 4\nsamples = 3',
+            "weights: expected exactly one of divisions",
+        ),
+        (
+            'kind = "weights"\n[scores]\nmatrix=[[0.1,0.2]]\n[weights]\ndivisions = 4\n[output]\n'
+            "colour = true",
+            "output.colour: expected one of the keys",
+        ),
+        ("kind = [", "expected valid TOML"),
+    ],
+)
 def test_bad_definitions(tmp_path, capsys, text, message):
     import re
 
@@ -148,8 +195,7 @@ def test_shipped_definitions_parse(source_root):
     for name in ("paper_weights", "dense_weights", "dth_tth"):
         defn = read_sweep_definition(os.path.join(folder, f"{name}.toml"))
         assert defn.scores.scenario == "builtin:example"
-    assert read_sweep_definition(os.path.join(folder, "paper_weights.toml")).weights.divisions \
-        == 50
+    assert read_sweep_definition(os.path.join(folder, "paper_weights.toml")).weights.divisions == 50
 
 
 def test_progress_bar_waits_then_draws():

@@ -33,8 +33,9 @@ def test_balance_against_reference_on_random_weights(variant):
     for n in (2, 3, 5):
         w = rng.dirichlet(np.ones(n), size=50)
         w_star = rng.dirichlet(np.ones(n) * 3)
-        got = jax.jit(jr.balance, static_argnames="variant")(jnp.asarray(w),
-                                                             jnp.asarray(w_star), variant)
+        got = jax.jit(jr.balance, static_argnames="variant")(
+            jnp.asarray(w), jnp.asarray(w_star), variant
+        )
         expected = [ref_balance(list(row), list(w_star), variant == "reported") for row in w]
         assert_close(got, expected, np.float64)
 

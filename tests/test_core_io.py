@@ -18,9 +18,10 @@ def small():
         "dt": 0.1,
         "road": {"divider": [[0, 0], [100, 0]], "lane_width": 3.5},
         "ego": {"length": 4.5, "width": 2.0},
-        "candidates": {"A": {"x": [0, 1, 2], "y": [-1.75, -1.5, -1.0]},
-                       "B": {"x": [0, 1, 2], "y": [-1.75, -1.75, -1.75],
-                             "heading": [0, 0, 0]}},
+        "candidates": {
+            "A": {"x": [0, 1, 2], "y": [-1.75, -1.5, -1.0]},
+            "B": {"x": [0, 1, 2], "y": [-1.75, -1.75, -1.75], "heading": [0, 0, 0]},
+        },
         "entities": {"cyclist": {"x": [8, 8.2, 8.4], "y": [-2.8, -2.8, -2.8]}},
         "initial": {"t_elapsed": 1.0, "t_follow": 0.5},
         "parameters": {"d_th": 9.0},
@@ -66,8 +67,9 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("path, value, message", BAD, ids=[m.split(":")[0] + str(i)
-                                                           for i, (_, _, m) in enumerate(BAD)])
+@pytest.mark.parametrize(
+    "path, value, message", BAD, ids=[m.split(":")[0] + str(i) for i, (_, _, m) in enumerate(BAD)]
+)
 def test_bad_scenarios_name_the_field(path, value, message):
     with pytest.raises(jr.InputError) as info:
         scenario_from_dict(changed(path, value))
@@ -88,8 +90,11 @@ def test_round_trip_through_a_file(tmp_path):
 
 def test_heading_is_derived_from_the_path_when_absent():
     s = scenario_from_dict(small())
-    assert_close(s.candidates.heading[0], [math.atan2(0.25, 1), math.atan2(0.5, 1),
-                                           math.atan2(0.5, 1)], np.float32)
+    assert_close(
+        s.candidates.heading[0],
+        [math.atan2(0.25, 1), math.atan2(0.5, 1), math.atan2(0.5, 1)],
+        np.float32,
+    )
 
 
 def test_evaluate_report_structure_and_weights():
@@ -104,8 +109,9 @@ def test_evaluate_report_structure_and_weights():
 
 
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "jaxreasons.cli", *args], capture_output=True,
-                          text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "jaxreasons.cli", *args], capture_output=True, text=True, cwd=cwd
+    )
 
 
 def test_cli_evaluate_example_json(example_path):
@@ -120,11 +126,14 @@ def test_cli_evaluate_example_json(example_path):
         assert_close(report["candidates"][name]["score"], expected.scores[k], np.float32)
 
 
-@pytest.mark.parametrize("content, message", [
-    ("{not json", "expected valid JSON"),
-    ('{"dt": 0.1}', "road: expected a value"),
-    (json.dumps(changed(("dt",), -1)), "dt: expected a number > 0"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("{not json", "expected valid JSON"),
+        ('{"dt": 0.1}', "road: expected a value"),
+        (json.dumps(changed(("dt",), -1)), "dt: expected a number > 0"),
+    ],
+)
 def test_cli_bad_files_exit_2_without_traceback_or_output(tmp_path, capsys, content, message):
     bad = tmp_path / "bad.json"
     bad.write_text(content)

@@ -18,8 +18,15 @@ DIVIDER_STRAIGHT = [[-100.0, 0.0], [300.0, 0.0]]
 DIVIDER_BENT = [[-100.0, 0.0], [20.0, 0.0], [60.0, 4.0], [300.0, 10.0]]
 
 
-def random_scenario(seed, num_candidates=4, num_steps=40, divider=DIVIDER_STRAIGHT, dtype=None,
-                    initial=None, parameters=None):
+def random_scenario(
+    seed,
+    num_candidates=4,
+    num_steps=40,
+    divider=DIVIDER_STRAIGHT,
+    dtype=None,
+    initial=None,
+    parameters=None,
+):
     rng = np.random.default_rng(seed)
     dt = 0.1
     t = np.arange(num_steps) * dt
@@ -33,10 +40,16 @@ def random_scenario(seed, num_candidates=4, num_steps=40, divider=DIVIDER_STRAIG
         h = rng.normal(0.0, 0.3, num_steps)
         candidates[f"C{k}"] = {"x": x, "y": y, "heading": h}
     return jr.make_scenario(
-        dt=dt, divider=divider, lane_width=3.5, candidates=candidates,
-        entities={"cyclist": {"x": cyc_x, "y": cyc_y}}, ego_length=4.5, ego_width=2.0,
+        dt=dt,
+        divider=divider,
+        lane_width=3.5,
+        candidates=candidates,
+        entities={"cyclist": {"x": cyc_x, "y": cyc_y}},
+        ego_length=4.5,
+        ego_width=2.0,
         initial=initial or {"t_elapsed": rng.uniform(0, 9), "t_follow": rng.uniform(0, 6)},
-        parameters=parameters, dtype=dtype,
+        parameters=parameters,
+        dtype=dtype,
     )
 
 
@@ -46,12 +59,25 @@ def reference_per_step(s):
     divider = np.asarray(s.road.divider, dtype=float).tolist()
     out = []
     for k in range(c.x.shape[0]):
-        traj = (np.asarray(c.x[k], float).tolist(), np.asarray(c.y[k], float).tolist(),
-                np.asarray(c.heading[k], float).tolist())
+        traj = (
+            np.asarray(c.x[k], float).tolist(),
+            np.asarray(c.y[k], float).tolist(),
+            np.asarray(c.heading[k], float).tolist(),
+        )
         cyc = (np.asarray(e.x[0], float).tolist(), np.asarray(e.y[0], float).tolist())
-        out.append(ref_reasons(traj, cyc, float(s.dt), divider, float(c.length),
-                               float(c.width), p, float(s.initial.t_elapsed),
-                               float(s.initial.t_follow)))
+        out.append(
+            ref_reasons(
+                traj,
+                cyc,
+                float(s.dt),
+                divider,
+                float(c.length),
+                float(c.width),
+                p,
+                float(s.initial.t_elapsed),
+                float(s.initial.t_follow),
+            )
+        )
     return np.asarray(out)
 
 
@@ -60,17 +86,34 @@ def test_kernels_match_plain_python_loop(dtype, divider):
     s = random_scenario(0, divider=divider, dtype=dtype)
     got = np.asarray(jr.per_step_values(s))
     assert got.dtype == dtype
-    expected = reference_per_step(jr.make_scenario(
-        dt=0.1, divider=divider, lane_width=3.5,
-        candidates={n: {"x": np.asarray(s.candidates.x[k], float),
-                        "y": np.asarray(s.candidates.y[k], float),
-                        "heading": np.asarray(s.candidates.heading[k], float)}
-                    for k, n in enumerate(s.candidate_names)},
-        entities={"cyclist": {"x": np.asarray(s.entities.x[0], float),
-                              "y": np.asarray(s.entities.y[0], float)}},
-        ego_length=4.5, ego_width=2.0,
-        initial={"t_elapsed": float(s.initial.t_elapsed), "t_follow": float(s.initial.t_follow)},
-        dtype=np.float64))
+    expected = reference_per_step(
+        jr.make_scenario(
+            dt=0.1,
+            divider=divider,
+            lane_width=3.5,
+            candidates={
+                n: {
+                    "x": np.asarray(s.candidates.x[k], float),
+                    "y": np.asarray(s.candidates.y[k], float),
+                    "heading": np.asarray(s.candidates.heading[k], float),
+                }
+                for k, n in enumerate(s.candidate_names)
+            },
+            entities={
+                "cyclist": {
+                    "x": np.asarray(s.entities.x[0], float),
+                    "y": np.asarray(s.entities.y[0], float),
+                }
+            },
+            ego_length=4.5,
+            ego_width=2.0,
+            initial={
+                "t_elapsed": float(s.initial.t_elapsed),
+                "t_follow": float(s.initial.t_follow),
+            },
+            dtype=np.float64,
+        )
+    )
     if dtype == np.float32:
         # float32 distances can fall on the other side of a threshold; compare where the
         # float64 distance is clear of every gate.
@@ -86,8 +129,14 @@ def test_d_veh_matches_reference_on_bent_divider():
     x, y, h = rng.uniform(-20, 120, 200), rng.uniform(-6, 12, 200), rng.uniform(-3, 3, 200)
     from jaxreasons.engine._geometry import lane_margin
 
-    got = jax.jit(lane_margin)(jnp.asarray(x), jnp.asarray(y), jnp.asarray(h), jnp.asarray(4.5),
-                      jnp.asarray(2.0), jnp.asarray(DIVIDER_BENT))
+    got = jax.jit(lane_margin)(
+        jnp.asarray(x),
+        jnp.asarray(y),
+        jnp.asarray(h),
+        jnp.asarray(4.5),
+        jnp.asarray(2.0),
+        jnp.asarray(DIVIDER_BENT),
+    )
     expected = [ref_d_veh(a, b, c, 4.5, 2.0, DIVIDER_BENT) for a, b, c in zip(x, y, h)]
     assert_close(got, expected, np.float64, atol=1e-9)
 
@@ -96,11 +145,17 @@ def single_step_scenario(ego_xy, cyc_xy, heading=0.0, initial=None, num_steps=1,
     x, y = ego_xy
     cx, cy = cyc_xy
     return jr.make_scenario(
-        dt=0.1, divider=DIVIDER_STRAIGHT, lane_width=3.5,
-        candidates={"A": {"x": [x] * num_steps, "y": [y] * num_steps,
-                          "heading": [heading] * num_steps}},
+        dt=0.1,
+        divider=DIVIDER_STRAIGHT,
+        lane_width=3.5,
+        candidates={
+            "A": {"x": [x] * num_steps, "y": [y] * num_steps, "heading": [heading] * num_steps}
+        },
         entities={"cyclist": {"x": [cx] * num_steps, "y": [cy] * num_steps}},
-        ego_length=4.0, ego_width=2.0, initial=initial, dtype=dtype,
+        ego_length=4.0,
+        ego_width=2.0,
+        initial=initial,
+        dtype=dtype,
     )
 
 
@@ -117,16 +172,22 @@ def test_hand_computed_lane_compliance(dtype):
 
 def test_counters_follow_the_papers_order(dtype):
     # Ego 6 m behind the cyclist: d_vc = 6 <= d_th = 10 and <= d_driver = 12 at every step.
-    s = single_step_scenario((0.0, -1.75), (6.0, -1.75), num_steps=4,
-                             initial={"t_elapsed": 7.9, "t_follow": 4.9}, dtype=dtype)
+    s = single_step_scenario(
+        (0.0, -1.75),
+        (6.0, -1.75),
+        num_steps=4,
+        initial={"t_elapsed": 7.9, "t_follow": 4.9},
+        dtype=dtype,
+    )
     f = np.asarray(jr.per_step_values(s), float)[0]
     k = 0.2
     # Driver: t_l = 7.9, 8.0, 8.1, 8.2 -> 1 below t_driver = 8, then exp(-k (t - 8)).
     assert_close(f[1], [1.0, 1.0, math.exp(-k * 0.1), math.exp(-k * 0.2)], dtype, atol=2e-6)
     # Cyclist: R_sa = exp(-k (10 - 6)); t_follow = 4.9, 5.0, 5.1, 5.2 against t_th = 5.
     r_sa = math.exp(-k * 4.0)
-    assert_close(f[2], [r_sa, r_sa, r_sa * math.exp(-k * 0.1), r_sa * math.exp(-k * 0.2)], dtype,
-                 atol=2e-6)
+    assert_close(
+        f[2], [r_sa, r_sa, r_sa * math.exp(-k * 0.1), r_sa * math.exp(-k * 0.2)], dtype, atol=2e-6
+    )
 
 
 def test_distance_gates_are_inclusive(dtype):
@@ -137,8 +198,13 @@ def test_distance_gates_are_inclusive(dtype):
     assert_close(jr.per_step_values(at)[0, 1, 0], math.exp(-0.2 * 1.0), dtype)
     assert float(jr.per_step_values(beyond)[0, 1, 0]) == 1.0
     # The counter only moves while close: two steps beyond keep t_elapsed at 9 for good.
-    s = single_step_scenario((0.0, -1.0), (12.5, -1.0), num_steps=3,
-                             initial={"t_elapsed": 0.0, "t_follow": 4.95}, dtype=dtype)
+    s = single_step_scenario(
+        (0.0, -1.0),
+        (12.5, -1.0),
+        num_steps=3,
+        initial={"t_elapsed": 0.0, "t_follow": 4.95},
+        dtype=dtype,
+    )
     assert np.all(np.asarray(jr.per_step_values(s))[0, 1:] == 1.0)
 
 
@@ -147,8 +213,16 @@ def test_vmap_over_candidates_equals_loop(dtype):
     batched = np.asarray(jr.agent_scores(s))
     for k in range(4):
         c = s.candidates
-        one = s.replace(candidates=type(c)(c.x[k:k + 1], c.y[k:k + 1], c.heading[k:k + 1],
-                                           c.length, c.width, (c.names[k],)))
+        one = s.replace(
+            candidates=type(c)(
+                c.x[k : k + 1],
+                c.y[k : k + 1],
+                c.heading[k : k + 1],
+                c.length,
+                c.width,
+                (c.names[k],),
+            )
+        )
         assert_close(jr.agent_scores(one)[0], batched[k], dtype)
 
 
@@ -156,8 +230,7 @@ def test_scores_in_unit_interval_and_selection():
     for seed in range(3):
         s = random_scenario(seed, num_candidates=6)
         result = jr.evaluate(s)
-        for values in (result.per_step, result.reason_values, result.agent_scores,
-                       result.scores):
+        for values in (result.per_step, result.reason_values, result.agent_scores, result.scores):
             v = np.asarray(values)
             assert np.all((v >= 0) & (v <= 1))
         assert result.selected == int(np.argmax(np.asarray(result.scores)))
@@ -230,8 +303,13 @@ def test_user_reason_and_several_reasons_per_agent():
     assert_close(f[:, 4], np.exp(-0.1 * t).mean() * np.ones(y.shape[0]), np.float64)
     s_i = np.asarray(result.agent_scores)
     assert_close(s_i[:, 0], 0.25 * f[:, 0] + 0.75 * f[:, 1], np.float64)
-    assert result.reason_names == ("lane_compliance", "near_centre", "time_efficiency",
-                                   "safety_comfort", "time_penalty")
+    assert result.reason_names == (
+        "lane_compliance",
+        "near_centre",
+        "time_efficiency",
+        "safety_comfort",
+        "time_penalty",
+    )
     assert_close(result.scores, s_i.mean(-1), np.float64)
 
 
@@ -251,16 +329,16 @@ def test_finite_gradients_wrt_trajectory():
         assert np.any(np.asarray(grads[1]) != 0)
     from jax.test_util import check_grads
 
-    check_grads(lambda y: total(c.x, y, c.heading, 0.5), (c.y,), order=1, modes=("rev",),
-                eps=1e-4)
+    check_grads(lambda y: total(c.x, y, c.heading, 0.5), (c.y,), order=1, modes=("rev",), eps=1e-4)
 
 
 def test_gradient_reaches_thresholds_only_with_temperature():
     s = random_scenario(9, dtype=np.float64, initial={"t_elapsed": 9.0, "t_follow": 6.0})
 
     def loss(d_driver, temperature):
-        return jnp.sum(jr.agent_scores(s, s.params.replace(d_driver=d_driver),
-                                       temperature=temperature))
+        return jnp.sum(
+            jr.agent_scores(s, s.params.replace(d_driver=d_driver), temperature=temperature)
+        )
 
     exact = jax.grad(loss)(jnp.asarray(12.0), None)
     smooth = jax.grad(loss)(jnp.asarray(12.0), 1.0)
@@ -278,10 +356,14 @@ def test_new_weights_and_parameters_do_not_retrace():
     jr.evaluate(s, [0.6, 0.3, 0.1])
     jr.evaluate(s, [0.1, 0.1, 0.8])
     for d_th in (7.0, 11.0, 13.5):
-        jr.agent_scores(s, s.params.replace(d_th=jnp.asarray(d_th, jnp.float32),
-                                            k3=jnp.asarray(0.3, jnp.float32)))
-    assert (_evaluate._evaluate_arrays._cache_size(),
-            _kernels._agent_scores_jit._cache_size()) == sizes
+        jr.agent_scores(
+            s,
+            s.params.replace(d_th=jnp.asarray(d_th, jnp.float32), k3=jnp.asarray(0.3, jnp.float32)),
+        )
+    assert (
+        _evaluate._evaluate_arrays._cache_size(),
+        _kernels._agent_scores_jit._cache_size(),
+    ) == sizes
 
 
 def test_vmap_over_parameters_equals_loop():
@@ -293,8 +375,16 @@ def test_vmap_over_parameters_equals_loop():
 
 
 def test_default_parameters_are_the_papers():
-    paper = {"k1": 0.2, "k2": 0.2, "k3": 0.2, "k4": 0.2, "d_th": 10.0, "t_th": 5.0,
-             "d_driver": 12.0, "t_driver": 8.0}
+    paper = {
+        "k1": 0.2,
+        "k2": 0.2,
+        "k3": 0.2,
+        "k4": 0.2,
+        "d_th": 10.0,
+        "t_th": 5.0,
+        "d_driver": 12.0,
+        "t_driver": 8.0,
+    }
     assert {k: PARAMETER_DEFAULTS[k] for k in paper} == paper
 
 

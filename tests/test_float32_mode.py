@@ -69,8 +69,9 @@ README_PATH = textwrap.dedent("""
 
 
 def _user_env() -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("JAX_ENABLE_X64", "JAX_NUMPY_"))}
+    env = {
+        k: v for k, v in os.environ.items() if not k.startswith(("JAX_ENABLE_X64", "JAX_NUMPY_"))
+    }
     env["MPLBACKEND"] = "Agg"
     env["JAX_PLATFORMS"] = "cpu"
     return env
@@ -86,8 +87,9 @@ def _cli() -> list[str]:
 
 
 def _run(argv, cwd, timeout=300):
-    proc = subprocess.run(argv, capture_output=True, text=True, cwd=cwd, env=_user_env(),
-                          timeout=timeout)
+    proc = subprocess.run(
+        argv, capture_output=True, text=True, cwd=cwd, env=_user_env(), timeout=timeout
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc
 
@@ -113,8 +115,7 @@ def test_readme_path_runs_in_float32(readme):
     assert readme["dtypes"] == ["float32"]
     np.testing.assert_allclose(readme["formula"], 0.40404, atol=5e-6)
     np.testing.assert_allclose(readme["formula"], _numpy_balance([0.2, 0.6, 0.2]), **F32)
-    np.testing.assert_allclose(readme["reported"], _numpy_balance([0.2, 0.6, 0.2], True),
-                               **F32)
+    np.testing.assert_allclose(readme["reported"], _numpy_balance([0.2, 0.6, 0.2], True), **F32)
     S = np.asarray(readme["agent_scores"], dtype=np.float64)
     w = np.array([0.2, 0.6, 0.2])
     expected = _numpy_balance(w) * (S @ w)
@@ -140,10 +141,15 @@ def test_float32_sweep_and_regions_against_numpy(readme):
     ranked = np.sort(scores, axis=1)
     clear = (ranked[:, -1] - ranked[:, -2]) > 1e-4
     assert clear.sum() > 1000
-    np.testing.assert_array_equal(np.asarray(readme["winner"])[clear],
-                                  np.argmax(scores, axis=1)[clear])
-    np.testing.assert_allclose(np.asarray(readme["margin"])[clear],
-                               (ranked[:, -1] - ranked[:, -2])[clear], rtol=1e-4, atol=2e-6)
+    np.testing.assert_array_equal(
+        np.asarray(readme["winner"])[clear], np.argmax(scores, axis=1)[clear]
+    )
+    np.testing.assert_allclose(
+        np.asarray(readme["margin"])[clear],
+        (ranked[:, -1] - ranked[:, -2])[clear],
+        rtol=1e-4,
+        atol=2e-6,
+    )
     # Exact region areas (fractions of the simplex) against the 300-division lattice's shares.
     area = np.asarray(readme["region_area"])
     np.testing.assert_allclose(area.sum(), 1.0, atol=1e-6)
@@ -161,8 +167,9 @@ def test_float32_sweep_and_regions_against_numpy(readme):
 
 @pytest.mark.slow
 def test_cli_evaluate_in_float32(example_path, tmp_path):
-    proc = _run([*_cli(), "evaluate", str(example_path), "--weights", "0.2,0.6,0.2", "--json"],
-                tmp_path)
+    proc = _run(
+        [*_cli(), "evaluate", str(example_path), "--weights", "0.2,0.6,0.2", "--json"], tmp_path
+    )
     report = json.loads(proc.stdout)
     np.testing.assert_allclose(report["balance"], _numpy_balance([0.2, 0.6, 0.2]), **F32)
     scores = [report["candidates"][name]["score"] for name in ("T1", "T2", "T3", "T4")]
@@ -173,8 +180,19 @@ def test_cli_evaluate_in_float32(example_path, tmp_path):
 def test_cli_reproduce_in_float32(tmp_path):
     """The Quick start's command. (tests/test_cli_sweep.py and tests/test_cli_inverse.py run
     the other commands with x64 off in this process.)"""
-    _run([*_cli(), "reproduce", "--out", str(tmp_path / "reproduce"), "--divisions", "12",
-          "--dpi", "60"], tmp_path)
+    _run(
+        [
+            *_cli(),
+            "reproduce",
+            "--out",
+            str(tmp_path / "reproduce"),
+            "--divisions",
+            "12",
+            "--dpi",
+            "60",
+        ],
+        tmp_path,
+    )
     report = json.loads((tmp_path / "reproduce" / "report.json").read_text(encoding="utf-8"))
     assert report["equal_weights"]["selected"] == "T1"
     assert (tmp_path / "reproduce" / "weight_map.png").stat().st_size > 1000

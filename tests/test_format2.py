@@ -81,11 +81,19 @@ def _north_road(candidate, heading=None):
     if heading is not None:
         traj["heading"] = heading
     return {
-        "format": 2, "dt": 0.5,
+        "format": 2,
+        "dt": 0.5,
         "road": {"lines": [{"kind": "no_passing", "points": [[0.0, -20.0], [0.0, 200.0]]}]},
         "candidates": {"stopped_then_north": traj},
-        "entities": {"bike": {"type": "cyclist", "length": 1.8, "width": 0.6,
-                              "x": [2.8] * t, "y": [60.0 + i for i in range(t)]}},
+        "entities": {
+            "bike": {
+                "type": "cyclist",
+                "length": 1.8,
+                "width": 0.6,
+                "x": [2.8] * t,
+                "y": [60.0 + i for i in range(t)],
+            }
+        },
     }
 
 
@@ -108,8 +116,7 @@ def test_never_moving_candidate_without_heading_is_refused():
 
 def test_rear_axle_reference_moves_positions_to_the_centre(dtype):
     data = _north_road(([1.75] * 4, [0.0, 1.0, 2.0, 3.0]))
-    data["ego"] = {"length": 4.5, "width": 1.8, "reference": "rear_axle",
-                   "rear_axle_offset": 1.3}
+    data["ego"] = {"length": 4.5, "width": 1.8, "reference": "rear_axle", "rear_axle_offset": 1.3}
     s = scenario_from_dict(data, dtype=dtype)
     assert_close(s.candidates.y[0], [1.3, 2.3, 3.3, 4.3], dtype)
     assert_close(s.candidates.x[0], [1.75] * 4, dtype)
@@ -209,11 +216,17 @@ BAD = [
     (("agents",), [], "agents"),
     (("agents", 0, "reasons", 0, "reason"), "happiness", "agents[0].reasons[0]"),
     (("agents", 0, "reasons", 0, "entities"), ["car_oncoming"], "agents[0].reasons[0].entities"),
-    (("agents", 2, "reasons", 0, "entities"), {"type": "pedestrian"},
-     "agents[2].reasons[0].entities"),
+    (
+        ("agents", 2, "reasons", 0, "entities"),
+        {"type": "pedestrian"},
+        "agents[2].reasons[0].entities",
+    ),
     (("agents", 2, "reasons", 0, "combine"), "sum", "agents[2].reasons[0].combine"),
-    (("agents", 2, "reasons", 0, "parameters"), {"d_th": -1},
-     "agents[2].reasons[0].parameters.d_th"),
+    (
+        ("agents", 2, "reasons", 0, "parameters"),
+        {"d_th": -1},
+        "agents[2].reasons[0].parameters.d_th",
+    ),
     (("agents", 0, "alpha"), [0.5, 0.5], "agents[0].alpha"),
     (("agents", 1, "name"), "policymaker", "agents[1].name"),
     (("observed",), "teleport", "observed"),
@@ -223,8 +236,7 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("path, value, field", BAD, ids=[b[2] + "=" + repr(b[1])[:12]
-                                                          for b in BAD])
+@pytest.mark.parametrize("path, value, field", BAD, ids=[b[2] + "=" + repr(b[1])[:12] for b in BAD])
 def test_bad_format2_field_is_named(path, value, field):
     data = copy.deepcopy(_real())
     _set(data, path, value)
@@ -233,14 +245,17 @@ def test_bad_format2_field_is_named(path, value, field):
     assert err.value.field.startswith(field), err.value.field
 
 
-@pytest.mark.parametrize("path, value, field", [
-    (("candidates", "follow", "x", 3), 1e39, "candidates.follow.x[3]"),
-    (("entities", "cyclist_1", "y", 2), -1e39, "entities.cyclist_1.y[2]"),
-    (("dt",), 1e300, "dt"),
-    (("parameters",), {"k3": 1e300}, "parameters.k3"),
-    (("ego", "length"), 1e300, "ego.length"),
-    (("road", "speed_limit"), 1e300, "road.speed_limit"),
-])
+@pytest.mark.parametrize(
+    "path, value, field",
+    [
+        (("candidates", "follow", "x", 3), 1e39, "candidates.follow.x[3]"),
+        (("entities", "cyclist_1", "y", 2), -1e39, "entities.cyclist_1.y[2]"),
+        (("dt",), 1e300, "dt"),
+        (("parameters",), {"k3": 1e300}, "parameters.k3"),
+        (("ego", "length"), 1e300, "ego.length"),
+        (("road", "speed_limit"), 1e300, "road.speed_limit"),
+    ],
+)
 def test_values_the_compute_dtype_cannot_hold_are_refused(path, value, field):
     data = copy.deepcopy(_real())
     _set(data, path, value)
@@ -250,16 +265,22 @@ def test_values_the_compute_dtype_cannot_hold_are_refused(path, value, field):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path, value, field", BAD[::3] + [(("dt",), 1e300, "dt")],
-                         ids=[b[2] for b in BAD[::3]] + ["dt-overflow"])
+@pytest.mark.parametrize(
+    "path, value, field",
+    BAD[::3] + [(("dt",), 1e300, "dt")],
+    ids=[b[2] for b in BAD[::3]] + ["dt-overflow"],
+)
 def test_cli_refuses_bad_format2_files_in_one_line(tmp_path, path, value, field):
     data = copy.deepcopy(_real())
     _set(data, path, value)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
-    out = subprocess.run([sys.executable, "-m", "jaxreasons.cli", "evaluate", str(bad)],
-                         capture_output=True, text=True,
-                         env={**os.environ, "JAX_ENABLE_X64": "0"})
+    out = subprocess.run(
+        [sys.executable, "-m", "jaxreasons.cli", "evaluate", str(bad)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "JAX_ENABLE_X64": "0"},
+    )
     assert out.returncode == 2, out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in out.stderr

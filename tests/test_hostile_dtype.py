@@ -75,28 +75,38 @@ def test_overflow_cli_never_prints_nan(tmp_path, capsys, example_path, path, val
 def test_json_writer_is_standard(tmp_path):
     from jaxreasons.io._atomic import write_json
 
-    data = {"a": float("nan"), "b": [np.float32("inf"), 1.5], "c": np.array([np.nan, 2.0]),
-            "d": {"e": np.int64(3), "f": -math.inf}}
+    data = {
+        "a": float("nan"),
+        "b": [np.float32("inf"), 1.5],
+        "c": np.array([np.nan, 2.0]),
+        "d": {"e": np.int64(3), "f": -math.inf},
+    }
     text = dumps_json(data)
-    assert _strict_loads(text) == {"a": None, "b": [None, 1.5], "c": [None, 2.0],
-                                   "d": {"e": 3, "f": None}}
+    assert _strict_loads(text) == {
+        "a": None,
+        "b": [None, 1.5],
+        "c": [None, 2.0],
+        "d": {"e": 3, "f": None},
+    }
     path = write_json(tmp_path / "x.json", data)
     assert _strict_loads(path.read_text(encoding="utf-8"))["a"] is None
 
 
 def test_sweep_summary_is_standard_json(tmp_path, capsys):
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
-                    "[weights]\ndivisions = 4\nacceptability_samples = 0\n[output]\n"
-                    "figures = false\n", encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
+        "[weights]\ndivisions = 4\nacceptability_samples = 0\n[output]\n"
+        "figures = false\n",
+        encoding="utf-8",
+    )
     assert main(["sweep", str(toml), "--out", str(tmp_path / "o")]) == 0
     summary = _strict_loads((tmp_path / "o" / "summary.json").read_text(encoding="utf-8"))
     assert summary["points"] == 5
 
 
 def test_huge_number_literals_refused(tmp_path):
-    for text in ('{"dt": 1e400}', '{"dt": ' + "9" * 5000 + "}", '{"dt": NaN}',
-                 '{"dt": -Infinity}'):
+    for text in ('{"dt": 1e400}', '{"dt": ' + "9" * 5000 + "}", '{"dt": NaN}', '{"dt": -Infinity}'):
         path = tmp_path / "s.json"
         path.write_text(text, encoding="utf-8")
         with pytest.raises(jr.InputError) as info:
@@ -110,8 +120,11 @@ def test_names_that_break_csv_are_quoted(tmp_path, capsys):
     scores = tmp_path / "s.csv"
     scores.write_text('name,"a,1","b""q"\n"A,x",0.1,0.9\n"B\nline",0.8,0.2\n', encoding="utf-8")
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n'
-                    "acceptability_samples = 0\n[output]\nfigures = false\n", encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n'
+        "acceptability_samples = 0\n[output]\nfigures = false\n",
+        encoding="utf-8",
+    )
     assert main(["sweep", str(toml), "--out", str(tmp_path / "o")]) == 0
     with open(tmp_path / "o" / "points.csv", encoding="utf-8", newline="") as fh:
         rows = list(csv.reader(fh))
@@ -126,7 +139,9 @@ def test_empty_out_is_refused(tmp_path, capsys, example_path):
     from _hostile import refused
 
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
-                    "[weights]\ndivisions = 4\n", encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n[weights]\ndivisions = 4\n',
+        encoding="utf-8",
+    )
     refused(capsys, ["sweep", toml, "--out", ""], "--out", tmp_path)
     refused(capsys, ["evaluate", example_path, "--out", " "], "--out", tmp_path)

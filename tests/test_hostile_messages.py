@@ -25,10 +25,17 @@ def test_writing_onto_a_folder_names_the_folder(tmp_path, capsys, example_path):
     assert [p.name for p in tmp_path.iterdir()] == ["report.json"]
 
 
-@pytest.mark.parametrize("value,text", [
-    (np.float64("nan"), "nan"), (np.float32("inf"), "inf"), (np.array(0.5), "0.5"),
-    (np.int64(3), "3"), (True, "true"), ("s", "'s'"),
-])
+@pytest.mark.parametrize(
+    "value,text",
+    [
+        (np.float64("nan"), "nan"),
+        (np.float32("inf"), "inf"),
+        (np.array(0.5), "0.5"),
+        (np.int64(3), "3"),
+        (True, "true"),
+        ("s", "'s'"),
+    ],
+)
 def test_plain_values(value, text):
     assert check.plain(value) == text
 
@@ -47,10 +54,13 @@ def test_no_numpy_reprs_in_messages(tmp_path, capsys):
             case()
         assert "np." not in str(info.value) and "float64(" not in str(info.value)
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, nan], [0.8, 0.2]]\n'
-                    "[weights]\ndivisions = 4\n", encoding="utf-8")
-    line = refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], "scores.matrix[0][1]",
-                   tmp_path / "o")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nmatrix = [[0.1, nan], [0.8, 0.2]]\n[weights]\ndivisions = 4\n',
+        encoding="utf-8",
+    )
+    line = refused(
+        capsys, ["sweep", toml, "--out", tmp_path / "o"], "scores.matrix[0][1]", tmp_path / "o"
+    )
     assert line.endswith("got nan")
 
 

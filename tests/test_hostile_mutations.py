@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 
 import jaxreasons as jr
 
-EXAMPLE = json.loads((resources.files("jaxreasons") / "data" / "example.json")
-                     .read_text(encoding="utf-8"))
+EXAMPLE = json.loads(
+    (resources.files("jaxreasons") / "data" / "example.json").read_text(encoding="utf-8")
+)
 
 
 def _paths(node, prefix=()):
@@ -30,10 +31,13 @@ def _paths(node, prefix=()):
 PATHS = [p for p in _paths(EXAMPLE) if p]
 
 values = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**6, 10**6),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([0.0, -0.0, 1e-300, 1e39, -1e39, 1e300, 3.5e38, 0.5, 12.5]),
-    st.text(max_size=4), st.sampled_from(["12.5", "NaN", "1e400", ""]),
+    st.text(max_size=4),
+    st.sampled_from(["12.5", "NaN", "1e400", ""]),
     st.lists(st.floats(-100, 100), max_size=3),
     st.dictionaries(st.text(max_size=3), st.integers(0, 3), max_size=2),
 )
@@ -58,10 +62,14 @@ def mutations(draw):
         kind = draw(st.sampled_from(["replace", "scale", "delete", "add"]))
         if kind == "replace":
             parent[path[-1]] = draw(values)
-        elif kind == "scale" and isinstance(parent[path[-1]], int | float) and not isinstance(
-                parent[path[-1]], bool):
-            parent[path[-1]] = parent[path[-1]] * draw(st.sampled_from(
-                [-1.0, 0.0, 1e-30, 1e30, 1e39, 2.0]))
+        elif (
+            kind == "scale"
+            and isinstance(parent[path[-1]], int | float)
+            and not isinstance(parent[path[-1]], bool)
+        ):
+            parent[path[-1]] = parent[path[-1]] * draw(
+                st.sampled_from([-1.0, 0.0, 1e-30, 1e30, 1e39, 2.0])
+            )
         elif kind == "delete":
             del parent[path[-1]]
         elif kind == "add" and isinstance(parent, dict):
@@ -69,8 +77,12 @@ def mutations(draw):
     return json.dumps(data, allow_nan=True)
 
 
-@settings(max_examples=50, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=50,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(text=mutations())
 def test_mutated_example_loads_or_is_refused(tmp_path, text):
     path = tmp_path / "mutated.json"

@@ -13,25 +13,30 @@ WEIGHTS = 'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n[weigh
 
 
 def _params(example_path, extra="", axis='name = "d_th"\nvalues = [4.0, 8.0]'):
-    return (f'kind = "parameters"\n[scores]\nscenario = "{example_path}"\n{extra}\n'
-            f"[parameters]\n[[parameters.axis]]\n{axis}\n")
+    return (
+        f'kind = "parameters"\n[scores]\nscenario = "{example_path}"\n{extra}\n'
+        f"[parameters]\n[[parameters.axis]]\n{axis}\n"
+    )
 
 
-@pytest.mark.parametrize("extra,field", [
-    ("divisions = 0", "weights.divisions"),
-    ("samples = 0", "weights.samples"),
-    ("samples = -5", "weights.samples"),
-    ("divisions = 4\nseed = -1", "weights.seed"),
-    ("divisions = 4\nseed = 18446744073709551615", "weights.seed"),
-    ("divisions = 4\nchunk_size = 0", "weights.chunk_size"),
-    ("divisions = 4\nacceptability_samples = -1", "weights.acceptability_samples"),
-    ("divisions = 4\ntie_tol = -1e-9", "weights.tie_tol"),
-    ("divisions = 4\ntie_tol = 1.5", "weights.tie_tol"),
-    ("divisions = 4\ntie_tol = nan", "weights.tie_tol"),
-    ('divisions = 4\nbalance_variant = "other"', "weights.balance_variant"),
-    ("divisions = 4\n[output]\ndpi = 5", "output.dpi"),
-    ("divisions = 4\n[output]\ndpi = 100000", "output.dpi"),
-])
+@pytest.mark.parametrize(
+    "extra,field",
+    [
+        ("divisions = 0", "weights.divisions"),
+        ("samples = 0", "weights.samples"),
+        ("samples = -5", "weights.samples"),
+        ("divisions = 4\nseed = -1", "weights.seed"),
+        ("divisions = 4\nseed = 18446744073709551615", "weights.seed"),
+        ("divisions = 4\nchunk_size = 0", "weights.chunk_size"),
+        ("divisions = 4\nacceptability_samples = -1", "weights.acceptability_samples"),
+        ("divisions = 4\ntie_tol = -1e-9", "weights.tie_tol"),
+        ("divisions = 4\ntie_tol = 1.5", "weights.tie_tol"),
+        ("divisions = 4\ntie_tol = nan", "weights.tie_tol"),
+        ('divisions = 4\nbalance_variant = "other"', "weights.balance_variant"),
+        ("divisions = 4\n[output]\ndpi = 5", "output.dpi"),
+        ("divisions = 4\n[output]\ndpi = 100000", "output.dpi"),
+    ],
+)
 def test_weights_ranges(tmp_path, capsys, extra, field):
     text = WEIGHTS + extra + "\n"
     with pytest.raises(jr.InputError) as info:
@@ -42,12 +47,15 @@ def test_weights_ranges(tmp_path, capsys, extra, field):
     refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], field, tmp_path / "o")
 
 
-@pytest.mark.parametrize("w_star,field", [
-    ("[0.5, 0.6]", "weights.w_star"),
-    ("[1.0, 0.0]", "weights.w_star[1]"),
-    ("[1.5, -0.5]", "weights.w_star[1]"),
-    ("[0.2, 0.3, 0.5]", "weights.w_star"),
-])
+@pytest.mark.parametrize(
+    "w_star,field",
+    [
+        ("[0.5, 0.6]", "weights.w_star"),
+        ("[1.0, 0.0]", "weights.w_star[1]"),
+        ("[1.5, -0.5]", "weights.w_star[1]"),
+        ("[0.2, 0.3, 0.5]", "weights.w_star"),
+    ],
+)
 def test_w_star_is_a_point_inside_the_simplex(tmp_path, capsys, w_star, field):
     text = WEIGHTS + f"divisions = 4\nw_star = {w_star}\n"
     defn = parse_sweep_definition(text)
@@ -68,15 +76,18 @@ def test_w_star_within_the_simplex_tolerance_accepted():
         check.w_star([0.5, 0.5 + 2 * check.SIMPLEX_TOLERANCE], 2)
 
 
-@pytest.mark.parametrize("extra,axis,field", [
-    ("", 'name = "d_th"\nvalues = [4.0, -1.0]', "parameters.axis[0].values[1]"),
-    ("", 'name = "d_th"\nstart = -1.0\nstop = 2.0\nnum = 3', "parameters.axis[0].start"),
-    ("", 'name = "d_th"\nstart = 1.0\nstop = 2.0\nnum = 0', "parameters.axis[0].num"),
-    ("", 'name = "speed"\nvalues = [1.0]', "parameters.axis[0].name"),
-    ("discount = 0.0", 'name = "d_th"\nvalues = [4.0]', "scores.discount"),
-    ("discount = 1.5", 'name = "d_th"\nvalues = [4.0]', "scores.discount"),
-    ('phi = "median"', 'name = "d_th"\nvalues = [4.0]', "scores.phi"),
-])
+@pytest.mark.parametrize(
+    "extra,axis,field",
+    [
+        ("", 'name = "d_th"\nvalues = [4.0, -1.0]', "parameters.axis[0].values[1]"),
+        ("", 'name = "d_th"\nstart = -1.0\nstop = 2.0\nnum = 3', "parameters.axis[0].start"),
+        ("", 'name = "d_th"\nstart = 1.0\nstop = 2.0\nnum = 0', "parameters.axis[0].num"),
+        ("", 'name = "speed"\nvalues = [1.0]', "parameters.axis[0].name"),
+        ("discount = 0.0", 'name = "d_th"\nvalues = [4.0]', "scores.discount"),
+        ("discount = 1.5", 'name = "d_th"\nvalues = [4.0]', "scores.discount"),
+        ('phi = "median"', 'name = "d_th"\nvalues = [4.0]', "scores.phi"),
+    ],
+)
 def test_parameter_ranges(tmp_path, capsys, example_path, extra, axis, field):
     text = _params(example_path, extra, axis)
     with pytest.raises(jr.InputError) as info:
@@ -87,11 +98,14 @@ def test_parameter_ranges(tmp_path, capsys, example_path, extra, axis, field):
     refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], field, tmp_path / "o")
 
 
-@pytest.mark.parametrize("weights,field", [
-    ("[0.2, 0.6, 0.3]", "parameters.weights"),
-    ("[-0.2, 0.6, 0.6]", "parameters.weights.policymaker"),
-    ("[0.5, 0.5]", "parameters.weights"),
-])
+@pytest.mark.parametrize(
+    "weights,field",
+    [
+        ("[0.2, 0.6, 0.3]", "parameters.weights"),
+        ("[-0.2, 0.6, 0.6]", "parameters.weights.policymaker"),
+        ("[0.5, 0.5]", "parameters.weights"),
+    ],
+)
 def test_parameter_weights(tmp_path, capsys, example_path, weights, field):
     text = _params(example_path).replace("[parameters]\n", f"[parameters]\nweights = {weights}\n")
     toml = tmp_path / "p.toml"
@@ -99,38 +113,51 @@ def test_parameter_weights(tmp_path, capsys, example_path, weights, field):
     refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], field, tmp_path / "o")
 
 
-@pytest.mark.parametrize("body,where", [
-    ("c,a,b\nX,0.1,1.5\n", "line 2 column 3"),
-    ("c,a,b\nX,-0.1,0.5\n", "line 2 column 2"),
-    ("c,a,b\nX,1e39,0.5\n", "line 2 column 2"),
-    ("c,a,b\nX,inf,0.5\n", "line 2 column 2"),
-])
+@pytest.mark.parametrize(
+    "body,where",
+    [
+        ("c,a,b\nX,0.1,1.5\n", "line 2 column 3"),
+        ("c,a,b\nX,-0.1,0.5\n", "line 2 column 2"),
+        ("c,a,b\nX,1e39,0.5\n", "line 2 column 2"),
+        ("c,a,b\nX,inf,0.5\n", "line 2 column 2"),
+    ],
+)
 def test_scores_lie_in_the_unit_interval(tmp_path, capsys, body, where):
     file = tmp_path / "s.csv"
     file.write_text(body, encoding="utf-8")
     with pytest.raises(jr.InputError, match=where):
         read_scores(file)
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n',
-                    encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n', encoding="utf-8"
+    )
     refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], where, tmp_path / "o")
     matrix = WEIGHTS.replace("0.9]", "1.5]") + "divisions = 4\n"
     with pytest.raises(jr.InputError, match=r"scores.matrix\[0\]\[1\]"):
         parse_sweep_definition(matrix)
 
 
-@pytest.mark.parametrize("argv,field", [
-    (["reproduce", "--divisions", "1"], "--divisions"),
-    (["reproduce", "--divisions", "-3"], "--divisions"),
-    (["reproduce", "--dpi", "5"], "--dpi"),
-    (["reproduce", "--dpi", "100000"], "--dpi"),
-])
+@pytest.mark.parametrize(
+    "argv,field",
+    [
+        (["reproduce", "--divisions", "1"], "--divisions"),
+        (["reproduce", "--divisions", "-3"], "--divisions"),
+        (["reproduce", "--dpi", "5"], "--dpi"),
+        (["reproduce", "--dpi", "100000"], "--dpi"),
+    ],
+)
 def test_reproduce_ranges(tmp_path, capsys, argv, field):
     refused(capsys, [*argv, "--out", tmp_path / "o"], field, tmp_path / "o")
 
 
-@pytest.mark.parametrize("weights", ["0.2,0.6,0.3", "0.2,0.6", "nan,0.5,0.5", "1e400,0,0",
-                                     "driver=0.5,policymaker=0.5", "0x1,0,0"])
+@pytest.mark.parametrize(
+    "weights",
+    ["0.2,0.6,0.3", "0.2,0.6", "nan,0.5,0.5", "1e400,0,0", "driver=0.5,policymaker=0.5", "0x1,0,0"],
+)
 def test_evaluate_weights(tmp_path, capsys, example_path, weights):
-    refused(capsys, ["evaluate", example_path, "--weights", weights, "--out", tmp_path / "r.json"],
-            "--weights", tmp_path / "r.json")
+    refused(
+        capsys,
+        ["evaluate", example_path, "--weights", weights, "--out", tmp_path / "r.json"],
+        "--weights",
+        tmp_path / "r.json",
+    )

@@ -20,19 +20,26 @@ def _plan(text, k=3, n=2, itemsize=4, limit=None):
     return sweep_def.plan_weights(sweep_def.parse_sweep_definition(text), k, n, itemsize, limit)
 
 
-@pytest.mark.parametrize("extra,field", [
-    ("samples = 1_000_000_000_000", "weights.samples"),
-    ("divisions = 1_000_000_000_000", "weights.divisions"),
-    ("divisions = 4\nacceptability_samples = 1_000_000_000_000", "weights.acceptability_samples"),
-    ("samples = 100_000_000\nchunk_size = 100_000_000", "weights.chunk_size"),
-])
+@pytest.mark.parametrize(
+    "extra,field",
+    [
+        ("samples = 1_000_000_000_000", "weights.samples"),
+        ("divisions = 1_000_000_000_000", "weights.divisions"),
+        (
+            "divisions = 4\nacceptability_samples = 1_000_000_000_000",
+            "weights.acceptability_samples",
+        ),
+        ("samples = 100_000_000\nchunk_size = 100_000_000", "weights.chunk_size"),
+    ],
+)
 def test_weight_sizes_refused_with_estimate_and_limit(tmp_path, capsys, extra, field):
     text = WEIGHTS + extra + "\n[output]\nfigures = false\n"
     with pytest.raises(jr.InputError) as info:
         _plan(text)
     assert info.value.field == field
-    assert "limit" in info.value.expected and ("estimated" in info.value.got
-                                               or "needing" in info.value.got)
+    assert "limit" in info.value.expected and (
+        "estimated" in info.value.got or "needing" in info.value.got
+    )
     toml = tmp_path / "s.toml"
     toml.write_text(text, encoding="utf-8")
     line = refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], field, tmp_path / "o")
@@ -51,8 +58,11 @@ def test_streamed_sweep_counts_match_a_numpy_loop(tmp_path, capsys, monkeypatch)
 
     monkeypatch.setattr(check, "memory_limit", lambda: 10**6)
     toml = tmp_path / "s.toml"
-    toml.write_text(WEIGHTS + "samples = 50_000\nseed = 7\nchunk_size = 256\n"
-                    "acceptability_samples = 0\n[output]\nfigures = false\n", encoding="utf-8")
+    toml.write_text(
+        WEIGHTS + "samples = 50_000\nseed = 7\nchunk_size = 256\n"
+        "acceptability_samples = 0\n[output]\nfigures = false\n",
+        encoding="utf-8",
+    )
     out = tmp_path / "o"
     assert jr.cli.main(["sweep", str(toml), "--out", str(out)]) == 0
     assert "streaming 50,000 points" in capsys.readouterr().out
@@ -60,8 +70,12 @@ def test_streamed_sweep_counts_match_a_numpy_loop(tmp_path, capsys, monkeypatch)
     with np.load(out / "sweep.npz") as data:
         won, ties = data["points_won"], int(data["ties"])
     S = np.array([[0.1, 0.9], [0.8, 0.2], [0.5, 0.5]])
-    w = np.concatenate([np.asarray(b, np.float64) for b in dirichlet_blocks(
-        7, 2, 50_000, sweep_def.STREAM_BLOCK, dtype=np.float32)])
+    w = np.concatenate(
+        [
+            np.asarray(b, np.float64)
+            for b in dirichlet_blocks(7, 2, 50_000, sweep_def.STREAM_BLOCK, dtype=np.float32)
+        ]
+    )
     # the documented tie rule: best - second <= 64 eps(float32) * |best| is a tie
     tol = 64 * float(np.finfo(np.float32).eps)
     counts, ref_ties = np.zeros(3, int), 0
@@ -78,13 +92,21 @@ def test_streamed_sweep_counts_match_a_numpy_loop(tmp_path, capsys, monkeypatch)
 
 
 def test_parameter_axis_sizes_refused(tmp_path, capsys, example_path):
-    for axis, field in [('name = "d_th"\nstart = 0.0\nstop = 1.0\nnum = 1_000_000_000_000',
-                         "parameters.axis[0].num"),
-                        ('name = "d_th"\nstart = 0.0\nstop = 1.0\nnum = 3\n[[parameters.axis]]\n'
-                         'name = "t_th"\nstart = 0.0\nstop = 1.0\nnum = 10_000_000',
-                         "parameters.axis[1].num")]:
-        text = (f'kind = "parameters"\n[scores]\nscenario = "{example_path}"\n[parameters]\n'
-                f"[[parameters.axis]]\n{axis}\n")
+    for axis, field in [
+        (
+            'name = "d_th"\nstart = 0.0\nstop = 1.0\nnum = 1_000_000_000_000',
+            "parameters.axis[0].num",
+        ),
+        (
+            'name = "d_th"\nstart = 0.0\nstop = 1.0\nnum = 3\n[[parameters.axis]]\n'
+            'name = "t_th"\nstart = 0.0\nstop = 1.0\nnum = 10_000_000',
+            "parameters.axis[1].num",
+        ),
+    ]:
+        text = (
+            f'kind = "parameters"\n[scores]\nscenario = "{example_path}"\n[parameters]\n'
+            f"[[parameters.axis]]\n{axis}\n"
+        )
         defn = sweep_def.parse_sweep_definition(text)
         with pytest.raises(jr.InputError) as info:
             sweep_def.plan_parameters(defn, 4, 3, 101, 4)
@@ -95,8 +117,12 @@ def test_parameter_axis_sizes_refused(tmp_path, capsys, example_path):
 
 
 def test_reproduce_divisions_refused(tmp_path, capsys):
-    refused(capsys, ["reproduce", "--divisions", "1000000", "--out", tmp_path / "o"],
-            "--divisions", tmp_path / "o")
+    refused(
+        capsys,
+        ["reproduce", "--divisions", "1000000", "--out", tmp_path / "o"],
+        "--divisions",
+        tmp_path / "o",
+    )
 
 
 def test_memory_limit_is_conservative():
@@ -109,8 +135,11 @@ def test_memory_limit_is_conservative():
 def test_streamed_lattice_counts_match_a_numpy_loop(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(check, "memory_limit", lambda: 10**6)
     toml = tmp_path / "s.toml"
-    toml.write_text(WEIGHTS + "divisions = 4000\nchunk_size = 256\nacceptability_samples = 0\n"
-                    "[output]\nfigures = false\n", encoding="utf-8")
+    toml.write_text(
+        WEIGHTS + "divisions = 4000\nchunk_size = 256\nacceptability_samples = 0\n"
+        "[output]\nfigures = false\n",
+        encoding="utf-8",
+    )
     out = tmp_path / "o"
     assert jr.cli.main(["sweep", str(toml), "--out", str(out)]) == 0
     assert "streaming 4,001 points" in capsys.readouterr().out

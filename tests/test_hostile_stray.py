@@ -38,8 +38,9 @@ def test_sigterm_removes_the_temporary_file_and_a_rerun_succeeds(tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONWARNINGS="ignore")
     argv = [sys.executable, "-m", "jaxreasons.cli", "sweep", str(toml), "--out", str(out)]
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=env)
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
+    )
     deadline = time.monotonic() + 240
     try:
         while time.monotonic() < deadline and proc.poll() is None:
@@ -68,9 +69,12 @@ def test_sigterm_removes_the_temporary_file_and_a_rerun_succeeds(tmp_path):
 
 def test_a_rerun_removes_stale_temporary_files(tmp_path, capsys):
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
-                    "[weights]\ndivisions = 4\nacceptability_samples = 0\n[output]\n"
-                    "figures = false\n", encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
+        "[weights]\ndivisions = 4\nacceptability_samples = 0\n[output]\n"
+        "figures = false\n",
+        encoding="utf-8",
+    )
     out = tmp_path / "o"
     out.mkdir()
     dead = 2**22 + 12345  # above Linux's largest pid: no such process
@@ -85,17 +89,21 @@ def test_a_rerun_removes_stale_temporary_files(tmp_path, capsys):
     assert remove_stale(out / "sweep.npz") == []
 
 
-@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o027, 0o640), (0o077, 0o600),
-                                        (0o002, 0o664)])
+@pytest.mark.parametrize(
+    "umask,mode", [(0o022, 0o644), (0o027, 0o640), (0o077, 0o600), (0o002, 0o664)]
+)
 def test_files_get_the_umask(tmp_path, capsys, umask, mode):
     old = os.umask(umask)
     try:
         path = write_text(tmp_path / "a.txt", "x\n")
         assert stat.S_IMODE(path.stat().st_mode) == mode
         toml = tmp_path / "s.toml"
-        toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
-                        "[weights]\ndivisions = 4\nacceptability_samples = 0\n[output]\n"
-                        "figures = false\n", encoding="utf-8")
+        toml.write_text(
+            'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
+            "[weights]\ndivisions = 4\nacceptability_samples = 0\n[output]\n"
+            "figures = false\n",
+            encoding="utf-8",
+        )
         assert main(["sweep", str(toml), "--out", str(tmp_path / "o")]) == 0
     finally:
         os.umask(old)
@@ -127,6 +135,8 @@ def test_outputs_never_overwrite_inputs(tmp_path, capsys, example_path):
     scores = tmp_path / "regions.csv"
     scores.write_text("c,a,b\nX,0.1,0.9\nY,0.8,0.2\n", encoding="utf-8")
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nfile = "regions.csv"\n[weights]\ndivisions = 4\n',
-                    encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nfile = "regions.csv"\n[weights]\ndivisions = 4\n',
+        encoding="utf-8",
+    )
     refused(capsys, ["sweep", toml, "--out", tmp_path], "--out", tmp_path)

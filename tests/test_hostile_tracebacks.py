@@ -25,8 +25,13 @@ def test_scenario_not_utf8(tmp_path, capsys, example_path):
     with pytest.raises(jr.InputError) as info:
         jr.load_scenario(path)
     assert info.value.field == str(path) and f"offset {offset}" in str(info.value)
-    refused(capsys, ["evaluate", path, "--out", tmp_path / "r.json"], str(path),
-            tmp_path / "r.json", contains="UTF-8")
+    refused(
+        capsys,
+        ["evaluate", path, "--out", tmp_path / "r.json"],
+        str(path),
+        tmp_path / "r.json",
+        contains="UTF-8",
+    )
 
 
 def test_score_file_not_utf8(tmp_path, capsys):
@@ -35,10 +40,17 @@ def test_score_file_not_utf8(tmp_path, capsys):
     with pytest.raises(jr.InputError, match="UTF-8"):
         read_scores(path)
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nfile = "scores.csv"\n[weights]\n'
-                    "divisions = 4\n", encoding="utf-8")
-    refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], str(path), tmp_path / "o",
-            contains="UTF-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nfile = "scores.csv"\n[weights]\ndivisions = 4\n',
+        encoding="utf-8",
+    )
+    refused(
+        capsys,
+        ["sweep", toml, "--out", tmp_path / "o"],
+        str(path),
+        tmp_path / "o",
+        contains="UTF-8",
+    )
 
 
 def test_sweep_definition_not_utf8(tmp_path, capsys):
@@ -86,8 +98,10 @@ def test_evaluate_out_through_or_onto_a_file(tmp_path, capsys, example_path, a_f
 
 def test_sweep_out_through_or_onto_a_file(tmp_path, capsys, a_file):
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n'
-                    "[weights]\ndivisions = 4\n", encoding="utf-8")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n[weights]\ndivisions = 4\n',
+        encoding="utf-8",
+    )
     refused(capsys, ["sweep", toml, "--out", a_file], "--out", a_file)
     refused(capsys, ["sweep", toml, "--out", a_file / "sub"], "--out", a_file)
 

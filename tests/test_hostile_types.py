@@ -23,21 +23,24 @@ def _changed(data, path, value):
     return data
 
 
-@pytest.mark.parametrize("path,value,field", [
-    (("candidates", "T1", "x", 3), "12.5", "candidates.T1.x"),
-    (("candidates", "T1", "y", 0), True, "candidates.T1.y"),
-    (("dt",), "0.1", "dt"),
-    (("dt",), True, "dt"),
-    (("road", "lane_width"), False, "road.lane_width"),
-    (("weights", "driver"), "0.6", "weights.driver"),
-    (("weights", "driver"), True, "weights.driver"),
-    (("format",), True, "format"),
-    (("format",), 1.0 + 1e-9, "format"),
-    (("description",), 42, "description"),
-    (("description",), ["a"], "description"),
-    (("metadata",), "a string", "metadata"),
-    (("metadata",), [1, 2], "metadata"),
-])
+@pytest.mark.parametrize(
+    "path,value,field",
+    [
+        (("candidates", "T1", "x", 3), "12.5", "candidates.T1.x"),
+        (("candidates", "T1", "y", 0), True, "candidates.T1.y"),
+        (("dt",), "0.1", "dt"),
+        (("dt",), True, "dt"),
+        (("road", "lane_width"), False, "road.lane_width"),
+        (("weights", "driver"), "0.6", "weights.driver"),
+        (("weights", "driver"), True, "weights.driver"),
+        (("format",), True, "format"),
+        (("format",), 1.0 + 1e-9, "format"),
+        (("description",), 42, "description"),
+        (("description",), ["a"], "description"),
+        (("metadata",), "a string", "metadata"),
+        (("metadata",), [1, 2], "metadata"),
+    ],
+)
 def test_scenario_types_exact(tmp_path, capsys, example_path, path, value, field):
     data = _changed(example_dict(example_path), path, value)
     with pytest.raises(jr.InputError) as info:
@@ -84,26 +87,36 @@ def test_score_file_duplicate_candidate_rows(tmp_path, capsys):
         read_scores(file)
     assert "line 4" in str(info.value) and "line 2" in str(info.value)
     toml = tmp_path / "s.toml"
-    toml.write_text('kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n',
-                    encoding="utf-8")
-    refused(capsys, ["sweep", toml, "--out", tmp_path / "o"], str(file), tmp_path / "o",
-            contains="line 4")
+    toml.write_text(
+        'kind = "weights"\n[scores]\nfile = "s.csv"\n[weights]\ndivisions = 4\n', encoding="utf-8"
+    )
+    refused(
+        capsys,
+        ["sweep", toml, "--out", tmp_path / "o"],
+        str(file),
+        tmp_path / "o",
+        contains="line 4",
+    )
     js = tmp_path / "s.json"
-    js.write_text(json.dumps({"scores": [[0.1, 0.2], [0.3, 0.4]], "candidates": ["A", "A"]}),
-                  encoding="utf-8")
+    js.write_text(
+        json.dumps({"scores": [[0.1, 0.2], [0.3, 0.4]], "candidates": ["A", "A"]}), encoding="utf-8"
+    )
     with pytest.raises(jr.InputError, match=r"candidates\[1\].*first at .*candidates\[0\]"):
         read_scores(js)
 
 
-@pytest.mark.parametrize("text,field", [
-    ('[[0.1, "0.2"], [0.3, 0.4]]', "scores"),
-    ("[[0.1, true], [0.3, 0.4]]", "scores"),
-    ('{"scores": [[0.1, 0.2]], "agents": ["a", 3]}', "agents[1]"),
-    ('{"scores": [[0.1, 0.2]], "extra": 1}', "extra"),
-    ('{"candidates": {"T1": {"a": 0.1, "b": "0.2"}}}', "candidates.T1.b"),
-    ("[[0.1, 0.2], [0.3]]", "scores[1]"),
-    ('"scores"', "bad.json"),
-])
+@pytest.mark.parametrize(
+    "text,field",
+    [
+        ('[[0.1, "0.2"], [0.3, 0.4]]', "scores"),
+        ("[[0.1, true], [0.3, 0.4]]", "scores"),
+        ('{"scores": [[0.1, 0.2]], "agents": ["a", 3]}', "agents[1]"),
+        ('{"scores": [[0.1, 0.2]], "extra": 1}', "extra"),
+        ('{"candidates": {"T1": {"a": 0.1, "b": "0.2"}}}', "candidates.T1.b"),
+        ("[[0.1, 0.2], [0.3]]", "scores[1]"),
+        ('"scores"', "bad.json"),
+    ],
+)
 def test_score_json_types_exact(tmp_path, text, field):
     file = tmp_path / "bad.json"
     file.write_text(text, encoding="utf-8")
@@ -115,18 +128,21 @@ def test_score_json_types_exact(tmp_path, text, field):
 BASE = 'kind = "weights"\n[scores]\nmatrix = [[0.1, 0.9], [0.8, 0.2]]\n[weights]\n'
 
 
-@pytest.mark.parametrize("extra,field", [
-    ("divisions = 5.0", "weights.divisions"),
-    ("divisions = true", "weights.divisions"),
-    ('divisions = "5"', "weights.divisions"),
-    ("divisions = 5\nregions = 1", "weights.regions"),
-    ('divisions = 5\nbalance_variant = 1', "weights.balance_variant"),
-    ('divisions = 5\nw_star = [0.5, "0.5"]', "weights.w_star"),
-    ('divisions = 5\ntie_tol = true', "weights.tie_tol"),
-    ('divisions = 5\nseed = 1.5', "weights.seed"),
-    ('divisions = 5\n[output]\nfigures = "no"', "output.figures"),
-    ('divisions = 5\n[output]\ndpi = 100.0', "output.dpi"),
-])
+@pytest.mark.parametrize(
+    "extra,field",
+    [
+        ("divisions = 5.0", "weights.divisions"),
+        ("divisions = true", "weights.divisions"),
+        ('divisions = "5"', "weights.divisions"),
+        ("divisions = 5\nregions = 1", "weights.regions"),
+        ("divisions = 5\nbalance_variant = 1", "weights.balance_variant"),
+        ('divisions = 5\nw_star = [0.5, "0.5"]', "weights.w_star"),
+        ("divisions = 5\ntie_tol = true", "weights.tie_tol"),
+        ("divisions = 5\nseed = 1.5", "weights.seed"),
+        ('divisions = 5\n[output]\nfigures = "no"', "output.figures"),
+        ("divisions = 5\n[output]\ndpi = 100.0", "output.dpi"),
+    ],
+)
 def test_sweep_definition_types_exact(tmp_path, capsys, extra, field):
     text = BASE + extra + "\n"
     with pytest.raises(jr.InputError) as info:
@@ -138,8 +154,10 @@ def test_sweep_definition_types_exact(tmp_path, capsys, extra, field):
 
 
 def test_title_and_matrix_types(tmp_path, capsys):
-    for text, field in [('title = 3\n' + BASE + "divisions = 4\n", "title"),
-                        (BASE.replace("0.9]", "true]") + "divisions = 4\n", "scores.matrix")]:
+    for text, field in [
+        ("title = 3\n" + BASE + "divisions = 4\n", "title"),
+        (BASE.replace("0.9]", "true]") + "divisions = 4\n", "scores.matrix"),
+    ]:
         with pytest.raises(jr.InputError) as info:
             parse_sweep_definition(text)
         assert info.value.field == field
@@ -165,6 +183,17 @@ def test_checks_accessors():
 
 
 def test_cli_weights_named_twice(tmp_path, capsys, example_path):
-    refused(capsys, ["evaluate", example_path, "--weights",
-                     "driver=0.6,driver=0.2,cyclist=0.2", "--out", tmp_path / "r.json"],
-            "--weights", tmp_path / "r.json", contains="twice")
+    refused(
+        capsys,
+        [
+            "evaluate",
+            example_path,
+            "--weights",
+            "driver=0.6,driver=0.2,cyclist=0.2",
+            "--out",
+            tmp_path / "r.json",
+        ],
+        "--weights",
+        tmp_path / "r.json",
+        contains="twice",
+    )

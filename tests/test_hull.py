@@ -59,10 +59,16 @@ def test_planted_sliver_winners_and_near_ties(delta):
 
 
 def test_dominated_hull_interior_and_duplicates():
-    S = np.array([[0.9, 0.1, 0.2], [0.1, 0.9, 0.3], [0.2, 0.2, 0.9],
-                  [0.1, 0.1, 0.1],  # dominated
-                  [0.4, 0.4, 0.46],  # inside the hull of the first three (from below)
-                  [0.1, 0.9, 0.3]])  # identical to row 1
+    S = np.array(
+        [
+            [0.9, 0.1, 0.2],
+            [0.1, 0.9, 0.3],
+            [0.2, 0.2, 0.9],
+            [0.1, 0.1, 0.1],  # dominated
+            [0.4, 0.4, 0.46],  # inside the hull of the first three (from below)
+            [0.1, 0.9, 0.3],
+        ]
+    )  # identical to row 1
     win = winnable(S)
     np.testing.assert_array_equal(win, [True, False, True, False, False, False])
     kept, reduced = prune(S)

@@ -116,8 +116,12 @@ def test_multi_scene_is_intersection():
     S1, S2 = random_scores(3), random_scores(4)
     W = cell_centroids(60)
     # pick observations with a non-empty joint region
-    pairs = [(a, b) for a in range(4) for b in range(4)
-             if (np_explained(S1, a, FINE) & np_explained(S2, b, FINE)).mean() > 0.01]
+    pairs = [
+        (a, b)
+        for a in range(4)
+        for b in range(4)
+        if (np_explained(S1, a, FINE) & np_explained(S2, b, FINE)).mean() > 0.01
+    ]
     a, b = pairs[0]
     multi = inverse.consistent_region(scenes=[Scene(S1, a), Scene(S2, b)], **FAST)
     one = inverse.consistent_region(S1, a, **FAST)
@@ -146,8 +150,9 @@ def test_threshold_region_nonconvex():
 def test_priors_bounds_and_orderings():
     S = random_scores(5)
     o = int(np.argmax(np.bincount(np.argmax(FINE @ S.T, axis=1), minlength=4)))
-    r = inverse.consistent_region(S, o, orderings=[("cyclist", "driver")],
-                                  bounds={"policymaker": (0.1, 0.8)}, **FAST)
+    r = inverse.consistent_region(
+        S, o, orderings=[("cyclist", "driver")], bounds={"policymaker": (0.1, 0.8)}, **FAST
+    )
     keep = (FINE[:, 2] >= FINE[:, 1]) & (FINE[:, 0] >= 0.1) & (FINE[:, 0] <= 0.8)
     truth = np_explained(S, o, FINE) & keep
     assert truth.mean() > 0.003
@@ -212,8 +217,7 @@ def test_float32_scores_with_x64_match_exact_polytope():
     assert abs(r.area - truth.mean()) < 0.02
     # the Adam (threshold) search in float32: its points lie in the exact polytope too
     # (steps=400: the same compiled penalty search as the feasibility probes of minimal_shift)
-    t = inverse.consistent_region(S32, o, dtype="float32", threshold=0.05,
-                                  **{**FAST, "steps": 400})
+    t = inverse.consistent_region(S32, o, dtype="float32", threshold=0.05, **{**FAST, "steps": 400})
     assert t.points.dtype == f32 and len(t.points)
     assert np_explained(S, o, t.points.astype(np.float64), threshold=0.05).all()
     assert in_convex_polygon(exact.vertices, t.points).all()
@@ -345,8 +349,7 @@ def test_planted_inconsistency_is_detected_and_named():
             break
     scenes.append(P)
     observed.append(o)
-    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in zip(scenes, observed)],
-                                 **FAST)
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in zip(scenes, observed)], **FAST)
     assert not r.consistent and len(r.points) == 0
     inc = r.inconsistency
     planted = r.observations[-1]
@@ -393,8 +396,9 @@ def test_max_likelihood_recovers_planted_weights():
     p = np.exp(u - u.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
     obs = [int(rng.choice(4, p=pi)) for pi in p]
-    fit = inverse.max_likelihood(scenes=[Scene(S, o) for S, o in zip(Ss, obs)], steps=600,
-                                 num_starts=4)
+    fit = inverse.max_likelihood(
+        scenes=[Scene(S, o) for S, o in zip(Ss, obs)], steps=600, num_starts=4
+    )
     assert fit.beta_fitted and 15.0 < fit.beta < 60.0
     assert np.abs(fit.weight - w_true).max() < 0.06
     # no lattice weight has a higher likelihood at the fitted beta (brute force)
@@ -409,8 +413,9 @@ def test_max_likelihood_recovers_planted_weights():
 def test_max_likelihood_separable_hits_beta_bound():
     S = random_scores(0)
     o = int(np.argmax(S @ np.full(3, 1 / 3)))  # wins somewhere, so the data are separable
-    fit = inverse.max_likelihood(scenes=[Scene(S, o), Scene(S, o)], beta_bounds=(0.1, 50.0),
-                                 include_balance=False)
+    fit = inverse.max_likelihood(
+        scenes=[Scene(S, o), Scene(S, o)], beta_bounds=(0.1, 50.0), include_balance=False
+    )
     assert fit.beta_at_bound and fit.explained.all()
 
 

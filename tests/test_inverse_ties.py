@@ -31,10 +31,14 @@ def lattice(d):
     return np.stack([i[keep], j[keep], d - i[keep] - j[keep]], axis=1) / d
 
 
-DOMINATED = [np.array([[0.84, 1.0, 0.83], [1.0, 1.0, 1.0]]),  # A before B
-             np.array([[1.0, 1.0, 1.0], [0.84, 1.0, 0.83]])]  # B before A
-EDGE_TIE = [np.array([[1.0, 1.0, 0.2], [1.0, 1.0, 1.0]]),  # ties B on the edge w3 = 0
-            np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.2]])]
+DOMINATED = [
+    np.array([[0.84, 1.0, 0.83], [1.0, 1.0, 1.0]]),  # A before B
+    np.array([[1.0, 1.0, 1.0], [0.84, 1.0, 0.83]]),
+]  # B before A
+EDGE_TIE = [
+    np.array([[1.0, 1.0, 0.2], [1.0, 1.0, 1.0]]),  # ties B on the edge w3 = 0
+    np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.2]]),
+]
 
 
 @pytest.mark.parametrize("case", range(4))
@@ -62,8 +66,21 @@ def test_cli_float32_dominated_candidate_inconsistent_in_both_orders(tmp_path, c
     for order, rows in (("AB", ["A,0.84,1,0.83", "B,1,1,1"]), ("BA", ["B,1,1,1", "A,0.84,1,0.83"])):
         path = tmp_path / f"{order}.csv"
         path.write_text("candidate,policymaker,driver,cyclist\n" + "\n".join(rows) + "\n")
-        assert main(["inverse", "--scores", str(path), "--observed", "A", "--resolution", "30",
-                     "--no-figure"]) == 0
+        assert (
+            main(
+                [
+                    "inverse",
+                    "--scores",
+                    str(path),
+                    "--observed",
+                    "A",
+                    "--resolution",
+                    "30",
+                    "--no-figure",
+                ]
+            )
+            == 0
+        )
         out = capsys.readouterr().out
         assert "inconsistent: no weight explains every observation" in out
         assert "consistent region" not in out
@@ -180,10 +197,13 @@ def test_many_agents_exact_volume_and_oversize_choice():
     assert r.consistent and not r.exact_skipped
     assert abs(r.exact_area - truth.mean()) < 4 * se + 1e-4
     assert abs(r.area - truth.mean()) < 4 * r.area_se + 4 * se
-    big = [Scene(S, int(np.argmax(S @ w8))) for S, w8 in
-           [(rng.uniform(0, 1, (60, 8)), np.full(8, 1 / 8)) for _ in range(3)]]
+    big = [
+        Scene(S, int(np.argmax(S @ w8)))
+        for S, w8 in [(rng.uniform(0, 1, (60, 8)), np.full(8, 1 / 8)) for _ in range(3)]
+    ]
     with pytest.raises(jr.InputError, match=r"^oversize: expected an exact polytope of at most"):
-        inverse.consistent_region(scenes=big, num_starts=8, steps=10, num_samples=1000,
-                                  oversize="raise")
+        inverse.consistent_region(
+            scenes=big, num_starts=8, steps=10, num_samples=1000, oversize="raise"
+        )
     mc = inverse.consistent_region(scenes=big, num_starts=8, steps=10, num_samples=1000)
     assert mc.exact_skipped and mc.exact_area is None and mc.area_se is not None

@@ -102,8 +102,9 @@ def test_only_the_overtakes_cross_the_dividing_line(case):
     from jaxreasons.engine._geometry import lane_margin
 
     c = case.scenario.candidates
-    d_veh = np.asarray(jax.jit(lane_margin)(c.x, c.y, c.heading, c.length, c.width,
-                                            case.scenario.road.divider))
+    d_veh = np.asarray(
+        jax.jit(lane_margin)(c.x, c.y, c.heading, c.length, c.width, case.scenario.road.divider)
+    )
     names = case.scenario.candidate_names
     assert (d_veh[names.index("T4")] > 0).all(), "T4 never crosses"
     for name in ("T1", "T2", "T3"):
@@ -116,15 +117,26 @@ def test_lattice_from_the_trigger_state_contains_t1_t2_t3(case):
     from jaxreasons.scenarios import lattice
 
     cfg = case.config
-    lat = lattice(case.start, cfg.geometry, clearances=[1.0, 1.5, 2.0], accelerations=[2.0, 2.4],
-                  durations=[1.0, 3.0, 4.5], horizon=cfg.horizon, dt=cfg.dt, limits=cfg.limits)
+    lat = lattice(
+        case.start,
+        cfg.geometry,
+        clearances=[1.0, 1.5, 2.0],
+        accelerations=[2.0, 2.4],
+        durations=[1.0, 3.0, 4.5],
+        horizon=cfg.horizon,
+        dt=cfg.dt,
+        limits=cfg.limits,
+    )
     scen = case.with_candidates(lat)
     assert scen.num_steps == case.scenario.num_steps and len(scen.candidate_names) == 18
     big = np.asarray(jaxreasons.evaluate(scen).agent_scores)
     small = np.asarray(jaxreasons.evaluate(case.scenario).agent_scores)
     for k, c in enumerate([1.0, 1.5, 2.0]):
-        row = int(np.nonzero((lat.clearance == c) & (lat.acceleration == 2.0)
-                             & (lat.duration == 3.0))[0][0])
+        row = int(
+            np.nonzero((lat.clearance == c) & (lat.acceleration == 2.0) & (lat.duration == 3.0))[0][
+                0
+            ]
+        )
         np.testing.assert_allclose(big[row], small[k], rtol=1e-12)
     feasible = case.with_candidates(lat, feasible_only=True)
     assert len(feasible.candidate_names) == int(lat.feasible.sum()) < 18
@@ -148,20 +160,23 @@ def test_other_trigger_rules_and_forced_time():
     assert float(forced.scenario.initial.t_follow) == pytest.approx(3.0)
 
 
-@pytest.mark.parametrize("overrides, field", [
-    ({"cyclist_speed": -1.0}, "cyclist_speed"),
-    ({"speed_limit": -5.0}, "speed_limit"),
-    ({"clearances": (1.0, 1.5, 9.0)}, "clearances[2]"),
-    ({"clearances": (2.0, 1.5, 1.0)}, "clearances"),
-    ({"ego_width": 4.0}, "ego_width"),
-    ({"follow_distance": 1.0}, "follow_distance"),
-    ({"trigger": "sometimes"}, "trigger"),
-    ({"horizon": 10.05}, "horizon"),
-    ({"parameters": {"k9": 1.0}}, "parameters.k9"),
-    ({"wheels": 4}, "wheels"),
-    ({"comfort": {"jerk_max": -1.0}}, "comfort.jerk_max"),
-    ({"comfort": {"grip": 1.0}}, "comfort.grip"),
-])
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        ({"cyclist_speed": -1.0}, "cyclist_speed"),
+        ({"speed_limit": -5.0}, "speed_limit"),
+        ({"clearances": (1.0, 1.5, 9.0)}, "clearances[2]"),
+        ({"clearances": (2.0, 1.5, 1.0)}, "clearances"),
+        ({"ego_width": 4.0}, "ego_width"),
+        ({"follow_distance": 1.0}, "follow_distance"),
+        ({"trigger": "sometimes"}, "trigger"),
+        ({"horizon": 10.05}, "horizon"),
+        ({"parameters": {"k9": 1.0}}, "parameters.k9"),
+        ({"wheels": 4}, "wheels"),
+        ({"comfort": {"jerk_max": -1.0}}, "comfort.jerk_max"),
+        ({"comfort": {"grip": 1.0}}, "comfort.grip"),
+    ],
+)
 def test_bad_arguments_name_the_field(overrides, field):
     with pytest.raises(InputError) as err:
         overtaking_config(**overrides)
@@ -185,8 +200,9 @@ def test_example_json_is_the_builders_output(case):
     s = case.scenario
     assert ex.candidate_names == s.candidate_names
     for attr in ("x", "y", "heading"):
-        np.testing.assert_allclose(getattr(ex.candidates, attr), getattr(s.candidates, attr),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            getattr(ex.candidates, attr), getattr(s.candidates, attr), rtol=1e-12, atol=1e-12
+        )
     np.testing.assert_allclose(ex.entities.x, s.entities.x, rtol=1e-12)
     assert float(ex.initial.t_elapsed) == pytest.approx(float(s.initial.t_elapsed))
     assert float(ex.initial.t_follow) == pytest.approx(float(s.initial.t_follow))

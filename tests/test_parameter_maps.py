@@ -32,10 +32,12 @@ def test_parameter_map_matches_pointwise_evaluation(scenario):
         for j, b in enumerate(t_th):
             params = scenario.params.replace(d_th=np.asarray(a, dtype), t_th=np.asarray(b, dtype))
             ev = jaxreasons.evaluate(scenario, w, params=params)
-            np.testing.assert_allclose(np.asarray(pm.agent_scores[i, j]),
-                                       np.asarray(ev.agent_scores), rtol=1e-6, atol=1e-7)
-            np.testing.assert_allclose(np.asarray(pm.scores[i, j]), np.asarray(ev.scores),
-                                       rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(
+                np.asarray(pm.agent_scores[i, j]), np.asarray(ev.agent_scores), rtol=1e-6, atol=1e-7
+            )
+            np.testing.assert_allclose(
+                np.asarray(pm.scores[i, j]), np.asarray(ev.scores), rtol=1e-6, atol=1e-7
+            )
             s = np.asarray(ev.scores, np.float64)
             top = np.sort(s)
             if top[-1] - top[-2] > 1e-5:

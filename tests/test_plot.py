@@ -28,17 +28,21 @@ def _barycentric(ax, xy):
 
 
 def test_importing_the_plot_namespace_does_not_import_matplotlib():
-    code = ("import sys, jaxreasons, jaxreasons.plot, jaxreasons.paper; "
-            "print('matplotlib' in sys.modules, 'mpltern' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.split()
+    code = (
+        "import sys, jaxreasons, jaxreasons.plot, jaxreasons.paper; "
+        "print('matplotlib' in sys.modules, 'mpltern' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
     assert out == ["False", "False"]
 
 
 def test_one_palette_and_one_tie_colour():
     assert plot.candidate_colour(-1) == plot.TIE_COLOUR
     assert [plot.candidate_colour(k) for k in range(9)] == [
-        plot.PALETTE[k % len(plot.PALETTE)] for k in range(9)]
+        plot.PALETTE[k % len(plot.PALETTE)] for k in range(9)
+    ]
     assert len(set(plot.PALETTE)) == len(plot.PALETTE) and plot.TIE_COLOUR not in plot.PALETTE
 
 
@@ -71,8 +75,9 @@ def test_winner_map_fills_the_exact_polygons_and_lists_only_what_is_drawn(plt):
     regions = jr.winner_regions(S)
     winners = [r for r in regions if r.can_win]
     assert [r.index for r in winners] == [0, 1]
-    fig = plot.winner_map_figure(grid, sweep.winner, ("p", "d", "c"), ("A", "B", "C"),
-                                 regions=regions, best=sweep.best)
+    fig = plot.winner_map_figure(
+        grid, sweep.winner, ("p", "d", "c"), ("A", "B", "C"), regions=regions, best=sweep.best
+    )
     ax = fig.axes[0]
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     ties = bool((np.asarray(sweep.winner) < 0).any())
@@ -80,19 +85,21 @@ def test_winner_map_fills_the_exact_polygons_and_lists_only_what_is_drawn(plt):
     filled = [p for p in ax.patches if p.get_fill()]
     assert len(filled) == len(winners)
     for patch, region in zip(filled, winners, strict=True):
-        np.testing.assert_allclose(_barycentric(ax, patch.get_xy()[: len(region.vertices)]),
-                                   region.vertices, atol=1e-12)
+        np.testing.assert_allclose(
+            _barycentric(ax, patch.get_xy()[: len(region.vertices)]), region.vertices, atol=1e-12
+        )
         assert patch.get_facecolor()[:3] == pytest.approx(
-            tuple(int(plot.candidate_colour(region.index)[i:i + 2], 16) / 255
-                  for i in (1, 3, 5)))
+            tuple(int(plot.candidate_colour(region.index)[i : i + 2], 16) / 255 for i in (1, 3, 5))
+        )
 
 
 def test_winner_map_without_regions_is_filled_contours_not_lattice_triangles(plt):
     S = np.array([[0.9, 0.2, 0.5], [0.1, 0.8, 0.6]])
     grid = jr.simplex_grid(3, 30)
     sweep = jr.sweep(S, grid)
-    fig = plot.winner_map_figure(grid, sweep.winner, ("p", "d", "c"), ("A", "B"),
-                                 scores=sweep.scores)
+    fig = plot.winner_map_figure(
+        grid, sweep.winner, ("p", "d", "c"), ("A", "B"), scores=sweep.scores
+    )
     ax = fig.axes[0]
     from matplotlib.contour import ContourSet
 

@@ -163,8 +163,9 @@ def test_n3_regions_against_polygon_clipping(K):
             assert math.isclose(shoelace_fraction(r.vertices), r.area, rel_tol=1e-9)
             # counter-clockwise order: positive signed area
             xy = to_plane(r.vertices)
-            signed = np.dot(xy[:, 0], np.roll(xy[:, 1], -1)) - np.dot(xy[:, 1],
-                                                                     np.roll(xy[:, 0], -1))
+            signed = np.dot(xy[:, 0], np.roll(xy[:, 1], -1)) - np.dot(
+                xy[:, 1], np.roll(xy[:, 0], -1)
+            )
             assert signed > 0
         assert math.isclose(sum(r.area for r in regions), 1.0, abs_tol=1e-9)
 
@@ -232,8 +233,9 @@ def test_stability_radius_is_distance_to_polygon_edges():
             on_simplex_edge = np.any((np.abs(a) < 1e-12) & (np.abs(b) < 1e-12))
             if not on_simplex_edge:
                 # plane distance: the map to the plane is an isometry up to the factor sqrt(2)
-                dists.append(point_segment_distance(to_plane(w), to_plane(a), to_plane(b))
-                             * math.sqrt(2))
+                dists.append(
+                    point_segment_distance(to_plane(w), to_plane(a), to_plane(b)) * math.sqrt(2)
+                )
         assert math.isclose(res.radius[p], min(dists), rel_tol=1e-7, abs_tol=1e-12)
         # crossing the nearest boundary changes the winner to `across`
         direction = res.nearest[p] - w

@@ -57,8 +57,9 @@ def test_report_numbers_equal_the_engines(cli_run):
     # claims follow from the engine's numbers
     claims = {c["key"]: c["holds"] for c in report["claims"]}
     names = ev.candidate_names
-    assert claims["equal-weights"] == (names[int(np.argmax(scores))] == "T1"
-                                       and names[int(np.argmin(scores))] == "T4")
+    assert claims["equal-weights"] == (
+        names[int(np.argmax(scores))] == "T1" and names[int(np.argmin(scores))] == "T4"
+    )
     w = np.array([0.1, 0.8, 0.1])
     b = jaxreasons.balance(w)
     assert claims["strong-driver"] == (names[int(np.argmax(float(b) * s_i @ w))] == "T1")
@@ -76,8 +77,9 @@ def test_sweep_matches_plain_numpy():
     w_star = np.full(3, 1 / 3)
     rms = np.sqrt(np.mean((w - w_star) ** 2, axis=1))
     b = (1 - rms / np.linalg.norm(w_star)) * np.min(w / w_star, axis=1)
-    np.testing.assert_allclose(np.asarray(rep.sweep.scores), b[:, None] * (w @ s_i.T),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(rep.sweep.scores), b[:, None] * (w @ s_i.T), rtol=1e-12, atol=1e-12
+    )
     text = rep.summary_text()
     assert "T1" in text and "trigger" in text
 
@@ -94,8 +96,9 @@ def test_cli_refuses_a_non_empty_folder(tmp_path, capsys):
 
 def test_cli_force_writes_into_a_non_empty_folder(tmp_path, capsys):
     (tmp_path / "keep.txt").write_text("mine")
-    code = cli.main(["reproduce", "--out", str(tmp_path), "--force", "--no-figures",
-                     "--divisions", "8"])
+    code = cli.main(
+        ["reproduce", "--out", str(tmp_path), "--force", "--no-figures", "--divisions", "8"]
+    )
     assert code == 0
     assert {"report.md", "report.json", "keep.txt"} <= {p.name for p in tmp_path.iterdir()}
     printed = capsys.readouterr().out

@@ -23,8 +23,7 @@ pytestmark = pytest.mark.x64
 @pytest.mark.parametrize("n,divisions", [(2, 1), (2, 7), (3, 4), (4, 5), (5, 3)])
 def test_grid_is_every_lattice_point_once(n, divisions):
     grid = np.asarray(simplex_grid(n, divisions, dtype=np.float64))
-    expected = {c for c in itertools.product(range(divisions + 1), repeat=n)
-                if sum(c) == divisions}
+    expected = {c for c in itertools.product(range(divisions + 1), repeat=n) if sum(c) == divisions}
     got = [tuple(int(round(x)) for x in row) for row in grid * divisions]
     assert len(got) == len(set(got)) == len(expected) == math.comb(divisions + n - 1, n - 1)
     assert set(got) == expected
@@ -54,8 +53,9 @@ def test_bad_n():
 def test_blocks_equal_grid(n, divisions, block):
     blocks = list(simplex_grid_blocks(n, divisions, block_size=block))
     assert all(b.shape[0] == block for b in blocks[:-1])
-    np.testing.assert_array_equal(np.concatenate(blocks),
-                                  np.asarray(simplex_grid(n, divisions, dtype=np.float64)))
+    np.testing.assert_array_equal(
+        np.concatenate(blocks), np.asarray(simplex_grid(n, divisions, dtype=np.float64))
+    )
 
 
 def test_dirichlet_seeded_and_on_simplex():

@@ -50,8 +50,9 @@ def test_sweep_matches_numpy(dtype):
     W = np.asarray(simplex_grid(3, 12, dtype=dtype))
     w_star = np.array([0.2, 0.5, 0.3])
     res = sweep(S, W, balance_variant=variant, w_star=w_star, tie_tol=1e-4)
-    scores, winner, margin, best = reference_sweep(S.astype(np.float64), W.astype(np.float64),
-                                                   1e-4, variant, w_star)
+    scores, winner, margin, best = reference_sweep(
+        S.astype(np.float64), W.astype(np.float64), 1e-4, variant, w_star
+    )
     assert res.scores.shape == (W.shape[0], 5) and res.scores.dtype == dtype
     assert_close(res.scores, scores, dtype)
     assert_close(res.margin, margin, dtype)
@@ -94,8 +95,13 @@ def test_summary_streams_and_counts():
     S = np.random.default_rng(4).random((4, 3))
     res = sweep(S, simplex_grid(3, 40))
     seen = []
-    summary = sweep_summary(S, simplex_grid_blocks(3, 40, block_size=97), chunk_size=32,
-                            block_chunks=2, progress=lambda done, total: seen.append(done))
+    summary = sweep_summary(
+        S,
+        simplex_grid_blocks(3, 40, block_size=97),
+        chunk_size=32,
+        block_chunks=2,
+        progress=lambda done, total: seen.append(done),
+    )
     winner = np.asarray(res.winner)
     np.testing.assert_array_equal(summary.counts, np.bincount(winner[winner >= 0], minlength=4))
     assert summary.ties == int(np.sum(winner < 0)) and summary.total == winner.size
@@ -171,15 +177,20 @@ def test_sharded_equals_one_device():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
     env.pop("XLA_FLAGS", None)
-    out = subprocess.run([sys.executable, "-c", SHARDED], capture_output=True, text=True,
-                         env=env, cwd=root, timeout=240)
+    out = subprocess.run(
+        [sys.executable, "-c", SHARDED],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=root,
+        timeout=240,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "SHARDED-OK" in out.stdout
 
 
-
-
 # --- the column-wise kernel (small n and K) against the vectorised forms it replaces ---------
+
 
 @pytest.mark.parametrize("variant", ["formula", "reported"])
 def test_columnwise_balance_matches_aggregate(dtype, variant):
@@ -188,8 +199,9 @@ def test_columnwise_balance_matches_aggregate(dtype, variant):
     from jaxreasons.engine._aggregate import balance
 
     w_star = np.array([0.2, 0.5, 0.3])
-    W = np.concatenate([np.asarray(simplex_grid(3, 30, dtype=dtype)),
-                        uniform_samples(8, 3, 500).astype(dtype)])
+    W = np.concatenate(
+        [np.asarray(simplex_grid(3, 30, dtype=dtype)), uniform_samples(8, 3, 500).astype(dtype)]
+    )
     consts = _sweep_kernels._balance_constants(w_star, variant, dtype)
     cols = jax.jit(lambda w, c: _sweep_kernels._balance_columns([w[:, i] for i in range(3)], c))
     got = np.asarray(cols(W, consts))
@@ -218,8 +230,7 @@ def test_running_comparison_matches_winner_margin(K):
         exact_tie = top[:, -1] == top[:, -2]
         assert np.all(np.asarray(got[0])[exact_tie] == -1)  # never "the lowest index"
         clear = ~exact_tie
-        np.testing.assert_array_equal(np.asarray(got[0])[clear],
-                                      np.argmax(scores, axis=1)[clear])
+        np.testing.assert_array_equal(np.asarray(got[0])[clear], np.argmax(scores, axis=1)[clear])
 
 
 @pytest.mark.parametrize("num", [3001, 64, 5])
@@ -229,7 +240,7 @@ def test_single_array_path_equals_block_path(num):
     S = np.random.default_rng(10).random((6, 4))
     W = uniform_samples(3, 4, num)
     whole = sweep(S, W)
-    streamed = sweep(S, iter([W[: num // 2], W[num // 2:]]), chunk_size=64, block_chunks=3)
+    streamed = sweep(S, iter([W[: num // 2], W[num // 2 :]]), chunk_size=64, block_chunks=3)
     for a, b in zip(whole, streamed, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     summary = sweep_summary(S, W)

@@ -152,9 +152,13 @@ def test_every_function_names_the_same_winner(n, dtype):
     radius = stability_radius(S, W)
     oracle = winners_at(S, W)
     located = np.array([region_winner(regions, w, band) for w in W])
-    answers = {"sweep": swept, "stability_radius": np.asarray(radius.winner),
-               "rank_acceptability": np.array(ranked), "winners_at": oracle,
-               "winner_regions": located}
+    answers = {
+        "sweep": swept,
+        "stability_radius": np.asarray(radius.winner),
+        "rank_acceptability": np.array(ranked),
+        "winners_at": oracle,
+        "winner_regions": located,
+    }
     for name, got in answers.items():
         np.testing.assert_array_equal(got, located, err_msg=name)
     assert np.all(located[expect_tie] == -1)

@@ -28,6 +28,7 @@ WORKLOADS: tuple[str, ...] = (
     "stream",
     "cold",
     "batch",
+    "regions_planner",
 )
 
 
@@ -38,5 +39,13 @@ def load(name: str) -> Callable[[Config, Ceilings], Section]:
     return importlib.import_module(f"{__name__}.{name}").run
 
 
-__all__ = ["WORKLOADS", "Config", "Row", "Section", "Target", "load", "paper_scenario",
-           "synthetic_scenario"]
+__all__ = [
+    "WORKLOADS",
+    "Config",
+    "Row",
+    "Section",
+    "Target",
+    "load",
+    "paper_scenario",
+    "synthetic_scenario",
+]

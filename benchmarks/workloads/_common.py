@@ -53,8 +53,7 @@ class Config:
     agents_points: int = 10**5
     agents_candidates: int = 8
     agents_python_points: int = 2_000
-    inverse_ladder: tuple[tuple[int, int], ...] = ((16, 50), (64, 100), (256, 200),
-                                                   (1024, 400))
+    inverse_ladder: tuple[tuple[int, int], ...] = ((16, 50), (64, 100), (256, 200), (1024, 400))
     inverse_numpy_divisions: tuple[int, ...] = (25, 50, 100, 200, 400, 800, 1600)
     stream_points: int = 10**8
     stream_numpy_blocks: int = 8
@@ -69,15 +68,31 @@ class Config:
     @classmethod
     def small(cls, dtype: str = "float32") -> Config:
         """Tiny sizes so that the whole harness runs in seconds (no meaningful timings)."""
-        return cls(quick=True, dtype=dtype, repeat=2, budget_s=0.05, paper_python_points=40,
-                   dense_sizes=(10**4,), dense_python_points=3,
-                   planner_candidates=(100,), planner_steps=(20,), planner_max_cells=10**4,
-                   planner_python_cells=400, planner_target=(100, 20), agents=(3, 5),
-                   agents_points=1000, agents_candidates=4, agents_python_points=100,
-                   inverse_ladder=((8, 20),), inverse_numpy_divisions=(25,),
-                   stream_points=10**5, stream_numpy_blocks=1, cold_reproduce=False,
-                   cold_floor=False,
-                   paper_builder=False)
+        return cls(
+            quick=True,
+            dtype=dtype,
+            repeat=2,
+            budget_s=0.05,
+            paper_python_points=40,
+            dense_sizes=(10**4,),
+            dense_python_points=3,
+            planner_candidates=(100,),
+            planner_steps=(20,),
+            planner_max_cells=10**4,
+            planner_python_cells=400,
+            planner_target=(100, 20),
+            agents=(3, 5),
+            agents_points=1000,
+            agents_candidates=4,
+            agents_python_points=100,
+            inverse_ladder=((8, 20),),
+            inverse_numpy_divisions=(25,),
+            stream_points=10**5,
+            stream_numpy_blocks=1,
+            cold_reproduce=False,
+            cold_floor=False,
+            paper_builder=False,
+        )
 
     @property
     def np_dtype(self) -> Any:
@@ -156,9 +171,12 @@ def timed_call(call: Callable[[], Any], config: Config, repeat: int | None = Non
     start = time.perf_counter()
     block_until_ready(call())
     first = time.perf_counter() - start
-    steady, median, count = repeat_timer(lambda: block_until_ready(call()),
-                                         repeat=repeat or config.repeat, warmup=0,
-                                         budget_s=config.budget_s)
+    steady, median, count = repeat_timer(
+        lambda: block_until_ready(call()),
+        repeat=repeat or config.repeat,
+        warmup=0,
+        budget_s=config.budget_s,
+    )
     return Timing(steady=steady, median=median, compile=max(first - steady, 0.0), repeat=count)
 
 
@@ -166,17 +184,24 @@ def assert_close(what: str, engine: Any, baseline: Any, atol: float) -> float:
     engine = np.asarray(engine, dtype=np.float64)
     baseline = np.asarray(baseline, dtype=np.float64)
     if engine.shape != baseline.shape:
-        raise AssertionError(f"{what}: shapes differ, engine {engine.shape}, "
-                             f"baseline {baseline.shape}")
+        raise AssertionError(
+            f"{what}: shapes differ, engine {engine.shape}, baseline {baseline.shape}"
+        )
     diff = float(np.max(np.abs(engine - baseline))) if engine.size else 0.0
     if not diff <= atol:
-        raise AssertionError(f"{what}: baseline disagrees with the engine, max |diff| = "
-                             f"{diff:.3g} > {atol:.3g}")
+        raise AssertionError(
+            f"{what}: baseline disagrees with the engine, max |diff| = {diff:.3g} > {atol:.3g}"
+        )
     return diff
 
 
-def assert_winners(what: str, engine_winner: Any, engine_margin: Any, baseline_winner: Any,
-                    margin_tol: float = 1e-4) -> int:
+def assert_winners(
+    what: str,
+    engine_winner: Any,
+    engine_margin: Any,
+    baseline_winner: Any,
+    margin_tol: float = 1e-4,
+) -> int:
     """Winners must agree wherever the engine's margin is clear of round-off; returns the count."""
     ew = np.asarray(engine_winner)
     em = np.asarray(engine_margin, dtype=np.float64)
@@ -211,12 +236,16 @@ SWEEP_OVERHEAD_WHY = (
     "the options, block padding and reshapes, output slicing: each a separate dispatch), and "
     "at large W its reductions over the tiny n and K axes (see the sweep profile); a single "
     "jitted kernel with those axes unrolled, called without host round trips, would be at or "
-    "under the bare-kernel column")
+    "under the bare-kernel column"
+)
 
 
 def numpy_target(name: str, rows: list[Row], factor: float = 1.0, why: str = "") -> Target:
-    goal = (f"{name}: >= NumPy baseline speed at every size" if factor == 1.0 else
-            f"{name}: >= {factor:g}x the NumPy baseline")
+    goal = (
+        f"{name}: >= NumPy baseline speed at every size"
+        if factor == 1.0
+        else f"{name}: >= {factor:g}x the NumPy baseline"
+    )
     timed = [r for r in rows if r.numpy is not None]
     if not timed:
         return Target(goal, "no size with a comparable NumPy time", None)
@@ -225,9 +254,12 @@ def numpy_target(name: str, rows: list[Row], factor: float = 1.0, why: str = "")
     best = max(ratios)
     worst_row = timed[ratios.index(worst)].label
     slow = [r.label for r, q in zip(timed, ratios, strict=True) if q < factor]
-    return Target(goal, f"worst {fmt_ratio(worst)} ({worst_row}), best {fmt_ratio(best)}",
-                  worst >= factor,
-                  "" if not slow else f"below at {', '.join(slow)}" + (f": {why}" if why else ""))
+    return Target(
+        goal,
+        f"worst {fmt_ratio(worst)} ({worst_row}), best {fmt_ratio(best)}",
+        worst >= factor,
+        "" if not slow else f"below at {', '.join(slow)}" + (f": {why}" if why else ""),
+    )
 
 
 def balance_unrolled(w):

@@ -77,12 +77,23 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
     arr = lambda v: jnp.asarray(v, dtype)  # noqa: E731
     end = float(x.max()) + 50.0
     return Scenario(
-        dt=arr(dt), road=Road(arr([[-50.0, 0.0], [end, 0.0]]), arr(3.5)),
-        candidates=Candidates(arr(x), arr(y), arr(heading), arr(4.5), arr(2.0),
-                              tuple(f"c{k}" for k in range(num_candidates))),
+        dt=arr(dt),
+        road=Road(arr([[-50.0, 0.0], [end, 0.0]]), arr(3.5)),
+        candidates=Candidates(
+            arr(x),
+            arr(y),
+            arr(heading),
+            arr(4.5),
+            arr(2.0),
+            tuple(f"c{k}" for k in range(num_candidates)),
+        ),
         entities=Entities(arr(cx[None]), arr(cy[None]), ("cyclist",)),
-        initial=Initial(arr(6.0), arr(4.0)), params=Params.default(dtype),
-        weights=arr(np.full(3, 1.0 / 3.0)), cyclist=0, agents=PAPER_AGENTS)
+        initial=Initial(arr(6.0), arr(4.0)),
+        params=Params.default(dtype),
+        weights=arr(np.full(3, 1.0 / 3.0)),
+        cyclist=0,
+        agents=PAPER_AGENTS,
+    )
 
 
 def first_candidates(scenario: Any, count: int) -> Any:
@@ -90,5 +101,8 @@ def first_candidates(scenario: Any, count: int) -> Any:
     from jaxreasons.engine._types import Candidates
 
     c = scenario.candidates
-    return scenario.replace(candidates=Candidates(c.x[:count], c.y[:count], c.heading[:count],
-                                                  c.length, c.width, c.names[:count]))
+    return scenario.replace(
+        candidates=Candidates(
+            c.x[:count], c.y[:count], c.heading[:count], c.length, c.width, c.names[:count]
+        )
+    )

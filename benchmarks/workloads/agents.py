@@ -29,11 +29,14 @@ def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
     dtype = jnp_dtype(config)
     K, W = config.agents_candidates, config.agents_points
     section = Section(
-        "agents", "agents", "Number of agents n = 3..10 on the sweep",
+        "agents",
+        "agents",
+        "Number of agents n = 3..10 on the sweep",
         f"`sweep` of a seeded random (K = {K}, n) agent-score matrix at W = {fmt_count(W)} "
         "uniform Dirichlet points in n dimensions. The authors' loop here is the per-point "
         "loop over the given matrix (no reasons to re-evaluate for synthetic agents), which "
-        "flatters it.")
+        "flatters it.",
+    )
     itemsize = np.dtype(config.dtype).itemsize
     rng = np.random.default_rng(3)
     for n in config.agents:
@@ -49,19 +52,28 @@ def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
         sub = w_np[:points].astype(np.float64).tolist()
         S_list = S_np.astype(np.float64).tolist()
         py_scores, _ = base.python_sweep_matrix(S_list, sub)
-        assert_close(f"agents n={n}, Python scores", np.asarray(result.scores)[:points],
-                      py_scores, config.atol)
+        assert_close(
+            f"agents n={n}, Python scores",
+            np.asarray(result.scores)[:points],
+            py_scores,
+            config.atol,
+        )
         jax_t = timed_call(lambda S=S, w=w: sweep(S, w), config)
-        numpy_t = time_python(lambda S_np=S_np, w_np=w_np: base.numpy_sweep(S_np, w_np),
-                              repeat=config.repeat, budget_s=config.budget_s)
-        py_t = time_python(lambda S_list=S_list, sub=sub: base.python_sweep_matrix(S_list, sub),
-                           repeat=1, warmup=0, scale=W / points)
+        numpy_t = time_python(
+            lambda S_np=S_np, w_np=w_np: base.numpy_sweep(S_np, w_np),
+            repeat=config.repeat,
+            budget_s=config.budget_s,
+        )
+        py_t = time_python(
+            lambda S_list=S_list, sub=sub: base.python_sweep_matrix(S_list, sub),
+            repeat=1,
+            warmup=0,
+            scale=W / points,
+        )
         moved = W * n * itemsize + W * (K + 3) * itemsize + W * 4
         bare = bare_matmul(w, S, config.repeat, config.budget_s)
-        section.rows.append(Row(f"n={n}", n, jax_t, numpy_t, py_t, ceilings.move_time(moved),
-                                bare))
-    section.targets.append(numpy_target("agents n = 3..10", section.rows,
-                                         why=SWEEP_OVERHEAD_WHY))
+        section.rows.append(Row(f"n={n}", n, jax_t, numpy_t, py_t, ceilings.move_time(moved), bare))
+    section.targets.append(numpy_target("agents n = 3..10", section.rows, why=SWEEP_OVERHEAD_WHY))
     return section
 
 

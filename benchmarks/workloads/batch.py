@@ -34,10 +34,12 @@ def planner_scene(rng: np.random.Generator, k: int, t: int, dt: float = 0.1) -> 
     heading = np.arctan2(np.gradient(y, dt, axis=1), np.broadcast_to(speed, y.shape))
     r = lambda a: np.round(a, 4).tolist()  # noqa: E731
     return {
-        "format": 1, "dt": dt,
+        "format": 1,
+        "dt": dt,
         "road": {"divider": [[-50.0, 0.0], [500.0, 0.0]], "lane_width": 3.5},
-        "candidates": {f"c{j}": {"x": r(x[j]), "y": r(y[j]), "heading": r(heading[j])}
-                       for j in range(k)},
+        "candidates": {
+            f"c{j}": {"x": r(x[j]), "y": r(y[j]), "heading": r(heading[j])} for j in range(k)
+        },
         "entities": {"cyclist": {"x": r(8.0 + 1.39 * time_s), "y": [-2.5] * t}},
         "initial": {"t_elapsed": 6.0, "t_follow": 4.0},
     }
@@ -48,8 +50,9 @@ def _write_collection(path: Path, count: int, sizes: tuple[int, int], steps: int
     with open(path, "w", encoding="utf-8") as handle:
         for i in range(count):
             scene = planner_scene(rng, int(rng.integers(sizes[0], sizes[1] + 1)), steps)
-            handle.write(json.dumps({"name": f"step{i:06d}", "time": 0.1 * i, "scene": scene})
-                         + "\n")
+            handle.write(
+                json.dumps({"name": f"step{i:06d}", "time": 0.1 * i, "scene": scene}) + "\n"
+            )
 
 
 def _timing(seconds: float) -> Timing:
@@ -65,11 +68,12 @@ def run(config: Config, ceilings) -> Section:
 
     quick = config.quick
     count = int(os.environ.get("JAXREASONS_BENCH_BATCH_SCENES", 4 if quick else 10**4))
-    loop_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_LOOP", 2 if quick
-                                               else 50)))
+    loop_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_LOOP", 2 if quick else 50)))
     sizes, steps = ((9, 12), 11) if quick else ((200, 800), 31)
     section = Section(
-        "batch", "batch evaluate", "Batch evaluation of planner-sized scenes",
+        "batch",
+        "batch evaluate",
+        "Batch evaluation of planner-sized scenes",
         f"`jaxreasons.batch.evaluate_collection` on {count:,} scenes of K = {sizes[0]}-"
         f"{sizes[1]} synthetic overtaking candidates (uniform), T = {steps} steps, 3 agents, "
         "from one JSON-lines file (reading and parsing included; stability radius off, "
@@ -78,7 +82,8 @@ def run(config: Config, ceilings) -> Section:
         "`scenario_from_dict` + `evaluate` per scene, on the first "
         f"{loop_count:,} scenes only (its rate is per scene as measured there, not "
         "extrapolated; each new K compiles a kernel, which is what the buckets avoid). "
-        "Every run includes its compiles.")
+        "Every run includes its compiles.",
+    )
     settings = Settings(radius=False)
     with tempfile.TemporaryDirectory(prefix="jaxreasons-bench-batch-") as tmp:
         folder = Path(tmp)
@@ -96,9 +101,12 @@ def run(config: Config, ceilings) -> Section:
             for i in range(loop_count):
                 data = json.loads(handle.readline())
                 result = evaluate(scenario_from_dict(data["scene"]))
-                np.testing.assert_allclose(np.asarray(got[i]["agent_scores"]),
-                                           np.asarray(result.agent_scores, np.float64),
-                                           rtol=2e-5, atol=2e-6)
+                np.testing.assert_allclose(
+                    np.asarray(got[i]["agent_scores"]),
+                    np.asarray(result.agent_scores, np.float64),
+                    rtol=2e-5,
+                    atol=2e-6,
+                )
                 if got[i]["selected"] != result.selected:
                     raise AssertionError(f"batch: scene {i} selects another candidate")
         loop = time.perf_counter() - t0
@@ -108,25 +116,35 @@ def run(config: Config, ceilings) -> Section:
         except ImportError:
             distributed = None
         if quick or distributed is None:
-            section.notes.append("2-worker cluster: not measured ("
-                                 + ("--quick" if quick else "install jaxreasons[cluster]")
-                                 + ").")
+            section.notes.append(
+                "2-worker cluster: not measured ("
+                + ("--quick" if quick else "install jaxreasons[cluster]")
+                + ")."
+            )
         else:
             t0 = time.perf_counter()
-            evaluate_collection(scenes, folder / "cluster.parquet", settings=settings,
-                                workers=2)
+            evaluate_collection(scenes, folder / "cluster.parquet", settings=settings, workers=2)
             cluster = time.perf_counter() - t0
             if not pq.read_table(folder / "cluster.parquet").equals(
-                    pq.read_table(folder / "here.parquet")):
+                pq.read_table(folder / "here.parquet")
+            ):
                 raise AssertionError("batch: the cluster's table differs from this process's")
             rows.append(("2-worker local cluster", cluster, ""))
     loop_rate = loop_count / loop
     for label, seconds, _ in rows:
-        section.rows.append(Row(
-            label, count, _timing(seconds),
-            extra={"scenes/s": f"{count / seconds:,.1f}",
-                   "loop scenes/s": f"{loop_rate:,.2f} (on {loop_count})"}))
+        section.rows.append(
+            Row(
+                label,
+                count,
+                _timing(seconds),
+                extra={
+                    "scenes/s": f"{count / seconds:,.1f}",
+                    "loop scenes/s": f"{loop_rate:,.2f} (on {loop_count})",
+                },
+            )
+        )
     section.extra_columns = ("scenes/s", "loop scenes/s")
-    section.notes.append(f"The loop ran on {loop_count:,} scenes in {loop:.1f} s; nothing is "
-                         "extrapolated.")
+    section.notes.append(
+        f"The loop ran on {loop_count:,} scenes in {loop:.1f} s; nothing is extrapolated."
+    )
     return section

@@ -32,10 +32,13 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
         args = ["evaluate", str(example)]
         shown = "jaxreasons evaluate jaxreasons/data/example.json"
     section = Section(
-        "cold", "cold start", "Cold start of the main-job command",
+        "cold",
+        "cold start",
+        "Cold start of the main-job command",
         f"`{shown}` in a fresh process, end to end (interpreter start, imports, JAX "
         "compilation, work, output). Limit: a fresh process that only imports JAX and runs one "
-        "trivial jitted op.")
+        "trivial jitted op.",
+    )
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
@@ -44,31 +47,58 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
         floor = None
         if config.cold_floor:
             floor, _ = run_command(
-                [sys.executable, "-c",
-                 "import jax, jax.numpy as jnp; jax.jit(lambda x: x + 1)(jnp.zeros(3))"
-                 ".block_until_ready()"], cwd=tmp, env=env)
+                [
+                    sys.executable,
+                    "-c",
+                    "import jax, jax.numpy as jnp; jax.jit(lambda x: x + 1)(jnp.zeros(3))"
+                    ".block_until_ready()",
+                ],
+                cwd=tmp,
+                env=env,
+            )
         bare_python, _ = run_command([sys.executable, "-c", "pass"], cwd=tmp, env=env)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    section.rows.append(Row(shown, 1, Timing(wall, wall, None, 1), None, None, None,
-                            None if floor is None else Timing(floor, floor, None, 1),
-                            {"python -c pass": fmt_time(bare_python)}))
+    section.rows.append(
+        Row(
+            shown,
+            1,
+            Timing(wall, wall, None, 1),
+            None,
+            None,
+            None,
+            None if floor is None else Timing(floor, floor, None, 1),
+            {"python -c pass": fmt_time(bare_python)},
+        )
+    )
     section.extra_columns = ("python -c pass",)
     if not has_reproduce:
-        section.notes.append("`jaxreasons reproduce` does not exist in this checkout; the "
-                             "evaluate command was timed instead.")
+        section.notes.append(
+            "`jaxreasons reproduce` does not exist in this checkout; the "
+            "evaluate command was timed instead."
+        )
     elif not use_reproduce:
-        section.notes.append("--quick times `jaxreasons evaluate` instead of the full "
-                             "`jaxreasons reproduce`.")
-    section.notes.append("No persistent JAX compilation cache is used (JAX_COMPILATION_CACHE_DIR "
-                         "is removed from the environment), so every compile is paid.")
+        section.notes.append(
+            "--quick times `jaxreasons evaluate` instead of the full `jaxreasons reproduce`."
+        )
+    section.notes.append(
+        "No persistent JAX compilation cache is used (JAX_COMPILATION_CACHE_DIR "
+        "is removed from the environment), so every compile is paid."
+    )
     goal = "main-job command (`jaxreasons reproduce`) < 30 s cold"
     if use_reproduce:
-        section.targets.append(Target(goal, fmt_time(wall), wall < 30.0,
-                                      "" if wall < 30.0 else "profile the reproduce steps"))
+        section.targets.append(
+            Target(
+                goal,
+                fmt_time(wall),
+                wall < 30.0,
+                "" if wall < 30.0 else "profile the reproduce steps",
+            )
+        )
     else:
-        section.targets.append(Target(goal, f"{fmt_time(wall)} for `{shown}` (not reproduce)",
-                                      None))
+        section.targets.append(
+            Target(goal, f"{fmt_time(wall)} for `{shown}` (not reproduce)", None)
+        )
     return section
 
 

@@ -23,7 +23,9 @@ def _lattice64(divisions: int) -> np.ndarray:
 
 def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
     section = Section(
-        "inverse", "inverse", "Inverse queries: time to a region at IoU >= 0.98",
+        "inverse",
+        "inverse",
+        "Inverse queries: time to a region at IoU >= 0.98",
         "`consistent_region(S, observed)` for each candidate of the paper scenario that wins "
         "somewhere (n = 3, no threshold, so the exact region is a convex polytope): the "
         "gradient search's region (convex hull of its verified points) against the exact "
@@ -33,7 +35,8 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
         "vectorised sweep and take the convex hull of the winning points, on finer lattices "
         "until IoU >= 0.98. Authors' loop: their 0.02-grid per-point sweep and its winning "
         "points' hull. *exact* is the engine's own exact polytope (`Problem.exact_polytope`), "
-        "the oracle.")
+        "the oracle.",
+    )
 
     from jaxreasons.engine._evaluate import agent_scores
     from jaxreasons.inverse import _geometry as geo
@@ -51,38 +54,53 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
     _, py_winner = base.python_sweep(scene, grid[:points].tolist())
     py_time = (time.perf_counter() - start) * len(grid) / points
     _, grid_winner, grid_margin, _ = base.numpy_sweep(S, grid)
-    assert_winners("inverse, loop vs NumPy winners on the 0.02 grid", grid_winner[:points],
-                    grid_margin[:points], py_winner)
+    assert_winners(
+        "inverse, loop vs NumPy winners on the 0.02 grid",
+        grid_winner[:points],
+        grid_margin[:points],
+        py_winner,
+    )
     py_t = Timing(py_time, py_time, None, 1, None if points == len(grid) else points / len(grid))
     rows_table = []
     repeat = min(config.repeat, 3)
     for observed in range(K):
         name = scenario.candidate_names[observed]
         first_starts, first_steps = config.inverse_ladder[0]
-        probe = consistent_region(S, observed, num_starts=first_starts, steps=first_steps,
-                                  resolution=20, dtype=inverse_dtype)
+        probe = consistent_region(
+            S,
+            observed,
+            num_starts=first_starts,
+            steps=first_steps,
+            resolution=20,
+            dtype=inverse_dtype,
+        )
         exact = probe.exact_vertices
         if exact is None or not probe.exact_area:
             rows_table.append([name, "never wins (empty exact region)", "-", "-", "-", "-"])
             continue
-        exact_t = time_python(lambda p=probe.problem: p.exact_polytope(), repeat=repeat,
-                              budget_s=config.budget_s)
+        exact_t = time_python(
+            lambda p=probe.problem: p.exact_polytope(), repeat=repeat, budget_s=config.budget_s
+        )
         # Engine ladder.
         reached = None
         ladder: list[tuple[int, int, float, Timing]] = []
         for starts, steps in config.inverse_ladder:
+
             def call(starts=starts, steps=steps, observed=observed):
-                return consistent_region(S, observed, num_starts=starts, steps=steps,
-                                         resolution=20, dtype=inverse_dtype)
+                return consistent_region(
+                    S, observed, num_starts=starts, steps=steps, resolution=20, dtype=inverse_dtype
+                )
 
             t0 = time.perf_counter()
             out = call()
             first = time.perf_counter() - t0
-            steady, median, count = repeat_timer(call, repeat=repeat, warmup=0,
-                                                 budget_s=config.budget_s)
+            steady, median, count = repeat_timer(
+                call, repeat=repeat, warmup=0, budget_s=config.budget_s
+            )
             iou = out.iou if out.iou is not None else 0.0
-            ladder.append((starts, steps, iou,
-                           Timing(steady, median, max(first - steady, 0.0), count)))
+            ladder.append(
+                (starts, steps, iou, Timing(steady, median, max(first - steady, 0.0), count))
+            )
             if iou >= 0.98:
                 reached = ladder[-1]
                 break
@@ -105,51 +123,84 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
                 break
         inside = grid[(grid_winner == observed) & (grid_margin > 0)]
         py_iou = geo.polygon_iou3(geo.convex_hull3(inside), exact) if len(inside) >= 3 else 0.0
-        rows_table.append([
-            name, f"{probe.exact_area:.4f}",
-            f"{engine[2]:.4f} ({engine[0]} starts x {engine[1]} steps): "
-            + fmt_time(engine[3].steady) + ("" if reached else ", IoU 0.98 not reached"),
-            f"{np_result[1]:.4f} (lattice {np_result[0]}): {fmt_time(np_result[2].steady)}"
-            + ("" if np_result[1] >= 0.98 else ", IoU 0.98 not reached"),
-            f"{py_iou:.4f}: {fmt_time(py_time)}", fmt_time(exact_t.steady)])
+        rows_table.append(
+            [
+                name,
+                f"{probe.exact_area:.4f}",
+                f"{engine[2]:.4f} ({engine[0]} starts x {engine[1]} steps): "
+                + fmt_time(engine[3].steady)
+                + ("" if reached else ", IoU 0.98 not reached"),
+                f"{np_result[1]:.4f} (lattice {np_result[0]}): {fmt_time(np_result[2].steady)}"
+                + ("" if np_result[1] >= 0.98 else ", IoU 0.98 not reached"),
+                f"{py_iou:.4f}: {fmt_time(py_time)}",
+                fmt_time(exact_t.steady),
+            ]
+        )
         numpy_reached = np_result[1] >= 0.98
-        section.rows.append(Row(
-            f"{name} region", observed, engine[3], np_result[2] if numpy_reached else None,
-            py_t, None, exact_t,
-            {"engine IoU": f"{engine[2]:.4f}" + ("" if reached else " (< 0.98)"),
-             "NumPy IoU": f"{np_result[1]:.4f} at lattice {np_result[0]}"
-             + ("" if numpy_reached else f" (< 0.98; {fmt_time(np_result[2].steady)})"),
-             "loop IoU": f"{py_iou:.4f}"}))
+        section.rows.append(
+            Row(
+                f"{name} region",
+                observed,
+                engine[3],
+                np_result[2] if numpy_reached else None,
+                py_t,
+                None,
+                exact_t,
+                {
+                    "engine IoU": f"{engine[2]:.4f}" + ("" if reached else " (< 0.98)"),
+                    "NumPy IoU": f"{np_result[1]:.4f} at lattice {np_result[0]}"
+                    + ("" if numpy_reached else f" (< 0.98; {fmt_time(np_result[2].steady)})"),
+                    "loop IoU": f"{py_iou:.4f}",
+                },
+            )
+        )
     section.extra_columns = ("engine IoU", "NumPy IoU", "loop IoU")
-    section.tables.append(markdown_table(
-        ["observed", "exact area (fraction of simplex)", "engine IoU (settings): time",
-         "NumPy lattice IoU: time", "authors' 0.02 grid IoU: time", "exact polytope"],
-        rows_table))
+    section.tables.append(
+        markdown_table(
+            [
+                "observed",
+                "exact area (fraction of simplex)",
+                "engine IoU (settings): time",
+                "NumPy lattice IoU: time",
+                "authors' 0.02 grid IoU: time",
+                "exact polytope",
+            ],
+            rows_table,
+        )
+    )
     section.notes += [
         "The engine's `consistent_region` also classifies a raster (resolution 20 here, the "
         "smallest useful; the default is 200) and computes the exact polytope; both are in "
         "its time. For n = 3 and scores linear in w the lattice hull and the exact polytope "
         "are the strongest competitors; the gradient search is built for thresholds, several "
         "scenes and n > 3, where neither shortcut exists. "
-        + (f"The authors' loop time is for {points:,} of the 1,326 grid points, scaled "
-           "linearly; " if points < len(grid) else "The authors' loop ran on all 1,326 grid "
-           "points; ") + "its winners are checked against the NumPy sweep's.",
+        + (
+            f"The authors' loop time is for {points:,} of the 1,326 grid points, scaled linearly; "
+            if points < len(grid)
+            else "The authors' loop ran on all 1,326 grid points; "
+        )
+        + "its winners are checked against the NumPy sweep's.",
         "Here the *bare kernel* column is the exact polytope's time (the oracle, possible "
         "only for n = 3 without thresholds), and *NumPy* is left empty where its lattice "
-        "ladder never reached IoU 0.98 (its best IoU and time are in the NumPy IoU column)."]
+        "ladder never reached IoU 0.98 (its best IoU and time are in the NumPy IoU column).",
+    ]
     compared = [r for r in section.rows if r.numpy is not None]
     target = numpy_target(
-        "inverse queries (time to IoU >= 0.98)", compared,
+        "inverse queries (time to IoU >= 0.98)",
+        compared,
         why="for a large region a coarse NumPy lattice hull reaches IoU 0.98 in tens of "
-            "milliseconds, while `consistent_region` pays a fixed cost per query (the compiled "
-            "Adam search over its starts, host-side verification, a raster classification and "
-            "the exact polytope); for the small regions the lattice needs 1600+ divisions and "
-            "still misses 0.98. Without a threshold the exact polytope alone answers the "
-            "query in under a millisecond here (the bare-kernel column); routing such queries "
-            "to it and keeping the search for thresholds and several scenes would beat both")
+        "milliseconds, while `consistent_region` pays a fixed cost per query (the compiled "
+        "Adam search over its starts, host-side verification, a raster classification and "
+        "the exact polytope); for the small regions the lattice needs 1600+ divisions and "
+        "still misses 0.98. Without a threshold the exact polytope alone answers the "
+        "query in under a millisecond here (the bare-kernel column); routing such queries "
+        "to it and keeping the search for thresholds and several scenes would beat both",
+    )
     if len(compared) < len(section.rows):
-        target.measured += (f"; NumPy's lattice never reached IoU 0.98 for "
-                            f"{len(section.rows) - len(compared)} of {len(section.rows)} regions")
+        target.measured += (
+            f"; NumPy's lattice never reached IoU 0.98 for "
+            f"{len(section.rows) - len(compared)} of {len(section.rows)} regions"
+        )
     section.targets.append(target)
     return section
 

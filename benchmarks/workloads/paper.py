@@ -35,10 +35,13 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     grid = simplex_grid(3, 50, dtype=dtype)
     W, K, T = grid.shape[0], len(scenario.candidate_names), scenario.num_steps
     section = Section(
-        "paper", "paper sweep", "Paper sweep (end to end: reasons + sweep)",
+        "paper",
+        "paper sweep",
+        "Paper sweep (end to end: reasons + sweep)",
         f"The paper's weight sweep: {K} candidates x {T} steps, the 0.02 simplex grid "
         f"({W:,} points). Engine: `agent_scores` then `sweep` (scores, winner, margin, best, "
-        f"B), timed as one call. Scenario: {source}.")
+        f"B), timed as one call. Scenario: {source}.",
+    )
 
     def engine():
         return sweep(agent_scores(scenario), grid)
@@ -54,18 +57,26 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     scene = base.PythonScene(arrays)
     sub = grid_np.astype(np.float64)[:points].tolist()
     py_scores, py_winner = base.python_sweep(scene, sub)
-    diff_py = assert_close("paper sweep, Python scores", np.asarray(result.scores)[:points],
-                            py_scores, config.atol)
-    assert_winners("paper sweep, Python winners", np.asarray(result.winner)[:points],
-                    np.asarray(result.margin)[:points], py_winner)
+    diff_py = assert_close(
+        "paper sweep, Python scores", np.asarray(result.scores)[:points], py_scores, config.atol
+    )
+    assert_winners(
+        "paper sweep, Python winners",
+        np.asarray(result.winner)[:points],
+        np.asarray(result.margin)[:points],
+        py_winner,
+    )
 
     jax_t = timed_call(engine, config)
-    numpy_t = time_python(lambda: base.numpy_end_to_end(arrays, grid_np), repeat=config.repeat,
-                          budget_s=config.budget_s)
-    py_t = time_python(lambda: base.python_sweep(scene, sub), repeat=1, warmup=0,
-                       scale=W / points)
-    scores_t = time_jax(lambda s: agent_scores(s), scenario, repeat=config.repeat,
-                        budget_s=config.budget_s)
+    numpy_t = time_python(
+        lambda: base.numpy_end_to_end(arrays, grid_np),
+        repeat=config.repeat,
+        budget_s=config.budget_s,
+    )
+    py_t = time_python(lambda: base.python_sweep(scene, sub), repeat=1, warmup=0, scale=W / points)
+    scores_t = time_jax(
+        lambda s: agent_scores(s), scenario, repeat=config.repeat, budget_s=config.budget_s
+    )
     result_scores = agent_scores(scenario)
     sweep_t = timed_call(lambda: sweep(result_scores, grid), config)
     itemsize = np.dtype(config.dtype).itemsize
@@ -73,14 +84,29 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     bare = bare_matmul(grid, result_scores, config.repeat, config.budget_s)
     fused_diff = []
     fused_t = time_jax(
-        lambda s, g: sweep_unrolled(agent_scores(s), g), scenario, grid, repeat=config.repeat,
+        lambda s, g: sweep_unrolled(agent_scores(s), g),
+        scenario,
+        grid,
+        repeat=config.repeat,
         budget_s=config.budget_s,
         check=lambda out: fused_diff.append(
-            assert_close("paper sweep, fused what-if scores", result.scores, out[0],
-                          config.atol)))
-    row = Row(f"K={K}, T={T}, W={W:,}", W, jax_t, numpy_t, py_t, ceilings.move_time(moved), bare,
-              {"reasons only": fmt_time(scores_t.steady), "sweep only": fmt_time(sweep_t.steady),
-               "what-if: one fused jit": fmt_time(fused_t.steady)})
+            assert_close("paper sweep, fused what-if scores", result.scores, out[0], config.atol)
+        ),
+    )
+    row = Row(
+        f"K={K}, T={T}, W={W:,}",
+        W,
+        jax_t,
+        numpy_t,
+        py_t,
+        ceilings.move_time(moved),
+        bare,
+        {
+            "reasons only": fmt_time(scores_t.steady),
+            "sweep only": fmt_time(sweep_t.steady),
+            "what-if: one fused jit": fmt_time(fused_t.steady),
+        },
+    )
     section.rows.append(row)
     section.extra_columns = ("reasons only", "sweep only", "what-if: one fused jit")
     quoted = AUTHORS_QUOTED_SWEEP_S / jax_t.steady
@@ -89,11 +115,14 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
         f"Agreement checked before timing: NumPy max |diff| {diff_np:.2g} on all points, "
         f"the Python loop {diff_py:.2g} on its {points:,} points; winners identical wherever "
         "the engine's margin exceeds 1e-4.",
-        (f"The authors' loop was timed on {points:,} of the {W:,} points and scaled linearly "
-         f"to all of them ({py_t.steady / W * 1e3:.3g} ms per point here; the authors report "
-         f"~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s in all)." if points < W else
-         f"The authors' loop ran on all {W:,} points ({py_t.steady / W * 1e3:.3g} ms per "
-         f"point here; the authors report ~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s)."),
+        (
+            f"The authors' loop was timed on {points:,} of the {W:,} points and scaled linearly "
+            f"to all of them ({py_t.steady / W * 1e3:.3g} ms per point here; the authors report "
+            f"~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s in all)."
+            if points < W
+            else f"The authors' loop ran on all {W:,} points ({py_t.steady / W * 1e3:.3g} ms per "
+            f"point here; the authors report ~3.4 ms per point, {AUTHORS_QUOTED_SWEEP_S} s)."
+        ),
         f"Against the authors' own figure of {AUTHORS_QUOTED_SWEEP_S} s the engine is "
         f"{fmt_ratio(quoted)} faster.",
         f"What-if (benchmarks' own, not the engine's API): `agent_scores` and a sweep kernel "
@@ -101,17 +130,23 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
         f"({fmt_ratio(py_t.steady / fused_t.steady)} vs the loop) and agree with `sweep` to "
         f"{fused_diff[0]:.2g}.",
     ]
-    section.targets.append(Target(
-        "paper sweep >= 1e4x faster than the authors' per-point loop",
-        f"{fmt_ratio(speed)} vs the loop measured here, {fmt_ratio(quoted)} vs the authors' "
-        f"{AUTHORS_QUOTED_SWEEP_S} s", speed is not None and speed >= 1e4,
-        "" if speed and speed >= 1e4 else
-        f"fixed per-call cost, not arithmetic: the reasons take {fmt_time(scores_t.steady)}, "
-        f"`sweep` {fmt_time(sweep_t.steady)} for 1,326 points while its bare matmul takes "
-        f"{fmt_time(bare.steady)}; `sweep` validates its inputs on the host (a device-to-host "
-        "copy of S), pads and reshapes blocks and slices its outputs in separate dispatches. "
-        f"One fused jitted call takes {fmt_time(fused_t.steady)} "
-        f"({fmt_ratio(py_t.steady / fused_t.steady)} vs the loop)"))
+    section.targets.append(
+        Target(
+            "paper sweep >= 1e4x faster than the authors' per-point loop",
+            f"{fmt_ratio(speed)} vs the loop measured here, {fmt_ratio(quoted)} vs the authors' "
+            f"{AUTHORS_QUOTED_SWEEP_S} s",
+            speed is not None and speed >= 1e4,
+            ""
+            if speed and speed >= 1e4
+            else "fixed per-call cost, not arithmetic: the reasons take "
+            f"{fmt_time(scores_t.steady)}, "
+            f"`sweep` {fmt_time(sweep_t.steady)} for 1,326 points while its bare matmul takes "
+            f"{fmt_time(bare.steady)}; `sweep` validates its inputs on the host (a device-to-host "
+            "copy of S), pads and reshapes blocks and slices its outputs in separate dispatches. "
+            f"One fused jitted call takes {fmt_time(fused_t.steady)} "
+            f"({fmt_ratio(py_t.steady / fused_t.steady)} vs the loop)",
+        )
+    )
     section.targets.append(numpy_target("paper sweep", [row], why=SWEEP_OVERHEAD_WHY))
     return section
 

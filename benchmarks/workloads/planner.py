@@ -27,12 +27,15 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
     from jaxreasons.engine._evaluate import agent_scores
 
     section = Section(
-        "planner", "reason kernels", "Planner scale: the reason kernels",
+        "planner",
+        "reason kernels",
+        "Planner scale: the reason kernels",
         "`agent_scores` (geometry d_veh and d_vc, all three reasons with their counters, "
         "uniform mean; (K, 3) out) on K synthetic overtaking candidates of T steps "
         "(`synthetic_scenario`). NumPy: geometry vectorised over (K, T), a loop over T for "
         "the counters. Authors' loop: per candidate and step in Python, timed on a subset of "
-        "candidates and scaled linearly to K.")
+        "candidates and scaled linearly to K.",
+    )
     itemsize = np.dtype(config.dtype).itemsize
     skipped = []
     for T in config.planner_steps:
@@ -48,37 +51,70 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
             py_values = [base.python_candidate_values(scene, k) for k in range(count)]
             diffs = []
 
-            def check(engine, numpy_values=numpy_values, py_values=py_values, count=count,
-                      K=K, T=T):
-                diffs.append(assert_close(f"planner K={K} T={T}, NumPy", engine,
-                                           numpy_values, config.atol))
-                assert_close(f"planner K={K} T={T}, Python", np.asarray(engine)[:count],
-                              py_values, config.atol)
+            def check(
+                engine, numpy_values=numpy_values, py_values=py_values, count=count, K=K, T=T
+            ):
+                diffs.append(
+                    assert_close(f"planner K={K} T={T}, NumPy", engine, numpy_values, config.atol)
+                )
+                assert_close(
+                    f"planner K={K} T={T}, Python",
+                    np.asarray(engine)[:count],
+                    py_values,
+                    config.atol,
+                )
 
-            jax_t = time_jax(lambda s: agent_scores(s), scenario, repeat=config.repeat,
-                             budget_s=config.budget_s, check=check)
+            jax_t = time_jax(
+                lambda s: agent_scores(s),
+                scenario,
+                repeat=config.repeat,
+                budget_s=config.budget_s,
+                check=check,
+            )
             diff = diffs[0]
             numpy_t = time_python(
                 lambda arrays=arrays: base.numpy_agent_scores(arrays, config.np_dtype),
-                repeat=config.repeat, budget_s=config.budget_s)
+                repeat=config.repeat,
+                budget_s=config.budget_s,
+            )
             py_t = time_python(
                 lambda: [base.python_candidate_values(scene, k) for k in range(count)],
-                repeat=1, warmup=0, scale=K / count)
+                repeat=1,
+                warmup=0,
+                scale=K / count,
+            )
             moved = 3 * K * T * itemsize + 2 * T * itemsize + 3 * K * itemsize
             bare = bare_exp(3 * K * T, jnp_dtype(config), config.repeat, config.budget_s)
-            section.rows.append(Row(f"K={fmt_count(K)}, T={T}", K * T, jax_t, numpy_t, py_t,
-                                    ceilings.move_time(moved), bare,
-                                    {"steps/s (engine)": f"{K * T / jax_t.steady:.3g}",
-                                     "NumPy max diff": f"{diff:.1g}"}, group=f"T={T}"))
+            section.rows.append(
+                Row(
+                    f"K={fmt_count(K)}, T={T}",
+                    K * T,
+                    jax_t,
+                    numpy_t,
+                    py_t,
+                    ceilings.move_time(moved),
+                    bare,
+                    {
+                        "steps/s (engine)": f"{K * T / jax_t.steady:.3g}",
+                        "NumPy max diff": f"{diff:.1g}",
+                    },
+                    group=f"T={T}",
+                )
+            )
             del scenario, arrays
     section.extra_columns = ("steps/s (engine)", "NumPy max diff")
     if skipped:
         section.notes.append(
-            "Not run (over the cap of K x T <= " f"{fmt_count(config.planner_max_cells)} "
+            "Not run (over the cap of K x T <= "
+            f"{fmt_count(config.planner_max_cells)} "
             "candidate-steps, to stay within memory and the run's time budget): "
-            + ", ".join(skipped) + ".")
-    section.notes.append("Bare kernel: a jitted `exp` over 3 K T values (one per reason and "
-                         "step), the compute floor of three exponentials per step.")
+            + ", ".join(skipped)
+            + "."
+        )
+    section.notes.append(
+        "Bare kernel: a jitted `exp` over 3 K T values (one per reason and "
+        "step), the compute floor of three exponentials per step."
+    )
     K, T = config.planner_target
     hit = [r for r in section.rows if r.label == f"K={fmt_count(K)}, T={T}"]
     goal = f"{fmt_count(K)} candidates x {T} steps through all three reasons < 10 ms"
@@ -88,27 +124,35 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
         t = hit[0].jax.steady
         f = lambda key: fmt_time(prof[key].steady) if key in prof else "-"  # noqa: E731
         reasons = sum(v.steady for k, v in prof.items() if k.startswith("reason:"))
-        why = (f"the geometry dominates: jitted alone, the engine's input builder (d_veh, "
-               f"d_vc and the stacked step inputs) takes {f('inputs')}, about the whole "
-               f"call, with d_veh {f('d_veh')} and d_vc {f('d_vc')} (d_vc written in "
-               f"components: {f('d_vc_what_if')}); the three reason kernels from precomputed "
-               f"inputs take {fmt_time(reasons)} together, and the bare floor of 3 exp per "
-               f"step is {fmt_time(3 * K * T / ceilings.exp_rate)}. Writing the geometry in "
-               "components (no stacked (..., 2) axes, no (T, K, 3) ego stack when no reason "
-               "reads it) would bring the call to about the reasons' time plus d_veh")
+        why = (
+            f"the geometry dominates: jitted alone, the engine's input builder (d_veh, "
+            f"d_vc and the stacked step inputs) takes {f('inputs')}, about the whole "
+            f"call, with d_veh {f('d_veh')} and d_vc {f('d_vc')} (d_vc written in "
+            f"components: {f('d_vc_what_if')}); the three reason kernels from precomputed "
+            f"inputs take {fmt_time(reasons)} together, and the bare floor of 3 exp per "
+            f"step is {fmt_time(3 * K * T / ceilings.exp_rate)}. Writing the geometry in "
+            "components (no stacked (..., 2) axes, no (T, K, 3) ego stack when no reason "
+            "reads it) would bring the call to about the reasons' time plus d_veh"
+        )
         section.targets.append(Target(goal, fmt_time(t), t < 0.010, "" if t < 0.010 else why))
     else:
         section.targets.append(Target(goal, "not run at this size (--quick)", None))
-    section.targets.append(numpy_target(
-        "reason kernels at planner scale", section.rows, 3.0,
-        why="the largest sizes fall out of cache: the engine materialises the time-major "
+    section.targets.append(
+        numpy_target(
+            "reason kernels at planner scale",
+            section.rows,
+            3.0,
+            why="the largest sizes fall out of cache: the engine materialises the time-major "
             "copies and stacked step inputs of (T, K) arrays before the scans (see the kernel "
-            "profile), so its memory traffic grows faster than NumPy's per-step loop"))
+            "profile), so its memory traffic grows faster than NumPy's per-step loop",
+        )
+    )
     return section
 
 
-def kernel_profile(config: Config, ceilings: Ceilings,
-                   whole: Timing | None = None) -> tuple[str, dict[str, Timing]]:
+def kernel_profile(
+    config: Config, ceilings: Ceilings, whole: Timing | None = None
+) -> tuple[str, dict[str, Timing]]:
     """Where the planner-scale target spends its time: geometry, each reason, the whole call.
 
     ``whole`` is the row's own timing of ``agent_scores`` at this size, if there is one.
@@ -141,28 +185,54 @@ def kernel_profile(config: Config, ceilings: Ceilings,
         return t
 
     if whole is not None:
-        rows.append(["`agent_scores` (whole call, from the table above)",
-                     fmt_time(whole.steady), fmt_time(whole.compile)])
+        rows.append(
+            [
+                "`agent_scores` (whole call, from the table above)",
+                fmt_time(whole.steady),
+                fmt_time(whole.compile),
+            ]
+        )
     else:
         add("whole", "`agent_scores` (whole call)", lambda s: ev.agent_scores(s), scenario)
     if not config.quick:
-        add("per_step", "`per_step_values` (K, 3, T) out", lambda s: ev.per_step_values(s),
-            scenario)
-    add("inputs", f"`{build.__name__}` (geometry d_veh, d_vc and the stacked step inputs)",
-        build, scenario)
-    add("d_veh", f"`lane_margin` (d_veh alone, {layout})", lane_margin, x, y, h, c.length,
-        c.width, scenario.road.divider)
+        add(
+            "per_step", "`per_step_values` (K, 3, T) out", lambda s: ev.per_step_values(s), scenario
+        )
+    add(
+        "inputs",
+        f"`{build.__name__}` (geometry d_veh, d_vc and the stacked step inputs)",
+        build,
+        scenario,
+    )
+    add(
+        "d_veh",
+        f"`lane_margin` (d_veh alone, {layout})",
+        lane_margin,
+        x,
+        y,
+        h,
+        c.length,
+        c.width,
+        scenario.road.divider,
+    )
     engine_vc = add("d_vc", f"`distance` (d_vc alone, {layout})", distance, x, y, cx, cy)
 
     def vc_components(x, y, cx, cy):
         dx, dy = x - cx, y - cy
         return jnp.sqrt(dx * dx + dy * dy)
 
-    what_if = add("d_vc_what_if",
-                  "what-if: d_vc as `sqrt(dx*dx + dy*dy)` in components (no size-2 axis)",
-                  vc_components, x, y, cx, cy)
-    diff = assert_close("what-if d_vc", distance(x, y, cx, cy), vc_components(x, y, cx, cy),
-                         config.atol)
+    what_if = add(
+        "d_vc_what_if",
+        "what-if: d_vc as `sqrt(dx*dx + dy*dy)` in components (no size-2 axis)",
+        vc_components,
+        x,
+        y,
+        cx,
+        cy,
+    )
+    diff = assert_close(
+        "what-if d_vc", distance(x, y, cx, cy), vc_components(x, y, cx, cy), config.atol
+    )
     # Each reason as the engine runs it: its entity selection and its context.
     anon, selection, overrides = ev._prepare(scenario)
     inputs = jax.jit(build)(anon)
@@ -171,22 +241,35 @@ def kernel_profile(config: Config, ceilings: Ceilings,
         if config.quick and index < len(reasons) - 1:
             continue
         idx = selection[index] if selection else None
-        ctx = ev._reason_context(anon, anon.params, None, idx,
-                                 overrides[index] if overrides else None)
-        add(f"reason:{reason.name}", f"reason `{reason.name}` from precomputed inputs"
+        ctx = ev._reason_context(
+            anon, anon.params, None, idx, overrides[index] if overrides else None
+        )
+        add(
+            f"reason:{reason.name}",
+            f"reason `{reason.name}` from precomputed inputs"
             + (" (lax.scan over T)" if reason.init is not None else ""),
             lambda inputs, ctx, r=reason, i=idx: run_one(r, ev._select(inputs, i), ctx),
-            inputs, ctx)
+            inputs,
+            ctx,
+        )
     itemsize = np.dtype(config.dtype).itemsize
-    rows.append(["bandwidth floor: read x, y, heading once",
-                 fmt_time(ceilings.move_time(3 * K * T * itemsize)), "-"])
-    rows.append(["bare kernel: one `exp` per reason and step",
-                 fmt_time(3 * K * T / ceilings.exp_rate), "-"])
+    rows.append(
+        [
+            "bandwidth floor: read x, y, heading once",
+            fmt_time(ceilings.move_time(3 * K * T * itemsize)),
+            "-",
+        ]
+    )
+    rows.append(
+        ["bare kernel: one `exp` per reason and step", fmt_time(3 * K * T / ceilings.exp_rate), "-"]
+    )
     saving = engine_vc.steady - what_if.steady
-    return (f"Kernel profile at K = {fmt_count(K)}, T = {T} ({config.dtype}, each piece jitted "
-            f"alone; the what-if d_vc agrees with the engine's to {diff:.2g} m and would save "
-            f"about {fmt_time(max(saving, 0.0))} of d_vc time):\n\n"
-            + markdown_table(["piece", "steady", "compile"], rows)), timings
+    return (
+        f"Kernel profile at K = {fmt_count(K)}, T = {T} ({config.dtype}, each piece jitted "
+        f"alone; the what-if d_vc agrees with the engine's to {diff:.2g} m and would save "
+        f"about {fmt_time(max(saving, 0.0))} of d_vc time):\n\n"
+        + markdown_table(["piece", "steady", "compile"], rows)
+    ), timings
 
 
 #: The entry point the harness calls (see benchmarks.workloads.WORKLOADS).

@@ -37,16 +37,33 @@ def real_scene(K: int, T: int, Q: int, vertices: int, dtype: str):
     ey = _lateral(line, ex) - 2.6
     late = np.arange(Q) % 3 == 2
     valid = np.where(late[:, None], t[None, :] >= 0.3 * t[-1], True)
-    entities = {f"bike{q}": {"type": "cyclist", "length": 1.8, "width": 0.6,
-                             "x": ex[q], "y": ey[q], "heading": np.zeros(T),
-                             "valid": valid[q].tolist()} for q in range(Q)}
-    agents = (jr.Agent("policymaker", (jr.make_reason("lane_compliance"),)),
-              jr.Agent("driver", (jr.make_reason("time_efficiency"),)),
-              jr.Agent("cyclists", (jr.make_reason("safety_comfort"),)))
+    entities = {
+        f"bike{q}": {
+            "type": "cyclist",
+            "length": 1.8,
+            "width": 0.6,
+            "x": ex[q],
+            "y": ey[q],
+            "heading": np.zeros(T),
+            "valid": valid[q].tolist(),
+        }
+        for q in range(Q)
+    }
+    agents = (
+        jr.Agent("policymaker", (jr.make_reason("lane_compliance"),)),
+        jr.Agent("driver", (jr.make_reason("time_efficiency"),)),
+        jr.Agent("cyclists", (jr.make_reason("safety_comfort"),)),
+    )
     candidates = {f"C{k}": {"x": x[k], "y": y[k]} for k in range(K)}
-    return jr.make_scenario(dt=_DT, lines=[{"kind": "no_passing", "points": line.tolist()}],
-                            candidates=candidates, entities=entities, agents=agents,
-                            initial={"t_elapsed": 6.0}, dtype=dtype)
+    return jr.make_scenario(
+        dt=_DT,
+        lines=[{"kind": "no_passing", "points": line.tolist()}],
+        candidates=candidates,
+        entities=entities,
+        agents=agents,
+        initial={"t_elapsed": 6.0},
+        dtype=dtype,
+    )
 
 
 def _numpy_margin(x, y, h, length, width, line):
@@ -73,8 +90,11 @@ def _numpy_margin(x, y, h, length, width, line):
         signed_best = np.where(better, signed, signed_best)
         beyond_best = np.where(better, beyond, beyond_best)
         theta_best = np.where(better, np.arctan2(dy, dx), theta_best)
-    margin = (signed_best - 0.5 * length * np.abs(np.sin(h - theta_best))
-              - 0.5 * width * np.abs(np.cos(h - theta_best)))
+    margin = (
+        signed_best
+        - 0.5 * length * np.abs(np.sin(h - theta_best))
+        - 0.5 * width * np.abs(np.cos(h - theta_best))
+    )
     return np.where(beyond_best, np.inf, margin)
 
 
@@ -92,12 +112,17 @@ def numpy_scores(arrays: dict, dtype) -> np.ndarray:
     f2 = np.empty((K, T))
     f3 = np.empty((K, T))
     for step in range(T):
-        d = np.hypot(x[:, step:step + 1] - ex[None, :, step],
-                     y[:, step:step + 1] - ey[None, :, step])
+        d = np.hypot(
+            x[:, step : step + 1] - ex[None, :, step], y[:, step : step + 1] - ey[None, :, step]
+        )
         ok = valid[None, :, step]
         close_c = (d <= p["d_th"]) * ok
-        value = np.exp(-(p["k3"] * np.maximum(p["d_th"] - d, 0.0)
-                         + p["k4"] * close_c * np.maximum(t_follow - p["t_th"], 0.0)))
+        value = np.exp(
+            -(
+                p["k3"] * np.maximum(p["d_th"] - d, 0.0)
+                + p["k4"] * close_c * np.maximum(t_follow - p["t_th"], 0.0)
+            )
+        )
         f3[:, step] = np.min(np.where(ok, value, 1.0), axis=1)
         t_follow = t_follow + _DT * close_c
         close_d = np.max((d <= p["d_driver"]) * ok, axis=1)
@@ -108,11 +133,18 @@ def numpy_scores(arrays: dict, dtype) -> np.ndarray:
 
 def _arrays(scenario) -> dict:
     c, e = scenario.candidates, scenario.entities
-    return {"x": np.asarray(c.x, float), "y": np.asarray(c.y, float),
-            "h": np.asarray(c.heading, float), "length": float(c.length),
-            "width": float(c.width), "line": np.asarray(scenario.road.lines[0], float),
-            "ex": np.asarray(e.x, float), "ey": np.asarray(e.y, float),
-            "valid": np.asarray(e.valid) > 0, "p": scenario.params.as_dict()}
+    return {
+        "x": np.asarray(c.x, float),
+        "y": np.asarray(c.y, float),
+        "h": np.asarray(c.heading, float),
+        "length": float(c.length),
+        "width": float(c.width),
+        "line": np.asarray(scenario.road.lines[0], float),
+        "ex": np.asarray(e.x, float),
+        "ey": np.asarray(e.y, float),
+        "valid": np.asarray(e.valid) > 0,
+        "p": scenario.params.as_dict(),
+    }
 
 
 def real_scenes(config: Config, ceilings: Ceilings) -> Section:
@@ -121,16 +153,24 @@ def real_scenes(config: Config, ceilings: Ceilings) -> Section:
     if config.quick:
         sizes = [(K, T, Q, V) for K in (100,) for T in (20,) for Q in (1, 10) for V in (2, 200)]
     else:
-        sizes = [(K, T, Q, V) for T in (30, 100) for K in (10**3, 10**4) for Q in (1, 10, 50)
-                 for V in (2, 200)]
+        sizes = [
+            (K, T, Q, V)
+            for T in (30, 100)
+            for K in (10**3, 10**4)
+            for Q in (1, 10, 50)
+            for V in (2, 200)
+        ]
     section = Section(
-        "real_scenes", "real scenes", "Real scenes: road users and curved road lines",
+        "real_scenes",
+        "real scenes",
+        "Real scenes: road users and curved road lines",
         "`agent_scores` of format-2 scenes (`real_scene` in benchmarks/workloads/real_scenes.py):"
         " K candidates of T steps, Q cyclists (a third enter the window late, so every entity "
         "carries a validity mask), one no-passing line of V vertices (2: straight; 200: a "
         "gentle curve), agents lane_compliance, time_efficiency and safety_comfort over all "
         "cyclists. NumPy: exhaustive segment search over (K, T), a loop over T for the "
-        "counters with (K, Q) per step.")
+        "counters with (K, Q) per step.",
+    )
     numpy_cap = 4 * 10**8
     times: dict[tuple[int, int, int, int], float] = {}
     for K, T, Q, V in sizes:
@@ -143,36 +183,71 @@ def real_scenes(config: Config, ceilings: Ceilings) -> Section:
             if reference is not None:
                 assert_close(f"real scenes {label}, NumPy", engine, reference, config.atol)
 
-        jax_t = time_jax(lambda s: agent_scores(s), scenario, repeat=config.repeat,
-                         budget_s=config.budget_s, check=check)
+        jax_t = time_jax(
+            lambda s: agent_scores(s),
+            scenario,
+            repeat=config.repeat,
+            budget_s=config.budget_s,
+            check=check,
+        )
         numpy_t = None
         if reference is not None:
-            numpy_t = time_python(lambda arrays=arrays: numpy_scores(arrays, config.np_dtype),
-                                  repeat=1 if work > 10**8 else 3, budget_s=config.budget_s)
+            numpy_t = time_python(
+                lambda arrays=arrays: numpy_scores(arrays, config.np_dtype),
+                repeat=1 if work > 10**8 else 3,
+                budget_s=config.budget_s,
+            )
         times[(K, T, Q, V)] = jax_t.steady
-        section.rows.append(Row(f"K={fmt_count(K)}, T={T}, Q={Q}, V={V}", K * T, jax_t, numpy_t,
-                                extra={"window": str(scenario.road.window)},
-                                group=f"T={T}, K={fmt_count(K)}"))
+        section.rows.append(
+            Row(
+                f"K={fmt_count(K)}, T={T}, Q={Q}, V={V}",
+                K * T,
+                jax_t,
+                numpy_t,
+                extra={"window": str(scenario.road.window)},
+                group=f"T={T}, K={fmt_count(K)}",
+            )
+        )
         del scenario, arrays
     section.extra_columns = ("window",)
-    ratios_v = [times[(K, T, Q, 200)] / times[(K, T, Q, 2)] for K, T, Q, V in sizes
-                if V == 200 and (K, T, Q, 2) in times]
+    ratios_v = [
+        times[(K, T, Q, 200)] / times[(K, T, Q, 2)]
+        for K, T, Q, V in sizes
+        if V == 200 and (K, T, Q, 2) in times
+    ]
     worst_v = max(ratios_v)
-    section.targets.append(Target("a 200-vertex line costs at most 2x a straight one",
-                                  f"worst ratio {worst_v:.2f}x", worst_v <= 2.0,
-                                  "windowed nearest-segment search (Road.window)"))
+    section.targets.append(
+        Target(
+            "a 200-vertex line costs at most 2x a straight one",
+            f"worst ratio {worst_v:.2f}x",
+            worst_v <= 2.0,
+            "windowed nearest-segment search (Road.window)",
+        )
+    )
     q_hi = max(Q for _, _, Q, _ in sizes)
-    ratios_q = [times[(K, T, q_hi, V)] / times[(K, T, 1, V)] for K, T, Q, V in sizes
-                if Q == q_hi and (K, T, 1, V) in times]
-    section.targets.append(Target(f"Q = {q_hi} road users vs one", f"worst ratio "
-                                  f"{max(ratios_q):.2f}x", None,
-                                  "reported, not a target: per-entity work grows with Q"))
-    section.notes.append("The window column is the static search window (segments either side);"
-                         " 0 means an exhaustive search (a straight line has one segment).")
+    ratios_q = [
+        times[(K, T, q_hi, V)] / times[(K, T, 1, V)]
+        for K, T, Q, V in sizes
+        if Q == q_hi and (K, T, 1, V) in times
+    ]
+    section.targets.append(
+        Target(
+            f"Q = {q_hi} road users vs one",
+            f"worst ratio {max(ratios_q):.2f}x",
+            None,
+            "reported, not a target: per-entity work grows with Q",
+        )
+    )
+    section.notes.append(
+        "The window column is the static search window (segments either side);"
+        " 0 means an exhaustive search (a straight line has one segment)."
+    )
     if any(K * T * max(Q, V - 1) > numpy_cap for K, T, Q, V in sizes):
-        section.notes.append("NumPy not run where K T max(Q, V - 1) > "
-                             f"{fmt_count(numpy_cap)} (its exhaustive segment search alone "
-                             "takes tens of seconds there).")
+        section.notes.append(
+            "NumPy not run where K T max(Q, V - 1) > "
+            f"{fmt_count(numpy_cap)} (its exhaustive segment search alone "
+            "takes tens of seconds there)."
+        )
     return section
 
 

@@ -61,8 +61,13 @@ def scipy_regions(S: np.ndarray, kept: np.ndarray) -> float:
         h = np.concatenate([-(S[a] - S[others]) @ w0, -w0])
         norm = np.linalg.norm(G, axis=1)
         G, h = G / norm[:, None], h / norm
-        res = linprog(np.r_[np.zeros(n - 1), -1.0], A_ub=np.hstack([-G, np.ones((len(G), 1))]),
-                      b_ub=-h, bounds=[(None, None)] * (n - 1) + [(None, 1.0)], method="highs")
+        res = linprog(
+            np.r_[np.zeros(n - 1), -1.0],
+            A_ub=np.hstack([-G, np.ones((len(G), 1))]),
+            b_ub=-h,
+            bounds=[(None, None)] * (n - 1) + [(None, 1.0)],
+            method="highs",
+        )
         if res.status != 0 or res.x[-1] <= 1e-9:
             continue
         pts = HalfspaceIntersection(np.hstack([-G, h[:, None]]), res.x[:-1]).intersections
@@ -80,7 +85,9 @@ def run(config: Config, ceilings) -> Section:
     from jaxreasons.weights import prune, winner_regions
 
     section = Section(
-        "regions_planner", "regions", "Exact winner regions at planner scale",
+        "regions_planner",
+        "regions",
+        "Exact winner regions at planner scale",
         "`winner_regions(S)` on random (K, n) matrices: hull pruning first, then for n = 3 one "
         "Qhull half-space intersection of the upper envelope (every region at once), for "
         "n >= 4 one Qhull intersection per winnable candidate with a Chebyshev-centre "
@@ -88,7 +95,8 @@ def run(config: Config, ceilings) -> Section:
         f"areas from min({_MC_SAMPLES:,}, 10^9 / K) uniform weights (what a user would write "
         "instead). "
         "*bare*: scipy's own calls (n = 3: the envelope's one HalfspaceIntersection; n >= 4: "
-        "per region linprog + HalfspaceIntersection + ConvexHull volume).")
+        "per region linprog + HalfspaceIntersection + ConvexHull volume).",
+    )
     rng = np.random.default_rng(0)
     sizes = QUICK_SIZES if config.quick else SIZES
     repeat = min(config.repeat, 5)
@@ -105,46 +113,78 @@ def run(config: Config, ceilings) -> Section:
         if np.any(np.abs(mc - exact) > 5 * se + 1e-12):
             raise AssertionError(f"regions n = {n}, K = {k}: Monte Carlo disagrees")
         heavy = n >= 6
-        engine = time_python(lambda S=S: winner_regions(S), repeat=1 if heavy else repeat,
-                             warmup=0 if heavy else 1, budget_s=config.budget_s)
+        engine = time_python(
+            lambda S=S: winner_regions(S),
+            repeat=1 if heavy else repeat,
+            warmup=0 if heavy else 1,
+            budget_s=config.budget_s,
+        )
         numpy_t = time_python(lambda S=S, m=mc_n: numpy_monte_carlo(S, m), repeat=1, warmup=0)
         kept, _ = prune(S)
         if n == 3:
+
             def envelope(P=S[kept]):
                 top = float(np.max(np.abs(P))) + 1.0
-                planes = np.stack([P[:, 0] - P[:, 2], P[:, 1] - P[:, 2], -np.ones(len(P)),
-                                   P[:, 2]], 1)
-                box = np.array([[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [1.0, 1.0, 0, -1.0],
-                                [0, 0, 1.0, -top]])
+                planes = np.stack(
+                    [P[:, 0] - P[:, 2], P[:, 1] - P[:, 2], -np.ones(len(P)), P[:, 2]], 1
+                )
+                box = np.array(
+                    [[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [1.0, 1.0, 0, -1.0], [0, 0, 1.0, -top]]
+                )
                 inner = np.array([1 / 3, 1 / 3, 0.5 * (float(np.max(P.mean(axis=1))) + top)])
                 return HalfspaceIntersection(np.vstack([planes, box]), inner)
+
             bare = time_python(envelope, repeat=repeat, budget_s=config.budget_s)
         else:
             scipy_area = []
-            bare = time_python(lambda S=S, kept=kept: scipy_area.append(scipy_regions(S, kept)),
-                               repeat=1, warmup=0)
+            bare = time_python(
+                lambda S=S, kept=kept: scipy_area.append(scipy_regions(S, kept)), repeat=1, warmup=0
+            )
         winners = sum(r.can_win for r in regions)
         vertices = sum(len(r.vertices) for r in regions)
         scipy_sum = f"{scipy_area[0]:.12g}" if n > 3 else "-"
-        section.rows.append(Row(
-            f"n = {n}, K = {k}", k, engine, numpy_t, None, None, bare,
-            {"winnable": str(winners), "vertices": str(vertices),
-             "max |MC - exact| / SE": f"{float(np.max(np.abs(mc - exact) / se)):.2f}",
-             "area sum (engine / scipy)": f"{area:.12g} / {scipy_sum}"},
-            group=f"n = {n}"))
+        section.rows.append(
+            Row(
+                f"n = {n}, K = {k}",
+                k,
+                engine,
+                numpy_t,
+                None,
+                None,
+                bare,
+                {
+                    "winnable": str(winners),
+                    "vertices": str(vertices),
+                    "max |MC - exact| / SE": f"{float(np.max(np.abs(mc - exact) / se)):.2f}",
+                    "area sum (engine / scipy)": f"{area:.12g} / {scipy_sum}",
+                },
+                group=f"n = {n}",
+            )
+        )
         if n == 3 and k in TARGETS_S and not config.quick:
             goal = f"n = 3 winner_regions at K = {k} under {fmt_time(TARGETS_S[k])}"
-            section.targets.append(Target(goal, fmt_time(engine.steady),
-                                          engine.steady < TARGETS_S[k],
-                                          "" if engine.steady < TARGETS_S[k] else
-                                          "per-region polygon bookkeeping in Python"))
-    section.extra_columns = ("winnable", "vertices", "max |MC - exact| / SE",
-                             "area sum (engine / scipy)")
+            section.targets.append(
+                Target(
+                    goal,
+                    fmt_time(engine.steady),
+                    engine.steady < TARGETS_S[k],
+                    ""
+                    if engine.steady < TARGETS_S[k]
+                    else "per-region polygon bookkeeping in Python",
+                )
+            )
+    section.extra_columns = (
+        "winnable",
+        "vertices",
+        "max |MC - exact| / SE",
+        "area sum (engine / scipy)",
+    )
     section.notes.append(
         "Exact areas sum to 1 and the NumPy Monte Carlo shares agree with them within 5 "
         "standard errors (checked in this run). Planner-like fronts (rows near a concave "
         "front, most candidates winnable) cost more than uniform random rows: "
-        f"{_front_note(winner_regions)}.")
+        f"{_front_note(winner_regions)}."
+    )
     return section
 
 

@@ -41,7 +41,9 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     W = (N + 1) * (N + 2) // 2
     block = 1 << 20
     section = Section(
-        "stream", "streamed 1e8", "Streaming W = 1e8: peak memory",
+        "stream",
+        "streamed 1e8",
+        "Streaming W = 1e8: peak memory",
         f"`sweep_summary` (win counts) over the {W:,}-point lattice (`simplex_grid_blocks(3, "
         f"{N})`, blocks of {block:,} rows) of the paper's 4 candidates, in a fresh process; "
         "the peak RSS is that process's own high-water mark. The NumPy baseline generates the "
@@ -50,12 +52,17 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
         "scaled linearly to all). Peak RSS is read by each child as `VmHWM` from "
         "`/proc/self/status`, not `getrusage`'s `ru_maxrss`: Linux carries `ru_maxrss` over "
         "from the parent across fork and exec, so a child of the (large) harness process "
-        "would report the harness's own size.")
+        "would report the harness's own size.",
+    )
     setup = (
         "import time, numpy as np\n"
-        + ("import jax; jax.config.update('jax_enable_x64', True)\n"
-           if config.dtype == "float64" else "")
-        + f"S = np.array({S.tolist()!r})\n")
+        + (
+            "import jax; jax.config.update('jax_enable_x64', True)\n"
+            if config.dtype == "float64"
+            else ""
+        )
+        + f"S = np.array({S.tolist()!r})\n"
+    )
     engine_code = setup + (
         "import jax, jax.numpy as jnp\n"
         "from jaxreasons.weights._sweep import sweep_summary\n"
@@ -67,7 +74,8 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
         "t0 = time.perf_counter()\n"
         "summary = sweep_summary(S, blocks)\n"
         "print('RESULT', time.perf_counter() - t0, summary.total, "
-        "' '.join(map(str, summary.counts.tolist())), summary.ties)\n")
+        "' '.join(map(str, summary.counts.tolist())), summary.ties)\n"
+    )
     numpy_code = setup + (
         "import itertools, sys\n"
         f"sys.path.insert(0, {str(REPO_ROOT)!r})\n"
@@ -78,7 +86,8 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
         "t0 = time.perf_counter()\n"
         "counts, total = numpy_stream_counts(S, blocks)\n"
         "print('RESULT', time.perf_counter() - t0, total, "
-        "' '.join(map(str, counts.tolist())))\n")
+        "' '.join(map(str, counts.tolist())))\n"
+    )
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     peak, wall, out = peak_rss_of(engine_code, cwd=str(REPO_ROOT), env=env)
@@ -86,43 +95,64 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     floor_peak = 1024.0 * int([x for x in lines if x.startswith("FLOOR_KIB")][0].split()[1])
     fields = [x for x in lines if x.startswith("RESULT")][0].split()
     engine_s, total = float(fields[1]), int(fields[2])
-    counts = np.array(fields[3:3 + S.shape[0]], dtype=np.int64)
+    counts = np.array(fields[3 : 3 + S.shape[0]], dtype=np.int64)
     ties = int(fields[3 + S.shape[0]])
     if total != W:
         raise AssertionError(f"streamed sweep counted {total} points, expected {W}")
     np_peak, _, np_out = peak_rss_of(numpy_code, cwd=str(REPO_ROOT), env=env)
     np_fields = [x for x in np_out.splitlines() if x.startswith("RESULT")][0].split()
     np_s, np_total = float(np_fields[1]), int(np_fields[2])
-    np_counts = np.array(np_fields[3:3 + S.shape[0]], dtype=np.int64)
+    np_counts = np.array(np_fields[3 : 3 + S.shape[0]], dtype=np.int64)
     np_scaled = np_s * W / np_total
     # Agreement: the engine's counts on the same first blocks against the NumPy process's.
     from jaxreasons.weights._simplex import simplex_grid_blocks
     from jaxreasons.weights._sweep import sweep_summary
 
-    first = list(itertools.islice(simplex_grid_blocks(3, N, block_size=block,
-                                                      dtype=config.np_dtype),
-                                  config.stream_numpy_blocks))
-    mine = list(itertools.islice(base.numpy_lattice_blocks(N, block, config.np_dtype),
-                                 config.stream_numpy_blocks))
+    first = list(
+        itertools.islice(
+            simplex_grid_blocks(3, N, block_size=block, dtype=config.np_dtype),
+            config.stream_numpy_blocks,
+        )
+    )
+    mine = list(
+        itertools.islice(
+            base.numpy_lattice_blocks(N, block, config.np_dtype), config.stream_numpy_blocks
+        )
+    )
     for a, b in zip(first, mine, strict=True):
         assert_close("streamed lattice blocks", a, b, 0.0)
     check = sweep_summary(S.astype(config.np_dtype), iter(first))
     off = int(np.abs(check.counts - np_counts).sum()) - check.ties
     if off > max(10, np_total * 1e-5):
-        raise AssertionError(f"streamed counts differ: engine {check.counts.tolist()} "
-                             f"(+{check.ties} ties) vs NumPy {np_counts.tolist()}")
+        raise AssertionError(
+            f"streamed counts differ: engine {check.counts.tolist()} "
+            f"(+{check.ties} ties) vs NumPy {np_counts.tolist()}"
+        )
     itemsize = np.dtype(config.dtype).itemsize
     moved = W * 3 * (8 + itemsize)  # lattice generated in float64/int64, cast, read by the kernel
-    section.rows.append(Row(
-        f"W={W:,}", W, Timing(engine_s, engine_s, None, 1),
-        Timing(np_scaled, np_scaled, None, 1, np_total / W), None,
-        ceilings.move_time(moved), None,
-        {"peak RSS (engine process)": fmt_bytes(peak),
-         "RSS after imports and a tiny sweep": fmt_bytes(floor_peak),
-         "peak RSS (NumPy process)": fmt_bytes(np_peak),
-         "points/s (engine)": f"{W / engine_s:.3g}"}))
-    section.extra_columns = ("peak RSS (engine process)", "RSS after imports and a tiny sweep",
-                             "peak RSS (NumPy process)", "points/s (engine)")
+    section.rows.append(
+        Row(
+            f"W={W:,}",
+            W,
+            Timing(engine_s, engine_s, None, 1),
+            Timing(np_scaled, np_scaled, None, 1, np_total / W),
+            None,
+            ceilings.move_time(moved),
+            None,
+            {
+                "peak RSS (engine process)": fmt_bytes(peak),
+                "RSS after imports and a tiny sweep": fmt_bytes(floor_peak),
+                "peak RSS (NumPy process)": fmt_bytes(np_peak),
+                "points/s (engine)": f"{W / engine_s:.3g}",
+            },
+        )
+    )
+    section.extra_columns = (
+        "peak RSS (engine process)",
+        "RSS after imports and a tiny sweep",
+        "peak RSS (NumPy process)",
+        "points/s (engine)",
+    )
     section.notes += [
         f"Engine wall time includes generating the lattice blocks (NumPy, in the engine's "
         f"process). Counts: {counts.tolist()} won, {ties:,} ties (the B = 0 edges and "
@@ -133,14 +163,21 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     ]
     limit = 1.5e9
     if W >= 10**8:
-        section.targets.append(Target("W = 1e8 streamed within 1.5 GB", fmt_bytes(peak),
-                                      peak <= limit,
-                                      "" if peak <= limit else "see the RSS columns"))
+        section.targets.append(
+            Target(
+                "W = 1e8 streamed within 1.5 GB",
+                fmt_bytes(peak),
+                peak <= limit,
+                "" if peak <= limit else "see the RSS columns",
+            )
+        )
     else:
-        section.targets.append(Target("W = 1e8 streamed within 1.5 GB",
-                                      f"{fmt_bytes(peak)} at W = {W:,} (--quick)", None))
-    section.targets.append(numpy_target("streamed sweep", section.rows,
-                                         why=SWEEP_OVERHEAD_WHY))
+        section.targets.append(
+            Target(
+                "W = 1e8 streamed within 1.5 GB", f"{fmt_bytes(peak)} at W = {W:,} (--quick)", None
+            )
+        )
+    section.targets.append(numpy_target("streamed sweep", section.rows, why=SWEEP_OVERHEAD_WHY))
     return section
 
 

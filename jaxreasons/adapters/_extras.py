@@ -19,5 +19,6 @@ def require(extra: str) -> ModuleType:
     except ModuleNotFoundError as err:
         if err.name != module:
             raise
-        raise InputError(package, f'the "{extra}" extra: pip install "jaxreasons[{extra}]"',
-                         "not installed") from None
+        raise InputError(
+            package, f'the "{extra}" extra: pip install "jaxreasons[{extra}]"', "not installed"
+        ) from None

@@ -40,10 +40,21 @@ def _reference(centre_line: np.ndarray) -> np.ndarray:
     return np.vstack([pts[0] - ext[::-1] * d0, pts, pts[-1] + ext * d1])
 
 
-def frenetix_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: int, dt: float,
-                        n: int, road: tuple[float, float], ego_width: float, speed_limit: float,
-                        offsets=None, speeds=None, durations=None,
-                        prefix: str = "fx") -> dict[str, dict]:
+def frenetix_candidates(
+    centre_line: np.ndarray,
+    start: LatticeStart,
+    *,
+    steps: int,
+    dt: float,
+    n: int,
+    road: tuple[float, float],
+    ego_width: float,
+    speed_limit: float,
+    offsets=None,
+    speeds=None,
+    durations=None,
+    prefix: str = "fx",
+) -> dict[str, dict]:
     """Up to ``n`` feasible frenetix samples of ``steps`` samples at ``dt`` s; arguments as for
     :func:`jaxreasons.adapters.lattice.lattice_candidates` (``speed_limit`` m/s caps the
     target speeds). Names ``{prefix}_d{d1}_v{v1}_t{t1}``."""
@@ -63,18 +74,24 @@ def frenetix_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: 
     cl = frenetix.compute_initial_state(system, state, _WHEELBASE, False)
     s0, d0 = (float(v[0]) for v in path.project(np.array([[start.x, start.y]])))
     horizon = (steps - 1) * dt
-    offsets, speeds, durations = grid(d0, start.speed, road, ego_width, speed_limit, horizon,
-                                      offsets, speeds, durations)
+    offsets, speeds, durations = grid(
+        d0, start.speed, road, ego_width, speed_limit, horizon, offsets, speeds, durations
+    )
     lon0, lat0 = list(cl.x0_lon), list(cl.x0_lat)
-    rows = [[0.0, float(t1), *lon0, float(v1), 0.0, *lat0, float(d1), 0.0, 0.0]
-            for d1 in offsets for v1 in speeds for t1 in durations]
+    rows = [
+        [0.0, float(t1), *lon0, float(v1), 0.0, *lat0, float(d1), 0.0, 0.0]
+        for d1 in offsets
+        for v1 in speeds
+        for t1 in durations
+    ]
     handler = frenetix.TrajectoryHandler(dt)
     handler.add_function(tf.FillCoordinates(False, start.heading, system, horizon))
     handler.add_feasability_function(ff.CheckYawRateConstraint(_DELTA_MAX, _WHEELBASE, True))
     handler.add_feasability_function(ff.CheckAccelerationConstraint(_V_SWITCH, _A_MAX, True))
     handler.add_feasability_function(ff.CheckCurvatureConstraint(_DELTA_MAX, _WHEELBASE, True))
-    handler.add_feasability_function(ff.CheckCurvatureRateConstraint(_WHEELBASE,
-                                                                     _DELTA_RATE_MAX, True))
+    handler.add_feasability_function(
+        ff.CheckCurvatureRateConstraint(_WHEELBASE, _DELTA_RATE_MAX, True)
+    )
     handler.generate_trajectories(np.array(rows, dtype=float), False)
     handler.evaluate_all_current_functions(True)
     order = {(round(r[10], 6), round(r[5], 6), round(r[1], 6)): i for i, r in enumerate(rows)}
@@ -94,11 +111,24 @@ def frenetix_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: 
         p = np.asarray(traj.sampling_parameters, dtype=float)
         d1, v1, t1 = float(p[10]), float(p[5]), float(p[1])
         name = f"{prefix}_d{d1:+.2f}_v{v1:.2f}_t{t1:g}"
-        found.append((order[(round(d1, 6), round(v1, 6), round(t1, 6))], name, {
-            "x": x.tolist(), "y": y.tolist(), "heading": th.tolist(),
-            "v": np.asarray(c.v, dtype=float)[:steps].tolist(),
-            "a": np.asarray(c.a, dtype=float)[:steps].tolist(),
-            "metadata": {"sampler": "frenetix", "target_offset": d1, "target_speed": v1,
-                         "duration": t1}}))
+        found.append(
+            (
+                order[(round(d1, 6), round(v1, 6), round(t1, 6))],
+                name,
+                {
+                    "x": x.tolist(),
+                    "y": y.tolist(),
+                    "heading": th.tolist(),
+                    "v": np.asarray(c.v, dtype=float)[:steps].tolist(),
+                    "a": np.asarray(c.a, dtype=float)[:steps].tolist(),
+                    "metadata": {
+                        "sampler": "frenetix",
+                        "target_offset": d1,
+                        "target_speed": v1,
+                        "duration": t1,
+                    },
+                },
+            )
+        )
     found.sort(key=lambda item: item[0])  # grid order, as the lattice
     return {name: cand for _, name, cand in subsample(found, n)}

@@ -63,8 +63,7 @@ class Path:
         # heading at the segment midpoints, interpolated linearly between them
         self._mid, self._heading = mid, seg_heading
         self.length = float(self.s[-1])
-        self._kappa = np.gradient(self.heading(self.s), self.s) if len(self.s) > 1 else \
-            np.zeros(1)
+        self._kappa = np.gradient(self.heading(self.s), self.s) if len(self.s) > 1 else np.zeros(1)
 
     def curvature(self, s: np.ndarray) -> np.ndarray:
         """Curvature of the path at arc length ``s``, 1/m (0 beyond the ends)."""

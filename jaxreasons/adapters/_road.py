@@ -26,10 +26,12 @@ from jaxreasons._errors import InputError
 from jaxreasons.adapters._polyline import drop_repeats
 
 #: Line-marking names (commonroad-io ``LineMarking``) by the format-2 line kind they give.
-NO_PASSING_MARKINGS = frozenset({"SOLID", "SOLID_SOLID", "BROAD_SOLID", "SOLID_DASHED",
-                                 "DASHED_SOLID", "CURB"})
-LANE_LINE_MARKINGS = frozenset({"DASHED", "DASHED_DASHED", "BROAD_DASHED", "NO_MARKING",
-                                "UNKNOWN", "LOWERED_CURB"})
+NO_PASSING_MARKINGS = frozenset(
+    {"SOLID", "SOLID_SOLID", "BROAD_SOLID", "SOLID_DASHED", "DASHED_SOLID", "CURB"}
+)
+LANE_LINE_MARKINGS = frozenset(
+    {"DASHED", "DASHED_DASHED", "BROAD_DASHED", "NO_MARKING", "UNKNOWN", "LOWERED_CURB"}
+)
 _JOIN_TOL = 0.05  # m: pieces whose ends are this close continue one line
 _MAX_ROUTE = 200  # lanelets, a guard against cyclic networks
 
@@ -66,19 +68,28 @@ def start_lanelet(network, xy: np.ndarray, heading: float, field: str) -> int:
     """
     found = network.find_lanelet_by_position([np.asarray(xy, dtype=float)])[0]
     if not found:
-        raise InputError(field, "a position on a lanelet of the scenario at the decision time",
-                         f"({xy[0]:.2f}, {xy[1]:.2f}), on no lanelet")
-    scored = sorted(found, key=lambda i: _angle_diff(
-        _heading_at(network.find_lanelet_by_id(i), xy), heading))
+        raise InputError(
+            field,
+            "a position on a lanelet of the scenario at the decision time",
+            f"({xy[0]:.2f}, {xy[1]:.2f}), on no lanelet",
+        )
+    scored = sorted(
+        found, key=lambda i: _angle_diff(_heading_at(network.find_lanelet_by_id(i), xy), heading)
+    )
     best = network.find_lanelet_by_id(scored[0])
     if _angle_diff(_heading_at(best, xy), heading) <= math.pi / 2:
         return int(scored[0])
-    for neighbour, same in ((best.adj_left, best.adj_left_same_direction),
-                            (best.adj_right, best.adj_right_same_direction)):
+    for neighbour, same in (
+        (best.adj_left, best.adj_left_same_direction),
+        (best.adj_right, best.adj_right_same_direction),
+    ):
         if neighbour is not None and same is False:
             return int(neighbour)
-    raise InputError(field, "a lanelet in the ego's direction of travel at the decision time",
-                     f"only lanelets against it at ({xy[0]:.2f}, {xy[1]:.2f})")
+    raise InputError(
+        field,
+        "a lanelet in the ego's direction of travel at the decision time",
+        f"only lanelets against it at ({xy[0]:.2f}, {xy[1]:.2f})",
+    )
 
 
 def cross_section(network, lanelet_id: int) -> list[tuple[Any, bool]]:
@@ -120,17 +131,18 @@ def section_lines(section: list[tuple[Any, bool]]) -> list[dict[str, Any]]:
         pts, marking = _bound(*section[i - 1], "left")
         lines.append({"kind": marking_kind(marking), "points": pts, "key": ("inner", i)})
     pts, _ = _bound(*section[-1], "left")
-    lines.append({"kind": "road_edge", "points": pts, "key": ("edge", "left"),
-                  "road_on": "right"})
+    lines.append({"kind": "road_edge", "points": pts, "key": ("edge", "left"), "road_on": "right"})
     return lines
 
 
-def route(network, start: int, path_xy: np.ndarray, back_xy: np.ndarray,
-          reach: float = 0.0) -> list[int]:
+def route(
+    network, start: int, path_xy: np.ndarray, back_xy: np.ndarray, reach: float = 0.0
+) -> list[int]:
     """The route lanelets in order: predecessors covering ``back_xy`` (the history), ``start``,
     successors covering ``path_xy`` (the future), each chosen by the most points in its
     cross-section; beyond the path, first successors until the successors' centre lines add up
     to ``reach`` m; at least one successor and one predecessor where the network has one."""
+
     def hits(lid: int, pts: np.ndarray) -> int:
         if len(pts) == 0:
             return 0
@@ -163,12 +175,13 @@ def route(network, start: int, path_xy: np.ndarray, back_xy: np.ndarray,
             found = network.find_lanelet_by_position(list(remaining))
             # keep the points beyond this lanelet's cross-section for the next choice
             last_in = max((k for k, f in enumerate(found) if ids.intersection(f)), default=-1)
-            remaining = remaining[last_in + 1:]
+            remaining = remaining[last_in + 1 :]
         return out
 
     ahead = extend(start, np.asarray(path_xy, dtype=float).reshape(-1, 2), "successor", reach)
-    behind = extend(start, np.asarray(back_xy, dtype=float).reshape(-1, 2)[::-1], "predecessor",
-                    0.0)
+    behind = extend(
+        start, np.asarray(back_xy, dtype=float).reshape(-1, 2)[::-1], "predecessor", 0.0
+    )
     return [*reversed(behind), start, *ahead]
 
 
@@ -187,9 +200,12 @@ def road_lines(network, route_ids: list[int]) -> list[dict[str, Any]]:
             pts = piece["points"]
             for j in active:
                 line = lines[j]
-                if j not in now and line["kind"] == piece["kind"] and \
-                        line.get("road_on") == piece.get("road_on") and \
-                        float(np.hypot(*(line["points"][-1] - pts[0]))) <= _JOIN_TOL:
+                if (
+                    j not in now
+                    and line["kind"] == piece["kind"]
+                    and line.get("road_on") == piece.get("road_on")
+                    and float(np.hypot(*(line["points"][-1] - pts[0]))) <= _JOIN_TOL
+                ):
                     line["points"] = np.vstack([line["points"], pts[1:]])
                     now.append(j)
                     break
@@ -197,16 +213,19 @@ def road_lines(network, route_ids: list[int]) -> list[dict[str, Any]]:
                 lines.append(dict(piece))
                 now.append(len(lines) - 1)
         active = now
-    return [{**{k: v for k, v in ln.items() if k != "key"}, "points": drop_repeats(ln["points"])}
-            for ln in lines]
+    return [
+        {**{k: v for k, v in ln.items() if k != "key"}, "points": drop_repeats(ln["points"])}
+        for ln in lines
+    ]
 
 
 def distance_to(points: np.ndarray, xy: np.ndarray) -> float:
     """Euclidean distance from ``xy`` to the polyline ``points``, m."""
     a, b = points[:-1], points[1:]
     ab = b - a
-    u = np.clip(np.sum((xy - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12),
-                0.0, 1.0)
+    u = np.clip(
+        np.sum((xy - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0.0, 1.0
+    )
     return float(np.min(np.linalg.norm(a + u[:, None] * ab - xy, axis=1)))
 
 
@@ -223,9 +242,11 @@ def speed_limit(network, route_ids: list[int]) -> float | None:
                     try:
                         limits.append(float(element.additional_values[0]))
                     except (IndexError, ValueError):
-                        raise InputError(f"traffic sign {sid}",
-                                         "a MAX_SPEED value in m/s",
-                                         repr(element.additional_values)) from None
+                        raise InputError(
+                            f"traffic sign {sid}",
+                            "a MAX_SPEED value in m/s",
+                            repr(element.additional_values),
+                        ) from None
     return min(limits) if limits else None
 
 
@@ -242,8 +263,9 @@ def lane_width(network, lanelet_id: int) -> float:
 
 def centre_line(network, route_ids: list[int]) -> np.ndarray:
     """The route's own-lane centre line, joined, ``(M, 2)``."""
-    parts = [np.asarray(network.find_lanelet_by_id(i).center_vertices, dtype=float)
-             for i in route_ids]
+    parts = [
+        np.asarray(network.find_lanelet_by_id(i).center_vertices, dtype=float) for i in route_ids
+    ]
     return drop_repeats(np.vstack(parts))
 
 

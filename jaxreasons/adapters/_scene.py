@@ -51,8 +51,14 @@ class Options:
     description: str | None = None
 
 
-def follow_counters(ego: Ego, others: dict[int, Track], names: dict[int, str], dt: float,
-                    d_th: float, d_driver: float) -> dict[str, Any]:
+def follow_counters(
+    ego: Ego,
+    others: dict[int, Track],
+    names: dict[int, str],
+    dt: float,
+    d_th: float,
+    d_driver: float,
+) -> dict[str, Any]:
     r"""The counters at the decision time from the ego's history (centre-to-centre distances,
     over the history steps where the road user has a state; an absent one does not move its
     counter):
@@ -93,9 +99,15 @@ def entities_in_window(others: dict[int, Track], k0: int, steps: int):
         name = entity_name(tr)
         names[oid] = name
         pick = lambda arr: [None if j is None else float(arr[j]) for j in idx]  # noqa: E731
-        out[name] = {"type": tr.entity_type, "length": tr.length, "width": tr.width,
-                     "x": pick(tr.x), "y": pick(tr.y), "heading": pick(tr.heading),
-                     "valid": [j is not None for j in idx]}
+        out[name] = {
+            "type": tr.entity_type,
+            "length": tr.length,
+            "width": tr.width,
+            "x": pick(tr.x),
+            "y": pick(tr.y),
+            "heading": pick(tr.heading),
+            "valid": [j is not None for j in idx],
+        }
     return out, names
 
 
@@ -103,9 +115,19 @@ def _shift(values, origin: float):
     return [None if v is None else float(v) - origin for v in values]
 
 
-def assemble(network, ego: Ego, others: dict[int, Track], candidates: dict[str, dict],
-             observed: str | None, *, k0: int, steps: int, dt: float, options: Options,
-             metadata: dict[str, Any]) -> dict[str, Any]:
+def assemble(
+    network,
+    ego: Ego,
+    others: dict[int, Track],
+    candidates: dict[str, dict],
+    observed: str | None,
+    *,
+    k0: int,
+    steps: int,
+    dt: float,
+    options: Options,
+    metadata: dict[str, Any],
+) -> dict[str, Any]:
     """The format-2 scene dict; see docs/commonroad.md for what each key comes from."""
     from jaxreasons.engine._types import PARAMETER_DEFAULTS
 
@@ -116,12 +138,17 @@ def assemble(network, ego: Ego, others: dict[int, Track], candidates: dict[str, 
     width = _road.lane_width(network, start)
     entities, names = entities_in_window(others, k0, steps)
     params = {**PARAMETER_DEFAULTS, **options.parameters}
-    initial = follow_counters(ego, {o: others[o] for o in names}, names, dt,
-                              float(params["d_th"]), float(params["d_driver"]))
+    initial = follow_counters(
+        ego,
+        {o: others[o] for o in names},
+        names,
+        dt,
+        float(params["d_th"]),
+        float(params["d_driver"]),
+    )
     candidates = dict(candidates)
     if options.alternatives:
-        candidates.update(alternatives(network, route_ids, start, ego, steps, dt, limit,
-                                       options))
+        candidates.update(alternatives(network, route_ids, start, ego, steps, dt, limit, options))
     ox, oy = ego.x, ego.y
     road: dict[str, Any] = {
         "lines": [{**ln, "points": (ln["points"] - [ox, oy]).tolist()} for ln in lines],
@@ -131,28 +158,37 @@ def assemble(network, ego: Ego, others: dict[int, Track], candidates: dict[str, 
         road["speed_limit"] = limit
     out_candidates = {}
     for name, c in candidates.items():
-        entry = {"x": _shift(c["x"], ox), "y": _shift(c["y"], oy),
-                 "heading": [float(h) for h in c["heading"]]}
+        entry = {
+            "x": _shift(c["x"], ox),
+            "y": _shift(c["y"], oy),
+            "heading": [float(h) for h in c["heading"]],
+        }
         for key in ("v", "a", "metadata"):
             if key in c:
                 entry[key] = c[key]
         out_candidates[name] = entry
     for ent in entities.values():
         ent["x"], ent["y"] = _shift(ent["x"], ox), _shift(ent["y"], oy)
-    meta = {"source": "commonroad", **metadata, "origin": [ox, oy],
-            "route_lanelets": [int(i) for i in route_ids]}
+    meta = {
+        "source": "commonroad",
+        **metadata,
+        "origin": [ox, oy],
+        "route_lanelets": [int(i) for i in route_ids],
+    }
     scene: dict[str, Any] = {"format": 2}
     if options.description:
         scene["description"] = options.description
-    scene.update({
-        "metadata": meta,
-        "dt": dt,
-        "road": road,
-        "ego": {"length": ego.length, "width": ego.width, "reference": "centre"},
-        "candidates": out_candidates,
-        "entities": entities,
-        "initial": initial,
-    })
+    scene.update(
+        {
+            "metadata": meta,
+            "dt": dt,
+            "road": road,
+            "ego": {"length": ego.length, "width": ego.width, "reference": "centre"},
+            "candidates": out_candidates,
+            "entities": entities,
+            "initial": initial,
+        }
+    )
     if options.parameters:
         scene["parameters"] = dict(options.parameters)
     if observed is not None:
@@ -160,8 +196,16 @@ def assemble(network, ego: Ego, others: dict[int, Track], candidates: dict[str, 
     return scene
 
 
-def alternatives(network, route_ids, start: int, ego: Ego, steps: int, dt: float,
-                 limit: float | None, options: Options) -> dict[str, dict]:
+def alternatives(
+    network,
+    route_ids,
+    start: int,
+    ego: Ego,
+    steps: int,
+    dt: float,
+    limit: float | None,
+    options: Options,
+) -> dict[str, dict]:
     """Generated candidates from the ego's state: the project's lattice or frenetix's sampler."""
     from jaxreasons.adapters.lattice import LatticeStart, lattice_candidates
     from jaxreasons.scenarios import ComfortLimits
@@ -174,9 +218,25 @@ def alternatives(network, route_ids, start: int, ego: Ego, steps: int, dt: float
     if options.sampler == "frenetix":
         from jaxreasons.adapters._frenetix import frenetix_candidates
 
-        return frenetix_candidates(centre, state, steps=steps, dt=dt, n=options.alternatives,
-                                   road=extent, ego_width=ego.width, speed_limit=vmax)
+        return frenetix_candidates(
+            centre,
+            state,
+            steps=steps,
+            dt=dt,
+            n=options.alternatives,
+            road=extent,
+            ego_width=ego.width,
+            speed_limit=vmax,
+        )
     if options.sampler != "lattice":
         raise InputError("--sampler", "lattice or frenetix", repr(options.sampler))
-    return lattice_candidates(centre, state, steps=steps, dt=dt, n=options.alternatives,
-                              road=extent, ego_width=ego.width, limits=limits)
+    return lattice_candidates(
+        centre,
+        state,
+        steps=steps,
+        dt=dt,
+        n=options.alternatives,
+        road=extent,
+        ego_width=ego.width,
+        limits=limits,
+    )

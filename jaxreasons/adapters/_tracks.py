@@ -18,9 +18,24 @@ from jaxreasons._errors import InputError
 ENTITY_TYPES: dict[str, str] = {
     "BICYCLE": "cyclist",
     "PEDESTRIAN": "pedestrian",
-    **{name: "vehicle" for name in (
-        "CAR", "TRUCK", "BUS", "PRIORITY_VEHICLE", "PARKED_VEHICLE", "TAXI", "MOTORCYCLE",
-        "TRAIN", "UNKNOWN", "CONSTRUCTION_ZONE", "PILLAR", "BUILDING", "MEDIAN_STRIP")},
+    **{
+        name: "vehicle"
+        for name in (
+            "CAR",
+            "TRUCK",
+            "BUS",
+            "PRIORITY_VEHICLE",
+            "PARKED_VEHICLE",
+            "TAXI",
+            "MOTORCYCLE",
+            "TRAIN",
+            "UNKNOWN",
+            "CONSTRUCTION_ZONE",
+            "PILLAR",
+            "BUILDING",
+            "MEDIAN_STRIP",
+        )
+    },
 }
 #: Obstacle types that describe the road itself; they are not entities.
 SKIPPED_TYPES = frozenset({"ROAD_BOUNDARY"})
@@ -105,8 +120,10 @@ def _body_box(obstacle, step: int, position: np.ndarray, heading: float):
     if geometry is None:
         geometry = occupancy.shape.shapely_object
     hull = geometry.convex_hull
-    pts = np.asarray(hull.exterior.coords if hasattr(hull, "exterior") else hull.coords,
-                     dtype=float) - position
+    pts = (
+        np.asarray(hull.exterior.coords if hasattr(hull, "exterior") else hull.coords, dtype=float)
+        - position
+    )
     c, s = math.cos(heading), math.sin(heading)
     body = pts @ np.array([[c, -s], [s, c]])
     lo, hi = body.min(axis=0), body.max(axis=0)
@@ -121,20 +138,23 @@ def track(obstacle) -> Track:
     static = type(obstacle).__name__ == "StaticObstacle"
     prediction = getattr(obstacle, "prediction", None)
     if prediction is not None and getattr(prediction, "trajectory", None) is None:
-        raise InputError(f"obstacle {oid} prediction", "a recorded trajectory",
-                         f"a {type(prediction).__name__}")
+        raise InputError(
+            f"obstacle {oid} prediction", "a recorded trajectory", f"a {type(prediction).__name__}"
+        )
     states = _states(obstacle)
     steps = np.array(sorted(states), dtype=int)
     if len(steps) > 1 and np.any(np.diff(steps) != 1):
         gap = int(steps[np.argmax(np.diff(steps) != 1)])
-        raise InputError(f"obstacle {oid}", "states on consecutive time steps",
-                         f"a gap after step {gap}")
+        raise InputError(
+            f"obstacle {oid}", "states on consecutive time steps", f"a gap after step {gap}"
+        )
     pos = []
     for k in steps:
         p = getattr(states[k], "position", None)
         if not isinstance(p, np.ndarray) or p.shape != (2,):
-            raise InputError(f"obstacle {oid} step {k} position", "an exact position [x, y]",
-                             type(p).__name__)
+            raise InputError(
+                f"obstacle {oid} step {k} position", "an exact position [x, y]", type(p).__name__
+            )
         pos.append(p.astype(float))
     xy = np.array(pos)
     heading = np.array([_value(states[k], "orientation") for k in steps])
@@ -201,11 +221,17 @@ def time_step(declared: float, all_tracks, override: float | None) -> float:
         if not (isinstance(override, int | float) and math.isfinite(override) and override > 0):
             raise InputError("--dt", "a time step > 0 in seconds", repr(override))
         note = f"; its positions and velocities imply {implied:.3g} s" if implied else ""
-        warnings.warn(f"using --dt {override:g} s instead of the declared time step "
-                      f"{declared:g} s{note}", TimeStepWarning, stacklevel=3)
+        warnings.warn(
+            f"using --dt {override:g} s instead of the declared time step {declared:g} s{note}",
+            TimeStepWarning,
+            stacklevel=3,
+        )
         return float(override)
     if implied is not None and abs(implied / declared - 1.0) > DT_TOLERANCE:
-        raise InputError("dt", f"a declared time step that the obstacles' positions and "
-                         f"velocities agree with (within {DT_TOLERANCE:.0%}; --dt overrides)",
-                         f"{declared:g} s declared, {implied:.3g} s implied")
+        raise InputError(
+            "dt",
+            f"a declared time step that the obstacles' positions and "
+            f"velocities agree with (within {DT_TOLERANCE:.0%}; --dt overrides)",
+            f"{declared:g} s declared, {implied:.3g} s implied",
+        )
     return float(declared)

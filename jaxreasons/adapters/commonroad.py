@@ -34,8 +34,15 @@ from jaxreasons.adapters._extras import require
 from jaxreasons.adapters._scene import Ego, Options, assemble
 from jaxreasons.adapters._tracks import DT_TOLERANCE, ENTITY_TYPES, TimeStepWarning
 
-__all__ = ["DT_TOLERANCE", "ENTITY_TYPES", "TimeStepWarning", "convert", "read_scenario",
-           "scene_from_planning_problem", "scene_from_recording"]
+__all__ = [
+    "DT_TOLERANCE",
+    "ENTITY_TYPES",
+    "TimeStepWarning",
+    "convert",
+    "read_scenario",
+    "scene_from_planning_problem",
+    "scene_from_recording",
+]
 
 
 def read_scenario(path: str | os.PathLike):
@@ -57,8 +64,9 @@ def read_scenario(path: str | os.PathLike):
             scenario, problems = CommonRoadFileReader(str(path)).open()
     except Exception as err:  # the reader raises many types for a malformed file
         text = f"{type(err).__name__}: {err}".splitlines()[0]
-        raise InputError(str(path), "a CommonRoad scenario file (XML or protobuf)",
-                         text[:100]) from None
+        raise InputError(
+            str(path), "a CommonRoad scenario file (XML or protobuf)", text[:100]
+        ) from None
     return scenario, problems
 
 
@@ -71,10 +79,18 @@ def _step_of(at: float, dt: float, field: str) -> int:
     return int(k)
 
 
-def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None = None,
-                         dt: float | None = None, alternatives: int = 0,
-                         sampler: str = "lattice", parameters: dict[str, float] | None = None,
-                         description: str | None = None) -> dict[str, Any]:
+def scene_from_recording(
+    scenario,
+    *,
+    ego: int,
+    at: float,
+    horizon: float | None = None,
+    dt: float | None = None,
+    alternatives: int = 0,
+    sampler: str = "lattice",
+    parameters: dict[str, float] | None = None,
+    description: str | None = None,
+) -> dict[str, Any]:
     r"""The format-2 scene of obstacle ``ego`` deciding at ``at`` s.
 
     **Arguments:**
@@ -103,14 +119,19 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
     if ego not in all_tracks or all_tracks[ego].static:
         dynamic = sorted(i for i, t in all_tracks.items() if not t.static)
         sample = ", ".join(str(i) for i in dynamic[:8]) + (", ..." if len(dynamic) > 8 else "")
-        raise InputError("--ego", f"the id of a dynamic obstacle of the scenario ({sample})",
-                         str(ego))
+        raise InputError(
+            "--ego", f"the id of a dynamic obstacle of the scenario ({sample})", str(ego)
+        )
     me = all_tracks[ego]
     k0 = _step_of(at, step_dt, "--at")
     first, last = int(me.steps[0]), int(me.steps[-1])
     if not first <= k0 < last:
-        raise InputError("--at", f"a time within obstacle {ego}'s recording with a step after "
-                         f"it ({first * step_dt:g} to {(last - 1) * step_dt:g} s)", f"{at:g} s")
+        raise InputError(
+            "--at",
+            f"a time within obstacle {ego}'s recording with a step after "
+            f"it ({first * step_dt:g} to {(last - 1) * step_dt:g} s)",
+            f"{at:g} s",
+        )
     end = last
     if horizon is not None:
         if not (isinstance(horizon, int | float) and horizon > 0):
@@ -119,29 +140,60 @@ def scene_from_recording(scenario, *, ego: int, at: float, horizon: float | None
     steps = end - k0 + 1
     j0 = k0 - first
     window = slice(j0, j0 + steps)
-    recorded: dict[str, Any] = {"x": me.x[window].tolist(), "y": me.y[window].tolist(),
-                                "heading": me.heading[window].tolist()}
+    recorded: dict[str, Any] = {
+        "x": me.x[window].tolist(),
+        "y": me.y[window].tolist(),
+        "heading": me.heading[window].tolist(),
+    }
     if np.all(np.isfinite(me.speed[window])):
         recorded["v"] = me.speed[window].tolist()
     if np.all(np.isfinite(me.accel[window])):
         recorded["a"] = me.accel[window].tolist()
-    speed0 = float(me.speed[j0]) if math.isfinite(me.speed[j0]) else float(
-        np.hypot(me.x[j0 + 1] - me.x[j0], me.y[j0 + 1] - me.y[j0]) / step_dt)
-    state = Ego(x=float(me.x[j0]), y=float(me.y[j0]), heading=float(me.heading[j0]),
-                speed=speed0, length=me.length, width=me.width,
-                history=np.column_stack([me.x[:j0], me.y[:j0]]), history_steps=me.steps[:j0],
-                path=np.column_stack([me.x[window], me.y[window]]))
+    speed0 = (
+        float(me.speed[j0])
+        if math.isfinite(me.speed[j0])
+        else float(np.hypot(me.x[j0 + 1] - me.x[j0], me.y[j0 + 1] - me.y[j0]) / step_dt)
+    )
+    state = Ego(
+        x=float(me.x[j0]),
+        y=float(me.y[j0]),
+        heading=float(me.heading[j0]),
+        speed=speed0,
+        length=me.length,
+        width=me.width,
+        history=np.column_stack([me.x[:j0], me.y[:j0]]),
+        history_steps=me.steps[:j0],
+        path=np.column_stack([me.x[window], me.y[window]]),
+    )
     others = {i: t for i, t in all_tracks.items() if i != ego}
-    options = Options(alternatives=alternatives, sampler=sampler,
-                      parameters=dict(parameters or {}), description=description)
-    metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")), "ego_id": ego,
-                "decision_time": k0 * step_dt, "declared_dt": float(scenario.dt),
-                "entities": {f"{t.entity_type}_{i}": {"commonroad_id": i,
-                                                      "commonroad_type": t.kind}
-                             for i, t in others.items()}}
-    return assemble(scenario.lanelet_network, state, others, {"recorded": recorded},
-                    "recorded", k0=k0, steps=steps, dt=step_dt, options=options,
-                    metadata=metadata)
+    options = Options(
+        alternatives=alternatives,
+        sampler=sampler,
+        parameters=dict(parameters or {}),
+        description=description,
+    )
+    metadata = {
+        "scenario_id": str(getattr(scenario, "scenario_id", "")),
+        "ego_id": ego,
+        "decision_time": k0 * step_dt,
+        "declared_dt": float(scenario.dt),
+        "entities": {
+            f"{t.entity_type}_{i}": {"commonroad_id": i, "commonroad_type": t.kind}
+            for i, t in others.items()
+        },
+    }
+    return assemble(
+        scenario.lanelet_network,
+        state,
+        others,
+        {"recorded": recorded},
+        "recorded",
+        k0=k0,
+        steps=steps,
+        dt=step_dt,
+        options=options,
+        metadata=metadata,
+    )
 
 
 def _goal_points(problem) -> np.ndarray:
@@ -161,12 +213,19 @@ def _goal_points(problem) -> np.ndarray:
     return np.array(points, dtype=float).reshape(-1, 2)
 
 
-def scene_from_planning_problem(scenario, problems, *, problem: int | None = None,
-                                horizon: float = 5.0, alternatives: int = 40,
-                                sampler: str = "lattice", dt: float | None = None,
-                                vehicle: tuple[float, float] = (4.508, 1.61),
-                                parameters: dict[str, float] | None = None,
-                                description: str | None = None) -> dict[str, Any]:
+def scene_from_planning_problem(
+    scenario,
+    problems,
+    *,
+    problem: int | None = None,
+    horizon: float = 5.0,
+    alternatives: int = 40,
+    sampler: str = "lattice",
+    dt: float | None = None,
+    vehicle: tuple[float, float] = (4.508, 1.61),
+    parameters: dict[str, float] | None = None,
+    description: str | None = None,
+) -> dict[str, Any]:
     r"""The format-2 scene at a planning problem's initial state: ``alternatives`` generated
     candidates over ``horizon`` s, every obstacle as an entity, no observed choice and zero
     counters (a planning problem has no history).
@@ -180,51 +239,94 @@ def scene_from_planning_problem(scenario, problems, *, problem: int | None = Non
     step_dt = _tracks.time_step(float(scenario.dt), all_tracks.values(), dt)
     found = dict(getattr(problems, "planning_problem_dict", None) or {})
     if not found:
-        raise InputError("--planning-problem", "a scenario file with a planning problem",
-                         "none")
+        raise InputError("--planning-problem", "a scenario file with a planning problem", "none")
     if problem is None:
         if len(found) > 1:
-            raise InputError("--planning-problem", "one of the ids "
-                             + ", ".join(str(i) for i in sorted(found)), "no id")
+            raise InputError(
+                "--planning-problem",
+                "one of the ids " + ", ".join(str(i) for i in sorted(found)),
+                "no id",
+            )
         problem = next(iter(found))
     if problem not in found:
-        raise InputError("--planning-problem", "one of the ids "
-                         + ", ".join(str(i) for i in sorted(found)), str(problem))
+        raise InputError(
+            "--planning-problem",
+            "one of the ids " + ", ".join(str(i) for i in sorted(found)),
+            str(problem),
+        )
     if not (isinstance(alternatives, int) and alternatives >= 1):
-        raise InputError("--alternatives", "an integer >= 1 (a planning problem has no "
-                         "recorded candidate)", repr(alternatives))
+        raise InputError(
+            "--alternatives",
+            "an integer >= 1 (a planning problem has no recorded candidate)",
+            repr(alternatives),
+        )
     if not (isinstance(horizon, int | float) and horizon > 0):
         raise InputError("--horizon", "a duration > 0 in seconds", repr(horizon))
     init = found[problem].initial_state
     pos = getattr(init, "position", None)
     if not isinstance(pos, np.ndarray) or pos.shape != (2,):
-        raise InputError(f"planning problem {problem} initial position", "an exact position",
-                         type(pos).__name__)
+        raise InputError(
+            f"planning problem {problem} initial position", "an exact position", type(pos).__name__
+        )
     speed = float(getattr(init, "velocity", 0.0) or 0.0)
     k0 = int(init.time_step)
     steps = max(round(horizon / step_dt), 1) + 1
-    state = Ego(x=float(pos[0]), y=float(pos[1]),
-                heading=float(getattr(init, "orientation", 0.0) or 0.0), speed=speed,
-                length=float(vehicle[0]), width=float(vehicle[1]),
-                history=np.zeros((0, 2)), history_steps=np.zeros(0, dtype=int),
-                path=_goal_points(found[problem]), reach=horizon * (speed + 6.0) + 20.0)
-    options = Options(alternatives=alternatives, sampler=sampler,
-                      parameters=dict(parameters or {}), description=description)
-    metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")),
-                "planning_problem": int(problem), "decision_time": k0 * step_dt,
-                "declared_dt": float(scenario.dt),
-                "entities": {f"{t.entity_type}_{i}": {"commonroad_id": i,
-                                                      "commonroad_type": t.kind}
-                             for i, t in all_tracks.items()}}
-    return assemble(scenario.lanelet_network, state, all_tracks, {}, None, k0=k0, steps=steps,
-                    dt=step_dt, options=options, metadata=metadata)
+    state = Ego(
+        x=float(pos[0]),
+        y=float(pos[1]),
+        heading=float(getattr(init, "orientation", 0.0) or 0.0),
+        speed=speed,
+        length=float(vehicle[0]),
+        width=float(vehicle[1]),
+        history=np.zeros((0, 2)),
+        history_steps=np.zeros(0, dtype=int),
+        path=_goal_points(found[problem]),
+        reach=horizon * (speed + 6.0) + 20.0,
+    )
+    options = Options(
+        alternatives=alternatives,
+        sampler=sampler,
+        parameters=dict(parameters or {}),
+        description=description,
+    )
+    metadata = {
+        "scenario_id": str(getattr(scenario, "scenario_id", "")),
+        "planning_problem": int(problem),
+        "decision_time": k0 * step_dt,
+        "declared_dt": float(scenario.dt),
+        "entities": {
+            f"{t.entity_type}_{i}": {"commonroad_id": i, "commonroad_type": t.kind}
+            for i, t in all_tracks.items()
+        },
+    }
+    return assemble(
+        scenario.lanelet_network,
+        state,
+        all_tracks,
+        {},
+        None,
+        k0=k0,
+        steps=steps,
+        dt=step_dt,
+        options=options,
+        metadata=metadata,
+    )
 
 
-def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None = None,
-            horizon: float | None = None, planner_log: str | os.PathLike | None = None,
-            step: int | None = None, alternatives: int = 0, sampler: str = "lattice",
-            dt: float | None = None, parameters: dict[str, float] | None = None,
-            planning_problem: int | bool | None = None) -> dict[str, Any] | dict[int, dict]:
+def convert(
+    path: str | os.PathLike,
+    *,
+    ego: int | None = None,
+    at: float | None = None,
+    horizon: float | None = None,
+    planner_log: str | os.PathLike | None = None,
+    step: int | None = None,
+    alternatives: int = 0,
+    sampler: str = "lattice",
+    dt: float | None = None,
+    parameters: dict[str, float] | None = None,
+    planning_problem: int | bool | None = None,
+) -> dict[str, Any] | dict[int, dict]:
     """Convert a CommonRoad file: with ``ego`` and ``at`` the scene of a recorded obstacle
     (:func:`scene_from_recording`); with ``planner_log`` the scene of planner step ``step``,
     or ``{step: scene}`` for every step when ``step`` is ``None``
@@ -237,25 +339,47 @@ def convert(path: str | os.PathLike, *, ego: int | None = None, at: float | None
             raise InputError("--planning-problem", "no --ego, --at or --planner-log with it")
         pid = None if planning_problem is True else int(planning_problem)
         return scene_from_planning_problem(
-            scenario, problems, problem=pid, horizon=5.0 if horizon is None else horizon,
-            alternatives=alternatives, sampler=sampler, dt=dt, parameters=parameters,
-            description=f"{Path(path).name}: planning problem")
+            scenario,
+            problems,
+            problem=pid,
+            horizon=5.0 if horizon is None else horizon,
+            alternatives=alternatives,
+            sampler=sampler,
+            dt=dt,
+            parameters=parameters,
+            description=f"{Path(path).name}: planning problem",
+        )
     if planner_log is not None:
         if ego is not None or at is not None:
             raise InputError("--planner-log", "either --planner-log or --ego/--at, not both")
         from jaxreasons.adapters.planner_log import planner_scenes, read_planner_log
 
         log = read_planner_log(planner_log)
-        scenes = planner_scenes(scenario, problems, log, steps=None if step is None else [step],
-                                dt=dt, alternatives=alternatives, sampler=sampler,
-                                parameters=parameters)
+        scenes = planner_scenes(
+            scenario,
+            problems,
+            log,
+            steps=None if step is None else [step],
+            dt=dt,
+            alternatives=alternatives,
+            sampler=sampler,
+            parameters=parameters,
+        )
         return scenes[step] if step is not None else scenes
     if step is not None:
         raise InputError("--step", "--planner-log with it")
     if ego is None or at is None:
-        raise InputError("--ego", "--ego ID and --at SECONDS (or --planner-log FILE, or "
-                         "--planning-problem)")
-    return scene_from_recording(scenario, ego=ego, at=at, horizon=horizon, dt=dt,
-                                alternatives=alternatives, sampler=sampler,
-                                parameters=parameters,
-                                description=f"{Path(path).name}: obstacle {ego} at {at:g} s")
+        raise InputError(
+            "--ego", "--ego ID and --at SECONDS (or --planner-log FILE, or --planning-problem)"
+        )
+    return scene_from_recording(
+        scenario,
+        ego=ego,
+        at=at,
+        horizon=horizon,
+        dt=dt,
+        alternatives=alternatives,
+        sampler=sampler,
+        parameters=parameters,
+        description=f"{Path(path).name}: obstacle {ego} at {at:g} s",
+    )

@@ -66,9 +66,13 @@ def _smooth5_integral(u):
 def _quintic(d0: float, v0: float, d1: float, tau: float) -> np.ndarray:
     """Coefficients c0..c5 of d(t) with d(0)=d0, d'(0)=v0, d''(0)=0 and d(tau)=d1,
     d'(tau)=d''(tau)=0."""
-    m = np.array([[tau**3, tau**4, tau**5],
-                  [3 * tau**2, 4 * tau**3, 5 * tau**4],
-                  [6 * tau, 12 * tau**2, 20 * tau**3]])
+    m = np.array(
+        [
+            [tau**3, tau**4, tau**5],
+            [3 * tau**2, 4 * tau**3, 5 * tau**4],
+            [6 * tau, 12 * tau**2, 20 * tau**3],
+        ]
+    )
     rhs = np.array([d1 - d0 - v0 * tau, -v0, 0.0])
     c3, c4, c5 = np.linalg.solve(m, rhs)
     return np.array([d0, v0, 0.0, c3, c4, c5])
@@ -98,8 +102,9 @@ def _lateral(coef: np.ndarray, tau: float, t: np.ndarray, back: tuple | None = N
     if back is not None:
         t_back, delta = back
         terms = _sigma5_derivatives((t - t_back) / tau)
-        out = [o + delta * term / tau**i for i, (o, term) in enumerate(zip(out, terms,
-                                                                         strict=True))]
+        out = [
+            o + delta * term / tau**i for i, (o, term) in enumerate(zip(out, terms, strict=True))
+        ]
     return tuple(out)
 
 
@@ -115,16 +120,27 @@ def _longitudinal(s0: float, v0: float, v1: float, tau: float, t: np.ndarray):
     return s, v, a, j
 
 
-def grid(d0: float, v0: float, road: tuple[float, float], width: float, speed_limit: float,
-         horizon: float, offsets=None, speeds=None, durations=None):
+def grid(
+    d0: float,
+    v0: float,
+    road: tuple[float, float],
+    width: float,
+    speed_limit: float,
+    horizon: float,
+    offsets=None,
+    speeds=None,
+    durations=None,
+):
     """The target offsets (m), speeds (m/s) and durations (s) of a lattice; ``None`` takes the
     defaults described in :func:`lattice_candidates`."""
     lo, hi = road[0] + 0.5 * width + 0.1, road[1] - 0.5 * width - 0.1
     if offsets is None:
         offsets = sorted({round(v, 2) for v in [*np.linspace(lo, hi, 9), d0]})
     if speeds is None:
-        speeds = sorted({round(min(max(v0 + dv, 0.0), speed_limit), 2)
-                         for dv in DEFAULT_SPEED_STEPS} | {round(speed_limit, 2)})
+        speeds = sorted(
+            {round(min(max(v0 + dv, 0.0), speed_limit), 2) for dv in DEFAULT_SPEED_STEPS}
+            | {round(speed_limit, 2)}
+        )
     if durations is None:
         durations = sorted({min(tau, horizon) for tau in DEFAULT_DURATIONS})
     return list(offsets), list(speeds), list(durations)
@@ -138,10 +154,22 @@ def subsample(named: list, n: int) -> list:
     return [named[i] for i in keep]
 
 
-def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: int, dt: float,
-                       n: int, road: tuple[float, float], ego_width: float,
-                       limits=None, offsets=None, speeds=None, durations=None,
-                       holds=None, prefix: str = "alt") -> dict[str, dict]:
+def lattice_candidates(
+    centre_line: np.ndarray,
+    start: LatticeStart,
+    *,
+    steps: int,
+    dt: float,
+    n: int,
+    road: tuple[float, float],
+    ego_width: float,
+    limits=None,
+    offsets=None,
+    speeds=None,
+    durations=None,
+    holds=None,
+    prefix: str = "alt",
+) -> dict[str, dict]:
     r"""Up to ``n`` feasible lattice candidates of ``steps`` samples at ``dt`` s.
 
     **Arguments:**
@@ -174,8 +202,9 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
     v_lon0 = start.speed * math.cos(dpsi)
     v_lat0 = start.speed * math.sin(dpsi)
     horizon = (steps - 1) * dt
-    offsets, speeds, durations = grid(d0, v_lon0, road, ego_width, limits.speed_limit, horizon,
-                                      offsets, speeds, durations)
+    offsets, speeds, durations = grid(
+        d0, v_lon0, road, ego_width, limits.speed_limit, horizon, offsets, speeds, durations
+    )
     t = np.arange(steps) * dt
     tf = np.arange((steps - 1) * _FINE + 1) * (dt / _FINE)
     holds = DEFAULT_HOLDS if holds is None else tuple(holds)
@@ -184,17 +213,35 @@ def lattice_candidates(centre_line: np.ndarray, start: LatticeStart, *, steps: i
         for v1 in speeds:
             for tau in durations:
                 for hold in holds:
-                    if hold is not None and (abs(d1 - d0) < RETURN_MIN_OFFSET
-                                             or 2 * tau + hold > horizon + 1e-9):
+                    if hold is not None and (
+                        abs(d1 - d0) < RETURN_MIN_OFFSET or 2 * tau + hold > horizon + 1e-9
+                    ):
                         continue
                     back = None if hold is None else (tau + hold, d0 - d1)
-                    cand = _one(path, s0, d0, v_lon0, v_lat0, float(d1), float(v1), float(tau),
-                                back, t, tf, limits, road, ego_width)
+                    cand = _one(
+                        path,
+                        s0,
+                        d0,
+                        v_lon0,
+                        v_lat0,
+                        float(d1),
+                        float(v1),
+                        float(tau),
+                        back,
+                        t,
+                        tf,
+                        limits,
+                        road,
+                        ego_width,
+                    )
                     if cand is None:
                         continue
                     name = f"{prefix}_d{d1:+.2f}_v{v1:.2f}_t{tau:g}"
-                    cand["metadata"] = {"target_offset": float(d1), "target_speed": float(v1),
-                                        "duration": float(tau)}
+                    cand["metadata"] = {
+                        "target_offset": float(d1),
+                        "target_speed": float(v1),
+                        "duration": float(tau),
+                    }
                     if hold is not None:
                         name += f"_h{hold:g}"
                         cand["metadata"]["hold"] = float(hold)
@@ -217,14 +264,16 @@ def _one(path, s0, d0, v_lon0, v_lat0, d1, v1, tau, back, t, tf, limits, road, w
     speed_f, psi_f = _kinematics(path, s_f, d_f, sd_f, dd_f)
     yaw_rate = np.gradient(psi_f, tf[1] - tf[0])
     tol = 1e-6
-    feasible = (np.max(speed_f) <= limits.speed_limit + tol
-                and np.max(sdd_f) <= limits.accel_max + tol
-                and -np.min(sdd_f) <= limits.decel_max + tol
-                and np.max(np.abs(speed_f * yaw_rate)) <= limits.lateral_accel_max + tol
-                and np.max(np.abs(yaw_rate)) <= limits.yaw_rate_max + tol
-                and np.max(np.hypot(sddd_f, dddd_f)) <= limits.jerk_max + tol
-                and np.min(d_f) - 0.5 * width >= road[0] - tol
-                and np.max(d_f) + 0.5 * width <= road[1] + tol)
+    feasible = (
+        np.max(speed_f) <= limits.speed_limit + tol
+        and np.max(sdd_f) <= limits.accel_max + tol
+        and -np.min(sdd_f) <= limits.decel_max + tol
+        and np.max(np.abs(speed_f * yaw_rate)) <= limits.lateral_accel_max + tol
+        and np.max(np.abs(yaw_rate)) <= limits.yaw_rate_max + tol
+        and np.max(np.hypot(sddd_f, dddd_f)) <= limits.jerk_max + tol
+        and np.min(d_f) - 0.5 * width >= road[0] - tol
+        and np.max(d_f) + 0.5 * width <= road[1] + tol
+    )
     if not feasible:
         return None
     s, sd, _, _ = _longitudinal(s0, v_lon0, v1, tau, t)
@@ -232,5 +281,10 @@ def _one(path, s0, d0, v_lon0, v_lat0, d1, v1, tau, back, t, tf, limits, road, w
     x, y = path.frame(s, d)
     speed, heading = _kinematics(path, s, d, sd, dd)
     accel = np.gradient(speed, t) if len(t) > 1 else np.zeros_like(t)
-    return {"x": x.tolist(), "y": y.tolist(), "heading": heading.tolist(),
-            "v": speed.tolist(), "a": accel.tolist()}
+    return {
+        "x": x.tolist(),
+        "y": y.tolist(),
+        "heading": heading.tolist(),
+        "v": speed.tolist(),
+        "a": accel.tolist(),
+    }

@@ -34,15 +34,26 @@ import numpy as np
 
 from jaxreasons._errors import InputError
 
-__all__ = ["MATCH_TOLERANCE", "VEHICLE_TYPE_2", "PlannerLog", "PlannerStep", "planner_scenes",
-           "read_planner_log"]
+__all__ = [
+    "MATCH_TOLERANCE",
+    "VEHICLE_TYPE_2",
+    "PlannerLog",
+    "PlannerStep",
+    "planner_scenes",
+    "read_planner_log",
+]
 
 #: Length, width and rear-axle-to-centre distance (m) of CommonRoad vehicle type 2.
 VEHICLE_TYPE_2 = (4.508, 1.61, 1.4227170936)
 #: Largest distance (m) between the executed trajectory and the candidate it is matched to.
 MATCH_TOLERANCE = 0.05
-_ARRAYS = {"x": "x_positions_m", "y": "y_positions_m", "heading": "theta_orientations_rad",
-           "v": "velocities_mps", "a": "accelerations_mps2"}
+_ARRAYS = {
+    "x": "x_positions_m",
+    "y": "y_positions_m",
+    "heading": "theta_orientations_rad",
+    "v": "velocities_mps",
+    "a": "accelerations_mps2",
+}
 _REQUIRED = ("time_step", "trajectory_number", "feasible", "dt", *_ARRAYS.values())
 
 
@@ -90,14 +101,17 @@ def _rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
         header = reader.fieldnames or []
         missing = [c for c in required if c not in header]
         if missing:
-            raise InputError(f"{path.name}: {missing[0]}",
-                             "a column of the Frenetix log layout (semicolon-separated)",
-                             "no such column")
+            raise InputError(
+                f"{path.name}: {missing[0]}",
+                "a column of the Frenetix log layout (semicolon-separated)",
+                "no such column",
+            )
         return list(reader)
 
 
-def read_planner_log(path: str | os.PathLike, executed: str | os.PathLike | None = None
-                     ) -> PlannerLog:
+def read_planner_log(
+    path: str | os.PathLike, executed: str | os.PathLike | None = None
+) -> PlannerLog:
     """Read ``trajectories.csv`` (and ``logs.csv``: ``executed``, or the file of that name beside
     it when present). Infeasible rows are dropped; arrays of one row must have equal lengths."""
     path = Path(path)
@@ -114,12 +128,16 @@ def read_planner_log(path: str | os.PathLike, executed: str | os.PathLike | None
             raise InputError(f"{where}: dt", f"the step's dt {step.dt:g} s", f"{dt:g} s")
         if row["feasible"].strip() != "True":
             continue
-        cand: dict[str, Any] = {key: _array(row[col], f"{where}: {col}")
-                                for key, col in _ARRAYS.items()}
+        cand: dict[str, Any] = {
+            key: _array(row[col], f"{where}: {col}") for key, col in _ARRAYS.items()
+        }
         lengths = {len(v) for v in cand.values()}
         if len(lengths) != 1 or min(lengths) < 2:
-            raise InputError(f"{where}", "x, y, theta, v and a arrays of one length >= 2",
-                             f"lengths {sorted(lengths)}")
+            raise InputError(
+                f"{where}",
+                "x, y, theta, v and a arrays of one length >= 2",
+                f"lengths {sorted(lengths)}",
+            )
         number = int(_number(row["trajectory_number"], f"{where}: trajectory_number"))
         cost = {}
         for col, text in row.items():
@@ -144,16 +162,25 @@ def read_planner_log(path: str | os.PathLike, executed: str | os.PathLike | None
 
 
 def _read_executed(path: Path, log: PlannerLog) -> None:
-    cols = ("trajectory_number", "x_position_vehicle_m", "y_position_vehicle_m",
-            "x_positions_m", "y_positions_m")
+    cols = (
+        "trajectory_number",
+        "x_position_vehicle_m",
+        "y_position_vehicle_m",
+        "x_positions_m",
+        "y_positions_m",
+    )
     for i, row in enumerate(_rows(path, cols), start=2):
         where = f"{path.name} line {i}"
         k = int(_number(row["trajectory_number"], f"{where}: trajectory_number"))
-        log.history[k] = (_number(row["x_position_vehicle_m"], f"{where}: x_position_vehicle_m"),
-                          _number(row["y_position_vehicle_m"], f"{where}: y_position_vehicle_m"))
+        log.history[k] = (
+            _number(row["x_position_vehicle_m"], f"{where}: x_position_vehicle_m"),
+            _number(row["y_position_vehicle_m"], f"{where}: y_position_vehicle_m"),
+        )
         if k in log.steps:
-            log.steps[k].executed = (_array(row["x_positions_m"], f"{where}: x_positions_m"),
-                                     _array(row["y_positions_m"], f"{where}: y_positions_m"))
+            log.steps[k].executed = (
+                _array(row["x_positions_m"], f"{where}: x_positions_m"),
+                _array(row["y_positions_m"], f"{where}: y_positions_m"),
+            )
 
 
 def to_centre(cand: dict[str, Any], offset: float) -> dict[str, Any]:
@@ -179,11 +206,19 @@ def match_executed(step: PlannerStep) -> tuple[str, float]:
     return best, dist
 
 
-def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float | None = None,
-                   alternatives: int = 0, sampler: str = "lattice",
-                   parameters: dict[str, float] | None = None,
-                   vehicle: tuple[float, float, float] = VEHICLE_TYPE_2,
-                   exclude: tuple[int, ...] = ()) -> dict[int, dict]:
+def planner_scenes(
+    scenario,
+    problems,
+    log: PlannerLog,
+    *,
+    steps=None,
+    dt: float | None = None,
+    alternatives: int = 0,
+    sampler: str = "lattice",
+    parameters: dict[str, float] | None = None,
+    vehicle: tuple[float, float, float] = VEHICLE_TYPE_2,
+    exclude: tuple[int, ...] = (),
+) -> dict[int, dict]:
     r"""``{time_step: scene}`` for the planner steps ``steps`` (default: all).
 
     **Arguments:**
@@ -211,47 +246,80 @@ def planner_scenes(scenario, problems, log: PlannerLog, *, steps=None, dt: float
     for k in wanted:
         if k not in log.steps:
             ks = sorted(log.steps)
-            raise InputError("--step", f"a time step of the planner log ({ks[0]} to {ks[-1]})",
-                             str(k))
+            raise InputError(
+                "--step", f"a time step of the planner log ({ks[0]} to {ks[-1]})", str(k)
+            )
         step = log.steps[k]
         if abs(step.dt - step_dt) > 1e-9:
-            raise InputError("--planner-log dt", f"the scenario's time step {step_dt:g} s",
-                             f"{step.dt:g} s in the log")
+            raise InputError(
+                "--planner-log dt",
+                f"the scenario's time step {step_dt:g} s",
+                f"{step.dt:g} s in the log",
+            )
         if not step.candidates:
-            raise InputError(f"--planner-log step {k}", "at least one feasible candidate",
-                             f"none of {step.rows}")
+            raise InputError(
+                f"--planner-log step {k}", "at least one feasible candidate", f"none of {step.rows}"
+            )
         observed = None
         if step.executed is not None:
             observed, dist = match_executed(step)
             if dist > MATCH_TOLERANCE:
-                raise InputError(f"logs.csv step {k}",
-                                 f"an executed trajectory within {MATCH_TOLERANCE} m of a "
-                                 f"feasible candidate", f"{dist:.3f} m from the nearest")
+                raise InputError(
+                    f"logs.csv step {k}",
+                    f"an executed trajectory within {MATCH_TOLERANCE} m of a feasible candidate",
+                    f"{dist:.3f} m from the nearest",
+                )
         cands = {n: _listed(to_centre(c, offset)) for n, c in step.candidates.items()}
         first = next(iter(cands.values()))
         if len({len(c["x"]) for c in cands.values()}) != 1:
-            raise InputError(f"--planner-log step {k}", "candidates of one horizon",
-                             "arrays of several lengths")
+            raise InputError(
+                f"--planner-log step {k}", "candidates of one horizon", "arrays of several lengths"
+            )
         hist = sorted(j for j in log.history if j < k)
         path = cands[observed] if observed else first
-        ego = Ego(x=first["x"][0], y=first["y"][0], heading=first["heading"][0],
-                  speed=float(first["v"][0]), length=length, width=width,
-                  history=np.array([log.history[j] for j in hist], dtype=float).reshape(-1, 2),
-                  history_steps=np.array(hist, dtype=int),
-                  path=np.column_stack([path["x"], path["y"]]))
+        ego = Ego(
+            x=first["x"][0],
+            y=first["y"][0],
+            heading=first["heading"][0],
+            speed=float(first["v"][0]),
+            length=length,
+            width=width,
+            history=np.array([log.history[j] for j in hist], dtype=float).reshape(-1, 2),
+            history_steps=np.array(hist, dtype=int),
+            path=np.column_stack([path["x"], path["y"]]),
+        )
         steps_n = len(first["x"])
-        options = Options(alternatives=alternatives, sampler=sampler,
-                          parameters=dict(parameters or {}),
-                          description=f"{Path(log.source).name}: planner step {k}")
-        metadata = {"scenario_id": str(getattr(scenario, "scenario_id", "")),
-                    "planner_step": k, "decision_time": k * step_dt,
-                    "declared_dt": float(scenario.dt), "planner_rows": step.rows,
-                    "rear_axle_offset": offset}
-        out[k] = assemble(scenario.lanelet_network, ego, others, cands, observed, k0=k,
-                          steps=steps_n, dt=step_dt, options=options, metadata=metadata)
+        options = Options(
+            alternatives=alternatives,
+            sampler=sampler,
+            parameters=dict(parameters or {}),
+            description=f"{Path(log.source).name}: planner step {k}",
+        )
+        metadata = {
+            "scenario_id": str(getattr(scenario, "scenario_id", "")),
+            "planner_step": k,
+            "decision_time": k * step_dt,
+            "declared_dt": float(scenario.dt),
+            "planner_rows": step.rows,
+            "rear_axle_offset": offset,
+        }
+        out[k] = assemble(
+            scenario.lanelet_network,
+            ego,
+            others,
+            cands,
+            observed,
+            k0=k,
+            steps=steps_n,
+            dt=step_dt,
+            options=options,
+            metadata=metadata,
+        )
     return out
 
 
 def _listed(c: dict[str, Any]) -> dict[str, Any]:
-    return {key: (np.asarray(v, dtype=float).tolist() if key != "metadata" else v)
-            for key, v in c.items()}
+    return {
+        key: (np.asarray(v, dtype=float).tolist() if key != "metadata" else v)
+        for key, v in c.items()
+    }

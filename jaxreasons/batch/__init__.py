@@ -17,6 +17,14 @@ from jaxreasons.batch._inverse import inverse_collection as inverse_collection
 from jaxreasons.batch._inverse import pool as pool
 
 __all__ = [
-    "BatchSummary", "Collection", "PooledInverse", "SceneRecord", "SceneResult", "Settings",
-    "evaluate_collection", "evaluate_scenarios", "inverse_collection", "pool",
+    "BatchSummary",
+    "Collection",
+    "PooledInverse",
+    "SceneRecord",
+    "SceneResult",
+    "Settings",
+    "evaluate_collection",
+    "evaluate_scenarios",
+    "inverse_collection",
+    "pool",
 ]

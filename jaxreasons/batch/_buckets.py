@@ -56,8 +56,9 @@ def _strip_names(scenario: Scenario) -> Scenario:
     reasons = [r for agent in scenario.agents for r in agent.reasons]
     entities = scenario.entities
     if all(getattr(r, "entities", None) is None for r in reasons):
-        strip: dict[str, Any] = {key: () for key in ("names", "types")
-                                 if getattr(entities, key, ())}
+        strip: dict[str, Any] = {
+            key: () for key in ("names", "types") if getattr(entities, key, ())
+        }
         if strip:
             changes["entities"] = dataclasses.replace(entities, **strip)
     for key, plain in (("observed", None), ("origin", (0.0, 0.0))):

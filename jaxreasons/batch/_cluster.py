@@ -24,8 +24,11 @@ def _distributed(option: str):
     try:
         import distributed
     except ImportError:
-        raise InputError(option, f"the cluster extra ({CLUSTER_EXTRA})",
-                         "the distributed package is not installed") from None
+        raise InputError(
+            option,
+            f"the cluster extra ({CLUSTER_EXTRA})",
+            "the distributed package is not installed",
+        ) from None
     return distributed
 
 
@@ -54,18 +57,27 @@ class DaskRunner:
             try:
                 self.client = distributed.Client(scheduler, timeout="30s")
             except (OSError, TimeoutError) as err:
-                raise InputError("--scheduler", "the address of a running Dask scheduler",
-                                 f"{scheduler!r} ({err})") from None
+                raise InputError(
+                    "--scheduler",
+                    "the address of a running Dask scheduler",
+                    f"{scheduler!r} ({err})",
+                ) from None
         else:
             if workers is None or workers < 1:
                 raise InputError("--workers", "an integer >= 1", repr(workers))
             self.cluster = distributed.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address="127.0.0.1:0", scheduler_port=0,
-                silence_logs=logging.ERROR)
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address="127.0.0.1:0",
+                scheduler_port=0,
+                silence_logs=logging.ERROR,
+            )
             self.client = distributed.Client(self.cluster)
-        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or
-                           (workers or 1))
+        self.workers = max(
+            1, len(self.client.scheduler_info().get("workers", {})) or (workers or 1)
+        )
 
     def map(self, fn: Callable, blocks: Iterable[Any], *args: Any) -> Iterator[Any]:
         as_completed = self._distributed.as_completed

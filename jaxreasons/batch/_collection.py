@@ -67,8 +67,11 @@ def _record(index: int, default_name: str, source: str, obj: Any) -> SceneRecord
     if "scene" in obj:
         unknown = set(obj) - _ENVELOPE_KEYS
         if unknown:
-            raise InputError(f"{source}: {sorted(unknown)[0]}",
-                             f"one of {', '.join(sorted(_ENVELOPE_KEYS))}", "an unknown key")
+            raise InputError(
+                f"{source}: {sorted(unknown)[0]}",
+                f"one of {', '.join(sorted(_ENVELOPE_KEYS))}",
+                "an unknown key",
+            )
         scene, outer = obj["scene"], obj
     else:
         scene, outer = obj, {}
@@ -91,8 +94,9 @@ def _record(index: int, default_name: str, source: str, obj: Any) -> SceneRecord
     when = pick("time")
     if when is None:  # the per-step scenes of `jaxreasons convert --planner-log`
         when = meta.get("decision_time")
-    return SceneRecord(index, name, source, _time(when, source),
-                       _observed(pick("observed"), source), scene)
+    return SceneRecord(
+        index, name, source, _time(when, source), _observed(pick("observed"), source), scene
+    )
 
 
 def _failed(index: int, name: str, source: str, err: Exception) -> SceneRecord:
@@ -123,12 +127,14 @@ class Collection:
         elif self.path.suffix.lower() in JSONL_SUFFIXES:
             self.kind = "jsonl"
         else:
-            raise InputError(str(self.path), "a folder of scene files or a .jsonl file",
-                             f"a {self.path.suffix or 'suffix-less'} file")
+            raise InputError(
+                str(self.path),
+                "a folder of scene files or a .jsonl file",
+                f"a {self.path.suffix or 'suffix-less'} file",
+            )
 
     def _files(self) -> list[Path]:
-        return sorted(p for p in self.path.iterdir()
-                      if p.suffix.lower() == ".json" and p.is_file())
+        return sorted(p for p in self.path.iterdir() if p.suffix.lower() == ".json" and p.is_file())
 
     def __len__(self) -> int:
         """The number of scenes (files, or non-empty lines), counted without parsing."""
@@ -141,9 +147,16 @@ class Collection:
         seen: set[str] = set()
         for record in self._records():
             if record.error is None and record.name in seen:
-                record = SceneRecord(record.index, record.name, record.source, None, None, None,
-                                     f"{record.source}: name: expected a name not used by an "
-                                     f"earlier scene, got {record.name!r}")
+                record = SceneRecord(
+                    record.index,
+                    record.name,
+                    record.source,
+                    None,
+                    None,
+                    None,
+                    f"{record.source}: name: expected a name not used by an "
+                    f"earlier scene, got {record.name!r}",
+                )
             elif record.error is None:
                 seen.add(record.name)
             yield record

@@ -48,14 +48,18 @@ def dtype_name(dtype: Any) -> str:
 
 
 def check_block_size(block_size: Any) -> int:
-    if isinstance(block_size, bool) or not isinstance(block_size, (int, np.integer)) or (
-            block_size < 1):
+    if (
+        isinstance(block_size, bool)
+        or not isinstance(block_size, (int, np.integer))
+        or (block_size < 1)
+    ):
         raise InputError("block_size", "an integer >= 1", repr(block_size))
     return int(block_size)
 
 
-def blocks(collection: Collection, skip: set[str], size: int,
-           counter: dict[str, int]) -> Iterator[list[SceneRecord]]:
+def blocks(
+    collection: Collection, skip: set[str], size: int, counter: dict[str, int]
+) -> Iterator[list[SceneRecord]]:
     """Blocks of ``size`` records in collection order, without the names in ``skip``."""
     block: list[SceneRecord] = []
     for record in collection:
@@ -70,12 +74,22 @@ def blocks(collection: Collection, skip: set[str], size: int,
         yield block
 
 
-def run_blocks(task: Callable, collection: Collection, skip: set[str], settings: Settings,
-               dtype: str, *, block_size: int, workers: int | None, scheduler: str | None,
-               strict: bool, on_result: Callable[[BlockResult], None],
-               on_error: Callable[[str, str], None] | None,
-               progress: Callable[[int, int | None], None] | None,
-               summary: BatchSummary) -> None:
+def run_blocks(
+    task: Callable,
+    collection: Collection,
+    skip: set[str],
+    settings: Settings,
+    dtype: str,
+    *,
+    block_size: int,
+    workers: int | None,
+    scheduler: str | None,
+    strict: bool,
+    on_result: Callable[[BlockResult], None],
+    on_error: Callable[[str, str], None] | None,
+    progress: Callable[[int, int | None], None] | None,
+    summary: BatchSummary,
+) -> None:
     """Run ``task`` over the blocks; ``on_result`` gets each block's result as it finishes."""
     counter = {"already": 0}
     done = 0
@@ -83,8 +97,9 @@ def run_blocks(task: Callable, collection: Collection, skip: set[str], settings:
     if progress is not None:
         progress(len(skip), summary.total)
     try:
-        for result in pool.map(task, blocks(collection, skip, block_size, counter), settings,
-                               dtype):
+        for result in pool.map(
+            task, blocks(collection, skip, block_size, counter), settings, dtype
+        ):
             on_result(result)
             summary.evaluated += len(result.rows) + len(result.unobserved)
             for _, name, message in result.failed:
@@ -93,8 +108,9 @@ def run_blocks(task: Callable, collection: Collection, skip: set[str], settings:
                     on_error(name, message)
             if strict and result.failed:
                 _, name, message = result.failed[0]
-                raise InputError(f"scene {name}", "a valid scene (--strict stops at the first "
-                                 "bad one)", message)
+                raise InputError(
+                    f"scene {name}", "a valid scene (--strict stops at the first bad one)", message
+                )
             done += len(result.rows) + len(result.failed) + len(result.unobserved)
             if progress is not None:
                 progress(counter["already"] + done, summary.total)
@@ -105,20 +121,30 @@ def run_blocks(task: Callable, collection: Collection, skip: set[str], settings:
 
 def options(settings: Settings, dtype: str) -> dict[str, Any]:
     """The settings that decide a table's values (stored with it; a resume must match)."""
-    return {"weights": None if settings.weights is None else list(settings.weights),
-            "phi": settings.phi, "discount": settings.discount,
-            "balance_variant": settings.balance_variant,
-            "w_star": None if settings.w_star is None else list(settings.w_star),
-            "stability_radius": settings.radius, "dtype": dtype}
+    return {
+        "weights": None if settings.weights is None else list(settings.weights),
+        "phi": settings.phi,
+        "discount": settings.discount,
+        "balance_variant": settings.balance_variant,
+        "w_star": None if settings.w_star is None else list(settings.w_star),
+        "stability_radius": settings.radius,
+        "dtype": dtype,
+    }
 
 
-def evaluate_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
-                        settings: Settings | None = None, dtype: Any = None,
-                        strict: bool = False, workers: int | None = None,
-                        scheduler: str | None = None, block_size: int = DEFAULT_BLOCK,
-                        on_error: Callable[[str, str], None] | None = None,
-                        progress: Callable[[int, int | None], None] | None = None
-                        ) -> BatchSummary:
+def evaluate_collection(
+    scenes: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    settings: Settings | None = None,
+    dtype: Any = None,
+    strict: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    block_size: int = DEFAULT_BLOCK,
+    on_error: Callable[[str, str], None] | None = None,
+    progress: Callable[[int, int | None], None] | None = None,
+) -> BatchSummary:
     """Evaluate every scene of the collection ``scenes`` into the Parquet table ``out``.
 
     **Arguments:**
@@ -153,9 +179,21 @@ def evaluate_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
         if result.rows:
             parts.write(table(result.rows, schema, parts.options))
 
-    run_blocks(evaluate_block, collection, skip, settings, dtype, block_size=size,
-               workers=workers, scheduler=scheduler, strict=strict, on_result=write,
-               on_error=on_error, progress=progress, summary=summary)
+    run_blocks(
+        evaluate_block,
+        collection,
+        skip,
+        settings,
+        dtype,
+        block_size=size,
+        workers=workers,
+        scheduler=scheduler,
+        strict=strict,
+        on_result=write,
+        on_error=on_error,
+        progress=progress,
+        summary=summary,
+    )
     if parts.files() or not parts.out.exists():
         summary.rows = parts.merge(schema)
     else:

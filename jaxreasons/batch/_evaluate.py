@@ -43,8 +43,11 @@ class Settings:
         if self.phi not in PHI_NAMES:
             raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(self.phi))
         if self.balance_variant not in BALANCE_VARIANTS:
-            raise InputError("balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}",
-                             repr(self.balance_variant))
+            raise InputError(
+                "balance_variant",
+                f"one of {', '.join(BALANCE_VARIANTS)}",
+                repr(self.balance_variant),
+            )
         discount = check.number(self.discount, "discount", positive=True)
         if discount > 1:
             raise InputError("discount", "a per-step factor in (0, 1]", repr(discount))
@@ -53,10 +56,16 @@ class Settings:
             if value is None:
                 continue
             w = np.asarray(value, np.float64)
-            if w.ndim != 1 or w.size < 2 or not np.all(np.isfinite(w)) or np.any(w < 0) or abs(
-                    w.sum() - 1.0) > check.WEIGHT_SUM_TOLERANCE:
-                raise InputError(name, "non-negative weights in agent order summing to 1",
-                                 repr(list(value)))
+            if (
+                w.ndim != 1
+                or w.size < 2
+                or not np.all(np.isfinite(w))
+                or np.any(w < 0)
+                or abs(w.sum() - 1.0) > check.WEIGHT_SUM_TOLERANCE
+            ):
+                raise InputError(
+                    name, "non-negative weights in agent order summing to 1", repr(list(value))
+                )
             if name == "w_star" and np.any(w <= 0):
                 raise InputError(name, "every ideal weight > 0", repr(list(value)))
         return self
@@ -123,8 +132,9 @@ def masked_phi(f, num_steps, phi: str, discount):
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "variant"))
-def _chunk_kernel(batch, num_candidates, num_steps, weights, w_star, discount, membership,
-                  phi, variant):
+def _chunk_kernel(
+    batch, num_candidates, num_steps, weights, w_star, discount, membership, phi, variant
+):
     """Scores of a padded chunk: ``(S_i (C, K, n), S_w (C, K), S (C, K), B (C,), selected
     (C,), margin (C,))``."""
 
@@ -186,8 +196,9 @@ def _radius(s_i: np.ndarray, w: np.ndarray) -> tuple[float, int]:
     return float(result.radius), int(kept[across]) if across >= 0 else -1
 
 
-def evaluate_bucket(bucket: _buckets.Bucket, scenarios: Sequence[Scenario],
-                    settings: Settings) -> list[SceneResult]:
+def evaluate_bucket(
+    bucket: _buckets.Bucket, scenarios: Sequence[Scenario], settings: Settings
+) -> list[SceneResult]:
     """Evaluate scenes of one bucket (at most ``bucket.chunk``; names already stripped)."""
     first = scenarios[0]
     dtype = first.candidates.x.dtype
@@ -199,11 +210,17 @@ def evaluate_bucket(bucket: _buckets.Bucket, scenarios: Sequence[Scenario],
     ts = np.array([s.num_steps for s in scenarios] + [1] * fill, np.int32)
     ws = np.stack([_scene_weights(s, settings) for s in scenarios])
     ws = np.concatenate([ws, np.repeat(ws[:1], fill, axis=0)])
-    out = _chunk_kernel(batch, jnp.asarray(ks), jnp.asarray(ts), jnp.asarray(ws, dtype),
-                        _w_star(settings, first.agents, dtype),
-                        jnp.asarray(settings.discount, dtype),
-                        jnp.asarray(_membership(first.agents), dtype), settings.phi,
-                        settings.balance_variant)
+    out = _chunk_kernel(
+        batch,
+        jnp.asarray(ks),
+        jnp.asarray(ts),
+        jnp.asarray(ws, dtype),
+        _w_star(settings, first.agents, dtype),
+        jnp.asarray(settings.discount, dtype),
+        jnp.asarray(_membership(first.agents), dtype),
+        settings.phi,
+        settings.balance_variant,
+    )
     s_i, s_w, scores, b, selected, margin = (np.asarray(x) for x in out)
     results = []
     for j in range(count):
@@ -213,14 +230,25 @@ def evaluate_bucket(bucket: _buckets.Bucket, scenarios: Sequence[Scenario],
             radius, across = _radius(s_i[j, :k].astype(np.float64), w)
         else:
             radius, across = float("nan"), -1
-        results.append(SceneResult(s_i[j, :k], s_w[j, :k], scores[j, :k], float(b[j]),
-                                   int(selected[j]), float(margin[j]), radius, across,
-                                   ws[j].astype(np.asarray(s_i).dtype)))
+        results.append(
+            SceneResult(
+                s_i[j, :k],
+                s_w[j, :k],
+                scores[j, :k],
+                float(b[j]),
+                int(selected[j]),
+                float(margin[j]),
+                radius,
+                across,
+                ws[j].astype(np.asarray(s_i).dtype),
+            )
+        )
     return results
 
 
-def evaluate_scenarios(scenarios: Iterable[Scenario], settings: Settings | None = None
-                       ) -> list[SceneResult]:
+def evaluate_scenarios(
+    scenarios: Iterable[Scenario], settings: Settings | None = None
+) -> list[SceneResult]:
     """Evaluate in-memory scenes, bucketed and chunked; results in input order."""
     settings = (settings or Settings()).checked()
     scenes = list(scenarios)
@@ -231,8 +259,9 @@ def evaluate_scenarios(scenarios: Iterable[Scenario], settings: Settings | None 
     results: list[SceneResult | None] = [None] * len(scenes)
     for bucket, members in groups.items():
         for start in range(0, len(members), bucket.chunk):
-            part = members[start:start + bucket.chunk]
-            for (i, _), result in zip(part, evaluate_bucket(bucket, [s for _, s in part],
-                                                            settings), strict=True):
+            part = members[start : start + bucket.chunk]
+            for (i, _), result in zip(
+                part, evaluate_bucket(bucket, [s for _, s in part], settings), strict=True
+            ):
                 results[i] = result
     return [r for r in results if r is not None]

@@ -40,13 +40,20 @@ from jaxreasons.io import _atomic
 def constraints_schema():
     """The columns of ``DIR/constraints.parquet``: each scene's hull constraints."""
     pa, _ = pyarrow()
-    return pa.schema([
-        ("index", pa.int64()), ("scene", pa.string()), ("source", pa.string()),
-        ("time", pa.float64()), ("num_candidates", pa.int32()),
-        ("agent_names", pa.list_(pa.string())), ("kept_names", pa.list_(pa.string())),
-        ("kept_scores", pa.list_(pa.list_(pa.float64()))), ("observed", pa.string()),
-        ("observed_kept", pa.int32()),
-    ])
+    return pa.schema(
+        [
+            ("index", pa.int64()),
+            ("scene", pa.string()),
+            ("source", pa.string()),
+            ("time", pa.float64()),
+            ("num_candidates", pa.int32()),
+            ("agent_names", pa.list_(pa.string())),
+            ("kept_names", pa.list_(pa.string())),
+            ("kept_scores", pa.list_(pa.list_(pa.float64()))),
+            ("observed", pa.string()),
+            ("observed_kept", pa.int32()),
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -78,21 +85,34 @@ class PooledInverse:
     def to_dict(self) -> dict[str, Any]:
         s = self.summary
         return {
-            "scenes": len(self.scenes), "consistent": bool(self.region.consistent),
-            "conflicts": list(self.conflicts), "violated": list(self.violated),
-            "hull_constraints": self.constraints, "candidate_rows": self.candidates,
+            "scenes": len(self.scenes),
+            "consistent": bool(self.region.consistent),
+            "conflicts": list(self.conflicts),
+            "violated": list(self.violated),
+            "hull_constraints": self.constraints,
+            "candidate_rows": self.candidates,
             "region": self.region.to_dict(),
             "minimal_shift": self.minimal_shift.to_dict(),
             "most_balanced": self.most_balanced.to_dict(),
-            "collection": {"total": s.total, "pooled": len(self.scenes),
-                           "unobserved": list(self.unobserved),
-                           "failed": [{"scene": n, "error": m} for n, m in s.failed]},
+            "collection": {
+                "total": s.total,
+                "pooled": len(self.scenes),
+                "unobserved": list(self.unobserved),
+                "failed": [{"scene": n, "error": m} for n, m in s.failed],
+            },
         }
 
 
-def pool(rows: list[dict[str, Any]], *, balance_variant: str = "formula",
-         w_star: Any = None, reference: Any = None, dtype: Any = None,
-         search: Mapping[str, Any] | None = None, points: bool = True) -> tuple:
+def pool(
+    rows: list[dict[str, Any]],
+    *,
+    balance_variant: str = "formula",
+    w_star: Any = None,
+    reference: Any = None,
+    dtype: Any = None,
+    search: Mapping[str, Any] | None = None,
+    points: bool = True,
+) -> tuple:
     """The reduce step on reduced scenes (rows of ``constraints.parquet``, any order):
     ``(region, minimal_shift, most_balanced, scene names)``.
 
@@ -103,19 +123,37 @@ def pool(rows: list[dict[str, Any]], *, balance_variant: str = "formula",
     from jaxreasons import inverse
 
     if not rows:
-        raise InputError("scenes", "at least one scene with an observed choice",
-                         "none (give 'observed' per scene; see docs/batch.md)")
+        raise InputError(
+            "scenes",
+            "at least one scene with an observed choice",
+            "none (give 'observed' per scene; see docs/batch.md)",
+        )
     rows = sorted(rows, key=lambda r: r["index"])
     agents = tuple(rows[0]["agent_names"])
     for r in rows:
         if tuple(r["agent_names"]) != agents:
-            raise InputError(f"scene {r['scene']}", f"the agents {', '.join(agents)} of the "
-                             "first scene", ", ".join(r["agent_names"]))
-    scenes = [inverse.Scene(np.asarray(r["kept_scores"], np.float64), int(r["observed_kept"]),
-                            tuple(r["kept_names"]), r["scene"]) for r in rows]
+            raise InputError(
+                f"scene {r['scene']}",
+                f"the agents {', '.join(agents)} of the first scene",
+                ", ".join(r["agent_names"]),
+            )
+    scenes = [
+        inverse.Scene(
+            np.asarray(r["kept_scores"], np.float64),
+            int(r["observed_kept"]),
+            tuple(r["kept_names"]),
+            r["scene"],
+        )
+        for r in rows
+    ]
     scene_names = [r["scene"] for r in rows]
-    common = {"scenes": scenes, "agent_names": agents, "balance_variant": balance_variant,
-              "w_star": w_star, "dtype": dtype}
+    common = {
+        "scenes": scenes,
+        "agent_names": agents,
+        "balance_variant": balance_variant,
+        "w_star": w_star,
+        "dtype": dtype,
+    }
     search = dict(search or {})
     point = {k: v for k, v in search.items() if k in ("num_starts", "steps", "seed")}
     region = inverse.consistent_region(**common, **search)
@@ -136,13 +174,21 @@ def _scene_names(labels, region, scenes: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
-                       settings: Settings | None = None, reference: Any = None,
-                       dtype: Any = None, strict: bool = False, workers: int | None = None,
-                       scheduler: str | None = None, block_size: int = DEFAULT_BLOCK,
-                       on_error: Callable[[str, str], None] | None = None,
-                       progress: Callable[[int, int | None], None] | None = None,
-                       search: Mapping[str, Any] | None = None) -> PooledInverse:
+def inverse_collection(
+    scenes: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    settings: Settings | None = None,
+    reference: Any = None,
+    dtype: Any = None,
+    strict: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    block_size: int = DEFAULT_BLOCK,
+    on_error: Callable[[str, str], None] | None = None,
+    progress: Callable[[int, int | None], None] | None = None,
+    search: Mapping[str, Any] | None = None,
+) -> PooledInverse:
     """The pooled consistent region of every observed choice in the collection ``scenes``.
 
     Writes into the folder ``out``: ``constraints.parquet`` (each scene's hull constraints,
@@ -176,9 +222,21 @@ def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
         if result.rows:
             parts.write(table(result.rows, schema, parts.options))
 
-    run_blocks(reduce_block, collection, skip, settings, dtype, block_size=size,
-               workers=workers, scheduler=scheduler, strict=strict, on_result=write,
-               on_error=on_error, progress=progress, summary=summary)
+    run_blocks(
+        reduce_block,
+        collection,
+        skip,
+        settings,
+        dtype,
+        block_size=size,
+        workers=workers,
+        scheduler=scheduler,
+        strict=strict,
+        on_result=write,
+        on_error=on_error,
+        progress=progress,
+        summary=summary,
+    )
     if parts.files() or not parts.out.exists():
         parts.merge(schema)
     _, pq = pyarrow()
@@ -186,18 +244,29 @@ def inverse_collection(scenes: str | os.PathLike, out: str | os.PathLike, *,
     summary.rows = len(rows)
     summary.seconds = time.perf_counter() - start
     region, shift, balanced, names = pool(
-        rows, balance_variant=settings.balance_variant,
+        rows,
+        balance_variant=settings.balance_variant,
         w_star=None if settings.w_star is None else np.asarray(settings.w_star),
-        reference=reference, dtype=dtype, search=search)
+        reference=reference,
+        dtype=dtype,
+        search=search,
+    )
     conflicts: tuple[str, ...] = ()
     violated: tuple[str, ...] = ()
     if region.inconsistency is not None:
         conflicts = _scene_names(region.inconsistency.conflicts, region, names)
         violated = _scene_names(region.inconsistency.violated, region, names)
     result = PooledInverse(
-        region, shift, balanced, names, conflicts, violated,
+        region,
+        shift,
+        balanced,
+        names,
+        conflicts,
+        violated,
         constraints=int(sum(len(r["kept_names"]) - 1 for r in rows)),
-        candidates=int(sum(r["num_candidates"] - 1 for r in rows)), summary=summary,
-        unobserved=tuple(unobserved))
+        candidates=int(sum(r["num_candidates"] - 1 for r in rows)),
+        summary=summary,
+        unobserved=tuple(unobserved),
+    )
     _atomic.write_text(folder / "inverse.json", json.dumps(result.to_dict(), indent=1) + "\n")
     return result

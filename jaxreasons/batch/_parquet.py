@@ -30,8 +30,11 @@ def pyarrow():
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        raise InputError("pyarrow", "the pyarrow package for Parquet tables "
-                         "(pip install pyarrow)", "not installed") from None
+        raise InputError(
+            "pyarrow",
+            "the pyarrow package for Parquet tables (pip install pyarrow)",
+            "not installed",
+        ) from None
     return pa, pq
 
 
@@ -39,17 +42,31 @@ def evaluate_schema():
     """The columns of ``jaxreasons batch evaluate`` (see docs/batch.md)."""
     pa, _ = pyarrow()
     floats = pa.list_(pa.float64())
-    return pa.schema([
-        ("index", pa.int64()), ("scene", pa.string()), ("source", pa.string()),
-        ("time", pa.float64()), ("num_candidates", pa.int32()), ("num_steps", pa.int32()),
-        ("agent_names", pa.list_(pa.string())), ("candidate_names", pa.list_(pa.string())),
-        ("weights", floats), ("agent_scores", pa.list_(floats)), ("weighted", floats),
-        ("scores", floats), ("balance", pa.float64()), ("selected", pa.int32()),
-        ("selected_name", pa.string()), ("margin", pa.float64()),
-        ("stability_radius", pa.float64()), ("across", pa.string()),
-        ("observed", pa.string()), ("observed_index", pa.int32()),
-        ("observed_selected", pa.bool_()),
-    ])
+    return pa.schema(
+        [
+            ("index", pa.int64()),
+            ("scene", pa.string()),
+            ("source", pa.string()),
+            ("time", pa.float64()),
+            ("num_candidates", pa.int32()),
+            ("num_steps", pa.int32()),
+            ("agent_names", pa.list_(pa.string())),
+            ("candidate_names", pa.list_(pa.string())),
+            ("weights", floats),
+            ("agent_scores", pa.list_(floats)),
+            ("weighted", floats),
+            ("scores", floats),
+            ("balance", pa.float64()),
+            ("selected", pa.int32()),
+            ("selected_name", pa.string()),
+            ("margin", pa.float64()),
+            ("stability_radius", pa.float64()),
+            ("across", pa.string()),
+            ("observed", pa.string()),
+            ("observed_index", pa.int32()),
+            ("observed_selected", pa.bool_()),
+        ]
+    )
 
 
 def table(rows: list[dict[str, Any]], schema, options: Mapping[str, Any]):
@@ -78,9 +95,11 @@ class Parts:
     def _check(self, schema, where: Path) -> None:
         found = _options_of(schema)
         if found != self.options:
-            raise InputError(str(self.out), "a table written with the same options (remove it, "
-                             f"and {self.dir}, to start over)",
-                             f"{where.name} made with {json.dumps(found, sort_keys=True)}")
+            raise InputError(
+                str(self.out),
+                f"a table written with the same options (remove it, and {self.dir}, to start over)",
+                f"{where.name} made with {json.dumps(found, sort_keys=True)}",
+            )
 
     def files(self) -> list[Path]:
         if not self.dir.is_dir():
@@ -114,16 +133,21 @@ class Parts:
         for path in self.files():
             match = _PART.match(path.name)
             assert match is not None
-            sources.append((int(match.group(1)), int(match.group(2)),
-                            lambda path=path: pq.read_table(path)))
+            sources.append(
+                (int(match.group(1)), int(match.group(2)), lambda path=path: pq.read_table(path))
+            )
         if self.out.exists():
             file = pq.ParquetFile(self.out)
             for group in range(file.num_row_groups):
                 index = file.read_row_group(group, columns=["index"]).column("index")
                 if len(index):
-                    sources.append((min(index.to_pylist()), max(index.to_pylist()),
-                                    lambda group=group: pq.ParquetFile(self.out)
-                                    .read_row_group(group)))
+                    sources.append(
+                        (
+                            min(index.to_pylist()),
+                            max(index.to_pylist()),
+                            lambda group=group: pq.ParquetFile(self.out).read_row_group(group),
+                        )
+                    )
         return sorted(sources, key=lambda s: (s[0], s[1]))
 
     def merge(self, schema, rows_per_group: int = 256) -> int:
@@ -150,8 +174,9 @@ class Parts:
                     tables = [load().replace_schema_metadata(None) for _, _, load in group]
                     piece = pa.concat_tables(tables).sort_by("index").cast(schema)
                     count += piece.num_rows
-                    writer.write_table(piece.replace_schema_metadata(meta),
-                                       row_group_size=rows_per_group)
+                    writer.write_table(
+                        piece.replace_schema_metadata(meta), row_group_size=rows_per_group
+                    )
 
         _atomic.write_with(self.out, write)
         shutil.rmtree(self.dir, ignore_errors=True)

@@ -50,12 +50,14 @@ def _observed_index(observed: Any, names: tuple[str, ...], source: str) -> int |
     if isinstance(observed, int):
         if 0 <= observed < len(names):
             return observed
-        raise InputError(f"{source}: observed", f"a candidate index in 0..{len(names) - 1}",
-                         str(observed))
+        raise InputError(
+            f"{source}: observed", f"a candidate index in 0..{len(names) - 1}", str(observed)
+        )
     if observed in names:
         return names.index(observed)
-    raise InputError(f"{source}: observed", f"one of the candidates {', '.join(names)}",
-                     repr(observed))
+    raise InputError(
+        f"{source}: observed", f"one of the candidates {', '.join(names)}", repr(observed)
+    )
 
 
 def _build(records: list[SceneRecord], dtype: Any, settings: Settings, result: BlockResult):
@@ -75,8 +77,11 @@ def _build(records: list[SceneRecord], dtype: Any, settings: Settings, result: B
             index = _observed_index(observed, tuple(scenario.candidate_names), record.source)
             _scene_weights(scenario, settings)
             if settings.w_star is not None and len(settings.w_star) != len(scenario.agents):
-                raise InputError("w_star", f"{len(scenario.agents)} ideal weights in agent "
-                                 "order", f"{len(settings.w_star)}")
+                raise InputError(
+                    "w_star",
+                    f"{len(scenario.agents)} ideal weights in agent order",
+                    f"{len(settings.w_star)}",
+                )
             bucket, bare = _buckets.bucket_of(scenario)
         except (InputError, ValueError, TypeError) as err:
             result.failed.append((record.index, record.name, _message(err)))
@@ -90,13 +95,18 @@ def _evaluated(records, dtype, settings, result):
     evaluates to finite scores; the others go to ``result.failed``."""
     for bucket, members in _build(records, dtype, settings, result).items():
         for start in range(0, len(members), bucket.chunk):
-            part = members[start:start + bucket.chunk]
+            part = members[start : start + bucket.chunk]
             outcomes = evaluate_bucket(bucket, [bare for _, _, bare, _ in part], settings)
             for (record, scenario, _, index), outcome in zip(part, outcomes, strict=True):
                 if not np.all(np.isfinite(outcome.agent_scores)):
-                    result.failed.append((record.index, record.name,
-                                          f"{record.source}: agent scores: expected finite "
-                                          "values, got NaN or infinite values"))
+                    result.failed.append(
+                        (
+                            record.index,
+                            record.name,
+                            f"{record.source}: agent scores: expected finite "
+                            "values, got NaN or infinite values",
+                        )
+                    )
                     continue
                 yield record, scenario, index, outcome
 
@@ -104,17 +114,26 @@ def _evaluated(records, dtype, settings, result):
 def _row(record: SceneRecord, scenario, index: int | None, r: SceneResult) -> dict[str, Any]:
     names = tuple(scenario.candidate_names)
     return {
-        "index": record.index, "scene": record.name, "source": record.source,
-        "time": record.time, "num_candidates": len(names), "num_steps": scenario.num_steps,
-        "agent_names": list(scenario.agent_names), "candidate_names": list(names),
+        "index": record.index,
+        "scene": record.name,
+        "source": record.source,
+        "time": record.time,
+        "num_candidates": len(names),
+        "num_steps": scenario.num_steps,
+        "agent_names": list(scenario.agent_names),
+        "candidate_names": list(names),
         "weights": r.weights.astype(np.float64).tolist(),
         "agent_scores": r.agent_scores.astype(np.float64).tolist(),
         "weighted": r.weighted.astype(np.float64).tolist(),
-        "scores": r.scores.astype(np.float64).tolist(), "balance": r.balance,
-        "selected": r.selected, "selected_name": names[r.selected], "margin": r.margin,
+        "scores": r.scores.astype(np.float64).tolist(),
+        "balance": r.balance,
+        "selected": r.selected,
+        "selected_name": names[r.selected],
+        "margin": r.margin,
         "stability_radius": None if np.isnan(r.radius) else r.radius,
         "across": names[r.across] if r.across >= 0 else None,
-        "observed": None if index is None else names[index], "observed_index": index,
+        "observed": None if index is None else names[index],
+        "observed_index": index,
         "observed_selected": None if index is None else bool(index == r.selected),
     }
 
@@ -122,8 +141,9 @@ def _row(record: SceneRecord, scenario, index: int | None, r: SceneResult) -> di
 def evaluate_block(records: list[SceneRecord], settings: Settings, dtype: str) -> BlockResult:
     """Rows of ``jaxreasons batch evaluate`` for one block (sorted by collection index)."""
     result = BlockResult()
-    for record, scenario, index, outcome in _evaluated(records, _use_dtype(dtype), settings,
-                                                       result):
+    for record, scenario, index, outcome in _evaluated(
+        records, _use_dtype(dtype), settings, result
+    ):
         result.rows.append(_row(record, scenario, index, outcome))
     result.rows.sort(key=lambda row: row["index"])
     result.failed.sort()
@@ -142,21 +162,29 @@ def reduce_block(records: list[SceneRecord], settings: Settings, dtype: str) -> 
 
     result = BlockResult()
     settings = dataclasses.replace(settings, radius=False)
-    for record, scenario, index, outcome in _evaluated(records, _use_dtype(dtype), settings,
-                                                       result):
+    for record, scenario, index, outcome in _evaluated(
+        records, _use_dtype(dtype), settings, result
+    ):
         if index is None:
             result.unobserved.append(record.name)
             continue
         scores = outcome.agent_scores.astype(np.float64)
         kept = np.union1d(winnable_rows(scores), [index]).astype(np.int64)
         names = tuple(scenario.candidate_names)
-        result.rows.append({
-            "index": record.index, "scene": record.name, "source": record.source,
-            "time": record.time, "num_candidates": len(names),
-            "agent_names": list(scenario.agent_names),
-            "kept_names": [names[k] for k in kept], "kept_scores": scores[kept].tolist(),
-            "observed": names[index], "observed_kept": int(np.searchsorted(kept, index)),
-        })
+        result.rows.append(
+            {
+                "index": record.index,
+                "scene": record.name,
+                "source": record.source,
+                "time": record.time,
+                "num_candidates": len(names),
+                "agent_names": list(scenario.agent_names),
+                "kept_names": [names[k] for k in kept],
+                "kept_scores": scores[kept].tolist(),
+                "observed": names[index],
+                "observed_kept": int(np.searchsorted(kept, index)),
+            }
+        )
     result.rows.sort(key=lambda row: row["index"])
     result.failed.sort()
     return result

@@ -14,9 +14,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-_HINT = ("the benchmarks ship with the source repository, not the installed package: clone "
-         "it and run `python -m benchmarks` (or `jaxreasons bench`) from its root; see "
-         "docs/benchmarks.md")
+_HINT = (
+    "the benchmarks ship with the source repository, not the installed package: clone "
+    "it and run `python -m benchmarks` (or `jaxreasons bench`) from its root; see "
+    "docs/benchmarks.md"
+)
 
 
 def find_checkout(start: Path | None = None) -> Path | None:
@@ -37,19 +39,36 @@ def find_checkout(start: Path | None = None) -> Path | None:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "bench", help="run the CPU benchmarks (needs a source checkout)",
+        "bench",
+        help="run the CPU benchmarks (needs a source checkout)",
         description="Run the CPU benchmark harness of a jaxreasons source checkout "
-                    "(`python -m benchmarks` in its root) and write RESULTS.md and "
-                    "scaling.png. " + _HINT[0].upper() + _HINT[1:] + ".")
-    p.add_argument("--quick", action="store_true",
-                   help="tiny sizes, few repeats (checks the harness; timings meaningless)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="results file (default: benchmarks/RESULTS.md in the checkout)")
-    p.add_argument("--dtype", choices=("float32", "float64"), default=None,
-                   help="float dtype of engine and NumPy baseline (default float32)")
-    p.add_argument("--only", nargs="+", metavar="WORKLOAD", default=None,
-                   help="run only some workloads (paper dense planner agents inverse stream "
-                        "cold)")
+        "(`python -m benchmarks` in its root) and write RESULTS.md and "
+        "scaling.png. " + _HINT[0].upper() + _HINT[1:] + ".",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="tiny sizes, few repeats (checks the harness; timings meaningless)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results file (default: benchmarks/RESULTS.md in the checkout)",
+    )
+    p.add_argument(
+        "--dtype",
+        choices=("float32", "float64"),
+        default=None,
+        help="float dtype of engine and NumPy baseline (default float32)",
+    )
+    p.add_argument(
+        "--only",
+        nargs="+",
+        metavar="WORKLOAD",
+        default=None,
+        help="run only some workloads (paper dense planner agents inverse stream cold)",
+    )
     p.set_defaults(func=run)
 
 

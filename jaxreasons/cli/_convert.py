@@ -33,10 +33,12 @@ def _integer(text: str) -> int:
 def _summary(name: str, scene: dict) -> str:
     steps = len(next(iter(scene["candidates"].values()))["x"])
     observed = scene.get("observed")
-    return (f"{name}: {len(scene['candidates'])} candidates"
-            + (f" (observed: {observed})" if observed else "")
-            + f", {len(scene['entities'])} entities, {len(scene['road']['lines'])} road lines, "
-            f"{steps} steps of {scene['dt']:g} s")
+    return (
+        f"{name}: {len(scene['candidates'])} candidates"
+        + (f" (observed: {observed})" if observed else "")
+        + f", {len(scene['entities'])} entities, {len(scene['road']['lines'])} road lines, "
+        f"{steps} steps of {scene['dt']:g} s"
+    )
 
 
 def _check(scene: dict, name: str) -> None:
@@ -57,10 +59,13 @@ def run(args: argparse.Namespace) -> int:
         offset = vehicle[2] if args.rear_axle_offset is None else args.rear_axle_offset
         if not offset >= 0:
             raise InputError("--rear-axle-offset", "a distance >= 0 in m", repr(offset))
-        if args.planner_log is None and (args.planning_problem is None
-                                         or args.rear_axle_offset is not None):
-            raise InputError("--ego-size", "--planner-log or --planning-problem with it "
-                             "(a recorded ego has its size)")
+        if args.planner_log is None and (
+            args.planning_problem is None or args.rear_axle_offset is not None
+        ):
+            raise InputError(
+                "--ego-size",
+                "--planner-log or --planning-problem with it (a recorded ego has its size)",
+            )
         vehicle = (*size, offset)
     if args.alternatives < 0:
         raise InputError("--alternatives", "an integer >= 0", str(args.alternatives))
@@ -74,28 +79,48 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError("--planner-log", "either --planner-log or --ego/--at")
             scenario, problems = commonroad.read_scenario(args.scenario)
             log = read_planner_log(args.planner_log, executed=args.executed)
-            scenes = planner_scenes(scenario, problems, log,
-                                    steps=None if args.step is None else [args.step],
-                                    dt=args.dt, alternatives=args.alternatives,
-                                    sampler=args.sampler,
-                                    vehicle=(vehicle[0], vehicle[1], vehicle[2]))
+            scenes = planner_scenes(
+                scenario,
+                problems,
+                log,
+                steps=None if args.step is None else [args.step],
+                dt=args.dt,
+                alternatives=args.alternatives,
+                sampler=args.sampler,
+                vehicle=(vehicle[0], vehicle[1], vehicle[2]),
+            )
         elif args.planning_problem is not None:
             if args.ego is not None or args.at is not None or args.step is not None:
                 raise InputError("--planning-problem", "no --ego, --at or --step with it")
             scenario, problems = commonroad.read_scenario(args.scenario)
             pid = None if args.planning_problem == "only" else _integer(args.planning_problem)
             size = _pair(args.ego_size, "--ego-size", 2) if args.ego_size else VEHICLE_TYPE_2[:2]
-            scenes = {None: commonroad.scene_from_planning_problem(
-                scenario, problems, problem=pid,
-                horizon=5.0 if args.horizon is None else args.horizon,
-                alternatives=args.alternatives, sampler=args.sampler, dt=args.dt,
-                vehicle=(size[0], size[1]),
-                description=f"{Path(args.scenario).name}: planning problem")}
+            scenes = {
+                None: commonroad.scene_from_planning_problem(
+                    scenario,
+                    problems,
+                    problem=pid,
+                    horizon=5.0 if args.horizon is None else args.horizon,
+                    alternatives=args.alternatives,
+                    sampler=args.sampler,
+                    dt=args.dt,
+                    vehicle=(size[0], size[1]),
+                    description=f"{Path(args.scenario).name}: planning problem",
+                )
+            }
         else:
-            scenes = {None: commonroad.convert(args.scenario, ego=args.ego, at=args.at,
-                                               horizon=args.horizon, step=args.step,
-                                               alternatives=args.alternatives,
-                                               sampler=args.sampler, dt=args.dt)}
+            scenes = {
+                None: commonroad.convert(
+                    args.scenario,
+                    ego=args.ego,
+                    at=args.at,
+                    horizon=args.horizon,
+                    step=args.step,
+                    alternatives=args.alternatives,
+                    sampler=args.sampler,
+                    dt=args.dt,
+                )
+            }
     for w in caught:
         if issubclass(w.category, commonroad.TimeStepWarning):
             print(f"jaxreasons convert: warning: {w.message}", file=sys.stderr)
@@ -117,14 +142,17 @@ def run(args: argparse.Namespace) -> int:
     for name, text in texts.items():
         _atomic.write_text(out / name, text)
     first = next(iter(scenes.values()))
-    print(f"{out}: {len(texts)} scenes (steps {min(scenes)} to {max(scenes)}); "
-          + _summary(f"step_{min(scenes):04d}.json", first))
+    print(
+        f"{out}: {len(texts)} scenes (steps {min(scenes)} to {max(scenes)}); "
+        + _summary(f"step_{min(scenes):04d}.json", first)
+    )
     return 0
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "convert", help="convert a real scene (CommonRoad, planner log) to a scene file",
+        "convert",
+        help="convert a real scene (CommonRoad, planner log) to a scene file",
         description="Convert a CommonRoad scenario into a format-2 scene file: the scene around "
         "a recorded obstacle at a decision time (--ego, --at), one scene per step of a "
         "sampling planner's candidate log (--planner-log), or the scene at a planning "
@@ -138,29 +166,70 @@ def register(subparsers) -> None:
     p.add_argument("scenario", help="CommonRoad scenario file (.xml or .pb)")
     p.add_argument("--ego", type=int, metavar="ID", help="id of the recorded obstacle that decides")
     p.add_argument("--at", type=float, metavar="SECONDS", help="decision time, s")
-    p.add_argument("--horizon", type=float, metavar="SECONDS",
-                   help="seconds to keep after --at (default: the rest of the recording; 5 s "
-                   "for --planning-problem)")
-    p.add_argument("--planner-log", metavar="FILE",
-                   help="the planner's trajectories.csv (Frenetix layout)")
-    p.add_argument("--executed", metavar="FILE",
-                   help="the planner's logs.csv (default: logs.csv beside --planner-log)")
-    p.add_argument("--step", type=int, metavar="N",
-                   help="planner time step to convert (default: every step, into the --out folder)")
-    p.add_argument("--planning-problem", nargs="?", const="only", metavar="ID",
-                   help="the scene at this planning problem's initial state (default: the "
-                   "file's only one), generated candidates only")
-    p.add_argument("--alternatives", type=int, default=0, metavar="N",
-                   help="add N generated candidates from the ego's state (see --sampler)")
-    p.add_argument("--sampler", choices=["lattice", "frenetix"], default="lattice",
-                   help="generator of --alternatives: the project's lattice (default) or "
-                   'frenetix\'s sampler (pip install "jaxreasons[frenetix]")')
-    p.add_argument("--dt", type=float, metavar="S",
-                   help="time step, s, replacing the declared one (a warning says so)")
-    p.add_argument("--ego-size", metavar="L,W",
-                   help="planner ego's length and width, m (default: vehicle type 2, 4.508,1.61)")
-    p.add_argument("--rear-axle-offset", type=float, metavar="B",
-                   help="planner ego's rear axle to centre, m (default 1.4227)")
-    p.add_argument("--out", required=True, metavar="PATH",
-                   help="scene JSON file, or a folder for every planner step")
+    p.add_argument(
+        "--horizon",
+        type=float,
+        metavar="SECONDS",
+        help="seconds to keep after --at (default: the rest of the recording; 5 s "
+        "for --planning-problem)",
+    )
+    p.add_argument(
+        "--planner-log", metavar="FILE", help="the planner's trajectories.csv (Frenetix layout)"
+    )
+    p.add_argument(
+        "--executed",
+        metavar="FILE",
+        help="the planner's logs.csv (default: logs.csv beside --planner-log)",
+    )
+    p.add_argument(
+        "--step",
+        type=int,
+        metavar="N",
+        help="planner time step to convert (default: every step, into the --out folder)",
+    )
+    p.add_argument(
+        "--planning-problem",
+        nargs="?",
+        const="only",
+        metavar="ID",
+        help="the scene at this planning problem's initial state (default: the "
+        "file's only one), generated candidates only",
+    )
+    p.add_argument(
+        "--alternatives",
+        type=int,
+        default=0,
+        metavar="N",
+        help="add N generated candidates from the ego's state (see --sampler)",
+    )
+    p.add_argument(
+        "--sampler",
+        choices=["lattice", "frenetix"],
+        default="lattice",
+        help="generator of --alternatives: the project's lattice (default) or "
+        'frenetix\'s sampler (pip install "jaxreasons[frenetix]")',
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        metavar="S",
+        help="time step, s, replacing the declared one (a warning says so)",
+    )
+    p.add_argument(
+        "--ego-size",
+        metavar="L,W",
+        help="planner ego's length and width, m (default: vehicle type 2, 4.508,1.61)",
+    )
+    p.add_argument(
+        "--rear-axle-offset",
+        type=float,
+        metavar="B",
+        help="planner ego's rear axle to centre, m (default 1.4227)",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="PATH",
+        help="scene JSON file, or a folder for every planner step",
+    )
     p.set_defaults(func=run)

@@ -30,8 +30,9 @@ def parse_weights(text: str, names: tuple[str, ...] = AGENT_ORDER, field: str = 
     if any("=" in p for p in parts):
         raise InputError(field, "either all NAME=VALUE or all plain numbers")
     if len(parts) != len(names):
-        raise InputError(field, f"{len(names)} comma-separated weights ({','.join(names)})",
-                         repr(text))
+        raise InputError(
+            field, f"{len(names)} comma-separated weights ({','.join(names)})", repr(text)
+        )
     return [_number(p, field) for p in parts]
 
 
@@ -52,14 +53,22 @@ def _table(report: dict) -> str:
     rows = []
     for name, entry in report["candidates"].items():
         mark = " *" if name == report["selected"] else ""
-        rows.append([name + mark, *(f"{entry[a]:.4f}" for a in agents),
-                     f"{entry['weighted']:.4f}", f"{entry['score']:.4f}"])
+        rows.append(
+            [
+                name + mark,
+                *(f"{entry[a]:.4f}" for a in agents),
+                f"{entry['weighted']:.4f}",
+                f"{entry['score']:.4f}",
+            ]
+        )
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     lines = ["  ".join(c.ljust(wd) for c, wd in zip(header, widths, strict=True))]
     lines += ["  ".join(c.ljust(wd) for c, wd in zip(r, widths, strict=True)) for r in rows]
     w = ", ".join(f"{a} {v:.4g}" for a, v in report["weights"].items())
-    lines.append(f"weights: {w}; balance B = {report['balance']:.5f} "
-                 f"({report['balance_variant']}); selected: {report['selected']} (*)")
+    lines.append(
+        f"weights: {w}; balance B = {report['balance']:.5f} "
+        f"({report['balance_variant']}); selected: {report['selected']} (*)"
+    )
     return "\n".join(lines)
 
 
@@ -76,15 +85,22 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     weights = None
     if args.weights is not None:
-        weights = check.simplex_weights(parse_weights(args.weights, scenario.agent_names),
-                                        scenario.agent_names, "--weights")
+        weights = check.simplex_weights(
+            parse_weights(args.weights, scenario.agent_names), scenario.agent_names, "--weights"
+        )
     result = evaluate(scenario, weights, phi=args.phi, balance_variant=args.balance_variant)
     report = result.to_dict()
-    bad = [name for name, entry in report["candidates"].items()
-           if not all(math.isfinite(v) for k, v in entry.items() if k != "reasons")]
+    bad = [
+        name
+        for name, entry in report["candidates"].items()
+        if not all(math.isfinite(v) for k, v in entry.items() if k != "reasons")
+    ]
     if bad:
-        raise InputError(str(args.scenario), "values the compute dtype can hold",
-                         f"non-finite scores for {', '.join(bad)}")
+        raise InputError(
+            str(args.scenario),
+            "values the compute dtype can hold",
+            f"non-finite scores for {', '.join(bad)}",
+        )
     report["scenario"] = str(args.scenario)
     text = dumps_json(report) if args.json else _table(report)
     if args.out:
@@ -95,19 +111,31 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "evaluate", help="score the candidates of a scenario file",
+        "evaluate",
+        help="score the candidates of a scenario file",
         description="Score every candidate trajectory of SCENARIO (JSON, format 1) against the "
         "agents' reasons and select the best-aligned one.",
         epilog="example: jaxreasons evaluate jaxreasons/data/example.json --weights 0.2,0.6,0.2",
     )
     p.add_argument("scenario", help="scenario JSON file (docs/scenario-format.md)")
-    p.add_argument("--weights", metavar="P,D,C",
-                   help="agent weights in agent order, or NAME=VALUE pairs (default: the file's)")
-    p.add_argument("--phi", default="mean", choices=["mean", "min", "discounted", "trapezoid"],
-                   help="temporal aggregation (default: mean, the paper's)")
-    p.add_argument("--balance-variant", default="formula", choices=["formula", "reported"],
-                   help="balance function: the printed formula or the variant matching the "
-                   "paper's reported 0.487 (default: formula)")
+    p.add_argument(
+        "--weights",
+        metavar="P,D,C",
+        help="agent weights in agent order, or NAME=VALUE pairs (default: the file's)",
+    )
+    p.add_argument(
+        "--phi",
+        default="mean",
+        choices=["mean", "min", "discounted", "trapezoid"],
+        help="temporal aggregation (default: mean, the paper's)",
+    )
+    p.add_argument(
+        "--balance-variant",
+        default="formula",
+        choices=["formula", "reported"],
+        help="balance function: the printed formula or the variant matching the "
+        "paper's reported 0.487 (default: formula)",
+    )
     p.add_argument("--json", action="store_true", help="print the JSON report instead of a table")
     p.add_argument("--out", metavar="FILE", help="also write the JSON report to FILE")
     p.set_defaults(func=run)

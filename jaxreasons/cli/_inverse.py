@@ -26,39 +26,82 @@ from jaxreasons.cli._evaluate import _number as _float
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "inverse", help="weights consistent with observed choices (inverse interpretability)",
+        "inverse",
+        help="weights consistent with observed choices (inverse interpretability)",
         description="Find every agent weight under which the observed candidate wins (for one "
         "scene or several), the consistent weight nearest a reference (minimal shift), the most "
         "balanced consistent weight, and, for conflicting observations, the least-violating "
         "weight and the conflicting ones. Gradient-based (optax), verified by exact "
         "evaluation, with the exact polytope where the problem is linear.",
-        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
-    p.add_argument("scenarios", nargs="*", metavar="SCENARIO.json",
-                   help="scenario file(s), one scene each")
-    p.add_argument("--scores", action="append", default=[], metavar="FILE",
-                   help="a (K, n) agent-score matrix as CSV or JSON (repeatable, one scene each)")
-    p.add_argument("--observed", action="append", default=[], metavar="NAME_OR_INDEX",
-                   help="the chosen candidate, one per scene in order (scenarios, then scores); "
-                   "default: the scenario file's observed choice")
-    p.add_argument("--threshold", default=None, metavar="THETA",
-                   help="the chosen score B*S_w must also be >= this, in [0, 1] (e.g. 0.7)")
-    p.add_argument("--reference", default=None, metavar="W1,W2,...",
-                   help="reference weight for the minimal shift (default equal weights)")
-    p.add_argument("--bound", action="append", default=[], metavar="AGENT=LO:HI",
-                   help="prior bound on one weight, e.g. cyclist=0.2:0.6 (a side may be empty)")
-    p.add_argument("--order", action="append", default=[], metavar="A>=B",
-                   help="prior ordering of two weights, e.g. cyclist>=driver")
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
+    p.add_argument(
+        "scenarios", nargs="*", metavar="SCENARIO.json", help="scenario file(s), one scene each"
+    )
+    p.add_argument(
+        "--scores",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a (K, n) agent-score matrix as CSV or JSON (repeatable, one scene each)",
+    )
+    p.add_argument(
+        "--observed",
+        action="append",
+        default=[],
+        metavar="NAME_OR_INDEX",
+        help="the chosen candidate, one per scene in order (scenarios, then scores); "
+        "default: the scenario file's observed choice",
+    )
+    p.add_argument(
+        "--threshold",
+        default=None,
+        metavar="THETA",
+        help="the chosen score B*S_w must also be >= this, in [0, 1] (e.g. 0.7)",
+    )
+    p.add_argument(
+        "--reference",
+        default=None,
+        metavar="W1,W2,...",
+        help="reference weight for the minimal shift (default equal weights)",
+    )
+    p.add_argument(
+        "--bound",
+        action="append",
+        default=[],
+        metavar="AGENT=LO:HI",
+        help="prior bound on one weight, e.g. cyclist=0.2:0.6 (a side may be empty)",
+    )
+    p.add_argument(
+        "--order",
+        action="append",
+        default=[],
+        metavar="A>=B",
+        help="prior ordering of two weights, e.g. cyclist>=driver",
+    )
     p.add_argument("--balance-variant", choices=("formula", "reported"), default="formula")
-    p.add_argument("--likelihood", action="store_true",
-                   help="also fit the logit choice model (noisy observations; it uses "
-                   "the choices only, not --threshold or the priors)")
-    p.add_argument("--beta", default=None,
-                   help="fixed logit beta for --likelihood (default: fitted)")
+    p.add_argument(
+        "--likelihood",
+        action="store_true",
+        help="also fit the logit choice model (noisy observations; it uses "
+        "the choices only, not --threshold or the priors)",
+    )
+    p.add_argument(
+        "--beta", default=None, help="fixed logit beta for --likelihood (default: fitted)"
+    )
     p.add_argument("--seed", default="0", help="random seed of the searches (integer >= 0)")
-    p.add_argument("--resolution", default="200",
-                   help="raster divisions (n = 3), checked against memory and time first")
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="write inverse.json, inverse.md and inverse.png here")
+    p.add_argument(
+        "--resolution",
+        default="200",
+        help="raster divisions (n = 3), checked against memory and time first",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="write inverse.json, inverse.md and inverse.png here",
+    )
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
     p.add_argument("--json", action="store_true", help="print the JSON result on stdout")
     p.set_defaults(func=run)
@@ -78,10 +121,16 @@ def _parse_bounds(items: list[str]):
         if not sep or not sep2 or not name.strip():
             raise InputError("--bound", "AGENT=LO:HI, e.g. cyclist=0.2:0.6", repr(item))
         field = f"--bound {name.strip()}"
-        low = None if not lo.strip() else _checks.number(_float(lo, field), field,
-                                                           minimum=0.0, maximum=1.0)
-        high = None if not hi.strip() else _checks.number(_float(hi, field), field,
-                                                            minimum=0.0, maximum=1.0)
+        low = (
+            None
+            if not lo.strip()
+            else _checks.number(_float(lo, field), field, minimum=0.0, maximum=1.0)
+        )
+        high = (
+            None
+            if not hi.strip()
+            else _checks.number(_float(hi, field), field, minimum=0.0, maximum=1.0)
+        )
         _checks.interval(low, high, field)
         bounds[name.strip()] = (low, high)
     return bounds or None
@@ -119,8 +168,11 @@ def _inputs(args):
         table = read_scores(path)
         if table.agents is not None:
             if agent_names is not None and table.agents != agent_names:
-                raise InputError(f"{path}: agents", f"the agents {', '.join(agent_names)}",
-                                 ", ".join(table.agents))
+                raise InputError(
+                    f"{path}: agents",
+                    f"the agents {', '.join(agent_names)}",
+                    ", ".join(table.agents),
+                )
             agent_names = agent_names or table.agents
         sources.append((table.scores, table.candidate_names(), None))
     if not sources:
@@ -129,8 +181,12 @@ def _inputs(args):
     if not observed and all(default is not None for _, _, default in sources):
         observed = [default for _, _, default in sources]
     if len(observed) != len(sources):
-        raise InputError("--observed", f"one per scene ({len(sources)}; a scenario file's own "
-                         "observed choice is used when every scene has one)", f"{len(observed)}")
+        raise InputError(
+            "--observed",
+            f"one per scene ({len(sources)}; a scenario file's own "
+            "observed choice is used when every scene has one)",
+            f"{len(observed)}",
+        )
     scenes = [Scene(scores, obs, names) for (scores, names, _), obs in zip(sources, observed)]
     return scenes, agent_names
 
@@ -140,10 +196,18 @@ def run(args) -> int:
 
     if args.out is not None:
         check_output_dir(args.out)
-    threshold = None if args.threshold is None else _checks.number(
-        _float(args.threshold, "--threshold"), "--threshold", minimum=0.0, maximum=1.0)
-    beta = None if args.beta is None else _checks.number(_float(args.beta, "--beta"), "--beta",
-                                                         positive=True)
+    threshold = (
+        None
+        if args.threshold is None
+        else _checks.number(
+            _float(args.threshold, "--threshold"), "--threshold", minimum=0.0, maximum=1.0
+        )
+    )
+    beta = (
+        None
+        if args.beta is None
+        else _checks.number(_float(args.beta, "--beta"), "--beta", positive=True)
+    )
     seed = _integer(args.seed, "--seed", 0)
     resolution = _integer(args.resolution, "--resolution", 1)
     scenes, agent_names = _inputs(args)
@@ -151,22 +215,35 @@ def run(args) -> int:
 
     try:
         report = inverse_report(
-            scenes=scenes, out_dir=args.out, reference=_parse_reference(args.reference),
-            threshold=threshold, bounds=_parse_bounds(args.bound),
-            orderings=_parse_orders(args.order), balance_variant=args.balance_variant,
-            agent_names=agent_names, seed=seed, resolution=resolution,
-            figure=not args.no_figure)
+            scenes=scenes,
+            out_dir=args.out,
+            reference=_parse_reference(args.reference),
+            threshold=threshold,
+            bounds=_parse_bounds(args.bound),
+            orderings=_parse_orders(args.order),
+            balance_variant=args.balance_variant,
+            agent_names=agent_names,
+            seed=seed,
+            resolution=resolution,
+            figure=not args.no_figure,
+        )
     except InputError as err:
         if err.field in ("resolution", "out_dir", "seed"):
-            raise InputError(f"--{err.field.replace('_', '-').replace('out-dir', 'out')}",
-                             err.expected, err.got) from None
+            raise InputError(
+                f"--{err.field.replace('_', '-').replace('out-dir', 'out')}", err.expected, err.got
+            ) from None
         raise
     data = report.data
     if args.likelihood:
         from jaxreasons.inverse import max_likelihood
 
-        fit = max_likelihood(scenes=scenes, agent_names=agent_names, beta=beta,
-                             balance_variant=args.balance_variant, seed=seed)
+        fit = max_likelihood(
+            scenes=scenes,
+            agent_names=agent_names,
+            beta=beta,
+            balance_variant=args.balance_variant,
+            seed=seed,
+        )
         data["max_likelihood"] = fit.to_dict()
         if args.out is not None:
             from jaxreasons.io._atomic import write_text
@@ -191,23 +268,31 @@ def run(args) -> int:
             line += f", gradient-vs-exact IoU {reg.iou:.4f}"
         print(line)
         exact = "" if sh.exact_distance is None else f" (exact {sh.exact_distance:.6f})"
-        print(f"minimal shift from {w(sh.reference)}: {w(sh.weight)}, distance "
-              f"{sh.distance:.6f}{exact}")
+        print(
+            f"minimal shift from {w(sh.reference)}: {w(sh.weight)}, distance "
+            f"{sh.distance:.6f}{exact}"
+        )
         if sh.note:
             print(f"  the minimal shift {sh.note}")
         for variant, mb in report.balanced.items():
-            print(f"most balanced ({variant}): {w(mb.weight)}, B = {mb.balance:.4f}"
-                  + (f" ({mb.note})" if mb.note else ""))
+            print(
+                f"most balanced ({variant}): {w(mb.weight)}, B = {mb.balance:.4f}"
+                + (f" ({mb.note})" if mb.note else "")
+            )
     else:
         inc = reg.inconsistency
         print("inconsistent: no weight explains every observation")
-        print(f"least-violating weight: {w(inc.least_violating)}; not explained there: "
-              f"{', '.join(inc.violated)}")
+        print(
+            f"least-violating weight: {w(inc.least_violating)}; not explained there: "
+            f"{', '.join(inc.violated)}"
+        )
         print(f"conflicting observations: {', '.join(inc.conflicts)}")
     if args.likelihood:
         fit = data["max_likelihood"]
-        print(f"max likelihood: {w(fit['weight'])}, beta = {fit['beta']:.4g}"
-              + (" (at its upper bound: separable data)" if fit["beta_at_bound"] else ""))
+        print(
+            f"max likelihood: {w(fit['weight'])}, beta = {fit['beta']:.4g}"
+            + (" (at its upper bound: separable data)" if fit["beta_at_bound"] else "")
+        )
     for kind, path in report.paths.items():
         print(f"wrote {kind}: {path}")
     return 0

@@ -65,8 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     from jaxreasons import __version__
 
     parser.add_argument("--version", action="version", version=f"jaxreasons {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
-                                       parser_class=Parser)
+    subparsers = parser.add_subparsers(
+        dest="command", metavar="COMMAND", required=True, parser_class=Parser
+    )
     for name in _SUBCOMMAND_MODULES:
         try:
             module = importlib.import_module(f"jaxreasons.cli._{name}")
@@ -106,13 +107,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         print(f"{prefix}: {_os_error(err)}", file=sys.stderr)
     except json.JSONDecodeError as err:
-        print(f"{prefix}: malformed JSON at line {err.lineno} column {err.colno}: {err.msg}",
-              file=sys.stderr)
+        print(
+            f"{prefix}: malformed JSON at line {err.lineno} column {err.colno}: {err.msg}",
+            file=sys.stderr,
+        )
     except tomllib.TOMLDecodeError as err:
         print(f"{prefix}: malformed TOML: {err}", file=sys.stderr)
     except UnicodeDecodeError as err:
-        print(f"{prefix}: expected UTF-8 text, got byte 0x{err.object[err.start]:02x} at "
-              f"offset {err.start}", file=sys.stderr)
+        print(
+            f"{prefix}: expected UTF-8 text, got byte 0x{err.object[err.start]:02x} at "
+            f"offset {err.start}",
+            file=sys.stderr,
+        )
     except MemoryError:
         print(f"{prefix}: out of memory (choose smaller sizes)", file=sys.stderr)
     except RecursionError:
@@ -125,9 +131,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 143
     except Exception as err:
         if type(err).__name__ in ("XlaRuntimeError", "JaxRuntimeError") and (
-                "RESOURCE_EXHAUSTED" in str(err)):
-            print(f"{prefix}: out of memory on the device (choose smaller sizes)",
-                  file=sys.stderr)
+            "RESOURCE_EXHAUSTED" in str(err)
+        ):
+            print(f"{prefix}: out of memory on the device (choose smaller sizes)", file=sys.stderr)
             return 2
         raise
     return 2

@@ -14,8 +14,9 @@ class ProgressBar:
     it redraws the line in place; :meth:`close` ends the line if anything was drawn.
     """
 
-    def __init__(self, label: str, stream: TextIO | None = None, delay: float = 2.0,
-                 width: int = 30):
+    def __init__(
+        self, label: str, stream: TextIO | None = None, delay: float = 2.0, width: int = 30
+    ):
         self.label, self.delay, self.width = label, delay, width
         self.stream = sys.stderr if stream is None else stream
         self.start = time.perf_counter()
@@ -29,8 +30,10 @@ class ProgressBar:
         if total:
             frac = min(done / total, 1.0)
             bar = "#" * int(frac * self.width)
-            line = (f"\r{self.label} [{bar:<{self.width}}] {100 * frac:5.1f}% "
-                    f"{done:,}/{total:,} {elapsed:6.1f} s")
+            line = (
+                f"\r{self.label} [{bar:<{self.width}}] {100 * frac:5.1f}% "
+                f"{done:,}/{total:,} {elapsed:6.1f} s"
+            )
         else:
             line = f"\r{self.label} {done:,} {elapsed:6.1f} s"
         self.stream.write(line)

@@ -19,19 +19,36 @@ def register(subparsers) -> None:
         "scenario, timeline, balance and weight_map figures (PNG and PDF), report.md and "
         "report.json into DIR and prints the results table.",
     )
-    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
-                   help=f"output folder (default ./{DEFAULT_OUT}); must be empty or new "
-                   "unless --force")
-    p.add_argument("--preset", choices=("paper", "authors-code"), default="paper",
-                   help="scenario values: the paper's (default) or the authors' code's")
-    p.add_argument("--force", action="store_true",
-                   help="write into DIR even if it is not empty (files of the same name are "
-                   "replaced)")
-    p.add_argument("--divisions", type=int, default=300, metavar="N",
-                   help="weight lattice resolution, spacing 1/N, 2 to 1000 (default 300: 45,451 "
-                   "points)")
-    p.add_argument("--dpi", type=int, default=300, help="resolution of the PNG figures, "
-                   "10 to 1200 (default 300)")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=DEFAULT_OUT,
+        help=f"output folder (default ./{DEFAULT_OUT}); must be empty or new unless --force",
+    )
+    p.add_argument(
+        "--preset",
+        choices=("paper", "authors-code"),
+        default="paper",
+        help="scenario values: the paper's (default) or the authors' code's",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write into DIR even if it is not empty (files of the same name are replaced)",
+    )
+    p.add_argument(
+        "--divisions",
+        type=int,
+        default=300,
+        metavar="N",
+        help="weight lattice resolution, spacing 1/N, 2 to 1000 (default 300: 45,451 points)",
+    )
+    p.add_argument(
+        "--dpi",
+        type=int,
+        default=300,
+        help="resolution of the PNG figures, 10 to 1200 (default 300)",
+    )
     p.add_argument("--no-figures", action="store_true", help="write only the report files")
     p.set_defaults(func=run)
 
@@ -59,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     written = write_report(rep, out, figures=not args.no_figures, dpi=args.dpi)
     print(rep.summary_text())
     print()
-    print(f"wrote {len(written)} files to {out}/ in {time.perf_counter() - start:.1f} s: "
-          + ", ".join(p.name for p in written))
+    print(
+        f"wrote {len(written)} files to {out}/ in {time.perf_counter() - start:.1f} s: "
+        + ", ".join(p.name for p in written)
+    )
     return 0

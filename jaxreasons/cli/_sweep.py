@@ -21,9 +21,19 @@ from jaxreasons.cli._progress import ProgressBar
 from jaxreasons.io import _atomic as _files
 from jaxreasons.io import _sweep_def as sweep_def
 
-OUTPUT_NAMES = ("sweep.npz", "points.csv", "regions.csv", "acceptability.csv", "summary.json",
-                "winner_map.png", "balance_map.png", "acceptability.png", "parameter_map.npz",
-                "parameter_map.csv", "parameter_map.png")
+OUTPUT_NAMES = (
+    "sweep.npz",
+    "points.csv",
+    "regions.csv",
+    "acceptability.csv",
+    "summary.json",
+    "winner_map.png",
+    "balance_map.png",
+    "acceptability.png",
+    "parameter_map.npz",
+    "parameter_map.csv",
+    "parameter_map.png",
+)
 FIGURE_MAX_POINTS = 80_000
 FIGURE_DIVISIONS = 200
 
@@ -52,8 +62,10 @@ def _cell(text: str) -> str:
 def _points_csv(path: Path, weights, result, agents, cands) -> None:
     cols = [np.asarray(weights, np.float64)]
     names = [f"w_{a}" for a in agents]
-    cols += [np.asarray(result.margin, np.float64)[:, None],
-             np.asarray(result.best, np.float64)[:, None]]
+    cols += [
+        np.asarray(result.margin, np.float64)[:, None],
+        np.asarray(result.best, np.float64)[:, None],
+    ]
     names += ["margin", "best"]
     if result.balance is not None:
         cols.append(np.asarray(result.balance, np.float64)[:, None])
@@ -70,8 +82,9 @@ def _points_csv(path: Path, weights, result, agents, cands) -> None:
             fh.write(",".join(_cell(c) for c in ["winner", *names]) + "\n")
             step = 100_000
             for s in range(0, table.shape[0], step):
-                body = np.char.add(np.char.add(label[winner[s:s + step]], ","),
-                                   _join_rows(table[s:s + step]))
+                body = np.char.add(
+                    np.char.add(label[winner[s : s + step]], ","), _join_rows(table[s : s + step])
+                )
                 fh.write("\n".join(body.tolist()) + "\n")
 
     _files.write_with(path, write)
@@ -92,20 +105,28 @@ def _sweep_points(defn, plan, scores, n, chunk, opts, bar):
     spec = defn.weights
     if plan.streamed:
         if spec.divisions is not None:
-            blocks = simplex_grid_blocks(n, spec.divisions, sweep_def.STREAM_BLOCK,
-                                         dtype=scores.dtype)
+            blocks = simplex_grid_blocks(
+                n, spec.divisions, sweep_def.STREAM_BLOCK, dtype=scores.dtype
+            )
         else:
-            blocks = dirichlet_blocks(spec.seed, n, spec.samples, sweep_def.STREAM_BLOCK,
-                                      dtype=scores.dtype)
-        summary = sweep_summary(scores, blocks, chunk_size=chunk,
-                                progress=lambda done, _: bar(done, plan.points), **opts)
+            blocks = dirichlet_blocks(
+                spec.seed, n, spec.samples, sweep_def.STREAM_BLOCK, dtype=scores.dtype
+            )
+        summary = sweep_summary(
+            scores,
+            blocks,
+            chunk_size=chunk,
+            progress=lambda done, _: bar(done, plan.points),
+            **opts,
+        )
         return summary, None
     if spec.divisions is not None:
         weights = simplex_grid(n, spec.divisions, dtype=scores.dtype)
     else:
         weights = dirichlet_samples(spec.seed, n, spec.samples, dtype=scores.dtype)
-    result = sweep(scores, weights, chunk_size=chunk, keep_scores=plan.keep_scores,
-                   progress=bar, **opts)
+    result = sweep(
+        scores, weights, chunk_size=chunk, keep_scores=plan.keep_scores, progress=bar, **opts
+    )
     jax.block_until_ready(result.winner)
     return result, weights
 
@@ -129,9 +150,11 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
     else:
         point_kind = f"{num} Dirichlet(1) samples, seed {spec.seed}"
     if plan.streamed:
-        log(f"streaming {num:,} points: per-point outputs (about "
+        log(
+            f"streaming {num:,} points: per-point outputs (about "
             f"{num * plan.point_bytes / 2**30:.3g} GB) exceed the memory limit of "
-            f"{check.memory_limit() / 2**30:.3g} GB, so only win counts are kept")
+            f"{check.memory_limit() / 2**30:.3g} GB, so only win counts are kept"
+        )
     bar = ProgressBar("sweep")
     t0 = time.perf_counter()
     try:
@@ -146,16 +169,29 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
     regions = winner_regions(np.asarray(scores), cands) if spec.regions else None
     acc = None
     if spec.acceptability_samples:
-        acc = rank_acceptability(scores, dirichlet_samples(
-            spec.seed + 1, n, spec.acceptability_samples, dtype=scores.dtype))
-    arrays: dict[str, Any] = {"agent_scores": np.asarray(scores), "candidates": np.array(cands),
-                              "agents": np.array(agents)}
+        acc = rank_acceptability(
+            scores,
+            dirichlet_samples(spec.seed + 1, n, spec.acceptability_samples, dtype=scores.dtype),
+        )
+    arrays: dict[str, Any] = {
+        "agent_scores": np.asarray(scores),
+        "candidates": np.array(cands),
+        "agents": np.array(agents),
+    }
     if plan.streamed:
-        arrays.update(points_won=result.counts, ties=np.int64(result.ties),
-                      fraction_won=result.fraction, standard_error=result.standard_error)
+        arrays.update(
+            points_won=result.counts,
+            ties=np.int64(result.ties),
+            fraction_won=result.fraction,
+            standard_error=result.standard_error,
+        )
     else:
-        arrays.update(weights=np.asarray(weights), winner=np.asarray(result.winner),
-                      margin=np.asarray(result.margin), best=np.asarray(result.best))
+        arrays.update(
+            weights=np.asarray(weights),
+            winner=np.asarray(result.winner),
+            margin=np.asarray(result.margin),
+            best=np.asarray(result.best),
+        )
         if result.scores is not None:
             arrays["scores"] = np.asarray(result.scores)
             arrays["balance"] = np.asarray(result.balance)
@@ -176,22 +212,35 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
         row = [cands[a], counts[a + 1], f"{counts[a + 1] / num:.6g}"]
         if regions is not None:
             r = regions[a]
-            row += [f"{r.area:.9g}", str(r.can_win).lower(),
-                    *(f"{x:.6g}" for x in (r.centroid if r.can_win else [math.nan] * n)),
-                    " ".join(";".join(f"{x:.6g}" for x in v) for v in r.vertices)]
+            row += [
+                f"{r.area:.9g}",
+                str(r.can_win).lower(),
+                *(f"{x:.6g}" for x in (r.centroid if r.can_win else [math.nan] * n)),
+                " ".join(";".join(f"{x:.6g}" for x in v) for v in r.vertices),
+            ]
         rows.append(row)
     header = ["candidate", "points_won", "fraction_won"]
     if regions is not None:
         header += ["exact_area", "can_win", *(f"centroid_{a}" for a in agents), "vertices"]
     written.append(_files.write_text(out / "regions.csv", _csv_text(header, rows)))
     if acc is not None:
-        header = ["candidate", *(f"rank_{r + 1}" for r in range(k)),
-                  *(f"se_rank_{r + 1}" for r in range(k)), *(f"beats_{c}" for c in cands),
-                  *(f"central_{a}" for a in agents)]
-        rows = [[cands[a], *(f"{x:.6g}" for x in acc.rank[a]),
-                 *(f"{x:.3g}" for x in acc.standard_error[a]),
-                 *(f"{x:.6g}" for x in acc.pairwise[a]),
-                 *(f"{x:.6g}" for x in acc.central_weights[a])] for a in range(k)]
+        header = [
+            "candidate",
+            *(f"rank_{r + 1}" for r in range(k)),
+            *(f"se_rank_{r + 1}" for r in range(k)),
+            *(f"beats_{c}" for c in cands),
+            *(f"central_{a}" for a in agents),
+        ]
+        rows = [
+            [
+                cands[a],
+                *(f"{x:.6g}" for x in acc.rank[a]),
+                *(f"{x:.3g}" for x in acc.standard_error[a]),
+                *(f"{x:.6g}" for x in acc.pairwise[a]),
+                *(f"{x:.6g}" for x in acc.central_weights[a]),
+            ]
+            for a in range(k)
+        ]
         written.append(_files.write_text(out / "acceptability.csv", _csv_text(header, rows)))
     if output.figures:
         from jaxreasons.plot._figures import acceptability_figure, field_figure, winner_map_figure
@@ -204,23 +253,53 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
             if spec.divisions is None or plan.streamed or num > FIGURE_MAX_POINTS:
                 fw = simplex_grid(3, FIGURE_DIVISIONS, dtype=scores.dtype)
                 fres = sweep(scores, fw, chunk_size=spec.chunk_size, **opts)
-            figs.append(("winner_map.png", winner_map_figure(
-                fw, fres.winner, agents, cands, regions=regions, best=fres.best,
-                title=defn.title)))
-            figs.append(("balance_map.png", field_figure(
-                fw, fres.balance, agents, label="balance B", contours=[0.2, 0.4, 0.6, 0.8],
-                title=f"agent balance B(w) ({opts['balance_variant']})")))
-        figs.append(("acceptability.png", acceptability_figure(
-            cands, None if acc is None else acc.rank,
-            None if regions is None else [r.area for r in regions],
-            None if acc is None else acc.standard_error)))
+            figs.append(
+                (
+                    "winner_map.png",
+                    winner_map_figure(
+                        fw,
+                        fres.winner,
+                        agents,
+                        cands,
+                        regions=regions,
+                        best=fres.best,
+                        title=defn.title,
+                    ),
+                )
+            )
+            figs.append(
+                (
+                    "balance_map.png",
+                    field_figure(
+                        fw,
+                        fres.balance,
+                        agents,
+                        label="balance B",
+                        contours=[0.2, 0.4, 0.6, 0.8],
+                        title=f"agent balance B(w) ({opts['balance_variant']})",
+                    ),
+                )
+            )
+        figs.append(
+            (
+                "acceptability.png",
+                acceptability_figure(
+                    cands,
+                    None if acc is None else acc.rank,
+                    None if regions is None else [r.area for r in regions],
+                    None if acc is None else acc.standard_error,
+                ),
+            )
+        )
         import matplotlib.pyplot as plt
 
         for name, fig in figs:
             written.append(_files.save_figure(fig, out / name, dpi=output.dpi))
             plt.close(fig)
-    log(f"{num:,} weight points ({point_kind}) x {k} candidates in {elapsed:.2f} s; "
-        f"ties: {counts[0]:,}")
+    log(
+        f"{num:,} weight points ({point_kind}) x {k} candidates in {elapsed:.2f} s; "
+        f"ties: {counts[0]:,}"
+    )
     width = max(12, *(len(c) + 2 for c in cands))
     title = f"{'candidate':<{width}}{'grid share':>11}"
     if regions is not None:
@@ -233,8 +312,13 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
             cen = ", ".join(f"{x:.3f}" for x in r.centroid) if r.can_win else "cannot win"
             line += f"{r.area:>12.4f}  {cen}"
         log(line)
-    return {"kind": "weights", "points": num, "streamed": plan.streamed, "seconds": elapsed,
-            "files": [str(p) for p in written]}
+    return {
+        "kind": "weights",
+        "points": num,
+        "streamed": plan.streamed,
+        "seconds": elapsed,
+        "files": [str(p) for p in written],
+    }
 
 
 def _run_parameters(defn, loaded, out: Path, log) -> dict:
@@ -249,16 +333,22 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
     sweep_def.plan_parameters(defn, k, n, steps, np.dtype(scenario.dt.dtype).itemsize)
     axes = {axis.name: axis.values() for axis in spec.axes}
     t0 = time.perf_counter()
-    pm = parameter_map(scenario, axes, weights, regions=spec.regions, **opts,
-                       **loaded.score_kwargs)
+    pm = parameter_map(scenario, axes, weights, regions=spec.regions, **opts, **loaded.score_kwargs)
     elapsed = time.perf_counter() - t0
     winner = np.asarray(pm.winner)
-    arrays: dict[str, Any] = {f"values_{name}": v
-                              for name, v in zip(pm.names, pm.values, strict=True)}
-    arrays.update(parameters=np.array(pm.names), agent_scores=np.asarray(pm.agent_scores),
-                  scores=np.asarray(pm.scores), winner=winner, margin=np.asarray(pm.margin),
-                  weights=np.asarray(pm.weights), candidates=np.array(cands),
-                  agents=np.array(agents))
+    arrays: dict[str, Any] = {
+        f"values_{name}": v for name, v in zip(pm.names, pm.values, strict=True)
+    }
+    arrays.update(
+        parameters=np.array(pm.names),
+        agent_scores=np.asarray(pm.agent_scores),
+        scores=np.asarray(pm.scores),
+        winner=winner,
+        margin=np.asarray(pm.margin),
+        weights=np.asarray(pm.weights),
+        candidates=np.array(cands),
+        agents=np.array(agents),
+    )
     if pm.areas is not None:
         arrays["region_area"] = pm.areas
         arrays["region_centroid"] = pm.centroids
@@ -289,8 +379,10 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
         written.append(_files.save_figure(fig, out / "parameter_map.png", dpi=output.dpi))
         plt.close(fig)
     shape = " x ".join(f"{name} ({len(v)})" for name, v in zip(pm.names, pm.values, strict=True))
-    log(f"parameter map {shape}: {flat[0].size} grid points in {elapsed:.2f} s, "
-        f"w = ({', '.join(f'{x:.3g}' for x in np.asarray(pm.weights))})")
+    log(
+        f"parameter map {shape}: {flat[0].size} grid points in {elapsed:.2f} s, "
+        f"w = ({', '.join(f'{x:.3g}' for x in np.asarray(pm.weights))})"
+    )
     counts = np.bincount(winner.reshape(-1) + 1, minlength=len(cands) + 1)
     for a, c in enumerate(cands):
         line = f"{c:<12} wins at {counts[a + 1]:>6} grid points"
@@ -299,8 +391,12 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
         log(line)
     if counts[0]:
         log(f"{'tie':<12} at {counts[0]:>6} grid points")
-    return {"kind": "parameters", "points": int(flat[0].size), "seconds": elapsed,
-            "files": [str(p) for p in written]}
+    return {
+        "kind": "parameters",
+        "points": int(flat[0].size),
+        "seconds": elapsed,
+        "files": [str(p) for p in written],
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -329,8 +425,12 @@ def run(args: argparse.Namespace) -> int:
         summary = _run_weights(defn, loaded, out, log)
     else:
         summary = _run_parameters(defn, loaded, out, log)
-    summary.update(definition=str(path), title=defn.title, candidates=list(loaded.candidates),
-                   agents=list(loaded.agents))
+    summary.update(
+        definition=str(path),
+        title=defn.title,
+        candidates=list(loaded.candidates),
+        agents=list(loaded.agents),
+    )
     summary["files"].append(str(out / "summary.json"))
     _files.write_json(out / "summary.json", summary)
     print(f"wrote {len(summary['files'])} files to {out}")
@@ -339,13 +439,15 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="run a declarative sweep definition (TOML)",
+        "sweep",
+        help="run a declarative sweep definition (TOML)",
         description="Run the weight map or parameter map defined in FILE.toml "
         "(docs/sweep-format.md): write NPZ and CSV data and PNG figures to DIR and print "
         "the winner areas.",
         epilog="example: jaxreasons sweep sweeps/paper_weights.toml --out out/paper",
     )
     p.add_argument("file", help="sweep definition (TOML)")
-    p.add_argument("--out", metavar="DIR", default=None,
-                   help="output folder (default: sweep-out/<FILE stem>)")
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="output folder (default: sweep-out/<FILE stem>)"
+    )
     p.set_defaults(func=run)

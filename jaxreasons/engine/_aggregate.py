@@ -19,8 +19,9 @@ PHI_NAMES: tuple[str, ...] = ("mean", "min", "discounted", "trapezoid")
 BALANCE_VARIANTS: tuple[str, ...] = ("formula", "reported")
 
 
-def temporal_aggregate(f: Array, phi: PhiName = "mean", discount: Array | float = 0.95,
-                       axis: int = -1) -> Array:
+def temporal_aggregate(
+    f: Array, phi: PhiName = "mean", discount: Array | float = 0.95, axis: int = -1
+) -> Array:
     r"""Trajectory value $F = \Phi(\{f_l\}_{l=0}^{p})$ over the time axis ``axis`` (default last).
 
     - ``"mean"``: the paper's uniform average $\frac{1}{p+1}\sum_l f_l$.
@@ -54,8 +55,9 @@ def temporal_aggregate(f: Array, phi: PhiName = "mean", discount: Array | float 
     raise ValueError(f"phi: expected one of {', '.join(PHI_NAMES)}, got {phi!r}")
 
 
-def agent_aggregate(reason_values: Array, alpha: Array, reason_agent: tuple[int, ...],
-                    n_agents: int) -> Array:
+def agent_aggregate(
+    reason_values: Array, alpha: Array, reason_agent: tuple[int, ...], n_agents: int
+) -> Array:
     r"""Agent scores $S_i = \sum_b \alpha_{ib} F_{ib}$.
 
     **Arguments:**

@@ -55,11 +55,13 @@ def _check_agents(agents: Any) -> tuple[Agent, ...]:
         if not agent.reasons:
             raise InputError(f"agents.{agent.name}.reasons", "at least one reason")
         if agent.alpha is not None:
-            alpha = check.array(agent.alpha, f"agents.{agent.name}.alpha", ndim=1,
-                                length=len(agent.reasons))
+            alpha = check.array(
+                agent.alpha, f"agents.{agent.name}.alpha", ndim=1, length=len(agent.reasons)
+            )
             if np.any(alpha < 0) or abs(alpha.sum() - 1) > check.WEIGHT_SUM_TOLERANCE:
-                raise InputError(f"agents.{agent.name}.alpha",
-                                 "non-negative reason weights summing to 1")
+                raise InputError(
+                    f"agents.{agent.name}.alpha", "non-negative reason weights summing to 1"
+                )
     return tuple(agents)
 
 
@@ -73,16 +75,18 @@ def _lines(lines: Any) -> tuple[list[np.ndarray], list[str], list[str]]:
             raise InputError(field, "an object with kind and points", type(line).__name__)
         unknown = set(line) - {"kind", "points", "road_on"}
         if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only kind, points and road_on",
-                             "an unknown key")
+            raise InputError(
+                f"{field}.{sorted(unknown)[0]}", "only kind, points and road_on", "an unknown key"
+            )
         for key in ("kind", "points"):
             if key not in line:
                 raise InputError(f"{field}.{key}", "a value", "nothing")
         kind = check.string(line["kind"], f"{field}.kind", choices=LINE_KINDS)
         side = line.get("road_on", "left")
         if "road_on" in line and kind != "road_edge":
-            raise InputError(f"{field}.road_on", "nothing (only a road_edge has a road side)",
-                             check.plain(side))
+            raise InputError(
+                f"{field}.road_on", "nothing (only a road_edge has a road side)", check.plain(side)
+            )
         side = check.string(side, f"{field}.road_on", choices=("left", "right"))
         points.append(polyline(line["points"], f"{field}.points"))
         kinds.append(kind)
@@ -119,14 +123,20 @@ def _candidates(candidates: Any, reference: str, offset: float):
             out[key].append(value)
         for key in ("v", "a"):
             given = traj.get(key)
-            out[key].append(None if given is None else
-                            check.array(given, f"{field}.{key}", ndim=1, length=length))
+            out[key].append(
+                None
+                if given is None
+                else check.array(given, f"{field}.{key}", ndim=1, length=length)
+            )
     for key in ("v", "a"):
         given = [v is not None for v in out[key]]
         if any(given) and not all(given):
             missing = list(candidates)[given.index(False)]
-            raise InputError(f"candidates.{missing}.{key}",
-                             f"a {key} for every candidate (or for none)", "nothing")
+            raise InputError(
+                f"candidates.{missing}.{key}",
+                f"a {key} for every candidate (or for none)",
+                "nothing",
+            )
         out[key] = np.stack(out[key]) if all(given) else None
     return {k: (np.stack(v) if isinstance(v, list) else v) for k, v in out.items()}, length
 
@@ -134,8 +144,9 @@ def _candidates(candidates: Any, reference: str, offset: float):
 def _entities(entities: Any, length: int, dt: float, required: bool):
     if not isinstance(entities, Mapping) or (required and not entities):
         raise InputError("entities", "at least one named entity (the cyclist)")
-    cols: dict[str, list] = {k: [] for k in ("x", "y", "heading", "length", "width", "valid",
-                                             "v", "type")}
+    cols: dict[str, list] = {
+        k: [] for k in ("x", "y", "heading", "length", "width", "valid", "v", "type")
+    }
     detailed = False
     for name, ent in entities.items():
         field = f"entities.{name}"
@@ -144,8 +155,9 @@ def _entities(entities: Any, length: int, dt: float, required: bool):
         allowed = {"x", "y", "type", "length", "width", "heading", "valid"}
         unknown = set(ent) - allowed
         if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}",
-                             "only type, length, width, x, y, heading and valid")
+            raise InputError(
+                f"{field}.{sorted(unknown)[0]}", "only type, length, width, x, y, heading and valid"
+            )
         for key in ("x", "y"):
             if key not in ent:
                 raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
@@ -156,20 +168,35 @@ def _entities(entities: Any, length: int, dt: float, required: bool):
         check.string(kind, f"{field}.type", choices=tuple(ENTITY_TYPES))
         detailed = detailed or len(set(ent) - {"x", "y"}) > 0
         if ent.get("heading") is None:
-            h = masked_heading(x, y, valid, f"{field}.heading") if "length" in ent else \
-                np.zeros(length)
+            h = (
+                masked_heading(x, y, valid, f"{field}.heading")
+                if "length" in ent
+                else np.zeros(length)
+            )
         else:
             h = masked_series(ent["heading"], f"{field}.heading", length, valid)
-        size = [check.number(ent.get(k, 0.0), f"{field}.{k}", nonnegative=True)
-                for k in ("length", "width")]
+        size = [
+            check.number(ent.get(k, 0.0), f"{field}.{k}", nonnegative=True)
+            for k in ("length", "width")
+        ]
         if "length" in ent or "width" in ent:
             for k, v in zip(("length", "width"), size, strict=True):
                 if k not in ent or v <= 0:
-                    raise InputError(f"{field}.{k}", "a number > 0 (m)",
-                                     check.plain(ent.get(k)) if k in ent else "nothing")
-        for key, value in (("x", x), ("y", y), ("heading", h), ("length", size[0]),
-                           ("width", size[1]), ("valid", valid.astype(float)),
-                           ("v", masked_speed(x, y, valid, dt)), ("type", kind)):
+                    raise InputError(
+                        f"{field}.{k}",
+                        "a number > 0 (m)",
+                        check.plain(ent.get(k)) if k in ent else "nothing",
+                    )
+        for key, value in (
+            ("x", x),
+            ("y", y),
+            ("heading", h),
+            ("length", size[0]),
+            ("width", size[1]),
+            ("valid", valid.astype(float)),
+            ("v", masked_speed(x, y, valid, dt)),
+            ("type", kind),
+        ):
             cols[key].append(value)
     return cols, detailed
 
@@ -179,32 +206,45 @@ def _initial(initial: Any, entity_names: tuple[str, ...]):
     unknown = set(initial) - {"t_elapsed", "t_follow"}
     if unknown:
         raise InputError(f"initial.{sorted(unknown)[0]}", "only t_elapsed and t_follow")
-    t_elapsed = check.number(initial.get("t_elapsed", 0.0), "initial.t_elapsed",
-                             nonnegative=True)
+    t_elapsed = check.number(initial.get("t_elapsed", 0.0), "initial.t_elapsed", nonnegative=True)
     follow = initial.get("t_follow", 0.0)
     if isinstance(follow, Mapping):
         t_follow = np.zeros(len(entity_names))
         for name, value in follow.items():
             if name not in entity_names:
-                raise InputError(f"initial.t_follow.{name}",
-                                 f"an entity name ({', '.join(entity_names)})", "an unknown entity")
+                raise InputError(
+                    f"initial.t_follow.{name}",
+                    f"an entity name ({', '.join(entity_names)})",
+                    "an unknown entity",
+                )
             t_follow[entity_names.index(name)] = check.number(
-                value, f"initial.t_follow.{name}", nonnegative=True)
+                value, f"initial.t_follow.{name}", nonnegative=True
+            )
         return t_elapsed, t_follow
     return t_elapsed, check.number(follow, "initial.t_follow", nonnegative=True)
 
 
-def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
-                  entities: Mapping[str, Mapping[str, Any]] | None = None,
-                  divider: Any = None, lines: Sequence[Mapping[str, Any]] | None = None,
-                  lane_width: float = DEFAULT_LANE_WIDTH, speed_limit: float | None = None,
-                  ego_length: float = DEFAULT_EGO_LENGTH, ego_width: float = DEFAULT_EGO_WIDTH,
-                  ego_reference: str = "centre", rear_axle_offset: float | None = None,
-                  initial: Mapping[str, Any] | None = None,
-                  parameters: Mapping[str, float] | None = None,
-                  weights: Any = None, agents: Sequence[Agent] | None = None,
-                  cyclist: str | None = None, observed: str | None = None,
-                  dtype: Any = None) -> Scenario:
+def make_scenario(
+    *,
+    dt: float,
+    candidates: Mapping[str, Mapping[str, Any]],
+    entities: Mapping[str, Mapping[str, Any]] | None = None,
+    divider: Any = None,
+    lines: Sequence[Mapping[str, Any]] | None = None,
+    lane_width: float = DEFAULT_LANE_WIDTH,
+    speed_limit: float | None = None,
+    ego_length: float = DEFAULT_EGO_LENGTH,
+    ego_width: float = DEFAULT_EGO_WIDTH,
+    ego_reference: str = "centre",
+    rear_axle_offset: float | None = None,
+    initial: Mapping[str, Any] | None = None,
+    parameters: Mapping[str, float] | None = None,
+    weights: Any = None,
+    agents: Sequence[Agent] | None = None,
+    cyclist: str | None = None,
+    observed: str | None = None,
+    dtype: Any = None,
+) -> Scenario:
     r"""Build a checked :class:`Scenario` from plain Python / NumPy values.
 
     **Main arguments:**
@@ -245,12 +285,14 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
     offset = 0.0
     if ego_reference == "rear_axle":
         if rear_axle_offset is None:
-            raise InputError("ego.rear_axle_offset", "a number >= 0 (m) with rear_axle",
-                             "nothing")
+            raise InputError("ego.rear_axle_offset", "a number >= 0 (m) with rear_axle", "nothing")
         offset = check.number(rear_axle_offset, "ego.rear_axle_offset", nonnegative=True)
     elif rear_axle_offset is not None:
-        raise InputError("ego.rear_axle_offset", 'nothing (only with "reference": "rear_axle")',
-                         check.plain(rear_axle_offset))
+        raise InputError(
+            "ego.rear_axle_offset",
+            'nothing (only with "reference": "rear_axle")',
+            check.plain(rear_axle_offset),
+        )
     agents = _check_agents(PAPER_AGENTS if agents is None else agents)
     agent_names = tuple(a.name for a in agents)
     cand, length = _candidates(candidates, ego_reference, offset)
@@ -260,19 +302,26 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
     cyclist_index = _cyclist(cyclist, entity_names, types, divider is not None)
     t_elapsed, t_follow = _initial(initial, entity_names)
     params = check.parameters_or_default(parameters)
-    w = (np.full(len(agents), 1.0 / len(agents)) if weights is None
-         else check.simplex_weights(weights, agent_names, "weights"))
+    w = (
+        np.full(len(agents), 1.0 / len(agents))
+        if weights is None
+        else check.simplex_weights(weights, agent_names, "weights")
+    )
     _selection(agents, entity_names, types)
     for reason in flat_reasons(agents)[0]:
         if "speed_limit" in reason.requires and speed_limit is None:
-            raise InputError("road.speed_limit", f"a speed limit (m/s): reason {reason.name!r} "
-                             "needs one", "nothing")
+            raise InputError(
+                "road.speed_limit",
+                f"a speed limit (m/s): reason {reason.name!r} needs one",
+                "nothing",
+            )
     if observed is not None and observed not in candidates:
-        raise InputError("observed", f"a candidate name ({', '.join(candidates)})",
-                         check.plain(observed))
+        raise InputError(
+            "observed", f"a candidate name ({', '.join(candidates)})", check.plain(observed)
+        )
 
     firsts = [div] if div is not None else points[:1]
-    origin = (firsts[0][0] if firsts else np.array([cand["x"][0, 0], cand["y"][0, 0]]))
+    origin = firsts[0][0] if firsts else np.array([cand["x"][0, 0], cand["y"][0, 0]])
     # A coarse grid keeps the shift exact in float64 and leaves scenes near the origin as given.
     ox, oy = (float(ORIGIN_GRID * round(float(v) / ORIGIN_GRID)) for v in origin)
     shift = np.array([ox, oy])
@@ -287,18 +336,24 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
             # name the candidate or entity and the step, as the user wrote them
             where = np.argwhere(np.abs(value) > np.finfo(dtype).max)[0]
             group, key = field.split(".")
-            raise InputError(f"{group}.{names[where[0]]}.{key}[{where[1]}]", err.expected,
-                             err.got) from None
+            raise InputError(
+                f"{group}.{names[where[0]]}.{key}[{where[1]}]", err.expected, err.got
+            ) from None
         return jnp.asarray(value, dtype=dtype)
 
     cx, cy = cand["x"] - ox, cand["y"] - oy
-    window = search_window(points + ([] if div is None else [div]), cx, cy, cand["heading"],
-                           ego_length, ego_width)
-    road = Road(None if div is None else arr(div - shift, "road.divider"), arr(lane_width,
-                "road.lane_width"),
-                tuple(arr(p - shift, f"road.lines[{i}].points") for i, p in enumerate(points)),
-                None if speed_limit is None else arr(speed_limit, "road.speed_limit"),
-                tuple(kinds), tuple(sides), window)
+    window = search_window(
+        points + ([] if div is None else [div]), cx, cy, cand["heading"], ego_length, ego_width
+    )
+    road = Road(
+        None if div is None else arr(div - shift, "road.divider"),
+        arr(lane_width, "road.lane_width"),
+        tuple(arr(p - shift, f"road.lines[{i}].points") for i, p in enumerate(points)),
+        None if speed_limit is None else arr(speed_limit, "road.speed_limit"),
+        tuple(kinds),
+        tuple(sides),
+        window,
+    )
     q = len(entity_names)
     ex = np.stack(ents["x"]) - ox if q else np.zeros((0, length))
     ey = np.stack(ents["y"]) - oy if q else np.zeros((0, length))
@@ -308,21 +363,29 @@ def make_scenario(*, dt: float, candidates: Mapping[str, Mapping[str, Any]],
 
     names = tuple(candidates)
     return Scenario(
-        dt=arr(dt, "dt"), road=road,
-        candidates=Candidates(arr(cx, "candidates.x", names), arr(cy, "candidates.y", names),
-                              arr(cand["heading"], "candidates.heading", names),
-                              arr(ego_length, "ego.length"), arr(ego_width, "ego.width"), names,
-                              None if cand["v"] is None else arr(cand["v"], "candidates.v",
-                                                                 names),
-                              None if cand["a"] is None else arr(cand["a"], "candidates.a",
-                                                                 names)),
-        entities=Entities(arr(ex, "entities.x", entity_names),
-                          arr(ey, "entities.y", entity_names), entity_names,
-                          arr(stacked("heading"), "entities.heading", entity_names),
-                          arr(np.asarray(ents["length"], float), "entities.length"),
-                          arr(np.asarray(ents["width"], float), "entities.width"),
-                          arr(stacked("valid"), "entities.valid"), types,
-                          arr(stacked("v"), "entities.v", entity_names)),
+        dt=arr(dt, "dt"),
+        road=road,
+        candidates=Candidates(
+            arr(cx, "candidates.x", names),
+            arr(cy, "candidates.y", names),
+            arr(cand["heading"], "candidates.heading", names),
+            arr(ego_length, "ego.length"),
+            arr(ego_width, "ego.width"),
+            names,
+            None if cand["v"] is None else arr(cand["v"], "candidates.v", names),
+            None if cand["a"] is None else arr(cand["a"], "candidates.a", names),
+        ),
+        entities=Entities(
+            arr(ex, "entities.x", entity_names),
+            arr(ey, "entities.y", entity_names),
+            entity_names,
+            arr(stacked("heading"), "entities.heading", entity_names),
+            arr(np.asarray(ents["length"], float), "entities.length"),
+            arr(np.asarray(ents["width"], float), "entities.width"),
+            arr(stacked("valid"), "entities.valid"),
+            types,
+            arr(stacked("v"), "entities.v", entity_names),
+        ),
         initial=Initial(arr(t_elapsed, "initial.t_elapsed"), arr(t_follow, "initial.t_follow")),
         params=_params(params, dtype),
         weights=arr(w, "weights"),

@@ -39,10 +39,21 @@ from jaxreasons.engine._types import Params, Scenario
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "balance_variant", "selection"))
-def _evaluate_arrays(scenario, selection, overrides, weights, params, phi, discount,
-                     balance_variant, w_star, temperature):
-    per_step, reason_values, s_i = _agent_scores(scenario, selection, overrides, params, phi,
-                                                 discount, temperature, None)
+def _evaluate_arrays(
+    scenario,
+    selection,
+    overrides,
+    weights,
+    params,
+    phi,
+    discount,
+    balance_variant,
+    w_star,
+    temperature,
+):
+    per_step, reason_values, s_i = _agent_scores(
+        scenario, selection, overrides, params, phi, discount, temperature, None
+    )
     per_step = per_step.transpose(2, 0, 1)
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)
@@ -96,8 +107,9 @@ class Evaluation:
             candidates[name] = entry
         return {
             "candidates": candidates,
-            "weights": {a: float(v) for a, v in zip(self.agent_names, np.asarray(self.weights),
-                                                     strict=True)},
+            "weights": {
+                a: float(v) for a, v in zip(self.agent_names, np.asarray(self.weights), strict=True)
+            },
             "balance": float(self.balance),
             "balance_variant": self.balance_variant,
             "phi": self.phi,
@@ -106,9 +118,17 @@ class Evaluation:
         }
 
 
-def evaluate(scenario: Scenario, weights: Any = None, *, params: Params | None = None,
-             phi: str = "mean", discount: float = 0.95, balance_variant: str = "formula",
-             w_star: Any = None, temperature: float | None = None) -> Evaluation:
+def evaluate(
+    scenario: Scenario,
+    weights: Any = None,
+    *,
+    params: Params | None = None,
+    phi: str = "mean",
+    discount: float = 0.95,
+    balance_variant: str = "formula",
+    w_star: Any = None,
+    temperature: float | None = None,
+) -> Evaluation:
     r"""Score every candidate of ``scenario`` and select $T^* = \arg\max_a B\,S_w(T_a)$.
 
     **Arguments:**
@@ -127,8 +147,9 @@ def evaluate(scenario: Scenario, weights: Any = None, *, params: Params | None =
     if phi not in PHI_NAMES:
         raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
     if balance_variant not in BALANCE_VARIANTS:
-        raise InputError("balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}",
-                         repr(balance_variant))
+        raise InputError(
+            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
+        )
     dtype = scenario.candidates.x.dtype
     names = scenario.agent_names
     if weights is None:
@@ -143,14 +164,29 @@ def evaluate(scenario: Scenario, weights: Any = None, *, params: Params | None =
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
     anon, selection, overrides = _prepare(scenario)
-    out = _evaluate_arrays(anon, selection, overrides, w, params, phi, discount, balance_variant,
-                           w_star, temperature)
+    out = _evaluate_arrays(
+        anon, selection, overrides, w, params, phi, discount, balance_variant, w_star, temperature
+    )
     per_step, reason_values, s_i, s_w, b, scores, selected = out
     if bool(jnp.isnan(scores[selected])):
-        raise InputError("scenario", "inputs that give a finite score to some candidate",
-                         "NaN for every candidate")
+        raise InputError(
+            "scenario",
+            "inputs that give a finite score to some candidate",
+            "NaN for every candidate",
+        )
     reasons, _ = flat_reasons(scenario.agents)
-    return Evaluation(per_step, reason_values, s_i, s_w, b, scores, int(selected), w,
-                      scenario.candidate_names, names, tuple(r.name for r in reasons),
-                      phi, balance_variant)
-
+    return Evaluation(
+        per_step,
+        reason_values,
+        s_i,
+        s_w,
+        b,
+        scores,
+        int(selected),
+        w,
+        scenario.candidate_names,
+        names,
+        tuple(r.name for r in reasons),
+        phi,
+        balance_variant,
+    )

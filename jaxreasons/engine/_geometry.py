@@ -48,8 +48,7 @@ def _segment_signed(px, py, a, b, first: Array | bool, last: Array | bool) -> Ar
     cross = dx * ry - dy * rx
     perpendicular = -cross / jnp.sqrt(seg_len2)
     to_vertex = _hypot(rx - t_clamped * dx, ry - t_clamped * dy)
-    return jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex),
-                     perpendicular)
+    return jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex), perpendicular)
 
 
 def _signed_distance_xy(px: Array, py: Array, divider: Array) -> Array:
@@ -86,8 +85,9 @@ def signed_lateral_distance(points: Array, divider: Array) -> Array:
     return _signed_distance_xy(points[..., 0], points[..., 1], divider)
 
 
-def lane_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
-                divider: Array) -> Array:
+def lane_margin(
+    x: Array, y: Array, heading: Array, length: Array, width: Array, divider: Array
+) -> Array:
     r"""$d_{veh}$: signed lateral distance from the divider to the nearest footprint corner, m.
 
     Positive while the whole footprint is in the own lane (right of the divider); negative by
@@ -103,8 +103,9 @@ def lane_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
         across = (s * dx - c * dy) / norm
         centre = _segment_signed(x, y, divider[0], divider[1], True, True)
         return centre - 0.5 * length * jnp.abs(across) - 0.5 * width * jnp.abs(along)
-    margins = [_signed_distance_xy(cx, cy, divider)
-               for cx, cy in _corners_xy(x, y, heading, length, width)]
+    margins = [
+        _signed_distance_xy(cx, cy, divider) for cx, cy in _corners_xy(x, y, heading, length, width)
+    ]
     out = margins[0]
     for m in margins[1:]:
         out = jnp.minimum(out, m)
@@ -117,6 +118,7 @@ def distance(ax: Array, ay: Array, bx: Array, by: Array) -> Array:
 
 
 # --- Format-2 road lines: polylines that apply only alongside themselves -----------------------
+
 
 def _segment_eval(px, py, ax, ay, dx, dy, first, last, extend: bool):
     """Signed distance (right-positive), arc parameter and 'beyond the line' of points to one
@@ -153,8 +155,9 @@ class _Segments:
 
     def at(self, px, py, j, extend):
         n = self.count
-        return _segment_eval(px, py, self.ax[j], self.ay[j], self.dx[j], self.dy[j],
-                             j == 0, j == n - 1, extend)
+        return _segment_eval(
+            px, py, self.ax[j], self.ay[j], self.dx[j], self.dy[j], j == 0, j == n - 1, extend
+        )
 
 
 def _best(state, cand, j):
@@ -162,8 +165,12 @@ def _best(state, cand, j):
     signed, t, beyond, idx = state
     s, tt, b = cand
     better = jnp.abs(s) < jnp.abs(signed)
-    return (jnp.where(better, s, signed), jnp.where(better, tt, t),
-            jnp.where(better, b, beyond), jnp.where(better, j, idx))
+    return (
+        jnp.where(better, s, signed),
+        jnp.where(better, tt, t),
+        jnp.where(better, b, beyond),
+        jnp.where(better, j, idx),
+    )
 
 
 def _nearest_all(px, py, seg: _Segments, extend: bool):
@@ -213,9 +220,18 @@ def _frenet_margin(state, seg: _Segments, side, heading, length, width):
     return jnp.where(beyond, jnp.inf, margin), seg.start[idx] + t * seg.length[idx]
 
 
-def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array, line: Array,
-                *, side: float = 1.0, window: int = 0, extend: bool = False
-                ) -> tuple[Array, Array]:
+def line_margin(
+    x: Array,
+    y: Array,
+    heading: Array,
+    length: Array,
+    width: Array,
+    line: Array,
+    *,
+    side: float = 1.0,
+    window: int = 0,
+    extend: bool = False,
+) -> tuple[Array, Array]:
     r"""Footprint margin to a road line and the centre's arc coordinate along it, ``(K, T)``.
 
     Each state is projected onto the line once, at its centre: the nearest segment gives the
@@ -245,8 +261,10 @@ def line_margin(x: Array, y: Array, heading: Array, length: Array, width: Array,
         px0 = jnp.stack([p[0][:, 0] for p in points])
         py0 = jnp.stack([p[1][:, 0] for p in points])
         first = _nearest_all(px0, py0, seg, extend)[3]
-        xs = (jnp.stack([p[0] for p in points]).transpose(2, 0, 1),
-              jnp.stack([p[1] for p in points]).transpose(2, 0, 1))
+        xs = (
+            jnp.stack([p[0] for p in points]).transpose(2, 0, 1),
+            jnp.stack([p[1] for p in points]).transpose(2, 0, 1),
+        )
 
         def step(previous, pts):
             state = _nearest_window(pts[0], pts[1], seg, extend, previous, window)

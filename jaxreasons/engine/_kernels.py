@@ -90,12 +90,18 @@ def _margins(scenario: Scenario) -> tuple[Array, Array, Array]:
     # The reference line of progress: the divider, else the first no_passing line, else the
     # first line; a road without lines measures the path length.
     passing = road.lines_of("no_passing")
-    reference = (road.divider if road.divider is not None
-                 else passing[0] if passing else road.lines[0] if road.lines else None)
+    reference = (
+        road.divider
+        if road.divider is not None
+        else passing[0]
+        if passing
+        else road.lines[0]
+        if road.lines
+        else None
+    )
     if reference is None:
         step = distance(c.x[:, 1:], c.y[:, 1:], c.x[:, :-1], c.y[:, :-1])
-        made_good = jnp.concatenate([jnp.zeros_like(c.x[:, :1]), jnp.cumsum(step, axis=1)],
-                                    axis=1)
+        made_good = jnp.concatenate([jnp.zeros_like(c.x[:, :1]), jnp.cumsum(step, axis=1)], axis=1)
     else:
         arc = line_margin(*args, reference, window=road.window)[1]
         made_good = arc - arc[:, :1]
@@ -120,18 +126,21 @@ def _time_major_inputs(scenario: Scenario) -> StepInputs:
     entities = jnp.stack([e.x.T, e.y.T], axis=-1)
     heading, valid, speed = _entity_fields(e, scenario.dt)
     motion = _motion(c, scenario.dt).transpose(1, 0, 2)
-    return StepInputs(t, ego, entities, d_veh.T, d_vc, motion, d_edge.T, made_good.T,
-                      heading.T, valid.T, speed.T)
+    return StepInputs(
+        t, ego, entities, d_veh.T, d_vc, motion, d_edge.T, made_good.T, heading.T, valid.T, speed.T
+    )
 
 
 def _select(inputs: Any, idx: tuple[int, ...] | None) -> Any:
     if idx is None:
         return inputs
     sel = jnp.asarray(idx, jnp.int32)
-    return inputs._replace(entities=inputs.entities[:, sel],
-                           entity_heading=inputs.entity_heading[:, sel],
-                           entity_valid=inputs.entity_valid[:, sel],
-                           entity_speed=inputs.entity_speed[:, sel])
+    return inputs._replace(
+        entities=inputs.entities[:, sel],
+        entity_heading=inputs.entity_heading[:, sel],
+        entity_valid=inputs.entity_valid[:, sel],
+        entity_speed=inputs.entity_speed[:, sel],
+    )
 
 
 def _reason_context(scenario: Scenario, params: Params, temperature, idx, overrides) -> Context:
@@ -149,8 +158,15 @@ def _reason_context(scenario: Scenario, params: Params, temperature, idx, overri
     if overrides:
         dtype = c.x.dtype
         params = params.replace(**{k: jnp.asarray(v, dtype) for k, v in overrides.items()})
-    return Context(scenario.dt, params, Initial(scenario.initial.t_elapsed, t_follow),
-                   temperature, jnp.stack([c.length, c.width]), sizes, scenario.road.speed_limit)
+    return Context(
+        scenario.dt,
+        params,
+        Initial(scenario.initial.t_elapsed, t_follow),
+        temperature,
+        jnp.stack([c.length, c.width]),
+        sizes,
+        scenario.road.speed_limit,
+    )
 
 
 def _entity_sizes(e: Entities) -> Array:
@@ -170,8 +186,9 @@ def _run_all(scenario, selection, overrides, params, temperature, fold=None) -> 
     out = []
     for r, reason in enumerate(reasons):
         idx = selection[r] if selection else None
-        ctx = _reason_context(scenario, params, temperature, idx,
-                              overrides[r] if overrides else None)
+        ctx = _reason_context(
+            scenario, params, temperature, idx, overrides[r] if overrides else None
+        )
         out.append(run_reason_on_candidates(reason, _select(inputs, idx), ctx, fold))
     return out
 
@@ -196,9 +213,17 @@ def _step_inputs(scenario: Scenario) -> StepInputs:
 
     return StepInputs(
         jnp.broadcast_to(x.t, (num_candidates, num_steps)),
-        x.ego.transpose(1, 0, 2), per_entity(x.entities), x.d_veh.T, x.d_vc.T,
-        x.motion.transpose(1, 0, 2), x.d_edge.T, x.made_good.T, per_entity(x.entity_heading),
-        per_entity(x.entity_valid), per_entity(x.entity_speed))
+        x.ego.transpose(1, 0, 2),
+        per_entity(x.entities),
+        x.d_veh.T,
+        x.d_vc.T,
+        x.motion.transpose(1, 0, 2),
+        x.d_edge.T,
+        x.made_good.T,
+        per_entity(x.entity_heading),
+        per_entity(x.entity_valid),
+        per_entity(x.entity_speed),
+    )
 
 
 _step_inputs_jit = jax.jit(_step_inputs)
@@ -257,22 +282,28 @@ def _prepare(scenario: Scenario):
     agents, overrides = _stripped_agents(scenario.agents)
     if not any(overrides):
         overrides = ()
-    anon = Scenario(scenario.dt, scenario.road,
-                    Candidates(c.x, c.y, c.heading, c.length, c.width, (), c.v, c.a),
-                    Entities(e.x, e.y, (), e.heading, e.length, e.width, e.valid, (), e.v),
-                    scenario.initial, scenario.params, scenario.weights, scenario.cyclist,
-                    agents)
+    anon = Scenario(
+        scenario.dt,
+        scenario.road,
+        Candidates(c.x, c.y, c.heading, c.length, c.width, (), c.v, c.a),
+        Entities(e.x, e.y, (), e.heading, e.length, e.width, e.valid, (), e.v),
+        scenario.initial,
+        scenario.params,
+        scenario.weights,
+        scenario.cyclist,
+        agents,
+    )
     return anon, selection, overrides
 
 
 @functools.partial(jax.jit, static_argnames=("selection",))
 def _per_step_jit(scenario, selection, overrides, params, temperature):
-    return _per_step_time_major(scenario, selection, overrides, params,
-                                temperature).transpose(2, 0, 1)
+    return _per_step_time_major(scenario, selection, overrides, params, temperature).transpose(
+        2, 0, 1
+    )
 
 
-def per_step_values(scenario: Scenario, params: Params | None = None,
-                    temperature=None) -> Array:
+def per_step_values(scenario: Scenario, params: Params | None = None, temperature=None) -> Array:
     r"""Per-step reason values $f_{ib}(s_{al}, \mathcal E_l, t_l)$, shape ``(K, R, T)``.
 
     One ``lax.scan`` over time per stateful reason, vmapped over the candidates. ``params``
@@ -283,22 +314,28 @@ def per_step_values(scenario: Scenario, params: Params | None = None,
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "selection"))
-def _agent_scores_jit(scenario, selection, overrides, params, phi, discount, temperature,
-                      alpha):
+def _agent_scores_jit(scenario, selection, overrides, params, phi, discount, temperature, alpha):
     if phi not in ("mean", "min"):
-        return _agent_scores(scenario, selection, overrides, params, phi, discount,
-                             temperature, alpha)[2]
+        return _agent_scores(
+            scenario, selection, overrides, params, phi, discount, temperature, alpha
+        )[2]
     # The mean and the min fold over time inside each scan: no (T, K) values are stored.
     fold = "sum" if phi == "mean" else "min"
-    folded = jnp.stack(_run_all(scenario, selection, overrides, params, temperature, fold),
-                       axis=1)
+    folded = jnp.stack(_run_all(scenario, selection, overrides, params, temperature, fold), axis=1)
     steps = scenario.candidates.x.shape[1]
     reason_values = folded / steps if phi == "mean" else folded
     return _by_agent(scenario, reason_values, alpha)
 
 
-def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str = "mean",
-                 discount=0.95, temperature=None, alpha=None) -> Array:
+def agent_scores(
+    scenario: Scenario,
+    params: Params | None = None,
+    *,
+    phi: str = "mean",
+    discount=0.95,
+    temperature=None,
+    alpha=None,
+) -> Array:
     r"""Agent scores $S_i(T_a) = \sum_b \alpha_{ib}\,\Phi(f_{ib})$, shape ``(K, n)``.
 
     The hinge of the system: everything in weight space needs only this matrix. Pure and
@@ -307,5 +344,4 @@ def agent_scores(scenario: Scenario, params: Params | None = None, *, phi: str =
     (default: each agent's own, or equal).
     """
     anon, selection, overrides = _prepare(scenario)
-    return _agent_scores_jit(anon, selection, overrides, params, phi, discount, temperature,
-                             alpha)
+    return _agent_scores_jit(anon, selection, overrides, params, phi, discount, temperature, alpha)

@@ -58,8 +58,18 @@ def _entity_distance(x: StepInputs, ctx: Context, mode: str) -> Array:
     ex, ey = x.entities[:, 0], x.entities[:, 1]
     if mode == "centre":
         return distance(x.ego[0], x.ego[1], ex, ey)
-    return footprint_gap(x.ego[0], x.ego[1], x.ego[2], ctx.ego_size[0], ctx.ego_size[1],
-                         ex, ey, x.entity_heading, ctx.entity_size[:, 0], ctx.entity_size[:, 1])
+    return footprint_gap(
+        x.ego[0],
+        x.ego[1],
+        x.ego[2],
+        ctx.ego_size[0],
+        ctx.ego_size[1],
+        ex,
+        ey,
+        x.entity_heading,
+        ctx.entity_size[:, 0],
+        ctx.entity_size[:, 1],
+    )
 
 
 @functools.cache
@@ -122,8 +132,12 @@ def _comfort_step(carry, x: StepInputs, ctx: Context):
     p = ctx.params
     a_lon, a_lat, j_lon, j_lat = x.motion[1], x.motion[2], x.motion[3], x.motion[4]
     r_lon = jnp.where(a_lon >= 0, a_lon / p.a_accel_max, a_lon / p.a_brake_max)
-    load = (r_lon * r_lon + (a_lat / p.a_lat_max) ** 2 + (j_lon / p.jerk_max) ** 2
-            + (j_lat / p.jerk_max) ** 2)
+    load = (
+        r_lon * r_lon
+        + (a_lat / p.a_lat_max) ** 2
+        + (j_lon / p.jerk_max) ** 2
+        + (j_lat / p.jerk_max) ** 2
+    )
     return carry, jnp.exp(-p.k_comfort * load)
 
 
@@ -148,12 +162,13 @@ def _headway_step(carry, x: StepInputs, ctx: Context):
     along = x.entity_speed * jnp.cos(x.entity_heading - ph)
     moving = v > 0
     time_gap_deficit = jnp.where(
-        moving & (along >= 0),
-        jnp.maximum(p.t_headway - gap / jnp.where(moving, v, 1.0), 0.0), 0.0)
+        moving & (along >= 0), jnp.maximum(p.t_headway - gap / jnp.where(moving, v, 1.0), 0.0), 0.0
+    )
     closing = v - along
     approaching = closing > 0
     ttc_deficit = jnp.where(
-        approaching, jnp.maximum(p.t_ttc - gap / jnp.where(approaching, closing, 1.0), 0.0), 0.0)
+        approaching, jnp.maximum(p.t_ttc - gap / jnp.where(approaching, closing, 1.0), 0.0), 0.0
+    )
     value = 1.0 - ahead * (1.0 - jnp.exp(-p.k_headway * (time_gap_deficit + ttc_deficit)))
     value = jnp.where(x.entity_valid > 0, value, 1.0)
     return carry, _combine(value, "min")
@@ -164,8 +179,9 @@ speed_compliance = Reason("speed_compliance", None, _speed_step, requires=("spee
 progress = Reason("progress", None, _progress_step, requires=("speed_limit",))
 comfort = Reason("comfort", None, _comfort_step)
 headway = Reason("headway", None, _headway_step, ("type", "vehicle"))
-time_efficiency_entities = Reason("time_efficiency", _time_efficiency_init,
-                                  _time_efficiency_step, ("type", "cyclist"))
+time_efficiency_entities = Reason(
+    "time_efficiency", _time_efficiency_init, _time_efficiency_step, ("type", "cyclist")
+)
 
 
 def safety_comfort_entities(combine: str = "min", distance: str = "centre") -> Reason:
@@ -182,6 +198,7 @@ def safety_comfort_entities(combine: str = "min", distance: str = "centre") -> R
 def _fixed(reason: Reason) -> Callable[..., Reason]:
     def build() -> Reason:
         return reason
+
     return build
 
 
@@ -211,8 +228,13 @@ def reason_names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
-def register_reason(name: str, reason: Reason | Callable[..., Reason], *,
-                    takes_entities: bool = False, replace: bool = False) -> None:
+def register_reason(
+    name: str,
+    reason: Reason | Callable[..., Reason],
+    *,
+    takes_entities: bool = False,
+    replace: bool = False,
+) -> None:
     """Make a reason usable by name (:func:`make_reason`, a scenario file's ``agents``).
 
     ``reason`` is a :class:`Reason` or a builder ``(**options) -> Reason`` whose keyword
@@ -243,8 +265,11 @@ def entity_selector(value: Any, field: str = "entities") -> tuple:
         return value
     if isinstance(value, Mapping):
         if set(value) != {"type"}:
-            raise InputError(field, 'a list of entity names or {"type": TYPE}',
-                             f"keys {', '.join(sorted(map(str, value)))}")
+            raise InputError(
+                field,
+                'a list of entity names or {"type": TYPE}',
+                f"keys {', '.join(sorted(map(str, value)))}",
+            )
         kind = value["type"]
         if kind not in ENTITY_TYPES:
             raise InputError(f"{field}.type", f"one of {', '.join(ENTITY_TYPES)}", repr(kind))
@@ -264,8 +289,14 @@ def with_entities(reason: Reason, entities: Any) -> Reason:
     return reason._replace(entities=entity_selector(entities))
 
 
-def make_reason(name: str, *, entities: Any = None, parameters: Mapping[str, Any] | None = None,
-                field: str = "reason", **options: Any) -> Reason:
+def make_reason(
+    name: str,
+    *,
+    entities: Any = None,
+    parameters: Mapping[str, Any] | None = None,
+    field: str = "reason",
+    **options: Any,
+) -> Reason:
     """The library (or registered) reason ``name`` with an entity selector, parameter
     overrides for this reason only and the builder's options (``combine``, ``distance``)."""
     from jaxreasons._checks import check_parameters
@@ -276,14 +307,18 @@ def make_reason(name: str, *, entities: Any = None, parameters: Mapping[str, Any
         reason = _REGISTRY[name](**options)
     except TypeError:
         key = sorted(options)[0] if options else "options"
-        raise InputError(f"{field}.{key}" if options else field,
-                         f"only the options reason {name!r} takes", "an unknown option") from None
+        raise InputError(
+            f"{field}.{key}" if options else field,
+            f"only the options reason {name!r} takes",
+            "an unknown option",
+        ) from None
     except InputError as err:
         raise InputError(f"{field}.{err.field}", err.expected, err.got) from None
     if entities is not None:
         if name not in _TAKES_ENTITIES:
-            raise InputError(f"{field}.entities", f"nothing: {name!r} looks at no road user",
-                             "a selector")
+            raise InputError(
+                f"{field}.entities", f"nothing: {name!r} looks at no road user", "a selector"
+            )
         reason = reason._replace(entities=entity_selector(entities, f"{field}.entities"))
     if parameters:
         values = check_parameters(parameters, f"{field}.parameters")
@@ -291,8 +326,9 @@ def make_reason(name: str, *, entities: Any = None, parameters: Mapping[str, Any
     return reason
 
 
-def resolve_entities(reason: Reason, names: tuple[str, ...], types: tuple[str, ...],
-                     field: str) -> tuple[int, ...] | None:
+def resolve_entities(
+    reason: Reason, names: tuple[str, ...], types: tuple[str, ...], field: str
+) -> tuple[int, ...] | None:
     """The entity indices a reason's selector picks (``None``: all of them)."""
     sel = reason.entities
     if sel is None:
@@ -302,7 +338,6 @@ def resolve_entities(reason: Reason, names: tuple[str, ...], types: tuple[str, .
     out = []
     for name in sel[1]:
         if name not in names:
-            raise InputError(f"{field}.entities", f"entity names ({', '.join(names)})",
-                             repr(name))
+            raise InputError(f"{field}.entities", f"entity names ({', '.join(names)})", repr(name))
         out.append(names.index(name))
     return tuple(out)

@@ -27,8 +27,9 @@ def heading_from_path(x: np.ndarray, y: np.ndarray, field: str) -> np.ndarray:
     dx, dy = np.diff(x), np.diff(y)
     moving = np.hypot(dx, dy) > MIN_STEP
     if x.shape[0] > 1 and not moving.any() or x.shape[0] == 1:
-        raise InputError(field, "a heading (the path never moves, so none can be derived)",
-                         "nothing")
+        raise InputError(
+            field, "a heading (the path never moves, so none can be derived)", "nothing"
+        )
     heading = np.empty_like(x)
     current = float(np.arctan2(dy[moving][0], dx[moving][0]))
     for step in range(len(dx)):
@@ -44,12 +45,16 @@ def masked_series(value: Any, field: str, length: int, valid: np.ndarray) -> np.
     they are replaced by the nearest valid value (placeholders no reason reads)."""
     if isinstance(value, list | tuple):
         if len(value) != length:
-            raise InputError(field, f"{length} values (the same length as every other trajectory)",
-                             f"{len(value)}")
+            raise InputError(
+                field,
+                f"{length} values (the same length as every other trajectory)",
+                f"{len(value)}",
+            )
         for i, v in enumerate(value):
             if v is None and valid[i]:
-                raise InputError(f"{field}[{i}]", "a number (the entity is valid at this step)",
-                                 "null")
+                raise InputError(
+                    f"{field}[{i}]", "a number (the entity is valid at this step)", "null"
+                )
         filled = [0.0 if v is None else v for v in value]
         out = check.array(filled, field, ndim=1, length=length)
     else:
@@ -120,8 +125,14 @@ def polyline(value: Any, field: str) -> np.ndarray:
     return line
 
 
-def search_window(lines: list[np.ndarray], xs: np.ndarray, ys: np.ndarray, hs: np.ndarray,
-                  length: float, width: float) -> int:
+def search_window(
+    lines: list[np.ndarray],
+    xs: np.ndarray,
+    ys: np.ndarray,
+    hs: np.ndarray,
+    length: float,
+    width: float,
+) -> int:
     """Segments either side of the previous step's nearest one that the windowed
     nearest-segment search must look at: how far a footprint corner moves in one step over
     the shortest segment, plus one, rounded up to a power of two (0: search all)."""

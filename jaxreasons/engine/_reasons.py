@@ -114,7 +114,6 @@ def _close(d_vc: Array, threshold: Array, temperature: Array | None) -> Array:
     return jax.nn.sigmoid((threshold - d_vc) / temperature)
 
 
-
 def _lane_compliance_step(carry, x: StepInputs, ctx: Context):
     value = jnp.exp(ctx.params.k1 * jnp.minimum(x.d_veh, 0.0))
     return carry, value
@@ -173,13 +172,24 @@ PAPER_AGENTS: tuple[Agent, ...] = (
 """
 
 
-_PER_CANDIDATE = StepInputs(t=None, ego=0, entities=None, d_veh=0, d_vc=0, motion=0, d_edge=0,
-                            made_good=0, entity_heading=None, entity_valid=None,
-                            entity_speed=None)
+_PER_CANDIDATE = StepInputs(
+    t=None,
+    ego=0,
+    entities=None,
+    d_veh=0,
+    d_vc=0,
+    motion=0,
+    d_edge=0,
+    made_good=0,
+    entity_heading=None,
+    entity_valid=None,
+    entity_speed=None,
+)
 
 
-def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context,
-                             reduce: str | None = None) -> Array:
+def run_reason_on_candidates(
+    reason: Reason, inputs: StepInputs, ctx: Context, reduce: str | None = None
+) -> Array:
     """Per-step values ``(T, K)`` of one reason over time-major inputs of ``K`` candidates.
 
     ``inputs`` has ``t (T,)``, ``ego (T, K, 3)``, ``entities (T, Q, 2)``, ``d_veh (T, K)``,
@@ -201,14 +211,14 @@ def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context,
             return values
         num_candidates = inputs.d_vc.shape[1]
         carry = jax.tree_util.tree_map(
-            lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx))
+            lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx)
+        )
         step = jax.vmap(reason.step, in_axes=(0, _PER_CANDIDATE, None))
         if reduce is None:
             _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
             return values
         fold = jnp.add if reduce == "sum" else jnp.minimum
-        start = jnp.full((num_candidates,), 0.0 if reduce == "sum" else jnp.inf,
-                         inputs.d_vc.dtype)
+        start = jnp.full((num_candidates,), 0.0 if reduce == "sum" else jnp.inf, inputs.d_vc.dtype)
 
         def body(state, x):
             inner, acc = state

@@ -22,7 +22,19 @@ from jaxreasons.inverse._scenes import Scene as Scene
 from jaxreasons.inverse._search import Inconsistency as Inconsistency
 
 __all__ = [
-    "EDGE_MARGIN", "Calibration", "ConsistentRegion", "Inconsistency", "InverseReport",
-    "LikelihoodFit", "PointAnswer", "Scene", "calibrate", "consistent_region", "inverse_report",
-    "max_likelihood", "minimal_shift", "most_balanced", "plot_region",
+    "EDGE_MARGIN",
+    "Calibration",
+    "ConsistentRegion",
+    "Inconsistency",
+    "InverseReport",
+    "LikelihoodFit",
+    "PointAnswer",
+    "Scene",
+    "calibrate",
+    "consistent_region",
+    "inverse_report",
+    "max_likelihood",
+    "minimal_shift",
+    "most_balanced",
+    "plot_region",
 ]

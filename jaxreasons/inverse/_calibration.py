@@ -63,11 +63,18 @@ class Calibration:
     agent_names: tuple[str, ...]
 
     def to_dict(self) -> dict:
-        return {"params": self.params, "weights": self.weights.tolist(),
-                "accuracy": self.accuracy, "explained": self.explained.tolist(),
-                "loss": self.loss, "fitted": list(self.fitted), "fit_weights": self.fit_weights,
-                "temperature": self.temperature, "beta": self.beta,
-                "agent_names": list(self.agent_names)}
+        return {
+            "params": self.params,
+            "weights": self.weights.tolist(),
+            "accuracy": self.accuracy,
+            "explained": self.explained.tolist(),
+            "loss": self.loss,
+            "fitted": list(self.fitted),
+            "fit_weights": self.fit_weights,
+            "temperature": self.temperature,
+            "beta": self.beta,
+            "agent_names": list(self.agent_names),
+        }
 
 
 def _groups(scenarios: Sequence[Any]) -> list[tuple[list[int], Any]]:
@@ -95,12 +102,23 @@ def _scores_all(groups, params, temperature, num_scenes, k_max, n):
     return out
 
 
-def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
-              fit: Sequence[str] = ("d_th",), init: Any = None, weights: Any = None,
-              temperature: float = 0.5, beta: float = 200.0,
-              balance_variant: BalanceVariant = "formula", num_starts: int = 4, steps: int = 300,
-              learning_rate: float = 0.03, jitter: float = 0.3, seed: int = 0,
-              dtype: Any = None) -> Calibration:
+def calibrate(
+    scenarios: Sequence[Any],
+    observed: Sequence[Any],
+    *,
+    fit: Sequence[str] = ("d_th",),
+    init: Any = None,
+    weights: Any = None,
+    temperature: float = 0.5,
+    beta: float = 200.0,
+    balance_variant: BalanceVariant = "formula",
+    num_starts: int = 4,
+    steps: int = 300,
+    learning_rate: float = 0.03,
+    jitter: float = 0.3,
+    seed: int = 0,
+    dtype: Any = None,
+) -> Calibration:
     r"""Fit reason parameters (and weights) to observed choices across scenes.
 
     **Arguments:**
@@ -127,20 +145,29 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
             raise InputError(f"scenarios[{i}]", "a jaxreasons.Scenario", type(scen).__name__)
     observed = list(observed)
     if len(observed) != len(scenarios):
-        raise InputError("observed", f"one observation per scenario ({len(scenarios)})",
-                         f"{len(observed)}")
+        raise InputError(
+            "observed", f"one observation per scenario ({len(scenarios)})", f"{len(observed)}"
+        )
     agents = scenarios[0].agent_names
     for i, scen in enumerate(scenarios):
         if scen.agent_names != agents:
-            raise InputError(f"scenarios[{i}].agents", f"the agents {', '.join(agents)}",
-                             ", ".join(scen.agent_names))
-    obs = np.asarray([resolve_observed(o, tuple(s.candidate_names), f"observed[{i}]")
-                      for i, (o, s) in enumerate(zip(observed, scenarios))])
+            raise InputError(
+                f"scenarios[{i}].agents",
+                f"the agents {', '.join(agents)}",
+                ", ".join(scen.agent_names),
+            )
+    obs = np.asarray(
+        [
+            resolve_observed(o, tuple(s.candidate_names), f"observed[{i}]")
+            for i, (o, s) in enumerate(zip(observed, scenarios))
+        ]
+    )
     fit = tuple(fit)
     for name in fit:
         if name not in PARAMETER_NAMES:
-            raise InputError("fit", f"parameter names from {', '.join(PARAMETER_NAMES)}",
-                             repr(name))
+            raise InputError(
+                "fit", f"parameter names from {', '.join(PARAMETER_NAMES)}", repr(name)
+            )
     if len(set(fit)) != len(fit):
         raise InputError("fit", "distinct parameter names", repr(fit))
     variant = check_variant(balance_variant)
@@ -160,13 +187,26 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
         fixed_w = np.asarray(weights, np.float64).reshape(-1)
         if fixed_w.shape != (n,) or np.any(fixed_w < 0) or abs(fixed_w.sum() - 1) > 1e-6:
             raise InputError("weights", f"{n} non-negative weights summing to 1", repr(weights))
-    for value, name in ((temperature, "temperature"), (beta, "beta"),
-                        (learning_rate, "learning_rate")):
+    for value, name in (
+        (temperature, "temperature"),
+        (beta, "beta"),
+        (learning_rate, "learning_rate"),
+    ):
         if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
             raise InputError(name, "a positive number", repr(value))
-    groups = _groups([jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype)
-                                             if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
-                                             else x, s) for s in scenarios])
+    groups = _groups(
+        [
+            jax.tree_util.tree_map(
+                lambda x: (
+                    jnp.asarray(x, dtype)
+                    if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
+                    else x
+                ),
+                s,
+            )
+            for s in scenarios
+        ]
+    )
     k_max = max(s.candidates.x.shape[0] for s in scenarios)
     valid = np.zeros((len(scenarios), k_max), bool)
     for i, s in enumerate(scenarios):
@@ -178,39 +218,77 @@ def calibrate(scenarios: Sequence[Any], observed: Sequence[Any], *,
     jit0 = jit0.at[0].set(0.0)
     theta0 = log0[None, :] + jit0
     if fixed_w is None:
-        w0 = jnp.concatenate([jnp.full((1, n), 1.0 / n, dtype),
-                              starts(n, max(int(num_starts) - 1, 1), seed, dtype)])[
-                                  : int(num_starts)]
+        w0 = jnp.concatenate(
+            [jnp.full((1, n), 1.0 / n, dtype), starts(n, max(int(num_starts) - 1, 1), seed, dtype)]
+        )[: int(num_starts)]
     else:
         w0 = jnp.broadcast_to(jnp.asarray(fixed_w, dtype), (int(num_starts), n))
     index = tuple(tuple(idx) for idx, _ in groups)
     stacked = tuple(st for _, st in groups)
     theta_f, w_f, losses = _calibrate_jit(
-        theta0, w0, stacked, base, valid_j, obs_j, jnp.asarray(temperature, dtype),
-        jnp.asarray(beta, dtype), jnp.asarray(learning_rate, dtype), fit, int(steps),
-        fixed_w is None, variant, index, k_max)
+        theta0,
+        w0,
+        stacked,
+        base,
+        valid_j,
+        obs_j,
+        jnp.asarray(temperature, dtype),
+        jnp.asarray(beta, dtype),
+        jnp.asarray(learning_rate, dtype),
+        fit,
+        int(steps),
+        fixed_w is None,
+        variant,
+        index,
+        k_max,
+    )
     losses = np.asarray(losses)
     best = int(np.nanargmin(losses))
     theta, w = theta_f[best], np.asarray(w_f[best], np.float64)
     fitted_params = _params_of(base, fit, theta)
     # Exact evaluation of the reported result.
     exact = np.asarray(_scores_all(groups, fitted_params, None, len(scenarios), k_max, n))
-    choice = np.asarray([winners_at(exact[i, valid[i]], w[None], variant=variant)[0]
-                         for i in range(len(scenarios))])
+    choice = np.asarray(
+        [winners_at(exact[i, valid[i]], w[None], variant=variant)[0] for i in range(len(scenarios))]
+    )
     explained = choice == obs
     values = {k: float(getattr(fitted_params, k)) for k in PARAMETER_NAMES}
-    return Calibration(values, w, explained, float(explained.mean()), float(losses[best]), fit,
-                       fixed_w is None, float(temperature), float(beta), tuple(agents))
+    return Calibration(
+        values,
+        w,
+        explained,
+        float(explained.mean()),
+        float(losses[best]),
+        fit,
+        fixed_w is None,
+        float(temperature),
+        float(beta),
+        tuple(agents),
+    )
 
 
 def _params_of(base, fit, theta):
     return base.replace(**{k: jnp.exp(theta[i]) for i, k in enumerate(fit)})
 
 
-@functools.partial(jax.jit, static_argnames=("fit", "steps", "fit_w", "variant", "index",
-                                             "k_max"))
-def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr, fit, steps,
-                   fit_w, variant, index, k_max):
+@functools.partial(jax.jit, static_argnames=("fit", "steps", "fit_w", "variant", "index", "k_max"))
+def _calibrate_jit(
+    theta0,
+    w0,
+    stacked,
+    base,
+    valid,
+    obs,
+    temperature,
+    beta,
+    lr,
+    fit,
+    steps,
+    fit_w,
+    variant,
+    index,
+    k_max,
+):
     """All starts of the fit in one compiled call (vmapped starts, fori_loop of Adam steps)."""
     groups = list(zip(index, stacked))
     num_scenes, n = valid.shape[0], w0.shape[-1]
@@ -224,8 +302,7 @@ def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr,
         logits = jnp.where(valid, logits, -jnp.inf)
         return -jnp.mean(jax.nn.log_softmax(logits, axis=-1)[rows, obs])
 
-    opt = optax.adam(as_learning_rate(optax.cosine_decay_schedule(lr, steps, alpha=0.01),
-                                    w0.dtype))
+    opt = optax.adam(as_learning_rate(optax.cosine_decay_schedule(lr, steps, alpha=0.01), w0.dtype))
 
     def grad(p):
         g = jax.grad(loss)(p)
@@ -235,8 +312,7 @@ def _calibrate_jit(theta0, w0, stacked, base, valid, obs, temperature, beta, lr,
         return (p[0], project(p[1])) if fit_w else p
 
     def one(t0, w_init):
-        p = optimise(opt, grad, post((t0.astype(w0.dtype), w_init.astype(w0.dtype))), steps,
-                      post)
+        p = optimise(opt, grad, post((t0.astype(w0.dtype), w_init.astype(w0.dtype))), steps, post)
         return p[0], p[1], loss(p)
 
     return jax.vmap(one)(theta0, w0)

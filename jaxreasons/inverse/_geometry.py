@@ -120,8 +120,13 @@ def polygon_iou3(first: np.ndarray, second: np.ndarray) -> float:
     return float(inter / (area_a + area_b - inter))
 
 
-def nearest_in_polytope(normals: np.ndarray, offsets: np.ndarray, reference: np.ndarray,
-                        tol: float = 1e-10, max_faces: int = 200_000) -> np.ndarray | None:
+def nearest_in_polytope(
+    normals: np.ndarray,
+    offsets: np.ndarray,
+    reference: np.ndarray,
+    tol: float = 1e-10,
+    max_faces: int = 200_000,
+) -> np.ndarray | None:
     r"""Exact Euclidean projection of ``reference`` onto $P = \{\mathbf w \ge 0, \sum w = 1,
     G\mathbf w \ge \mathbf h\}$; ``None`` if $P$ is empty (or too many faces to enumerate).
 
@@ -209,17 +214,22 @@ def raster_outline(mask: np.ndarray, divisions: int) -> np.ndarray:
     nb_j = np.stack([j, j + 1, j], axis=1)
     neighbour = nb_i * d - nb_i * (nb_i - 1) // 2 + nb_j  # (D_down, 3)
     differs = mask[num_up:, None] != mask[neighbour]
-    ends = np.stack([
-        np.stack([np.stack([i + 1, j + 1, k], -1), np.stack([i + 1, j, k + 1], -1)], 1),
-        np.stack([np.stack([i + 1, j + 1, k], -1), np.stack([i, j + 1, k + 1], -1)], 1),
-        np.stack([np.stack([i + 1, j, k + 1], -1), np.stack([i, j + 1, k + 1], -1)], 1),
-    ], axis=1)  # (D_down, 3 edges, 2 ends, 3)
+    ends = np.stack(
+        [
+            np.stack([np.stack([i + 1, j + 1, k], -1), np.stack([i + 1, j, k + 1], -1)], 1),
+            np.stack([np.stack([i + 1, j + 1, k], -1), np.stack([i, j + 1, k + 1], -1)], 1),
+            np.stack([np.stack([i + 1, j, k + 1], -1), np.stack([i, j + 1, k + 1], -1)], 1),
+        ],
+        axis=1,
+    )  # (D_down, 3 edges, 2 ends, 3)
     inner = ends[differs]
     # masked up cells: the edge opposite vertex `axis` lies on w_axis = 0 when ijk[axis] == 0
     up = ijk[:num_up][mask[:num_up]]
     i, j, k = up.T
-    verts = np.stack([np.stack([i + 1, j, k], -1), np.stack([i, j + 1, k], -1),
-                      np.stack([i, j, k + 1], -1)], axis=1)  # (U, 3 vertices, 3)
+    verts = np.stack(
+        [np.stack([i + 1, j, k], -1), np.stack([i, j + 1, k], -1), np.stack([i, j, k + 1], -1)],
+        axis=1,
+    )  # (U, 3 vertices, 3)
     pairs = np.array([(1, 2), (0, 2), (0, 1)])
     edges = verts[:, pairs]  # (U, 3 edges, 2 ends, 3)
     outer = edges[up == 0]

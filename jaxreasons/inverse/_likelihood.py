@@ -80,13 +80,20 @@ class LikelihoodFit:
     observations: tuple[str, ...]
 
     def to_dict(self) -> dict:
-        return {"weight": self.weight.tolist(), "beta": self.beta,
-                "log_likelihood": self.log_likelihood,
-                "probabilities": self.probabilities.tolist(), "predicted": list(self.predicted),
-                "explained": self.explained.tolist(), "beta_fitted": self.beta_fitted,
-                "beta_at_bound": self.beta_at_bound, "include_balance": self.include_balance,
-                "balance_variant": self.balance_variant, "agent_names": list(self.agent_names),
-                "observations": list(self.observations)}
+        return {
+            "weight": self.weight.tolist(),
+            "beta": self.beta,
+            "log_likelihood": self.log_likelihood,
+            "probabilities": self.probabilities.tolist(),
+            "predicted": list(self.predicted),
+            "explained": self.explained.tolist(),
+            "beta_fitted": self.beta_fitted,
+            "beta_at_bound": self.beta_at_bound,
+            "include_balance": self.include_balance,
+            "balance_variant": self.balance_variant,
+            "agent_names": list(self.agent_names),
+            "observations": list(self.observations),
+        }
 
 
 def _log_probs(w, log_beta, scores, valid, w_star, variant, include_balance):
@@ -97,8 +104,20 @@ def _log_probs(w, log_beta, scores, valid, w_star, variant, include_balance):
 
 
 @functools.partial(jax.jit, static_argnames=("variant", "include_balance", "steps", "fit_beta"))
-def _fit(w0s, lb0s, scores, valid, observed, w_star, lb_lo, lb_hi, variant, include_balance,
-         steps, fit_beta):
+def _fit(
+    w0s,
+    lb0s,
+    scores,
+    valid,
+    observed,
+    w_star,
+    lb_lo,
+    lb_hi,
+    variant,
+    include_balance,
+    steps,
+    fit_beta,
+):
     rows = jnp.arange(scores.shape[0])
 
     def nll(params):
@@ -123,13 +142,24 @@ def _fit(w0s, lb0s, scores, valid, observed, w_star, lb_lo, lb_hi, variant, incl
     return jax.vmap(one)(w0s, lb0s)
 
 
-def max_likelihood(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
-                   beta: float | None = None, include_balance: bool = True,
-                   balance_variant: BalanceVariant = "formula", w_star: Any = None,
-                   beta_bounds: tuple[float, float] = (1e-2, 1e4), names: Any = None,
-                   agent_names: Sequence[str] | None = None, num_starts: int = 16,
-                   steps: int = 1500, seed: int = 0, phi: str = "mean",
-                   dtype: Any = None) -> LikelihoodFit:
+def max_likelihood(
+    agent_scores: Any = None,
+    observed: Any = None,
+    *,
+    scenes: Any = None,
+    beta: float | None = None,
+    include_balance: bool = True,
+    balance_variant: BalanceVariant = "formula",
+    w_star: Any = None,
+    beta_bounds: tuple[float, float] = (1e-2, 1e4),
+    names: Any = None,
+    agent_names: Sequence[str] | None = None,
+    num_starts: int = 16,
+    steps: int = 1500,
+    seed: int = 0,
+    phi: str = "mean",
+    dtype: Any = None,
+) -> LikelihoodFit:
     r"""Maximum-likelihood $\hat{\mathbf w}$ (and $\hat\beta$ unless ``beta`` is given) under the
     logit choice model of the module docstring.
 
@@ -155,8 +185,9 @@ def max_likelihood(agent_scores: Any = None, observed: Any = None, *, scenes: An
     try:
         lo, hi = (float(x) for x in beta_bounds)
     except (TypeError, ValueError):
-        raise InputError("beta_bounds", "a pair (lo, hi) with 0 < lo <= hi",
-                         repr(beta_bounds)) from None
+        raise InputError(
+            "beta_bounds", "a pair (lo, hi) with 0 < lo <= hi", repr(beta_bounds)
+        ) from None
     if not (0 < lo <= hi and math.isfinite(hi)):
         raise InputError("beta_bounds", "a pair (lo, hi) with 0 < lo <= hi", repr(beta_bounds))
     if beta is not None:
@@ -175,25 +206,55 @@ def max_likelihood(agent_scores: Any = None, observed: Any = None, *, scenes: An
     w0s = starts(n, int(num_starts), seed, dtype)
     lb0s = jnp.linspace(math.log(lo), math.log(hi), int(num_starts), dtype=dtype)
     lb0s = jnp.asarray(np.random.default_rng(seed).permutation(np.asarray(lb0s)), dtype)
-    w, lb, loss = _fit(w0s, lb0s, jnp.asarray(scores, dtype), jnp.asarray(valid),
-                       jnp.asarray(obs), jnp.asarray(star, dtype), jnp.asarray(math.log(lo), dtype),
-                       jnp.asarray(math.log(hi), dtype), variant, bool(include_balance),
-                       int(steps), beta is None)
+    w, lb, loss = _fit(
+        w0s,
+        lb0s,
+        jnp.asarray(scores, dtype),
+        jnp.asarray(valid),
+        jnp.asarray(obs),
+        jnp.asarray(star, dtype),
+        jnp.asarray(math.log(lo), dtype),
+        jnp.asarray(math.log(hi), dtype),
+        variant,
+        bool(include_balance),
+        int(steps),
+        beta is None,
+    )
     loss = np.asarray(loss)
     best = int(np.nanargmin(loss))
     weight = np.asarray(w[best], np.float64)
     log_beta = float(lb[best])
-    lp = np.asarray(_log_probs(jnp.asarray(weight), jnp.asarray(log_beta), jnp.asarray(scores),
-                               jnp.asarray(valid), jnp.asarray(star), variant,
-                               bool(include_balance)))
+    lp = np.asarray(
+        _log_probs(
+            jnp.asarray(weight),
+            jnp.asarray(log_beta),
+            jnp.asarray(scores),
+            jnp.asarray(valid),
+            jnp.asarray(star),
+            variant,
+            bool(include_balance),
+        )
+    )
     probs = np.exp(lp[np.arange(len(scenes)), obs])
     predicted, explained = [], []
     for s in scenes:
-        choice = int(winners_at(s.scores.astype(dtype), weight[None], w_star=star,
-                                variant=variant)[0])
+        choice = int(
+            winners_at(s.scores.astype(dtype), weight[None], w_star=star, variant=variant)[0]
+        )
         predicted.append(s.candidate_names[choice] if choice >= 0 else "tie")
         explained.append(choice == s.observed)
     at_bound = beta is None and log_beta >= math.log(hi) - 1e-6
-    return LikelihoodFit(weight, float(math.exp(log_beta)), float(np.sum(np.log(probs))), probs,
-                         tuple(predicted), np.asarray(explained), beta is None, bool(at_bound),
-                         bool(include_balance), variant, agents, tuple(s.label for s in scenes))
+    return LikelihoodFit(
+        weight,
+        float(math.exp(log_beta)),
+        float(np.sum(np.log(probs))),
+        probs,
+        tuple(predicted),
+        np.asarray(explained),
+        beta is None,
+        bool(at_bound),
+        bool(include_balance),
+        variant,
+        agents,
+        tuple(s.label for s in scenes),
+    )

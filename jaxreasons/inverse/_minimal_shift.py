@@ -59,19 +59,39 @@ def _solve(q: Query, margin: float) -> PointAnswer:
     else:
         pool = nonlinear_pool(q, arrays, margin, ref)
         seeds, best = seeds_from(q, pool, distance)
-        polished = np.asarray(nearest_lagrangian(
-            jnp.asarray(seeds, problem.dtype), arrays, problem.variant,
-            jnp.asarray(ref, problem.dtype), jnp.asarray(TARGET, problem.dtype)))
+        polished = np.asarray(
+            nearest_lagrangian(
+                jnp.asarray(seeds, problem.dtype),
+                arrays,
+                problem.variant,
+                jnp.asarray(ref, problem.dtype),
+                jnp.asarray(TARGET, problem.dtype),
+            )
+        )
         found = np.concatenate([polished, repair(q, polished, arrays), best], axis=0)
     return answer(q, "nearest", found, distance, margin, _exact_nearest(q, margin), arrays)
 
 
-def minimal_shift(agent_scores: Any = None, observed: Any = None, reference: Any = None, *,
-                  scenes: Any = None, threshold: Any = None, bounds: Any = None,
-                  orderings: Any = None, names: Any = None, agent_names: Any = None,
-                  balance_variant: BalanceVariant = "formula", w_star: Any = None,
-                  edge_margin: float = EDGE_MARGIN, num_starts: int = 64, steps: int = 1500,
-                  seed: int = 0, phi: str = "mean", dtype: Any = None) -> PointAnswer:
+def minimal_shift(
+    agent_scores: Any = None,
+    observed: Any = None,
+    reference: Any = None,
+    *,
+    scenes: Any = None,
+    threshold: Any = None,
+    bounds: Any = None,
+    orderings: Any = None,
+    names: Any = None,
+    agent_names: Any = None,
+    balance_variant: BalanceVariant = "formula",
+    w_star: Any = None,
+    edge_margin: float = EDGE_MARGIN,
+    num_starts: int = 64,
+    steps: int = 1500,
+    seed: int = 0,
+    phi: str = "mean",
+    dtype: Any = None,
+) -> PointAnswer:
     r"""The consistent weight nearest ``reference`` (default equal weights $1/n$).
 
     $\min_{\mathbf w} \lVert \mathbf w - \mathbf r\rVert_2$ over the consistent set, kept
@@ -95,8 +115,23 @@ def minimal_shift(agent_scores: Any = None, observed: Any = None, reference: Any
     counterpart). The returned point lies a margin $\delta = 10^{-5}$ inside the set, so
     ``distance`` exceeds the exact infimum by at most about $\delta$.
     """
-    q = prepare(agent_scores, observed, scenes, names, reference, agent_names=agent_names,
-                threshold=threshold, bounds=bounds, orderings=orderings,
-                balance_variant=balance_variant, w_star=w_star, num_starts=num_starts,
-                steps=steps, seed=seed, phi=phi, dtype=dtype, edge_margin=edge_margin)
+    q = prepare(
+        agent_scores,
+        observed,
+        scenes,
+        names,
+        reference,
+        agent_names=agent_names,
+        threshold=threshold,
+        bounds=bounds,
+        orderings=orderings,
+        balance_variant=balance_variant,
+        w_star=w_star,
+        num_starts=num_starts,
+        steps=steps,
+        seed=seed,
+        phi=phi,
+        dtype=dtype,
+        edge_margin=edge_margin,
+    )
     return solve_with_margin(q, lambda margin: _solve(q, margin))

@@ -31,8 +31,9 @@ from jaxreasons.inverse._problem import TARGET, ProblemArrays
 from jaxreasons.weights._polytopes import simplex_polytope
 
 
-def _balance_levels(q: Query, arrays: ProblemArrays, rows: np.ndarray,
-                    levels: np.ndarray) -> np.ndarray:
+def _balance_levels(
+    q: Query, arrays: ProblemArrays, rows: np.ndarray, levels: np.ndarray
+) -> np.ndarray:
     r"""For each level $t$: the projection of $\mathbf w^*$ onto the linear set intersected with
     $\{w_i \ge t\,w^*_i\}$, all levels in one vmapped dual-ascent call."""
     problem = q.problem
@@ -42,16 +43,18 @@ def _balance_levels(q: Query, arrays: ProblemArrays, rows: np.ndarray,
     # w_i >= t w*_i  <=>  (e_i - 1/n) . w >= t w*_i - 1/n  on the simplex
     c_level = (levels[:, None] * star[None, :] - 1.0 / n) / norm[None, :]
     ext = with_rows(arrays, A_level, np.zeros(n))
-    offsets = np.concatenate([np.broadcast_to(np.asarray(arrays.c), (len(levels),)
-                                              + arrays.c.shape), c_level], axis=1)
+    offsets = np.concatenate(
+        [np.broadcast_to(np.asarray(arrays.c), (len(levels),) + arrays.c.shape), c_level], axis=1
+    )
     step = dual_step(np.concatenate([rows, A_level]))
     starts = np.broadcast_to(star, (len(levels), n))
     found, _ = dual_projection(starts, offsets, ext, step, q.steps, TARGET)
     return np.asarray(found)
 
 
-def _max_balance_on_polygon(q: Query, vertices: np.ndarray, G: np.ndarray, h: np.ndarray,
-                            divisions: int = 400) -> tuple[np.ndarray, float]:
+def _max_balance_on_polygon(
+    q: Query, vertices: np.ndarray, G: np.ndarray, h: np.ndarray, divisions: int = 400
+) -> tuple[np.ndarray, float]:
     """Reference maximum of B over an exact polygon: a fine barycentric lattice over it (a
     triangle fan), refined once around the best point. Accurate to about 1e-5 in B."""
     problem = q.problem
@@ -60,8 +63,12 @@ def _max_balance_on_polygon(q: Query, vertices: np.ndarray, G: np.ndarray, h: np
     uu, vv = np.meshgrid(u, u)
     sel = uu + vv <= 1.0
     uu, vv = uu[sel], vv[sel]
-    pts = np.concatenate([centre + uu[:, None] * (a - centre) + vv[:, None] * (b - centre)
-                          for a, b in zip(vertices, np.roll(vertices, -1, axis=0))])
+    pts = np.concatenate(
+        [
+            centre + uu[:, None] * (a - centre) + vv[:, None] * (b - centre)
+            for a, b in zip(vertices, np.roll(vertices, -1, axis=0))
+        ]
+    )
     values = problem.balance_at(pts).astype(np.float64)
     best = pts[int(np.argmax(values))]
     scale = 2.0 / divisions
@@ -119,20 +126,40 @@ def _solve(q: Query, margin: float) -> PointAnswer:
     else:
         pool = nonlinear_pool(q, arrays, margin, star)
         seeds, best = seeds_from(q, pool, negative_balance)
-        polished = np.asarray(balanced_lagrangian(jnp.asarray(seeds, problem.dtype), arrays,
-                                                  problem.variant,
-                                                  jnp.asarray(TARGET, problem.dtype)))
+        polished = np.asarray(
+            balanced_lagrangian(
+                jnp.asarray(seeds, problem.dtype),
+                arrays,
+                problem.variant,
+                jnp.asarray(TARGET, problem.dtype),
+            )
+        )
         found = np.concatenate([polished, repair(q, polished, arrays), best], axis=0)
-    return answer(q, "balanced", found, negative_balance, margin, _exact_balanced(q, margin),
-                  arrays)
+    return answer(
+        q, "balanced", found, negative_balance, margin, _exact_balanced(q, margin), arrays
+    )
 
 
-def most_balanced(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
-                  threshold: Any = None, bounds: Any = None, orderings: Any = None,
-                  reference: Any = None, names: Any = None, agent_names: Any = None,
-                  balance_variant: BalanceVariant = "formula", w_star: Any = None,
-                  edge_margin: float = EDGE_MARGIN, num_starts: int = 64, steps: int = 1500,
-                  seed: int = 0, phi: str = "mean", dtype: Any = None) -> PointAnswer:
+def most_balanced(
+    agent_scores: Any = None,
+    observed: Any = None,
+    *,
+    scenes: Any = None,
+    threshold: Any = None,
+    bounds: Any = None,
+    orderings: Any = None,
+    reference: Any = None,
+    names: Any = None,
+    agent_names: Any = None,
+    balance_variant: BalanceVariant = "formula",
+    w_star: Any = None,
+    edge_margin: float = EDGE_MARGIN,
+    num_starts: int = 64,
+    steps: int = 1500,
+    seed: int = 0,
+    phi: str = "mean",
+    dtype: Any = None,
+) -> PointAnswer:
     r"""The consistent weight with the largest balance $B(\mathbf w, \mathbf w^*)$.
 
     **Main arguments:** ``agent_scores`` and ``observed`` (one scene) or ``scenes``,
@@ -152,8 +179,23 @@ def most_balanced(agent_scores: Any = None, observed: Any = None, *, scenes: Any
     Lagrangian refinement of the best verified raster cells and feasibility-search points.
     Run it once per ``balance_variant`` to compare both variants.
     """
-    q = prepare(agent_scores, observed, scenes, names, reference, agent_names=agent_names,
-                threshold=threshold, bounds=bounds, orderings=orderings,
-                balance_variant=balance_variant, w_star=w_star, num_starts=num_starts,
-                steps=steps, seed=seed, phi=phi, dtype=dtype, edge_margin=edge_margin)
+    q = prepare(
+        agent_scores,
+        observed,
+        scenes,
+        names,
+        reference,
+        agent_names=agent_names,
+        threshold=threshold,
+        bounds=bounds,
+        orderings=orderings,
+        balance_variant=balance_variant,
+        w_star=w_star,
+        num_starts=num_starts,
+        steps=steps,
+        seed=seed,
+        phi=phi,
+        dtype=dtype,
+        edge_margin=edge_margin,
+    )
     return solve_with_margin(q, lambda margin: _solve(q, margin))

@@ -57,13 +57,15 @@ def violation(w: jax.Array, arrays: ProblemArrays, variant: BalanceVariant, targ
 
 def _cast_like(tree, like):
     """``tree`` with every leaf cast to the dtype of the matching leaf of ``like``."""
-    return jax.tree_util.tree_map(lambda x, y: jnp.asarray(x).astype(jnp.result_type(y)),
-                                  tree, like)
+    return jax.tree_util.tree_map(
+        lambda x, y: jnp.asarray(x).astype(jnp.result_type(y)), tree, like
+    )
 
 
 def learning_rate(value, dtype):
     """A learning rate (a number or an optax schedule) whose values are ``dtype`` scalars."""
     if callable(value):
+
         def schedule(count):
             with jax.numpy_dtype_promotion("standard"):
                 return jnp.asarray(value(count)).astype(dtype)
@@ -96,8 +98,9 @@ def optimise(opt, grad_fn, p0, steps, post=lambda p: p):
 
 
 def adam_descent(loss, w0: jax.Array, steps: int, lr_init: float, lr_final: float):
-    schedule = optax.exponential_decay(lr_init, transition_steps=steps,
-                                       decay_rate=lr_final / lr_init)
+    schedule = optax.exponential_decay(
+        lr_init, transition_steps=steps, decay_rate=lr_final / lr_init
+    )
     opt = optax.adam(learning_rate(schedule, w0.dtype))
     return optimise(opt, jax.grad(loss), project(w0), steps, project)
 
@@ -125,8 +128,13 @@ def _dual_projection_jit(w0s, offsets, arrays: ProblemArrays, step, steps, targe
             w = project(w0 + A.T @ lam)
             return jnp.where(on, A @ w - c - target, 0.0)
 
-        lam = optimise(opt, neg_dual_gradient, jnp.zeros(A.shape[0], A.dtype), steps,
-                       optax.projections.projection_non_negative)
+        lam = optimise(
+            opt,
+            neg_dual_gradient,
+            jnp.zeros(A.shape[0], A.dtype),
+            steps,
+            optax.projections.projection_non_negative,
+        )
         w = project(w0 + A.T @ lam)
         return w, 0.5 * jnp.sum(jnp.where(on, jax.nn.relu(c - A @ w) ** 2, 0.0))
 
@@ -152,10 +160,14 @@ def dual_projection(w0s, offsets, arrays: ProblemArrays, step: float, steps: int
     if offsets is None:
         offsets = np.broadcast_to(np.asarray(arrays.c), (count,) + arrays.c.shape)
     size = start_bucket(count)
-    w, loss = _dual_projection_jit(jnp.asarray(_pad_starts(w0s, size), dtype),
-                                   jnp.asarray(_pad_starts(np.asarray(offsets), size), dtype),
-                                   arrays, jnp.asarray(step, dtype), jnp.asarray(steps),
-                                   jnp.asarray(target, dtype))
+    w, loss = _dual_projection_jit(
+        jnp.asarray(_pad_starts(w0s, size), dtype),
+        jnp.asarray(_pad_starts(np.asarray(offsets), size), dtype),
+        arrays,
+        jnp.asarray(step, dtype),
+        jnp.asarray(steps),
+        jnp.asarray(target, dtype),
+    )
     return np.asarray(w)[:count], np.asarray(loss)[:count]
 
 
@@ -176,13 +188,26 @@ def penalty_search(w0s, arrays: ProblemArrays, variant: BalanceVariant, steps: i
     w0s = np.asarray(w0s)
     count = w0s.shape[0]
     size = max(512, start_bucket(count))
-    w, loss = _penalty_search_jit(jnp.asarray(_pad_starts(w0s, size), dtype), arrays, variant,
-                                  steps, jnp.asarray(target, dtype))
+    w, loss = _penalty_search_jit(
+        jnp.asarray(_pad_starts(w0s, size), dtype),
+        arrays,
+        variant,
+        steps,
+        jnp.asarray(target, dtype),
+    )
     return np.asarray(w)[:count], np.asarray(loss)[:count]
 
 
-def _lagrangian_solve(objective: Callable, w0s, arrays: ProblemArrays, variant: BalanceVariant,
-                      target, outer: int = 25, inner: int = 120, rho: float = 10.0):
+def _lagrangian_solve(
+    objective: Callable,
+    w0s,
+    arrays: ProblemArrays,
+    variant: BalanceVariant,
+    target,
+    outer: int = 25,
+    inner: int = 120,
+    rho: float = 10.0,
+):
     r"""Local solves of $\min f(\mathbf w)$ s.t. $g(\mathbf w) \ge \delta$ on the simplex by the
     augmented Lagrangian method (vmapped over starts): outer multiplier updates
     $\lambda \leftarrow \max(0, \lambda - \rho(g - \delta))$, inner projected Adam on
@@ -215,24 +240,28 @@ def _lagrangian_solve(objective: Callable, w0s, arrays: ProblemArrays, variant: 
 @functools.partial(jax.jit, static_argnames=("variant",))
 def nearest_lagrangian(w0s, arrays: ProblemArrays, variant: BalanceVariant, reference, target):
     r"""Augmented-Lagrangian solves of $\min \tfrac12\lVert\mathbf w - \mathbf r\rVert^2$."""
-    return _lagrangian_solve(lambda w: 0.5 * jnp.sum((w - reference) ** 2), w0s, arrays,
-                             variant, target)
+    return _lagrangian_solve(
+        lambda w: 0.5 * jnp.sum((w - reference) ** 2), w0s, arrays, variant, target
+    )
 
 
 @functools.partial(jax.jit, static_argnames=("variant",))
 def balanced_lagrangian(w0s, arrays: ProblemArrays, variant: BalanceVariant, target):
     r"""Augmented-Lagrangian solves of $\max B(\mathbf w, \mathbf w^*)$."""
-    return _lagrangian_solve(lambda w: -balance(w, arrays.w_star, variant), w0s, arrays,
-                             variant, target)
+    return _lagrangian_solve(
+        lambda w: -balance(w, arrays.w_star, variant), w0s, arrays, variant, target
+    )
 
 
 def with_rows(arrays: ProblemArrays, A_extra: np.ndarray, c_extra: np.ndarray) -> ProblemArrays:
     """``arrays`` with extra active linear rows ``A_extra w >= c_extra``."""
     dtype = arrays.A.dtype
     return dataclasses.replace(
-        arrays, A=jnp.concatenate([arrays.A, jnp.asarray(A_extra, dtype)]),
+        arrays,
+        A=jnp.concatenate([arrays.A, jnp.asarray(A_extra, dtype)]),
         c=jnp.concatenate([arrays.c, jnp.asarray(c_extra, dtype)]),
-        lin_on=jnp.concatenate([arrays.lin_on, jnp.ones(A_extra.shape[0], bool)]))
+        lin_on=jnp.concatenate([arrays.lin_on, jnp.ones(A_extra.shape[0], bool)]),
+    )
 
 
 def edge_rows(n: int, margin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -245,8 +274,9 @@ def edge_rows(n: int, margin: float) -> tuple[np.ndarray, np.ndarray]:
 def starts(n: int, num: int, seed: int, dtype, lattice: int = 0) -> np.ndarray:
     """``num`` uniform Dirichlet starts (``seed``), plus for ``lattice`` > 0 a simplex lattice
     and finer rows along the edges; ``(N, n)`` in ``dtype``. Cached (read-only)."""
-    return _starts_cached(int(n), int(num), int(seed), jax.dtypes.canonicalize_dtype(dtype).name,
-                          int(lattice))
+    return _starts_cached(
+        int(n), int(num), int(seed), jax.dtypes.canonicalize_dtype(dtype).name, int(lattice)
+    )
 
 
 @functools.lru_cache(maxsize=32)

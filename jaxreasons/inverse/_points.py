@@ -71,20 +71,32 @@ class PointAnswer:
         """A sentence for reports when the answer lies at the simplex boundary."""
         if not self.on_edge:
             return None
-        return (f"lies within {self.edge_margin:g} of the simplex boundary, where B = 0 and "
-                "every score is 0: no consistent weight keeps that margin")
+        return (
+            f"lies within {self.edge_margin:g} of the simplex boundary, where B = 0 and "
+            "every score is 0: no consistent weight keeps that margin"
+        )
 
     def to_dict(self) -> dict:
         def opt(x):
             return None if x is None else np.asarray(x).tolist()
 
-        return {"query": self.query, "weight": self.weight.tolist(), "distance": self.distance,
-                "balance": self.balance, "balance_variant": self.balance_variant,
-                "reference": self.reference.tolist(), "verified": self.verified,
-                "consistent": self.consistent, "exact_weight": opt(self.exact_weight),
-                "exact_distance": self.exact_distance, "exact_balance": self.exact_balance,
-                "agent_names": list(self.agent_names), "edge_margin": self.edge_margin,
-                "on_edge": self.on_edge, "note": self.note}
+        return {
+            "query": self.query,
+            "weight": self.weight.tolist(),
+            "distance": self.distance,
+            "balance": self.balance,
+            "balance_variant": self.balance_variant,
+            "reference": self.reference.tolist(),
+            "verified": self.verified,
+            "consistent": self.consistent,
+            "exact_weight": opt(self.exact_weight),
+            "exact_distance": self.exact_distance,
+            "exact_balance": self.exact_balance,
+            "agent_names": list(self.agent_names),
+            "edge_margin": self.edge_margin,
+            "on_edge": self.on_edge,
+            "note": self.note,
+        }
 
 
 @dataclass(frozen=True)
@@ -100,26 +112,50 @@ class Query:
     edge_margin: float
 
 
-def prepare(agent_scores, observed, scenes, names, reference, *, agent_names, threshold,
-            bounds, orderings, balance_variant, w_star, num_starts, steps, seed, phi, dtype,
-            edge_margin) -> Query:
+def prepare(
+    agent_scores,
+    observed,
+    scenes,
+    names,
+    reference,
+    *,
+    agent_names,
+    threshold,
+    bounds,
+    orderings,
+    balance_variant,
+    w_star,
+    num_starts,
+    steps,
+    seed,
+    phi,
+    dtype,
+    edge_margin,
+) -> Query:
     """Check every input of a point query and build its problem."""
     items = scene_list(agent_scores, observed, scenes, names)
-    problem, agents = build(items, agent_names=agent_names, threshold=threshold, bounds=bounds,
-                            orderings=orderings, balance_variant=balance_variant, w_star=w_star,
-                            phi=phi, dtype=dtype)
+    problem, agents = build(
+        items,
+        agent_names=agent_names,
+        threshold=threshold,
+        bounds=bounds,
+        orderings=orderings,
+        balance_variant=balance_variant,
+        w_star=w_star,
+        phi=phi,
+        dtype=dtype,
+    )
     num_starts = _checks.integer(num_starts, "num_starts")
     steps = _checks.integer(steps, "steps")
     seed = _checks.integer(seed, "seed", minimum=0)
-    margin = _checks.number(edge_margin, "edge_margin", minimum=0.0,
-                            maximum=0.5 / problem.n)
+    margin = _checks.number(edge_margin, "edge_margin", minimum=0.0, maximum=0.5 / problem.n)
     preflight(problem, num_starts=num_starts, steps=steps, lattice=0)
-    return Query(problem, agents, reference_weight(reference, problem.n), num_starts, steps,
-                 seed, margin)
+    return Query(
+        problem, agents, reference_weight(reference, problem.n), num_starts, steps, seed, margin
+    )
 
 
-def margin_arrays(problem: Problem, margin: float) -> tuple[ProblemArrays, np.ndarray,
-                                                            np.ndarray]:
+def margin_arrays(problem: Problem, margin: float) -> tuple[ProblemArrays, np.ndarray, np.ndarray]:
     """The problem's arrays with the rows $w_i \\ge m$; also those rows ``(A, c)``."""
     A_edge, c_edge = edge_rows(problem.n, margin)
     return with_rows(problem.arrays(), A_edge, c_edge), A_edge, c_edge
@@ -135,19 +171,22 @@ def keeps_margin(points: np.ndarray, margin: float) -> np.ndarray:
 def least_violating(q: Query, arrays: ProblemArrays) -> np.ndarray:
     """The weight of smallest squared-hinge violation of a penalty search."""
     problem = q.problem
-    found, viol = penalty_search(starts(problem.n, q.num_starts, q.seed, problem.dtype), arrays,
-                                 problem.variant, 400, TARGET)
+    found, viol = penalty_search(
+        starts(problem.n, q.num_starts, q.seed, problem.dtype), arrays, problem.variant, 400, TARGET
+    )
     return np.asarray(found, np.float64)[int(np.argmin(np.asarray(viol)))]
 
 
-def answer(q: Query, query: str, found: np.ndarray, key, margin: float, exact: tuple,
-           arrays: ProblemArrays) -> PointAnswer:
+def answer(
+    q: Query, query: str, found: np.ndarray, key, margin: float, exact: tuple, arrays: ProblemArrays
+) -> PointAnswer:
     """The best verified point of ``found`` by ``key`` (smaller is better), or the
     least-violating weight when none is consistent."""
     problem = q.problem
     found = np.asarray(found, np.float64).reshape(-1, problem.n)
-    ok = problem.consistent(found) & keeps_margin(found, margin) if len(found) else \
-        np.zeros(0, bool)
+    ok = (
+        problem.consistent(found) & keeps_margin(found, margin) if len(found) else np.zeros(0, bool)
+    )
     if ok.any():
         values = np.where(ok, key(found), np.inf)
         weight, verified, consistent = found[int(np.argmin(values))], True, True
@@ -155,10 +194,22 @@ def answer(q: Query, query: str, found: np.ndarray, key, margin: float, exact: t
         weight, verified, consistent = least_violating(q, arrays), False, False
     b = float(problem.balance_at(weight[None])[0])
     exact_weight, exact_distance, exact_balance = exact
-    return PointAnswer(query, weight, float(np.linalg.norm(weight - q.reference)), b,
-                       problem.variant, q.reference, verified, consistent, exact_weight,
-                       exact_distance, exact_balance, q.agents, q.edge_margin,
-                       bool(consistent and margin < q.edge_margin))
+    return PointAnswer(
+        query,
+        weight,
+        float(np.linalg.norm(weight - q.reference)),
+        b,
+        problem.variant,
+        q.reference,
+        verified,
+        consistent,
+        exact_weight,
+        exact_distance,
+        exact_balance,
+        q.agents,
+        q.edge_margin,
+        bool(consistent and margin < q.edge_margin),
+    )
 
 
 def solve_with_margin(q: Query, solve) -> Any:
@@ -180,8 +231,12 @@ def nonlinear_pool(q: Query, arrays: ProblemArrays, margin: float, anchor: np.nd
     cells, _ = classify_cells(problem, 120, 20_000, q.seed)
     good = problem.consistent(cells) & keeps_margin(cells, margin)
     star = problem.w_star
-    probes = np.concatenate([np.stack([q.reference, star]).astype(problem.dtype),
-                             starts(problem.n, 256, q.seed, problem.dtype)])
+    probes = np.concatenate(
+        [
+            np.stack([q.reference, star]).astype(problem.dtype),
+            starts(problem.n, 256, q.seed, problem.dtype),
+        ]
+    )
     probes, _ = penalty_search(probes, arrays, problem.variant, 400, TARGET)
     probes = np.asarray(probes)
     probes = probes[problem.consistent(probes) & keeps_margin(probes, margin)]
@@ -201,7 +256,6 @@ def seeds_from(q: Query, pool: np.ndarray, key) -> tuple[np.ndarray, np.ndarray]
     best = pool[order[: q.num_starts]]
     seeds = best
     if len(seeds) < q.num_starts:
-        extra = np.asarray(starts(q.problem.n, q.num_starts - len(seeds), q.seed,
-                                  q.problem.dtype))
+        extra = np.asarray(starts(q.problem.n, q.num_starts - len(seeds), q.seed, q.problem.dtype))
         seeds = np.concatenate([seeds, extra])
     return seeds, best

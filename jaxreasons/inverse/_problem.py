@@ -55,9 +55,11 @@ def normalised(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     return A, (h - G.mean(axis=1)) / scale, norms
 
 
-@functools.partial(jax.tree_util.register_dataclass,
-                   data_fields=["A", "c", "lin_on", "T", "theta", "thr_on", "w_star"],
-                   meta_fields=[])
+@functools.partial(
+    jax.tree_util.register_dataclass,
+    data_fields=["A", "c", "lin_on", "T", "theta", "thr_on", "w_star"],
+    meta_fields=[],
+)
 @dataclass(frozen=True)
 class ProblemArrays:
     r"""The traced arrays of a problem for the compiled searches (row counts padded).
@@ -96,8 +98,15 @@ class Problem:
     band to the scene rows, so that a point satisfying them wins under the tie rule.
     """
 
-    def __init__(self, scenes: list[SceneData], prior: Prior, thresholds: np.ndarray | None,
-                 variant: BalanceVariant, w_star: np.ndarray, dtype: Any):
+    def __init__(
+        self,
+        scenes: list[SceneData],
+        prior: Prior,
+        thresholds: np.ndarray | None,
+        variant: BalanceVariant,
+        w_star: np.ndarray,
+        dtype: Any,
+    ):
         n = scenes[0].scores.shape[1]
         self.n, self.scenes, self.prior = n, scenes, prior
         self.variant, self.w_star, self.thresholds = variant, w_star, thresholds
@@ -150,8 +159,11 @@ class Problem:
         are padded to buckets so that queries of similar size reuse one compiled kernel."""
         dtype = self.dtype
         lin_on = self.rows_of(active_items)
-        thr_on = (np.ones(len(self.thr_item), bool) if active_items is None
-                  else np.asarray(active_items, bool)[self.thr_item])
+        thr_on = (
+            np.ones(len(self.thr_item), bool)
+            if active_items is None
+            else np.asarray(active_items, bool)[self.thr_item]
+        )
         m, m_pad = len(lin_on), row_bucket(len(lin_on))
         t, t_pad = len(thr_on), row_bucket(len(thr_on)) if len(thr_on) else 0
         return ProblemArrays(
@@ -161,7 +173,8 @@ class Problem:
             T=jnp.asarray(np.pad(self.T, ((0, t_pad - t), (0, 0))), dtype),
             theta=jnp.asarray(np.pad(self.theta, (0, t_pad - t)), dtype),
             thr_on=jnp.asarray(np.pad(thr_on, (0, t_pad - t))),
-            w_star=jnp.asarray(self.w_star, dtype))
+            w_star=jnp.asarray(self.w_star, dtype),
+        )
 
     # ---- the exact oracle ---------------------------------------------------------------
 
@@ -191,7 +204,7 @@ class Problem:
             todo = np.flatnonzero(ok)
             block = max(1, (1 << 22) // scene.scores.shape[0])
             for lo in range(0, len(todo), block):
-                idx = todo[lo:lo + block]
+                idx = todo[lo : lo + block]
                 ok[idx] = _observed_wins(scene, w64[idx], b64[idx], self.dtype)
             if self.thresholds is not None:
                 chosen = scene.scores[scene.observed].astype(self.dtype).astype(np.float64)
@@ -253,8 +266,18 @@ def _observed_wins(scene: SceneData, w: np.ndarray, b: np.ndarray, dtype) -> np.
     return winner == 0
 
 
-def build(items: list[Scene], *, agent_names, threshold, bounds, orderings, balance_variant,
-          w_star, phi, dtype) -> tuple[Problem, tuple[str, ...]]:
+def build(
+    items: list[Scene],
+    *,
+    agent_names,
+    threshold,
+    bounds,
+    orderings,
+    balance_variant,
+    w_star,
+    phi,
+    dtype,
+) -> tuple[Problem, tuple[str, ...]]:
     """Check every input of a query and assemble its :class:`Problem`."""
     scenes, agents = resolve_scenes(items, agent_names, phi)
     prior = parse_prior(bounds, orderings, agents)

@@ -84,16 +84,19 @@ class ConsistentRegion:
             "agent_names": list(self.agent_names),
             "observations": list(self.observations),
             "consistent": self.consistent,
-            "area": self.area, "area_se": self.area_se, "area_method": self.area_method,
-            "linear": self.linear, "exact_skipped": self.exact_skipped,
-            "exact_area": self.exact_area, "iou_gradient_vs_exact": self.iou,
-            "exact_vertices": None if self.exact_vertices is None else
-            self.exact_vertices.tolist(),
+            "area": self.area,
+            "area_se": self.area_se,
+            "area_method": self.area_method,
+            "linear": self.linear,
+            "exact_skipped": self.exact_skipped,
+            "exact_area": self.exact_area,
+            "iou_gradient_vs_exact": self.iou,
+            "exact_vertices": None if self.exact_vertices is None else self.exact_vertices.tolist(),
             "boundary": None if self.boundary is None else self.boundary.tolist(),
-            "num_points": int(len(self.points)), "num_starts": self.num_starts,
+            "num_points": int(len(self.points)),
+            "num_starts": self.num_starts,
             "points_sample": self.points[::step].tolist(),
-            "inconsistency": None if self.inconsistency is None else
-            self.inconsistency.to_dict(),
+            "inconsistency": None if self.inconsistency is None else self.inconsistency.to_dict(),
         }
 
 
@@ -104,8 +107,9 @@ def classify_cells(problem: Problem, resolution: int, num_samples: int, seed: in
         return np.asarray(cells).astype(problem.dtype), "raster"
     from jaxreasons.weights._simplex import dirichlet_samples
 
-    return np.asarray(dirichlet_samples(seed + 1, problem.n, num_samples,
-                                        dtype=problem.dtype)), "monte-carlo"
+    return np.asarray(
+        dirichlet_samples(seed + 1, problem.n, num_samples, dtype=problem.dtype)
+    ), "monte-carlo"
 
 
 def start_count(n: int, num_starts: int, lattice: int) -> int:
@@ -115,9 +119,16 @@ def start_count(n: int, num_starts: int, lattice: int) -> int:
     return num_starts + math.comb(lattice + n - 1, n - 1) + math.comb(n, 2) * (8 * lattice + 1)
 
 
-def preflight(problem: Problem, *, num_starts: int, steps: int, lattice: int,
-              cells: int | None = None, cells_field: str = "resolution",
-              cells_value: int = 0) -> None:
+def preflight(
+    problem: Problem,
+    *,
+    num_starts: int,
+    steps: int,
+    lattice: int,
+    cells: int | None = None,
+    cells_field: str = "resolution",
+    cells_value: int = 0,
+) -> None:
     """Refuse, in one line naming the field, a size whose memory or time would not fit."""
     n, m = problem.n, bucket_rows(problem)
     itemsize = problem.dtype.itemsize
@@ -125,16 +136,22 @@ def preflight(problem: Problem, *, num_starts: int, steps: int, lattice: int,
     _checks.fits_memory("num_starts", num_starts, count * (6 * m + 8 * n) * itemsize)
     seconds = float(count) * steps * m * n * 12 / ASSUMED_FLOPS
     if seconds > MAX_SECONDS:
-        raise InputError("steps", f"a search estimated under {MAX_SECONDS:g} s",
-                         f"{steps:,} steps x {count:,} starts x {m} rows: about {seconds:.3g} s")
+        raise InputError(
+            "steps",
+            f"a search estimated under {MAX_SECONDS:g} s",
+            f"{steps:,} steps x {count:,} starts x {m} rows: about {seconds:.3g} s",
+        )
     if cells is not None:
         total_k = sum(s.scores.shape[0] for s in problem.scenes)
         _checks.fits_memory(cells_field, cells_value, float(cells) * (4 * n + 2) * 8)
         seconds = float(cells) * total_k * n * 4 / ASSUMED_FLOPS
         if seconds > MAX_SECONDS:
-            raise InputError(cells_field, f"a classification estimated under {MAX_SECONDS:g} s",
-                             f"{cells_value:,} ({cells:,} points x {total_k:,} candidates): "
-                             f"about {seconds:.3g} s")
+            raise InputError(
+                cells_field,
+                f"a classification estimated under {MAX_SECONDS:g} s",
+                f"{cells_value:,} ({cells:,} points x {total_k:,} candidates): "
+                f"about {seconds:.3g} s",
+            )
 
 
 def bucket_rows(problem: Problem) -> int:
@@ -149,21 +166,37 @@ def exact_polytope_or_skip(problem: Problem, oversize: str):
     if estimate > MAX_EXACT_VERTICES:
         if oversize == "monte-carlo":
             return None
-        raise InputError("oversize", f"an exact polytope of at most {MAX_EXACT_VERTICES:,} "
-                         "vertices (or oversize='monte-carlo')",
-                         f"up to {estimate:,} vertices from {len(G)} constraints in "
-                         f"{problem.n - 1} dimensions")
+        raise InputError(
+            "oversize",
+            f"an exact polytope of at most {MAX_EXACT_VERTICES:,} "
+            "vertices (or oversize='monte-carlo')",
+            f"up to {estimate:,} vertices from {len(G)} constraints in {problem.n - 1} dimensions",
+        )
     return problem.exact_polytope()
 
 
-def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
-                      threshold: Any = None, bounds: Any = None, orderings: Any = None,
-                      names: Any = None, agent_names: Any = None,
-                      balance_variant: BalanceVariant = "formula", w_star: Any = None,
-                      num_starts: int = 1024, lattice: int = 30, steps: int = 400,
-                      resolution: int = 200, num_samples: int = 20_000, seed: int = 0,
-                      phi: str = "mean", dtype: Any = None,
-                      oversize: Oversize = "monte-carlo") -> ConsistentRegion:
+def consistent_region(
+    agent_scores: Any = None,
+    observed: Any = None,
+    *,
+    scenes: Any = None,
+    threshold: Any = None,
+    bounds: Any = None,
+    orderings: Any = None,
+    names: Any = None,
+    agent_names: Any = None,
+    balance_variant: BalanceVariant = "formula",
+    w_star: Any = None,
+    num_starts: int = 1024,
+    lattice: int = 30,
+    steps: int = 400,
+    resolution: int = 200,
+    num_samples: int = 20_000,
+    seed: int = 0,
+    phi: str = "mean",
+    dtype: Any = None,
+    oversize: Oversize = "monte-carlo",
+) -> ConsistentRegion:
     r"""Every weight $\mathbf w$ on the simplex under which the observed candidate(s) win.
 
     **Main arguments:**
@@ -195,9 +228,17 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
     **Returns:** a :class:`ConsistentRegion`.
     """
     items = scene_list(agent_scores, observed, scenes, names)
-    problem, agents = build(items, agent_names=agent_names, threshold=threshold, bounds=bounds,
-                            orderings=orderings, balance_variant=balance_variant, w_star=w_star,
-                            phi=phi, dtype=dtype)
+    problem, agents = build(
+        items,
+        agent_names=agent_names,
+        threshold=threshold,
+        bounds=bounds,
+        orderings=orderings,
+        balance_variant=balance_variant,
+        w_star=w_star,
+        phi=phi,
+        dtype=dtype,
+    )
     mode = _checks.string(oversize, "oversize", choices=("raise", "monte-carlo"))
     n = problem.n
     num_starts = _checks.integer(num_starts, "num_starts")
@@ -206,9 +247,15 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
     resolution = _checks.integer(resolution, "resolution")
     num_samples = _checks.integer(num_samples, "num_samples")
     cells_count = resolution**2 if n == 3 else num_samples
-    preflight(problem, num_starts=num_starts, steps=steps, lattice=lattice, cells=cells_count,
-              cells_field="resolution" if n == 3 else "num_samples",
-              cells_value=resolution if n == 3 else num_samples)
+    preflight(
+        problem,
+        num_starts=num_starts,
+        steps=steps,
+        lattice=lattice,
+        cells=cells_count,
+        cells_field="resolution" if n == 3 else "num_samples",
+        cells_value=resolution if n == 3 else num_samples,
+    )
     exact = exact_polytope_or_skip(problem, mode) if problem.linear else None
     start = starts(n, num_starts, seed, problem.dtype, lattice)
     points, loss, ok = search(problem, start, steps)
@@ -229,16 +276,31 @@ def consistent_region(agent_scores: Any = None, observed: Any = None, *, scenes:
     if exact is not None:
         exact_vertices, exact_area = exact
         if n == 3:
-            iou = geo.polygon_iou3(boundary if boundary is not None else np.zeros((0, 3)),
-                                   exact_vertices)
+            iou = geo.polygon_iou3(
+                boundary if boundary is not None else np.zeros((0, 3)), exact_vertices
+            )
     consistent = bool(len(verified) or mask.any())
     inconsistency = None
     if not consistent:
         inconsistency = diagnose(problem, points, loss, cells, start, steps)
     return ConsistentRegion(
-        points=verified, area=area, area_se=area_se, area_method=method, boundary=boundary,
-        outline=outline, cells=np.asarray(cells), mask=mask, linear=problem.linear,
-        exact_vertices=exact_vertices, exact_area=exact_area, iou=iou, consistent=consistent,
-        inconsistency=inconsistency, agent_names=agents, observations=problem.items,
-        num_starts=int(start.shape[0]), exact_skipped=problem.linear and exact is None,
-        problem=problem)
+        points=verified,
+        area=area,
+        area_se=area_se,
+        area_method=method,
+        boundary=boundary,
+        outline=outline,
+        cells=np.asarray(cells),
+        mask=mask,
+        linear=problem.linear,
+        exact_vertices=exact_vertices,
+        exact_area=exact_area,
+        iou=iou,
+        consistent=consistent,
+        inconsistency=inconsistency,
+        agent_names=agents,
+        observations=problem.items,
+        num_starts=int(start.shape[0]),
+        exact_skipped=problem.linear and exact is None,
+        problem=problem,
+    )

@@ -59,56 +59,91 @@ def build_markdown(data: dict) -> str:
     lines = ["# Inverse interpretability report", ""]
     lines.append("Observations: " + "; ".join(reg["observations"]) + ".")
     if data.get("threshold") is not None:
-        lines.append(f"Chosen score must clear the threshold S >= {data['threshold']} "
-                     "(B matters; the region is not convex).")
+        lines.append(
+            f"Chosen score must clear the threshold S >= {data['threshold']} "
+            "(B matters; the region is not convex)."
+        )
     lines += ["", "## Consistent region", ""]
     if not reg["consistent"]:
         inc = reg["inconsistency"]
-        lines += ["**No weight explains every observation.**", "",
-                  f"- least-violating weight: {_fmt_w(inc['least_violating'], agents)} "
-                  f"(explains {inc['explained_fraction']:.0%} of the observations)",
-                  f"- not explained there: {', '.join(inc['violated']) or 'none'}",
-                  f"- a minimal conflicting set: {', '.join(inc['conflicts'])}", ""]
-    lines.append(f"- area: {reg['area']:.6f} of the simplex ({reg['area_method']}, every cell "
-                 "classified by exact forward evaluation"
-                 + (f", standard error {reg['area_se']:.2g}" if reg["area_se"] else "") + ")")
+        lines += [
+            "**No weight explains every observation.**",
+            "",
+            f"- least-violating weight: {_fmt_w(inc['least_violating'], agents)} "
+            f"(explains {inc['explained_fraction']:.0%} of the observations)",
+            f"- not explained there: {', '.join(inc['violated']) or 'none'}",
+            f"- a minimal conflicting set: {', '.join(inc['conflicts'])}",
+            "",
+        ]
+    lines.append(
+        f"- area: {reg['area']:.6f} of the simplex ({reg['area_method']}, every cell "
+        "classified by exact forward evaluation"
+        + (f", standard error {reg['area_se']:.2g}" if reg["area_se"] else "")
+        + ")"
+    )
     if reg["linear"] and reg.get("exact_skipped"):
-        lines.append("- exact polytope: skipped (its estimated size exceeds 1,000,000 vertices); "
-                     "the area above is the Monte Carlo estimate")
+        lines.append(
+            "- exact polytope: skipped (its estimated size exceeds 1,000,000 vertices); "
+            "the area above is the Monte Carlo estimate"
+        )
     elif reg["linear"]:
-        lines.append(f"- exact polytope area: {_fmt(reg['exact_area'])} (Qhull half-space "
-                     "intersection)")
+        lines.append(
+            f"- exact polytope area: {_fmt(reg['exact_area'])} (Qhull half-space intersection)"
+        )
         if reg["iou_gradient_vs_exact"] is not None:
-            lines.append(f"- gradient-recovered region (hull of {reg['num_points']} verified "
-                         f"points from {reg['num_starts']} starts) vs exact polytope: IoU "
-                         f"{reg['iou_gradient_vs_exact']:.5f}")
+            lines.append(
+                f"- gradient-recovered region (hull of {reg['num_points']} verified "
+                f"points from {reg['num_starts']} starts) vs exact polytope: IoU "
+                f"{reg['iou_gradient_vs_exact']:.5f}"
+            )
         if reg["exact_vertices"]:
-            lines.append("- exact vertices: " + "; ".join(_fmt_w(v, agents)
-                                                           for v in reg["exact_vertices"]))
-    lines += ["", "## Point answers", "",
-              "| query | weight | distance to reference | B | exact counterpart | verified |",
-              "| --- | --- | --- | --- | --- | --- |"]
+            lines.append(
+                "- exact vertices: " + "; ".join(_fmt_w(v, agents) for v in reg["exact_vertices"])
+            )
+    lines += [
+        "",
+        "## Point answers",
+        "",
+        "| query | weight | distance to reference | B | exact counterpart | verified |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     sh = data["minimal_shift"]
-    exact = ("exact distance " + _fmt(sh["exact_distance"])) if sh["exact_distance"] is not None \
+    exact = (
+        ("exact distance " + _fmt(sh["exact_distance"]))
+        if sh["exact_distance"] is not None
         else "none (non-convex)"
-    lines.append(f"| minimal shift | {_fmt_w(sh['weight'], agents)} | {sh['distance']:.6f} | "
-                 f"{sh['balance']:.4f} | {exact} | {sh['verified']} |")
+    )
+    lines.append(
+        f"| minimal shift | {_fmt_w(sh['weight'], agents)} | {sh['distance']:.6f} | "
+        f"{sh['balance']:.4f} | {exact} | {sh['verified']} |"
+    )
     for variant, mb in data["most_balanced"].items():
-        exact = ("lattice max B " + _fmt(mb["exact_balance"])) \
-            if mb["exact_balance"] is not None else "none"
-        lines.append(f"| most balanced ({variant}) | {_fmt_w(mb['weight'], agents)} | "
-                     f"{mb['distance']:.6f} | {mb['balance']:.4f} | {exact} | {mb['verified']} |")
-    notes = [f"- {label} {answer['note']}." for label, answer in
-             [("The minimal shift", sh)] + [(f"The most balanced weight ({v})", mb)
-                                            for v, mb in data["most_balanced"].items()]
-             if answer.get("note")]
+        exact = (
+            ("lattice max B " + _fmt(mb["exact_balance"]))
+            if mb["exact_balance"] is not None
+            else "none"
+        )
+        lines.append(
+            f"| most balanced ({variant}) | {_fmt_w(mb['weight'], agents)} | "
+            f"{mb['distance']:.6f} | {mb['balance']:.4f} | {exact} | {mb['verified']} |"
+        )
+    notes = [
+        f"- {label} {answer['note']}."
+        for label, answer in [("The minimal shift", sh)]
+        + [(f"The most balanced weight ({v})", mb) for v, mb in data["most_balanced"].items()]
+        if answer.get("note")
+    ]
     lines += [""] + notes if notes else []
-    lines += ["", f"Reference weight: {_fmt_w(sh['reference'], agents)}.", "",
-              "Method: gradient searches with optax (many starts vmapped in one jit; projection "
-              "onto the simplex); every reported weight is checked by exact forward evaluation "
-              "(argmax of B * S_w, the threshold, the priors). Exact counterparts: the polytope "
-              "by vertex enumeration, the minimal shift by face enumeration of the projection.",
-              ""]
+    lines += [
+        "",
+        f"Reference weight: {_fmt_w(sh['reference'], agents)}.",
+        "",
+        "Method: gradient searches with optax (many starts vmapped in one jit; projection "
+        "onto the simplex); every reported weight is checked by exact forward evaluation "
+        "(argmax of B * S_w, the threshold, the priors). Exact counterparts: the polytope "
+        "by vertex enumeration, the minimal shift by face enumeration of the projection.",
+        "",
+    ]
     if data.get("figure"):
         lines += [f"![consistent region]({data['figure']})", ""]
     return "\n".join(lines)
@@ -122,13 +157,25 @@ def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None
     return region_figure(region, shift, balanced, ax=ax, title=title)
 
 
-def inverse_report(agent_scores: Any = None, observed: Any = None, *, scenes: Any = None,
-                   out_dir: str | os.PathLike | None = None, reference: Any = None,
-                   threshold: Any = None, bounds: Any = None, orderings: Any = None,
-                   balance_variant: BalanceVariant = "formula", names: Any = None,
-                   agent_names: Sequence[str] | None = None, seed: int = 0,
-                   resolution: int = 200, figure: bool = True, dtype: Any = None,
-                   **region_kwargs: Any) -> InverseReport:
+def inverse_report(
+    agent_scores: Any = None,
+    observed: Any = None,
+    *,
+    scenes: Any = None,
+    out_dir: str | os.PathLike | None = None,
+    reference: Any = None,
+    threshold: Any = None,
+    bounds: Any = None,
+    orderings: Any = None,
+    balance_variant: BalanceVariant = "formula",
+    names: Any = None,
+    agent_names: Sequence[str] | None = None,
+    seed: int = 0,
+    resolution: int = 200,
+    figure: bool = True,
+    dtype: Any = None,
+    **region_kwargs: Any,
+) -> InverseReport:
     """Run every query and (if ``out_dir``) write ``inverse.json``, ``inverse.md``, ``inverse.png``.
 
     **Main arguments:** the scenes (``agent_scores`` and ``observed``, or ``scenes``),
@@ -144,25 +191,47 @@ def inverse_report(agent_scores: Any = None, observed: Any = None, *, scenes: An
     """
     if out_dir is not None:
         _files.check_output_dir(out_dir, "out_dir")
-    common = dict(scenes=scenes, names=names, agent_names=agent_names, threshold=threshold,
-                  bounds=bounds, orderings=orderings, seed=seed, dtype=dtype)
-    region = consistent_region(agent_scores, observed, balance_variant=balance_variant,
-                               resolution=resolution, **common, **region_kwargs)
-    shift = minimal_shift(agent_scores, observed, reference, balance_variant=balance_variant,
-                          **common)
-    balanced = {v: most_balanced(agent_scores, observed, reference=reference,
-                                 balance_variant=v, **common)
-                for v in ("formula", "reported")}
-    data = {"threshold": threshold, "balance_variant": balance_variant,
-            "region": region.to_dict(), "minimal_shift": shift.to_dict(),
-            "most_balanced": {v: b.to_dict() for v, b in balanced.items()}, "figure": None}
+    common = dict(
+        scenes=scenes,
+        names=names,
+        agent_names=agent_names,
+        threshold=threshold,
+        bounds=bounds,
+        orderings=orderings,
+        seed=seed,
+        dtype=dtype,
+    )
+    region = consistent_region(
+        agent_scores,
+        observed,
+        balance_variant=balance_variant,
+        resolution=resolution,
+        **common,
+        **region_kwargs,
+    )
+    shift = minimal_shift(
+        agent_scores, observed, reference, balance_variant=balance_variant, **common
+    )
+    balanced = {
+        v: most_balanced(agent_scores, observed, reference=reference, balance_variant=v, **common)
+        for v in ("formula", "reported")
+    }
+    data = {
+        "threshold": threshold,
+        "balance_variant": balance_variant,
+        "region": region.to_dict(),
+        "minimal_shift": shift.to_dict(),
+        "most_balanced": {v: b.to_dict() for v, b in balanced.items()},
+        "figure": None,
+    }
     paths: dict[str, Path] = {}
     if out_dir is not None:
         out = Path(out_dir)
         if figure and len(region.agent_names) == 3:
             fig = plot_region(region, shift, balanced, title="; ".join(region.observations))
-            paths["figure"] = _files.save_figure(fig, out / "inverse.png", dpi=150,
-                                                 bbox_inches="tight")
+            paths["figure"] = _files.save_figure(
+                fig, out / "inverse.png", dpi=150, bbox_inches="tight"
+            )
             import matplotlib.pyplot as plt
 
             plt.close(fig)

@@ -79,16 +79,23 @@ def scene_list(agent_scores: Any, observed: Any, scenes: Any, names: Any) -> lis
     """The scenes of a query: ``(agent_scores, observed)`` for one, or ``scenes``."""
     if scenes is None:
         if agent_scores is None:
-            raise InputError("agent_scores", "a (K, n) score matrix or a Scenario (or "
-                             "scenes=[inverse.Scene(...), ...])", "none")
+            raise InputError(
+                "agent_scores",
+                "a (K, n) score matrix or a Scenario (or scenes=[inverse.Scene(...), ...])",
+                "none",
+            )
         if isinstance(observed, list | tuple):
-            raise InputError("observed", "one candidate (index or name); for several scenes "
-                             "pass scenes=[inverse.Scene(scores, observed), ...]",
-                             f"a list of {len(observed)}")
+            raise InputError(
+                "observed",
+                "one candidate (index or name); for several scenes "
+                "pass scenes=[inverse.Scene(scores, observed), ...]",
+                f"a list of {len(observed)}",
+            )
         return [Scene(agent_scores, observed, names)]
     if agent_scores is not None or observed is not None or names is not None:
-        raise InputError("scenes", "either agent_scores and observed (one scene) or scenes, "
-                         "not both", "both")
+        raise InputError(
+            "scenes", "either agent_scores and observed (one scene) or scenes, not both", "both"
+        )
     if isinstance(scenes, Scene):
         return [scenes]
     if not isinstance(scenes, Sequence) or isinstance(scenes, str):
@@ -98,8 +105,9 @@ def scene_list(agent_scores: Any, observed: Any, scenes: Any, names: Any) -> lis
         raise InputError("scenes", "a non-empty list of scenes", "an empty list")
     for s, item in enumerate(scenes):
         if not isinstance(item, Scene):
-            raise InputError(f"scenes[{s}]", "an inverse.Scene(scores, observed)",
-                             type(item).__name__)
+            raise InputError(
+                f"scenes[{s}]", "an inverse.Scene(scores, observed)", type(item).__name__
+            )
     return scenes
 
 
@@ -110,12 +118,19 @@ def _scene_scores(item: Any, field: str, phi: str):
         scores = np.asarray(agent_scores(item, phi=phi), dtype=np.float64)
         return scores, tuple(item.candidate_names), tuple(item.agent_names)
     if isinstance(item, list | tuple) and item and isinstance(item[0], Scenario):
-        raise InputError(field, "one (K, n) score matrix or Scenario; for several scenes pass "
-                         "scenes=[inverse.Scene(...), ...]", f"a list of {len(item)}")
+        raise InputError(
+            field,
+            "one (K, n) score matrix or Scenario; for several scenes pass "
+            "scenes=[inverse.Scene(...), ...]",
+            f"a list of {len(item)}",
+        )
     arr = np.asarray(item) if isinstance(item, np.ndarray) else None
     if arr is not None and arr.ndim == 3:
-        raise InputError(field, "one (K, n) score matrix; for several scenes pass "
-                         "scenes=[inverse.Scene(...), ...]", f"shape {arr.shape}")
+        raise InputError(
+            field,
+            "one (K, n) score matrix; for several scenes pass scenes=[inverse.Scene(...), ...]",
+            f"shape {arr.shape}",
+        )
     return _checks.score_matrix(item, field), None, None
 
 
@@ -173,8 +188,9 @@ def facet_labels(poly) -> np.ndarray:
     return np.unique(np.asarray([lab for lab, _ in poly.facets(labels_only=True)], np.int64))
 
 
-def resolve_scenes(items: list[Scene], agent_names: Sequence[str] | None,
-                   phi: str) -> tuple[list[SceneData], tuple[str, ...]]:
+def resolve_scenes(
+    items: list[Scene], agent_names: Sequence[str] | None, phi: str
+) -> tuple[list[SceneData], tuple[str, ...]]:
     """Check every scene, prune its rivals, and settle the agent names."""
     out: list[SceneData] = []
     agents: tuple[str, ...] | None = None if agent_names is None else tuple(agent_names)
@@ -186,8 +202,7 @@ def resolve_scenes(items: list[Scene], agent_names: Sequence[str] | None,
         if n is None:
             n = scores.shape[1]
         elif scores.shape[1] != n:
-            raise InputError(field, f"{n} agent columns like the first scene",
-                             f"{scores.shape[1]}")
+            raise InputError(field, f"{n} agent columns like the first scene", f"{scores.shape[1]}")
         if agents is None and scen_agents is not None:
             agents = scen_agents
         names_field = f"{field}.names" if multi else "names"
@@ -235,8 +250,9 @@ def _bound_pairs(bounds: Any, agents: tuple[str, ...]) -> list[tuple[int, Any]]:
     try:
         seq = list(bounds)
     except TypeError:
-        raise InputError("bounds", "a mapping agent -> (lo, hi) or n (lo, hi) pairs",
-                         repr(bounds)) from None
+        raise InputError(
+            "bounds", "a mapping agent -> (lo, hi) or n (lo, hi) pairs", repr(bounds)
+        ) from None
     if len(seq) != len(agents):
         raise InputError("bounds", f"{len(agents)} (lo, hi) pairs", f"{len(seq)}")
     return list(enumerate(seq))
@@ -277,8 +293,11 @@ def parse_prior(bounds: Any, orderings: Any, agents: tuple[str, ...]) -> Prior:
         rows.append(row)
         offsets.append(0.0)
         labels.append(f"w_{agents[i]} >= w_{agents[j]}")
-    return Prior(np.asarray(rows, dtype=np.float64).reshape(-1, n),
-                 np.asarray(offsets, dtype=np.float64), tuple(labels))
+    return Prior(
+        np.asarray(rows, dtype=np.float64).reshape(-1, n),
+        np.asarray(offsets, dtype=np.float64),
+        tuple(labels),
+    )
 
 
 def parse_thresholds(threshold: Any, count: int) -> np.ndarray | None:
@@ -287,10 +306,12 @@ def parse_thresholds(threshold: Any, count: int) -> np.ndarray | None:
         return None
     values = [threshold] * count if _checks.is_number(threshold) else threshold
     if not isinstance(values, Sequence | np.ndarray) or len(values) != count:
-        raise InputError("threshold", f"a number in [0, 1] or {count} of them (one per scene)",
-                         _checks.plain(threshold))
-    return np.asarray([_checks.number(v, "threshold", minimum=0.0, maximum=1.0)
-                       for v in values])
+        raise InputError(
+            "threshold",
+            f"a number in [0, 1] or {count} of them (one per scene)",
+            _checks.plain(threshold),
+        )
+    return np.asarray([_checks.number(v, "threshold", minimum=0.0, maximum=1.0) for v in values])
 
 
 def check_variant(variant: Any) -> BalanceVariant:
@@ -309,7 +330,7 @@ def reference_weight(reference: Any, n: int) -> np.ndarray:
         return np.full(n, 1.0 / n)
     ref = _checks.array(reference, "reference", ndim=1)
     if ref.shape != (n,) or np.any(ref < 0) or abs(ref.sum() - 1.0) > _checks.SIMPLEX_TOLERANCE:
-        raise InputError("reference", f"{n} non-negative weights summing to 1",
-                         _checks.plain(ref.tolist()))
+        raise InputError(
+            "reference", f"{n} non-negative weights summing to 1", _checks.plain(ref.tolist())
+        )
     return ref
-

@@ -27,8 +27,9 @@ def search(problem: Problem, starts: np.ndarray, steps: int, active: np.ndarray 
     arrays = problem.arrays(active)
     if problem.linear:
         rows = problem.rows_of(active)
-        points, loss = dual_projection(starts, None, arrays, dual_step(problem.A[rows]), steps,
-                                       TARGET)
+        points, loss = dual_projection(
+            starts, None, arrays, dual_step(problem.A[rows]), steps, TARGET
+        )
     else:
         points, loss = penalty_search(starts, arrays, problem.variant, steps, TARGET)
     return np.asarray(points), np.asarray(loss), problem.consistent(points, active)
@@ -45,13 +46,22 @@ def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarr
     # variables (w_1..w_n, t): maximise t
     a_strict = np.concatenate([problem.A[strict], np.eye(n)])
     b_strict = np.concatenate([problem.strict[strict], np.zeros(n)])
-    A_ub = np.concatenate([
-        np.concatenate([-a_strict, np.ones((len(a_strict), 1))], axis=1),
-        np.concatenate([-problem.A[closed], np.zeros((int(closed.sum()), 1))], axis=1)])
+    A_ub = np.concatenate(
+        [
+            np.concatenate([-a_strict, np.ones((len(a_strict), 1))], axis=1),
+            np.concatenate([-problem.A[closed], np.zeros((int(closed.sum()), 1))], axis=1),
+        ]
+    )
     b_ub = np.concatenate([-b_strict, -problem.c[closed]])
-    res = linprog(np.r_[np.zeros(n), -1.0], A_ub=A_ub, b_ub=b_ub,
-                  A_eq=np.r_[np.ones(n), 0.0][None], b_eq=[1.0],
-                  bounds=[(0.0, 1.0)] * n + [(None, 1.0)], method="highs")
+    res = linprog(
+        np.r_[np.zeros(n), -1.0],
+        A_ub=A_ub,
+        b_ub=b_ub,
+        A_eq=np.r_[np.ones(n), 0.0][None],
+        b_eq=[1.0],
+        bounds=[(0.0, 1.0)] * n + [(None, 1.0)],
+        method="highs",
+    )
     if res.status != 0 or -res.fun <= 0:
         return None
     return np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
@@ -89,13 +99,22 @@ class Inconsistency:
     explained_fraction: float
 
     def to_dict(self) -> dict:
-        return {"least_violating": self.least_violating.tolist(), "violated": list(self.violated),
-                "conflicts": list(self.conflicts),
-                "explained_fraction": self.explained_fraction}
+        return {
+            "least_violating": self.least_violating.tolist(),
+            "violated": list(self.violated),
+            "conflicts": list(self.conflicts),
+            "explained_fraction": self.explained_fraction,
+        }
 
 
-def diagnose(problem: Problem, points: np.ndarray, loss: np.ndarray, cells: np.ndarray,
-             starts: np.ndarray, steps: int) -> Inconsistency:
+def diagnose(
+    problem: Problem,
+    points: np.ndarray,
+    loss: np.ndarray,
+    cells: np.ndarray,
+    starts: np.ndarray,
+    steps: int,
+) -> Inconsistency:
     """The least-violating weight among ``points`` and ``cells``, and a deletion filter: drop
     every item whose removal keeps the rest infeasible."""
     pool = np.concatenate([points, np.asarray(cells, points.dtype)], axis=0)
@@ -111,5 +130,9 @@ def diagnose(problem: Problem, points: np.ndarray, loss: np.ndarray, cells: np.n
         if feasible(problem, active, starts, steps):
             active[i] = True
     conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
-    return Inconsistency(np.asarray(pool[best], np.float64), violated, conflicts,
-                         float(count[best]) / len(problem.items))
+    return Inconsistency(
+        np.asarray(pool[best], np.float64),
+        violated,
+        conflicts,
+        float(count[best]) / len(problem.items),
+    )

@@ -125,13 +125,13 @@ def check_output_file(path: str | os.PathLike, field: str = "--out") -> Path:
         raise InputError(field, "a file path", f"{path} is an existing folder")
     blocker = _blocking_ancestor(path)
     if blocker is not None:
-        raise InputError(field, "a path through folders only",
-                         f"{blocker} is a file")
+        raise InputError(field, "a path through folders only", f"{blocker} is a file")
     return path
 
 
-def check_output_dir(path: str | os.PathLike, field: str = "--out", *,
-                     allow_nonempty: bool = True) -> Path:
+def check_output_dir(
+    path: str | os.PathLike, field: str = "--out", *, allow_nonempty: bool = True
+) -> Path:
     """Refuse an output folder that is a regular file, lies below one, or (unless allowed) holds
     files already."""
     _not_empty(path, field)
@@ -140,11 +140,11 @@ def check_output_dir(path: str | os.PathLike, field: str = "--out", *,
         raise InputError(field, "a folder", f"{path} is a file")
     blocker = _blocking_ancestor(path)
     if blocker is not None:
-        raise InputError(field, "a path through folders only",
-                         f"{blocker} is a file")
+        raise InputError(field, "a path through folders only", f"{blocker} is a file")
     if not allow_nonempty and path.is_dir() and any(path.iterdir()):
-        raise InputError(field, "an empty or new folder (or --force to write into it)",
-                         f"{path} is not empty")
+        raise InputError(
+            field, "an empty or new folder (or --force to write into it)", f"{path} is not empty"
+        )
     return path
 
 
@@ -154,8 +154,11 @@ def check_not_input(outputs: list[Path], inputs: list[Path], field: str = "--out
         for source in inputs:
             with contextlib.suppress(OSError):
                 if out.exists() and source.exists() and os.path.samefile(out, source):
-                    raise InputError(field, "outputs that do not overwrite an input",
-                                     f"{out} is the input {source}")
+                    raise InputError(
+                        field,
+                        "outputs that do not overwrite an input",
+                        f"{out} is the input {source}",
+                    )
 
 
 @contextlib.contextmanager
@@ -164,16 +167,19 @@ def _temporary_beside(path: Path, suffix: str) -> Iterator[Path]:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise InputError(str(path), "a folder that can be created",
-                         err.strerror or type(err).__name__) from None
+        raise InputError(
+            str(path), "a folder that can be created", err.strerror or type(err).__name__
+        ) from None
     remove_stale(path)
     with _sigterm_cleans_up():
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=suffix,
-                                       dir=path.parent)
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{path.name}.{os.getpid()}.", suffix=suffix, dir=path.parent
+            )
         except OSError as err:
-            raise InputError(str(path), "a folder this process can write to",
-                             err.strerror or type(err).__name__) from None
+            raise InputError(
+                str(path), "a folder this process can write to", err.strerror or type(err).__name__
+            ) from None
         os.close(fd)
         tmp_path = Path(tmp)
         _LIVE.add(tmp_path)

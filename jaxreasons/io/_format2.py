@@ -23,20 +23,35 @@ from jaxreasons.engine._library import (
 from jaxreasons.engine._reasons import Agent
 from jaxreasons.engine._types import Scenario
 
-TOP_LEVEL = {"format", "description", "metadata", "dt", "road", "ego", "candidates", "entities",
-             "initial", "parameters", "agents", "weights", "observed"}
+TOP_LEVEL = {
+    "format",
+    "description",
+    "metadata",
+    "dt",
+    "road",
+    "ego",
+    "candidates",
+    "entities",
+    "initial",
+    "parameters",
+    "agents",
+    "weights",
+    "observed",
+}
 _ENTITY_REQUIRED = ("type", "length", "width", "x", "y")
 
 
-def _object(data: Mapping[str, Any], key: str, allowed: set[str],
-            required: frozenset[str] = frozenset()) -> dict[str, Any]:
+def _object(
+    data: Mapping[str, Any], key: str, allowed: set[str], required: frozenset[str] = frozenset()
+) -> dict[str, Any]:
     value = data.get(key, {})
     if not isinstance(value, Mapping):
         raise InputError(key, "a JSON object", type(value).__name__)
     unknown = set(value) - allowed
     if unknown:
-        raise InputError(f"{key}.{sorted(unknown)[0]}", f"one of {', '.join(sorted(allowed))}",
-                         "an unknown key")
+        raise InputError(
+            f"{key}.{sorted(unknown)[0]}", f"one of {', '.join(sorted(allowed))}", "an unknown key"
+        )
     missing = required - set(value)
     if missing:
         raise InputError(f"{key}.{sorted(missing)[0]}", "a value", "nothing")
@@ -45,8 +60,9 @@ def _object(data: Mapping[str, Any], key: str, allowed: set[str],
 
 def _agents(value: Any) -> tuple[Agent, ...]:
     if not isinstance(value, list) or not value:
-        raise InputError("agents", "a non-empty list of {name, reasons, alpha?}",
-                         type(value).__name__)
+        raise InputError(
+            "agents", "a non-empty list of {name, reasons, alpha?}", type(value).__name__
+        )
     agents = []
     seen: dict[str, int] = {}
     for i, spec in enumerate(value):
@@ -55,20 +71,25 @@ def _agents(value: Any) -> tuple[Agent, ...]:
             raise InputError(field, "an object with name and reasons", type(spec).__name__)
         unknown = set(spec) - {"name", "reasons", "alpha"}
         if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only name, reasons and alpha",
-                             "an unknown key")
+            raise InputError(
+                f"{field}.{sorted(unknown)[0]}", "only name, reasons and alpha", "an unknown key"
+            )
         for key in ("name", "reasons"):
             if key not in spec:
                 raise InputError(f"{field}.{key}", "a value", "nothing")
         name = check.string(spec["name"], f"{field}.name")
         if name in seen:
-            raise InputError(f"{field}.name", "a unique agent name",
-                             f"{name!r} again (first at agents[{seen[name]}])")
+            raise InputError(
+                f"{field}.name",
+                "a unique agent name",
+                f"{name!r} again (first at agents[{seen[name]}])",
+            )
         seen[name] = i
         reasons = spec["reasons"]
         if not isinstance(reasons, list) or not reasons:
-            raise InputError(f"{field}.reasons", "a non-empty list of {reason, ...}",
-                             type(reasons).__name__)
+            raise InputError(
+                f"{field}.reasons", "a non-empty list of {reason, ...}", type(reasons).__name__
+            )
         built = []
         for j, r in enumerate(reasons):
             rfield = f"{field}.reasons[{j}]"
@@ -79,8 +100,15 @@ def _agents(value: Any) -> tuple[Agent, ...]:
             parameters = r.get("parameters")
             if parameters is not None:
                 check.mapping(parameters, f"{rfield}.parameters")
-            built.append(make_reason(rname, entities=r.get("entities"), parameters=parameters,
-                                     field=rfield, **options))
+            built.append(
+                make_reason(
+                    rname,
+                    entities=r.get("entities"),
+                    parameters=parameters,
+                    field=rfield,
+                    **options,
+                )
+            )
         alpha = spec.get("alpha")
         if alpha is not None:
             alpha = tuple(check.array(alpha, f"{field}.alpha", ndim=1, length=len(built)))
@@ -94,9 +122,11 @@ def _explicit_selectors(agents_value: Any, names: tuple[str, ...], types: list[A
         for j, r in enumerate(spec["reasons"]):
             sel = r.get("entities")
             if isinstance(sel, Mapping) and sel.get("type") not in types:
-                raise InputError(f"agents[{i}].reasons[{j}].entities",
-                                 "a selector that picks at least one entity",
-                                 f"no entity of type {sel.get('type')!r}")
+                raise InputError(
+                    f"agents[{i}].reasons[{j}].entities",
+                    "a selector that picks at least one entity",
+                    f"no entity of type {sel.get('type')!r}",
+                )
 
 
 def make_scenario_kwargs(data: Mapping[str, Any]) -> dict[str, Any]:
@@ -122,17 +152,26 @@ def make_scenario_kwargs(data: Mapping[str, Any]) -> dict[str, Any]:
                 if key not in ent:
                     raise InputError(f"entities.{name}.{key}", "a value", "nothing")
     kwargs: dict[str, Any] = {
-        "dt": data["dt"], "lines": road.get("lines", []), "candidates": plain,
-        "entities": entities, "initial": initial, "parameters": parameters,
-        "weights": data.get("weights"), "observed": data.get("observed"),
+        "dt": data["dt"],
+        "lines": road.get("lines", []),
+        "candidates": plain,
+        "entities": entities,
+        "initial": initial,
+        "parameters": parameters,
+        "weights": data.get("weights"),
+        "observed": data.get("observed"),
     }
     if "observed" in data:
         check.string(data["observed"], "observed")
     for key, target in (("speed_limit", "speed_limit"), ("lane_width", "lane_width")):
         if key in road:
             kwargs[target] = road[key]
-    for key, target in (("length", "ego_length"), ("width", "ego_width"),
-                        ("reference", "ego_reference"), ("rear_axle_offset", "rear_axle_offset")):
+    for key, target in (
+        ("length", "ego_length"),
+        ("width", "ego_width"),
+        ("reference", "ego_reference"),
+        ("rear_axle_offset", "rear_axle_offset"),
+    ):
         if key in ego:
             kwargs[target] = ego[key]
     if "agents" in data:
@@ -186,12 +225,14 @@ def _reason_spec(reason, field: str) -> dict[str, Any]:
         if reason.parameters:
             spec["parameters"] = dict(reason.parameters)
         return spec
-    raise InputError(field, "a library or registered reason (to save it by name)",
-                     repr(reason.name))
+    raise InputError(
+        field, "a library or registered reason (to save it by name)", repr(reason.name)
+    )
 
 
-def scenario_to_dict_v2(scenario: Scenario, metadata: Mapping[str, Any] | None = None,
-                        description: str | None = None) -> dict[str, Any]:
+def scenario_to_dict_v2(
+    scenario: Scenario, metadata: Mapping[str, Any] | None = None, description: str | None = None
+) -> dict[str, Any]:
     """The format-2 JSON object of ``scenario`` (coordinates with the origin added back)."""
     ox, oy = scenario.origin
     c, e, road = scenario.candidates, scenario.entities, scenario.road
@@ -202,11 +243,14 @@ def scenario_to_dict_v2(scenario: Scenario, metadata: Mapping[str, Any] | None =
         out["metadata"] = dict(metadata)
     lines = []
     if road.divider is not None:
-        lines.append({"kind": "no_passing",
-                      "points": _floats(np.asarray(road.divider, float) + [ox, oy])})
+        lines.append(
+            {"kind": "no_passing", "points": _floats(np.asarray(road.divider, float) + [ox, oy])}
+        )
     for line, kind, side in zip(road.lines, road.kinds, road.road_on, strict=True):
-        entry: dict[str, Any] = {"kind": kind,
-                                 "points": _floats(np.asarray(line, float) + [ox, oy])}
+        entry: dict[str, Any] = {
+            "kind": kind,
+            "points": _floats(np.asarray(line, float) + [ox, oy]),
+        }
         if kind == "road_edge":
             entry["road_on"] = side
         lines.append(entry)
@@ -215,8 +259,11 @@ def scenario_to_dict_v2(scenario: Scenario, metadata: Mapping[str, Any] | None =
         road_out["speed_limit"] = float(road.speed_limit)
     candidates = {}
     for k, name in enumerate(c.names):
-        entry = {"x": _floats(np.asarray(c.x[k], float) + ox),
-                 "y": _floats(np.asarray(c.y[k], float) + oy), "heading": _floats(c.heading[k])}
+        entry = {
+            "x": _floats(np.asarray(c.x[k], float) + ox),
+            "y": _floats(np.asarray(c.y[k], float) + oy),
+            "heading": _floats(c.heading[k]),
+        }
         if c.v is not None:
             entry["v"] = _floats(c.v[k])
         if c.a is not None:
@@ -225,17 +272,19 @@ def scenario_to_dict_v2(scenario: Scenario, metadata: Mapping[str, Any] | None =
     entities = {}
     types = e.types or ("cyclist",) * len(e.names)
     for q, name in enumerate(e.names):
-        valid = (np.ones(c.x.shape[1], bool) if e.valid is None
-                 else np.asarray(e.valid[q]) > 0)
+        valid = np.ones(c.x.shape[1], bool) if e.valid is None else np.asarray(e.valid[q]) > 0
         ex = np.asarray(e.x[q], float) + ox
         ey = np.asarray(e.y[q], float) + oy
         heading = np.zeros_like(ex) if e.heading is None else np.asarray(e.heading[q], float)
         size = [float(s[q]) if s is not None else 0.0 for s in (e.length, e.width)]
         if min(size) <= 0:
-            raise InputError(f"entities.{name}", "a footprint (length, width > 0) for format 2",
-                             "a point")
+            raise InputError(
+                f"entities.{name}", "a footprint (length, width > 0) for format 2", "a point"
+            )
         entities[name] = {
-            "type": types[q], "length": size[0], "width": size[1],
+            "type": types[q],
+            "length": size[0],
+            "width": size[1],
             "x": [float(v) if ok else None for v, ok in zip(ex, valid, strict=True)],
             "y": [float(v) if ok else None for v, ok in zip(ey, valid, strict=True)],
             "heading": [float(v) if ok else None for v, ok in zip(heading, valid, strict=True)],
@@ -243,25 +292,34 @@ def scenario_to_dict_v2(scenario: Scenario, metadata: Mapping[str, Any] | None =
         if not valid.all():
             entities[name]["valid"] = valid.tolist()
     t_follow = np.asarray(scenario.initial.t_follow, float)
-    follow = ({n: float(t_follow[q]) for q, n in enumerate(e.names)} if t_follow.ndim
-              else float(t_follow))
+    follow = (
+        {n: float(t_follow[q]) for q, n in enumerate(e.names)} if t_follow.ndim else float(t_follow)
+    )
     agents = []
     for agent in scenario.agents:
-        spec: dict[str, Any] = {"name": agent.name, "reasons": [
-            _reason_spec(r, f"scenario.agents.{agent.name}") for r in agent.reasons]}
+        spec: dict[str, Any] = {
+            "name": agent.name,
+            "reasons": [_reason_spec(r, f"scenario.agents.{agent.name}") for r in agent.reasons],
+        }
         if agent.alpha is not None:
             spec["alpha"] = [float(a) for a in agent.alpha]
         agents.append(spec)
-    out.update({
-        "dt": float(scenario.dt), "road": road_out,
-        "ego": {"length": float(c.length), "width": float(c.width)},
-        "candidates": candidates, "entities": entities,
-        "initial": {"t_elapsed": float(scenario.initial.t_elapsed), "t_follow": follow},
-        "parameters": scenario.params.as_dict(),
-        "agents": agents,
-        "weights": {a: float(w) for a, w in zip(scenario.agent_names,
-                                                 np.asarray(scenario.weights), strict=True)},
-    })
+    out.update(
+        {
+            "dt": float(scenario.dt),
+            "road": road_out,
+            "ego": {"length": float(c.length), "width": float(c.width)},
+            "candidates": candidates,
+            "entities": entities,
+            "initial": {"t_elapsed": float(scenario.initial.t_elapsed), "t_follow": follow},
+            "parameters": scenario.params.as_dict(),
+            "agents": agents,
+            "weights": {
+                a: float(w)
+                for a, w in zip(scenario.agent_names, np.asarray(scenario.weights), strict=True)
+            },
+        }
+    )
     if scenario.observed is not None:
         out["observed"] = scenario.observed
     return out

@@ -85,8 +85,9 @@ def read_input_bytes(path: str | os.PathLike, source: str | None = None) -> byte
     if not stat.S_ISREG(info.st_mode):
         raise InputError(source, "a regular file", "a device, pipe or socket")
     if info.st_size > MAX_FILE_BYTES:
-        raise InputError(source, f"a file of at most {MAX_FILE_BYTES >> 20} MB",
-                         f"{info.st_size / 2**20:.0f} MB")
+        raise InputError(
+            source, f"a file of at most {MAX_FILE_BYTES >> 20} MB", f"{info.st_size / 2**20:.0f} MB"
+        )
     return path.read_bytes()
 
 
@@ -95,8 +96,9 @@ def decode_utf8(data: bytes, source: str) -> str:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise InputError(source, "UTF-8 text",
-                         f"byte 0x{data[err.start]:02x} at offset {err.start}") from None
+        raise InputError(
+            source, "UTF-8 text", f"byte 0x{data[err.start]:02x} at offset {err.start}"
+        ) from None
     return text[1:] if text.startswith("\ufeff") else text
 
 
@@ -124,8 +126,7 @@ def _duplicate_places(text: str, key: str) -> tuple[str, str, str] | None:
             frame = stack[-1]
             if name in frame[1]:
                 path = f"{frame[2]}.{name}" if frame[2] else name
-                return (path, _line_col(text, frame[1][name]),
-                        _line_col(text, last_string[1]))
+                return (path, _line_col(text, frame[1][name]), _line_col(text, last_string[1]))
             frame[1][name] = last_string[1]
             frame[3] = name
         elif tok in "{[":
@@ -152,8 +153,11 @@ def _check_depth(text: str, source: str) -> None:
         if tok in "{[":
             depth += 1
             if depth > MAX_DEPTH:
-                raise InputError(source, f"JSON nested at most {MAX_DEPTH} levels deep",
-                                 f"deeper nesting at {_line_col(text, match.start())}")
+                raise InputError(
+                    source,
+                    f"JSON nested at most {MAX_DEPTH} levels deep",
+                    f"deeper nesting at {_line_col(text, match.start())}",
+                )
         elif tok in "}]":
             depth -= 1
 
@@ -162,26 +166,30 @@ def parse_json(text: str, source: str) -> Any:
     """Parse JSON text strictly; ``source`` (the user's path) is the field of every error."""
     _check_depth(text, source)
     try:
-        return json.loads(text, object_pairs_hook=_pairs, parse_constant=_constant,
-                          parse_float=_float)
+        return json.loads(
+            text, object_pairs_hook=_pairs, parse_constant=_constant, parse_float=_float
+        )
     except json.JSONDecodeError as err:
-        raise InputError(source, "valid JSON",
-                         f"{err.msg} at line {err.lineno} column {err.colno}") from None
+        raise InputError(
+            source, "valid JSON", f"{err.msg} at line {err.lineno} column {err.colno}"
+        ) from None
     except _Duplicate as dup:
         found = _duplicate_places(text, dup.key)
         if found is None:
-            raise InputError(source, "each key once per object",
-                             f"{dup.key!r} twice") from None
+            raise InputError(source, "each key once per object", f"{dup.key!r} twice") from None
         path, first, second = found
-        raise InputError(f"{source}: {path}", "each key once per object",
-                         f"a duplicate at {first} and {second}") from None
+        raise InputError(
+            f"{source}: {path}", "each key once per object", f"a duplicate at {first} and {second}"
+        ) from None
     except _Literal as lit:
-        raise InputError(source, "standard JSON numbers (finite, no NaN or Infinity)",
-                         lit.text) from None
+        raise InputError(
+            source, "standard JSON numbers (finite, no NaN or Infinity)", lit.text
+        ) from None
     except RecursionError:
         _check_depth(text, source)
-        raise InputError(source, f"JSON nested at most {MAX_DEPTH} levels deep",
-                         "deeper nesting") from None
+        raise InputError(
+            source, f"JSON nested at most {MAX_DEPTH} levels deep", "deeper nesting"
+        ) from None
     except ValueError as err:  # an integer literal too long to convert
         raise InputError(source, "numbers of ordinary length", str(err).split(";")[0]) from None
 

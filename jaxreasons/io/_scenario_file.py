@@ -25,19 +25,35 @@ from jaxreasons.io._json import read_json
 
 FORMAT_VERSION = 1
 FORMATS = (1, 2)
-_TOP_LEVEL = {"format", "description", "metadata", "dt", "road", "ego", "candidates",
-              "entities", "initial", "parameters", "weights", "observed"}
+_TOP_LEVEL = {
+    "format",
+    "description",
+    "metadata",
+    "dt",
+    "road",
+    "ego",
+    "candidates",
+    "entities",
+    "initial",
+    "parameters",
+    "weights",
+    "observed",
+}
 
 
-def _section(data: Mapping[str, Any], key: str, allowed: set[str], required: set[str],
-             source: str) -> dict[str, Any]:
+def _section(
+    data: Mapping[str, Any], key: str, allowed: set[str], required: set[str], source: str
+) -> dict[str, Any]:
     value = data.get(key, {})
     if not isinstance(value, Mapping):
         raise InputError(f"{source}{key}", "a JSON object", type(value).__name__)
     unknown = set(value) - allowed
     if unknown:
-        raise InputError(f"{source}{key}.{sorted(unknown)[0]}",
-                         f"one of {', '.join(sorted(allowed))}", "an unknown key")
+        raise InputError(
+            f"{source}{key}.{sorted(unknown)[0]}",
+            f"one of {', '.join(sorted(allowed))}",
+            "an unknown key",
+        )
     missing = required - set(value)
     if missing:
         raise InputError(f"{source}{key}.{sorted(missing)[0]}", "a value", "nothing")
@@ -54,8 +70,9 @@ def _format(data: Mapping[str, Any]) -> int:
 def _common(data: Mapping[str, Any], allowed: set[str]) -> None:
     unknown = set(data) - allowed
     if unknown:
-        raise InputError(sorted(unknown)[0], f"a known key ({', '.join(sorted(allowed))})",
-                         "an unknown key")
+        raise InputError(
+            sorted(unknown)[0], f"a known key ({', '.join(sorted(allowed))})", "an unknown key"
+        )
     if "description" in data:
         check.string(data["description"], "description", nonempty=False)
     if "metadata" in data:
@@ -75,9 +92,14 @@ def _format1_kwargs(data: Mapping[str, Any]) -> dict[str, Any]:
     if isinstance(initial.get("t_follow"), Mapping):
         raise InputError("initial.t_follow", "a number (format 1)", "an object")
     kwargs: dict[str, Any] = {
-        "dt": data["dt"], "divider": road["divider"], "lane_width": road["lane_width"],
-        "candidates": data["candidates"], "entities": data["entities"], "initial": initial,
-        "parameters": parameters, "weights": data.get("weights"),
+        "dt": data["dt"],
+        "divider": road["divider"],
+        "lane_width": road["lane_width"],
+        "candidates": data["candidates"],
+        "entities": data["entities"],
+        "initial": initial,
+        "parameters": parameters,
+        "weights": data.get("weights"),
         "observed": data.get("observed"),
     }
     if "length" in ego:
@@ -87,13 +109,13 @@ def _format1_kwargs(data: Mapping[str, Any]) -> dict[str, Any]:
     for name, ent in check.mapping(data["entities"], "entities").items():
         if isinstance(ent, Mapping) and set(ent) - {"x", "y"}:
             key = sorted(set(ent) - {"x", "y"})[0]
-            raise InputError(f"entities.{name}.{key}", "only x and y (format 1)",
-                             "an unknown key")
+            raise InputError(f"entities.{name}.{key}", "only x and y (format 1)", "an unknown key")
     for name, traj in check.mapping(data["candidates"], "candidates").items():
         if isinstance(traj, Mapping) and set(traj) - {"x", "y", "heading"}:
             key = sorted(set(traj) - {"x", "y", "heading"})[0]
-            raise InputError(f"candidates.{name}.{key}", "only x, y and heading (format 1)",
-                             "an unknown key")
+            raise InputError(
+                f"candidates.{name}.{key}", "only x, y and heading (format 1)", "an unknown key"
+            )
     return kwargs
 
 
@@ -132,14 +154,23 @@ def _floats(a: Any) -> list:
 
 def _fits_format1(scenario: Scenario) -> bool:
     c, road = scenario.candidates, scenario.road
-    return (scenario.agents == PAPER_AGENTS and road.divider is not None and not road.lines
-            and road.speed_limit is None and c.v is None and c.a is None
-            and np.ndim(scenario.initial.t_follow) == 0)
+    return (
+        scenario.agents == PAPER_AGENTS
+        and road.divider is not None
+        and not road.lines
+        and road.speed_limit is None
+        and c.v is None
+        and c.a is None
+        and np.ndim(scenario.initial.t_follow) == 0
+    )
 
 
-def scenario_to_dict(scenario: Scenario, metadata: Mapping[str, Any] | None = None,
-                     description: str | None = None, format: int | None = None
-                     ) -> dict[str, Any]:
+def scenario_to_dict(
+    scenario: Scenario,
+    metadata: Mapping[str, Any] | None = None,
+    description: str | None = None,
+    format: int | None = None,
+) -> dict[str, Any]:
     """The JSON object of ``scenario``: format 1 where it can say everything the scenario
     holds (the paper's agents, one divider, no speeds or speed limit), else format 2;
     ``format`` forces one (format 1 refuses what it cannot say)."""
@@ -150,8 +181,11 @@ def scenario_to_dict(scenario: Scenario, metadata: Mapping[str, Any] | None = No
     if format == 2:
         return scenario_to_dict_v2(scenario, metadata, description)
     if not _fits_format1(scenario):
-        raise InputError("scenario", "the paper's agents, one divider and no speeds or speed "
-                         "limit to save in format 1 (save it in format 2)")
+        raise InputError(
+            "scenario",
+            "the paper's agents, one divider and no speeds or speed "
+            "limit to save in format 1 (save it in format 2)",
+        )
     agent_names = scenario.agent_names
     c, e = scenario.candidates, scenario.entities
     ox, oy = scenario.origin
@@ -160,34 +194,54 @@ def scenario_to_dict(scenario: Scenario, metadata: Mapping[str, Any] | None = No
         out["description"] = description
     if metadata:
         out["metadata"] = dict(metadata)
-    out.update({
-        "dt": float(scenario.dt),
-        "road": {"divider": _floats(np.asarray(scenario.road.divider, float) + [ox, oy]),
-                 "lane_width": float(scenario.road.lane_width)},
-        "ego": {"length": float(c.length), "width": float(c.width)},
-        "candidates": {name: {"x": _floats(np.asarray(c.x[k], float) + ox),
-                              "y": _floats(np.asarray(c.y[k], float) + oy),
-                              "heading": _floats(c.heading[k])}
-                       for k, name in enumerate(c.names)},
-        "entities": {name: {"x": _floats(np.asarray(e.x[q], float) + ox),
-                            "y": _floats(np.asarray(e.y[q], float) + oy)}
-                     for q, name in enumerate(e.names)},
-        "initial": {"t_elapsed": float(scenario.initial.t_elapsed),
-                    "t_follow": float(scenario.initial.t_follow)},
-        "parameters": scenario.params.as_dict(),
-        "weights": {a: float(w) for a, w in zip(agent_names, np.asarray(scenario.weights),
-                                                 strict=True)},
-    })
+    out.update(
+        {
+            "dt": float(scenario.dt),
+            "road": {
+                "divider": _floats(np.asarray(scenario.road.divider, float) + [ox, oy]),
+                "lane_width": float(scenario.road.lane_width),
+            },
+            "ego": {"length": float(c.length), "width": float(c.width)},
+            "candidates": {
+                name: {
+                    "x": _floats(np.asarray(c.x[k], float) + ox),
+                    "y": _floats(np.asarray(c.y[k], float) + oy),
+                    "heading": _floats(c.heading[k]),
+                }
+                for k, name in enumerate(c.names)
+            },
+            "entities": {
+                name: {
+                    "x": _floats(np.asarray(e.x[q], float) + ox),
+                    "y": _floats(np.asarray(e.y[q], float) + oy),
+                }
+                for q, name in enumerate(e.names)
+            },
+            "initial": {
+                "t_elapsed": float(scenario.initial.t_elapsed),
+                "t_follow": float(scenario.initial.t_follow),
+            },
+            "parameters": scenario.params.as_dict(),
+            "weights": {
+                a: float(w) for a, w in zip(agent_names, np.asarray(scenario.weights), strict=True)
+            },
+        }
+    )
     if scenario.observed is not None:
         out["observed"] = scenario.observed
     return out
 
 
-def save_scenario(scenario: Scenario, path: str | os.PathLike,
-                  metadata: Mapping[str, Any] | None = None,
-                  description: str | None = None, format: int | None = None) -> Path:
+def save_scenario(
+    scenario: Scenario,
+    path: str | os.PathLike,
+    metadata: Mapping[str, Any] | None = None,
+    description: str | None = None,
+    format: int | None = None,
+) -> Path:
     """Write ``scenario`` as JSON (format 1 where it fits, else 2; see
     :func:`scenario_to_dict`), atomically."""
-    text = json.dumps(scenario_to_dict(scenario, metadata, description, format), indent=1,
-                      allow_nan=False)
+    text = json.dumps(
+        scenario_to_dict(scenario, metadata, description, format), indent=1, allow_nan=False
+    )
     return _files.write_text(path, text + "\n")

@@ -35,8 +35,9 @@ from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.io._json import decode_utf8, read_input_bytes, read_json
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)",
-                     re.IGNORECASE)
+_NUMBER = re.compile(
+    r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE
+)
 
 
 class ScoreTable(NamedTuple):
@@ -72,8 +73,11 @@ def _distinct(values: list[str], places: list[str], field: str, what: str) -> No
         if not name:
             raise InputError(f"{field}: {places[j]}", f"a non-empty {what} name", "an empty one")
         if name in seen:
-            raise InputError(f"{field}: {places[j]}", f"distinct {what} names",
-                             f"{name!r} again (first at {places[seen[name]]})")
+            raise InputError(
+                f"{field}: {places[j]}",
+                f"distinct {what} names",
+                f"{name!r} again (first at {places[seen[name]]})",
+            )
         seen[name] = j
 
 
@@ -107,15 +111,23 @@ def scores_from_csv(text: str, source: str) -> ScoreTable:
     width = len(rows[0][1])
     if agents is not None:
         if len(agents) != width:
-            raise InputError(f"{source}: line {header_line}",
-                             f"{width} agent names (one per score column)", f"{len(agents)}")
-        _distinct(agents, [f"line {header_line} column {j + 1 + named}"
-                           for j in range(width)], source, "agent")
+            raise InputError(
+                f"{source}: line {header_line}",
+                f"{width} agent names (one per score column)",
+                f"{len(agents)}",
+            )
+        _distinct(
+            agents,
+            [f"line {header_line} column {j + 1 + named}" for j in range(width)],
+            source,
+            "agent",
+        )
     values = np.empty((len(rows), width))
     for a, (line, row) in enumerate(rows):
         if len(row) != width:
-            raise InputError(f"{source}: line {line}", f"{width} scores, as on line {rows[0][0]}",
-                             f"{len(row)}")
+            raise InputError(
+                f"{source}: line {line}", f"{width} scores, as on line {rows[0][0]}", f"{len(row)}"
+            )
         for i, cell in enumerate(row):
             where = f"{source}: line {line} column {i + 1 + named}"
             if not _is_number(cell):
@@ -126,8 +138,11 @@ def scores_from_csv(text: str, source: str) -> ScoreTable:
             values[a, i] = x
     if width < 2:
         raise InputError(source, "at least 2 agents (score columns)", f"{width}")
-    return ScoreTable(values, None if candidates is None else tuple(candidates),
-                      None if agents is None else tuple(agents))
+    return ScoreTable(
+        values,
+        None if candidates is None else tuple(candidates),
+        None if agents is None else tuple(agents),
+    )
 
 
 def _report_table(data: dict, source: str) -> ScoreTable:
@@ -147,8 +162,9 @@ def _report_table(data: dict, source: str) -> ScoreTable:
         row = []
         for agent in agents:
             if agent not in entry:
-                raise InputError(f"{source}: candidates.{name}.{agent}",
-                                 "a score for every agent", "nothing")
+                raise InputError(
+                    f"{source}: candidates.{name}.{agent}", "a score for every agent", "nothing"
+                )
             row.append(check.number(entry[agent], f"{source}: candidates.{name}.{agent}"))
         rows.append(row)
     scores = check.score_matrix(rows, f"{source}: scores")
@@ -160,14 +176,18 @@ def scores_from_json(data: Any, source: str) -> ScoreTable:
     if isinstance(data, list):
         return ScoreTable(check.score_matrix(data, f"{source}: scores"), None, None)
     if not isinstance(data, dict):
-        raise InputError(source, 'a list of rows, {"scores": ...} or {"candidates": {...}}',
-                         check._kind(data))
+        raise InputError(
+            source, 'a list of rows, {"scores": ...} or {"candidates": {...}}', check._kind(data)
+        )
     if "scores" not in data and isinstance(data.get("candidates"), dict):
         return _report_table(data, source)
     unknown = sorted(set(data) - {"scores", "candidates", "agents"})
     if unknown:
-        raise InputError(f"{source}: {unknown[0]}", "one of the keys scores, candidates, agents",
-                         "an unknown key")
+        raise InputError(
+            f"{source}: {unknown[0]}",
+            "one of the keys scores, candidates, agents",
+            "an unknown key",
+        )
     if "scores" not in data:
         raise InputError(f"{source}: scores", "the (K, n) score matrix", "nothing")
     scores = check.score_matrix(data["scores"], f"{source}: scores")
@@ -177,7 +197,8 @@ def scores_from_json(data: Any, source: str) -> ScoreTable:
     return ScoreTable(
         scores,
         None if cands is None else check.names(cands, f"{source}: candidates", k),
-        None if agents is None else check.names(agents, f"{source}: agents", n))
+        None if agents is None else check.names(agents, f"{source}: agents", n),
+    )
 
 
 def read_scores(path: str | os.PathLike, source: str | None = None) -> ScoreTable:

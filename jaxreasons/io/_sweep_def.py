@@ -24,8 +24,17 @@ from jaxreasons.io._json import decode_utf8, parse_toml, read_input_bytes
 
 TOP_KEYS = {"title", "kind", "scores", "weights", "parameters", "output"}
 SCORES_KEYS = {"scenario", "matrix", "file", "candidates", "agents", "phi", "discount"}
-WEIGHTS_KEYS = {"divisions", "samples", "seed", "balance_variant", "w_star", "tie_tol",
-                "chunk_size", "acceptability_samples", "regions"}
+WEIGHTS_KEYS = {
+    "divisions",
+    "samples",
+    "seed",
+    "balance_variant",
+    "w_star",
+    "tie_tol",
+    "chunk_size",
+    "acceptability_samples",
+    "regions",
+}
 PARAMETERS_KEYS = {"axis", "weights", "balance_variant", "w_star", "tie_tol", "regions"}
 AXIS_KEYS = {"name", "start", "stop", "num", "values"}
 OUTPUT_KEYS = {"figures", "points_csv", "dpi"}
@@ -152,14 +161,20 @@ def _table(data: Any, field: str, allowed: set[str]) -> dict:
         raise InputError(field or "FILE", "a table", check._kind(data))
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise InputError(f"{field}.{unknown[0]}" if field else unknown[0],
-                         f"one of the keys {', '.join(sorted(allowed))}", "an unknown key")
+        raise InputError(
+            f"{field}.{unknown[0]}" if field else unknown[0],
+            f"one of the keys {', '.join(sorted(allowed))}",
+            "an unknown key",
+        )
     return data
 
 
 def _variant(section: dict, field: str) -> str:
-    return check.string(section.get("balance_variant", "formula"), f"{field}.balance_variant",
-                        choices=BALANCE_VARIANTS)
+    return check.string(
+        section.get("balance_variant", "formula"),
+        f"{field}.balance_variant",
+        choices=BALANCE_VARIANTS,
+    )
 
 
 def _tie_tol(section: dict, field: str) -> float | None:
@@ -178,8 +193,9 @@ def _scores_spec(data: Any) -> ScoresSpec:
     spec = _table(data, "scores", SCORES_KEYS)
     sources = [k for k in ("scenario", "matrix", "file") if k in spec]
     if len(sources) != 1:
-        raise InputError("scores", "exactly one of scenario, matrix, file",
-                         ", ".join(sources) or "none")
+        raise InputError(
+            "scores", "exactly one of scenario, matrix, file", ", ".join(sources) or "none"
+        )
     source = sources[0]
     scenario = matrix = file = None
     phi = discount = None
@@ -191,8 +207,7 @@ def _scores_spec(data: Any) -> ScoresSpec:
         if "phi" in spec:
             phi = check.string(spec["phi"], "scores.phi", choices=PHI_NAMES)
         if "discount" in spec:
-            discount = check.number(spec["discount"], "scores.discount", minimum=0.0,
-                                    maximum=1.0)
+            discount = check.number(spec["discount"], "scores.discount", minimum=0.0, maximum=1.0)
             if discount == 0.0:
                 raise InputError("scores.discount", "a number in (0, 1]", "0.0")
     else:
@@ -205,11 +220,13 @@ def _scores_spec(data: Any) -> ScoresSpec:
             file = check.string(spec["file"], "scores.file")
     cands = agents = None
     if "candidates" in spec:
-        cands = check.names(spec["candidates"], "scores.candidates",
-                            None if matrix is None else matrix.shape[0])
+        cands = check.names(
+            spec["candidates"], "scores.candidates", None if matrix is None else matrix.shape[0]
+        )
     if "agents" in spec:
-        agents = check.names(spec["agents"], "scores.agents",
-                             None if matrix is None else matrix.shape[1])
+        agents = check.names(
+            spec["agents"], "scores.agents", None if matrix is None else matrix.shape[1]
+        )
     return ScoresSpec(source, scenario, matrix, file, cands, agents, phi, discount)
 
 
@@ -223,14 +240,18 @@ def _weights_spec(data: Any) -> WeightsSpec:
     else:
         samples = check.integer(section["samples"], "weights.samples", 1)
     return WeightsSpec(
-        divisions=divisions, samples=samples,
+        divisions=divisions,
+        samples=samples,
         seed=check.integer(section.get("seed", 0), "weights.seed", 0, MAX_SEED - 1),
-        balance_variant=_variant(section, "weights"), w_star=_w_star(section, "weights"),
+        balance_variant=_variant(section, "weights"),
+        w_star=_w_star(section, "weights"),
         tie_tol=_tie_tol(section, "weights"),
         chunk_size=check.integer(section.get("chunk_size", 8192), "weights.chunk_size", 1),
-        acceptability_samples=check.integer(section.get("acceptability_samples", 10000),
-                                            "weights.acceptability_samples", 0),
-        regions=check.boolean(section.get("regions", True), "weights.regions"))
+        acceptability_samples=check.integer(
+            section.get("acceptability_samples", 10000), "weights.acceptability_samples", 0
+        ),
+        regions=check.boolean(section.get("regions", True), "weights.regions"),
+    )
 
 
 def _axis_spec(data: Any, field: str) -> AxisSpec:
@@ -259,22 +280,30 @@ def _parameters_spec(data: Any) -> ParametersSpec:
     section = _table(data, "parameters", PARAMETERS_KEYS)
     axes_cfg = section.get("axis")
     if not isinstance(axes_cfg, list) or not 1 <= len(axes_cfg) <= 2:
-        raise InputError("parameters.axis", "one or two [[parameters.axis]] tables",
-                         check._kind(axes_cfg))
+        raise InputError(
+            "parameters.axis", "one or two [[parameters.axis]] tables", check._kind(axes_cfg)
+        )
     axes = tuple(_axis_spec(a, f"parameters.axis[{i}]") for i, a in enumerate(axes_cfg))
     if len({a.name for a in axes}) != len(axes):
-        raise InputError("parameters.axis[1].name", "a parameter other than axis[0]'s",
-                         check.plain(axes[1].name))
+        raise InputError(
+            "parameters.axis[1].name", "a parameter other than axis[0]'s", check.plain(axes[1].name)
+        )
     weights = None
     if "weights" in section:
         weights = tuple(check.array(section["weights"], "parameters.weights", ndim=1))
-    return ParametersSpec(axes, weights, _variant(section, "parameters"),
-                          _w_star(section, "parameters"), _tie_tol(section, "parameters"),
-                          check.boolean(section.get("regions", True), "parameters.regions"))
+    return ParametersSpec(
+        axes,
+        weights,
+        _variant(section, "parameters"),
+        _w_star(section, "parameters"),
+        _tie_tol(section, "parameters"),
+        check.boolean(section.get("regions", True), "parameters.regions"),
+    )
 
 
-def parse_sweep_definition(text: str, source: str = "FILE",
-                           base: str | os.PathLike = ".") -> SweepDefinition:
+def parse_sweep_definition(
+    text: str, source: str = "FILE", base: str | os.PathLike = "."
+) -> SweepDefinition:
     """Check a sweep definition's TOML text; ``source`` names the file in decode errors."""
     data = parse_toml(text, source)
     if not data:
@@ -286,18 +315,22 @@ def parse_sweep_definition(text: str, source: str = "FILE",
     other = "parameters" if kind == "weights" else "weights"
     if other in data:
         raise InputError(other, f"no [{other}] table with kind = {kind!r}")
-    title = None if "title" not in data else check.string(data["title"], "title",
-                                                           nonempty=False)
+    title = None if "title" not in data else check.string(data["title"], "title", nonempty=False)
     output = _table(data.get("output", {}), "output", OUTPUT_KEYS)
-    out = OutputSpec(check.boolean(output.get("figures", True), "output.figures"),
-                     check.boolean(output.get("points_csv", True), "output.points_csv"),
-                     check.integer(output.get("dpi", 150), "output.dpi", 10, MAX_DPI))
+    out = OutputSpec(
+        check.boolean(output.get("figures", True), "output.figures"),
+        check.boolean(output.get("points_csv", True), "output.points_csv"),
+        check.integer(output.get("dpi", 150), "output.dpi", 10, MAX_DPI),
+    )
     scores = _scores_spec(data["scores"])
     weights = _weights_spec(data.get("weights", {})) if kind == "weights" else None
     parameters = _parameters_spec(data.get("parameters", {})) if kind == "parameters" else None
     if kind == "parameters" and scores.source != "scenario":
-        raise InputError("scores.scenario", "a scenario source: a parameter map re-runs the "
-                         "reason kernels, which a fixed score matrix does not have")
+        raise InputError(
+            "scores.scenario",
+            "a scenario source: a parameter map re-runs the "
+            "reason kernels, which a fixed score matrix does not have",
+        )
     return SweepDefinition(source, Path(base), title, kind, scores, weights, parameters, out)
 
 
@@ -314,8 +347,11 @@ def builtin_scenario(name: str) -> Path:
     path = root / f"{name}.json"
     if not name or "/" in name or not path.is_file():
         avail = sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".json"))
-        raise InputError("scores.scenario", "builtin:NAME with NAME one of " + ", ".join(avail),
-                         repr(f"builtin:{name}"))
+        raise InputError(
+            "scores.scenario",
+            "builtin:NAME with NAME one of " + ", ".join(avail),
+            repr(f"builtin:{name}"),
+        )
     return Path(str(path))
 
 
@@ -323,7 +359,7 @@ def scenario_path(defn: SweepDefinition) -> Path:
     """Where the scenario of a scenario source lies."""
     ref = defn.scores.scenario or ""
     if ref.startswith("builtin:"):
-        return builtin_scenario(ref[len("builtin:"):])
+        return builtin_scenario(ref[len("builtin:") :])
     return defn.base / ref
 
 
@@ -341,8 +377,9 @@ def load_scores(defn: SweepDefinition) -> LoadedScores:
         if spec.discount is not None:
             kwargs["discount"] = spec.discount
         scores = np.asarray(agent_scores(scenario, **kwargs), np.float64)
-        return LoadedScores(scores, tuple(scenario.candidate_names), tuple(scenario.agent_names),
-                            scenario, kwargs)
+        return LoadedScores(
+            scores, tuple(scenario.candidate_names), tuple(scenario.agent_names), scenario, kwargs
+        )
     if spec.matrix is not None:
         scores, table_cands, table_agents = spec.matrix, None, None
     else:
@@ -357,14 +394,20 @@ def load_scores(defn: SweepDefinition) -> LoadedScores:
         raise InputError("scores.candidates", f"a list of {k} names", f"{len(cands)}")
     if agents is not None and len(agents) != n:
         raise InputError("scores.agents", f"a list of {n} names", f"{len(agents)}")
-    return LoadedScores(scores, cands or tuple(f"T{a + 1}" for a in range(k)),
-                        agents or tuple(f"agent{i + 1}" for i in range(n)), None, {})
+    return LoadedScores(
+        scores,
+        cands or tuple(f"T{a + 1}" for a in range(k)),
+        agents or tuple(f"agent{i + 1}" for i in range(n)),
+        None,
+        {},
+    )
 
 
 def resolve_options(defn: SweepDefinition, n: int) -> dict[str, Any]:
     """``balance_variant``, ``w_star``, ``tie_tol`` for the sweep functions, checked for ``n``."""
     section: WeightsSpec | ParametersSpec = (
-        _weights(defn) if defn.kind == "weights" else _parameters(defn))
+        _weights(defn) if defn.kind == "weights" else _parameters(defn)
+    )
     field = defn.kind
     out: dict[str, Any] = {"balance_variant": section.balance_variant}
     if section.w_star is not None:
@@ -412,8 +455,11 @@ def _seconds(value: float) -> str:
 def fits_time(field: str, value: Any, seconds: float, limit: float = SECONDS_LIMIT) -> None:
     """Refuse a size whose estimated run time exceeds ``limit`` seconds."""
     if seconds > limit:
-        raise InputError(field, f"a size that runs within the limit of {_seconds(limit)}",
-                         f"{check.plain(value)}, estimated {_seconds(seconds)}")
+        raise InputError(
+            field,
+            f"a size that runs within the limit of {_seconds(limit)}",
+            f"{check.plain(value)}, estimated {_seconds(seconds)}",
+        )
 
 
 def weight_points(defn: SweepDefinition, n: int) -> int:
@@ -424,8 +470,9 @@ def weight_points(defn: SweepDefinition, n: int) -> int:
     return int(spec.samples or 0)
 
 
-def plan_weights(defn: SweepDefinition, k: int, n: int, itemsize: int,
-                 limit: int | None = None) -> WeightsPlan:
+def plan_weights(
+    defn: SweepDefinition, k: int, n: int, itemsize: int, limit: int | None = None
+) -> WeightsPlan:
     """Estimate memory and time of a weight map; stream or refuse (one line naming the field).
 
     Per-point outputs (``sweep.npz`` arrays, ``points.csv``) are kept when they fit in
@@ -436,8 +483,11 @@ def plan_weights(defn: SweepDefinition, k: int, n: int, itemsize: int,
     """
     spec = _weights(defn)
     limit = check.memory_limit() if limit is None else limit
-    field, value = (("weights.divisions", spec.divisions) if spec.divisions is not None
-                    else ("weights.samples", spec.samples))
+    field, value = (
+        ("weights.divisions", spec.divisions)
+        if spec.divisions is not None
+        else ("weights.samples", spec.samples)
+    )
     points = weight_points(defn, n)
     keep = points * k <= 50_000_000
     point_bytes = 2 * itemsize * (n + 2 + (k + 1) * keep) + 8
@@ -450,14 +500,19 @@ def plan_weights(defn: SweepDefinition, k: int, n: int, itemsize: int,
     check.fits_memory("weights.chunk_size", spec.chunk_size, block_bytes, limit)
     acc = spec.acceptability_samples
     if acc:
-        check.fits_memory("weights.acceptability_samples", acc, acc * n * itemsize * 4
-                          + min(acc, 16384) * k * k * itemsize * 4, limit)
+        check.fits_memory(
+            "weights.acceptability_samples",
+            acc,
+            acc * n * itemsize * 4 + min(acc, 16384) * k * k * itemsize * 4,
+            limit,
+        )
         fits_time("weights.acceptability_samples", acc, acc * max(k, 2) * _ACCEPT_SECONDS)
     return WeightsPlan(points, streamed, keep and not streamed, point_bytes, seconds)
 
 
-def plan_parameters(defn: SweepDefinition, k: int, n: int, steps: int, itemsize: int,
-                    limit: int | None = None) -> None:
+def plan_parameters(
+    defn: SweepDefinition, k: int, n: int, steps: int, itemsize: int, limit: int | None = None
+) -> None:
     """Refuse a parameter grid whose kernels, regions or tables do not fit memory or time."""
     spec = _parameters(defn)
     limit = check.memory_limit() if limit is None else limit

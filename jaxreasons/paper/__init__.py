@@ -12,6 +12,14 @@ from jaxreasons.paper._reproduce import reproduce as reproduce
 from jaxreasons.paper._reproduce import write_report as write_report
 
 __all__ = [
-    "AUTHORS_TABLE", "Claim", "Reproduction", "all_figures", "balance_figure", "reproduce",
-    "scenario_figure", "timeline_figure", "weight_map_figure", "write_report",
+    "AUTHORS_TABLE",
+    "Claim",
+    "Reproduction",
+    "all_figures",
+    "balance_figure",
+    "reproduce",
+    "scenario_figure",
+    "timeline_figure",
+    "weight_map_figure",
+    "write_report",
 ]

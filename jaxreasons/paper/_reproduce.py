@@ -58,8 +58,12 @@ class Claim:
     detail: str
 
     def as_dict(self) -> dict[str, Any]:
-        return {"key": self.key, "statement": self.statement, "holds": bool(self.holds),
-                "detail": self.detail}
+        return {
+            "key": self.key,
+            "statement": self.statement,
+            "holds": bool(self.holds),
+            "detail": self.detail,
+        }
 
 
 @dataclass(frozen=True)
@@ -104,31 +108,42 @@ class Reproduction:
         for name in self.candidate_names:
             c = ev["candidates"][name]
             a = AUTHORS_TABLE.get(name)
-            rows.append({
-                "candidate": name,
-                "policymaker": c["policymaker"], "driver": c["driver"], "cyclist": c["cyclist"],
-                "score": c["score"], "selected": name == ev["selected"],
-                "authors": None if a is None else dict(zip(("policymaker", "driver", "cyclist",
-                                                            "score"), a, strict=True)),
-                "authors_selected": name == AUTHORS_SELECTED,
-            })
+            rows.append(
+                {
+                    "candidate": name,
+                    "policymaker": c["policymaker"],
+                    "driver": c["driver"],
+                    "cyclist": c["cyclist"],
+                    "score": c["score"],
+                    "selected": name == ev["selected"],
+                    "authors": None
+                    if a is None
+                    else dict(zip(("policymaker", "driver", "cyclist", "score"), a, strict=True)),
+                    "authors_selected": name == AUTHORS_SELECTED,
+                }
+            )
         return rows
 
     def table_text(self) -> str:
         """The results table as plain text (what the CLI prints)."""
-        head = (f"{'':4} {'P':>6} {'D':>6} {'C':>6} {'S':>6}   |  authors' code: "
-                f"{'P':>5} {'D':>6} {'C':>6} {'S':>6}")
+        head = (
+            f"{'':4} {'P':>6} {'D':>6} {'C':>6} {'S':>6}   |  authors' code: "
+            f"{'P':>5} {'D':>6} {'C':>6} {'S':>6}"
+        )
         lines = [head, "-" * len(head)]
         for r in self.table_rows():
             mark = "*" if r["selected"] else " "
             a = r["authors"]
             amark = "*" if r["authors_selected"] else " "
-            lines.append(f"{r['candidate']:<3}{mark} {r['policymaker']:6.3f} {r['driver']:6.3f} "
-                         f"{r['cyclist']:6.3f} {r['score']:6.3f}   |  {'':14} "
-                         f"{a['policymaker']:5.2f} {a['driver']:6.3f} {a['cyclist']:6.3f} "
-                         f"{a['score']:6.3f}{amark}")
-        lines.append("(* selected; P policymaker, D driver, C cyclist, S = B * S_w at equal "
-                     "weights, B = 1)")
+            lines.append(
+                f"{r['candidate']:<3}{mark} {r['policymaker']:6.3f} {r['driver']:6.3f} "
+                f"{r['cyclist']:6.3f} {r['score']:6.3f}   |  {'':14} "
+                f"{a['policymaker']:5.2f} {a['driver']:6.3f} {a['cyclist']:6.3f} "
+                f"{a['score']:6.3f}{amark}"
+            )
+        lines.append(
+            "(* selected; P policymaker, D driver, C cyclist, S = B * S_w at equal weights, B = 1)"
+        )
         return "\n".join(lines)
 
     def summary_text(self) -> str:
@@ -159,13 +174,16 @@ class Reproduction:
         traj = case.trajectories
         kin = {}
         for k, name in enumerate(traj.names):
-            kin[name] = {f: _num(np.asarray(getattr(traj.kinematics, f))[k])
-                         for f in traj.kinematics._fields}
-            kin[name].update(across_line=_across_line(traj, case.config, k),
-                             clearance_requested=_num(traj.clearance[k]),
-                             peak_acceleration=_num(traj.acceleration[k]),
-                             manoeuvre_duration=_num(traj.duration[k]),
-                             feasible=bool(traj.feasible[k]))
+            kin[name] = {
+                f: _num(np.asarray(getattr(traj.kinematics, f))[k]) for f in traj.kinematics._fields
+            }
+            kin[name].update(
+                across_line=_across_line(traj, case.config, k),
+                clearance_requested=_num(traj.clearance[k]),
+                peak_acceleration=_num(traj.acceleration[k]),
+                manoeuvre_duration=_num(traj.duration[k]),
+                feasible=bool(traj.feasible[k]),
+            )
         winner = np.asarray(self.sweep.winner)
         counts = {name: int(np.sum(winner == k)) for k, name in enumerate(self.candidate_names)}
         return {
@@ -173,26 +191,36 @@ class Reproduction:
             "preset": self.preset,
             "config": case.config.as_dict(),
             "trigger": {
-                "rule": case.config.trigger, "running": case.config.running,
-                "threshold": case.config.threshold, "forced": h.forced,
-                "time_s": round(h.trigger_time, 9), "step": h.trigger_step,
+                "rule": case.config.trigger,
+                "running": case.config.running,
+                "threshold": case.config.threshold,
+                "forced": h.forced,
+                "time_s": round(h.trigger_time, 9),
+                "step": h.trigger_step,
                 "t_elapsed_s": round(h.trigger_t_elapsed, 9),
                 "t_follow_s": round(h.trigger_t_follow, 9),
-                "times_by_rule_s": {k: None if v is None else round(v, 9)
-                                    for k, v in h.trigger_times.items()},
+                "times_by_rule_s": {
+                    k: None if v is None else round(v, 9) for k, v in h.trigger_times.items()
+                },
                 "authors_time_s": AUTHORS_TRIGGER_TIME,
-                "agent_values_at_start": dict(zip(h.agent_names,
-                                                  map(float, h.agent_step[:, 0]), strict=True)),
-                "agent_values_at_trigger": dict(zip(
-                    h.agent_names, map(float, h.agent_step[:, h.trigger_step]), strict=True)),
+                "agent_values_at_start": dict(
+                    zip(h.agent_names, map(float, h.agent_step[:, 0]), strict=True)
+                ),
+                "agent_values_at_trigger": dict(
+                    zip(h.agent_names, map(float, h.agent_step[:, h.trigger_step]), strict=True)
+                ),
                 "score_at_trigger": float(h.value()[h.trigger_step]),
             },
             "equal_weights": self.evaluation.to_dict(),
             "table": self.table_rows(),
             "kinematics": kin,
-            "sweep": {"divisions": self.divisions, "points": int(winner.shape[0]),
-                      "wins": counts, "ties": int(np.sum(winner < 0)),
-                      "authors_points": 1326},
+            "sweep": {
+                "divisions": self.divisions,
+                "points": int(winner.shape[0]),
+                "wins": counts,
+                "ties": int(np.sum(winner < 0)),
+                "authors_points": 1326,
+            },
             "regions": [_region_dict(r) for r in self.regions],
             "points": self.points,
             "balance": self.balance_values,
@@ -217,19 +245,25 @@ def _num(v) -> float | None:
 
 
 def _rule_words(trigger: str, running: str, threshold: float) -> str:
-    what = ("the running score at equal weights" if trigger == "score"
-            else "some reason's running value")
+    what = (
+        "the running score at equal weights"
+        if trigger == "score"
+        else "some reason's running value"
+    )
     how = "per-step value" if running == "step" else "mean over the history so far"
     return f"first step where {what} ({how}) < {threshold:g}"
 
 
 def _region_dict(region) -> dict[str, Any]:
     """One exact winner region: area as a share of the triangle, barycentric centroid/vertices."""
-    return {"candidate": region.name, "area": float(region.area),
-            "can_win": bool(region.can_win),
-            "centroid": [_num(v) for v in np.asarray(region.centroid, dtype=float).ravel()],
-            "vertices": np.asarray(region.vertices, dtype=float).round(12).tolist(),
-            "neighbours": [int(b) for b in region.neighbours]}
+    return {
+        "candidate": region.name,
+        "area": float(region.area),
+        "can_win": bool(region.can_win),
+        "centroid": [_num(v) for v in np.asarray(region.centroid, dtype=float).ravel()],
+        "vertices": np.asarray(region.vertices, dtype=float).round(12).tolist(),
+        "neighbours": [int(b) for b in region.neighbours],
+    }
 
 
 def _strong_point(agent_index: int, n: int, level: float) -> np.ndarray:
@@ -238,8 +272,9 @@ def _strong_point(agent_index: int, n: int, level: float) -> np.ndarray:
     return w
 
 
-def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
-              **overrides: Any) -> Reproduction:
+def reproduce(
+    preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS, **overrides: Any
+) -> Reproduction:
     r"""Run the whole experiment.
 
     **Arguments:**
@@ -261,9 +296,9 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
     from jaxreasons.weights._sweep import sweep
 
     start = time.perf_counter()
-    if isinstance(divisions, bool) or not isinstance(divisions, int | np.integer) \
-            or divisions < 2:
+    if isinstance(divisions, bool) or not isinstance(divisions, int | np.integer) or divisions < 2:
         from jaxreasons._errors import InputError
+
         raise InputError("divisions", "an integer >= 2", repr(divisions))
     case = overtaking(preset, **overrides)
     ev = evaluate(case.scenario)
@@ -282,9 +317,12 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
         s = b * s_w
         order = np.argsort(-s, kind="stable")
         tie = s.size > 1 and abs(s[order[0]] - s[order[1]]) <= 1e-12
-        return {"weights": dict(zip(agents, map(float, w), strict=True)),
-                "winner": None if tie else names[int(order[0])], "balance": b,
-                "scores": dict(zip(names, map(float, s), strict=True))}
+        return {
+            "weights": dict(zip(agents, map(float, w), strict=True)),
+            "winner": None if tie else names[int(order[0])],
+            "balance": b,
+            "scores": dict(zip(names, map(float, s), strict=True)),
+        }
 
     points: dict[str, Any] = {"equal": at(np.full(n, 1.0 / n))}
     for i, agent in enumerate(agents):
@@ -298,14 +336,27 @@ def reproduce(preset: str = "paper", *, divisions: int = DEFAULT_DIVISIONS,
     }
     if n == 3:
         bp = jnp.asarray(B_POINT, dtype=dtype)
-        balance_values.update(point=list(B_POINT),
-                              point_formula=float(balance(bp)),
-                              point_reported=float(balance(bp, variant="reported")),
-                              paper_reported=B_REPORTED_PAPER)
+        balance_values.update(
+            point=list(B_POINT),
+            point_formula=float(balance(bp)),
+            point_reported=float(balance(bp, variant="reported")),
+            paper_reported=B_REPORTED_PAPER,
+        )
 
     claims = _claims(ev, weights, result, points, balance_values, regions, agents, names, n)
-    return Reproduction(preset, case, ev, int(divisions), np.asarray(weights), result, regions,
-                        points, balance_values, claims, time.perf_counter() - start)
+    return Reproduction(
+        preset,
+        case,
+        ev,
+        int(divisions),
+        np.asarray(weights),
+        result,
+        regions,
+        points,
+        balance_values,
+        claims,
+        time.perf_counter() - start,
+    )
 
 
 def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[Claim]:
@@ -314,41 +365,67 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
     best, worst = names[int(np.argmax(s))], names[int(np.argmin(s))]
     ranking = ", ".join(f"{names[k]} {s[k]:.3f}" for k in np.argsort(-s, kind="stable"))
     if "T1" in names and "T4" in names:
-        claims.append(Claim("equal-weights", "T1 scores highest and T4 lowest at equal weights",
-                            best == "T1" and worst == "T4", f"ranking {ranking}"))
+        claims.append(
+            Claim(
+                "equal-weights",
+                "T1 scores highest and T4 lowest at equal weights",
+                best == "T1" and worst == "T4",
+                f"ranking {ranking}",
+            )
+        )
     for agent, claimed in CLAIMED_STRONG.items():
         if agent not in agents:
             continue
         key = f"{agent}={STRONG_WEIGHT:g}"
         got = points[key]["winner"]
-        context = "; ".join(f"{agent} {lvl:g}: {points[f'{agent}={lvl:g}']['winner']}"
-                            for lvl in (OTHER_INTENSITIES[0], STRONG_WEIGHT,
-                                        OTHER_INTENSITIES[1]))
-        claims.append(Claim(f"strong-{agent}",
-                            f"{claimed} wins under strong {agent} weight "
-                            f"({agent} {STRONG_WEIGHT:g}, others "
-                            f"{(1 - STRONG_WEIGHT) / (n - 1):g})",
-                            got == claimed, f"winner {got} ({context})"))
+        context = "; ".join(
+            f"{agent} {lvl:g}: {points[f'{agent}={lvl:g}']['winner']}"
+            for lvl in (OTHER_INTENSITIES[0], STRONG_WEIGHT, OTHER_INTENSITIES[1])
+        )
+        claims.append(
+            Claim(
+                f"strong-{agent}",
+                f"{claimed} wins under strong {agent} weight "
+                f"({agent} {STRONG_WEIGHT:g}, others "
+                f"{(1 - STRONG_WEIGHT) / (n - 1):g})",
+                got == claimed,
+                f"winner {got} ({context})",
+            )
+        )
     w = np.asarray(weights)
     edge = np.any(w == 0, axis=1)
     edge_scores = np.asarray(result.scores)[edge]
     edge_winner = np.asarray(result.winner)[edge]
     max_edge = float(np.max(np.abs(edge_scores))) if edge_scores.size else 0.0
-    claims.append(Claim("edges-zero", "every score is 0 on the triangle's edges (B = 0), "
-                        "no trajectory preferred",
-                        max_edge == 0.0 and bool(np.all(edge_winner == -1)),
-                        f"{int(edge.sum())} edge points of the lattice, largest |S| = "
-                        f"{max_edge:g}, all ties: {bool(np.all(edge_winner == -1))}"))
-    claims.append(Claim("balance-equal", "B = 1 at equal weights",
-                        abs(bv["equal_formula"] - 1.0) < 1e-6,
-                        f"B = {bv['equal_formula']:.6f} (formula), "
-                        f"{bv['equal_reported']:.6f} (reported variant)"))
+    claims.append(
+        Claim(
+            "edges-zero",
+            "every score is 0 on the triangle's edges (B = 0), no trajectory preferred",
+            max_edge == 0.0 and bool(np.all(edge_winner == -1)),
+            f"{int(edge.sum())} edge points of the lattice, largest |S| = "
+            f"{max_edge:g}, all ties: {bool(np.all(edge_winner == -1))}",
+        )
+    )
+    claims.append(
+        Claim(
+            "balance-equal",
+            "B = 1 at equal weights",
+            abs(bv["equal_formula"] - 1.0) < 1e-6,
+            f"B = {bv['equal_formula']:.6f} (formula), "
+            f"{bv['equal_reported']:.6f} (reported variant)",
+        )
+    )
     if n == 3:
-        claims.append(Claim("balance-point", "B = 0.487 at w = (0.2, 0.6, 0.2) by eq. (6)",
-                            abs(bv["point_formula"] - B_REPORTED_PAPER) < 5e-4,
-                            f"eq. (6) as printed gives {bv['point_formula']:.5f}; "
-                            f"{bv['point_reported']:.5f} comes only without the division by "
-                            f"||w*||_2 (the 'reported' variant)"))
+        claims.append(
+            Claim(
+                "balance-point",
+                "B = 0.487 at w = (0.2, 0.6, 0.2) by eq. (6)",
+                abs(bv["point_formula"] - B_REPORTED_PAPER) < 5e-4,
+                f"eq. (6) as printed gives {bv['point_formula']:.5f}; "
+                f"{bv['point_reported']:.5f} comes only without the division by "
+                f"||w*||_2 (the 'reported' variant)",
+            )
+        )
     # B multiplies every candidate alike: it never changes the winner
     interior = ~edge
     s_i = np.asarray(ev.agent_scores, dtype=float)
@@ -356,18 +433,28 @@ def _claims(ev, weights, result, points, bv, regions, agents, names, n) -> list[
     balanced = np.asarray(result.winner)[interior]
     decided = balanced >= 0
     same = bool(np.all(unbalanced[decided] == balanced[decided]))
-    claims.append(Claim("balance-winner", "B never changes which trajectory wins at a given w "
-                        "(B scales every candidate alike; the paper's discussion suggests "
-                        "updating B to change decisions)", same,
-                        f"at all {int(decided.sum())} decided interior lattice points the "
-                        f"winner of B*S_w equals that of S_w: B only scales the scores"))
+    claims.append(
+        Claim(
+            "balance-winner",
+            "B never changes which trajectory wins at a given w "
+            "(B scales every candidate alike; the paper's discussion suggests "
+            "updating B to change decisions)",
+            same,
+            f"at all {int(decided.sum())} decided interior lattice points the "
+            f"winner of B*S_w equals that of S_w: B only scales the scores",
+        )
+    )
     areas = {r.name: float(r.area) for r in regions}
     if "T2" in names:
-        claims.append(Claim("t2-region", "T2 wins nowhere (the paper's map shows T1, T3 and "
-                            "T4 regions only; in the authors' sweep T2 never wins)",
-                            areas.get("T2", 0.0) == 0.0,
-                            "exact region areas: " + ", ".join(
-                                f"{k} {v:.1%}" for k, v in areas.items())))
+        claims.append(
+            Claim(
+                "t2-region",
+                "T2 wins nowhere (the paper's map shows T1, T3 and "
+                "T4 regions only; in the authors' sweep T2 never wins)",
+                areas.get("T2", 0.0) == 0.0,
+                "exact region areas: " + ", ".join(f"{k} {v:.1%}" for k, v in areas.items()),
+            )
+        )
     return claims
 
 
@@ -389,13 +476,15 @@ def report_markdown(rep: Reproduction, figures: list[str]) -> str:
         f"- trigger time t* = {h.trigger_time:.1f} s (authors' code: {AUTHORS_TRIGGER_TIME} s)",
         f"- counters carried into the candidates: t_elapsed = {h.trigger_t_elapsed:.1f} s, "
         f"t_follow = {h.trigger_t_follow:.1f} s",
-        "- values at t = 0 (P, D, C): " + ", ".join(
-            f"{v:.3f}" for v in d["trigger"]["agent_values_at_start"].values())
-        + "; at the trigger: " + ", ".join(
-            f"{v:.3f}" for v in d["trigger"]["agent_values_at_trigger"].values())
+        "- values at t = 0 (P, D, C): "
+        + ", ".join(f"{v:.3f}" for v in d["trigger"]["agent_values_at_start"].values())
+        + "; at the trigger: "
+        + ", ".join(f"{v:.3f}" for v in d["trigger"]["agent_values_at_trigger"].values())
         + f" (compared value {d['trigger']['score_at_trigger']:.4f})",
-        "- trigger time under each rule: " + ", ".join(
-            f"{k}: {'never' if v is None else f'{v:.1f} s'}" for k, v in h.trigger_times.items()),
+        "- trigger time under each rule: "
+        + ", ".join(
+            f"{k}: {'never' if v is None else f'{v:.1f} s'}" for k, v in h.trigger_times.items()
+        ),
         "",
         "## Results at equal weights (w = 1/3 each, B = 1)",
         "",
@@ -407,37 +496,56 @@ def report_markdown(rep: Reproduction, figures: list[str]) -> str:
         a = r["authors"]
         sel = " (selected)" if r["selected"] else ""
         asel = " (selected)" if r["authors_selected"] else ""
-        lines.append(f"| {r['candidate']} | {r['policymaker']:.3f} | {r['driver']:.3f} | "
-                     f"{r['cyclist']:.3f} | {r['score']:.3f}{sel} | {a['policymaker']:.2f} | "
-                     f"{a['driver']:.3f} | {a['cyclist']:.3f} | {a['score']:.3f}{asel} |")
+        lines.append(
+            f"| {r['candidate']} | {r['policymaker']:.3f} | {r['driver']:.3f} | "
+            f"{r['cyclist']:.3f} | {r['score']:.3f}{sel} | {a['policymaker']:.2f} | "
+            f"{a['driver']:.3f} | {a['cyclist']:.3f} | {a['score']:.3f}{asel} |"
+        )
     lines += ["", "## The paper's claims", ""]
     for cl in rep.claims:
         lines.append(f"- **{'holds' if cl.holds else 'fails'}**: {cl.statement}. {cl.detail}.")
-    lines += ["", "## Weight sweep", "",
-              f"{d['sweep']['points']} lattice points (spacing 1/{rep.divisions}; the authors "
-              f"used 1,326). Wins: " + ", ".join(f"{k} {v}" for k, v in d["sweep"]["wins"].items())
-              + f", ties {d['sweep']['ties']}.", "",
-              "| weights (P, D, C) | winner | " + " | ".join(rep.candidate_names) + " |",
-              "| --- | --- | " + " | ".join("---" for _ in rep.candidate_names) + " |"]
+    lines += [
+        "",
+        "## Weight sweep",
+        "",
+        f"{d['sweep']['points']} lattice points (spacing 1/{rep.divisions}; the authors "
+        f"used 1,326). Wins: "
+        + ", ".join(f"{k} {v}" for k, v in d["sweep"]["wins"].items())
+        + f", ties {d['sweep']['ties']}.",
+        "",
+        "| weights (P, D, C) | winner | " + " | ".join(rep.candidate_names) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in rep.candidate_names) + " |",
+    ]
     for p in rep.points.values():
         if p is None:
             continue
         w = ", ".join(f"{v:.3g}" for v in p["weights"].values())
-        lines.append(f"| ({w}) | {p['winner'] or 'tie'} | "
-                     + " | ".join(f"{p['scores'][k]:.3f}" for k in rep.candidate_names) + " |")
-    lines += ["", "Exact winner regions (share of the triangle): " + ", ".join(
-        f"{r['candidate']} {r['area']:.1%}" for r in d["regions"]) + ".", "",
-        "## Kinematics of the candidates", "",
+        lines.append(
+            f"| ({w}) | {p['winner'] or 'tie'} | "
+            + " | ".join(f"{p['scores'][k]:.3f}" for k in rep.candidate_names)
+            + " |"
+        )
+    lines += [
+        "",
+        "Exact winner regions (share of the triangle): "
+        + ", ".join(f"{r['candidate']} {r['area']:.1%}" for r in d["regions"])
+        + ".",
+        "",
+        "## Kinematics of the candidates",
+        "",
         "| | clearance asked / got (m) | across the line (m) | max speed (m/s) "
         "| max accel (m/s²) | max lat. accel (m/s²) | max jerk (m/s³) | max yaw rate (rad/s) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for name, k in d["kinematics"].items():
         asked = "-" if k["clearance_requested"] is None else f"{k['clearance_requested']:.2f}"
         got = "-" if k["clearance"] is None else f"{k['clearance']:.2f}"
-        lines.append(f"| {name} | {asked} / {got} | {k['across_line']:.2f} "
-                     f"| {k['max_speed']:.3f} | {k['max_accel']:.3f} "
-                     f"| {k['max_lateral_accel']:.3f} | {k['max_jerk']:.3f} "
-                     f"| {k['max_yaw_rate']:.3f} |")
+        lines.append(
+            f"| {name} | {asked} / {got} | {k['across_line']:.2f} "
+            f"| {k['max_speed']:.3f} | {k['max_accel']:.3f} "
+            f"| {k['max_lateral_accel']:.3f} | {k['max_jerk']:.3f} "
+            f"| {k['max_yaw_rate']:.3f} |"
+        )
     if figures:
         lines += ["", "## Figures", ""]
         lines += [f"- `{f}`" for f in figures]
@@ -445,8 +553,9 @@ def report_markdown(rep: Reproduction, figures: list[str]) -> str:
     return "\n".join(lines)
 
 
-def write_report(rep: Reproduction, out_dir: str | Path, *, figures: bool = True,
-                 dpi: int = 300) -> list[Path]:
+def write_report(
+    rep: Reproduction, out_dir: str | Path, *, figures: bool = True, dpi: int = 300
+) -> list[Path]:
     """Write ``report.md``, ``report.json`` and (with ``figures``) every figure as PNG and PDF.
 
     **Returns:** the paths written, in order.

@@ -23,8 +23,20 @@ from jaxreasons.plot._ternary import plot_winner_map as plot_winner_map
 from jaxreasons.plot._ternary import ternary_axes as ternary_axes
 
 __all__ = [
-    "OKABE_ITO", "PALETTE", "TIE_COLOUR", "acceptability_figure", "candidate_colour",
-    "field_figure", "parameter_map_figure", "plot_contours", "plot_field", "plot_points",
-    "plot_polygon", "plot_winner_map", "polygons_figure", "region_figure", "ternary_axes",
+    "OKABE_ITO",
+    "PALETTE",
+    "TIE_COLOUR",
+    "acceptability_figure",
+    "candidate_colour",
+    "field_figure",
+    "parameter_map_figure",
+    "plot_contours",
+    "plot_field",
+    "plot_points",
+    "plot_polygon",
+    "plot_winner_map",
+    "polygons_figure",
+    "region_figure",
+    "ternary_axes",
     "winner_map_figure",
 ]

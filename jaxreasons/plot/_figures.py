@@ -32,9 +32,18 @@ def _ternary_figure(agent_names: Sequence[str], figsize: tuple[float, float]):
     return fig, ternary_axes(fig, axis_titles(agent_names))
 
 
-def winner_map_figure(weights, winner, agent_names: Sequence[str], candidate_names: Sequence[str],
-                      *, regions=None, best=None, scores=None, title: str | None = None,
-                      mark_centroids: bool = True):
+def winner_map_figure(
+    weights,
+    winner,
+    agent_names: Sequence[str],
+    candidate_names: Sequence[str],
+    *,
+    regions=None,
+    best=None,
+    scores=None,
+    title: str | None = None,
+    mark_centroids: bool = True,
+):
     """Ternary winner map of a sweep: the exact region polygons (and centroids) when given.
 
     ``weights (W, 3)``, ``winner (W,)`` (from :func:`jaxreasons.sweep`), optional ``regions``
@@ -42,8 +51,9 @@ def winner_map_figure(weights, winner, agent_names: Sequence[str], candidate_nam
     boundaries without regions) and ``best (W,)`` for iso-lines of the best score.
     """
     fig, ax = _ternary_figure(agent_names, (6.0, 5.4))
-    plot_winner_map(ax, weights, winner, candidate_names, regions=regions, scores=scores,
-                    contours_of=best)
+    plot_winner_map(
+        ax, weights, winner, candidate_names, regions=regions, scores=scores, contours_of=best
+    )
     if regions is not None and mark_centroids:
         for r in regions:
             if r.can_win:
@@ -53,9 +63,18 @@ def winner_map_figure(weights, winner, agent_names: Sequence[str], candidate_nam
     return fig
 
 
-def field_figure(weights, values, agent_names: Sequence[str], *, label: str = "",
-                 contours: Sequence[float] | None = None, cmap: str = "viridis",
-                 title: str | None = None, points=None, point_labels=None):
+def field_figure(
+    weights,
+    values,
+    agent_names: Sequence[str],
+    *,
+    label: str = "",
+    contours: Sequence[float] | None = None,
+    cmap: str = "viridis",
+    title: str | None = None,
+    points=None,
+    point_labels=None,
+):
     """Ternary map of a scalar field (e.g. the balance $B$ or the margin) over lattice points."""
     fig, ax = _ternary_figure(agent_names, (6.0, 5.0))
     plot_field(ax, weights, values, cmap=cmap, contours=contours, label=label)
@@ -66,8 +85,14 @@ def field_figure(weights, values, agent_names: Sequence[str], *, label: str = ""
     return fig
 
 
-def acceptability_figure(candidate_names: Sequence[str], rank=None, exact_areas=None,
-                         standard_error=None, *, title: str | None = None):
+def acceptability_figure(
+    candidate_names: Sequence[str],
+    rank=None,
+    exact_areas=None,
+    standard_error=None,
+    *,
+    title: str | None = None,
+):
     """Bar chart of rank acceptability indices (stacked by rank), with the exact first-rank
     acceptability (region areas) as markers.
 
@@ -82,16 +107,30 @@ def acceptability_figure(candidate_names: Sequence[str], rank=None, exact_areas=
         bottom = np.zeros(k)
         alphas = np.linspace(1.0, 0.25, k)
         for r in range(k):
-            ax.bar(x, rank[:, r], bottom=bottom, color=[candidate_colour(a) for a in range(k)],
-                   alpha=float(alphas[r]), edgecolor="white",
-                   label=f"rank {r + 1}" if r < 3 else None)
+            ax.bar(
+                x,
+                rank[:, r],
+                bottom=bottom,
+                color=[candidate_colour(a) for a in range(k)],
+                alpha=float(alphas[r]),
+                edgecolor="white",
+                label=f"rank {r + 1}" if r < 3 else None,
+            )
             bottom += rank[:, r]
         if standard_error is not None:
-            ax.errorbar(x, rank[:, 0], yerr=3 * np.asarray(standard_error)[:, 0], fmt="none",
-                        ecolor="black", capsize=3, lw=0.8)
+            ax.errorbar(
+                x,
+                rank[:, 0],
+                yerr=3 * np.asarray(standard_error)[:, 0],
+                fmt="none",
+                ecolor="black",
+                capsize=3,
+                lw=0.8,
+            )
     if exact_areas is not None:
-        ax.scatter(x, exact_areas, marker="_", s=400, color="black", zorder=5,
-                   label="exact area (rank 1)")
+        ax.scatter(
+            x, exact_areas, marker="_", s=400, color="black", zorder=5, label="exact area (rank 1)"
+        )
     ax.set_xticks(x, list(candidate_names))
     ax.set_ylim(0, 1.05 if rank is not None else max(1e-3, float(np.max(exact_areas)) * 1.15))
     ax.set_ylabel("acceptability")
@@ -116,20 +155,30 @@ def parameter_map_figure(pmap, *, title: str | None = None):
     cmap = ListedColormap([candidate_colour(-1)] + [candidate_colour(a) for a in range(k)])
     norm = BoundaryNorm(np.arange(-1.5, k), cmap.N)
     axis_label = [f"{n} ({u})" for n, u in zip(pmap.names, pmap.units, strict=True)]
-    handles = [Patch(facecolor=candidate_colour(a), label=names[a] if a >= 0 else "tie")
-               for a in sorted({int(a) for a in np.unique(winner)})]
+    handles = [
+        Patch(facecolor=candidate_colour(a), label=names[a] if a >= 0 else "tie")
+        for a in sorted({int(a) for a in np.unique(winner)})
+    ]
     areas = None if pmap.areas is None else np.asarray(pmap.areas)
     if len(pmap.names) == 1:
-        fig, axes = _figure(nrows=2, figsize=(6.5, 5.0), sharex=True,
-                            gridspec_kw={"height_ratios": [1, 3]})
+        fig, axes = _figure(
+            nrows=2, figsize=(6.5, 5.0), sharex=True, gridspec_kw={"height_ratios": [1, 3]}
+        )
         v = pmap.values[0]
         edges = _edges(v)
         axes[0].pcolormesh(edges, [0, 1], winner[None, :], cmap=cmap, norm=norm)
         axes[0].set_yticks([])
-        axes[0].set_title("winner at w = " + ", ".join(f"{x:.3g}" for x in
-                                                       np.asarray(pmap.weights)))
-        axes[0].legend(handles=handles, fontsize=7, frameon=False, ncol=len(handles),
-                       loc="lower left", bbox_to_anchor=(0, 1.25))
+        axes[0].set_title(
+            "winner at w = " + ", ".join(f"{x:.3g}" for x in np.asarray(pmap.weights))
+        )
+        axes[0].legend(
+            handles=handles,
+            fontsize=7,
+            frameon=False,
+            ncol=len(handles),
+            loc="lower left",
+            bbox_to_anchor=(0, 1.25),
+        )
         if areas is not None:
             for a in range(k):
                 axes[1].plot(v, areas[:, a], color=candidate_colour(a), label=names[a], lw=1.5)
@@ -137,8 +186,11 @@ def parameter_map_figure(pmap, *, title: str | None = None):
             axes[1].legend(fontsize=8, frameon=False)
         axes[1].set_xlabel(axis_label[0])
     else:
-        show = [] if areas is None else [(a, areas[..., a]) for a in range(k)
-                                         if areas[..., a].max() > 0]
+        show = (
+            []
+            if areas is None
+            else [(a, areas[..., a]) for a in range(k) if areas[..., a].max() > 0]
+        )
         ncols = 1 + len(show)
         fig, axes = _figure(ncols=ncols, figsize=(3.6 * ncols, 3.4), squeeze=False)
         axes = axes[0]
@@ -166,15 +218,28 @@ def _edges(v):
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
-def polygons_figure(polytopes, agent_names: Sequence[str], *, labels: Sequence[str] | None = None,
-                    points=None, point_labels=None, title: str | None = None):
+def polygons_figure(
+    polytopes,
+    agent_names: Sequence[str],
+    *,
+    labels: Sequence[str] | None = None,
+    points=None,
+    point_labels=None,
+    title: str | None = None,
+):
     """Filled polygons on ternary axes (e.g. consistent weight regions), one colour each."""
     fig, ax = _ternary_figure(agent_names, (5.6, 5.0))
     for i, p in enumerate(polytopes):
         verts = p.vertices if hasattr(p, "vertices") else np.asarray(p)
         colour = candidate_colour(i)
-        plot_polygon(ax, verts, fill=True, color=colour, zorder=1,
-                     label=None if labels is None else labels[i])
+        plot_polygon(
+            ax,
+            verts,
+            fill=True,
+            color=colour,
+            zorder=1,
+            label=None if labels is None else labels[i],
+        )
         plot_polygon(ax, verts, color=colour, linewidth=1.0, zorder=2)
     if points is not None:
         plot_points(ax, points, labels=point_labels)

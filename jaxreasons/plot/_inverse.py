@@ -30,8 +30,7 @@ def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | No
     """
     names = tuple(region.agent_names)
     if len(names) != 3:
-        raise InputError("region", "a consistent region of n = 3 agents",
-                         f"{len(names)} agents")
+        raise InputError("region", "a consistent region of n = 3 agents", f"{len(names)} agents")
     if ax is None:
         fig = pyplot().figure(figsize=(6.2, 5.6), layout="constrained")
         ax = ternary_axes(fig, axis_titles(names))
@@ -42,8 +41,16 @@ def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | No
     mask = np.asarray(region.mask, dtype=bool)
     if mask.any() and not mask.all() and cells.shape[0] >= 3:
         top, left, right = _tlr(cells, "region.cells")
-        ax.tricontourf(top, left, right, mask.astype(np.float64), levels=[0.5, 1.5],
-                       colors=[_REGION], alpha=0.45, zorder=1)
+        ax.tricontourf(
+            top,
+            left,
+            right,
+            mask.astype(np.float64),
+            levels=[0.5, 1.5],
+            colors=[_REGION],
+            alpha=0.45,
+            zorder=1,
+        )
     elif mask.all() and cells.shape[0]:
         plot_polygon(ax, np.eye(3), fill=True, color=_REGION, alpha=0.45, zorder=1)
     if mask.any():
@@ -53,32 +60,75 @@ def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | No
             plot_polygon(ax, segment, closed=False, color=_POINTS, linewidth=0.6, zorder=2)
     points = np.asarray(region.points, dtype=np.float64).reshape(-1, 3)
     if len(points):
-        plot_points(ax, points, color=_POINTS, size=3.0, linewidths=0, zorder=4,
-                    label="verified gradient points")
+        plot_points(
+            ax,
+            points,
+            color=_POINTS,
+            size=3.0,
+            linewidths=0,
+            zorder=4,
+            label="verified gradient points",
+        )
     if region.exact_vertices is not None and len(region.exact_vertices):
-        plot_polygon(ax, region.exact_vertices, color="black", linewidth=1.2, zorder=5,
-                     label="exact polytope")
+        plot_polygon(
+            ax,
+            region.exact_vertices,
+            color="black",
+            linewidth=1.2,
+            zorder=5,
+            label="exact polytope",
+        )
     if region.boundary is not None and len(region.boundary) >= 3:
-        plot_polygon(ax, region.boundary, color=_HULL, linestyle="--", linewidth=1.0,
-                     zorder=5, label="gradient hull")
+        plot_polygon(
+            ax,
+            region.boundary,
+            color=_HULL,
+            linestyle="--",
+            linewidth=1.0,
+            zorder=5,
+            label="gradient hull",
+        )
     if shift is not None:
         plot_points(ax, shift.reference, marker="s", color="grey", size=40, label="reference")
         if shift.consistent:
-            plot_points(ax, shift.weight, marker="*", color=_SHIFT, size=110,
-                        label="minimal shift")
-            plot_polygon(ax, np.stack([shift.reference, shift.weight]), closed=False,
-                         color=_SHIFT, linewidth=0.8, zorder=5)
+            plot_points(ax, shift.weight, marker="*", color=_SHIFT, size=110, label="minimal shift")
+            plot_polygon(
+                ax,
+                np.stack([shift.reference, shift.weight]),
+                closed=False,
+                color=_SHIFT,
+                linewidth=0.8,
+                zorder=5,
+            )
     markers = {"formula": "D", "reported": "^"}
     for variant, answer in (balanced or {}).items():
         if answer.consistent:
-            plot_points(ax, answer.weight, marker=markers.get(variant, "o"), color=_BALANCED,
-                        size=45, label=f"most balanced ({variant})")
+            plot_points(
+                ax,
+                answer.weight,
+                marker=markers.get(variant, "o"),
+                color=_BALANCED,
+                size=45,
+                label=f"most balanced ({variant})",
+            )
     if region.inconsistency is not None:
-        plot_points(ax, region.inconsistency.least_violating, marker="X",
-                    color=candidate_colour(3), size=70, label="least violating")
+        plot_points(
+            ax,
+            region.inconsistency.least_violating,
+            marker="X",
+            color=candidate_colour(3),
+            size=70,
+            label="least violating",
+        )
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", bbox_to_anchor=(-0.08, 1.08), fontsize=7, frameon=False,
-                  markerscale=1.2, labelcolor=TEXT_COLOUR)
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(-0.08, 1.08),
+            fontsize=7,
+            frameon=False,
+            markerscale=1.2,
+            labelcolor=TEXT_COLOUR,
+        )
     if title:
         ax.set_title(title, fontsize=9, pad=18)
     return fig

@@ -12,8 +12,15 @@ import os
 from typing import Any
 
 #: Okabe-Ito colours without black; candidate ``k`` gets ``PALETTE[k % len(PALETTE)]``.
-PALETTE: tuple[str, ...] = ("#0072B2", "#009E73", "#E69F00", "#D55E00", "#CC79A7",
-                            "#56B4E9", "#F0E442")
+PALETTE: tuple[str, ...] = (
+    "#0072B2",
+    "#009E73",
+    "#E69F00",
+    "#D55E00",
+    "#CC79A7",
+    "#56B4E9",
+    "#F0E442",
+)
 #: The same colours under their historical name.
 OKABE_ITO = PALETTE
 #: Ties (``winner == -1``): no unique best candidate.
@@ -26,9 +33,17 @@ TEXT_COLOUR = "#333333"
 COLUMN_WIDTH = 3.5
 
 _RC: dict[str, Any] = {
-    "font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fontsize": 7,
-    "xtick.labelsize": 7, "ytick.labelsize": 7, "lines.linewidth": 1.2, "axes.linewidth": 0.6,
-    "savefig.dpi": 300, "pdf.fonttype": 42, "legend.frameon": False,
+    "font.size": 8,
+    "axes.labelsize": 8,
+    "axes.titlesize": 8,
+    "legend.fontsize": 7,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "lines.linewidth": 1.2,
+    "axes.linewidth": 0.6,
+    "savefig.dpi": 300,
+    "pdf.fonttype": 42,
+    "legend.frameon": False,
 }
 
 

@@ -39,8 +39,9 @@ def _mpltern():
 def _check3(w, field: str) -> np.ndarray:
     arr = np.asarray(w, dtype=np.float64)
     if arr.ndim < 1 or arr.shape[-1] != 3:
-        raise InputError(field, "barycentric points with 3 columns (n = 3 agents)",
-                         f"shape {arr.shape}")
+        raise InputError(
+            field, "barycentric points with 3 columns (n = 3 agents)", f"shape {arr.shape}"
+        )
     return arr
 
 
@@ -60,8 +61,14 @@ def axis_titles(agent_names: Sequence[str]) -> tuple[str, ...]:
     return tuple(f"{name} ($w_{i + 1}$)" for i, name in enumerate(agent_names))
 
 
-def ternary_axes(target=None, labels: Sequence[str] = ("agent 1", "agent 2", "agent 3"), *,
-                 ticks: int = 5, grid: bool = True, fontsize: float = 8.0):
+def ternary_axes(
+    target=None,
+    labels: Sequence[str] = ("agent 1", "agent 2", "agent 3"),
+    *,
+    ticks: int = 5,
+    grid: bool = True,
+    fontsize: float = 8.0,
+):
     """Ternary axes for weights of three agents; returns them (draw on the returned axes).
 
     - ``target``: ``None`` (a new figure), a ``Figure`` (a new subplot filling it), ternary
@@ -91,8 +98,11 @@ def ternary_axes(target=None, labels: Sequence[str] = ("agent 1", "agent 2", "ag
         spec = target.get_subplotspec()
         position = target.get_position()
         target.remove()
-        ax = (fig.add_subplot(spec, projection="ternary") if spec is not None
-              else fig.add_axes(position, projection="ternary"))
+        ax = (
+            fig.add_subplot(spec, projection="ternary")
+            if spec is not None
+            else fig.add_axes(position, projection="ternary")
+        )
     step = 1.0 / int(ticks)
     for axis in (ax.taxis, ax.laxis, ax.raxis):
         axis.set_major_locator(MultipleLocator(step))
@@ -118,10 +128,20 @@ def _grid(ax) -> None:
         ax.set_axisbelow(False)
 
 
-def plot_field(ax, weights, values, *, cmap: str = "viridis",
-               contours: Sequence[float] | None = None, filled: bool = False,
-               levels: int | Sequence[float] = 20, colorbar: bool = True,
-               label: str | None = None, contour_colour: str = "black", **kwargs):
+def plot_field(
+    ax,
+    weights,
+    values,
+    *,
+    cmap: str = "viridis",
+    contours: Sequence[float] | None = None,
+    filled: bool = False,
+    levels: int | Sequence[float] = 20,
+    colorbar: bool = True,
+    label: str | None = None,
+    contour_colour: str = "black",
+    **kwargs,
+):
     """A scalar field ``values (W,)`` at lattice points ``weights (W, 3)``; returns the mappable.
 
     ``filled=False``: Gouraud-shaded ``tripcolor``; ``filled=True``: ``tricontourf`` with
@@ -131,13 +151,15 @@ def plot_field(ax, weights, values, *, cmap: str = "viridis",
     top, left, right = _tlr(weights)
     values = np.asarray(values, dtype=np.float64)
     if values.shape != top.shape:
-        raise InputError("values", f"one value per weight point, shape {top.shape}",
-                         f"shape {values.shape}")
+        raise InputError(
+            "values", f"one value per weight point, shape {top.shape}", f"shape {values.shape}"
+        )
     if filled:
         mappable = ax.tricontourf(top, left, right, values, levels=levels, cmap=cmap, **kwargs)
     else:
-        mappable = ax.tripcolor(top, left, right, values, shading="gouraud", cmap=cmap,
-                                rasterized=True, **kwargs)
+        mappable = ax.tripcolor(
+            top, left, right, values, shading="gouraud", cmap=cmap, rasterized=True, **kwargs
+        )
         _grid(ax)
     if contours is not None:
         plot_contours(ax, weights, values, sorted(contours), colour=contour_colour)
@@ -148,20 +170,47 @@ def plot_field(ax, weights, values, *, cmap: str = "viridis",
     return mappable
 
 
-def plot_contours(ax, weights, values, levels: int | Sequence[float] = 8, *,
-                  colour: str = "black", linewidth: float = 0.6, fmt: str = "%g",
-                  fontsize: float = 6.0, zorder: float = 3.0):
+def plot_contours(
+    ax,
+    weights,
+    values,
+    levels: int | Sequence[float] = 8,
+    *,
+    colour: str = "black",
+    linewidth: float = 0.6,
+    fmt: str = "%g",
+    fontsize: float = 6.0,
+    zorder: float = 3.0,
+):
     """Labelled iso-lines of ``values (W,)`` over lattice points ``weights (W, 3)``."""
     top, left, right = _tlr(weights)
-    cs = ax.tricontour(top, left, right, np.asarray(values, dtype=np.float64), levels=levels,
-                       colors=colour, linewidths=linewidth, zorder=zorder)
+    cs = ax.tricontour(
+        top,
+        left,
+        right,
+        np.asarray(values, dtype=np.float64),
+        levels=levels,
+        colors=colour,
+        linewidths=linewidth,
+        zorder=zorder,
+    )
     ax.clabel(cs, fmt=fmt, fontsize=fontsize, inline=True)
     return cs
 
 
-def plot_winner_map(ax, weights, winner, names: Sequence[str], *, regions=None, scores=None,
-                    contours_of=None, contour_levels: int | Sequence[float] | None = None,
-                    legend: bool = True, show_ties: bool = True):
+def plot_winner_map(
+    ax,
+    weights,
+    winner,
+    names: Sequence[str],
+    *,
+    regions=None,
+    scores=None,
+    contours_of=None,
+    contour_levels: int | Sequence[float] | None = None,
+    legend: bool = True,
+    show_ties: bool = True,
+):
     """The winner over the simplex, one colour per candidate; returns ``ax``.
 
     - ``weights (W, 3)``, ``winner (W,)`` from :func:`jaxreasons.sweep` (``-1`` = tie).
@@ -183,15 +232,17 @@ def plot_winner_map(ax, weights, winner, names: Sequence[str], *, regions=None, 
     winner = np.asarray(winner).astype(np.int64)
     top, left, right = _tlr(weights)
     if winner.shape != top.shape:
-        raise InputError("winner", f"one index per weight point, shape {top.shape}",
-                         f"shape {winner.shape}")
+        raise InputError(
+            "winner", f"one index per weight point, shape {top.shape}", f"shape {winner.shape}"
+        )
     drawn: list[int] = []
     if regions is not None:
         for region in regions:
             if region.can_win and len(region.vertices) >= 3:
                 colour = candidate_colour(region.index)
-                plot_polygon(ax, region.vertices, fill=True, color=colour, alpha=1.0,
-                             zorder=1, linewidth=0.0)
+                plot_polygon(
+                    ax, region.vertices, fill=True, color=colour, alpha=1.0, zorder=1, linewidth=0.0
+                )
                 plot_polygon(ax, region.vertices, color="black", linewidth=0.6, zorder=2)
                 drawn.append(region.index)
     else:
@@ -201,33 +252,76 @@ def plot_winner_map(ax, weights, winner, names: Sequence[str], *, regions=None, 
                 rivals = np.delete(values, k, axis=1).max(axis=1)
                 lead = values[:, k] - rivals
                 highest = max(float(lead.max()), 1e-12)
-                ax.tricontourf(top, left, right, lead, levels=[0.0, 2.0 * highest],
-                               colors=[candidate_colour(k)], zorder=1)
+                ax.tricontourf(
+                    top,
+                    left,
+                    right,
+                    lead,
+                    levels=[0.0, 2.0 * highest],
+                    colors=[candidate_colour(k)],
+                    zorder=1,
+                )
             else:
                 inside = (winner == k).astype(np.float64)
-                ax.tricontourf(top, left, right, inside, levels=[0.5, 1.5],
-                               colors=[candidate_colour(k)], zorder=1)
+                ax.tricontourf(
+                    top,
+                    left,
+                    right,
+                    inside,
+                    levels=[0.5, 1.5],
+                    colors=[candidate_colour(k)],
+                    zorder=1,
+                )
             drawn.append(k)
     if contours_of is not None:
-        plot_contours(ax, weights, contours_of,
-                      contour_levels if contour_levels is not None else 8, fmt="%.2f")
+        plot_contours(
+            ax,
+            weights,
+            contours_of,
+            contour_levels if contour_levels is not None else 8,
+            fmt="%.2f",
+        )
     ties = winner < 0
     if show_ties and ties.any():
-        ax.scatter(top[ties], left[ties], right[ties], s=2.0, color=candidate_colour(-1),
-                   linewidths=0, zorder=4)
+        ax.scatter(
+            top[ties],
+            left[ties],
+            right[ties],
+            s=2.0,
+            color=candidate_colour(-1),
+            linewidths=0,
+            zorder=4,
+        )
     if legend:
-        handles: list[Any] = [Patch(facecolor=candidate_colour(k), edgecolor="black",
-                                    linewidth=0.4, label=names[k]) for k in sorted(drawn)]
+        handles: list[Any] = [
+            Patch(facecolor=candidate_colour(k), edgecolor="black", linewidth=0.4, label=names[k])
+            for k in sorted(drawn)
+        ]
         if show_ties and ties.any():
-            handles.append(Line2D([], [], ls="none", marker="o", ms=3,
-                                  color=candidate_colour(-1), label="tie"))
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(-0.05, 1.05),
-                  fontsize=7, frameon=False)
+            handles.append(
+                Line2D([], [], ls="none", marker="o", ms=3, color=candidate_colour(-1), label="tie")
+            )
+        ax.legend(
+            handles=handles,
+            loc="upper left",
+            bbox_to_anchor=(-0.05, 1.05),
+            fontsize=7,
+            frameon=False,
+        )
     return ax
 
 
-def plot_polygon(ax, vertices, *, fill: bool = False, color: str = "black", closed: bool = True,
-                 label: str | None = None, alpha: float = 0.3, **kwargs):
+def plot_polygon(
+    ax,
+    vertices,
+    *,
+    fill: bool = False,
+    color: str = "black",
+    closed: bool = True,
+    label: str | None = None,
+    alpha: float = 0.3,
+    **kwargs,
+):
     """Outline (or fill) the polygon with barycentric ``vertices (V, 3)`` in order.
 
     Returns the patch or line drawn, ``None`` for no vertices.
@@ -237,8 +331,9 @@ def plot_polygon(ax, vertices, *, fill: bool = False, color: str = "black", clos
         return None
     top, left, right = _tlr(arr, "vertices")
     if fill:
-        (patch,) = ax.fill(top, left, right, facecolor=color, edgecolor=color, alpha=alpha,
-                           label=label, **kwargs)
+        (patch,) = ax.fill(
+            top, left, right, facecolor=color, edgecolor=color, alpha=alpha, label=label, **kwargs
+        )
         return patch
     if closed:
         top, left, right = (np.append(c, c[:1]) for c in (top, left, right))
@@ -246,8 +341,17 @@ def plot_polygon(ax, vertices, *, fill: bool = False, color: str = "black", clos
     return line
 
 
-def plot_points(ax, w, *, labels: Sequence[str] | None = None, marker: str = "o",
-                color: str = "black", size: float = 30.0, fontsize: float = 7.0, **kwargs):
+def plot_points(
+    ax,
+    w,
+    *,
+    labels: Sequence[str] | None = None,
+    marker: str = "o",
+    color: str = "black",
+    size: float = 30.0,
+    fontsize: float = 7.0,
+    **kwargs,
+):
     """Markers at barycentric points ``w (P, 3)`` (or one ``(3,)``), optionally annotated."""
     arr = np.atleast_2d(_check3(w, "w"))
     top, left, right = _tlr(arr, "w")
@@ -255,10 +359,10 @@ def plot_points(ax, w, *, labels: Sequence[str] | None = None, marker: str = "o"
     out = ax.scatter(top, left, right, marker=marker, c=color, s=size, **kwargs)
     if labels is not None:
         if len(labels) != arr.shape[0]:
-            raise InputError("labels", f"one label per point ({arr.shape[0]})",
-                             f"{len(labels)}")
+            raise InputError("labels", f"one label per point ({arr.shape[0]})", f"{len(labels)}")
         xy = ax.transProjection.transform(np.column_stack([top, left, right]))
         for (x, y), text in zip(xy, labels, strict=True):
-            ax.annotate(text, (x, y), xytext=(4, 4), textcoords="offset points",
-                        fontsize=fontsize, zorder=7)
+            ax.annotate(
+                text, (x, y), xytext=(4, 4), textcoords="offset points", fontsize=fontsize, zorder=7
+            )
     return out

@@ -28,8 +28,23 @@ from jaxreasons.scenarios._overtaking import overtaking as overtaking
 from jaxreasons.scenarios._overtaking import overtaking_config as overtaking_config
 
 __all__ = [
-    "CANDIDATE_NAMES", "PRESETS", "RUNNING", "TRIGGERS", "ComfortLimits", "Geometry", "History",
-    "Kinematics", "ManoeuvreStart", "Overtaking", "OvertakingConfig", "Trajectories",
-    "concatenate", "follow_history", "following", "lattice", "overtakes", "overtaking",
+    "CANDIDATE_NAMES",
+    "PRESETS",
+    "RUNNING",
+    "TRIGGERS",
+    "ComfortLimits",
+    "Geometry",
+    "History",
+    "Kinematics",
+    "ManoeuvreStart",
+    "Overtaking",
+    "OvertakingConfig",
+    "Trajectories",
+    "concatenate",
+    "follow_history",
+    "following",
+    "lattice",
+    "overtakes",
+    "overtaking",
     "overtaking_config",
 ]

@@ -49,6 +49,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 from jaxreasons._checks import number
 from jaxreasons._errors import InputError
@@ -103,8 +104,14 @@ class ComfortLimits:
     yaw_rate_max: float = 0.95
 
     def __post_init__(self):
-        for name in ("speed_limit", "accel_max", "decel_max", "lateral_accel_max", "jerk_max",
-                     "yaw_rate_max"):
+        for name in (
+            "speed_limit",
+            "accel_max",
+            "decel_max",
+            "lateral_accel_max",
+            "jerk_max",
+            "yaw_rate_max",
+        ):
             number(getattr(self, name), f"limits.{name}", positive=True)
 
 
@@ -119,16 +126,16 @@ class Kinematics(NamedTuple):
     (positive = back in the own lane), ``end_heading``: rad.
     """
 
-    max_speed: Array
-    max_accel: Array
-    max_decel: Array
-    max_lateral_accel: Array
-    max_jerk: Array
-    max_yaw_rate: Array
-    clearance: Array
-    road_margin: Array
-    end_lane_margin: Array
-    end_heading: Array
+    max_speed: ArrayLike
+    max_accel: ArrayLike
+    max_decel: ArrayLike
+    max_lateral_accel: ArrayLike
+    max_jerk: ArrayLike
+    max_yaw_rate: ArrayLike
+    clearance: ArrayLike
+    road_margin: ArrayLike
+    end_lane_margin: ArrayLike
+    end_heading: ArrayLike
 
 
 @dataclass(frozen=True)
@@ -160,8 +167,10 @@ class Trajectories:
 
     def as_candidates(self) -> dict[str, dict[str, np.ndarray]]:
         """``{name: {"x", "y", "heading"}}`` for :func:`jaxreasons.make_scenario`."""
-        return {n: {"x": self.x[k], "y": self.y[k], "heading": self.heading[k]}
-                for k, n in enumerate(self.names)}
+        return {
+            n: {"x": self.x[k], "y": self.y[k], "heading": self.heading[k]}
+            for k, n in enumerate(self.names)
+        }
 
 
 def _smooth5(u: Array) -> Array:
@@ -223,6 +232,7 @@ def _longitudinal(t: Array, plan: _Plan) -> Array:
 
 def _first_time(relative, target, t_hi):
     """Smallest t in [0, t_hi] with relative(t) >= target (relative is non-decreasing)."""
+
     def body(_, bounds):
         lo, hi = bounds
         mid = 0.5 * (lo + hi)
@@ -234,12 +244,19 @@ def _first_time(relative, target, t_hi):
     return jnp.where(relative(lo0) >= target, lo0, hi)
 
 
-def _plan_overtake(clearance, acceleration, duration, start: ManoeuvreStart, geom: Geometry,
-                   speed_limit, front_margin, return_gap) -> tuple[_Plan, Array]:
+def _plan_overtake(
+    clearance,
+    acceleration,
+    duration,
+    start: ManoeuvreStart,
+    geom: Geometry,
+    speed_limit,
+    front_margin,
+    return_gap,
+) -> tuple[_Plan, Array]:
     dtype = clearance.dtype
     f = functools.partial(jnp.asarray, dtype=dtype)
-    y_pass = f(start.cyclist_y) + 0.5 * f(geom.cyclist_width) + clearance \
-        + 0.5 * f(geom.ego_width)
+    y_pass = f(start.cyclist_y) + 0.5 * f(geom.cyclist_width) + clearance + 0.5 * f(geom.ego_width)
     dy = y_pass - f(start.ego_y)
     lateral_peak = 1.875 * jnp.abs(dy) / duration
     v1 = jnp.sqrt(jnp.maximum(f(speed_limit) ** 2 - lateral_peak**2, 0.0))
@@ -281,15 +298,24 @@ def _kinematics(plan: _Plan, t_fine: Array, start: ManoeuvreStart, geom: Geometr
     # alongside: the footprint's x-extent overlaps the cyclist's
     cxs = start.cyclist_x + start.cyclist_speed * t_fine
     cx_min, cx_max = cxs - 0.5 * geom.cyclist_length, cxs + 0.5 * geom.cyclist_length
-    overlap = (jnp.max(corners[..., 0], axis=-1) > cx_min) & (jnp.min(corners[..., 0], axis=-1)
-                                                             < cx_max)
+    overlap = (jnp.max(corners[..., 0], axis=-1) > cx_min) & (
+        jnp.min(corners[..., 0], axis=-1) < cx_max
+    )
     gap = jnp.min(cy, axis=-1) - (start.cyclist_y + 0.5 * geom.cyclist_width)
     clearance = jnp.min(jnp.where(overlap, gap, jnp.inf))
     end_lane_margin = jnp.min(-cy[-1])
-    return Kinematics(jnp.max(speed), jnp.max(jnp.maximum(a_lon, 0.0)),
-                      jnp.max(jnp.maximum(-a_lon, 0.0)), jnp.max(jnp.abs(a_lat)),
-                      jnp.max(jerk), jnp.max(jnp.abs(yaw_rate)), clearance, road_margin,
-                      end_lane_margin, heading[-1])
+    return Kinematics(
+        jnp.max(speed),
+        jnp.max(jnp.maximum(a_lon, 0.0)),
+        jnp.max(jnp.maximum(-a_lon, 0.0)),
+        jnp.max(jnp.abs(a_lat)),
+        jnp.max(jerk),
+        jnp.max(jnp.abs(yaw_rate)),
+        clearance,
+        road_margin,
+        end_lane_margin,
+        heading[-1],
+    )
 
 
 def _corners(x, y, heading, length, width):
@@ -302,14 +328,25 @@ def _corners(x, y, heading, length, width):
 
 
 @functools.partial(jax.jit, static_argnames=("num_steps",))
-def _overtake_batch(clearance, acceleration, duration, start, geom, speed_limit, front_margin,
-                    return_gap, dt, num_steps: int):
+def _overtake_batch(
+    clearance,
+    acceleration,
+    duration,
+    start,
+    geom,
+    speed_limit,
+    front_margin,
+    return_gap,
+    dt,
+    num_steps: int,
+):
     t = jnp.arange(num_steps, dtype=clearance.dtype) * dt
     t_fine = jnp.arange((num_steps - 1) * _FINE + 1, dtype=clearance.dtype) * (dt / _FINE)
 
     def one(c, a, d):
-        plan, cruise_ok = _plan_overtake(c, a, d, start, geom, speed_limit, front_margin,
-                                         return_gap)
+        plan, cruise_ok = _plan_overtake(
+            c, a, d, start, geom, speed_limit, front_margin, return_gap
+        )
         x, y, vx, vy = _state(t, plan)[:4]
         heading = jnp.arctan2(vy, vx)
         kin = _kinematics(plan, t_fine, start, geom)
@@ -320,8 +357,9 @@ def _overtake_batch(clearance, acceleration, duration, start, geom, speed_limit,
     return jax.vmap(one)(clearance, acceleration, duration)
 
 
-def _violations(kin: Kinematics, limits: ComfortLimits, k: int, clearance: float,
-                extra_ok: bool = True) -> list[str]:
+def _violations(
+    kin: Kinematics, limits: ComfortLimits, k: int, clearance: float, extra_ok: bool = True
+) -> list[str]:
     tol = 1e-6
     out = []
     g = lambda a: float(np.asarray(a)[k])  # noqa: E731
@@ -332,8 +370,10 @@ def _violations(kin: Kinematics, limits: ComfortLimits, k: int, clearance: float
     if g(kin.max_decel) > limits.decel_max + tol:
         out.append(f"deceleration {g(kin.max_decel):.3f} m/s^2 above {limits.decel_max}")
     if g(kin.max_lateral_accel) > limits.lateral_accel_max + tol:
-        out.append(f"lateral acceleration {g(kin.max_lateral_accel):.3f} m/s^2 above "
-                   f"{limits.lateral_accel_max}")
+        out.append(
+            f"lateral acceleration {g(kin.max_lateral_accel):.3f} m/s^2 above "
+            f"{limits.lateral_accel_max}"
+        )
     if g(kin.max_jerk) > limits.jerk_max + tol:
         out.append(f"jerk {g(kin.max_jerk):.3f} m/s^3 above {limits.jerk_max}")
     if g(kin.max_yaw_rate) > limits.yaw_rate_max + tol:
@@ -347,22 +387,25 @@ def _violations(kin: Kinematics, limits: ComfortLimits, k: int, clearance: float
     return out
 
 
-def _feasible(kin: Kinematics, limits: ComfortLimits, clearance: np.ndarray,
-              ok: np.ndarray) -> np.ndarray:
+def _feasible(
+    kin: Kinematics, limits: ComfortLimits, clearance: np.ndarray, ok: np.ndarray
+) -> np.ndarray:
     tol = 1e-6
     k = {f: np.asarray(getattr(kin, f), dtype=float) for f in Kinematics._fields}
     finite_c = np.where(np.isfinite(clearance), clearance, -np.inf)
-    return (ok
-            & (k["max_speed"] <= limits.speed_limit + tol)
-            & (k["max_accel"] <= limits.accel_max + tol)
-            & (k["max_decel"] <= limits.decel_max + tol)
-            & (k["max_lateral_accel"] <= limits.lateral_accel_max + tol)
-            & (k["max_jerk"] <= limits.jerk_max + tol)
-            & (k["max_yaw_rate"] <= limits.yaw_rate_max + tol)
-            & (k["road_margin"] >= -tol)
-            & (k["clearance"] >= finite_c - 1e-3)
-            & (k["end_lane_margin"] > 0)
-            & (np.abs(k["end_heading"]) <= 1e-3))
+    return (
+        ok
+        & (k["max_speed"] <= limits.speed_limit + tol)
+        & (k["max_accel"] <= limits.accel_max + tol)
+        & (k["max_decel"] <= limits.decel_max + tol)
+        & (k["max_lateral_accel"] <= limits.lateral_accel_max + tol)
+        & (k["max_jerk"] <= limits.jerk_max + tol)
+        & (k["max_yaw_rate"] <= limits.yaw_rate_max + tol)
+        & (k["road_margin"] >= -tol)
+        & (k["clearance"] >= finite_c - 1e-3)
+        & (k["end_lane_margin"] > 0)
+        & (np.abs(k["end_heading"]) <= 1e-3)
+    )
 
 
 def _check_start(start: ManoeuvreStart, geom: Geometry) -> None:
@@ -373,14 +416,28 @@ def _check_start(start: ManoeuvreStart, geom: Geometry) -> None:
     for name in Geometry._fields:
         number(getattr(geom, name), f"geometry.{name}", positive=True)
     if start.cyclist_x <= start.ego_x:
-        raise InputError("start.cyclist_x", "a cyclist ahead of the ego (cyclist_x > ego_x)",
-                         f"{start.cyclist_x:g} <= {start.ego_x:g}")
+        raise InputError(
+            "start.cyclist_x",
+            "a cyclist ahead of the ego (cyclist_x > ego_x)",
+            f"{start.cyclist_x:g} <= {start.ego_x:g}",
+        )
 
 
-def overtakes(start: ManoeuvreStart, geometry: Geometry, *, clearance, acceleration, duration,
-              horizon: float, dt: float, limits: ComfortLimits | None = None,
-              front_margin: float = 0.0, return_gap: float = 2.0,
-              names: Sequence[str] | None = None, dtype=None) -> Trajectories:
+def overtakes(
+    start: ManoeuvreStart,
+    geometry: Geometry,
+    *,
+    clearance,
+    acceleration,
+    duration,
+    horizon: float,
+    dt: float,
+    limits: ComfortLimits | None = None,
+    front_margin: float = 0.0,
+    return_gap: float = 2.0,
+    names: Sequence[str] | None = None,
+    dtype=None,
+) -> Trajectories:
     r"""Overtakes for the given arrays of clearance (m), peak acceleration (m/s²) and lateral
     manoeuvre duration (s), broadcast against each other, one ``jax.vmap``-ed call.
 
@@ -407,8 +464,11 @@ def overtakes(start: ManoeuvreStart, geometry: Geometry, *, clearance, accelerat
     front_margin = number(front_margin, "front_margin", nonnegative=True)
     return_gap = number(return_gap, "return_gap", nonnegative=True)
     arrays = []
-    for name, value in (("clearance", clearance), ("acceleration", acceleration),
-                        ("duration", duration)):
+    for name, value in (
+        ("clearance", clearance),
+        ("acceleration", acceleration),
+        ("duration", duration),
+    ):
         a = np.asarray(value, dtype=float)
         if a.size == 0 or not np.all(np.isfinite(a)) or np.any(a <= 0):
             raise InputError(name, "positive finite numbers", repr(value)[:40])
@@ -419,24 +479,50 @@ def overtakes(start: ManoeuvreStart, geometry: Geometry, *, clearance, accelerat
         raise InputError("horizon", f"at least one time step of {dt:g} s", f"{horizon:g} s")
     dtype = dtype or jnp.result_type(float)
     f = functools.partial(jnp.asarray, dtype=dtype)
-    start_j = ManoeuvreStart(*(f(v) for v in start))
-    geom_j = Geometry(*(f(v) for v in geometry))
-    x, y, h, kin, ok = _overtake_batch(f(c), f(a), f(d), start_j, geom_j, f(limits.speed_limit),
-                                       f(front_margin), f(return_gap), f(dt), num_steps)
-    kin = Kinematics(*(np.asarray(v, dtype=float) for v in kin))
+    start_j = ManoeuvreStart._make(f(v) for v in start)
+    geom_j = Geometry._make(f(v) for v in geometry)
+    x, y, h, kin, ok = _overtake_batch(
+        f(c),
+        f(a),
+        f(d),
+        start_j,
+        geom_j,
+        f(limits.speed_limit),
+        f(front_margin),
+        f(return_gap),
+        f(dt),
+        num_steps,
+    )
+    kin = Kinematics._make(np.asarray(v, dtype=float) for v in kin)
     feasible = _feasible(kin, limits, c, np.asarray(ok))
     if names is None:
-        names = tuple(f"c{ci:.2f}_a{ai:.2f}_d{di:.2f}" for ci, ai, di in zip(c, a, d,
-                                                                             strict=True))
+        names = tuple(f"c{ci:.2f}_a{ai:.2f}_d{di:.2f}" for ci, ai, di in zip(c, a, d, strict=True))
     names = tuple(names)
     if len(names) != c.size:
         raise InputError("names", f"{c.size} names", f"{len(names)}")
-    return Trajectories(np.asarray(x, float), np.asarray(y, float), np.asarray(h, float), names,
-                        c, a, d, kin, feasible, dt)
+    return Trajectories(
+        np.asarray(x, float),
+        np.asarray(y, float),
+        np.asarray(h, float),
+        names,
+        c,
+        a,
+        d,
+        kin,
+        feasible,
+        dt,
+    )
 
 
-def following(start: ManoeuvreStart, geometry: Geometry, *, horizon: float, dt: float,
-              limits: ComfortLimits | None = None, name: str = "T4") -> Trajectories:
+def following(
+    start: ManoeuvreStart,
+    geometry: Geometry,
+    *,
+    horizon: float,
+    dt: float,
+    limits: ComfortLimits | None = None,
+    name: str = "T4",
+) -> Trajectories:
     r"""Conservative following: the ego stays at its lane position at the cyclist's speed,
     keeping the start gap, for ``horizon`` s. Checked against the same bounds."""
     limits = limits or ComfortLimits()
@@ -449,11 +535,22 @@ def following(start: ManoeuvreStart, geometry: Geometry, *, horizon: float, dt: 
     y = np.full(num_steps, float(start.ego_y))
     heading = np.zeros(num_steps)
     corners_y = y[0] + np.array([0.5, -0.5]) * geometry.ego_width
-    road_margin = float(np.min(np.minimum(geometry.lane_width - corners_y,
-                                          corners_y + geometry.lane_width)))
+    road_margin = float(
+        np.min(np.minimum(geometry.lane_width - corners_y, corners_y + geometry.lane_width))
+    )
     one = lambda v: np.array([float(v)])  # noqa: E731
-    kin = Kinematics(one(start.cyclist_speed), one(0.0), one(0.0), one(0.0), one(0.0), one(0.0),
-                     one(np.inf), one(road_margin), one(-np.max(corners_y)), one(0.0))
+    kin = Kinematics(
+        one(start.cyclist_speed),
+        one(0.0),
+        one(0.0),
+        one(0.0),
+        one(0.0),
+        one(0.0),
+        one(np.inf),
+        one(road_margin),
+        one(-np.max(corners_y)),
+        one(0.0),
+    )
     nan = np.array([np.nan])
     feasible = _feasible(kin, limits, nan, np.array([True]))
     return Trajectories(x[None], y[None], heading[None], (name,), nan, nan, nan, kin, feasible, dt)
@@ -464,23 +561,55 @@ def concatenate(parts: Sequence[Trajectories]) -> Trajectories:
     if not parts:
         raise InputError("parts", "at least one set of trajectories")
     cat = lambda attr: np.concatenate([getattr(p, attr) for p in parts])  # noqa: E731
-    kin = Kinematics(*(np.concatenate([np.asarray(getattr(p.kinematics, k)) for p in parts])
-                       for k in Kinematics._fields))
+    kin = Kinematics._make(
+        np.concatenate([np.asarray(getattr(p.kinematics, k)) for p in parts])
+        for k in Kinematics._fields
+    )
     names = tuple(itertools.chain.from_iterable(p.names for p in parts))
-    return Trajectories(cat("x"), cat("y"), cat("heading"), names, cat("clearance"),
-                        cat("acceleration"), cat("duration"), kin, cat("feasible"), parts[0].dt)
+    return Trajectories(
+        cat("x"),
+        cat("y"),
+        cat("heading"),
+        names,
+        cat("clearance"),
+        cat("acceleration"),
+        cat("duration"),
+        kin,
+        cat("feasible"),
+        parts[0].dt,
+    )
 
 
-def lattice(start: ManoeuvreStart, geometry: Geometry, *, clearances, accelerations, durations,
-            horizon: float, dt: float, limits: ComfortLimits | None = None,
-            front_margin: float = 0.0, return_gap: float = 2.0, dtype=None) -> Trajectories:
+def lattice(
+    start: ManoeuvreStart,
+    geometry: Geometry,
+    *,
+    clearances,
+    accelerations,
+    durations,
+    horizon: float,
+    dt: float,
+    limits: ComfortLimits | None = None,
+    front_margin: float = 0.0,
+    return_gap: float = 2.0,
+    dtype=None,
+) -> Trajectories:
     r"""A planner-scale lattice: every combination of ``clearances`` (m) x ``accelerations``
     (m/s²) x ``durations`` (s), generated in one vmapped call (``len(c) * len(a) * len(d)``
     candidates, clearance varying slowest). Use ``.feasible`` to keep the feasible ones.
     """
-    c, a, d = (np.asarray(v, dtype=float).ravel() for v in (clearances, accelerations,
-                                                             durations))
+    c, a, d = (np.asarray(v, dtype=float).ravel() for v in (clearances, accelerations, durations))
     grid = np.meshgrid(c, a, d, indexing="ij")
-    return overtakes(start, geometry, clearance=grid[0].ravel(), acceleration=grid[1].ravel(),
-                     duration=grid[2].ravel(), horizon=horizon, dt=dt, limits=limits,
-                     front_margin=front_margin, return_gap=return_gap, dtype=dtype)
+    return overtakes(
+        start,
+        geometry,
+        clearance=grid[0].ravel(),
+        acceleration=grid[1].ravel(),
+        duration=grid[2].ravel(),
+        horizon=horizon,
+        dt=dt,
+        limits=limits,
+        front_margin=front_margin,
+        return_gap=return_gap,
+        dtype=dtype,
+    )

@@ -116,18 +116,20 @@ def follow_history(config) -> History:
     cyc_x = config.follow_distance + config.cyclist_speed * t
     cyc_y = np.full(num, config.cyclist_y)
     scen = make_scenario(
-        dt=dt, divider=np.array([[-50.0, 0.0], [float(cyc_x[-1]) + 50.0, 0.0]]),
+        dt=dt,
+        divider=np.array([[-50.0, 0.0], [float(cyc_x[-1]) + 50.0, 0.0]]),
         lane_width=config.lane_width,
         candidates={"history": {"x": ego_x, "y": ego_y, "heading": np.zeros(num)}},
         entities={"cyclist": {"x": cyc_x, "y": cyc_y}},
-        ego_length=config.ego_length, ego_width=config.ego_width,
-        parameters=config.reason_parameters)
+        ego_length=config.ego_length,
+        ego_width=config.ego_width,
+        parameters=config.reason_parameters,
+    )
     per_step = np.asarray(per_step_values(scen)[0], dtype=float)  # (R, L)
     # d_vc exactly as the engine's step_inputs computes it (the same function, on the
     # cyclist's entity), without the footprint geometry the counters do not need
     c, e = scen.candidates, scen.entities
-    d_vc = np.asarray(distance(c.x[0], c.y[0], e.x[scen.cyclist], e.y[scen.cyclist]),
-                      dtype=float)
+    d_vc = np.asarray(distance(c.x[0], c.y[0], e.x[scen.cyclist], e.y[scen.cyclist]), dtype=float)
     reasons, owner = flat_reasons(scen.agents)
     alpha = np.asarray(default_alpha(scen.agents))
     n = len(scen.agents)
@@ -164,11 +166,32 @@ def follow_history(config) -> History:
     else:
         step, forced = step_of(config.trigger, config.running), False
         if step is None:
-            raise InputError("history_max", f"a history in which the {config.trigger} "
-                             f"({config.running}) value drops below {config.threshold:g}",
-                             f"none within {config.history_max:g} s; set trigger_at or "
-                             "history_max")
-    return History(t, ego_x, ego_y, cyc_x, cyc_y, d_vc, per_step, agent_step, agent_mean,
-                   score_step, score_mean, t_elapsed, t_follow, config.trigger, config.running,
-                   float(config.threshold), step, forced, times, scen.agent_names,
-                   tuple(r.name for r in reasons))
+            raise InputError(
+                "history_max",
+                f"a history in which the {config.trigger} "
+                f"({config.running}) value drops below {config.threshold:g}",
+                f"none within {config.history_max:g} s; set trigger_at or history_max",
+            )
+    return History(
+        t,
+        ego_x,
+        ego_y,
+        cyc_x,
+        cyc_y,
+        d_vc,
+        per_step,
+        agent_step,
+        agent_mean,
+        score_step,
+        score_mean,
+        t_elapsed,
+        t_follow,
+        config.trigger,
+        config.running,
+        float(config.threshold),
+        step,
+        forced,
+        times,
+        scen.agent_names,
+        tuple(r.name for r in reasons),
+    )

@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -133,8 +133,13 @@ class OvertakingConfig:
 
     @property
     def geometry(self) -> Geometry:
-        return Geometry(self.ego_length, self.ego_width, self.cyclist_length,
-                        self.cyclist_width, self.lane_width)
+        return Geometry(
+            self.ego_length,
+            self.ego_width,
+            self.cyclist_length,
+            self.cyclist_width,
+            self.lane_width,
+        )
 
     @property
     def limits(self) -> ComfortLimits:
@@ -165,8 +170,13 @@ _PRESET_VALUES: dict[str, dict[str, Any]] = {
     # (forced: with our steady follower at 8 m the cyclist's value is below 0.7 from t = 0,
     # so the rule alone would fire at once). The cyclist keeps our riding line (0.75 m from
     # the edge) and the candidates keep our generator and horizon.
-    "authors-code": {"lane_width": 3.0, "ego_length": 3.5, "ego_width": 2.0,
-                     "trigger": "any-reason", "trigger_at": 6.7},
+    "authors-code": {
+        "lane_width": 3.0,
+        "ego_length": 3.5,
+        "ego_width": 2.0,
+        "trigger": "any-reason",
+        "trigger_at": 6.7,
+    },
 }
 
 
@@ -174,9 +184,21 @@ def validate(config: OvertakingConfig) -> OvertakingConfig:
     """Check every value; raise :class:`jaxreasons.InputError` naming the field."""
     if config.preset not in PRESETS:
         raise InputError("preset", f"one of {', '.join(PRESETS)}", repr(config.preset))
-    for name in ("lane_width", "speed_limit", "cyclist_width", "cyclist_length", "ego_length",
-                 "ego_width", "follow_distance", "dt", "history_max", "acceleration",
-                 "manoeuvre_duration", "horizon", "cyclist_edge_offset"):
+    for name in (
+        "lane_width",
+        "speed_limit",
+        "cyclist_width",
+        "cyclist_length",
+        "ego_length",
+        "ego_width",
+        "follow_distance",
+        "dt",
+        "history_max",
+        "acceleration",
+        "manoeuvre_duration",
+        "horizon",
+        "cyclist_edge_offset",
+    ):
         number(getattr(config, name), name, positive=True)
     for name in ("cyclist_speed", "front_margin", "return_gap"):
         number(getattr(config, name), name, nonnegative=True)
@@ -190,28 +212,49 @@ def validate(config: OvertakingConfig) -> OvertakingConfig:
     if config.trigger_at is not None:
         number(config.trigger_at, "trigger_at", nonnegative=True)
         if config.trigger_at > config.history_max:
-            raise InputError("trigger_at", f"a time <= history_max ({config.history_max:g} s)",
-                             f"{config.trigger_at:g} s")
+            raise InputError(
+                "trigger_at",
+                f"a time <= history_max ({config.history_max:g} s)",
+                f"{config.trigger_at:g} s",
+            )
     if config.cyclist_speed >= config.speed_limit:
-        raise InputError("cyclist_speed", f"a speed below the speed limit "
-                         f"({config.speed_limit:g} m/s)", f"{config.cyclist_speed:g} m/s")
+        raise InputError(
+            "cyclist_speed",
+            f"a speed below the speed limit ({config.speed_limit:g} m/s)",
+            f"{config.cyclist_speed:g} m/s",
+        )
     if config.ego_width >= config.lane_width:
-        raise InputError("ego_width", f"narrower than a lane ({config.lane_width:g} m)",
-                         f"{config.ego_width:g} m")
-    if config.cyclist_edge_offset < 0.5 * config.cyclist_width \
-            or config.cyclist_edge_offset > config.lane_width - 0.5 * config.cyclist_width:
-        raise InputError("cyclist_edge_offset", "a cyclist centre inside its lane "
-                         f"(between {0.5 * config.cyclist_width:g} and "
-                         f"{config.lane_width - 0.5 * config.cyclist_width:g} m from the edge)",
-                         f"{config.cyclist_edge_offset:g} m")
+        raise InputError(
+            "ego_width",
+            f"narrower than a lane ({config.lane_width:g} m)",
+            f"{config.ego_width:g} m",
+        )
+    if (
+        config.cyclist_edge_offset < 0.5 * config.cyclist_width
+        or config.cyclist_edge_offset > config.lane_width - 0.5 * config.cyclist_width
+    ):
+        raise InputError(
+            "cyclist_edge_offset",
+            "a cyclist centre inside its lane "
+            f"(between {0.5 * config.cyclist_width:g} and "
+            f"{config.lane_width - 0.5 * config.cyclist_width:g} m from the edge)",
+            f"{config.cyclist_edge_offset:g} m",
+        )
     if config.follow_distance < 0.5 * (config.ego_length + config.cyclist_length):
-        raise InputError("follow_distance", "a gap that keeps the car behind the cyclist "
-                         f"(>= {0.5 * (config.ego_length + config.cyclist_length):g} m "
-                         "centre to centre)", f"{config.follow_distance:g} m")
+        raise InputError(
+            "follow_distance",
+            "a gap that keeps the car behind the cyclist "
+            f"(>= {0.5 * (config.ego_length + config.cyclist_length):g} m "
+            "centre to centre)",
+            f"{config.follow_distance:g} m",
+        )
     steps = config.horizon / config.dt
     if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
-        raise InputError("horizon", f"a whole number (>= 1) of time steps of {config.dt:g} s",
-                         f"{config.horizon:g} s")
+        raise InputError(
+            "horizon",
+            f"a whole number (>= 1) of time steps of {config.dt:g} s",
+            f"{config.horizon:g} s",
+        )
     clearances = tuple(config.clearances)
     if len(clearances) != 3:
         raise InputError("clearances", "three clearances (T1, T2, T3), m", f"{len(clearances)}")
@@ -220,25 +263,33 @@ def validate(config: OvertakingConfig) -> OvertakingConfig:
     for i, c in enumerate(clearances):
         number(c, f"clearances[{i}]", positive=True)
         if c > room:
-            raise InputError(f"clearances[{i}]", f"a clearance the road leaves room for "
-                             f"(<= {room:.3g} m with {2 * config.lane_width:g} m of road)",
-                             f"{c:g} m")
+            raise InputError(
+                f"clearances[{i}]",
+                f"a clearance the road leaves room for "
+                f"(<= {room:.3g} m with {2 * config.lane_width:g} m of road)",
+                f"{c:g} m",
+            )
     if not all(a < b for a, b in zip(clearances, clearances[1:], strict=False)):
-        raise InputError("clearances", "increasing values (small, medium, large gap)",
-                         repr(clearances))
+        raise InputError(
+            "clearances", "increasing values (small, medium, large gap)", repr(clearances)
+        )
     comfort_fields = ("accel_max", "decel_max", "lateral_accel_max", "jerk_max", "yaw_rate_max")
     for key, value in dict(config.comfort).items():
         if key not in comfort_fields:
-            raise InputError(f"comfort.{key}", f"one of {', '.join(comfort_fields)}",
-                             "an unknown bound")
+            raise InputError(
+                f"comfort.{key}", f"one of {', '.join(comfort_fields)}", "an unknown bound"
+            )
         number(value, f"comfort.{key}", positive=True)
     check_parameters(config.parameters, "parameters")
     unknown = set(config.parameters) - set(PARAMETER_NAMES)
     if unknown:
         raise InputError(f"parameters.{sorted(unknown)[0]}", "a reason parameter")
-    return dataclasses.replace(config, clearances=tuple(float(c) for c in clearances),
-                               parameters=dict(config.parameters),
-                               comfort={k: float(v) for k, v in dict(config.comfort).items()})
+    return dataclasses.replace(
+        config,
+        clearances=cast(tuple[float, float, float], tuple(float(c) for c in clearances)),
+        parameters=dict(config.parameters),
+        comfort={k: float(v) for k, v in dict(config.comfort).items()},
+    )
 
 
 def overtaking_config(preset: str = "paper", **overrides: Any) -> OvertakingConfig:
@@ -248,15 +299,19 @@ def overtaking_config(preset: str = "paper", **overrides: Any) -> OvertakingConf
     fields = {f.name for f in dataclasses.fields(OvertakingConfig)}
     for key in overrides:
         if key not in fields or key == "preset":
-            raise InputError(key, "a field of OvertakingConfig "
-                             f"({', '.join(sorted(fields - {'preset'}))})", "an unknown name")
+            raise InputError(
+                key,
+                f"a field of OvertakingConfig ({', '.join(sorted(fields - {'preset'}))})",
+                "an unknown name",
+            )
     values = {**_PRESET_VALUES[preset], **overrides}
     if "clearances" in values:
         try:
             values["clearances"] = tuple(values["clearances"])
         except TypeError:
-            raise InputError("clearances", "a sequence of three clearances, m",
-                             repr(values["clearances"])) from None
+            raise InputError(
+                "clearances", "a sequence of three clearances, m", repr(values["clearances"])
+            ) from None
     for key in ("parameters", "comfort"):
         if values.get(key) is None:
             values[key] = {}
@@ -288,8 +343,9 @@ class Overtaking:
         """$t$ at the trigger, s (absolute time since the start of the history)."""
         return self.history.trigger_time
 
-    def with_candidates(self, trajectories: Trajectories, *,
-                        feasible_only: bool = False) -> Scenario:
+    def with_candidates(
+        self, trajectories: Trajectories, *, feasible_only: bool = False
+    ) -> Scenario:
         r"""The scenario with other candidates from the same trigger state (e.g. a
         :func:`jaxreasons.scenarios.lattice` from ``self.start``), counters, cyclist and
         parameters unchanged. They must have this scenario's $\Delta t$ and number of steps.
@@ -301,26 +357,34 @@ class Overtaking:
 
         from jaxreasons.engine._types import Candidates
 
-        keep = np.asarray(trajectories.feasible if feasible_only
-                          else np.ones(len(trajectories.names), bool))
+        keep = np.asarray(
+            trajectories.feasible if feasible_only else np.ones(len(trajectories.names), bool)
+        )
         if not keep.any():
             raise InputError("trajectories", "at least one (feasible) candidate", "none")
         steps = self.scenario.num_steps
         if trajectories.x.shape[1] != steps or abs(trajectories.dt - self.config.dt) > 1e-12:
-            raise InputError("trajectories", f"{steps} steps of {self.config.dt:g} s (this "
-                             "scenario's horizon)", f"{trajectories.x.shape[1]} steps of "
-                             f"{trajectories.dt:g} s")
+            raise InputError(
+                "trajectories",
+                f"{steps} steps of {self.config.dt:g} s (this scenario's horizon)",
+                f"{trajectories.x.shape[1]} steps of {trajectories.dt:g} s",
+            )
         names = tuple(n for n, k in zip(trajectories.names, keep, strict=True) if k)
         if len(set(names)) != len(names):
             raise InputError("trajectories.names", "unique candidate names")
         old = self.scenario.candidates
         dtype = old.x.dtype
-        cand = Candidates(jnp.asarray(trajectories.x[keep], dtype),
-                          jnp.asarray(trajectories.y[keep], dtype),
-                          jnp.asarray(trajectories.heading[keep], dtype), old.length,
-                          old.width, names)
-        divider = road_divider(self.config, np.concatenate([trajectories.x[keep].ravel(),
-                                                            np.asarray(old.x).ravel()]))
+        cand = Candidates(
+            jnp.asarray(trajectories.x[keep], dtype),
+            jnp.asarray(trajectories.y[keep], dtype),
+            jnp.asarray(trajectories.heading[keep], dtype),
+            old.length,
+            old.width,
+            names,
+        )
+        divider = road_divider(
+            self.config, np.concatenate([trajectories.x[keep].ravel(), np.asarray(old.x).ravel()])
+        )
         road = dc.replace(self.scenario.road, divider=jnp.asarray(divider, dtype))
         return self.scenario.replace(candidates=cand, road=road)
 
@@ -333,23 +397,38 @@ class Overtaking:
 def candidate_trajectories(config: OvertakingConfig, start: ManoeuvreStart) -> Trajectories:
     """T1-T3 overtakes and T4 following from ``start``; raises if any breaks a bound."""
     geom, limits = config.geometry, config.limits
-    over = _overtakes(start, geom, clearance=np.asarray(config.clearances),
-                      acceleration=config.acceleration, duration=config.manoeuvre_duration,
-                      horizon=config.horizon, dt=config.dt, limits=limits,
-                      front_margin=config.front_margin, return_gap=config.return_gap,
-                      names=CANDIDATE_NAMES[:3])
-    follow = _following(start, geom, horizon=config.horizon, dt=config.dt, limits=limits,
-                        name=CANDIDATE_NAMES[3])
+    over = _overtakes(
+        start,
+        geom,
+        clearance=np.asarray(config.clearances),
+        acceleration=config.acceleration,
+        duration=config.manoeuvre_duration,
+        horizon=config.horizon,
+        dt=config.dt,
+        limits=limits,
+        front_margin=config.front_margin,
+        return_gap=config.return_gap,
+        names=CANDIDATE_NAMES[:3],
+    )
+    follow = _following(
+        start, geom, horizon=config.horizon, dt=config.dt, limits=limits, name=CANDIDATE_NAMES[3]
+    )
     trajectories = concatenate([over, follow])
     for k, name in enumerate(trajectories.names):
         problems = trajectories.violations(limits, k)
         if k < 3 and not bool(trajectories.feasible[k]) and not problems:
             problems = ["not back in its lane by the end of the horizon"]
         if problems:
-            field_name = "horizon" if "horizon" in problems[0] else (
-                f"clearances[{k}]" if k < 3 else "follow_distance")
-            raise InputError(field_name, f"values for which {name} is kinematically feasible",
-                             "; ".join(problems))
+            field_name = (
+                "horizon"
+                if "horizon" in problems[0]
+                else (f"clearances[{k}]" if k < 3 else "follow_distance")
+            )
+            raise InputError(
+                field_name,
+                f"values for which {name} is kinematically feasible",
+                "; ".join(problems),
+            )
     return trajectories
 
 
@@ -374,20 +453,32 @@ def overtaking(preset: str = "paper", **overrides: Any) -> Overtaking:
     config = overtaking_config(preset, **overrides)
     history = follow_history(config)
     t0 = history.trigger_time
-    start = ManoeuvreStart(ego_x=config.cyclist_speed * t0, ego_y=config.lane_centre,
-                           ego_speed=config.cyclist_speed,
-                           cyclist_x=config.follow_distance + config.cyclist_speed * t0,
-                           cyclist_y=config.cyclist_y, cyclist_speed=config.cyclist_speed)
+    start = ManoeuvreStart(
+        ego_x=config.cyclist_speed * t0,
+        ego_y=config.lane_centre,
+        ego_speed=config.cyclist_speed,
+        cyclist_x=config.follow_distance + config.cyclist_speed * t0,
+        cyclist_y=config.cyclist_y,
+        cyclist_speed=config.cyclist_speed,
+    )
     trajectories = candidate_trajectories(config, start)
     t = np.arange(trajectories.x.shape[1]) * config.dt
     scenario = make_scenario(
-        dt=config.dt, divider=road_divider(config, trajectories.x),
-        lane_width=config.lane_width, candidates=trajectories.as_candidates(),
-        entities={"cyclist": {"x": start.cyclist_x + config.cyclist_speed * t,
-                              "y": np.full(t.shape, config.cyclist_y)}},
-        ego_length=config.ego_length, ego_width=config.ego_width,
+        dt=config.dt,
+        divider=road_divider(config, trajectories.x),
+        lane_width=config.lane_width,
+        candidates=trajectories.as_candidates(),
+        entities={
+            "cyclist": {
+                "x": start.cyclist_x + config.cyclist_speed * t,
+                "y": np.full(t.shape, config.cyclist_y),
+            }
+        },
+        ego_length=config.ego_length,
+        ego_width=config.ego_width,
         initial={"t_elapsed": history.trigger_t_elapsed, "t_follow": history.trigger_t_follow},
-        parameters=config.reason_parameters)
+        parameters=config.reason_parameters,
+    )
     return Overtaking(config, history, start, trajectories, scenario)
 
 

@@ -63,8 +63,9 @@ def _acceptability_chunks(S, samples, valid, tie_tol):
     return rank.sum(0), pair.sum(0), wsum.sum(0), ties.sum()
 
 
-def rank_acceptability(agent_scores, samples, *, chunk_size: int = 16384,
-                       tie_tol: float | None = None) -> Acceptability:
+def rank_acceptability(
+    agent_scores, samples, *, chunk_size: int = 16384, tie_tol: float | None = None
+) -> Acceptability:
     r"""Monte Carlo SMAA: rank acceptability, pairwise winning indices and central weights.
 
     **Arguments:**
@@ -86,8 +87,11 @@ def rank_acceptability(agent_scores, samples, *, chunk_size: int = 16384,
     w = jnp.asarray(samples, dtype=S.dtype)
     if w.ndim != 2 or w.shape[1] != n or w.shape[0] < 1:
         raise InputError("samples", f"a (N, {n}) array of weights", f"shape {tuple(w.shape)}")
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or (
-            chunk_size < 1):
+    if (
+        isinstance(chunk_size, bool)
+        or not isinstance(chunk_size, (int, np.integer))
+        or (chunk_size < 1)
+    ):
         raise InputError("chunk_size", "an integer >= 1", repr(chunk_size))
     num = w.shape[0]
     chunk = min(chunk_size, num)
@@ -95,14 +99,16 @@ def rank_acceptability(agent_scores, samples, *, chunk_size: int = 16384,
     pad = m * chunk - num
     valid = jnp.arange(m * chunk) < num
     w_pad = jnp.concatenate([w, jnp.full((pad, n), 1.0 / n, S.dtype)]) if pad else w
-    rank, pair, wsum, ties = _acceptability_chunks(S, w_pad.reshape(m, chunk, n),
-                                                   valid.reshape(m, chunk),
-                                                   jnp.asarray(tol, S.dtype))
+    rank, pair, wsum, ties = _acceptability_chunks(
+        S, w_pad.reshape(m, chunk, n), valid.reshape(m, chunk), jnp.asarray(tol, S.dtype)
+    )
     rank = np.asarray(rank, np.float64) / num
     pair = np.asarray(pair, np.float64) / num
     firsts = rank[:, 0] * num
     with np.errstate(invalid="ignore", divide="ignore"):
-        central = np.where(firsts[:, None] > 0,
-                           np.asarray(wsum, np.float64) / firsts[:, None], np.nan)
-    return Acceptability(rank, pair, central, np.sqrt(rank * (1 - rank) / num), int(num),
-                         float(int(ties) / num))
+        central = np.where(
+            firsts[:, None] > 0, np.asarray(wsum, np.float64) / firsts[:, None], np.nan
+        )
+    return Acceptability(
+        rank, pair, central, np.sqrt(rank * (1 - rank) / num), int(num), float(int(ties) / num)
+    )

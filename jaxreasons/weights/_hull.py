@@ -54,8 +54,9 @@ class HullInfo(NamedTuple):
 def _matrix(agent_scores) -> np.ndarray:
     S = np.asarray(agent_scores)
     if S.ndim != 2 or S.shape[0] < 1 or S.shape[1] < 2:
-        raise InputError("agent_scores", "a (K, n) matrix with K >= 1 and n >= 2",
-                         f"shape {S.shape}")
+        raise InputError(
+            "agent_scores", "a (K, n) matrix with K >= 1 and n >= 2", f"shape {S.shape}"
+        )
     S = S.astype(np.float64)
     if not np.all(np.isfinite(S)):
         raise InputError("agent_scores", "finite numbers", "NaN or inf")
@@ -93,10 +94,16 @@ def _lp_margin(S: np.ndarray, a: int, rivals: np.ndarray) -> tuple[float, float]
     c = np.zeros(n + 1)
     c[-1] = -1.0
     A_eq = np.hstack([np.ones((1, n)), np.zeros((1, 1))])
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(rivals.size), A_eq=A_eq, b_eq=[1.0],
-                  bounds=[(0, None)] * n + [(None, 4.0)], method="highs",
-                  options={"primal_feasibility_tolerance": 1e-10,
-                           "dual_feasibility_tolerance": 1e-10})
+    res = linprog(
+        c,
+        A_ub=A_ub,
+        b_ub=np.zeros(rivals.size),
+        A_eq=A_eq,
+        b_eq=[1.0],
+        bounds=[(0, None)] * n + [(None, 4.0)],
+        method="highs",
+        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    )
     if res.status != 0 or res.x is None:
         return 0.0, -np.inf  # undecided: kept by prune, not certified as a winner
     w = np.clip(res.x[:n], 0.0, None)
@@ -113,8 +120,9 @@ def hull_info(agent_scores, exact: bool = True) -> HullInfo:
     K, n = S.shape
     scale = float(np.max(np.abs(S)))
     S = S / scale if scale > 0 else S
-    _, first, inverse, counts = np.unique(S, axis=0, return_index=True, return_inverse=True,
-                                          return_counts=True)
+    _, first, inverse, counts = np.unique(
+        S, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
     inverse = inverse.reshape(-1)
     reps = first  # lowest index of each group (np.unique returns first occurrences)
     U = S[reps]

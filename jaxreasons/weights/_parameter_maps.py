@@ -58,17 +58,22 @@ class ParameterMap(NamedTuple):
 
 def _check_axes(axes: Mapping[str, Sequence[float]]) -> tuple[tuple[str, ...], tuple]:
     if not isinstance(axes, Mapping) or not 1 <= len(axes) <= 2:
-        raise InputError("axes", "one or two parameters, {name: values}",
-                         repr(list(axes) if isinstance(axes, Mapping) else axes))
+        raise InputError(
+            "axes",
+            "one or two parameters, {name: values}",
+            repr(list(axes) if isinstance(axes, Mapping) else axes),
+        )
     names, values = [], []
     for name, vals in axes.items():
         if name not in PARAMETER_NAMES:
-            raise InputError(f"axes.{name}", f"one of {', '.join(PARAMETER_NAMES)}",
-                             "an unknown parameter")
+            raise InputError(
+                f"axes.{name}", f"one of {', '.join(PARAMETER_NAMES)}", "an unknown parameter"
+            )
         arr = np.asarray(vals, dtype=np.float64)
         if arr.ndim != 1 or arr.size < 1:
-            raise InputError(f"axes.{name}", "a non-empty 1-D sequence of values",
-                             f"shape {arr.shape}")
+            raise InputError(
+                f"axes.{name}", "a non-empty 1-D sequence of values", f"shape {arr.shape}"
+            )
         if not np.all(np.isfinite(arr)) or np.any(arr < 0):
             raise InputError(f"axes.{name}", "finite values >= 0", repr(arr.tolist()[:5]))
         names.append(name)
@@ -85,8 +90,9 @@ def parameter_grid(base: Params, axes: Mapping[str, Sequence[float]]) -> Params:
     dtype = base.k1.dtype
     grids = np.meshgrid(*values, indexing="ij")
     shape = grids[0].shape
-    leaves = {k: jnp.broadcast_to(jnp.asarray(getattr(base, k), dtype), shape)
-              for k in PARAMETER_NAMES}
+    leaves = {
+        k: jnp.broadcast_to(jnp.asarray(getattr(base, k), dtype), shape) for k in PARAMETER_NAMES
+    }
     for name, grid in zip(names, grids, strict=True):
         leaves[name] = jnp.asarray(grid, dtype)
     return Params(**leaves)
@@ -105,10 +111,17 @@ def parameter_scores(scenario, params: Params, **kwargs) -> Array:
     return out.reshape(shape + out.shape[1:])
 
 
-def parameter_map(scenario, axes: Mapping[str, Sequence[float]], weights=None, *,
-                  balance_variant: BalanceVariant = "formula", w_star=None,
-                  tie_tol: float | None = None, regions: bool = True,
-                  **score_kwargs) -> ParameterMap:
+def parameter_map(
+    scenario,
+    axes: Mapping[str, Sequence[float]],
+    weights=None,
+    *,
+    balance_variant: BalanceVariant = "formula",
+    w_star=None,
+    tie_tol: float | None = None,
+    regions: bool = True,
+    **score_kwargs,
+) -> ParameterMap:
     r"""Winner at fixed weights and winner regions over a grid of one or two reason parameters.
 
     **Arguments:**
@@ -135,10 +148,15 @@ def parameter_map(scenario, axes: Mapping[str, Sequence[float]], weights=None, *
         w = jnp.asarray(scenario.weights, dtype)
     else:
         w_np = np.asarray(weights, dtype=np.float64)
-        if w_np.shape != (n,) or not np.all(np.isfinite(w_np)) or np.any(w_np < 0) or abs(
-                w_np.sum() - 1) > 1e-6:
-            raise InputError("weights", f"{n} finite weights >= 0 summing to 1",
-                             repr(w_np.tolist()))
+        if (
+            w_np.shape != (n,)
+            or not np.all(np.isfinite(w_np))
+            or np.any(w_np < 0)
+            or abs(w_np.sum() - 1) > 1e-6
+        ):
+            raise InputError(
+                "weights", f"{n} finite weights >= 0 summing to 1", repr(w_np.tolist())
+            )
         w = jnp.asarray(w_np, dtype)
     w_star_arr, tol = _check_options(n, dtype, balance_variant, w_star, tie_tol, 1, 1)
     b = balance(w, w_star_arr, balance_variant)
@@ -159,6 +177,17 @@ def parameter_map(scenario, axes: Mapping[str, Sequence[float]], weights=None, *
                 centroids[g] = [r.centroid if r.can_win else np.full(n, np.nan) for r in regs]
         areas = areas.reshape(S.shape[:-1])
         centroids = centroids.reshape(S.shape)
-    return ParameterMap(names, tuple(PARAMETER_UNITS[k] for k in names), values, S, w, scores,
-                        winner, margin, areas, centroids, tuple(scenario.candidate_names),
-                        tuple(scenario.agent_names))
+    return ParameterMap(
+        names,
+        tuple(PARAMETER_UNITS[k] for k in names),
+        values,
+        S,
+        w,
+        scores,
+        winner,
+        margin,
+        areas,
+        centroids,
+        tuple(scenario.candidate_names),
+        tuple(scenario.agent_names),
+    )

@@ -211,8 +211,7 @@ def _chebyshev(G: np.ndarray, h: np.ndarray) -> tuple[float, np.ndarray | None]:
     c = np.zeros(d + 1)
     c[-1] = -1.0
     A_ub = np.hstack([-G, np.ones((G.shape[0], 1))])
-    res = linprog(c, A_ub=A_ub, b_ub=-h, bounds=[(None, None)] * d + [(None, 1.0)],
-                  method="highs")
+    res = linprog(c, A_ub=A_ub, b_ub=-h, bounds=[(None, None)] * d + [(None, 1.0)], method="highs")
     if res.status != 0 or res.x is None:
         return -np.inf, None
     return float(res.x[-1]), res.x[:d]
@@ -316,9 +315,19 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
     normals_used = np.concatenate([g[keep] / norm[keep, None], sg / sn], axis=0)
     offsets_used = np.concatenate([c[keep] / norm[keep], np.full(n, -1.0 / n / sn)])
     labels = np.concatenate([np.nonzero(keep)[0], -1 - np.arange(n)]).astype(np.int64)
-    empty_poly = Polytope(np.zeros((0, n)), 0.0, np.full(n, np.nan), True, -1, normals_used,
-                          offsets_used, labels, np.zeros((0, len(labels)), bool), names,
-                          "empty")
+    empty_poly = Polytope(
+        np.zeros((0, n)),
+        0.0,
+        np.full(n, np.nan),
+        True,
+        -1,
+        normals_used,
+        offsets_used,
+        labels,
+        np.zeros((0, len(labels)), bool),
+        names,
+        "empty",
+    )
     if infeasible:
         return empty_poly
     Q = plane_basis(n)
@@ -327,12 +336,12 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
     if x.shape[0] == 0:
         return empty_poly
     verts = w0 + x @ Q.T
-    return polytope_from_vertices(verts, normals_used, offsets_used, labels, names, method,
-                                  tol)
+    return polytope_from_vertices(verts, normals_used, offsets_used, labels, names, method, tol)
 
 
-def polytope_from_vertices(verts, normals_used, offsets_used, labels, names, method,
-                           tol: float) -> Polytope:
+def polytope_from_vertices(
+    verts, normals_used, offsets_used, labels, names, method, tol: float
+) -> Polytope:
     """The :class:`Polytope` with these vertices and constraints (order, area, centroid)."""
     n = verts.shape[1]
     active = np.abs(verts @ normals_used.T - offsets_used) <= 10 * tol
@@ -345,8 +354,19 @@ def polytope_from_vertices(verts, normals_used, offsets_used, labels, names, met
     # a polygon with a positive area is 2-dimensional (no SVD needed for the common case)
     dim = 2 if n == 3 and polygon_area3(verts) > tol * tol else affine_rank(verts, 10 * tol)
     if dim < n - 1:
-        return Polytope(verts, 0.0, verts.mean(axis=0), False, dim, normals_used, offsets_used,
-                        labels, active, names, method)
+        return Polytope(
+            verts,
+            0.0,
+            verts.mean(axis=0),
+            False,
+            dim,
+            normals_used,
+            offsets_used,
+            labels,
+            active,
+            names,
+            method,
+        )
     centroid: np.ndarray
     if n == 3:
         area, centroid = polygon_area3(verts), polygon_centroid3(verts)
@@ -354,13 +374,23 @@ def polytope_from_vertices(verts, normals_used, offsets_used, labels, names, met
         lo, hi = verts[np.argmin(verts[:, 0])], verts[np.argmax(verts[:, 0])]
         area, centroid = float(np.linalg.norm(hi - lo) / math.sqrt(2.0)), 0.5 * (lo + hi)
     else:
-        vol, cen = (hull_volume_centroid(verts) if n <= QHULL_VOLUME_MAX_AGENTS
-                    else (None, None))
+        vol, cen = hull_volume_centroid(verts) if n <= QHULL_VOLUME_MAX_AGENTS else (None, None)
         if vol is None or cen is None:
             vol, cen = volume_centroid(verts, active, tol)
         area, centroid = vol / (math.sqrt(n) / math.factorial(n - 1)), cen
-    return Polytope(verts, float(min(area, 1.0)), centroid, False, dim, normals_used,
-                    offsets_used, labels, active, names, method)
+    return Polytope(
+        verts,
+        float(min(area, 1.0)),
+        centroid,
+        False,
+        dim,
+        normals_used,
+        offsets_used,
+        labels,
+        active,
+        names,
+        method,
+    )
 
 
 def subfaces(verts, active, idx: np.ndarray, k: int, tol: float):
@@ -452,5 +482,7 @@ def facets(poly: Polytope):
     if poly.empty or poly.dimension < 1:
         return []
     idx = np.arange(poly.vertices.shape[0])
-    return [(int(poly.labels[j]), sub) for j, sub in
-            subfaces(poly.vertices, poly.active, idx, poly.dimension, 1e-8)]
+    return [
+        (int(poly.labels[j]), sub)
+        for j, sub in subfaces(poly.vertices, poly.active, idx, poly.dimension, 1e-8)
+    ]

@@ -103,8 +103,14 @@ def scores_np(agent_scores) -> np.ndarray:
 
 
 def _empty_polytope(n: int, method: str) -> Polytope:
-    arrays = [np.zeros((0, n)), np.full(n, np.nan), np.zeros((0, n)), np.zeros(0),
-              np.zeros(0, np.int64), np.zeros((0, 0), bool)]
+    arrays = [
+        np.zeros((0, n)),
+        np.full(n, np.nan),
+        np.zeros((0, n)),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+        np.zeros((0, 0), bool),
+    ]
     for x in arrays:
         x.flags.writeable = False  # shared by every pruned candidate's region
     v, c, g, h, lab, act = arrays
@@ -113,12 +119,14 @@ def _empty_polytope(n: int, method: str) -> Polytope:
 
 def _region(a: int, name: str, poly: Polytope, labels: np.ndarray) -> Region:
     n = poly.vertices.shape[1]
-    poly = poly._replace(labels=np.array([labels[lab] if lab >= 0 else lab
-                                          for lab in poly.labels], np.int64))
+    poly = poly._replace(
+        labels=np.array([labels[lab] if lab >= 0 else lab for lab in poly.labels], np.int64)
+    )
     full = not poly.empty and poly.dimension == n - 1 and poly.area > 0
     neighbours = tuple(sorted({lab for lab, _ in facets(poly) if lab >= 0})) if full else ()
-    return Region(a, name, poly.vertices, poly.area if full else 0.0, poly.centroid, full,
-                  neighbours, poly)
+    return Region(
+        a, name, poly.vertices, poly.area if full else 0.0, poly.centroid, full, neighbours, poly
+    )
 
 
 def _envelope3(S: np.ndarray, rows: np.ndarray, tol: float) -> dict:
@@ -155,8 +163,10 @@ def _envelope3(S: np.ndarray, rows: np.ndarray, tol: float) -> dict:
         vs = sorted(vset)
         xy = pts[vs, :2]
         touching = sorted({b for v in vs for b in at_vertex[v]} - {int(rows[i])})
-        out[int(rows[i])] = (np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1),
-                             np.array(touching, np.int64))
+        out[int(rows[i])] = (
+            np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1),
+            np.array(touching, np.int64),
+        )
     return out
 
 
@@ -186,15 +196,33 @@ def _monte_carlo(S, kept, names, num_samples, seed, tie) -> list[Region]:
     for a in range(K):
         f = counts[a] / num_samples
         centroid = moment[a] / counts[a] if counts[a] else np.full(n, np.nan)
-        regions.append(Region(a, names[a], np.zeros((0, n)), float(f), centroid, bool(kept[a]),
-                              (), None, float(math.sqrt(f * (1 - f) / num_samples)),
-                              "monte_carlo"))
+        regions.append(
+            Region(
+                a,
+                names[a],
+                np.zeros((0, n)),
+                float(f),
+                centroid,
+                bool(kept[a]),
+                (),
+                None,
+                float(math.sqrt(f * (1 - f) / num_samples)),
+                "monte_carlo",
+            )
+        )
     return regions
 
 
-def winner_regions(agent_scores, names=None, *, tol: float = 1e-9,
-                   method: RegionMethod = "exact", max_vertices: int = MAX_VERTICES,
-                   num_samples: int = 1_000_000, seed: int = 0) -> list[Region]:
+def winner_regions(
+    agent_scores,
+    names=None,
+    *,
+    tol: float = 1e-9,
+    method: RegionMethod = "exact",
+    max_vertices: int = MAX_VERTICES,
+    num_samples: int = 1_000_000,
+    seed: int = 0,
+) -> list[Region]:
     r"""The winner region $R_a$ of every candidate, in candidate order.
 
     **Main arguments:**
@@ -228,19 +256,23 @@ def winner_regions(agent_scores, names=None, *, tol: float = 1e-9,
         if bound > max_vertices:
             if method == "exact":
                 raise InputError(
-                    "agent_scores", f"at most max_vertices = {max_vertices} region vertices "
+                    "agent_scores",
+                    f"at most max_vertices = {max_vertices} region vertices "
                     "(upper bound theorem) for method='exact'; use method='auto' or "
-                    "'monte_carlo'", f"a bound of {bound:.3g} (n = {n}, {rows.size} "
-                    "candidates on the hull)")
+                    "'monte_carlo'",
+                    f"a bound of {bound:.3g} (n = {n}, {rows.size} candidates on the hull)",
+                )
             method = "monte_carlo"
     if n >= 4 and method == "monte_carlo":
-        regions = _monte_carlo(S, info.keep, names, int(num_samples), seed,
-                               tie_tolerance(np.float64))
+        regions = _monte_carlo(
+            S, info.keep, names, int(num_samples), seed, tie_tolerance(np.float64)
+        )
         winnable = alone & (info.margin > WIN_TOL)
         return [r._replace(can_win=bool(winnable[r.index])) for r in regions]
     none = _empty_polytope(n, "pruned")
-    regions = [Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none)
-               for a in range(K)]
+    regions = [
+        Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none) for a in range(K)
+    ]
     if n == 3 and rows.size >= 2:
         faces = _envelope3(S, rows, tol)
         for a in rows:
@@ -253,16 +285,18 @@ def winner_regions(agent_scores, names=None, *, tol: float = 1e-9,
             normals = np.concatenate([g / norm[:, None], sg / sn])
             offsets = np.concatenate([c / norm, np.full(3, -1.0 / 3 / sn)])
             labels = np.concatenate([np.arange(others.size), -1 - np.arange(3)])
-            poly = polytope_from_vertices(verts, normals, offsets, labels,
-                                          tuple(names[b] for b in others), "qhull", tol)
+            poly = polytope_from_vertices(
+                verts, normals, offsets, labels, tuple(names[b] for b in others), "qhull", tol
+            )
             regions[a] = _region(int(a), names[a], poly, others)
         return regions
     for a in rows:
         if not alone[a]:
             continue
         others = rows[rows != a]
-        poly = simplex_polytope(S[a] - S[others], np.zeros(others.size),
-                                [names[b] for b in others], tol=tol)
+        poly = simplex_polytope(
+            S[a] - S[others], np.zeros(others.size), [names[b] for b in others], tol=tol
+        )
         regions[a] = _region(int(a), names[a], poly, others)
     return regions
 

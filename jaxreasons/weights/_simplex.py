@@ -112,8 +112,9 @@ def simplex_grid(n: int, divisions: int, dtype=None) -> Array:
     return jnp.asarray(_compositions(n, divisions) / divisions, dtype=dtype)
 
 
-def simplex_grid_blocks(n: int, divisions: int, block_size: int = 1 << 20,
-                        dtype=np.float64) -> Iterator[np.ndarray]:
+def simplex_grid_blocks(
+    n: int, divisions: int, block_size: int = 1 << 20, dtype=np.float64
+) -> Iterator[np.ndarray]:
     """:func:`simplex_grid` as NumPy blocks of ``block_size`` rows (the last may be shorter).
 
     Memory stays at a few blocks whatever the lattice size. The rows come in the same order as
@@ -153,8 +154,9 @@ def _check_concentration(concentration, n: int) -> np.ndarray:
     return np.broadcast_to(c, (n,))
 
 
-def dirichlet_samples(seed: int | Array, n: int, num: int, concentration: float | Array = 1.0,
-                      dtype=None) -> Array:
+def dirichlet_samples(
+    seed: int | Array, n: int, num: int, concentration: float | Array = 1.0, dtype=None
+) -> Array:
     r"""``num`` seeded samples of $\mathbf w \sim \mathrm{Dirichlet}(\boldsymbol\alpha)$.
 
     **Arguments:**
@@ -191,8 +193,14 @@ def _dirichlet_jit(key, alpha, *, num, uniform):
     return jax.random.dirichlet(key, alpha, shape=(num,), dtype=alpha.dtype)
 
 
-def dirichlet_blocks(seed: int, n: int, num: int, block_size: int = 1 << 20,
-                     concentration: float | Array = 1.0, dtype=None) -> Iterator[Array]:
+def dirichlet_blocks(
+    seed: int,
+    n: int,
+    num: int,
+    block_size: int = 1 << 20,
+    concentration: float | Array = 1.0,
+    dtype=None,
+) -> Iterator[Array]:
     """``num`` Dirichlet samples as blocks of ``block_size`` rows, block ``b`` drawn from
     ``fold_in(key(seed), b)``; memory stays at one block whatever ``num``."""
     n = _check_n(n)

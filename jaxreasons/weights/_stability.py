@@ -84,8 +84,11 @@ def project_on_tie(w: np.ndarray, d: np.ndarray) -> np.ndarray:
         lam = np.where(ok, ((sw - 1.0) * sdd - sd * sdw) / det, 0.0)
         mu = np.where(ok, (t * sdw - sd * (sw - 1.0)) / det, 0.0)
     exact = np.where(T, w - mu[:, None] * d - lam[:, None], 0.0)
-    good = ok & np.all(exact >= -1e-12, axis=1) & np.all(
-        np.where(T, True, w - mu[:, None] * d - lam[:, None] <= 1e-12), axis=1)
+    good = (
+        ok
+        & np.all(exact >= -1e-12, axis=1)
+        & np.all(np.where(T, True, w - mu[:, None] * d - lam[:, None] <= 1e-12), axis=1)
+    )
     exact = np.maximum(exact, 0.0)
     return np.where(good[:, None], exact, v)
 
@@ -112,8 +115,7 @@ def stability_radius(agent_scores, w, *, tie_tol: float | None = None) -> Stabil
     w = np.asarray(w, dtype=np.float64)
     if w.shape[-1:] != (n,) or w.ndim not in (1, 2):
         raise InputError("w", f"(n,) or (P, n) weights with n = {n}", f"shape {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < -1e-9) or np.any(
-            np.abs(w.sum(axis=-1) - 1) > 1e-6):
+    if not np.all(np.isfinite(w)) or np.any(w < -1e-9) or np.any(np.abs(w.sum(axis=-1) - 1) > 1e-6):
         raise InputError("w", "finite weights on the simplex (w_i >= 0, sum 1)")
     single = w.ndim == 1
     pts = np.atleast_2d(w)

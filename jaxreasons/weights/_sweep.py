@@ -96,8 +96,9 @@ def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
     """The checks of :func:`check_agent_scores` in NumPy; the matrix in its JAX dtype."""
     arr = np.asarray(agent_scores)
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
-        raise InputError(field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents",
-                         f"shape {arr.shape}")
+        raise InputError(
+            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {arr.shape}"
+        )
     if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
         raise InputError(field, "real numbers", f"dtype {arr.dtype}")
     bad = ~np.isfinite(arr.astype(np.float64))
@@ -117,18 +118,23 @@ def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
     return jnp.asarray(arr, dtype=jnp.result_type(float))
 
 
-def _options_on_host(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size,
-                     block_chunks) -> tuple[np.ndarray, float]:
+def _options_on_host(
+    n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
+) -> tuple[np.ndarray, float]:
     """The checks of :func:`_check_options`; ``w_star`` as a float64 NumPy array."""
     if balance_variant not in BALANCE_VARIANTS:
-        raise InputError("balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}",
-                         repr(balance_variant))
+        raise InputError(
+            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
+        )
     if w_star is None:
         w_star_arr = np.full((n,), 1.0 / n)
     else:
         w_star_arr = np.asarray(w_star, dtype=np.float64)
-        if w_star_arr.shape != (n,) or not np.all(np.isfinite(w_star_arr)) or np.any(
-                w_star_arr <= 0):
+        if (
+            w_star_arr.shape != (n,)
+            or not np.all(np.isfinite(w_star_arr))
+            or np.any(w_star_arr <= 0)
+        ):
             raise InputError("w_star", f"{n} positive finite weights", repr(w_star_arr.tolist()))
     tie_tol = check_tie_tol(tie_tol, dtype)
     for name, value in (("chunk_size", chunk_size), ("block_chunks", block_chunks)):
@@ -138,8 +144,9 @@ def _options_on_host(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size
 
 
 def _check_options(n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks):
-    w_star_arr, tol = _options_on_host(n, dtype, balance_variant, w_star, tie_tol, chunk_size,
-                                       block_chunks)
+    w_star_arr, tol = _options_on_host(
+        n, dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
+    )
     return jnp.asarray(w_star_arr, dtype=dtype), tol
 
 
@@ -167,7 +174,7 @@ class _Blocker:
         total = weights.shape[0]
         on_host = isinstance(weights, np.ndarray)
         for start in range(0, total, self.size):
-            part = weights[start:start + self.size]
+            part = weights[start : start + self.size]
             count = part.shape[0]
             if on_host:
                 block = np.full((self.size, self.n), 1.0 / self.n, dtype=self.dtype)
@@ -177,7 +184,8 @@ class _Blocker:
                 w_block = _pad_block(part, size=self.size, shape=(self.m, self.chunk, self.n))
             if self.mesh is not None:
                 w_block = jax.device_put(
-                    w_block, NamedSharding(self.mesh, PartitionSpec(None, "w", None)))
+                    w_block, NamedSharding(self.mesh, PartitionSpec(None, "w", None))
+                )
             else:
                 w_block = jnp.asarray(w_block, dtype=self.dtype)
             yield w_block, count
@@ -197,26 +205,45 @@ def _as_weight_source(weights, n: int):
         return [arr], arr.shape[0] if arr.ndim == 2 else None
     if isinstance(weights, Iterable):
         return weights, None
-    raise InputError("weights", f"a (W, {n}) array or an iterable of such blocks",
-                     type(weights).__name__)
+    raise InputError(
+        "weights", f"a (W, {n}) array or an iterable of such blocks", type(weights).__name__
+    )
 
 
 def _check_block(arr, n: int):
     if arr.ndim != 2 or arr.shape[1] != n:
-        raise InputError("weights", f"a (W, {n}) array, one column per agent (n = {n})",
-                         f"shape {tuple(arr.shape)}")
+        raise InputError(
+            "weights",
+            f"a (W, {n}) array, one column per agent (n = {n})",
+            f"shape {tuple(arr.shape)}",
+        )
 
 
-def _run(agent_scores, weights, *, balance_variant, w_star, tie_tol, chunk_size, block_chunks,
-         devices, progress, mode):
+def _run(
+    agent_scores,
+    weights,
+    *,
+    balance_variant,
+    w_star,
+    tie_tol,
+    chunk_size,
+    block_chunks,
+    devices,
+    progress,
+    mode,
+):
     # The checks run in NumPy on the small (K, n) matrix; the kernels take NumPy arguments
     # (or the caller's own array) directly, with no separate conversion dispatches.
     S_host = _scores_on_host(agent_scores)
-    S = (agent_scores if isinstance(agent_scores, jax.Array)
-         and agent_scores.dtype == S_host.dtype else S_host)
+    S = (
+        agent_scores
+        if isinstance(agent_scores, jax.Array) and agent_scores.dtype == S_host.dtype
+        else S_host
+    )
     n = S_host.shape[1]
-    w_star_arr, tol = _options_on_host(n, S_host.dtype, balance_variant, w_star, tie_tol,
-                                       chunk_size, block_chunks)
+    w_star_arr, tol = _options_on_host(
+        n, S_host.dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
+    )
     consts = _balance_constants(w_star_arr.astype(S_host.dtype), balance_variant, S_host.dtype)
     mesh = _mesh(devices)
     if mesh is not None:
@@ -243,8 +270,9 @@ def _run(agent_scores, weights, *, balance_variant, w_star, tie_tol, chunk_size,
             arr = arr if hasattr(arr, "shape") else np.asarray(arr)
             _check_block(arr, n)
             for w_block, count in blocker.blocks(arr):
-                out = _block_kernel(S, w_block, count, consts, tol,
-                                    variant=balance_variant, mode=mode, flat=flat)
+                out = _block_kernel(
+                    S, w_block, count, consts, tol, variant=balance_variant, mode=mode, flat=flat
+                )
                 # Waiting for each block keeps a stream from queueing up ahead of the device
                 # (memory) and makes ``progress`` report finished points.
                 invalid.append(int(out[-1]))
@@ -254,13 +282,24 @@ def _run(agent_scores, weights, *, balance_variant, w_star, tie_tol, chunk_size,
                     progress(done, total)
     bad = sum(int(x) for x in invalid)
     if bad:
-        raise InputError("weights", "finite rows on the simplex (w_i >= 0, sum 1)",
-                         f"{bad} invalid row(s)")
+        raise InputError(
+            "weights", "finite rows on the simplex (w_i >= 0, sum 1)", f"{bad} invalid row(s)"
+        )
 
 
-def sweep(agent_scores, weights, *, balance_variant: BalanceVariant = "formula", w_star=None,
-          tie_tol: float | None = None, chunk_size: int = 8192, block_chunks: int = 32,
-          keep_scores: bool = True, devices=None, progress: Progress | None = None) -> SweepResult:
+def sweep(
+    agent_scores,
+    weights,
+    *,
+    balance_variant: BalanceVariant = "formula",
+    w_star=None,
+    tie_tol: float | None = None,
+    chunk_size: int = 8192,
+    block_chunks: int = 32,
+    keep_scores: bool = True,
+    devices=None,
+    progress: Progress | None = None,
+) -> SweepResult:
     r"""Balanced scores, winners and margins of ``K`` candidates at ``W`` weight points.
 
     **Arguments:**
@@ -283,16 +322,28 @@ def sweep(agent_scores, weights, *, balance_variant: BalanceVariant = "formula",
     matrix with the wrong number of columns, or rows off the simplex.
     """
     mode = "full" if keep_scores else "light"
-    parts = list(_run(agent_scores, weights, balance_variant=balance_variant, w_star=w_star,
-                      tie_tol=tie_tol, chunk_size=chunk_size, block_chunks=block_chunks,
-                      devices=devices, progress=progress, mode=mode))
+    parts = list(
+        _run(
+            agent_scores,
+            weights,
+            balance_variant=balance_variant,
+            w_star=w_star,
+            tie_tol=tie_tol,
+            chunk_size=chunk_size,
+            block_chunks=block_chunks,
+            devices=devices,
+            progress=progress,
+            mode=mode,
+        )
+    )
     if not parts:
         raise InputError("weights", "at least one weight point", "none")
     if len(parts) > 1:
-        fields = [jnp.concatenate([p[i][:count] for p, count in parts])
-                  for i in range(len(parts[0][0]))]
+        fields = [
+            jnp.concatenate([p[i][:count] for p, count in parts]) for i in range(len(parts[0][0]))
+        ]
     else:
-        (out, count), = parts
+        ((out, count),) = parts
         fields = [f if f.shape[0] == count else f[:count] for f in out]
     if keep_scores:
         scores, winner, margin, best, b = fields
@@ -301,10 +352,18 @@ def sweep(agent_scores, weights, *, balance_variant: BalanceVariant = "formula",
     return SweepResult(None, winner, margin, best, None)
 
 
-def sweep_summary(agent_scores, weights, *, balance_variant: BalanceVariant = "formula",
-                  w_star=None, tie_tol: float | None = None, chunk_size: int = 8192,
-                  block_chunks: int = 32, devices=None,
-                  progress: Progress | None = None) -> SweepSummary:
+def sweep_summary(
+    agent_scores,
+    weights,
+    *,
+    balance_variant: BalanceVariant = "formula",
+    w_star=None,
+    tie_tol: float | None = None,
+    chunk_size: int = 8192,
+    block_chunks: int = 32,
+    devices=None,
+    progress: Progress | None = None,
+) -> SweepSummary:
     r"""Win counts over a (possibly streamed) set of weight points, in memory for one block.
 
     The arguments are those of :func:`sweep`; ``weights`` is typically a generator such as
@@ -315,9 +374,17 @@ def sweep_summary(agent_scores, weights, *, balance_variant: BalanceVariant = "f
     counts = np.zeros(K, np.int64)
     ties = total = 0
     for (block_counts, block_ties), count in _run(
-            agent_scores, weights, balance_variant=balance_variant, w_star=w_star,
-            tie_tol=tie_tol, chunk_size=chunk_size, block_chunks=block_chunks, devices=devices,
-            progress=progress, mode="counts"):
+        agent_scores,
+        weights,
+        balance_variant=balance_variant,
+        w_star=w_star,
+        tie_tol=tie_tol,
+        chunk_size=chunk_size,
+        block_chunks=block_chunks,
+        devices=devices,
+        progress=progress,
+        mode="counts",
+    ):
         counts += np.asarray(block_counts, np.int64)
         ties += int(block_ties)
         total += count

@@ -71,7 +71,7 @@ def _balance_columns(w_cols, consts):
     agent order. Equal to :func:`jaxreasons.balance` up to round-off.
     """
     n = len(w_cols)
-    w_star, inv_star, scale = consts[:n], consts[n:2 * n], consts[2 * n]
+    w_star, inv_star, scale = consts[:n], consts[n : 2 * n], consts[2 * n]
     dev2 = (w_cols[0] - w_star[0]) ** 2
     for i in range(1, n):
         dev2 = dev2 + (w_cols[i] - w_star[i]) ** 2
@@ -145,10 +145,12 @@ def _columns_outputs(S, w, valid, consts, tie_tol, variant, mode):
         hits = [winner == k for k in range(K)] + [winner < 0]
         if valid is not None:
             hits = [valid & h for h in hits]
-        sums = jax.lax.reduce(tuple(h.astype(jnp.int32) for h in hits + [bad]),
-                              (jnp.int32(0),) * (K + 2),
-                              lambda xs, ys: tuple(x + y for x, y in zip(xs, ys, strict=True)),
-                              (0,))
+        sums = jax.lax.reduce(
+            tuple(h.astype(jnp.int32) for h in hits + [bad]),
+            (jnp.int32(0),) * (K + 2),
+            lambda xs, ys: tuple(x + y for x, y in zip(xs, ys, strict=True)),
+            (0,),
+        )
         return jnp.stack(sums[:K]), sums[K], sums[K + 1]
     invalid = jnp.sum(bad, dtype=jnp.int32)
     if mode == "full":
@@ -164,18 +166,21 @@ def _chunk_outputs(S, w, valid, consts, tie_tol, variant, mode):
     K = S.shape[0]
     if _columnwise(K, S.shape[1]):
         return _columns_outputs(S, w, valid, consts, tie_tol, variant, mode)
-    b = balance(w, consts[None, :S.shape[1]], variant)  # (c,); w* as (1, n): no rank promotion
+    b = balance(w, consts[None, : S.shape[1]], variant)  # (c,); w* as (1, n): no rank promotion
     # Elementwise products summed over n in a fixed order (not a dot or a reduce): the same
     # arithmetic per point whatever the chunk's size or placement, so sharded and chunked
     # sweeps are bit-identical.
     sw = w[:, 0:1] * S[None, :, 0]  # (c, K)
     for i in range(1, S.shape[1]):
-        sw = sw + w[:, i:i + 1] * S[None, :, i]
+        sw = sw + w[:, i : i + 1] * S[None, :, i]
     scores = b[:, None] * sw
     winner, margin, best = winner_margin(scores, tie_tol)
     slack = _slack(dtype)
-    ok = (jnp.all(jnp.isfinite(w), axis=-1) & jnp.all(w >= -slack, axis=-1)
-          & (jnp.abs(jnp.sum(w, axis=-1) - 1) <= slack))
+    ok = (
+        jnp.all(jnp.isfinite(w), axis=-1)
+        & jnp.all(w >= -slack, axis=-1)
+        & (jnp.abs(jnp.sum(w, axis=-1) - 1) <= slack)
+    )
     invalid = jnp.sum(valid & ~ok)
     if mode == "counts":
         hits = jnp.where(valid[:, None], jax.nn.one_hot(winner, K, dtype=jnp.int32), 0)
@@ -198,8 +203,11 @@ def _array_kernel(S, w, consts, tie_tol, *, variant, mode):
     W = w.shape[0]
     head = W - W % _ALIGN
     with jax.named_scope("jaxreasons.sweep"):
-        parts = [_columns_outputs(S, w[a:b], None, consts, tol, variant, mode)
-                 for a, b in ((0, head), (head, W)) if b > a]
+        parts = [
+            _columns_outputs(S, w[a:b], None, consts, tol, variant, mode)
+            for a, b in ((0, head), (head, W))
+            if b > a
+        ]
     if len(parts) == 1:
         return parts[0]
     (*x, inv_x), (*y, inv_y) = parts
@@ -223,8 +231,9 @@ def _block_kernel(S, w_block, count, consts, tie_tol, *, variant, mode, flat=Fal
         # (c, K) intermediates), so the block is one flat array of m * c points.
         valid = jnp.arange(m * c) < count
         with jax.named_scope("jaxreasons.sweep"):
-            return _columns_outputs(S, w_block.reshape(m * c, n).astype(S.dtype), valid,
-                                    consts, tol, variant, mode)
+            return _columns_outputs(
+                S, w_block.reshape(m * c, n).astype(S.dtype), valid, consts, tol, variant, mode
+            )
     valid = jnp.arange(m * c).reshape(m, c) < count
     with jax.named_scope("jaxreasons.sweep"):
         outs = jax.lax.map(

@@ -44,8 +44,11 @@ def check_tie_tol(tie_tol, dtype) -> float:
     """``tie_tol`` or the dtype's default, checked to be a finite number >= 0."""
     if tie_tol is None:
         return tie_tolerance(dtype)
-    if isinstance(tie_tol, bool) or not isinstance(tie_tol, (int, float, np.floating)) or not (
-            np.isfinite(tie_tol) and tie_tol >= 0):
+    if (
+        isinstance(tie_tol, bool)
+        or not isinstance(tie_tol, (int, float, np.floating))
+        or not (np.isfinite(tie_tol) and tie_tol >= 0)
+    ):
         raise InputError("tie_tol", "a finite number >= 0", repr(tie_tol))
     return float(tie_tol)
 
@@ -115,8 +118,9 @@ def balance_np(weights, w_star=None, variant: str = "formula") -> np.ndarray:
     return (1.0 - deviation) * np.min(w / ws, axis=-1)
 
 
-def winners_at(agent_scores, weights, *, w_star=None, variant: str = "formula",
-               tie_tol=None) -> np.ndarray:
+def winners_at(
+    agent_scores, weights, *, w_star=None, variant: str = "formula", tie_tol=None
+) -> np.ndarray:
     r"""Host oracle: the winner at each weight point under the tie rule, in float64.
 
     ``agent_scores`` $S$ ``(K, n)``, ``weights`` ``(W, n)`` or ``(n,)``; the final scores
@@ -128,8 +132,11 @@ def winners_at(agent_scores, weights, *, w_star=None, variant: str = "formula",
     S = S_in.astype(np.float64)
     w = np.asarray(weights, dtype=np.float64)
     if S.ndim != 2 or w.shape[-1:] != S.shape[1:]:
-        raise InputError("weights", f"(W, {S.shape[-1]}) weights for a (K, n) score matrix",
-                         f"shapes {S.shape} and {w.shape}")
+        raise InputError(
+            "weights",
+            f"(W, {S.shape[-1]}) weights for a (K, n) score matrix",
+            f"shapes {S.shape} and {w.shape}",
+        )
     dtype = S_in.dtype if np.issubdtype(S_in.dtype, np.floating) else np.float64
     b = balance_np(w, w_star, variant)
     scores = b[..., None] * (w @ S.T)
