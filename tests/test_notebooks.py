@@ -24,6 +24,11 @@ def test_there_are_notebooks_in_percent_format():
 def test_notebook_runs(path, tmp_path, monkeypatch):
     import matplotlib.pyplot as plt
 
+    if "commonroad" in path.read_text():
+        pytest.importorskip(
+            "commonroad", reason='needs the extra: pip install "jaxreasons[commonroad]"'
+        )
+
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("JAXREASONS_NOTEBOOK_DIVISIONS", "12")
