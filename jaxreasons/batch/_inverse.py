@@ -12,7 +12,6 @@ answer.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -268,5 +267,5 @@ def inverse_collection(
         summary=summary,
         unobserved=tuple(unobserved),
     )
-    _atomic.write_text(folder / "inverse.json", json.dumps(result.to_dict(), indent=1) + "\n")
+    _atomic.write_json(folder / "inverse.json", result.to_dict(), indent=1)
     return result

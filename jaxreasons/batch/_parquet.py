@@ -19,6 +19,7 @@ from typing import Any
 
 from jaxreasons._errors import InputError
 from jaxreasons.io import _atomic
+from jaxreasons.io._json import dumps_json
 
 META_KEY = b"jaxreasons.batch"
 _PART = re.compile(r"^part-(\d{9})-(\d{9})\.parquet$")
@@ -73,7 +74,7 @@ def table(rows: list[dict[str, Any]], schema, options: Mapping[str, Any]):
     """A pyarrow table of ``rows`` (dicts keyed by column) with ``options`` as metadata."""
     pa, _ = pyarrow()
     columns = {name: [row[name] for row in rows] for name in schema.names}
-    meta = {META_KEY: json.dumps(dict(options), sort_keys=True).encode()}
+    meta = {META_KEY: dumps_json(dict(options), indent=None, sort_keys=True).encode()}
     return pa.table(columns, schema=schema.with_metadata(meta))
 
 
@@ -90,7 +91,7 @@ class Parts:
     def __init__(self, out: str | os.PathLike, options: Mapping[str, Any]):
         self.out = Path(out)
         self.dir = self.out.with_name(self.out.name + ".parts")
-        self.options = json.loads(json.dumps(dict(options), sort_keys=True))
+        self.options = json.loads(dumps_json(dict(options), indent=None, sort_keys=True))
 
     def _check(self, schema, where: Path) -> None:
         found = _options_of(schema)
@@ -98,7 +99,7 @@ class Parts:
             raise InputError(
                 str(self.out),
                 f"a table written with the same options (remove it, and {self.dir}, to start over)",
-                f"{where.name} made with {json.dumps(found, sort_keys=True)}",
+                f"{where.name} made with {dumps_json(found, indent=None, sort_keys=True)}",
             )
 
     def files(self) -> list[Path]:
@@ -164,7 +165,7 @@ class Parts:
                 groups[-1].append(source)
             else:
                 groups.append([source])
-        meta = {META_KEY: json.dumps(self.options, sort_keys=True).encode()}
+        meta = {META_KEY: dumps_json(self.options, indent=None, sort_keys=True).encode()}
         count = 0
 
         def write(tmp: Path) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from pathlib import Path
@@ -52,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from jaxreasons.adapters import commonroad
     from jaxreasons.adapters.planner_log import VEHICLE_TYPE_2
     from jaxreasons.io import _atomic
+    from jaxreasons.io._json import dumps_json
 
     vehicle: tuple[float, ...] = VEHICLE_TYPE_2
     if args.ego_size is not None or args.rear_axle_offset is not None:
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if len(scenes) == 1 and (args.step is not None or args.planner_log is None):
         scene = next(iter(scenes.values()))
         _check(scene, out.name)
-        _atomic.write_text(out, json.dumps(scene) + "\n")
+        _atomic.write_json(out, scene, indent=None)
         print(_summary(str(out), scene))
         return 0
     if out.exists() and not out.is_dir():
@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     for k, scene in scenes.items():
         name = f"step_{k:04d}.json"
         _check(scene, name)
-        texts[name] = json.dumps(scene) + "\n"
+        texts[name] = dumps_json(scene, indent=None) + "\n"
     out.mkdir(parents=True, exist_ok=True)
     for name, text in texts.items():
         _atomic.write_text(out / name, text)

@@ -15,7 +15,6 @@ in [0, 1] with low <= high, and ``--out`` is checked before anything is computed
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -246,12 +245,13 @@ def run(args) -> int:
         )
         data["max_likelihood"] = fit.to_dict()
         if args.out is not None:
-            from jaxreasons.io._atomic import write_text
+            from jaxreasons.io._atomic import write_json
 
-            write_text(Path(args.out) / "inverse.json", json.dumps(data, indent=2) + "\n")
+            write_json(Path(args.out) / "inverse.json", data, indent=2)
     if args.json:
-        json.dump(data, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        from jaxreasons.io._json import dumps_json
+
+        sys.stdout.write(dumps_json(data, indent=2) + "\n")
         return 0
     reg, sh = report.region, report.shift
     agents = reg.agent_names

@@ -12,7 +12,6 @@ Files (all written atomically through :mod:`jaxreasons.io._atomic`):
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -239,6 +238,6 @@ def inverse_report(
     markdown = build_markdown(data)
     if out_dir is not None:
         out = Path(out_dir)
-        paths["json"] = _files.write_text(out / "inverse.json", json.dumps(data, indent=2) + "\n")
+        paths["json"] = _files.write_json(out / "inverse.json", data, indent=2)
         paths["markdown"] = _files.write_text(out / "inverse.md", markdown)
     return InverseReport(region, shift, balanced, data, markdown, paths)

@@ -210,13 +210,13 @@ def _standard(value: Any) -> Any:
     return value
 
 
-def dumps_json(data: Any, *, indent: int | None = 2) -> str:
+def dumps_json(data: Any, *, indent: int | None = 2, sort_keys: bool = False) -> str:
     """Standard JSON text of ``data``: NaN and infinities are written as ``null``.
 
-    Every JSON the CLI writes goes through here (``allow_nan=False`` then guarantees that no
-    ``NaN`` literal, which is not JSON, can reach a file or stdout).
+    Every JSON the project writes goes through here (``allow_nan=False`` then guarantees that
+    no ``NaN`` literal, which is not JSON, can reach a file or stdout).
     """
-    return json.dumps(_standard(data), indent=indent, allow_nan=False)
+    return json.dumps(_standard(data), indent=indent, allow_nan=False, sort_keys=sort_keys)
 
 
 def read_json(path: str | os.PathLike, source: str | None = None) -> Any:

@@ -5,7 +5,6 @@ The format is documented in ``docs/scenario-format.md``.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -241,7 +240,6 @@ def save_scenario(
 ) -> Path:
     """Write ``scenario`` as JSON (format 1 where it fits, else 2; see
     :func:`scenario_to_dict`), atomically."""
-    text = json.dumps(
-        scenario_to_dict(scenario, metadata, description, format), indent=1, allow_nan=False
+    return _files.write_json(
+        path, scenario_to_dict(scenario, metadata, description, format), indent=1
     )
-    return _files.write_text(path, text + "\n")

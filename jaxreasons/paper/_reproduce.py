@@ -13,7 +13,6 @@ advance (see :data:`STRONG_WEIGHT`).
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -576,6 +575,6 @@ def write_report(
             figs.close(fig)
     d = rep.to_dict()
     d["figures"] = names
-    written.append(_files.write_text(out / "report.json", json.dumps(d, indent=2) + "\n"))
+    written.append(_files.write_json(out / "report.json", d, indent=2))
     written.append(_files.write_text(out / "report.md", report_markdown(rep, names)))
     return written
