@@ -77,6 +77,33 @@ def test_w_star_within_the_simplex_tolerance_accepted():
 
 
 @pytest.mark.parametrize(
+    "w_star,field",
+    [
+        ([0.3, 0.3, 0.3], "w_star"),  # positive but not summing to 1
+        ([0.5, 0.5, 0.0], "w_star[2]"),
+        ([0.6, 0.6, -0.2], "w_star[2]"),
+        ([0.5, 0.5], "w_star"),
+    ],
+)
+def test_w_star_one_rule_in_every_entry(example_path, w_star, field):
+    """evaluate, sweep and parameter_map accept and refuse the same w_star, naming the field."""
+    scenario = jr.io.load_scenario(example_path)
+    n = len(scenario.agent_names)
+    assert n == 3
+    S = [[0.1, 0.9, 0.5], [0.8, 0.2, 0.4]]
+    calls = [
+        lambda w: jr.evaluate(scenario, w_star=w),
+        lambda w: jr.sweep(S, [[0.2, 0.3, 0.5]], w_star=w),
+        lambda w: jr.parameter_map(scenario, {"d_th": [4.0, 8.0]}, w_star=w, regions=False),
+    ]
+    for call in calls:
+        with pytest.raises(jr.InputError) as info:
+            call(w_star)
+        assert info.value.field == field
+        call([0.2, 0.3, 0.5])  # inside the simplex: accepted by every entry
+
+
+@pytest.mark.parametrize(
     "extra,axis,field",
     [
         ("", 'name = "d_th"\nvalues = [4.0, -1.0]', "parameters.axis[0].values[1]"),

@@ -7,6 +7,7 @@ Weights and $\mathbf w^*$ are traced, so new values never retrace.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -157,10 +158,9 @@ def evaluate(
     else:
         w = jnp.asarray(check.simplex_weights(weights, names, "weights"), dtype)
     if w_star is not None:
-        w_star = check.simplex_weights(w_star, names, "w_star")
-        if np.any(w_star <= 0):
-            raise InputError("w_star", "every ideal weight > 0", "a zero weight")
-        w_star = jnp.asarray(w_star, dtype)
+        if isinstance(w_star, Mapping):  # by agent name: put in agent order first
+            w_star = check.simplex_weights(w_star, names, "w_star")
+        w_star = jnp.asarray(check.w_star(w_star, len(names), "w_star"), dtype)
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
     anon, selection, overrides = _prepare(scenario)

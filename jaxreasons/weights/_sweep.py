@@ -44,6 +44,7 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from jaxreasons._checks import w_star as check_w_star
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BALANCE_VARIANTS, BalanceVariant
 from jaxreasons.weights._sweep_kernels import (
@@ -126,16 +127,7 @@ def _options_on_host(
         raise InputError(
             "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
         )
-    if w_star is None:
-        w_star_arr = np.full((n,), 1.0 / n)
-    else:
-        w_star_arr = np.asarray(w_star, dtype=np.float64)
-        if (
-            w_star_arr.shape != (n,)
-            or not np.all(np.isfinite(w_star_arr))
-            or np.any(w_star_arr <= 0)
-        ):
-            raise InputError("w_star", f"{n} positive finite weights", repr(w_star_arr.tolist()))
+    w_star_arr = check_w_star(w_star, n, "w_star")
     tie_tol = check_tie_tol(tie_tol, dtype)
     for name, value in (("chunk_size", chunk_size), ("block_chunks", block_chunks)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
