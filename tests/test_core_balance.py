@@ -48,8 +48,15 @@ def test_balance_is_zero_on_the_edges_and_one_at_the_ideal():
 
 
 def test_balance_variant_is_checked():
-    with pytest.raises(ValueError, match="balance variant"):
+    with pytest.raises(jr.InputError, match="balance variant") as info:
         jr.balance(jnp.asarray([0.5, 0.5]), variant="fair")
+    assert info.value.field == "variant"
+
+
+def test_phi_is_checked():
+    with pytest.raises(jr.InputError) as info:
+        jr.temporal_aggregate(jnp.ones((2, 3)), phi="median")
+    assert info.value.field == "phi" and "median" in str(info.value)
 
 
 def test_select_breaks_exact_ties_by_lowest_index():

@@ -128,7 +128,7 @@ def masked_phi(f, num_steps, phi: str, discount):
         last = jnp.take(f, jnp.maximum(num_steps - 1, 0), axis=-1)
         inner = (total - 0.5 * (first + last)) / jnp.maximum(count - 1, 1)
         return jnp.where(num_steps > 1, inner, first)
-    raise ValueError(f"phi: expected one of {', '.join(PHI_NAMES)}, got {phi!r}")
+    raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "variant"))

@@ -132,11 +132,9 @@ class Parts:
         _, pq = pyarrow()
         sources: list[tuple[int, int, Any]] = []
         for path in self.files():
-            match = _PART.match(path.name)
-            assert match is not None
-            sources.append(
-                (int(match.group(1)), int(match.group(2)), lambda path=path: pq.read_table(path))
-            )
+            # files() keeps only names that _PART matches
+            first, last = _PART.sub(r"\1 \2", path.name).split()
+            sources.append((int(first), int(last), lambda path=path: pq.read_table(path)))
         if self.out.exists():
             file = pq.ParquetFile(self.out)
             for group in range(file.num_row_groups):

@@ -12,6 +12,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from jaxreasons._errors import InputError
+
 PhiName = Literal["mean", "min", "discounted", "trapezoid"]
 BalanceVariant = Literal["formula", "reported"]
 
@@ -52,7 +54,7 @@ def temporal_aggregate(
         last = jax.lax.index_in_dim(f, steps - 1, axis, keepdims=False)
         total = jnp.sum(f, axis=axis)
         return (total - 0.5 * (first + last)) / (steps - 1)
-    raise ValueError(f"phi: expected one of {', '.join(PHI_NAMES)}, got {phi!r}")
+    raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
 
 
 def agent_aggregate(
@@ -125,8 +127,8 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
     elif variant == "reported":
         deviation = rms
     else:
-        raise ValueError(
-            f"balance variant: expected one of {', '.join(BALANCE_VARIANTS)}, got {variant!r}"
+        raise InputError(
+            "variant", f"a balance variant ({', '.join(BALANCE_VARIANTS)})", repr(variant)
         )
     ratio = w / w_star
     smallest = ratio[..., 0]

@@ -217,7 +217,8 @@ def resolve_scenes(
         label = item.label if item.label is not None else (f"scene {s}" if multi else "scene")
         rivals, can_win = _rivals(scores, index)
         out.append(SceneData(scores, index, cand, f"{label}: {cand[index]}", rivals, can_win))
-    assert n is not None
+    if n is None:
+        raise InputError("scenes", "a non-empty list of scenes", "an empty list")
     if agents is None:
         agents = PAPER_AGENT_NAMES if n == 3 else tuple(f"agent{i + 1}" for i in range(n))
     agents = _checks.names(list(agents), "agent_names")
