@@ -131,12 +131,22 @@ def run(config: Config, ceilings) -> Section:
                 raise AssertionError("batch: the cluster's table differs from this process's")
             rows.append(("2-worker local cluster", cluster, ""))
     loop_rate = loop_count / loop
+    # The loop's time for the whole collection at its measured per-scene rate, marked as
+    # extrapolated from the fraction of scenes it ran on.
+    loop_timing = Timing(
+        steady=count / loop_rate,
+        median=count / loop_rate,
+        compile=None,
+        repeat=1,
+        extrapolated_from=None if loop_count == count else loop_count / count,
+    )
     for label, seconds, _ in rows:
         section.rows.append(
             Row(
                 label,
                 count,
                 _timing(seconds),
+                python=loop_timing,
                 extra={
                     "scenes/s": f"{count / seconds:,.1f}",
                     "loop scenes/s": f"{loop_rate:,.2f} (on {loop_count})",
@@ -145,6 +155,7 @@ def run(config: Config, ceilings) -> Section:
         )
     section.extra_columns = ("scenes/s", "loop scenes/s")
     section.notes.append(
-        f"The loop ran on {loop_count:,} scenes in {loop:.1f} s; nothing is extrapolated."
+        f"The loop ran on {loop_count:,} scenes in {loop:.1f} s; its column scales that "
+        "per-scene rate to the whole collection (marked as extrapolated)."
     )
     return section
