@@ -134,7 +134,7 @@ def _sweep_points(defn, plan, scores, n, chunk, opts, bar):
 def _run_weights(defn, loaded, out: Path, log) -> dict:
     import jax.numpy as jnp
 
-    from jaxreasons.weights._regions import rank_acceptability, winner_regions
+    from jaxreasons.weights import rank_acceptability, winner_regions
     from jaxreasons.weights._simplex import dirichlet_samples, simplex_grid
     from jaxreasons.weights._sweep import sweep
 

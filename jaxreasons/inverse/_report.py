@@ -151,7 +151,7 @@ def build_markdown(data: dict) -> str:
 def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None = None):
     """Ternary figure of a :class:`ConsistentRegion` (``n = 3``) with the point answers;
     returns the figure (drawn by :func:`jaxreasons.plot.region_figure`)."""
-    from jaxreasons.plot._inverse import region_figure
+    from jaxreasons.plot import region_figure
 
     return region_figure(region, shift, balanced, ax=ax, title=title)
 

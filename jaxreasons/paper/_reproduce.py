@@ -73,7 +73,7 @@ class Reproduction:
     - ``evaluation``: :class:`jaxreasons.Evaluation` at equal weights;
     - ``weights`` ``(W, 3)``, ``sweep``: the dense sweep's :class:`SweepResult`
       (``divisions`` per edge);
-    - ``regions``: the exact winner regions (:func:`jaxreasons.weights._regions.winner_regions`,
+    - ``regions``: the exact winner regions (:func:`jaxreasons.weights.winner_regions`,
       ``area`` as a share of the triangle);
     - ``points``: named weight points with their winners and scores;
     - ``balance_values``: B at equal weights and at (0.2, 0.6, 0.2), both variants;
