@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.resources
 import importlib.util
 import os
 import shutil
@@ -24,7 +25,8 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
     has_reproduce = importlib.util.find_spec("jaxreasons.cli._reproduce") is not None
     use_reproduce = has_reproduce and config.cold_reproduce
     tmp = tempfile.mkdtemp(prefix="jaxreasons-bench-")
-    example = REPO_ROOT / "jaxreasons" / "data" / "example.json"
+    # The installed package's copy: a test run from an sdist has no jaxreasons/ beside it.
+    example = importlib.resources.files("jaxreasons") / "data" / "example.json"
     if use_reproduce:
         args = ["reproduce", "--out", os.path.join(tmp, "reproduce")]
         shown = "jaxreasons reproduce --out TMP"
