@@ -172,16 +172,7 @@ def scene_from_recording(
         parameters=dict(parameters or {}),
         description=description,
     )
-    metadata = {
-        "scenario_id": str(getattr(scenario, "scenario_id", "")),
-        "ego_id": ego,
-        "decision_time": k0 * step_dt,
-        "declared_dt": float(scenario.dt),
-        "entities": {
-            f"{t.entity_type}_{i}": {"commonroad_id": i, "commonroad_type": t.kind}
-            for i, t in others.items()
-        },
-    }
+    metadata = _scene_metadata(scenario, others, k0 * step_dt, ego_id=ego)
     return assemble(
         scenario.lanelet_network,
         state,
@@ -289,16 +280,7 @@ def scene_from_planning_problem(
         parameters=dict(parameters or {}),
         description=description,
     )
-    metadata = {
-        "scenario_id": str(getattr(scenario, "scenario_id", "")),
-        "planning_problem": int(problem),
-        "decision_time": k0 * step_dt,
-        "declared_dt": float(scenario.dt),
-        "entities": {
-            f"{t.entity_type}_{i}": {"commonroad_id": i, "commonroad_type": t.kind}
-            for i, t in all_tracks.items()
-        },
-    }
+    metadata = _scene_metadata(scenario, all_tracks, k0 * step_dt, planning_problem=int(problem))
     return assemble(
         scenario.lanelet_network,
         state,
@@ -383,3 +365,17 @@ def convert(
         parameters=parameters,
         description=f"{Path(path).name}: obstacle {ego} at {at:g} s",
     )
+
+
+def _scene_metadata(scenario, tracks, decision_time: float, **source: Any) -> dict[str, Any]:
+    """What a converted scene records of its origin: ids, decision time (s), declared dt (s)."""
+    return {
+        "scenario_id": str(getattr(scenario, "scenario_id", "")),
+        **source,
+        "decision_time": decision_time,
+        "declared_dt": float(scenario.dt),
+        "entities": {
+            f"{t.entity_type}_{i}": {"commonroad_id": i, "commonroad_type": t.kind}
+            for i, t in tracks.items()
+        },
+    }
