@@ -22,7 +22,8 @@ def paper_scenario(config: Config) -> tuple[Any, str]:
     key = (config.dtype, config.paper_builder)
     if key in _PAPER_CACHE:
         return _PAPER_CACHE[key]
-    from jaxreasons.engine._evaluate import scenario_with_dtype
+    import jax
+    import jax.numpy as jnp
 
     scenario = None
     if config.paper_builder:
@@ -41,7 +42,9 @@ def paper_scenario(config: Config) -> tuple[Any, str]:
         example = resources.files("jaxreasons") / "data" / "example.json"
         with resources.as_file(example) as path:
             scenario = load_scenario(path)
-    _PAPER_CACHE[key] = (scenario_with_dtype(scenario, jnp_dtype(config)), source)
+    dtype = jnp_dtype(config)
+    cast = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), scenario)
+    _PAPER_CACHE[key] = (cast, source)
     return _PAPER_CACHE[key]
 
 
@@ -56,8 +59,7 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
     """
     import jax.numpy as jnp
 
-    from jaxreasons.engine._reasons import PAPER_AGENTS
-    from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Road, Scenario
+    from jaxreasons import PAPER_AGENTS, Candidates, Entities, Initial, Params, Road, Scenario
 
     dtype = jnp_dtype(config)
     rng = np.random.default_rng(seed)
@@ -98,7 +100,7 @@ def synthetic_scenario(num_candidates: int, num_steps: int, config: Config, seed
 
 def first_candidates(scenario: Any, count: int) -> Any:
     """The first ``count`` candidates of a scenario (for the Python baseline's timed subset)."""
-    from jaxreasons.engine._types import Candidates
+    from jaxreasons import Candidates
 
     c = scenario.candidates
     return scenario.replace(

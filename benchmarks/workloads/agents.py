@@ -23,8 +23,7 @@ from ._common import (
 def agents_scaling(config: Config, ceilings: Ceilings) -> Section:
     import jax.numpy as jnp
 
-    from jaxreasons.weights._simplex import dirichlet_samples
-    from jaxreasons.weights._sweep import sweep
+    from jaxreasons import dirichlet_samples, sweep
 
     dtype = jnp_dtype(config)
     K, W = config.agents_candidates, config.agents_points

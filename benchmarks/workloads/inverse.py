@@ -3,6 +3,7 @@ polytope, against a NumPy lattice hull and the authors' grid."""
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -15,9 +16,9 @@ from ._scenarios import paper_scenario
 
 def _lattice64(divisions: int) -> np.ndarray:
     """The 3-agent simplex lattice in float64 NumPy (exact k / N), whatever JAX's x64 setting."""
-    from jaxreasons.weights._simplex import grid_size, simplex_grid_blocks
+    from jaxreasons import simplex_grid_blocks
 
-    size = grid_size(3, divisions)
+    size = math.comb(divisions + 2, 2)
     return next(simplex_grid_blocks(3, divisions, block_size=size, dtype=np.float64))
 
 
@@ -38,7 +39,7 @@ def inverse_queries(config: Config, ceilings: Ceilings) -> Section:
         "the oracle.",
     )
 
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons import agent_scores
     from jaxreasons.inverse import _geometry as geo
     from jaxreasons.inverse import consistent_region
 

@@ -33,7 +33,7 @@ def _grid_divisions(points: int) -> int:
 
 
 def streaming(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons import agent_scores
 
     scenario, _ = paper_scenario(config)
     S = np.asarray(agent_scores(scenario)).astype(np.float64)
@@ -65,8 +65,7 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     )
     engine_code = setup + (
         "import jax, jax.numpy as jnp\n"
-        "from jaxreasons.weights._sweep import sweep_summary\n"
-        "from jaxreasons.weights._simplex import simplex_grid, simplex_grid_blocks\n"
+        "from jaxreasons import simplex_grid, simplex_grid_blocks, sweep_summary\n"
         f"S = jnp.asarray(S, '{config.dtype}')\n"
         f"sweep_summary(S, iter([simplex_grid(3, 10, dtype='{config.dtype}')]))\n"
         "print('FLOOR_KIB', _peak_kib())\n"
@@ -105,8 +104,7 @@ def streaming(config: Config, ceilings: Ceilings) -> Section:
     np_counts = np.array(np_fields[3 : 3 + S.shape[0]], dtype=np.int64)
     np_scaled = np_s * W / np_total
     # Agreement: the engine's counts on the same first blocks against the NumPy process's.
-    from jaxreasons.weights._simplex import simplex_grid_blocks
-    from jaxreasons.weights._sweep import sweep_summary
+    from jaxreasons import simplex_grid_blocks, sweep_summary
 
     first = list(
         itertools.islice(
