@@ -76,7 +76,7 @@ class OvertakingConfig:
     - ``threshold`` = 0.7 (paper). ``history_max`` = 60 s: the longest history searched.
     - ``trigger_at`` = ``None``; a time in s forces the trigger there instead.
 
-    Candidates (see :mod:`jaxreasons.scenarios._candidates`):
+    Candidates (built by :func:`following` and :func:`overtakes`):
 
     - ``clearances`` = (1.0, 1.5, 2.0) m for T1, T2, T3: the lateral gap between the car's
       right side and the cyclist's left side while alongside: 1 m (France/Belgium in town),
