@@ -11,13 +11,14 @@ from _hostile import refused
 import jaxreasons as jr
 from jaxreasons import _checks as check
 from jaxreasons.io import _sweep_def as sweep_def
+from jaxreasons.io import _sweep_plan as sweep_plan
 
 MATRIX = "matrix = [[0.1, 0.9], [0.8, 0.2], [0.5, 0.5]]"
 WEIGHTS = f'kind = "weights"\n[scores]\n{MATRIX}\n[weights]\n'
 
 
 def _plan(text, k=3, n=2, itemsize=4, limit=None):
-    return sweep_def.plan_weights(sweep_def.parse_sweep_definition(text), k, n, itemsize, limit)
+    return sweep_plan.plan_weights(sweep_def.parse_sweep_definition(text), k, n, itemsize, limit)
 
 
 @pytest.mark.parametrize(
@@ -73,7 +74,7 @@ def test_streamed_sweep_counts_match_a_numpy_loop(tmp_path, capsys, monkeypatch)
     w = np.concatenate(
         [
             np.asarray(b, np.float64)
-            for b in dirichlet_blocks(7, 2, 50_000, sweep_def.STREAM_BLOCK, dtype=np.float32)
+            for b in dirichlet_blocks(7, 2, 50_000, sweep_plan.STREAM_BLOCK, dtype=np.float32)
         ]
     )
     # the documented tie rule: best - second <= 64 eps(float32) * |best| is a tie
@@ -109,7 +110,7 @@ def test_parameter_axis_sizes_refused(tmp_path, capsys, example_path):
         )
         defn = sweep_def.parse_sweep_definition(text)
         with pytest.raises(jr.InputError) as info:
-            sweep_def.plan_parameters(defn, 4, 3, 101, 4)
+            sweep_plan.plan_parameters(defn, 4, 3, 101, 4)
         assert info.value.field == field
         toml = tmp_path / "p.toml"
         toml.write_text(text, encoding="utf-8")

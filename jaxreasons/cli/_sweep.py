@@ -1,7 +1,8 @@
 """``jaxreasons sweep FILE.toml [--out DIR]``: run a declarative sweep (docs/sweep-format.md).
 
-The definition is read and checked by :mod:`jaxreasons.io._sweep_def`; this module checks the
-output folder, runs the preflight of every size, calls the library and writes the files.
+The definition is read and checked by :mod:`jaxreasons.io._sweep_def` and its sizes by
+:mod:`jaxreasons.io._sweep_plan`; this module checks the output folder, runs that preflight,
+calls the library and writes the files.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from jaxreasons import _checks as check
 from jaxreasons.cli._progress import ProgressBar
 from jaxreasons.io import _atomic as _files
 from jaxreasons.io import _sweep_def as sweep_def
+from jaxreasons.io import _sweep_plan as sweep_plan
 
 OUTPUT_NAMES = (
     "sweep.npz",
@@ -106,11 +108,11 @@ def _sweep_points(defn, plan, scores, n, chunk, opts, bar):
     if plan.streamed:
         if spec.divisions is not None:
             blocks = simplex_grid_blocks(
-                n, spec.divisions, sweep_def.STREAM_BLOCK, dtype=scores.dtype
+                n, spec.divisions, sweep_plan.STREAM_BLOCK, dtype=scores.dtype
             )
         else:
             blocks = dirichlet_blocks(
-                spec.seed, n, spec.samples, sweep_def.STREAM_BLOCK, dtype=scores.dtype
+                spec.seed, n, spec.samples, sweep_plan.STREAM_BLOCK, dtype=scores.dtype
             )
         summary = sweep_summary(
             scores,
@@ -143,7 +145,7 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
     cands, agents = loaded.candidates, loaded.agents
     k, n = scores.shape
     opts = sweep_def.resolve_options(defn, n)
-    plan = sweep_def.plan_weights(defn, k, n, scores.dtype.itemsize)
+    plan = sweep_plan.plan_weights(defn, k, n, scores.dtype.itemsize)
     num = plan.points
     if spec.divisions is not None:
         point_kind = f"lattice, divisions {spec.divisions}"
@@ -330,7 +332,7 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
     opts = sweep_def.resolve_options(defn, n)
     weights = sweep_def.parameter_weights(defn, agents)
     steps = int(np.shape(scenario.candidates.x)[-1])
-    sweep_def.plan_parameters(defn, k, n, steps, np.dtype(scenario.dt.dtype).itemsize)
+    sweep_plan.plan_parameters(defn, k, n, steps, np.dtype(scenario.dt.dtype).itemsize)
     axes = {axis.name: axis.values() for axis in spec.axes}
     t0 = time.perf_counter()
     pm = parameter_map(scenario, axes, weights, regions=spec.regions, **opts, **loaded.score_kwargs)
