@@ -100,6 +100,37 @@ def test_authors_loop_matches_engine_end_to_end(small_scenario):
 
 
 @pytest.mark.x64
+def test_numba_baselines_match_numpy(small_scenario):
+    pytest.importorskip("numba")
+    from benchmarks import _numba_baselines as nb
+
+    assert nb.missing() is None
+    arrays = base.scenario_arrays(small_scenario)
+    numpy_values = base.numpy_agent_scores(arrays, np.float64)
+    inputs = nb.reason_inputs(arrays, np.float64)
+    rng = np.random.default_rng(4)
+    for parallel in (False, True):
+        values = nb.numba_agent_scores(inputs, parallel)
+        np.testing.assert_allclose(values, numpy_values, rtol=0, atol=1e-12)
+        for n in (3, 5):
+            S = rng.uniform(0.2, 1.0, size=(6, n))
+            w = rng.dirichlet(np.ones(n), size=400)
+            # A copy of the most frequent winner as the last row: an exact tie at its points.
+            top = int(np.bincount(base.numpy_sweep(S, w)[1]).argmax())
+            S = np.vstack([S, S[top]])
+            scores, winner, margin, best, b = nb.numba_sweep(S, w, parallel)
+            np_scores, np_winner, np_margin, np_best = base.numpy_sweep(S, w)
+            np.testing.assert_allclose(scores, np_scores, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(margin, np_margin, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(best, np_best, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(b, base.numpy_balance(w), rtol=0, atol=1e-12)
+            clear = np_margin > 1e-9
+            np.testing.assert_array_equal(winner[clear], np_winner[clear])
+            # The loop sums equal rows identically, so the lower index wins the tie.
+            assert (winner == top).any() and not (winner == S.shape[0] - 1).any()
+
+
+@pytest.mark.x64
 def test_numpy_lattice_blocks_match_simplex_grid_blocks():
     from jaxreasons.weights._simplex import simplex_grid_blocks
 

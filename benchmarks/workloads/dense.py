@@ -9,7 +9,17 @@ from typing import Any
 import numpy as np
 
 from .. import _baselines as base
-from .._harness import Ceilings, Timing, fmt_count, fmt_time, markdown_table, time_jax, time_python
+from .. import _numba_baselines as nb
+from .._harness import (
+    Ceilings,
+    Timing,
+    fmt_count,
+    fmt_ratio,
+    fmt_time,
+    markdown_table,
+    time_jax,
+    time_python,
+)
 from ._common import (
     SWEEP_OVERHEAD_WHY,
     Config,
@@ -46,9 +56,14 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
         "Dense weight maps",
         f"`sweep` of the paper's {K} candidates (agent scores fixed, from {source}) at W "
         "uniform Dirichlet weight points: balanced scores (W, K), winner, margin, best and B. "
-        "NumPy: `B(w) * (w @ S.T)`, argmax and a partition for the margin. Authors' loop: "
+        "NumPy: `B(w) * (w @ S.T)`, argmax and a partition for the margin. Numba: the plain "
+        "loop over points (and over K and n inside), `@njit` on one thread and "
+        "`@njit(parallel=True)` with `prange` over the points. Authors' loop: "
         "re-evaluates every candidate's reasons at each point, as in their code.",
     )
+    no_numba = nb.missing()
+    numba_columns = _numba_columns(no_numba)
+    numba_compile: dict[str, float] = {}
     itemsize = np.dtype(config.dtype).itemsize
     for W in config.dense_sizes:
         w = dirichlet_samples(1, 3, W, dtype=dtype)
@@ -67,8 +82,19 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
             py_scores,
             config.atol,
         )
-        del result, np_scores
         jax_t = timed_call(lambda w=w: sweep(S, w), config)
+        numba_cells = {c: "-" for c in numba_columns}
+        if no_numba is None:
+            for column, parallel in zip(numba_columns, (False, True), strict=True):
+                t = nb.time_numba(
+                    lambda w_np=w_np, parallel=parallel: nb.numba_sweep(S_np, w_np, parallel),
+                    repeat=config.repeat,
+                    budget_s=config.budget_s,
+                    check=lambda out, W=W, result=result: _check_numba(out, result, W, config),
+                )
+                numba_compile.setdefault(column, t.compile or 0.0)
+                numba_cells[column] = f"{fmt_time(t.steady)} ({fmt_ratio(t.steady / jax_t.steady)})"
+        del result, np_scores
         numpy_t = time_python(
             lambda w_np=w_np: base.numpy_sweep(S_np, w_np),
             repeat=config.repeat,
@@ -92,6 +118,7 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
                 {
                     "keep_scores=False": fmt_time(light.steady),
                     "write (W,K) only": fmt_time(ceilings.write_time(W * K * itemsize)),
+                    **numba_cells,
                 },
             )
         )
@@ -100,7 +127,8 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
             f"on {points} points and scaled linearly."
         )
         del w, w_np
-    section.extra_columns = ("keep_scores=False", "write (W,K) only")
+    section.extra_columns = ("keep_scores=False", "write (W,K) only", *numba_columns)
+    section.notes.append(_numba_note(no_numba, numba_compile))
     table, prof = sweep_profile(config)
     section.tables.append(table)
     million = [r for r in section.rows if r.size == 10**6]
@@ -122,6 +150,31 @@ def dense_maps(config: Config, ceilings: Ceilings) -> Section:
         )
     section.targets.append(numpy_target("dense maps", section.rows, why=SWEEP_OVERHEAD_WHY))
     return section
+
+
+def _numba_columns(no_numba: str | None) -> tuple[str, str]:
+    threads = "all cores" if no_numba else f"{nb.threads()} threads"
+    return ("Numba loop (vs engine)", f"Numba prange, {threads} (vs engine)")
+
+
+def _numba_note(no_numba: str | None, compile_s: dict[str, float]) -> str:
+    if no_numba:
+        return f"Numba columns empty: {no_numba}."
+    compiled = ", ".join(f"{name.split(' (')[0]} {fmt_time(t)}" for name, t in compile_s.items())
+    return (
+        "Numba: times after compilation (in parentheses: Numba time / engine time, above 1 "
+        f"means the engine is faster); compile time on the first call, not in the rows: "
+        f"{compiled}. Checked against the engine before timing (scores, margins, balance, "
+        "winners where the margin is clear)."
+    )
+
+
+def _check_numba(out: Any, result: Any, W: int, config: Config) -> None:
+    scores, winner, margin, _, b = out
+    assert_close(f"dense map W={W}, Numba scores", result.scores, scores, config.atol)
+    assert_close(f"dense map W={W}, Numba margins", result.margin, margin, config.atol)
+    assert_close(f"dense map W={W}, Numba balance", result.balance, b, config.atol)
+    assert_winners(f"dense map W={W}, Numba winners", result.winner, result.margin, winner)
 
 
 def _sweep_why(row: Row, prof: dict[str, Timing]) -> str:

@@ -9,7 +9,17 @@ from typing import Any
 import numpy as np
 
 from .. import _baselines as base
-from .._harness import Ceilings, Timing, fmt_count, fmt_time, markdown_table, time_jax, time_python
+from .. import _numba_baselines as nb
+from .._harness import (
+    Ceilings,
+    Timing,
+    fmt_count,
+    fmt_ratio,
+    fmt_time,
+    markdown_table,
+    time_jax,
+    time_python,
+)
 from ._common import (
     Config,
     Row,
@@ -33,9 +43,16 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
         "`agent_scores` (geometry d_veh and d_vc, all three reasons with their counters, "
         "uniform mean; (K, 3) out) on K synthetic overtaking candidates of T steps "
         "(`synthetic_scenario`). NumPy: geometry vectorised over (K, T), a loop over T for "
-        "the counters. Authors' loop: per candidate and step in Python, timed on a subset of "
-        "candidates and scaled linearly to K.",
+        "the counters. Numba: the same geometry and reasons as a plain loop per candidate and "
+        "step (the counters as a user writes them), `@njit` on one thread and "
+        "`@njit(parallel=True)` with `prange` over the candidates. Authors' loop: per "
+        "candidate and step in Python, timed on a subset of candidates and scaled linearly "
+        "to K.",
     )
+    no_numba = nb.missing()
+    threads = "all cores" if no_numba else f"{nb.threads()} threads"
+    numba_columns = ("Numba loop (vs engine)", f"Numba prange, {threads} (vs engine)")
+    numba_compile: dict[str, float] = {}
     itemsize = np.dtype(config.dtype).itemsize
     skipped = []
     for T in config.planner_steps:
@@ -83,6 +100,24 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
                 warmup=0,
                 scale=K / count,
             )
+            numba_cells = {c: "-" for c in numba_columns}
+            if no_numba is None:
+                inputs = nb.reason_inputs(arrays, config.np_dtype)
+                for column, parallel in zip(numba_columns, (False, True), strict=True):
+                    t = nb.time_numba(
+                        lambda inputs=inputs, parallel=parallel: nb.numba_agent_scores(
+                            inputs, parallel
+                        ),
+                        repeat=config.repeat,
+                        budget_s=config.budget_s,
+                        check=lambda out, numpy_values=numpy_values, K=K, T=T: assert_close(
+                            f"planner K={K} T={T}, Numba", out, numpy_values, config.atol
+                        ),
+                    )
+                    numba_compile.setdefault(column, t.compile or 0.0)
+                    ratio = fmt_ratio(t.steady / jax_t.steady)
+                    numba_cells[column] = f"{fmt_time(t.steady)} ({ratio})"
+                del inputs
             moved = 3 * K * T * itemsize + 2 * T * itemsize + 3 * K * itemsize
             bare = bare_exp(3 * K * T, jnp_dtype(config), config.repeat, config.budget_s)
             section.rows.append(
@@ -97,12 +132,25 @@ def planner_scale(config: Config, ceilings: Ceilings) -> Section:
                     {
                         "steps/s (engine)": f"{K * T / jax_t.steady:.3g}",
                         "NumPy max diff": f"{diff:.1g}",
+                        **numba_cells,
                     },
                     group=f"T={T}",
                 )
             )
             del scenario, arrays
-    section.extra_columns = ("steps/s (engine)", "NumPy max diff")
+    section.extra_columns = ("steps/s (engine)", "NumPy max diff", *numba_columns)
+    if no_numba:
+        section.notes.append(f"Numba columns empty: {no_numba}.")
+    else:
+        compiled = ", ".join(
+            f"{name.split(' (')[0]} {fmt_time(t)}" for name, t in numba_compile.items()
+        )
+        section.notes.append(
+            "Numba: times after compilation (in parentheses: Numba time / engine time, above "
+            f"1 means the engine is faster); compile time on the first call, not in the rows: "
+            f"{compiled}. Checked before timing against the NumPy baseline, which is checked "
+            "against the engine on the same inputs."
+        )
     if skipped:
         section.notes.append(
             "Not run (over the cap of K x T <= "
