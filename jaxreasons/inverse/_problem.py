@@ -154,11 +154,17 @@ class Problem:
             return np.ones(len(self.row_item), bool)
         return np.asarray(active_items, bool)[self.row_item]
 
-    def arrays(self, active_items: np.ndarray | None = None) -> ProblemArrays:
+    def arrays(
+        self, active_items: np.ndarray | None = None, rows: np.ndarray | None = None
+    ) -> ProblemArrays:
         """The traced arrays in the problem's dtype, rows of inactive items masked; row counts
-        are padded to buckets so that queries of similar size reuse one compiled kernel."""
+        are padded to buckets so that queries of similar size reuse one compiled kernel.
+        ``rows`` (indices of linear rows) keeps only those, all active."""
         dtype = self.dtype
         lin_on = self.rows_of(active_items)
+        A, strict = self.A, self.strict
+        if rows is not None:
+            A, strict, lin_on = A[rows], strict[rows], np.ones(len(rows), bool)
         thr_on = (
             np.ones(len(self.thr_item), bool)
             if active_items is None
@@ -167,8 +173,8 @@ class Problem:
         m, m_pad = len(lin_on), row_bucket(len(lin_on))
         t, t_pad = len(thr_on), row_bucket(len(thr_on)) if len(thr_on) else 0
         return ProblemArrays(
-            A=jnp.asarray(np.pad(self.A, ((0, m_pad - m), (0, 0))), dtype),
-            c=jnp.asarray(np.pad(self.strict, (0, m_pad - m)), dtype),
+            A=jnp.asarray(np.pad(A, ((0, m_pad - m), (0, 0))), dtype),
+            c=jnp.asarray(np.pad(strict, (0, m_pad - m)), dtype),
             lin_on=jnp.asarray(np.pad(lin_on, (0, m_pad - m))),
             T=jnp.asarray(np.pad(self.T, ((0, t_pad - t), (0, 0))), dtype),
             theta=jnp.asarray(np.pad(self.theta, (0, t_pad - t)), dtype),
@@ -239,6 +245,27 @@ class Problem:
         """The :class:`jaxreasons.Polytope` of the active items' raw rows."""
         rows = self.rows_of(active_items)
         return simplex_polytope(self.G[rows], self.h[rows])
+
+    def search_rows(self, active_items: np.ndarray | None = None) -> np.ndarray:
+        r"""Indices of the active linear rows that bound the set the linear search projects
+        onto, $\{A\mathbf w \ge \mathbf c_{strict} + \delta,\ w_i \ge$ ``FLOOR``$\}$ (its
+        facets): the same set, so the same projections, from far fewer rows (a scene of
+        hundreds of candidates keeps tens of rows, of which the intersection binds a few).
+        All active rows when that set is empty or not full-dimensional. Cached."""
+        key = None if active_items is None else np.asarray(active_items, bool).tobytes()
+        cache = self.__dict__.setdefault("_search_rows", {})
+        if key not in cache:
+            rows = np.flatnonzero(self.rows_of(active_items))
+            n = self.n
+            poly = simplex_polytope(
+                np.concatenate([self.A[rows], np.eye(n)]),
+                np.concatenate([self.strict[rows] + TARGET, np.full(n, FLOOR)]),
+            )
+            if not poly.empty and poly.dimension == n - 1:
+                labels = facet_labels(poly)
+                rows = rows[labels[labels < len(rows)]]
+            cache[key] = rows
+        return cache[key]
 
     def facet_rows(self, active_items: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The raw rows ``(G, h)`` of the active items that bound the polytope (tight at

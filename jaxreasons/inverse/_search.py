@@ -24,13 +24,15 @@ from jaxreasons.inverse._problem import TARGET, Problem
 
 def search(problem: Problem, starts: np.ndarray, steps: int, active: np.ndarray | None = None):
     """``(points (N, n), loss (N,), verified (N,))`` from ``starts`` for the active items."""
-    arrays = problem.arrays(active)
     if problem.linear:
-        rows = problem.rows_of(active)
+        # the rows that bound the set: the same projection, a fraction of the work
+        rows = problem.search_rows(active)
+        arrays = problem.arrays(active, rows)
         points, loss = dual_projection(
             starts, None, arrays, dual_step(problem.A[rows]), steps, TARGET
         )
     else:
+        arrays = problem.arrays(active)
         points, loss = penalty_search(starts, arrays, problem.variant, steps, TARGET)
     return np.asarray(points), np.asarray(loss), problem.consistent(points, active)
 
