@@ -15,6 +15,7 @@ import pytest
 from _helpers import assert_close
 
 import jaxreasons as jr
+from jaxreasons.cli import main
 from jaxreasons.io import scenario_from_dict
 
 RECORDED = json.loads((Path(__file__).parent / "data" / "format1_recorded.json").read_text())
@@ -264,15 +265,33 @@ def test_values_the_compute_dtype_cannot_hold_are_refused(path, value, field):
     assert err.value.field.startswith(field), err.value.field
 
 
-@pytest.mark.slow
+CLI_BAD = BAD[::3] + [(("dt",), 1e300, "dt")]
+
+
 @pytest.mark.parametrize(
-    "path, value, field",
-    BAD[::3] + [(("dt",), 1e300, "dt")],
-    ids=[b[2] for b in BAD[::3]] + ["dt-overflow"],
+    "path, value, field", CLI_BAD, ids=[b[2] for b in BAD[::3]] + ["dt-overflow"]
 )
-def test_cli_refuses_bad_format2_files_in_one_line(tmp_path, path, value, field):
+def test_cli_refuses_bad_format2_files_in_one_line(tmp_path, capsys, path, value, field):
+    """In-process, x64 off (a user's float32): exit 2, one line naming the field, no output."""
     data = copy.deepcopy(_real())
     _set(data, path, value)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    capsys.readouterr()
+    code = main(["evaluate", str(bad)])
+    out = capsys.readouterr()
+    assert code == 2, out.err
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.err
+    assert field in lines[0]
+    assert out.out == ""
+
+
+@pytest.mark.slow
+def test_entry_point_refuses_a_bad_format2_file_in_one_line(tmp_path):
+    """The same refusal through ``python -m jaxreasons.cli`` in a fresh float32 process."""
+    data = copy.deepcopy(_real())
+    _set(data, ("dt",), 1e300)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
     out = subprocess.run(
@@ -284,5 +303,5 @@ def test_cli_refuses_bad_format2_files_in_one_line(tmp_path, path, value, field)
     assert out.returncode == 2, out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in out.stderr
-    assert field in lines[0]
+    assert "dt" in lines[0]
     assert out.stdout == ""
