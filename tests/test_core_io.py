@@ -1,8 +1,6 @@
 import copy
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -108,16 +106,11 @@ def test_evaluate_report_structure_and_weights():
     assert_close(report["weights"]["driver"], 0.5, np.float32)
 
 
-def run_cli(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "jaxreasons.cli", *args], capture_output=True, text=True, cwd=cwd
-    )
-
-
-def test_cli_evaluate_example_json(example_path):
-    out = run_cli("evaluate", str(example_path), "--weights", "0.2,0.6,0.2", "--json")
-    assert out.returncode == 0, out.stderr
-    report = json.loads(out.stdout)
+def test_cli_evaluate_example_json(example_path, capsys):
+    # In-process; tests/test_float32_mode.py runs the same command through the console script.
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(example_path), "--weights", "0.2,0.6,0.2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
     s = jr.load_scenario(example_path)
     expected = jr.evaluate(s, [0.2, 0.6, 0.2])
     assert report["selected"] == expected.selected_name
