@@ -5,10 +5,10 @@ Axis order: vertices ``V``, constraints ``M``, agents ``n``; barycentric points 
 - :func:`simplex_polytope`: $\{\mathbf w \in \Delta^{n-1} : A\mathbf w \ge \mathbf b\}$, its
   vertices from Qhull's half-space intersection (``scipy.spatial.HalfspaceIntersection``) with an
   interior point from a Chebyshev-centre LP (``scipy.optimize.linprog``, HiGHS); its volume and
-  centroid for $n \le 6$ from Qhull's triangulated hull of the vertices, above that (or when
-  Qhull fails) from the exact cone (pyramid) decomposition over the faces
-  (:func:`volume_centroid`, which finished at $n = 10$ where Qhull's hull did not); for
-  $n = 3$ the shoelace formula.
+  centroid by the exact cone decomposition of :mod:`jaxreasons.weights._volumes` (vectorised
+  over the face lattice when the polytope is simple, as generic winner regions are; else Qhull's
+  hull for $n \le 6$ or the face-by-face recursion); for $n = 3$ the shoelace formula.
+  ``Polytope.volume_method`` says which.
 - :func:`polygon_area3`, :func:`polygon_centroid3`: a polygon on the 2-simplex (ordered
   barycentric vertices) as a fraction of the simplex, and its centre of mass.
 - :func:`clip_polygon` (Sutherland-Hodgman in any 2-D chart) and :func:`clip_simplex_polygon`
@@ -34,6 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from jaxreasons._errors import InputError
+from jaxreasons.weights._volumes import affine_rank, plane_basis, subfaces, volume_and_centroid
 
 _SIMPLEX_CHART_AREA = 0.5  # the simplex {w1, w2 >= 0, w1 + w2 <= 1} in the (w1, w2) chart
 
@@ -57,6 +58,9 @@ class Polytope(NamedTuple):
     - ``method``: how the vertices were found: ``"qhull"``, ``"qhull-QJ"`` (joggled after a
       precision error), ``"reduced"`` (lower-dimensional, via its affine hull), ``"interval"``
       (``n = 2``), ``"empty"``.
+    - ``volume_method``: how ``area`` and ``centroid`` were found: ``"face-lattice"``,
+      ``"qhull"``, ``"cone"`` (see :mod:`jaxreasons.weights._volumes`), ``"shoelace"``
+      (``n = 3``), ``"segment"`` (``n = 2``); ``""`` when empty or lower-dimensional.
     """
 
     vertices: np.ndarray
@@ -70,6 +74,7 @@ class Polytope(NamedTuple):
     active: np.ndarray
     names: tuple[str, ...] | None = None
     method: str = "qhull"
+    volume_method: str = ""
 
     def facets(self, labels_only: bool = False) -> list[tuple[int, np.ndarray]]:
         """``[(label, vertex indices)]`` of the facets (faces of dimension ``dimension - 1``)."""
@@ -151,24 +156,6 @@ def clip_simplex_polygon(vertices, normals, offsets=None) -> np.ndarray:
 # --- polytopes in the simplex ----------------------------------------------------------------
 
 
-def affine_rank(points: np.ndarray, tol: float) -> int:
-    """Affine dimension of a point set (``-1`` when empty)."""
-    if points.shape[0] == 0:
-        return -1
-    if points.shape[0] == 1:
-        return 0
-    s = np.linalg.svd(points[1:] - points[0], compute_uv=False)
-    return int(np.sum(s > tol))
-
-
-def affine_basis(points: np.ndarray, tol: float) -> np.ndarray:
-    """Orthonormal rows spanning the directions of aff(points)."""
-    if points.shape[0] <= 1:
-        return np.zeros((0, points.shape[1]))
-    _, s, vt = np.linalg.svd(points[1:] - points[0], full_matrices=False)
-    return vt[s > tol]
-
-
 def normalise_constraints(normals: np.ndarray, offsets: np.ndarray, tol: float):
     """In-plane normals: on the simplex ``a.w >= b`` is ``g.w >= c`` with ``g = a - mean(a)``.
 
@@ -194,12 +181,6 @@ def check_constraints(normals, offsets, n=None):
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise InputError("normals", "finite numbers (normals and offsets)", "NaN or inf")
     return a, b
-
-
-def plane_basis(n: int) -> np.ndarray:
-    """``(n, n - 1)`` orthonormal basis of the plane $\\sum_i w_i = 0$."""
-    u, _, _ = np.linalg.svd(np.eye(n) - 1.0 / n)
-    return u[:, : n - 1]
 
 
 def _chebyshev(G: np.ndarray, h: np.ndarray) -> tuple[float, np.ndarray | None]:
@@ -369,15 +350,14 @@ def polytope_from_vertices(
         )
     centroid: np.ndarray
     if n == 3:
-        area, centroid = polygon_area3(verts), polygon_centroid3(verts)
+        area, centroid, how = polygon_area3(verts), polygon_centroid3(verts), "shoelace"
     elif n == 2:
         lo, hi = verts[np.argmin(verts[:, 0])], verts[np.argmax(verts[:, 0])]
         area, centroid = float(np.linalg.norm(hi - lo) / math.sqrt(2.0)), 0.5 * (lo + hi)
+        how = "segment"
     else:
-        vol, cen = hull_volume_centroid(verts) if n <= QHULL_VOLUME_MAX_AGENTS else (None, None)
-        if vol is None or cen is None:
-            vol, cen = volume_centroid(verts, active, tol)
-        area, centroid = vol / (math.sqrt(n) / math.factorial(n - 1)), cen
+        vol, centroid, how = volume_and_centroid(verts, normals_used, offsets_used, active, tol)
+        area = vol / (math.sqrt(n) / math.factorial(n - 1))
     return Polytope(
         verts,
         float(min(area, 1.0)),
@@ -390,97 +370,17 @@ def polytope_from_vertices(
         active,
         names,
         method,
+        how,
     )
-
-
-def subfaces(verts, active, idx: np.ndarray, k: int, tol: float):
-    """Distinct faces of dimension ``k - 1`` of the face ``idx`` (dimension ``k``)."""
-    seen, out = set(), []
-    for j in range(active.shape[1]):
-        sub = idx[active[idx, j]]
-        key = tuple(sub.tolist())
-        if len(sub) == len(idx) or len(sub) < k or key in seen:
-            continue
-        seen.add(key)
-        # distinct vertices on one supporting hyperplane: 2 of them span a segment already
-        if k <= 2 or affine_rank(verts[sub], tol) == k - 1:
-            out.append((j, sub))
-    return out
-
-
-#: Largest ``n`` whose polytope volumes come from Qhull's triangulated hull; above it (and when
-#: Qhull fails) the cone decomposition over the face lattice. Measured on random winner regions
-#: (benchmarks/workloads/regions_planner.py): at n = 6, K = 100 Qhull took 1.9 s for every
-#: region against 31 s; at n = 8, K = 50 it was slower (617 s against 451 s) and its areas
-#: summed to 1.0006 (merged facets), and at n = 10 its hull failed with a wide-merge error.
-QHULL_VOLUME_MAX_AGENTS = 6
-
-
-def hull_volume_centroid(verts: np.ndarray):
-    """$(n-1)$-volume and centroid from Qhull's triangulated convex hull of the vertices (cones
-    from their mean over the boundary simplices); ``(None, None)`` when Qhull fails."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    n = verts.shape[1]
-    Q = plane_basis(n)
-    x = (verts - verts.mean(axis=0)) @ Q
-    try:
-        hull = ConvexHull(x)
-    except QhullError:
-        return None, None
-    simplices = x[hull.simplices]  # (F, d, d), cones from the origin (the vertices' mean)
-    vols = np.abs(np.linalg.det(simplices)) / math.factorial(n - 1)
-    total = float(vols.sum())
-    if total <= 0:
-        return None, None
-    centre = (vols[:, None] * simplices.sum(axis=1)).sum(axis=0) / ((n) * total)
-    return total, verts.mean(axis=0) + Q @ centre
-
-
-def volume_centroid(verts, active, tol):
-    """$(n-1)$-volume and centroid of a full-dimensional polytope, by cones over its facets."""
-    cache: dict[tuple[int, ...], tuple[float, np.ndarray]] = {}
-
-    def face(idx: np.ndarray, k: int):
-        key = tuple(idx.tolist())
-        if key in cache:
-            return cache[key]
-        pts = verts[idx]
-        if k == 0:
-            res = (1.0, pts[0])
-        elif k == 1:
-            lo, hi = _segment_ends(pts)
-            res = (float(np.linalg.norm(hi - lo)), 0.5 * (lo + hi))
-        else:
-            apex = pts.mean(axis=0)
-            vol, moment = 0.0, np.zeros(verts.shape[1])
-            for _, sub in subfaces(verts, active, idx, k, 10 * tol):
-                sub_vol, sub_centroid = face(sub, k - 1)
-                base = verts[sub]
-                q = affine_basis(base, 10 * tol)
-                r = (apex - base[0]) - q.T @ (q @ (apex - base[0]))
-                cone = float(np.linalg.norm(r)) * sub_vol / k
-                vol += cone
-                moment += cone * (apex + k * sub_centroid) / (k + 1)
-            res = (vol, moment / vol if vol > 0 else apex)
-        cache[key] = res
-        return res
-
-    return face(np.arange(verts.shape[0]), verts.shape[1] - 1)
-
-
-def _segment_ends(pts):
-    direction = pts[-1] - pts[0]
-    if np.linalg.norm(direction) == 0:
-        return pts[0], pts[0]
-    t = (pts - pts[0]) @ direction
-    return pts[np.argmin(t)], pts[np.argmax(t)]
 
 
 def facets(poly: Polytope):
     """``[(label, vertex indices)]`` of the facets of ``poly``."""
     if poly.empty or poly.dimension < 1:
         return []
+    if poly.volume_method == "face-lattice":  # simple: every tight constraint is a facet
+        cols = np.nonzero(poly.active.any(axis=0))[0]
+        return [(int(poly.labels[j]), np.nonzero(poly.active[:, j])[0]) for j in cols]
     idx = np.arange(poly.vertices.shape[0])
     return [
         (int(poly.labels[j]), sub)
