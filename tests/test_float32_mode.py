@@ -193,6 +193,17 @@ def test_cli_reproduce_in_float32(tmp_path):
         ],
         tmp_path,
     )
-    report = json.loads((tmp_path / "reproduce" / "report.json").read_text(encoding="utf-8"))
+    out = tmp_path / "reproduce"
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert report["equal_weights"]["selected"] == "T1"
-    assert (tmp_path / "reproduce" / "weight_map.png").stat().st_size > 1000
+    # Every promised file (tests/test_reproduce.py checks the numbers, in float64).
+    figures = ("scenario", "timeline", "balance", "weight_map")
+    expected = {f"{f}.{ext}" for f in figures for ext in ("png", "pdf")}
+    assert {p.name for p in out.iterdir()} == expected | {"report.md", "report.json"}
+    assert set(report["figures"]) == expected
+    for f in figures:
+        assert (out / f"{f}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (out / f"{f}.pdf").read_bytes()[:5] == b"%PDF-"
+    assert (out / "weight_map.png").stat().st_size > 1000
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "| T1 |" in md and "claims" in md

@@ -13,28 +13,22 @@ from jaxreasons.scenarios import overtaking
 # End to end, with float64 references to 1e-12: the whole module runs with x64 on.
 pytestmark = [pytest.mark.x64, pytest.mark.slow]
 
-FIGURES = ("scenario", "timeline", "balance", "weight_map")
-
 
 @pytest.fixture(scope="module")
 def cli_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro") / "out"
-    code = cli.main(["reproduce", "--out", str(out), "--divisions", "12", "--dpi", "60"])
+    # The figures are checked on the float32 run of the same command (tests/test_float32_mode.py).
+    code = cli.main(["reproduce", "--out", str(out), "--divisions", "12", "--no-figures"])
     return code, out
 
 
-def test_cli_writes_every_promised_file(cli_run, capsys):
+def test_cli_writes_the_report_files(cli_run):
     code, out = cli_run
     assert code == 0
-    names = {p.name for p in out.iterdir()}
-    expected = {f"{f}.{ext}" for f in FIGURES for ext in ("png", "pdf")}
-    expected |= {"report.md", "report.json"}
-    assert expected <= names
-    for f in FIGURES:
-        assert (out / f"{f}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        assert (out / f"{f}.pdf").read_bytes()[:5] == b"%PDF-"
+    assert {p.name for p in out.iterdir()} == {"report.md", "report.json"}
     md = (out / "report.md").read_text()
     assert "| T1 |" in md and "claims" in md
+    assert json.loads((out / "report.json").read_text())["figures"] == []
 
 
 def test_report_numbers_equal_the_engines(cli_run):
