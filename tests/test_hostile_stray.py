@@ -32,7 +32,7 @@ def _hidden(folder):
 
 
 @pytest.mark.slow
-def test_sigterm_removes_the_temporary_file_and_a_rerun_succeeds(tmp_path):
+def test_sigterm_removes_the_temporary_file_and_a_rerun_succeeds(tmp_path, capsys):
     toml = tmp_path / "big.toml"
     toml.write_text(BIG, encoding="utf-8")
     out = tmp_path / "out"
@@ -58,8 +58,10 @@ def test_sigterm_removes_the_temporary_file_and_a_rerun_succeeds(tmp_path):
     assert proc.returncode == 143, (proc.returncode, err)
     assert "Traceback" not in err and err.strip().endswith("terminated")
     assert _hidden(out) == []
-    rerun = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
-    assert rerun.returncode == 0, rerun.stderr
+    # The rerun in this process (x64 off, as in the child): the first run left nothing behind.
+    capsys.readouterr()
+    rerun = main(argv[3:])
+    assert rerun == 0, capsys.readouterr().err
     assert _hidden(out) == []
     with np.load(out / "sweep.npz") as data:
         assert data["winner"].shape == (500_001,)
