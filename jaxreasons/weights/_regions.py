@@ -17,18 +17,16 @@ cone can win (:func:`jaxreasons.weights.prune`); the others get ``area == 0``,
 ``can_win == False`` and no vertices (``polytope.method == "pruned"``). A group of identical
 rows ties wherever it leads: its members get empty regions too, and that area is a tie area.
 
-**n = 3: the upper envelope.** The regions are the faces of the upper envelope of the planes
-$z = S_w(T_a)$ over the triangle, i.e. of the 3-D polytope
-$\{(w_1, w_2, z) : z \ge S_w(T_a)\ \forall a,\ \mathbf w \in \Delta,\ z \le z_{top}\}$. One
-Qhull half-space intersection (``scipy.spatial.HalfspaceIntersection``) of these ``K + 4``
-half-spaces gives every vertex of every region at once, in $O(K \log K)$; a region's vertices
-are those whose dual facet lists its candidate. Half-space intersection rather than a 2-D
-clipping per candidate because one call answers all regions, and rather than a hand-written
-envelope because Qhull handles the degenerate (non-simple) vertices.
+**n = 3: the upper envelope** (:mod:`jaxreasons.weights._envelope`). One Qhull half-space
+intersection of the ``K + 4`` half-spaces above the planes $z = S_w(T_a)$ gives every vertex
+of every region at once, in $O(K \log K)$, and is itself the pruning pass (a row whose plane
+never reaches the envelope gets no face); vertex order, areas, centroids and rivals come from
+array operations over all faces, so a region costs a few slices.
 
 **n >= 4.** One :func:`jaxreasons.simplex_polytope` per winnable candidate against the other
-kept rows (Qhull vertices from a Chebyshev-centre interior point, exact cone-decomposition
-volume). The cost grows with the number of vertices; before starting, it is bounded by the
+kept rows (Qhull vertices from a Chebyshev-centre interior point; the exact cone-decomposition
+volume, vectorised over the face lattice when the region is simple, as generic regions are:
+``polytope.volume_method`` says which method ran, see :mod:`jaxreasons.weights._volumes`). The cost grows with the number of vertices; before starting, it is bounded by the
 upper bound theorem (McMullen) summed over the regions, and a bound above ``max_vertices`` is
 refused (``method="exact"``) or answered by Monte Carlo (``method="auto"``), or the caller asks
 for Monte Carlo directly (``method="monte_carlo"``): areas and centroids from uniform samples,
@@ -43,11 +41,11 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from jaxreasons._errors import InputError
+from jaxreasons.weights._envelope import envelope_faces, identical_groups
 from jaxreasons.weights._hull import WIN_TOL, hull_info
 from jaxreasons.weights._polytopes import (
     Polytope,
     facets,
-    normalise_constraints,
     polytope_from_vertices,
     simplex_polytope,
 )
@@ -129,47 +127,6 @@ def _region(a: int, name: str, poly: Polytope, labels: np.ndarray) -> Region:
     )
 
 
-def _envelope3(S: np.ndarray, rows: np.ndarray, tol: float) -> dict:
-    """``{a: (vertices, rivals)}``: the barycentric vertices of each candidate's face of the
-    upper envelope (``n = 3``) and the candidates whose planes meet it at those vertices (its
-    polygon is cut out by these rivals and the simplex alone)."""
-    from scipy.spatial import HalfspaceIntersection, QhullError
-
-    P = S[rows]
-    top = float(np.max(np.abs(P))) + 1.0
-    # z >= P2 + (P0 - P2) w1 + (P1 - P2) w2, in the form A x + b <= 0 with x = (w1, w2, z)
-    planes = np.stack([P[:, 0] - P[:, 2], P[:, 1] - P[:, 2], -np.ones(len(rows)), P[:, 2]], 1)
-    box = np.array([[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [1.0, 1.0, 0, -1.0], [0, 0, 1.0, -top]])
-    hs = np.vstack([planes, box])
-    centre_z = 0.5 * (float(np.max(P.mean(axis=1))) + top)
-    inner = np.array([1 / 3, 1 / 3, centre_z])
-    try:
-        H = HalfspaceIntersection(hs, inner)
-    except QhullError:
-        H = HalfspaceIntersection(hs, inner, qhull_options="QJ")
-    # Degenerate (or joggled) vertices can come out several times: one copy each.
-    key = np.round(H.intersections[:, :2] / (10 * tol)).astype(np.int64)
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    pts = H.intersections[first]
-    members: dict[int, set[int]] = {}
-    at_vertex: list[set[int]] = [set() for _ in range(len(first))]
-    for v, facet in zip(inverse.reshape(-1).tolist(), H.dual_facets, strict=True):
-        for i in facet:
-            if i < len(rows):
-                members.setdefault(i, set()).add(v)
-                at_vertex[v].add(int(rows[i]))
-    out = {}
-    for i, vset in members.items():
-        vs = sorted(vset)
-        xy = pts[vs, :2]
-        touching = sorted({b for v in vs for b in at_vertex[v]} - {int(rows[i])})
-        out[int(rows[i])] = (
-            np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1),
-            np.array(touching, np.int64),
-        )
-    return out
-
-
 def _ubt(m: int, d: int) -> float:
     """Upper bound theorem: most vertices of a d-polytope with m facets."""
     if m <= d:
@@ -248,6 +205,10 @@ def winner_regions(
     S = scores_np(agent_scores)
     K, n = S.shape
     names = candidate_names(names, K)
+    if n == 3:
+        faces3 = _regions3(S, names, tol)
+        if faces3 is not None:
+            return faces3
     info = hull_info(S, exact=n != 3)
     rows = np.nonzero(info.keep)[0]
     alone = info.group_size == 1
@@ -273,23 +234,6 @@ def winner_regions(
     regions = [
         Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none) for a in range(K)
     ]
-    if n == 3 and rows.size >= 2:
-        faces = _envelope3(S, rows, tol)
-        for a in rows:
-            if not alone[a] or a not in faces:
-                continue
-            verts, others = faces[a]
-            g, c, norm, _ = normalise_constraints(S[a] - S[others], np.zeros(others.size), tol)
-            sg = np.eye(3) - 1.0 / 3
-            sn = math.sqrt(2.0 / 3.0)
-            normals = np.concatenate([g / norm[:, None], sg / sn])
-            offsets = np.concatenate([c / norm, np.full(3, -1.0 / 3 / sn)])
-            labels = np.concatenate([np.arange(others.size), -1 - np.arange(3)])
-            poly = polytope_from_vertices(
-                verts, normals, offsets, labels, tuple(names[b] for b in others), "qhull", tol
-            )
-            regions[a] = _region(int(a), names[a], poly, others)
-        return regions
     for a in rows:
         if not alone[a]:
             continue
@@ -301,17 +245,108 @@ def winner_regions(
     return regions
 
 
-def region_areas_3(agent_scores) -> tuple[np.ndarray, np.ndarray]:
+def region_areas_3(agent_scores, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
     r"""Areas ``(K,)`` and centroids ``(K, 3)`` of the winner regions for ``n = 3``.
 
-    The same regions as :func:`winner_regions` (through it), for callers that need only the
-    areas and centroids of many score matrices (parameter maps). Regions that cannot win get
-    area 0 and NaN centroids.
+    The same regions as :func:`winner_regions` (the same envelope, without the per-region
+    polytopes), for callers that need only the areas and centroids of many score matrices
+    (parameter maps). Regions that cannot win get area 0 and NaN centroids.
     """
-    regions = winner_regions(agent_scores)
+    S = scores_np(agent_scores)
+    K = S.shape[0]
+    areas, centroids = np.zeros(K), np.full((K, 3), np.nan)
+    rep, size = identical_groups(S)
+    rows = np.nonzero(rep == np.arange(K))[0]
+    if rows.size < 2:
+        return _regions_areas(winner_regions(S, tol=tol))
+    faces = envelope_faces(S, rows, tol)
+    full = (size[faces.candidate] == 1) & (faces.area > tol * tol)
+    areas[faces.candidate[full]] = faces.area[full]
+    centroids[faces.candidate[full]] = faces.centroid[full]
+    if np.any((size[faces.candidate] == 1) & ~full):  # slivers: as winner_regions decides
+        return _regions_areas(winner_regions(S, tol=tol))
+    return areas, centroids
+
+
+def _regions_areas(regions: list[Region]) -> tuple[np.ndarray, np.ndarray]:
     areas = np.array([r.area for r in regions])
     centroids = np.array([r.centroid if r.can_win else np.full(3, np.nan) for r in regions])
     return areas, centroids
+
+
+def _regions3(S: np.ndarray, names: tuple[str, ...], tol: float) -> list[Region] | None:
+    """Every region for ``n = 3`` from the envelope's faces (see ``_envelope``); ``None``
+    when fewer than two distinct rows leave no envelope to build."""
+    K = S.shape[0]
+    rep, size = identical_groups(S)
+    rows = np.nonzero(rep == np.arange(K))[0]
+    if rows.size < 2:
+        return None
+    none = _empty_polytope(3, "pruned")
+    regions = [
+        Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none) for a in range(K)
+    ]
+    faces = envelope_faces(S, rows, tol)
+    sg = (np.eye(3) - 1.0 / 3) / math.sqrt(2.0 / 3.0)
+    s_off = np.full(3, -1.0 / 3 / math.sqrt(2.0 / 3.0))
+    s_lab = -1 - np.arange(3)
+    # every face's rival constraints (S_a - S_b) . w >= 0, normalised in the plane, at once
+    owner = np.repeat(faces.candidate, np.diff(faces.rival_start))
+    diff = S[owner] - S[faces.rival]
+    mean = diff.mean(axis=1)
+    g = diff - mean[:, None]
+    norm = np.linalg.norm(g, axis=1)
+    g_all, c_all = g / norm[:, None], -mean / norm
+    for f, a in enumerate(faces.candidate.tolist()):
+        if size[a] != 1:
+            continue
+        lo, hi = faces.rival_start[f], faces.rival_start[f + 1]
+        others = faces.rival[lo:hi]
+        xy = faces.xy[faces.start[f] : faces.start[f + 1]]
+        verts = np.concatenate([xy, 1.0 - xy.sum(axis=1, keepdims=True)], axis=1)
+        normals = np.concatenate([g_all[lo:hi], sg])
+        offsets = np.concatenate([c_all[lo:hi], s_off])
+        labels = np.concatenate([others, s_lab])
+        rival_names = tuple(names[b] for b in others.tolist())
+        if faces.area[f] <= tol * tol:  # a sliver or a touch: decided as for any polytope
+            poly = polytope_from_vertices(
+                verts,
+                normals,
+                offsets,
+                np.concatenate([np.arange(hi - lo), s_lab]),
+                rival_names,
+                "qhull",
+                tol,
+            )
+            regions[a] = _region(a, names[a], poly, others)
+            continue
+        active = np.abs(verts @ normals.T - offsets) <= 10 * tol
+        poly = Polytope(
+            verts,
+            float(faces.area[f]),
+            faces.centroid[f],
+            False,
+            2,
+            normals,
+            offsets,
+            labels,
+            active,
+            rival_names,
+            "qhull",
+            "shoelace",
+        )
+        edges = active[:, : hi - lo].sum(axis=0) >= 2  # decision edges: two vertices on them
+        regions[a] = Region(
+            a,
+            names[a],
+            verts,
+            float(faces.area[f]),
+            faces.centroid[f],
+            True,
+            tuple(others[edges].tolist()),
+            poly,
+        )
+    return regions
 
 
 # Old import paths still used elsewhere in the package (cli/_sweep.py, inverse/_geometry.py)
