@@ -26,11 +26,12 @@ array operations over all faces, so a region costs a few slices.
 **n >= 4.** One :func:`jaxreasons.simplex_polytope` per winnable candidate against the other
 kept rows (Qhull vertices from a Chebyshev-centre interior point; the exact cone-decomposition
 volume, vectorised over the face lattice when the region is simple, as generic regions are:
-``polytope.volume_method`` says which method ran, see :mod:`jaxreasons.weights._volumes`). The cost grows with the number of vertices; before starting, it is bounded by the
-upper bound theorem (McMullen) summed over the regions, and a bound above ``max_vertices`` is
-refused (``method="exact"``) or answered by Monte Carlo (``method="auto"``), or the caller asks
-for Monte Carlo directly (``method="monte_carlo"``): areas and centroids from uniform samples,
-with the binomial standard error, and no vertices.
+``polytope.volume_method`` says which method ran, see :mod:`jaxreasons.weights._volumes`).
+The cost grows with the number of vertices; before starting, it is bounded by the upper bound
+theorem (McMullen) summed over the regions, and a bound above ``max_vertices`` is refused
+(``method="exact"``) or answered by Monte Carlo (``method="auto"``), or the caller asks for
+Monte Carlo directly (``method="monte_carlo"``): areas and centroids from uniform samples, with
+the binomial standard error, and no vertices.
 """
 
 from __future__ import annotations
