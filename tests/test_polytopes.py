@@ -36,6 +36,21 @@ def hull_fraction(vertices):
     return ConvexHull(plane_coordinates(vertices)).volume / simplex
 
 
+def delaunay_centroid(vertices):
+    """Centre of mass from scipy's Delaunay triangulation of the vertices (simplex centroids
+    weighted by their volumes), mapped back to barycentric coordinates."""
+    from scipy.spatial import Delaunay
+
+    x = plane_coordinates(vertices)
+    simplices = x[Delaunay(x).simplices]  # (T, n, n - 1)
+    vol = np.abs(np.linalg.det(simplices[:, 1:] - simplices[:, :1]))
+    centre = (vol[:, None] * simplices.mean(axis=1)).sum(axis=0) / vol.sum()
+    # invert the chart: a least-squares solve on the affine map of the vertices
+    A = np.hstack([x, np.ones((len(x), 1))])
+    coef = np.linalg.lstsq(A, vertices, rcond=None)[0]
+    return np.append(centre, 1.0) @ coef
+
+
 def brute_force_vertices(A, b):
     n = A.shape[1]
     rows = list(A) + list(np.eye(n))
@@ -67,6 +82,8 @@ def test_volume_and_vertices_against_scipy_hull_and_brute_force(n, m):
         for v in want:
             assert np.min(np.abs(poly.vertices - v).max(axis=1)) < 1e-9
         assert math.isclose(poly.area, hull_fraction(poly.vertices), rel_tol=1e-9)
+        assert poly.volume_method == "face-lattice"  # generic: a simple polytope
+        np.testing.assert_allclose(poly.centroid, delaunay_centroid(poly.vertices), atol=1e-10)
         np.testing.assert_allclose(poly.vertices @ np.ones(n), 1.0, atol=1e-12)
         checked += 1
     assert checked == 4
@@ -123,6 +140,14 @@ def test_degenerate_polytopes_report_their_method():
     star = np.array([np.eye(4)[i] - np.eye(4)[j] for i in range(4) for j in range(4) if i < j])
     cone = simplex_polytope(star, np.zeros(len(star)))
     assert math.isclose(cone.area, 1 / 24, rel_tol=1e-9)  # w0 >= w1 >= w2 >= w3: 1 of 4!
+    assert cone.volume_method == "qhull"  # non-simple, n <= 6: Qhull's hull of the vertices
+    # the same ordering cone for n = 7 (non-simple, n > 6): the face-by-face recursion; its
+    # vertices are the averages of the first k unit vectors, so the centroid is their mean
+    star7 = np.array([np.eye(7)[i] - np.eye(7)[j] for i in range(7) for j in range(i + 1, 7)])
+    cone7 = simplex_polytope(star7, np.zeros(len(star7)))
+    assert cone7.volume_method == "cone" and math.isclose(cone7.area, 1 / 5040, rel_tol=1e-9)
+    corners = np.array([np.r_[np.full(k, 1.0 / k), np.zeros(7 - k)] for k in range(1, 8)])
+    np.testing.assert_allclose(cone7.centroid, corners.mean(axis=0), atol=1e-12)
 
 
 def test_polygon_routines_by_hand():

@@ -1,4 +1,5 @@
 import itertools
+import json
 import math
 
 import numpy as np
@@ -297,3 +298,69 @@ def test_lexicographic_brute_force_vertices_n4():
     assert len(found) == len(r.vertices)
     for v in found:
         assert np.min(np.abs(r.vertices - v).max(axis=1)) < 1e-9
+
+
+def _oversize_toml(tmp_path):
+    """A weight map whose exact regions exceed the default vertex bound (n = 10, K = 40)."""
+    S = np.round(np.random.default_rng(12).random((40, 10)), 6)
+    rows = ", ".join("[" + ", ".join(f"{x:.6f}" for x in row) + "]" for row in S)
+    path = tmp_path / "big.toml"
+    path.write_text(
+        f'kind = "weights"\n[scores]\nmatrix = [{rows}]\n[weights]\ndivisions = 2\n'
+        "acceptability_samples = 0\n[output]\nfigures = false\npoints_csv = false\n",
+        encoding="utf-8",
+    )
+    return path, S
+
+
+def test_cli_oversize_refused_in_one_line(tmp_path, capsys):
+    from _hostile import refused
+
+    path, _ = _oversize_toml(tmp_path)
+    out = tmp_path / "out"
+    line = refused(capsys, ["sweep", path, "--out", out], "weights.regions", out)
+    assert "--oversize monte-carlo" in line and "bound of" in line
+
+
+def test_cli_oversize_monte_carlo_reports_standard_errors(tmp_path, capsys):
+    import csv
+
+    from jaxreasons.cli import main
+
+    path, S = _oversize_toml(tmp_path)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--oversize", "monte-carlo"]) == 0
+    assert "Monte Carlo" in capsys.readouterr().out
+    with open(out / "regions.csv", encoding="utf-8", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert {r["area_method"] for r in table} == {"monte_carlo"}
+    area = np.array([float(r["exact_area"]) for r in table])
+    se = np.array([float(r["area_standard_error"]) for r in table])
+    np.testing.assert_allclose(se, np.sqrt(area * (1 - area) / 1_000_000), rtol=1e-5, atol=1e-12)
+    assert se.max() > 0 and math.isclose(area.sum(), 1.0, abs_tol=1e-9)
+    # an independent estimate from NumPy's own sampler
+    W = uniform_samples(99, 10, 200_000)
+    ref = np.bincount(np.argmax(W @ S.T, axis=1), minlength=40) / len(W)
+    both = np.sqrt(se**2 + ref * (1 - ref) / len(W))
+    assert np.all(np.abs(area - ref) <= 4 * both + 1e-12)
+    data = np.load(out / "sweep.npz")
+    np.testing.assert_allclose(data["region_standard_error"], se, rtol=1e-5, atol=1e-12)
+    assert json.loads((out / "summary.json").read_text())["regions"] == "monte_carlo"
+
+
+def test_n8_regions_against_monte_carlo_and_face_lattice():
+    rng = np.random.default_rng(8)
+    S = rng.random((14, 8))
+    regions = winner_regions(S)
+    assert math.isclose(sum(r.area for r in regions), 1.0, abs_tol=1e-9)
+    W = uniform_samples(81, 8, 400_000)
+    share = np.bincount(np.argmax(W @ S.T, axis=1), minlength=14) / len(W)
+    for r in regions:
+        se = math.sqrt(max(r.area * (1 - r.area), 1e-12) / len(W))
+        assert abs(share[r.index] - r.area) <= 4 * se
+        if r.can_win:
+            assert r.polytope.volume_method == "face-lattice"
+            inside = W[np.argmax(W @ S.T, axis=1) == r.index]
+            if len(inside) > 2000:  # the centroid against the samples' mean
+                spread = inside.std(axis=0) / math.sqrt(len(inside))
+                assert np.all(np.abs(inside.mean(axis=0) - r.centroid) <= 5 * spread + 1e-12)

@@ -37,6 +37,8 @@ OUTPUT_NAMES = (
     "parameter_map.png",
 )
 FIGURE_MAX_POINTS = 80_000
+#: Uniform weights of the Monte Carlo regions (``--oversize monte-carlo``).
+REGION_SAMPLES = 1_000_000
 FIGURE_DIVISIONS = 200
 
 
@@ -133,10 +135,10 @@ def _sweep_points(defn, plan, scores, n, chunk, opts, bar):
     return result, weights
 
 
-def _run_weights(defn, loaded, out: Path, log) -> dict:
+def _run_weights(defn, loaded, out: Path, log, oversize: str = "raise") -> dict:
     import jax.numpy as jnp
 
-    from jaxreasons.weights import rank_acceptability, winner_regions
+    from jaxreasons.weights import rank_acceptability
     from jaxreasons.weights._simplex import dirichlet_samples, simplex_grid
     from jaxreasons.weights._sweep import sweep
 
@@ -157,6 +159,8 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
             f"{num * plan.point_bytes / 2**30:.3g} GB) exceed the memory limit of "
             f"{check.memory_limit() / 2**30:.3g} GB, so only win counts are kept"
         )
+    # before the sweep, so that a size refused up front costs nothing
+    regions = _regions(np.asarray(scores), cands, oversize) if spec.regions else None
     bar = ProgressBar("sweep")
     t0 = time.perf_counter()
     try:
@@ -168,7 +172,6 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
         counts = np.concatenate([[result.ties], result.counts])
     else:
         counts = np.bincount(np.asarray(result.winner) + 1, minlength=k + 1)
-    regions = winner_regions(np.asarray(scores), cands) if spec.regions else None
     acc = None
     if spec.acceptability_samples:
         acc = rank_acceptability(
@@ -200,6 +203,7 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
     if regions is not None:
         arrays["region_area"] = np.array([r.area for r in regions])
         arrays["region_centroid"] = np.array([r.centroid for r in regions])
+        arrays["region_standard_error"] = np.array([r.standard_error for r in regions])
     if acc is not None:
         arrays["rank_acceptability"] = acc.rank
         arrays["pairwise_winning"] = acc.pairwise
@@ -219,11 +223,14 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
                 str(r.can_win).lower(),
                 *(f"{x:.6g}" for x in (r.centroid if r.can_win else [math.nan] * n)),
                 " ".join(";".join(f"{x:.6g}" for x in v) for v in r.vertices),
+                r.method,
+                f"{r.standard_error:.6g}",
             ]
         rows.append(row)
     header = ["candidate", "points_won", "fraction_won"]
     if regions is not None:
         header += ["exact_area", "can_win", *(f"centroid_{a}" for a in agents), "vertices"]
+        header += ["area_method", "area_standard_error"]
     written.append(_files.write_text(out / "regions.csv", _csv_text(header, rows)))
     if acc is not None:
         header = [
@@ -304,8 +311,15 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
     )
     width = max(12, *(len(c) + 2 for c in cands))
     title = f"{'candidate':<{width}}{'grid share':>11}"
+    estimated = regions is not None and regions[0].method == "monte_carlo"
     if regions is not None:
-        title += f"{'exact area':>12}  centroid ({', '.join(agents)})"
+        title += f"{'MC area' if estimated else 'exact area':>12}  centroid ({', '.join(agents)})"
+    if estimated:
+        log(
+            "winner regions estimated by Monte Carlo (--oversize monte-carlo): "
+            f"{REGION_SAMPLES:,} uniform weights, "
+            f"largest standard error {max(r.standard_error for r in regions):.2g}"
+        )
     log(title)
     for a in range(k):
         line = f"{cands[a]:<{width}}{counts[a + 1] / num:>11.4f}"
@@ -316,11 +330,34 @@ def _run_weights(defn, loaded, out: Path, log) -> dict:
         log(line)
     return {
         "kind": "weights",
+        "regions": None if regions is None else ("monte_carlo" if estimated else "exact"),
         "points": num,
         "streamed": plan.streamed,
         "seconds": elapsed,
         "files": [str(p) for p in written],
     }
+
+
+def _regions(scores: np.ndarray, cands, oversize: str):
+    """Exact winner regions, or (``--oversize monte-carlo``) a Monte Carlo estimate when the
+    exact ones would exceed the vertex bound; a refusal names the option."""
+    from jaxreasons._errors import InputError
+    from jaxreasons.weights import winner_regions
+    from jaxreasons.weights._regions import MAX_VERTICES
+
+    method = "auto" if oversize == "monte-carlo" else "exact"
+    try:
+        return winner_regions(scores, cands, method=method, num_samples=REGION_SAMPLES)
+    except InputError as err:
+        if err.field != "agent_scores" or "max_vertices" not in err.expected:
+            raise
+        raise InputError(
+            "weights.regions",
+            f"exact winner regions of at most {MAX_VERTICES:,} vertices (upper bound theorem); "
+            "pass --oversize monte-carlo for a Monte Carlo estimate with its standard error, "
+            "or set regions = false",
+            err.got,
+        ) from None
 
 
 def _run_parameters(defn, loaded, out: Path, log) -> dict:
@@ -424,7 +461,7 @@ def run(args: argparse.Namespace) -> int:
     if defn.title:
         log(defn.title)
     if defn.kind == "weights":
-        summary = _run_weights(defn, loaded, out, log)
+        summary = _run_weights(defn, loaded, out, log, args.oversize)
     else:
         summary = _run_parameters(defn, loaded, out, log)
     summary.update(
@@ -451,5 +488,12 @@ def register(subparsers) -> None:
     p.add_argument("file", help="sweep definition (TOML)")
     p.add_argument(
         "--out", metavar="DIR", default=None, help="output folder (default: sweep-out/<FILE stem>)"
+    )
+    p.add_argument(
+        "--oversize",
+        choices=("raise", "monte-carlo"),
+        default="raise",
+        help="when exact winner regions would exceed the vertex bound (n >= 4): refuse in "
+        "one line (raise, the default) or estimate them by Monte Carlo with standard errors",
     )
     p.set_defaults(func=run)

@@ -144,11 +144,13 @@ def _monte_carlo(S, kept, names, num_samples, seed, tie) -> list[Region]:
     done = 0
     while done < num_samples:
         m = min(100_000, num_samples - done)
-        w = rng.dirichlet(np.ones(n), size=m)
+        w = rng.standard_exponential((m, n))  # normalised: uniform on the simplex
+        w /= w.sum(axis=1, keepdims=True)
         win = ranked_winner_np(w @ S[rows].T, w, tie)
         ok = win >= 0
         counts[rows] += np.bincount(win[ok], minlength=rows.size)
-        np.add.at(moment, rows[win[ok]], w[ok])
+        for i in range(n):
+            moment[rows, i] += np.bincount(win[ok], w[ok, i], rows.size)
         done += m
     regions = []
     for a in range(K):
