@@ -314,12 +314,9 @@ def _run_weights(defn, loaded, out: Path, log, oversize: str = "raise") -> dict:
     estimated = regions is not None and regions[0].method == "monte_carlo"
     if regions is not None:
         title += f"{'MC area' if estimated else 'exact area':>12}  centroid ({', '.join(agents)})"
-    if estimated:
-        log(
-            "winner regions estimated by Monte Carlo (--oversize monte-carlo): "
-            f"{REGION_SAMPLES:,} uniform weights, "
-            f"largest standard error {max(r.standard_error for r in regions):.2g}"
-        )
+    if regions is not None and estimated:
+        se = max(r.standard_error for r in regions)
+        log(f"winner regions by Monte Carlo: {REGION_SAMPLES:,} weights, largest SE {se:.2g}")
     log(title)
     for a in range(k):
         line = f"{cands[a]:<{width}}{counts[a + 1] / num:>11.4f}"
@@ -339,15 +336,18 @@ def _run_weights(defn, loaded, out: Path, log, oversize: str = "raise") -> dict:
 
 
 def _regions(scores: np.ndarray, cands, oversize: str):
-    """Exact winner regions, or (``--oversize monte-carlo``) a Monte Carlo estimate when the
-    exact ones would exceed the vertex bound; a refusal names the option."""
+    """Exact winner regions, or Monte Carlo ones over the vertex bound (``--oversize``)."""
     from jaxreasons._errors import InputError
     from jaxreasons.weights import winner_regions
     from jaxreasons.weights._regions import MAX_VERTICES
 
-    method = "auto" if oversize == "monte-carlo" else "exact"
     try:
-        return winner_regions(scores, cands, method=method, num_samples=REGION_SAMPLES)
+        return winner_regions(
+            scores,
+            cands,
+            method="auto" if oversize == "monte-carlo" else "exact",
+            num_samples=REGION_SAMPLES,
+        )
     except InputError as err:
         if err.field != "agent_scores" or "max_vertices" not in err.expected:
             raise
