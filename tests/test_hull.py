@@ -90,3 +90,120 @@ def test_single_candidate_and_bad_input():
         winnable(np.array([[np.nan, 0.1], [0.2, 0.3]]))
     with pytest.raises(InputError, match="tol"):
         winnable(np.eye(3), tol=-1.0)
+
+
+def lp_oracle(S, a):
+    """Slow oracle: the largest margin of ``a`` against every other row (one linprog, float64)."""
+    from scipy.optimize import linprog
+
+    S = np.asarray(S, np.float64)
+    K, n = S.shape
+    rivals = np.delete(S, a, axis=0)
+    res = linprog(
+        np.r_[np.zeros(n), -1.0],
+        A_ub=np.hstack([rivals - S[a], np.ones((K - 1, 1))]),
+        b_ub=np.zeros(K - 1),
+        A_eq=np.r_[np.ones(n), 0.0][None],
+        b_eq=[1.0],
+        bounds=[(0, None)] * n + [(None, None)],
+        method="highs-ipm",
+    )
+    assert res.status == 0
+    return -res.fun
+
+
+def lattice_winners(S, divisions):
+    """Candidates that are the clear arg max (gap above 1e-9) at some point of a dense interior
+    lattice of the simplex (NumPy, n = 3)."""
+    i, j = np.meshgrid(np.arange(1, divisions), np.arange(1, divisions), indexing="ij")
+    keep = i + j < divisions
+    W = np.stack([i[keep], j[keep], divisions - i[keep] - j[keep]], axis=1) / divisions
+    sw = W @ np.asarray(S, np.float64).T
+    top = np.sort(sw, axis=1)
+    clear = top[:, -1] - top[:, -2] > 1e-9
+    return set(np.argmax(sw, axis=1)[clear].tolist())
+
+
+def front(rng, k, n):
+    """Rows near a concave front (the shape of a planner's candidates)."""
+    d = np.abs(rng.normal(size=(k, n))) + 0.05
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return d * (0.95 - np.abs(rng.normal(0.0, 0.02, (k, 1))))
+
+
+def planted(rng, k, n, delta):
+    """A front with a sliver winner (beats all by ``delta`` at one weight), a row just under the
+    hull there (by ``delta``), and a near-copy of a winner lowered by ``delta`` in one agent."""
+    S = front(rng, k, n)
+    w0 = rng.dirichlet(np.ones(n))
+    top = S[np.argmax(S @ w0)]
+    sliver = top + delta * w0 / (w0 @ w0)
+    # under the hull: a convex combination of two rows, lowered a little
+    a, b = rng.choice(k, 2, replace=False)
+    under = 0.5 * (S[a] + S[b]) - delta
+    copy = top.copy()
+    copy[0] -= delta
+    return np.vstack([S, sliver, under, copy])
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("n,delta", [(3, 1e-4), (3, 1e-7), (5, 1e-4), (8, 1e-6)])
+def test_prune_and_winnable_against_the_lp_oracle(n, delta, dtype):
+    rng = np.random.default_rng(100 * n + int(-np.log10(delta)))
+    S = planted(rng, 60, n, delta).astype(dtype)
+    oracle = np.array([lp_oracle(S, a) for a in range(len(S))])
+    scale = float(np.max(np.abs(S.astype(np.float64))))
+    for order in (np.arange(len(S)), np.arange(len(S))[::-1]):
+        win = winnable(S[order])
+        kept, _ = prune(S[order])
+        kept_user = set(order[kept].tolist())
+        m = oracle[order] / scale
+        # never drops a candidate that wins somewhere
+        assert set(order[m > 1e-9].tolist()) <= kept_user
+        # winnable is the oracle's answer wherever the LP's accuracy decides it
+        clear = np.abs(m) > 1e-8
+        np.testing.assert_array_equal(win[clear], m[clear] > 0)
+        # the planted sliver wins; the row under the hull never does
+        assert win[np.flatnonzero(order == 60)[0]]
+        assert not win[np.flatnonzero(order == 61)[0]]
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_n3_planner_step_against_dense_lattice(dtype):
+    rng = np.random.default_rng(3)
+    S = front(rng, 300, 3).astype(dtype)
+    seen = lattice_winners(S, 600)
+    win = winnable(S)
+    kept, _ = prune(S)
+    assert seen <= set(np.flatnonzero(win).tolist())
+    assert set(np.flatnonzero(win).tolist()) <= set(kept.tolist())
+    perm = rng.permutation(len(S))
+    np.testing.assert_array_equal(winnable(S[perm]), win[perm])
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_dominated_edge_tie_is_never_winnable_in_either_order(dtype):
+    # A ties B only at the vertex w = (0, 1, 0), where B = 0 and every score is 0
+    A, B = [0.84, 1.0, 0.83], [1.0, 1.0, 1.0]
+    for rows, a in (([A, B], 0), ([B, A], 1)):
+        S = np.array(rows, dtype)
+        assert not winnable(S)[a]
+        kept, _ = prune(S)
+        assert a not in kept
+    # the same pair among more candidates, on the hull's side
+    S = np.array([A, B, [1.2, 0.1, 0.1], [0.1, 0.1, 1.3]], dtype)
+    np.testing.assert_array_equal(winnable(S), [False, True, True, True])
+
+
+def test_candidate_margin_against_the_oracle():
+    from jaxreasons.weights._hull import candidate_margin
+
+    rng = np.random.default_rng(11)
+    for n in (3, 4, 7):
+        S = planted(rng, 40, n, 1e-5)
+        scale = float(np.max(np.abs(S)))
+        for a in (0, 5, 40, 41, 42):
+            assert candidate_margin(S, a) == pytest.approx(lp_oracle(S, a) / scale, abs=1e-9)
+    # an identical row ties everywhere: margin 0
+    S = np.array([[0.2, 0.5, 0.3], [0.2, 0.5, 0.3], [0.1, 0.1, 0.9]])
+    assert candidate_margin(S, 0) == pytest.approx(0.0, abs=1e-12)

@@ -4,24 +4,31 @@ Candidate $a$ wins on a set of positive measure of the open simplex exactly when
 $\mathbf w$ there gives it a positive margin $\min_{b \ne a} (S_a - S_b)\cdot\mathbf w > 0$; by
 LP duality, it cannot win when a convex combination of the other rows is at least $S_a$ in every
 agent (it is dominated, or lies under the upper hull of the others seen from the cone
-$\mathbf w \ge 0$). Only the winnable candidates shape any winner region, so every geometric
-analysis prunes first.
+$\mathbf w \ge 0$). Equivalently, $a$ can win exactly when $S_a$ is a vertex of
+$P = \operatorname{conv}(S) - \mathbb R^n_{\ge 0}$. Only the winnable candidates shape any
+winner region, so every geometric analysis prunes first.
 
-The pass, in float64 on scores scaled to ``max |S| = 1``:
+The pass, in float64 on scores scaled to ``max |S| = 1``, every step vectorised:
 
 1. identical rows are grouped; a group of two or more ties everywhere it would win, so none of
    its members is winnable, and :func:`prune` keeps one representative (the lowest index);
-2. rows dominated by another row (``>=`` in every agent) drop out, by a blocked vectorised
-   comparison against the rows of largest sum first;
-3. every survivor that is the clear winner at one of a fixed set of interior probe weights is
-   winnable (the probe weight is the certificate);
-4. each remaining survivor gets one LP (``scipy.optimize.linprog``, HiGHS): maximise the margin
-   $t$ over $\mathbf w$ in the simplex subject to $(S_b - S_a)\cdot\mathbf w + t \le 0$ for the
-   other survivors (beating every undominated row beats every row). The margin is then
-   recomputed exactly at the LP's weight.
+2. rows weakly dominated by another row drop out (one array comparison, in blocks);
+3. certificates of a win: the exact margin of each survivor at its own direction
+   $S_a / \sum S_a$, at a fixed set of interior probe weights, and, for $n = 3$, at the mean of
+   the normals of its facets on Qhull's hull of $P$ cut by a floor far below (the rows and, for
+   every row and agent, the row with that agent lowered to the floor: a polytope with the same
+   tangent cone as $P$ at every row, so the same vertices among the rows);
+4. certificates of no win ($n = 3$): a row inside that hull by a distance $\delta$ has margin at
+   most $-\delta/\sqrt n$;
+5. each survivor still undecided gets its margin LP: maximise $t$ over $\mathbf w$ in the
+   simplex subject to $(S_b - S_a)\cdot\mathbf w + t \le 0$. All of them are solved as one
+   block-diagonal LP (``scipy.optimize.linprog``, HiGHS) with constraint generation: each block
+   starts from a few rivals and takes in the rivals its optimum violates until none does. The
+   margin is then recomputed exactly at the LP's weight.
 
+Margins count against every other distinct row (a dominated near-copy of $a$ included).
 :func:`winnable` answers whether the exact margin exceeds ``tol`` (default ``1e-12``, relative
-to ``max |S|``). :func:`prune` keeps, conservatively, every row whose LP margin is above
+to ``max |S|``). :func:`prune` keeps, conservatively, every row whose margin bound is above
 ``-1e-9`` (the LP's accuracy), so it never drops a candidate that wins somewhere; what it keeps
 beyond the winnable ones has a region of measure zero, which the exact geometry then reports.
 """
@@ -38,8 +45,12 @@ from jaxreasons._errors import InputError
 PRUNE_TOL = 1e-9
 #: Default margin (relative to ``max |S|``) above which :func:`winnable` counts a win.
 WIN_TOL = 1e-12
-_BLOCK = 64
 _PROBES = 256
+#: Elements of one block of the dominance comparison.
+_BLOCK_ELEMENTS = 1 << 22
+#: Rivals a margin LP starts from, and the most added per block and round.
+_LP_RIVALS = 8
+_LP_ROUNDS = 12
 
 
 class HullInfo(NamedTuple):
@@ -63,21 +74,24 @@ def _matrix(agent_scores) -> np.ndarray:
     return S
 
 
-def _undominated(S: np.ndarray) -> np.ndarray:
-    """Mask of the distinct rows of ``S`` that no other row weakly dominates."""
-    K = S.shape[0]
-    order = np.argsort(-S.sum(axis=1), kind="stable")
+def undominated(S: np.ndarray) -> np.ndarray:
+    """Mask of the rows of ``S`` that no other row weakly dominates (``>=`` in every agent);
+    of identical rows the first is kept."""
+    K, n = S.shape
     alive = np.ones(K, bool)
-    done = np.zeros(K, bool)
-    while True:
-        pivots = order[alive[order] & ~done[order]][:_BLOCK]
-        if pivots.size == 0:
-            return alive
-        done[pivots] = True
-        rest = np.nonzero(alive)[0]
-        dom = np.all(S[rest][:, None, :] <= S[pivots][None, :, :], axis=2)
-        dom &= rest[:, None] != pivots[None, :]
-        alive[rest[dom.any(axis=1)]] = False
+    step = max(1, _BLOCK_ELEMENTS // max(K, 1))
+    later = np.arange(K)[None, :]
+    for lo in range(0, K, step):
+        block = S[lo : lo + step]
+        rows = lo + np.arange(block.shape[0])[:, None]
+        # one agent at a time: (block, K) boolean planes, no (block, K, n) temporaries
+        le = block[:, None, 0] <= S[None, :, 0]
+        less = block[:, None, 0] < S[None, :, 0]
+        for i in range(1, n):
+            le &= block[:, None, i] <= S[None, :, i]
+            less |= block[:, None, i] < S[None, :, i]
+        alive[lo : lo + step] = ~np.any(le & (less | (later < rows)), axis=1)
+    return alive
 
 
 def _probe_weights(n: int) -> np.ndarray:
@@ -85,37 +99,141 @@ def _probe_weights(n: int) -> np.ndarray:
     return np.vstack([np.full((1, n), 1.0 / n), rng.dirichlet(np.ones(n), size=_PROBES)])
 
 
-def _lp_margin(S: np.ndarray, a: int, rivals: np.ndarray) -> tuple[float, float]:
-    """``(LP optimum, exact margin at the LP's weight)`` of candidate ``a`` against ``rivals``."""
-    from scipy.optimize import linprog
+def _margins_at(U: np.ndarray, cand: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Exact margin of each candidate ``cand[j]`` at weight ``W[j]`` against every other row."""
+    sw = W @ U.T
+    mine = sw[np.arange(len(cand)), cand]
+    sw[np.arange(len(cand)), cand] = -np.inf
+    return mine - sw.max(axis=1) if U.shape[0] > 1 else np.full(len(cand), np.inf)
 
-    n = S.shape[1]
-    A_ub = np.hstack([S[rivals] - S[a], np.ones((rivals.size, 1))])
-    c = np.zeros(n + 1)
-    c[-1] = -1.0
-    A_eq = np.hstack([np.ones((1, n)), np.zeros((1, 1))])
+
+def _simplex_point(W: np.ndarray) -> np.ndarray:
+    """Rows clipped to ``>= 0`` and scaled to sum 1 (a zero row stays zero)."""
+    W = np.clip(W, 0.0, None)
+    total = W.sum(axis=1, keepdims=True)
+    return np.where(total > 0, W / np.where(total > 0, total, 1.0), 0.0)
+
+
+def _qhull3(U: np.ndarray, idx: np.ndarray):
+    """Facet certificates and interior bounds of the survivors ``idx`` for ``n = 3``:
+    ``(weights (len(idx), 3), upper (len(idx),))``, ``upper`` a bound on the margin (``inf``
+    where none is proven), or ``None`` when Qhull fails."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    n = U.shape[1]
+    V = U[idx]
+    floor = float(V.min()) - 2.0 * n - 1.0
+    F = np.repeat(V, n, axis=0)
+    F[np.arange(F.shape[0]), np.tile(np.arange(n), V.shape[0])] = floor
+    try:
+        hull = ConvexHull(np.concatenate([V, F]))
+    except (QhullError, ValueError):
+        return None
+    normals, offsets = hull.equations[:, :n], hull.equations[:, n]
+    weights = np.zeros((len(idx), n))
+    for corner in range(hull.simplices.shape[1]):
+        ends = hull.simplices[:, corner]
+        mine = ends < len(idx)
+        np.add.at(weights, ends[mine], normals[mine])
+    is_vertex = np.zeros(len(idx), bool)
+    is_vertex[hull.vertices[hull.vertices < len(idx)]] = True
+    depth = -np.max(V @ normals.T + offsets, axis=1)  # distance inside the hull
+    upper = np.where(~is_vertex & (depth > PRUNE_TOL), -depth / np.sqrt(n), np.inf)
+    return _simplex_point(np.where(is_vertex[:, None], weights, 0.0)), upper
+
+
+def lp_margins(U: np.ndarray, cand: np.ndarray, w0: np.ndarray):
+    """Margin LPs of candidates ``cand`` (rows of ``U``) against every other row, as one
+    block-diagonal LP with constraint generation from starting weights ``w0``.
+
+    **Returns:** ``(optimum (C,), exact margin at the optimum's weight (C,), weights (C, n))``;
+    optimum 0 and margin ``-inf`` where the solver failed (undecided)."""
+    C, K = len(cand), U.shape[0]
+    optimum, exact = np.zeros(C), np.full(C, -np.inf)
+    W = np.array(w0, np.float64)
+    if K == 1:
+        return np.full(C, np.inf), np.full(C, np.inf), W
+    sw = W @ U.T
+    sw[np.arange(C), cand] = -np.inf
+    take = min(_LP_RIVALS, K - 1)
+    first = np.argpartition(-sw, take - 1, axis=1)[:, :take]
+    rivals = [set(row.tolist()) for row in first]
+    todo = np.arange(C)
+    for round_ in range(_LP_ROUNDS + 1):
+        if round_ == _LP_ROUNDS:  # still violated: every rival at once
+            for j in todo:
+                rivals[j] = set(range(K)) - {int(cand[j])}
+        t, w = _block_lp(U, cand[todo], [rivals[j] for j in todo])
+        if t is None:
+            return optimum, exact, W
+        W[todo], optimum[todo] = w, t
+        gap = np.sum(U[cand[todo]] * w, axis=1)[:, None] - w @ U.T
+        gap[np.arange(len(todo)), cand[todo]] = np.inf
+        exact[todo] = gap.min(axis=1)
+        violated = gap < t[:, None] - 1e-12
+        again = violated.any(axis=1)
+        for j, row, g in zip(todo[again], violated[again], gap[again]):
+            worst = np.flatnonzero(row)
+            worst = worst[np.argsort(g[worst])[:_LP_RIVALS]]
+            rivals[j].update(worst.tolist())
+        todo = todo[again]
+        if todo.size == 0:
+            break
+    return optimum, exact, W
+
+
+def _block_lp(U: np.ndarray, cand: np.ndarray, rivals: list[set[int]]):
+    """One LP: for each block ``j`` maximise ``t_j`` s.t. ``(U_b - U_a) . w_j + t_j <= 0`` for
+    ``b`` in ``rivals[j]``, ``w_j`` in the simplex, ``t_j <= 4``. ``(t, w)`` or ``(None, None)``."""
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix
+
+    n = U.shape[1]
+    C, width = len(cand), n + 1
+    block = np.concatenate([np.full(len(r), j) for j, r in enumerate(rivals)]).astype(np.int64)
+    other = np.concatenate([np.fromiter(r, np.int64, len(r)) for r in rivals])
+    R = block.size
+    coef = np.concatenate([U[other] - U[cand[block]], np.ones((R, 1))], axis=1)
+    cols = block[:, None] * width + np.arange(width)[None, :]
+    A_ub = coo_matrix(
+        (coef.ravel(), (np.repeat(np.arange(R), width), cols.ravel())), shape=(R, C * width)
+    ).tocsr()
+    eq_cols = (np.arange(C)[:, None] * width + np.arange(n)[None, :]).ravel()
+    A_eq = coo_matrix(
+        (np.ones(C * n), (np.repeat(np.arange(C), n), eq_cols)), shape=(C, C * width)
+    ).tocsr()
+    c = np.zeros(C * width)
+    c[n::width] = -1.0
+    bounds = np.tile(np.r_[np.zeros(n), -np.inf][:, None], (C, 1))
+    upper = np.tile(np.r_[np.full(n, np.inf), 4.0][:, None], (C, 1))
     res = linprog(
         c,
         A_ub=A_ub,
-        b_ub=np.zeros(rivals.size),
+        b_ub=np.zeros(R),
         A_eq=A_eq,
-        b_eq=[1.0],
-        bounds=[(0, None)] * n + [(None, 4.0)],
-        method="highs",
-        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+        b_eq=np.ones(C),
+        bounds=np.concatenate([bounds, upper], axis=1),
+        # the dual simplex without presolve: the fastest on these many small blocks
+        method="highs-ds",
+        options={
+            "presolve": False,
+            "primal_feasibility_tolerance": 1e-10,
+            "dual_feasibility_tolerance": 1e-10,
+        },
     )
     if res.status != 0 or res.x is None:
-        return 0.0, -np.inf  # undecided: kept by prune, not certified as a winner
-    w = np.clip(res.x[:n], 0.0, None)
-    w = w / w.sum()
-    return float(-res.fun), float(np.min((S[a] - S[rivals]) @ w))
+        return None, None
+    x = res.x.reshape(C, width)
+    return x[:, n], _simplex_point(x[:, :n])
 
 
-def hull_info(agent_scores, exact: bool = True) -> HullInfo:
+def hull_info(agent_scores, exact: bool = True, tol: float = WIN_TOL) -> HullInfo:
     """The hull pass of the module docstring on a ``(K, n)`` matrix (internal).
 
-    With ``exact=False`` step 4 (the LPs) is skipped: every undominated row is kept and only the
-    probe certificates are recorded, for callers whose own geometry decides the rest."""
+    Every survivor whose certified margin is at most ``tol`` gets its LP (step 5), so that
+    ``margin > tol`` decides a win. With ``exact=False`` the LPs are skipped: every row not
+    proven unable to win is kept and only the certificates are recorded, for callers whose own
+    geometry decides the rest."""
     S = _matrix(agent_scores)
     K, n = S.shape
     scale = float(np.max(np.abs(S)))
@@ -127,30 +245,68 @@ def hull_info(agent_scores, exact: bool = True) -> HullInfo:
     reps = first  # lowest index of each group (np.unique returns first occurrences)
     U = S[reps]
     margin_u = np.full(reps.size, -np.inf)  # certified: the exact margin at a known weight
-    lp_u = np.full(reps.size, -np.inf)  # the LP's optimum (or the certificate)
-    alive = _undominated(U)
-    idx = np.nonzero(alive)[0]
-    if idx.size == 1:
-        margin_u[idx] = lp_u[idx] = np.inf
-    elif idx.size > 1:
+    bound_u = np.full(reps.size, -np.inf)  # an upper bound of the margin (LP or interior)
+    idx = np.flatnonzero(undominated(U))
+    if reps.size == 1:
+        margin_u[:] = bound_u[:] = np.inf
+    elif idx.size:
+        bound_u[idx] = np.inf
+        # certificates: own direction, probes, and (n = 3) facet normals
+        tries = [_simplex_point(U[idx])]
         P = _probe_weights(n)
-        sw = P @ U[idx].T  # (probes, survivors)
-        top2 = np.sort(sw, axis=1)[:, -2:]
-        arg = np.argmax(sw, axis=1)
-        for p in np.nonzero(top2[:, 1] - top2[:, 0] > WIN_TOL)[0]:
-            j = arg[p]
-            margin_u[idx[j]] = max(margin_u[idx[j]], top2[p, 1] - top2[p, 0])
-        lp_u[idx] = margin_u[idx] if exact else np.inf
-        for j, a in enumerate(idx):
-            if margin_u[a] > WIN_TOL or not exact:
-                continue
-            lp_u[a], margin_u[a] = _lp_margin(U, int(a), np.delete(idx, j))
+        sw = P @ U[idx].T
+        winner = np.argmax(sw, axis=1)
+        score = np.sort(sw, axis=1)
+        gap = score[:, -1] - score[:, -2] if idx.size > 1 else np.full(len(P), np.inf)
+        # each survivor's probe of largest gap among those where it leads
+        order = np.lexsort((gap, winner))
+        last = np.r_[winner[order][1:] != winner[order][:-1], True]
+        best_probe = np.zeros((idx.size, n))
+        best_probe[winner[order][last]] = P[order][last]
+        tries.append(best_probe)
+        if n == 3 and idx.size >= 2:
+            found = _qhull3(U, idx)
+            if found is not None:
+                tries.append(found[0])
+                bound_u[idx] = np.minimum(bound_u[idx], found[1])
+        best_w = np.zeros((idx.size, n))
+        for W in tries:
+            m = np.where(W.sum(axis=1) > 0, _margins_at(U, idx, W), -np.inf)
+            better = m > margin_u[idx]
+            margin_u[idx[better]] = m[better]
+            best_w[better] = W[better]
+        todo = (margin_u[idx] <= tol) & (bound_u[idx] > -PRUNE_TOL)
+        if exact and todo.any():
+            start = np.where(best_w[todo].sum(axis=1, keepdims=True) > 0, best_w[todo], 1.0 / n)
+            opt, m, _ = lp_margins(U, idx[todo], start)
+            sel = idx[todo]
+            bound_u[sel] = np.where(np.isfinite(m), opt, bound_u[sel])
+            margin_u[sel] = np.maximum(margin_u[sel], m)
     rep_of = reps[inverse]
     size = counts[inverse]
     margin = margin_u[inverse]
     keep = np.zeros(K, bool)
-    keep[reps[(lp_u > -PRUNE_TOL) | (margin_u > 0)]] = True
+    keep[reps[(bound_u > -PRUNE_TOL) | (margin_u > 0)]] = True
     return HullInfo(rep_of, size, margin, keep)
+
+
+def candidate_margin(agent_scores, a: int) -> float:
+    r"""The exact largest margin $\max_{\mathbf w}\min_{b \ne a}(S_a - S_b)\cdot\mathbf w$ of
+    candidate ``a`` over the simplex, relative to ``max |S|`` (0 when another row equals
+    $S_a$; ``inf`` for a single candidate), at the LP's weight (internal; the inverse's
+    per-scene test)."""
+    S = _matrix(agent_scores)
+    K, n = S.shape
+    if K == 1:
+        return float("inf")
+    scale = float(np.max(np.abs(S)))
+    S = S / scale if scale > 0 else S
+    cand = np.array([int(a)])
+    start = _simplex_point(S[cand])
+    if start.sum() <= 0:
+        start = np.full((1, n), 1.0 / n)
+    _, m, _ = lp_margins(S, cand, start)
+    return float(m[0])
 
 
 def winnable(agent_scores, *, tol: float | None = None) -> np.ndarray:
@@ -167,7 +323,7 @@ def winnable(agent_scores, *, tol: float | None = None) -> np.ndarray:
     tol = WIN_TOL if tol is None else float(tol)
     if not np.isfinite(tol) or tol < 0:
         raise InputError("tol", "a finite number >= 0", repr(tol))
-    info = hull_info(agent_scores)
+    info = hull_info(agent_scores, tol=tol)
     return (info.margin > tol) & (info.group_size == 1)
 
 
