@@ -73,6 +73,7 @@ from jaxreasons.weights._sweep import SweepResult as SweepResult
 from jaxreasons.weights._sweep import SweepSummary as SweepSummary
 from jaxreasons.weights._sweep import sweep as sweep
 from jaxreasons.weights._sweep import sweep_summary as sweep_summary
+from jaxreasons.weights._sweep_scenario import sweep_scenario as sweep_scenario
 
 __all__ = [
     "Acceptability",
@@ -125,6 +126,7 @@ __all__ = [
     "stability_radius",
     "step_inputs",
     "sweep",
+    "sweep_scenario",
     "sweep_summary",
     "temporal_aggregate",
     "time_efficiency",

@@ -26,9 +26,12 @@ from ._scenarios import paper_scenario
 
 
 def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
+    import jax
+
     from jaxreasons.engine._evaluate import agent_scores
     from jaxreasons.weights._simplex import simplex_grid
     from jaxreasons.weights._sweep import sweep
+    from jaxreasons.weights._sweep_scenario import sweep_scenario
 
     scenario, source = paper_scenario(config)
     dtype = jnp_dtype(config)
@@ -39,16 +42,24 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
         "paper sweep",
         "Paper sweep (end to end: reasons + sweep)",
         f"The paper's weight sweep: {K} candidates x {T} steps, the 0.02 simplex grid "
-        f"({W:,} points). Engine: `agent_scores` then `sweep` (scores, winner, margin, best, "
-        f"B), timed as one call. Scenario: {source}.",
+        f"({W:,} points). Engine: `sweep_scenario(scenario, grid)` (scores, winner, margin, "
+        f"best, B; the reasons and the sweep in one jitted call), timed as one call; beside it "
+        f"`sweep(agent_scores(scenario), grid)`, the two-call form it replaces. Scenario: "
+        f"{source}.",
     )
 
     def engine():
+        return sweep_scenario(scenario, grid)
+
+    def two_calls():
         return sweep(agent_scores(scenario), grid)
 
     arrays = base.scenario_arrays(scenario)
     grid_np = np.asarray(grid)
     result = engine()
+    for name, a, b in zip(result._fields, result, two_calls(), strict=True):
+        if not np.array_equal(np.asarray(a), np.asarray(b)):
+            raise AssertionError(f"paper sweep: sweep_scenario's {name} differs from the two calls")
     # Agreement before timing: NumPy (all points), Python (the timed subset of points).
     np_scores, np_winner, _, _ = base.numpy_end_to_end(arrays, grid_np)
     diff_np = assert_close("paper sweep, NumPy scores", result.scores, np_scores, config.atol)
@@ -68,6 +79,7 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     )
 
     jax_t = timed_call(engine, config)
+    two_t = timed_call(two_calls, config)
     numpy_t = time_python(
         lambda: base.numpy_end_to_end(arrays, grid_np),
         repeat=config.repeat,
@@ -93,6 +105,9 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
             assert_close("paper sweep, fused what-if scores", result.scores, out[0], config.atol)
         ),
     )
+    # The floor of any one jitted call on these arguments: a no-op taking the same pytrees.
+    noop = jax.jit(lambda s, g: s.dt)
+    noop_t = timed_call(lambda: noop(scenario, grid), config)
     row = Row(
         f"K={K}, T={T}, W={W:,}",
         W,
@@ -102,13 +117,21 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
         ceilings.move_time(moved),
         bare,
         {
+            "agent_scores then sweep": fmt_time(two_t.steady),
             "reasons only": fmt_time(scores_t.steady),
             "sweep only": fmt_time(sweep_t.steady),
             "what-if: one fused jit": fmt_time(fused_t.steady),
+            "no-op jit, same arguments": fmt_time(noop_t.steady),
         },
     )
     section.rows.append(row)
-    section.extra_columns = ("reasons only", "sweep only", "what-if: one fused jit")
+    section.extra_columns = (
+        "agent_scores then sweep",
+        "reasons only",
+        "sweep only",
+        "what-if: one fused jit",
+        "no-op jit, same arguments",
+    )
     quoted = AUTHORS_QUOTED_SWEEP_S / jax_t.steady
     speed = row.speedup(py_t)
     section.notes += [
@@ -141,10 +164,23 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
             else "fixed per-call cost, not arithmetic: the reasons take "
             f"{fmt_time(scores_t.steady)}, "
             f"`sweep` {fmt_time(sweep_t.steady)} for 1,326 points while its bare matmul takes "
-            f"{fmt_time(bare.steady)}; `sweep` validates its inputs on the host (a device-to-host "
-            "copy of S), pads and reshapes blocks and slices its outputs in separate dispatches. "
-            f"One fused jitted call takes {fmt_time(fused_t.steady)} "
-            f"({fmt_ratio(py_t.steady / fused_t.steady)} vs the loop)",
+            f"{fmt_time(bare.steady)}, and any jitted call on these arguments "
+            f"{fmt_time(noop_t.steady)}",
+        )
+    )
+    one_call = jax_t.steady < 100e-6
+    section.targets.append(
+        Target(
+            "the paper's sweep end to end (reasons + 1,326 points) as one call < 100 µs",
+            f"{fmt_time(jax_t.steady)} (`sweep_scenario`; `agent_scores` then `sweep`: "
+            f"{fmt_time(two_t.steady)})",
+            one_call,
+            ""
+            if one_call
+            else f"one jitted program with no host round trip: a no-op jit on the same "
+            f"arguments (the scenario's arrays and the grid) takes {fmt_time(noop_t.steady)}, "
+            f"the reasons alone {fmt_time(scores_t.steady)} (one `lax.scan` of {T} steps for "
+            f"both counters) and the sweep alone {fmt_time(sweep_t.steady)}",
         )
     )
     section.targets.append(numpy_target("paper sweep", [row], why=SWEEP_OVERHEAD_WHY))

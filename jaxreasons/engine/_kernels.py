@@ -23,6 +23,7 @@ from jaxreasons.engine._aggregate import agent_aggregate, temporal_aggregate
 from jaxreasons.engine._geometry import distance, lane_margin, line_margin
 from jaxreasons.engine._library import resolve_entities
 from jaxreasons.engine._reasons import (
+    _PER_CANDIDATE,
     Agent,
     Context,
     StepInputs,
@@ -183,14 +184,60 @@ def _run_all(scenario, selection, overrides, params, temperature, fold=None) -> 
     if temperature is not None:
         temperature = jnp.asarray(temperature, dtype=scenario.candidates.x.dtype)
     reasons, _ = flat_reasons(scenario.agents)
-    out = []
+    jobs = []
     for r, reason in enumerate(reasons):
         idx = selection[r] if selection else None
         ctx = _reason_context(
             scenario, params, temperature, idx, overrides[r] if overrides else None
         )
-        out.append(run_reason_on_candidates(reason, _select(inputs, idx), ctx, fold))
-    return out
+        jobs.append((reason, _select(inputs, idx), ctx))
+    if fold is None:
+        return [run_reason_on_candidates(reason, x, ctx) for reason, x, ctx in jobs]
+    stateful = [r for r, job in enumerate(jobs) if job[0].init is not None]
+    folded = dict(zip(stateful, _fold_stateful([jobs[r] for r in stateful], fold), strict=True))
+    return [
+        folded[r] if r in folded else run_reason_on_candidates(reason, x, ctx, fold)
+        for r, (reason, x, ctx) in enumerate(jobs)
+    ]
+
+
+def _fold_stateful(jobs, fold: str) -> list[Array]:
+    """Every stateful reason's values folded over time (``"sum"`` or ``"min"``), ``(K,)`` each,
+    in ONE ``lax.scan`` whose carry holds all their counters.
+
+    The same arithmetic per reason and step as :func:`run_reason_on_candidates` with
+    ``reduce=fold`` (so the same values, bit for bit); one loop over time instead of one per
+    reason, because on XLA:CPU each loop iteration has a fixed cost that dominates at the
+    paper's size (four candidates).
+    """
+    if not jobs:
+        return []
+    num_candidates = jobs[0][1].d_vc.shape[1]
+    dtype = jobs[0][1].d_vc.dtype
+    combine = jnp.add if fold == "sum" else jnp.minimum
+    start = jnp.full((num_candidates,), 0.0 if fold == "sum" else jnp.inf, dtype)
+    steps = [jax.vmap(reason.step, in_axes=(0, _PER_CANDIDATE, None)) for reason, _, _ in jobs]
+    carries = tuple(
+        jax.tree_util.tree_map(
+            lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx)
+        )
+        for reason, _, ctx in jobs
+    )
+
+    def body(state, xs):
+        inner, acc = state
+        new_inner, new_acc = [], []
+        for (reason, _, ctx), step, carry, total, x in zip(
+            jobs, steps, inner, acc, xs, strict=True
+        ):
+            with jax.named_scope(reason.name):
+                carry, value = step(carry, x, ctx)
+            new_inner.append(carry)
+            new_acc.append(combine(total, value))
+        return (tuple(new_inner), tuple(new_acc)), None
+
+    (_, acc), _ = jax.lax.scan(body, (carries, (start,) * len(jobs)), tuple(x for _, x, _ in jobs))
+    return list(acc)
 
 
 def step_inputs(scenario: Scenario) -> StepInputs:

@@ -32,6 +32,7 @@ from jaxreasons.weights._sweep import SweepResult as SweepResult
 from jaxreasons.weights._sweep import SweepSummary as SweepSummary
 from jaxreasons.weights._sweep import sweep as sweep
 from jaxreasons.weights._sweep import sweep_summary as sweep_summary
+from jaxreasons.weights._sweep_scenario import sweep_scenario as sweep_scenario
 from jaxreasons.weights._ties import tie_tolerance as tie_tolerance
 from jaxreasons.weights._ties import winner_margin as winner_margin
 from jaxreasons.weights._ties import winner_margin_np as winner_margin_np
@@ -61,6 +62,7 @@ __all__ = [
     "simplex_polytope",
     "stability_radius",
     "sweep",
+    "sweep_scenario",
     "sweep_summary",
     "tie_tolerance",
     "to_plane",

@@ -106,6 +106,29 @@ def _winner_margin_columns(cols, tol):
     return winner, margin, best
 
 
+def _rows_ok(w_cols, dtype):
+    """``(c,)`` bool: the weight rows on the simplex (finite, ``w_i >= -slack``, the sum within
+    ``slack`` of 1), from the ``n`` weight columns; the rule every sweep checks."""
+    slack = _slack(dtype)
+    ok = jnp.isfinite(w_cols[0]) & (w_cols[0] >= -slack)
+    total = w_cols[0]
+    for i in range(1, len(w_cols)):
+        ok = ok & jnp.isfinite(w_cols[i]) & (w_cols[i] >= -slack)
+        total = total + w_cols[i]
+    return ok & (jnp.abs(total - 1) <= slack)
+
+
+def _rows_ok_np(w: np.ndarray, dtype) -> np.ndarray:
+    """:func:`_rows_ok` in NumPy on a ``(W, n)`` array (the host check of concrete weights)."""
+    slack = _slack(dtype)
+    with np.errstate(invalid="ignore"):
+        return (
+            np.all(np.isfinite(w), axis=1)
+            & np.all(w >= -slack, axis=1)
+            & (np.abs(w.sum(axis=1) - 1) <= slack)
+        )
+
+
 def _columns_outputs(S, w, valid, consts, tie_tol, variant, mode):
     """:func:`_chunk_outputs` for small ``n`` and ``K``, written on columns.
 
@@ -131,13 +154,7 @@ def _columns_outputs(S, w, valid, consts, tie_tol, variant, mode):
         scores, b = jax.lax.optimization_barrier((jnp.stack(cols, axis=1), b))
         cols = [scores[:, k] for k in range(K)]
     winner, margin, best = _winner_margin_columns(cols, tie_tol)
-    slack = _slack(dtype)
-    ok = jnp.isfinite(w_cols[0]) & (w_cols[0] >= -slack)
-    total = w_cols[0]
-    for i in range(1, n):
-        ok = ok & jnp.isfinite(w_cols[i]) & (w_cols[i] >= -slack)
-        total = total + w_cols[i]
-    ok = ok & (jnp.abs(total - 1) <= slack)
+    ok = _rows_ok(w_cols, dtype)
     bad = ~ok if valid is None else valid & ~ok
     if mode == "counts":
         # One variadic reduction: the K win counts, the ties and the invalid rows in a single

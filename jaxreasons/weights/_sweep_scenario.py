@@ -1,0 +1,231 @@
+r"""From a scenario to its weight map in one call: the reasons, then the sweep, one dispatch.
+
+:func:`sweep_scenario` returns what ``sweep(agent_scores(scenario), weights)`` returns, computed
+by one jit-compiled program: the agent scores never leave the device and no result is read
+back to the host between the two steps. Axis order: weight points ``W``, candidates ``K``,
+agents ``n``.
+
+**Checks, once.** Everything that needs no array values is checked on the host at each call
+(names of the options, the weight matrix's shape). The weights' values are checked on the host
+too, without reading anything back from the device: a NumPy or list input is checked at each
+call; a JAX array (immutable) is checked the first time it is seen and remembered by identity,
+so a sweep repeated on the same grid pays for no check and no device-to-host copy. Rows off
+the simplex raise :class:`~jaxreasons.InputError`, as in :func:`jaxreasons.sweep`. Inside a
+caller's own ``jax.jit`` or ``vmap`` the weights are tracers and cannot be checked on the
+host: there a row off the simplex gives NaN scores, margin, best and $B$ and winner ``-1``.
+
+**Traced and static.** Weights, reason parameters (``params`` and each reason's own), $\alpha$,
+$\mathbf w^*$, ``tie_tol``, ``discount`` and the temperature are traced: new values never
+recompile. The shapes, ``phi``, ``balance_variant`` and ``keep_scores`` are static.
+"""
+
+from __future__ import annotations
+
+import functools
+import weakref
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxreasons import _checks as check
+from jaxreasons._errors import InputError
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES, BalanceVariant
+from jaxreasons.engine._kernels import _agent_scores_jit, _prepare
+from jaxreasons.engine._types import Params, Scenario
+from jaxreasons.weights._sweep import SweepResult
+from jaxreasons.weights._sweep_kernels import (
+    _array_kernel,
+    _balance_constants,
+    _chunk_outputs,
+    _columnwise,
+    _rows_ok,
+    _rows_ok_np,
+)
+from jaxreasons.weights._ties import check_tie_tol
+
+#: Scenarios already prepared (names stripped, entity selection resolved), by identity; an
+#: entry leaves when its scenario is garbage-collected.
+_PREPARED: dict[int, tuple[weakref.ref, Any]] = {}
+#: JAX weight arrays already checked to lie on the simplex, by identity (they are immutable).
+_CHECKED: weakref.WeakValueDictionary[int, jax.Array] = weakref.WeakValueDictionary()
+_CACHE_LIMIT = 256
+
+
+def _prepared(scenario: Scenario):
+    if isinstance(scenario.candidates.x, jax.core.Tracer):
+        return _prepare(scenario)  # a caller's trace: nothing to remember
+    key = id(scenario)
+    hit = _PREPARED.get(key)
+    if hit is not None and hit[0]() is scenario:
+        return hit[1]
+    out = _prepare(scenario)
+    if len(_PREPARED) >= _CACHE_LIMIT:
+        _PREPARED.clear()
+
+    def forget(_: object, key: int = key) -> None:
+        _PREPARED.pop(key, None)
+
+    _PREPARED[key] = (weakref.ref(scenario, forget), out)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _default_options(n: int, dtype_name: str, balance_variant: str, tie_tol):
+    """Device constants for ``w_star=None``: :func:`_balance_constants` and the tie tolerance."""
+    dtype = np.dtype(dtype_name)
+    consts = _balance_constants(np.full(n, 1.0 / n), balance_variant, dtype)
+    tol = check_tie_tol(tie_tol, dtype)
+    return jnp.asarray(consts), jnp.asarray(tol, dtype)
+
+
+def _options(n: int, dtype, balance_variant, w_star, tie_tol):
+    if balance_variant not in BALANCE_VARIANTS:
+        raise InputError(
+            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
+        )
+    if w_star is None and (tie_tol is None or type(tie_tol) is float):
+        return _default_options(n, np.dtype(dtype).name, balance_variant, tie_tol)
+    consts = _balance_constants(check.w_star(w_star, n, "w_star"), balance_variant, dtype)
+    return jnp.asarray(consts), jnp.asarray(check_tie_tol(tie_tol, dtype), dtype)
+
+
+def _weights(weights, n: int, dtype):
+    """``(weights as passed to the kernel, whether rows must be masked in the kernel)``."""
+    traced = isinstance(weights, jax.core.Tracer)
+    if not isinstance(weights, (jax.Array, np.ndarray)):
+        try:
+            weights = np.asarray(weights, dtype=dtype)
+        except (TypeError, ValueError):
+            raise InputError(
+                "weights", f"a (W, {n}) array of numbers", type(weights).__name__
+            ) from None
+    if weights.ndim != 2 or weights.shape[1] != n or weights.shape[0] < 1:
+        raise InputError(
+            "weights",
+            f"a (W, {n}) array with W >= 1, one column per agent (n = {n})",
+            f"shape {tuple(weights.shape)}",
+        )
+    if traced:
+        return weights, True
+    cached = isinstance(weights, jax.Array)
+    if cached and _CHECKED.get(id(weights)) is weights:
+        return weights, False
+    ok = _rows_ok_np(np.asarray(weights, dtype=dtype), dtype)
+    if not ok.all():
+        row = int(np.argmin(ok))
+        raise InputError(
+            "weights",
+            "finite rows on the simplex (w_i >= 0, sum 1)",
+            f"{int((~ok).sum())} invalid row(s), the first at row {row}",
+        )
+    if cached:
+        _CHECKED[id(weights)] = weights
+    return weights, False
+
+
+@functools.partial(jax.jit, static_argnames=("selection", "phi", "balance_variant", "mode", "mask"))
+def _scenario_sweep(
+    scenario,
+    selection,
+    overrides,
+    params,
+    discount,
+    temperature,
+    alpha,
+    weights,
+    consts,
+    tie_tol,
+    *,
+    phi,
+    balance_variant,
+    mode,
+    mask,
+):
+    S = _agent_scores_jit(scenario, selection, overrides, params, phi, discount, temperature, alpha)
+    w = weights.astype(S.dtype)
+    if _columnwise(*S.shape):
+        out = _array_kernel(S, w, consts, tie_tol, variant=balance_variant, mode=mode)[:-1]
+    else:
+        valid = jnp.ones(w.shape[:1], bool)
+        out = _chunk_outputs(S, w, valid, consts, tie_tol, balance_variant, mode)[:-1]
+    if not mask:
+        return out
+    ok = _rows_ok([w[:, i] for i in range(w.shape[1])], S.dtype)
+    nan = jnp.asarray(jnp.nan, S.dtype)
+    if mode == "full":
+        scores, winner, margin, best, b = out
+        scores = jnp.where(ok[:, None], scores, nan)
+        b = jnp.where(ok, b, nan)
+    else:
+        winner, margin, best = out
+    winner = jnp.where(ok, winner, jnp.int32(-1))
+    margin, best = jnp.where(ok, margin, nan), jnp.where(ok, best, nan)
+    return (scores, winner, margin, best, b) if mode == "full" else (winner, margin, best)
+
+
+def sweep_scenario(
+    scenario: Scenario,
+    weights,
+    *,
+    params: Params | None = None,
+    phi: str = "mean",
+    discount=0.95,
+    temperature=None,
+    alpha=None,
+    balance_variant: BalanceVariant = "formula",
+    w_star=None,
+    tie_tol: float | None = None,
+    keep_scores: bool = True,
+) -> SweepResult:
+    r"""Balanced scores, winners and margins of ``scenario``'s candidates at ``W`` weight points.
+
+    The same result as ``sweep(agent_scores(scenario, ...), weights, ...)``, in one
+    jit-compiled call (module docstring: what is checked where, what is traced).
+
+    **Main arguments:**
+
+    - ``scenario``: a :class:`jaxreasons.Scenario` of ``K`` candidates and ``n`` agents.
+    - ``weights``: $\mathbf w$, ``(W, n)`` rows on the simplex, in agent order (for example
+      :func:`jaxreasons.simplex_grid`). Streams of blocks go through :func:`jaxreasons.sweep`.
+
+    **Other arguments** (keyword-only; those of :func:`jaxreasons.agent_scores` and
+    :func:`jaxreasons.sweep`):
+
+    - ``params``, ``phi``, ``discount``, ``temperature``, ``alpha``: the reasons' parameters,
+      temporal aggregation, discount per step, gate temperature $\tau$ (m) and reason weights.
+    - ``balance_variant``, ``w_star``, ``tie_tol``, ``keep_scores``: as in :func:`sweep`.
+
+    **Returns:** a :class:`jaxreasons.SweepResult` (its arrays stay on the device).
+    """
+    if phi not in PHI_NAMES:
+        raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
+    if temperature is not None and not isinstance(temperature, jax.core.Tracer):
+        temperature = check.number(temperature, "temperature", positive=True)
+    anon, selection, overrides = _prepared(scenario)
+    dtype = scenario.candidates.x.dtype
+    n = len(scenario.agents)
+    consts, tol = _options(n, dtype, balance_variant, w_star, tie_tol)
+    w, mask = _weights(weights, n, dtype)
+    mode = "full" if keep_scores else "light"
+    out = _scenario_sweep(
+        anon,
+        selection,
+        overrides,
+        params,
+        discount,
+        temperature,
+        alpha,
+        w,
+        consts,
+        tol,
+        phi=phi,
+        balance_variant=balance_variant,
+        mode=mode,
+        mask=mask,
+    )
+    if keep_scores:
+        return SweepResult(*out)
+    winner, margin, best = out
+    return SweepResult(None, winner, margin, best, None)
