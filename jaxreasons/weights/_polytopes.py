@@ -29,7 +29,7 @@ constraint) before Qhull; when Qhull reports a precision error it is rerun with 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -220,8 +220,29 @@ def _dedupe(pts: np.ndarray, tol: float) -> np.ndarray:
     return pts[keep]
 
 
-def _vertices(G: np.ndarray, h: np.ndarray, tol: float) -> tuple[np.ndarray, str]:
-    """Vertices ``(V, d)`` of ``{x : G x >= h}`` (unit rows, bounded), and the method used."""
+def _chebyshev_many(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, Any]]:
+    """:func:`_chebyshev` of several sets in one LP: the blocks are independent, so maximising
+    the sum of the radii maximises each (one HiGHS call instead of one per set)."""
+    from scipy.optimize import linprog
+    from scipy.sparse import block_diag
+
+    if len(blocks) <= 1:
+        return [_chebyshev(G, h) for G, h in blocks]
+    d = blocks[0][0].shape[1]
+    A_ub = block_diag([np.hstack([-G, np.ones((G.shape[0], 1))]) for G, _ in blocks], "csr")
+    c = np.tile(np.r_[np.zeros(d), -1.0], len(blocks))
+    bounds = ([(None, None)] * d + [(None, 1.0)]) * len(blocks)
+    b_ub = np.concatenate([-h for _, h in blocks])
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status != 0 or res.x is None:  # (the radius is free below: never infeasible)
+        return [_chebyshev(G, h) for G, h in blocks]
+    x = res.x.reshape(len(blocks), d + 1)
+    return [(float(row[-1]), row[:d]) for row in x]
+
+
+def _vertices(G: np.ndarray, h: np.ndarray, tol: float, ball=None) -> tuple[np.ndarray, str]:
+    """Vertices ``(V, d)`` of ``{x : G x >= h}`` (unit rows, bounded), and the method used;
+    ``ball`` its Chebyshev ``(radius, centre)`` when already known."""
     d = G.shape[1]
     if d == 1:
         g = G[:, 0]
@@ -230,7 +251,7 @@ def _vertices(G: np.ndarray, h: np.ndarray, tol: float) -> tuple[np.ndarray, str
         if lo > hi + tol:
             return np.zeros((0, 1)), "empty"
         return np.unique(np.array([[lo], [max(lo, hi)]]), axis=0), "interval"
-    radius, centre = _chebyshev(G, h)
+    radius, centre = _chebyshev(G, h) if ball is None else ball
     if centre is None or radius < -tol:
         return np.zeros((0, d)), "empty"
     if radius > tol:
@@ -282,6 +303,36 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
 
     **Returns:** a :class:`Polytope` (see its fields and the module docstring for the method).
     """
+    return simplex_polytopes([(normals, offsets, names)], tol=tol)[0]
+
+
+def simplex_polytopes(problems, *, tol: float = 1e-9) -> list[Polytope]:
+    """:func:`simplex_polytope` of each ``(normals, offsets, names)`` in ``problems`` (the same
+    ``n``), with one LP for all the interior points."""
+    setups = [_setup(*problem, tol) for problem in problems]
+    if not setups:
+        return []
+    n = setups[0][0].shape[1]
+    Q = plane_basis(n)
+    w0 = np.full(n, 1.0 / n)
+    planes = [(N @ Q, off - N @ w0) for N, off, _, _, _ in setups]
+    todo = [i for i, setup in enumerate(setups) if not setup[4]]
+    balls: dict[int, Any] = dict.fromkeys(todo)
+    if n > 2:  # (an interval needs no interior point)
+        balls.update(zip(todo, _chebyshev_many([planes[i] for i in todo]), strict=True))
+    out = []
+    for i, (N, off, labels, names, _) in enumerate(setups):
+        x, method = _vertices(*planes[i], tol, balls[i]) if i in balls else (Q[:0], "empty")
+        if x.shape[0] == 0:
+            out.append(_empty(N, off, labels, names))
+            continue
+        out.append(polytope_from_vertices(w0 + x @ Q.T, N, off, labels, names, method, tol))
+    return out
+
+
+def _setup(normals, offsets, names, tol: float):
+    """The checked constraints, normalised in the simplex plane with ``w >= 0`` appended:
+    ``(normals, offsets, labels, names, infeasible)``."""
     a, b = check_constraints(normals, offsets)
     m, n = a.shape
     if names is not None:
@@ -289,14 +340,18 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
         if len(names) != m:
             raise InputError("names", f"{m} constraint names", f"{len(names)}")
     g, c, norm, constant = normalise_constraints(a, b, tol)
-    infeasible = bool(np.any(constant & (c > tol)))
     keep = ~constant
     sg = np.eye(n) - 1.0 / n
     sn = math.sqrt(1.0 - 1.0 / n)
     normals_used = np.concatenate([g[keep] / norm[keep, None], sg / sn], axis=0)
     offsets_used = np.concatenate([c[keep] / norm[keep], np.full(n, -1.0 / n / sn)])
     labels = np.concatenate([np.nonzero(keep)[0], -1 - np.arange(n)]).astype(np.int64)
-    empty_poly = Polytope(
+    return normals_used, offsets_used, labels, names, bool(np.any(constant & (c > tol)))
+
+
+def _empty(normals_used, offsets_used, labels, names) -> Polytope:
+    n = normals_used.shape[1]
+    return Polytope(
         np.zeros((0, n)),
         0.0,
         np.full(n, np.nan),
@@ -309,15 +364,6 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
         names,
         "empty",
     )
-    if infeasible:
-        return empty_poly
-    Q = plane_basis(n)
-    w0 = np.full(n, 1.0 / n)
-    x, method = _vertices(normals_used @ Q, offsets_used - normals_used @ w0, tol)
-    if x.shape[0] == 0:
-        return empty_poly
-    verts = w0 + x @ Q.T
-    return polytope_from_vertices(verts, normals_used, offsets_used, labels, names, method, tol)
 
 
 def polytope_from_vertices(

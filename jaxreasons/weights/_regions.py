@@ -48,7 +48,7 @@ from jaxreasons.weights._polytopes import (
     Polytope,
     facets,
     polytope_from_vertices,
-    simplex_polytope,
+    simplex_polytopes,
 )
 from jaxreasons.weights._ties import ranked_winner_np, tie_tolerance
 
@@ -237,14 +237,11 @@ def winner_regions(
     regions = [
         Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none) for a in range(K)
     ]
-    for a in rows:
-        if not alone[a]:
-            continue
-        others = rows[rows != a]
-        poly = simplex_polytope(
-            S[a] - S[others], np.zeros(others.size), [names[b] for b in others], tol=tol
-        )
-        regions[a] = _region(int(a), names[a], poly, others)
+    own = [int(a) for a in rows if alone[a]]
+    rivals = [rows[rows != a] for a in own]
+    problems = [(S[a] - S[o], np.zeros(o.size), [names[b] for b in o]) for a, o in zip(own, rivals)]
+    for a, o, poly in zip(own, rivals, simplex_polytopes(problems, tol=tol), strict=True):
+        regions[a] = _region(a, names[a], poly, o)
     return regions
 
 
