@@ -309,7 +309,7 @@ def simplex_polytope(normals, offsets=None, names=None, *, tol: float = 1e-9) ->
 def simplex_polytopes(problems, *, tol: float = 1e-9) -> list[Polytope]:
     """:func:`simplex_polytope` of each ``(normals, offsets, names)`` in ``problems`` (the same
     ``n``), with one LP for all the interior points."""
-    setups = [_setup(*problem, tol) for problem in problems]
+    setups = [_setup(normals, offsets, names, tol) for normals, offsets, names in problems]
     if not setups:
         return []
     n = setups[0][0].shape[1]
