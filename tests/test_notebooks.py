@@ -33,6 +33,7 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("JAXREASONS_NOTEBOOK_DIVISIONS", "12")
     monkeypatch.setenv("JAXREASONS_NOTEBOOK_LATTICE", "3")
+    monkeypatch.setenv("JAXREASONS_NOTEBOOK_ALTERNATIVES", "12")
     try:
         runpy.run_path(str(path), run_name="__main__")
     finally:
