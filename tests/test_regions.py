@@ -364,3 +364,24 @@ def test_n8_regions_against_monte_carlo_and_face_lattice():
             if len(inside) > 2000:  # the centroid against the samples' mean
                 spread = inside.std(axis=0) / math.sqrt(len(inside))
                 assert np.all(np.abs(inside.mean(axis=0) - r.centroid) <= 5 * spread + 1e-12)
+
+
+@pytest.mark.parametrize("lift", [1e-5, -1e-7])
+def test_n3_planted_slivers_and_near_ties_against_clipping(lift):
+    """A row planted just above (a sliver winner) or just below (never wins) the segment
+    between two winners: the envelope, which is the n = 3 pruning pass, decides as clipping."""
+    rng = np.random.default_rng(17)
+    S = rng.random((30, 3))
+    regions = winner_regions(S)
+    first = next(r for r in regions if r.can_win and r.neighbours)
+    a, b = first.index, first.neighbours[0]
+    planted = np.vstack([S, 0.5 * (S[a] + S[b]) + lift])
+    for order in (np.arange(31), rng.permutation(31)):
+        P = planted[order]
+        got = winner_regions(P)
+        want = clipped_regions(P)
+        for r, (area, centroid) in zip(got, want, strict=True):
+            assert math.isclose(r.area, area, rel_tol=1e-9, abs_tol=1e-12)
+            assert r.can_win == (area > 1e-12)
+        sliver = got[int(np.nonzero(order == 30)[0][0])]
+        assert sliver.can_win == (lift > 0)

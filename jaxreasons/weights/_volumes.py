@@ -20,10 +20,11 @@ cost and in what they assume:
 - ``"qhull"`` (:func:`hull_volume_centroid`): Qhull's triangulated hull of the vertices, kept
   for non-simple polytopes with ``n <= 6``, where it is faster than the Python recursion.
 
-Measured on random winner regions (benchmarks/workloads/regions_planner.py): at ``n = 8``,
-``K = 50`` the face lattice took about 0.05 s per region where Qhull's hull took 0.4 to 27 s
-and the Python recursion 5 to 32 s; Qhull's hull was also wrong there, by 1.3 % on one region
-(merged facets; the face lattice and the recursion agreed with a 2e7-sample Monte Carlo).
+Measured on four random winner regions at ``n = 8``, ``K = 50`` (160 to 1,298 vertices; the
+workload benchmarks/workloads/regions_planner.py): the face lattice took about 0.1 s per
+region where Qhull's hull took 0.4 to 27 s and the Python recursion 5 to 32 s; Qhull's hull
+was also wrong there, by 1.3 % on one region (merged facets; the face lattice and the
+recursion agreed to 1e-15 and with a 2e7-sample Monte Carlo).
 """
 
 from __future__ import annotations
