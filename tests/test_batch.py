@@ -317,3 +317,117 @@ def test_pooled_region_equals_the_single_call_region(collection):
     for i in keep:  # the weight the choices were made at satisfies every pooled constraint
         kept = np.asarray(rows[i]["kept_scores"])
         assert np.all((kept[rows[i]["observed_kept"]] - kept) @ np.asarray(W_TRUE) >= 0)
+
+
+# ------------------------------------------------------------------------------ fast paths
+
+
+def _same_scenario(a, b) -> None:
+    """Bit-for-bit equal leaves, one structure, the same static fields."""
+    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
+    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
+    assert tree_a == tree_b
+    assert (a.observed, a.origin, a.road.window) == (b.observed, b.origin, b.road.window)
+    for x, y in zip(leaves_a, leaves_b, strict=True):
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y)
+
+
+def _real_scene(example_path) -> dict:
+    return json.loads((example_path.parent / "real_scene.json").read_text())
+
+
+def test_fast_build_equals_scenario_from_dict(collection, example_path, dtype):
+    from jaxreasons.batch._build import build
+
+    rng = np.random.default_rng(11)
+    with_heading = scene_dict(rng, 7, 9)
+    for c in with_heading["candidates"].values():
+        c["heading"] = np.linspace(0.0, 0.2, 9).tolist()
+    still = scene_dict(rng, 4, 9)  # one candidate that never moves: an error either way
+    still["candidates"]["c2"] = {"x": [1.0] * 9, "y": [-1.75] * 9}
+    flagged = scene_dict(rng, 4, 9)  # a bool where a number belongs
+    flagged["candidates"]["c1"]["x"][3] = True
+    far = scene_dict(rng, 4, 9)  # fits float64, not float32
+    far["candidates"]["c3"]["y"][2] = 1e39
+    real = _real_scene(example_path)
+    plain_real = {k: v for k, v in real.items() if k not in ("agents", "weights")}
+    for c in plain_real["candidates"].values():
+        c.pop("metadata", None)
+    files = sorted(collection.glob("s0*.json"))[:3]
+    scenes = [json.loads(f.read_text()) for f in files]
+    for data in [*scenes, with_heading, still, flagged, far, real, plain_real]:
+        try:
+            expected = jr.io.scenario_from_dict(data, source="src", dtype=dtype)
+        except jr.InputError as err:
+            with pytest.raises(jr.InputError) as got:
+                build(data, "src", dtype)
+            assert str(got.value) == str(err)
+            continue
+        _same_scenario(build(data, "src", dtype), expected)
+
+
+def test_parse_scene_reads_what_parse_json_reads():
+    from jaxreasons.batch._collection import parse_scene
+    from jaxreasons.io._json import parse_json
+
+    deep = "[" * 70 + "]" * 70
+    texts = [
+        '{"a": [1, 2.5, -3e2], "b": {"c": [[1, 2], [3, 4]]}, "d": [true, null, "x"]}',
+        '{"a": [1, 2, 1e400]}',
+        '{"a": -1e999}',
+        '{"a": [[1, 2], [3, {"b": 1' + "0" * 400 + ".0}]]}",
+        '{"a": 1, "a": 2}',
+        '{"a": NaN}',
+        '{"a": [1e308, 1e308]}',  # finite entries whose sum overflows: still read
+        deep,
+        '{"a": [1, 2',
+        "[1, 2]",
+    ]
+    for text in texts:
+        try:
+            expected = parse_json(text, "src")
+        except jr.InputError as err:
+            with pytest.raises(jr.InputError) as got:
+                parse_scene(text, "src")
+            assert str(got.value) == str(err)
+            continue
+        assert parse_scene(text, "src") == expected
+
+
+def _cut_steps(data: dict, steps: int) -> dict:
+    """``data`` (format 2) with every trajectory cut to its first ``steps`` steps."""
+    out = json.loads(json.dumps(data))
+    for group in ("candidates", "entities"):
+        for item in out[group].values():
+            for key, value in item.items():
+                if isinstance(value, list):
+                    item[key] = value[:steps]
+    return out
+
+
+def test_format2_buckets_pad_steps_and_ignore_road_user_names(example_path):
+    """Format 2's default agents are causal: scenes of other T and other road-user names
+    share one bucket, padded in K and T, and equal per-scene ``evaluate``."""
+    from jaxreasons.batch._buckets import bucket_of
+
+    real = _real_scene(example_path)
+    base = {k: v for k, v in real.items() if k not in ("agents", "weights")}
+    steps = len(next(iter(base["candidates"].values()))["x"])
+    renamed = _cut_steps(base, steps - 5)
+    rename = {name: f"road_user_{i}" for i, name in enumerate(renamed["entities"])}
+    renamed["entities"] = {rename[n]: e for n, e in renamed["entities"].items()}
+    follow = renamed["initial"]["t_follow"]
+    renamed["initial"]["t_follow"] = {rename[n]: v for n, v in follow.items()}
+    del renamed["candidates"][next(n for n in renamed["candidates"] if n != base["observed"])]
+    scenes = [jr.io.scenario_from_dict(d) for d in (base, renamed)]
+    assert scenes[0].entities.names != scenes[1].entities.names
+    buckets = [bucket_of(s)[0] for s in scenes]
+    assert buckets[0] == buckets[1]
+    assert buckets[0].num_steps == padded_size(steps) > steps
+    settings = batch.Settings(radius=False)
+    _check_against_evaluate(
+        scenes, batch.evaluate_scenarios(scenes, settings), settings, np.float32
+    )
+    # a reason that reads the speed's derivatives keeps T exact
+    assert bucket_of(jr.io.scenario_from_dict(real))[0].num_steps == steps

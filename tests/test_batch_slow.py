@@ -20,6 +20,7 @@ import jaxreasons as jr
 from jaxreasons import batch
 from jaxreasons.batch._evaluate import Settings
 from jaxreasons.batch._tasks import reduce_block
+from jaxreasons.cli import main
 from tests._helpers import assert_close
 from tests.test_batch import (  # noqa: F401
     SEARCH,
@@ -31,16 +32,6 @@ from tests.test_batch import (  # noqa: F401
 
 pytestmark = pytest.mark.slow
 pq = pytest.importorskip("pyarrow.parquet")
-
-
-def _run_cli(args, env=None, **kwargs):
-    return subprocess.run(
-        [sys.executable, "-m", "jaxreasons.cli", *args],
-        env=env,
-        capture_output=True,
-        text=True,
-        **kwargs,
-    )
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +49,7 @@ def test_resume_after_a_kill_gives_the_same_table(
     table_uninterrupted,  # noqa: F811
     tmp_path,
     cache_env,
+    capsys,
 ):
     out = tmp_path / "results.parquet"
     args = [
@@ -95,14 +87,40 @@ def test_resume_after_a_kill_gives_the_same_table(
     assert not out.exists()
     written = len(list(parts.glob("part-*.parquet")))
     assert 2 <= written < 10
-    rerun = _run_cli(args, env=cache_env, timeout=300)
-    assert rerun.returncode == 1, rerun.stderr
-    assert f"{written} already done" in rerun.stdout
-    assert "skipped scene s99_broken" in rerun.stderr
+    # the reruns in this process: its kernels are compiled already
+    assert main(args) == 1
+    rerun = capsys.readouterr()
+    assert f"{written} already done" in rerun.out
+    assert "skipped scene s99_broken" in rerun.err
     assert pq.read_table(out).equals(pq.read_table(table_uninterrupted[0]))
-    again = _run_cli(args, env=cache_env, timeout=300)
-    assert "10 already done" in again.stdout
+    main(args)
+    assert "10 already done" in capsys.readouterr().out
     assert pq.read_table(out).equals(pq.read_table(table_uninterrupted[0]))
+
+
+@pytest.fixture(scope="module")
+def cluster(cache_env):
+    """One 2-worker local Dask cluster (started as ``--workers 2`` starts it) for the module;
+    the tests reach it by its scheduler address. Its workers share the compile cache."""
+    pytest.importorskip(
+        "distributed", reason="the cluster extra (jaxreasons[cluster]) is not installed"
+    )
+    from jaxreasons.batch._cluster import runner
+
+    keys = (
+        "JAX_COMPILATION_CACHE_DIR",
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES",
+    )
+    with pytest.MonkeyPatch.context() as patch:
+        for key in keys:  # the worker processes inherit the environment
+            patch.setenv(key, cache_env[key])
+        local = runner(workers=2)
+    try:
+        assert local.workers == 2
+        yield local.cluster.scheduler_address
+    finally:
+        local.close()
 
 
 def test_local_cluster_gives_the_same_tables(
@@ -110,29 +128,28 @@ def test_local_cluster_gives_the_same_tables(
     table_uninterrupted,  # noqa: F811
     in_process_inverse,
     tmp_path,
-    cache_env,
-    monkeypatch,
+    cluster,
 ):
-    pytest.importorskip(
-        "distributed", reason="the cluster extra (jaxreasons[cluster]) is not installed"
-    )
-    # the workers inherit the environment: one compile cache for both clusters
-    for key in (
-        "JAX_COMPILATION_CACHE_DIR",
-        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
-        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES",
-    ):
-        monkeypatch.setenv(key, cache_env[key])
     out = tmp_path / "cluster.parquet"
     summary = batch.evaluate_collection(
-        collection, out, settings=batch.Settings(WEIGHTS), dtype="float32", block_size=2, workers=2
+        collection,
+        out,
+        settings=batch.Settings(WEIGHTS),
+        dtype="float32",
+        block_size=2,
+        scheduler=cluster,
     )
     assert summary.rows == 10 and [n for n, _ in summary.failed] == ["s99_broken"]
     assert pq.read_table(out).equals(pq.read_table(table_uninterrupted[0]))
     # the map step of the pooled inverse: the same hull constraints as in this process
     here = reduce_block(list(batch.Collection(collection)), Settings(), "float32").rows
     result = batch.inverse_collection(
-        collection, tmp_path / "inverse", dtype="float32", workers=2, block_size=3, search=SEARCH
+        collection,
+        tmp_path / "inverse",
+        dtype="float32",
+        scheduler=cluster,
+        block_size=3,
+        search=SEARCH,
     )
     rows = pq.read_table(tmp_path / "inverse" / "constraints.parquet").to_pylist()
     assert rows == here
@@ -173,22 +190,29 @@ def test_pooled_inverse_names_the_conflicting_scenes(collection, in_process_inve
 
 def test_format2_scenes_pad_candidates_but_not_steps(example_path):
     """The packaged real scene (format 2: 4 agents, the non-causal ``comfort`` reason) and a
-    copy with two candidates fewer: one bucket, K padded, T exact; equal to ``evaluate``."""
+    copy with two candidates fewer: one bucket, K padded, T exact; equal to ``evaluate``.
+
+    Per-candidate scores do not depend on the other candidates, so the copy's rows are the
+    full scene's rows of its candidates (one reference kernel instead of two)."""
     from jaxreasons.batch._buckets import bucket_of
 
     data = json.loads((example_path.parent / "real_scene.json").read_text())
     smaller = json.loads(json.dumps(data))
-    for name in list(smaller["candidates"])[-2:]:
-        if name != smaller.get("observed"):
-            del smaller["candidates"][name]
+    for name in [n for n in smaller["candidates"] if n != smaller.get("observed")][-2:]:
+        del smaller["candidates"][name]
     scenes = [jr.io.scenario_from_dict(d) for d in (data, smaller)]
     buckets = [bucket_of(s)[0] for s in scenes]
     assert buckets[0] == buckets[1]
     assert buckets[0].num_steps == scenes[0].num_steps
     assert buckets[0].num_candidates == 8
     settings = batch.Settings(radius=False)
-    for s, r in zip(scenes, batch.evaluate_scenarios(scenes, settings), strict=True):
-        ref = jr.evaluate(s)
-        assert_close(r.agent_scores, ref.agent_scores)
-        assert_close(r.scores, ref.scores)
-        assert r.selected == ref.selected
+    ref = jr.evaluate(scenes[0])
+    rows = [scenes[0].candidate_names.index(n) for n in scenes[1].candidate_names]
+    results = batch.evaluate_scenarios(scenes, settings)
+    for r, keep in zip(results, [list(range(len(ref.scores))), rows], strict=True):
+        scores = np.asarray(ref.scores)[keep]
+        assert_close(r.agent_scores, np.asarray(ref.agent_scores)[keep])
+        assert_close(r.weighted, np.asarray(ref.weighted)[keep])
+        assert_close(r.scores, scores)
+        assert r.selected == int(np.argmax(scores))
+    assert results[0].selected == ref.selected

@@ -22,7 +22,8 @@ from ._common import Config, Row, Section
 
 def planner_scene(rng: np.random.Generator, k: int, t: int, dt: float = 0.1) -> dict:
     """A format-1 scene: ``k`` overtaking-like candidates of ``t`` steps behind a cyclist
-    (the synthetic planner candidates of :func:`synthetic_scenario`, as a scene file)."""
+    (the synthetic planner candidates of :func:`synthetic_scenario`, as a scene file), at
+    1 cm resolution; the heading is derived from the path."""
     time_s = np.arange(t) * dt
     speed = rng.uniform(4.0, 9.0, (k, 1))
     swerve = rng.uniform(0.0, 4.0, (k, 1))
@@ -31,28 +32,32 @@ def planner_scene(rng: np.random.Generator, k: int, t: int, dt: float = 0.1) -> 
     rise = 1.0 / (1.0 + np.exp(-(time_s - onset) * 6.0 / duration))
     fall = 1.0 / (1.0 + np.exp((time_s - onset - duration) * 6.0 / duration))
     x, y = speed * time_s, -1.75 + swerve * rise * fall
-    heading = np.arctan2(np.gradient(y, dt, axis=1), np.broadcast_to(speed, y.shape))
-    r = lambda a: np.round(a, 4).tolist()  # noqa: E731
+    r = lambda a: np.round(a, 2).tolist()  # noqa: E731
     return {
         "format": 1,
         "dt": dt,
         "road": {"divider": [[-50.0, 0.0], [500.0, 0.0]], "lane_width": 3.5},
-        "candidates": {
-            f"c{j}": {"x": r(x[j]), "y": r(y[j]), "heading": r(heading[j])} for j in range(k)
-        },
+        "candidates": {f"c{j}": {"x": r(x[j]), "y": r(y[j])} for j in range(k)},
         "entities": {"cyclist": {"x": r(8.0 + 1.39 * time_s), "y": [-2.5] * t}},
-        "initial": {"t_elapsed": 6.0, "t_follow": 4.0},
+        "initial": {"t_elapsed": float(rng.uniform(0, 8)), "t_follow": float(rng.uniform(0, 5))},
     }
+
+
+#: Distinct scenes generated; the collection cycles through them (writing 10^4 scenes of
+#: hundreds of candidates would take longer than evaluating them).
+DISTINCT = 64
 
 
 def _write_collection(path: Path, count: int, sizes: tuple[int, int], steps: int) -> None:
     rng = np.random.default_rng(0)
+    texts = [
+        json.dumps(planner_scene(rng, int(rng.integers(sizes[0], sizes[1] + 1)), steps))
+        for _ in range(min(count, DISTINCT))
+    ]
     with open(path, "w", encoding="utf-8") as handle:
         for i in range(count):
-            scene = planner_scene(rng, int(rng.integers(sizes[0], sizes[1] + 1)), steps)
-            handle.write(
-                json.dumps({"name": f"step{i:06d}", "time": 0.1 * i, "scene": scene}) + "\n"
-            )
+            head = json.dumps({"name": f"step{i:06d}", "time": round(0.1 * i, 1)})
+            handle.write(f'{head[:-1]}, "scene": {texts[i % len(texts)]}}}\n')
 
 
 def _timing(seconds: float) -> Timing:

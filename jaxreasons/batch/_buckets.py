@@ -4,15 +4,17 @@ handful of kernels instead of one per scene.
 The candidate count $K$ and the step count $T$ are rounded up to the next size of the ladder
 8, 12, 16, 24, 32, 48, 64, ... (powers of two and their midpoints: at most a third is padding).
 Padded candidates repeat the last real one and padded steps repeat the last real state; the
-evaluation masks both out. Steps are padded only for the paper's reasons, whose kernels are
-causal (padding after the last real step leaves the real steps' values unchanged); a scene
-with other reasons keeps its exact $T$. Everything else about a scene (its road lines, its
-entities, its agents) must match exactly within a bucket and is part of the bucket's key.
+evaluation masks both out. Steps are padded only where every reason is causal (padding after
+the last real step leaves the real steps' values unchanged, :func:`_causal_steps`); a scene
+with another reason keeps its exact $T$. Everything else about a scene (its road lines, its
+road users' count and types, its agents) must match exactly within a bucket and is part of
+the bucket's key; names are not, unless a reason picks road users by name.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, NamedTuple
 
 import jax
@@ -47,20 +49,23 @@ def chunk_size(num_candidates: int, num_steps: int) -> int:
 
 def _strip_names(scenario: Scenario) -> Scenario:
     """The scenario without what only names or locates it: candidate names, the observed
-    choice, the re-centring origin, and entity names and types where no reason picks its
-    road users by them. These are static, so they would otherwise split buckets."""
+    choice, the re-centring origin, road-user names unless a reason picks road users by
+    name, and their types unless one picks them by type. These are static, so they would
+    otherwise split buckets."""
     changes: dict = {}
     candidates = scenario.candidates
     if candidates.names:
         changes["candidates"] = dataclasses.replace(candidates, names=())
-    reasons = [r for agent in scenario.agents for r in agent.reasons]
+    selectors = [r.entities for agent in scenario.agents for r in agent.reasons]
     entities = scenario.entities
-    if all(getattr(r, "entities", None) is None for r in reasons):
-        strip: dict[str, Any] = {
-            key: () for key in ("names", "types") if getattr(entities, key, ())
-        }
-        if strip:
-            changes["entities"] = dataclasses.replace(entities, **strip)
+    # the kernels pick road users by the selectors: by name only for a names selector,
+    # by type for a type selector; without either, neither matters
+    keys = [] if any(s is not None and s[0] == "names" for s in selectors) else ["names"]
+    if all(s is None for s in selectors):
+        keys.append("types")
+    strip: dict[str, Any] = {key: () for key in keys if getattr(entities, key, ())}
+    if strip:
+        changes["entities"] = dataclasses.replace(entities, **strip)
     for key, plain in (("observed", None), ("origin", (0.0, 0.0))):
         if getattr(scenario, key, plain) != plain:
             changes[key] = plain
@@ -89,14 +94,29 @@ class Bucket(NamedTuple):
     fixed: tuple
 
 
+@functools.cache
 def _causal_steps() -> tuple:
     """The step functions of the reasons whose value at a step reads that step's state and
-    the counters only: the paper's three. Other reasons of the library may read later steps
-    (``comfort`` differentiates the path over the next steps), so padding after the last
-    real step would change their last values."""
+    the counters carried from earlier steps only: the paper's three and, of format 2's
+    library, ``lane_compliance``, ``time_efficiency``, ``safety_comfort`` (every combine
+    rule and distance) and ``road_edge_compliance``. The others read the ego's speed or its
+    derivatives (``speed_compliance``, ``headway``, ``comfort``), which the kernels take by
+    differences over the neighbouring steps, so padding after the last real step would
+    change their last values; ``progress`` is left out too (not shown causal)."""
     from jaxreasons.engine import PAPER_AGENTS
+    from jaxreasons.engine._library import (
+        COMBINE_RULES,
+        DISTANCE_MODES,
+        _safety_comfort,
+        lane_compliance,
+        road_edge_compliance,
+        time_efficiency_entities,
+    )
 
-    return tuple(r.step for agent in PAPER_AGENTS for r in agent.reasons)
+    library = [lane_compliance, road_edge_compliance, time_efficiency_entities]
+    library += [_safety_comfort(c, m) for c in COMBINE_RULES for m in DISTANCE_MODES]
+    paper = [r for agent in PAPER_AGENTS for r in agent.reasons]
+    return tuple(r.step for r in paper + library)
 
 
 def pads_time(scenario: Scenario) -> bool:

@@ -14,6 +14,7 @@ import numpy as np
 
 from jaxreasons._errors import InputError
 from jaxreasons.batch import _buckets
+from jaxreasons.batch._build import build
 from jaxreasons.batch._collection import SceneRecord, _message
 from jaxreasons.batch._evaluate import (
     SceneResult,
@@ -62,15 +63,13 @@ def _observed_index(observed: Any, names: tuple[str, ...], source: str) -> int |
 
 def _build(records: list[SceneRecord], dtype: Any, settings: Settings, result: BlockResult):
     """``[(record, scenario, observed index)]`` of the readable scenes, grouped by bucket."""
-    from jaxreasons.io import scenario_from_dict
-
     groups: dict[_buckets.Bucket, list[tuple[SceneRecord, Any, Any, int | None]]] = {}
     for record in records:
         if record.error is not None:
             result.failed.append((record.index, record.name, record.error))
             continue
         try:
-            scenario = scenario_from_dict(record.data, source=record.source, dtype=dtype)
+            scenario = build(record.data, record.source, dtype)
             observed = record.observed
             if observed is None:
                 observed = getattr(scenario, "observed", None)

@@ -1,0 +1,158 @@
+"""Scenes of a collection built into scenarios quickly, with host (NumPy) leaves.
+
+:func:`jaxreasons.io.scenario_from_dict` checks every candidate on its own and converts each
+array on the device, which costs about a tenth of a second for a scene of hundreds of
+candidates. Here the candidates of an ordinary scene (every trajectory the same keys, plain
+JSON numbers, one length) are checked and converted as ``(K, T)`` arrays at once, and the
+rest of the scene (road, road users, agents, settings) goes through ``scenario_from_dict``
+with one candidate only (the fastest-moving, which sets the road's search window). Anything
+unusual, and every error, takes the full path, so a scene is refused with exactly the
+message ``scenario_from_dict`` gives. The tests check that both paths give the same leaves,
+bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Mapping
+from typing import Any
+
+import jax
+import numpy as np
+
+from jaxreasons.engine import Scenario
+from jaxreasons.engine._construct import DEFAULT_EGO_LENGTH, DEFAULT_EGO_WIDTH
+from jaxreasons.engine._paths import MIN_STEP, polyline, search_window
+from jaxreasons.io import scenario_from_dict
+
+_NUMBER_TYPES = {float, int}
+_KEYS = {1: frozenset({"x", "y", "heading"}), 2: frozenset({"x", "y", "heading", "v", "a"})}
+
+
+def host(scenario: Scenario) -> Scenario:
+    """``scenario`` with NumPy leaves (what the buckets pad and stack)."""
+    return jax.tree_util.tree_map(np.asarray, scenario)
+
+
+def _rows(trajectories: list[dict], key: str) -> np.ndarray | None:
+    """The ``(K, T)`` float64 array of ``key`` over all candidates, or ``None`` unless every
+    entry is a list of JSON numbers (no bools), all of one non-zero length, all finite."""
+    rows = [t[key] for t in trajectories]
+    if not all(type(r) is list for r in rows) or len(set(map(len, rows))) != 1:
+        return None
+    if not rows[0] or not set(map(type, itertools.chain.from_iterable(rows))) <= _NUMBER_TYPES:
+        return None
+    out = np.array(rows, np.float64)
+    return out if np.all(np.isfinite(out)) else None
+
+
+def headings(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    """:func:`jaxreasons.engine._paths.heading_from_path` of every row at once (``None``
+    where a path never moves: the full path names that error)."""
+    if x.shape[1] < 2:
+        return None
+    dx, dy = np.diff(x, axis=1), np.diff(y, axis=1)
+    moving = np.hypot(dx, dy) > MIN_STEP
+    if not np.all(moving.any(axis=1)):
+        return None
+    angle = np.arctan2(dy, dx)
+    steps = np.arange(dx.shape[1])
+    # the last moving step at or before each step; before the first motion, the first one
+    last = np.maximum.accumulate(np.where(moving, steps, -1), axis=1)
+    last = np.where(last < 0, np.argmax(moving, axis=1)[:, None], last)
+    h = np.take_along_axis(angle, last, axis=1)
+    return np.concatenate([h, h[:, -1:]], axis=1)
+
+
+def _travel(x, y, heading, length: float, width: float) -> np.ndarray:
+    """The farthest a footprint corner (or the centre) of each candidate moves in one step."""
+    c, s = np.cos(heading), np.sin(heading)
+    travel = np.zeros(x.shape[0])
+    for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1), (0, 0)):
+        px = x + c * sl * length / 2 - s * sw * width / 2
+        py = y + s * sl * length / 2 + c * sw * width / 2
+        step = np.hypot(np.diff(px, axis=1), np.diff(py, axis=1))
+        travel = np.maximum(travel, step.max(axis=1, initial=0.0))
+    return travel
+
+
+def _fast(data: Any, dtype: Any) -> Scenario | None:
+    if not isinstance(data, Mapping):
+        return None
+    version = data.get("format", 1)
+    candidates = data.get("candidates")
+    if type(version) is not int or version not in _KEYS or not isinstance(candidates, Mapping):
+        return None
+    trajectories = list(candidates.values())
+    if len(trajectories) < 2 or not all(type(t) is dict for t in trajectories):
+        return None
+    keys = {frozenset(t) for t in trajectories}
+    key = next(iter(keys))
+    if len(keys) != 1 or not {"x", "y"} <= key <= _KEYS[version]:
+        return None
+    ego = data.get("ego", {})
+    if not isinstance(ego, Mapping) or ego.get("reference", "centre") != "centre":
+        return None
+    observed = data.get("observed")
+    if observed is not None and (type(observed) is not str or observed not in candidates):
+        return None
+    found = {k: _rows(trajectories, k) for k in key}
+    arrays: dict[str, Any] = {k: a for k, a in found.items() if a is not None}
+    if len(arrays) != len(found) or len({a.shape for a in arrays.values()}) != 1:
+        return None
+    x, y = arrays["x"], arrays["y"]
+    heading: Any = arrays["heading"] if "heading" in arrays else headings(x, y)
+    if heading is None:
+        return None
+    road = data.get("road", {})
+    lines = [polyline(line["points"], "") for line in road.get("lines", [])]
+    if "divider" in road:
+        lines.append(polyline(road["divider"], ""))
+    size = (
+        float(ego.get("length", DEFAULT_EGO_LENGTH)),
+        float(ego.get("width", DEFAULT_EGO_WIDTH)),
+    )
+    # The road's search window (and what is derived from it) follows the fastest-moving
+    # candidate: that one stands in for all. Without lines the origin is the first one's.
+    names = list(candidates)
+    pick = names[int(np.argmax(_travel(x, y, heading, *size)))] if lines else names[0]
+    small = {k: v for k, v in data.items() if k != "observed"}
+    small["candidates"] = {pick: candidates[pick]}
+    base = scenario_from_dict(small, dtype=dtype)
+    ox, oy = base.origin
+    cx, cy = x - ox, y - oy
+    if search_window(lines, cx, cy, heading, *size) != base.road.window:
+        return None
+    limit = float(np.finfo(dtype).max)
+    values = [cx, cy, heading, arrays.get("v"), arrays.get("a")]
+    if any(v is not None and np.any(np.abs(v) > limit) for v in values):
+        return None
+    cast: list[Any] = [None if v is None else v.astype(dtype) for v in values]
+    scenario = host(base)
+    return dataclasses.replace(
+        scenario,
+        candidates=dataclasses.replace(
+            scenario.candidates,
+            x=cast[0],
+            y=cast[1],
+            heading=cast[2],
+            names=tuple(candidates),
+            v=cast[3],
+            a=cast[4],
+        ),
+        observed=observed,
+    )
+
+
+def build(data: Any, source: str, dtype: Any) -> Scenario:
+    """The scenario of a parsed scene, with NumPy leaves: what
+    ``scenario_from_dict(data, source, dtype)`` gives (its errors too)."""
+    dtype = np.dtype(dtype)
+    try:
+        fast = _fast(data, dtype)
+    except Exception:  # noqa: BLE001 - the full path below names whatever is wrong
+        fast = None
+    if fast is not None:
+        return fast
+    return host(scenario_from_dict(data, source=source, dtype=dtype))
