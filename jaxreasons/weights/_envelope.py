@@ -51,8 +51,7 @@ def identical_groups(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     new[1:] = np.any(s[1:] != s[:-1], axis=1)
     gid = np.empty(K, np.int64)
     gid[order] = np.cumsum(new) - 1
-    first = np.full(int(gid.max()) + 1 if K else 0, K, np.int64)
-    np.minimum.at(first, gid, np.arange(K))
+    first = order[new]  # lexsort is stable: each group's first entry is its lowest index
     return first[gid], np.bincount(gid)[gid]
 
 

@@ -116,6 +116,13 @@ def _empty_polytope(n: int, method: str) -> Polytope:
     return Polytope(v, 0.0, c, True, -1, g, h, lab, act, None, method)
 
 
+def _pruned(names: tuple[str, ...], n: int) -> list[Region]:
+    """One empty region per candidate (``tuple.__new__``: thousands of them at n = 3)."""
+    none = _empty_polytope(n, "pruned")
+    rest = (none.vertices, 0.0, none.centroid, False, (), none, 0.0, "exact")
+    return [tuple.__new__(Region, (a, name, *rest)) for a, name in enumerate(names)]
+
+
 def _region(a: int, name: str, poly: Polytope, labels: np.ndarray) -> Region:
     n = poly.vertices.shape[1]
     poly = poly._replace(
@@ -233,10 +240,7 @@ def winner_regions(
         )
         winnable = alone & (info.margin > WIN_TOL)
         return [r._replace(can_win=bool(winnable[r.index])) for r in regions]
-    none = _empty_polytope(n, "pruned")
-    regions = [
-        Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none) for a in range(K)
-    ]
+    regions = _pruned(names, n)
     own = [int(a) for a in rows if alone[a]]
     rivals = [rows[rows != a] for a in own]
     problems = [(S[a] - S[o], np.zeros(o.size), [names[b] for b in o]) for a, o in zip(own, rivals)]
@@ -282,10 +286,7 @@ def _regions3(S: np.ndarray, names: tuple[str, ...], tol: float) -> list[Region]
     rows = np.nonzero(rep == np.arange(K))[0]
     if rows.size < 2:
         return None
-    none = _empty_polytope(3, "pruned")
-    regions = [
-        Region(a, names[a], none.vertices, 0.0, none.centroid, False, (), none) for a in range(K)
-    ]
+    regions = _pruned(names, 3)
     faces = envelope_faces(S, rows, tol)
     sg = (np.eye(3) - 1.0 / 3) / math.sqrt(2.0 / 3.0)
     s_off = np.full(3, -1.0 / 3 / math.sqrt(2.0 / 3.0))
