@@ -2,8 +2,10 @@
 process and on a 2-worker local Dask cluster, against a plain Python loop over `evaluate`.
 
 The scene count is ``JAXREASONS_BENCH_BATCH_SCENES`` (default 10^4; 4 with ``--quick``, which
-also skips the cluster); the loop runs on the first ``JAXREASONS_BENCH_BATCH_LOOP`` of them
-(default 50) and its rate is reported as measured on those, not extrapolated.
+also skips the cluster). The cluster runs on the first ``JAXREASONS_BENCH_BATCH_CLUSTER`` of
+them (default 2,000) and the loop on the first ``JAXREASONS_BENCH_BATCH_LOOP`` (default 5: it
+compiles a kernel per scene); the loop's per-scene rate is scaled to the collection and marked
+extrapolated. The defaults keep the whole workload near ten minutes on two cores.
 """
 
 from __future__ import annotations
@@ -73,20 +75,23 @@ def run(config: Config, ceilings) -> Section:
 
     quick = config.quick
     count = int(os.environ.get("JAXREASONS_BENCH_BATCH_SCENES", 4 if quick else 10**4))
-    loop_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_LOOP", 2 if quick else 50)))
+    loop_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_LOOP", 2 if quick else 5)))
+    cluster_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_CLUSTER", 2000)))
     sizes, steps = ((9, 12), 11) if quick else ((200, 800), 31)
     section = Section(
         "batch",
         "batch evaluate",
         "Batch evaluation of planner-sized scenes",
         f"`jaxreasons.batch.evaluate_collection` on {count:,} scenes of K = {sizes[0]}-"
-        f"{sizes[1]} synthetic overtaking candidates (uniform), T = {steps} steps, 3 agents, "
-        "from one JSON-lines file (reading and parsing included; stability radius off, "
-        "weights of each scene), in this process and on a 2-worker local Dask cluster "
-        "(`--workers 2`, 127.0.0.1; cluster start-up included). *Python*: a plain loop of "
-        "`scenario_from_dict` + `evaluate` per scene, on the first "
-        f"{loop_count:,} scenes only (its rate is per scene as measured there, not "
-        "extrapolated; each new K compiles a kernel, which is what the buckets avoid). "
+        f"{sizes[1]} synthetic overtaking candidates (uniform; x, y at 1 cm, heading derived), "
+        f"T = {steps} steps, 3 agents, from one JSON-lines file ({min(count, DISTINCT)} "
+        "distinct scenes repeated under their own names; reading and parsing included; "
+        "stability radius off, weights of each scene), in this process and on a 2-worker "
+        "local Dask cluster "
+        f"(`--workers 2`, 127.0.0.1; cluster start-up included; on the first {cluster_count:,} "
+        "scenes). *Python*: a plain loop of `scenario_from_dict` + `evaluate` per scene on the "
+        f"first {loop_count:,} scenes, its per-scene rate scaled to the row's scene count "
+        "(extrapolated; each new K compiles a kernel, which is what the buckets avoid). "
         "Every run includes its compiles.",
     )
     settings = Settings(radius=False)
@@ -115,7 +120,7 @@ def run(config: Config, ceilings) -> Section:
                 if got[i]["selected"] != result.selected:
                     raise AssertionError(f"batch: scene {i} selects another candidate")
         loop = time.perf_counter() - t0
-        rows = [("in-process", here, "")]
+        rows = [("in-process", count, here)]
         try:
             import distributed  # noqa: F401
         except ImportError:
@@ -127,33 +132,39 @@ def run(config: Config, ceilings) -> Section:
                 + ")."
             )
         else:
+            part = folder / "cluster"
+            part.mkdir()
+            _write_collection(part / "scenes.jsonl", cluster_count, sizes, steps)
             t0 = time.perf_counter()
-            evaluate_collection(scenes, folder / "cluster.parquet", settings=settings, workers=2)
+            evaluate_collection(
+                part / "scenes.jsonl", part / "cluster.parquet", settings=settings, workers=2
+            )
             cluster = time.perf_counter() - t0
-            if not pq.read_table(folder / "cluster.parquet").equals(
-                pq.read_table(folder / "here.parquet")
-            ):
+            # the same rows as this process's (the source column names the other file)
+            columns = [c for c in pq.read_schema(folder / "here.parquet").names if c != "source"]
+            mine = pq.read_table(folder / "here.parquet", columns=columns).slice(0, cluster_count)
+            if not pq.read_table(part / "cluster.parquet", columns=columns).equals(mine):
                 raise AssertionError("batch: the cluster's table differs from this process's")
-            rows.append(("2-worker local cluster", cluster, ""))
+            rows.append(("2-worker local cluster", cluster_count, cluster))
     loop_rate = loop_count / loop
-    # The loop's time for the whole collection at its measured per-scene rate, marked as
-    # extrapolated from the fraction of scenes it ran on.
-    loop_timing = Timing(
-        steady=count / loop_rate,
-        median=count / loop_rate,
-        compile=None,
-        repeat=1,
-        extrapolated_from=None if loop_count == count else loop_count / count,
-    )
-    for label, seconds, _ in rows:
+    for label, scenes_run, seconds in rows:
+        # the loop's time for this row's scenes at its measured per-scene rate, marked as
+        # extrapolated from the fraction of scenes it ran on
+        loop_timing = Timing(
+            steady=scenes_run / loop_rate,
+            median=scenes_run / loop_rate,
+            compile=None,
+            repeat=1,
+            extrapolated_from=None if loop_count == scenes_run else loop_count / scenes_run,
+        )
         section.rows.append(
             Row(
                 label,
-                count,
+                scenes_run,
                 _timing(seconds),
                 python=loop_timing,
                 extra={
-                    "scenes/s": f"{count / seconds:,.1f}",
+                    "scenes/s": f"{scenes_run / seconds:,.1f}",
                     "loop scenes/s": f"{loop_rate:,.2f} (on {loop_count})",
                 },
             )
