@@ -27,6 +27,7 @@ from jaxreasons.engine._paths import (
 from jaxreasons.engine._reasons import PAPER_AGENTS, Agent, flat_reasons
 from jaxreasons.engine._types import (
     LINE_KINDS,
+    CandidateMetadata,
     Candidates,
     Entities,
     Initial,
@@ -100,14 +101,19 @@ def _candidates(candidates: Any, reference: str, offset: float):
         raise InputError("candidates", "at least one named candidate trajectory")
     length = None
     out: dict[str, Any] = {"x": [], "y": [], "heading": [], "v": [], "a": []}
-    allowed = {"x", "y", "heading", "v", "a"}
+    allowed = {"x", "y", "heading", "v", "a", "metadata"}
+    metadata: dict[str, Mapping[str, Any]] = {}
     for name, traj in candidates.items():
         field = f"candidates.{name}"
         if not isinstance(traj, Mapping):
             raise InputError(field, "an object with x, y and optional heading, v, a")
         unknown = set(traj) - allowed
         if unknown:
-            raise InputError(f"{field}.{sorted(unknown)[0]}", "only x, y, heading, v and a")
+            raise InputError(
+                f"{field}.{sorted(unknown)[0]}", "only x, y, heading, v, a and metadata"
+            )
+        if traj.get("metadata") is not None:
+            metadata[name] = check.mapping(traj["metadata"], f"{field}.metadata")
         for key in ("x", "y"):
             if key not in traj:
                 raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
@@ -139,7 +145,9 @@ def _candidates(candidates: Any, reference: str, offset: float):
                 "nothing",
             )
         out[key] = np.stack(out[key]) if all(given) else None
-    return {k: (np.stack(v) if isinstance(v, list) else v) for k, v in out.items()}, length
+    out = {k: (np.stack(v) if isinstance(v, list) else v) for k, v in out.items()}
+    out["metadata"] = CandidateMetadata(metadata)
+    return out, length
 
 
 def _entities(entities: Any, length: int, dt: float, required: bool):
@@ -384,6 +392,7 @@ def make_scenario(
             names,
             None if cand["v"] is None else arr(cand["v"], "candidates.v", names),
             None if cand["a"] is None else arr(cand["a"], "candidates.a", names),
+            cand["metadata"],
         ),
         entities=Entities(
             arr(ex, "entities.x", entity_names),

@@ -27,9 +27,13 @@ def heading_from_path(x: np.ndarray, y: np.ndarray, field: str) -> np.ndarray:
     dx, dy = np.diff(x), np.diff(y)
     moving = np.hypot(dx, dy) > MIN_STEP
     if x.shape[0] > 1 and not moving.any() or x.shape[0] == 1:
-        raise InputError(
-            field, "a heading (the path never moves, so none can be derived)", "nothing"
+        what = (
+            "a heading (a road user that never moves, e.g. a stopped pedestrian, has no "
+            "direction to derive, and its footprint's orientation is read by the reasons)"
+            if field.startswith("entities.")
+            else "a heading (the path never moves, so none can be derived)"
         )
+        raise InputError(field, what, "nothing")
     heading = np.empty_like(x)
     current = float(np.arctan2(dy[moving][0], dx[moving][0]))
     for step in range(len(dx)):

@@ -11,9 +11,13 @@ no checking, because JAX rebuilds them from traced leaves.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import typing
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -75,6 +79,43 @@ class Road:
         return tuple(line for line, k in zip(self.lines, self.kinds, strict=True) if k == kind)
 
 
+class CandidateMetadata(Mapping[str, Mapping[str, Any]]):
+    """Free-form metadata per candidate name (a planner's costs, a sample's parameters), as
+    read from ``candidates.NAME.metadata``; candidates without any are absent.
+
+    Carried beside the arrays and never read by the reasons. It compares equal to every
+    other :class:`CandidateMetadata` and hashes to one value, so it never keys the ``jit``
+    cache: scenarios that differ only in metadata share one compiled kernel.
+    """
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[str, Mapping[str, Any]] | None = None):
+        self._items = {str(k): copy.deepcopy(dict(v)) for k, v in (items or {}).items()}
+
+    def __getitem__(self, name: str) -> Mapping[str, Any]:
+        return MappingProxyType(self._items[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, CandidateMetadata)
+
+    def __hash__(self) -> int:
+        return hash(CandidateMetadata)
+
+    def __repr__(self) -> str:
+        return f"CandidateMetadata({self._items!r})"
+
+    def to_json(self) -> dict[str, dict[str, Any]]:
+        """A deep copy as plain dicts."""
+        return copy.deepcopy(self._items)
+
+
 @_pytree
 class Candidates:
     r"""Candidate ego trajectories $T_1..T_K$, each with $p+1$ states at $t_l = l\,\Delta t$.
@@ -85,6 +126,8 @@ class Candidates:
     - ``names``: static, one name per candidate.
     - ``v``, ``a``: ``(K, T)`` speed (m/s) and longitudinal acceleration (m/s^2), or ``None``
       to derive them from the positions (central differences, one-sided at the ends).
+    - ``metadata``: static :class:`CandidateMetadata` (``candidates.NAME.metadata`` of a
+      file), never read by the reasons and never a cause of recompiles.
     """
 
     x: Array
@@ -95,6 +138,7 @@ class Candidates:
     names: tuple[str, ...] = _static()
     v: Array | None = None
     a: Array | None = None
+    metadata: CandidateMetadata = _static(default=CandidateMetadata())
 
 
 @_pytree
@@ -285,6 +329,11 @@ class Scenario:
     @property
     def candidate_names(self) -> tuple[str, ...]:
         return self.candidates.names
+
+    @property
+    def candidate_metadata(self) -> CandidateMetadata:
+        """``candidates.NAME.metadata`` by candidate name (read-only)."""
+        return self.candidates.metadata
 
     @property
     def num_steps(self) -> int:

@@ -138,13 +138,8 @@ def make_scenario_kwargs(data: Mapping[str, Any]) -> dict[str, Any]:
     ego = _object(data, "ego", {"length", "width", "reference", "rear_axle_offset"})
     initial = _object(data, "initial", {"t_elapsed", "t_follow"})
     parameters = _object(data, "parameters", set(check_parameter_names()))
-    candidates = check.mapping(data["candidates"], "candidates")
-    plain = {}
-    for name, traj in candidates.items():
-        if isinstance(traj, Mapping) and "metadata" in traj:
-            check.mapping(traj["metadata"], f"candidates.{name}.metadata")
-            traj = {k: v for k, v in traj.items() if k != "metadata"}
-        plain[name] = traj
+    # candidates.NAME.metadata goes through make_scenario to Scenario.candidate_metadata
+    plain = dict(check.mapping(data["candidates"], "candidates"))
     entities = check.mapping(data.get("entities", {}), "entities")
     for name, ent in entities.items():
         if isinstance(ent, Mapping):
@@ -268,6 +263,8 @@ def scenario_to_dict_v2(
             entry["v"] = _floats(c.v[k])
         if c.a is not None:
             entry["a"] = _floats(c.a[k])
+        if name in c.metadata:
+            entry["metadata"] = c.metadata.to_json()[name]
         candidates[name] = entry
     entities = {}
     types = e.types or ("cyclist",) * len(e.names)

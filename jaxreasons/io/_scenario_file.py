@@ -160,6 +160,7 @@ def _fits_format1(scenario: Scenario) -> bool:
         and road.speed_limit is None
         and c.v is None
         and c.a is None
+        and not c.metadata
         and np.ndim(scenario.initial.t_follow) == 0
     )
 
@@ -182,8 +183,8 @@ def scenario_to_dict(
     if not _fits_format1(scenario):
         raise InputError(
             "scenario",
-            "the paper's agents, one divider and no speeds or speed "
-            "limit to save in format 1 (save it in format 2)",
+            "the paper's agents, one divider, no speeds or speed limit and no candidate "
+            "metadata to save in format 1 (save it in format 2)",
         )
     agent_names = scenario.agent_names
     c, e = scenario.candidates, scenario.entities
