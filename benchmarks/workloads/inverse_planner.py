@@ -12,6 +12,9 @@ from ._common import Config, Row, Section, Target
 
 #: The plan's target for the multi-scene consistent region (s).
 TARGET_S = 2.0
+#: Targets for ``prune`` of one planner step (s): n = 3, and n up to 10.
+PRUNE_TARGET_S = 0.2
+PRUNE_TARGET_S_HIGH = 1.0
 
 
 def planner_step(seed: int, k: int, n: int = 3) -> np.ndarray:
@@ -34,6 +37,66 @@ def _lattice_area(mats: list[np.ndarray], observed: list[int], cells: np.ndarray
     return float(ok.mean())
 
 
+def _lp_winnable(S: np.ndarray, candidates) -> list[bool]:
+    """SciPy baseline: one margin LP (HiGHS) per candidate against every other row, what a
+    user would write to find the candidates that can win."""
+    from scipy.optimize import linprog
+
+    k, n = S.shape
+    out = []
+    for a in candidates:
+        rivals = np.delete(S, a, axis=0)
+        res = linprog(
+            np.r_[np.zeros(n), -1.0],
+            A_ub=np.hstack([rivals - S[a], np.ones((k - 1, 1))]),
+            b_ub=np.zeros(k - 1),
+            A_eq=np.r_[np.ones(n), 0.0][None],
+            b_eq=[1.0],
+            bounds=[(0, None)] * n + [(None, None)],
+            method="highs",
+        )
+        out.append(bool(res.status == 0 and -res.fun > 1e-12 * np.max(np.abs(S))))
+    return out
+
+
+def _prune_rows(config: Config, steps: int, k: int) -> list[Row]:
+    """``prune`` on ``steps`` planner steps of ``k`` candidates at n = 3, 6 and 10, beside the
+    per-candidate LP (timed on a subset, extrapolated)."""
+    from jaxreasons.weights import prune, winnable
+
+    rows = []
+    repeat = min(config.repeat, 3)
+    for n in (3, 6, 10):
+        mats = [planner_step(100 + s, k, n) for s in range(steps)]
+        kept = [prune(S)[0] for S in mats]
+        engine = time_python(
+            lambda mats=mats: [prune(S) for S in mats],
+            repeat=repeat,
+            warmup=0,
+            budget_s=config.budget_s,
+        )
+        subset = min(k, 60)
+        lp = time_python(
+            lambda S=mats[0]: _lp_winnable(S, range(subset)),
+            repeat=1,
+            warmup=0,
+            scale=steps * k / subset,
+        )
+        win = winnable(mats[0])
+        if _lp_winnable(mats[0], range(subset)) != win[:subset].tolist():
+            raise AssertionError(f"prune n = {n}: winnable disagrees with the per-candidate LP")
+        rows.append(
+            Row(
+                f"prune {steps} x {k}, n = {n}",
+                steps * k,
+                engine,
+                lp,
+                extra={"rows kept": f"{sum(len(x) for x in kept)} of {steps * k}"},
+            )
+        )
+    return rows
+
+
 def run(config: Config, ceilings: Ceilings) -> Section:
     from jaxreasons import inverse
     from jaxreasons.inverse import _geometry as geo
@@ -51,7 +114,10 @@ def run(config: Config, ceilings: Ceilings) -> Section:
         "candidate's region, the exact polytope of the intersection, the gradient search and "
         "the raster, all verified by the one tie rule. NumPy baseline: classify the same "
         "raster against every candidate of every scene. *bare kernel*: the exact polytope "
-        "of the already pruned rows alone.",
+        "of the already pruned rows alone. Rows *prune*: `jaxreasons.weights.prune` on each of "
+        "the same number of planner steps at n = 3, 6 and 10 agents; baseline one SciPy margin "
+        "LP (HiGHS) per candidate, timed on 60 candidates of the first step and extrapolated "
+        "(its answers checked against `winnable` in this run).",
     )
     w_true = np.array([0.3, 0.45, 0.25])
     mats = [planner_step(s, k) for s in range(steps)]
@@ -95,6 +161,20 @@ def run(config: Config, ceilings: Ceilings) -> Section:
             },
         )
     )
+    prune_rows = _prune_rows(config, steps, k)
+    section.rows.extend(prune_rows)
+    for row in prune_rows:
+        n = int(row.label.rsplit("= ", 1)[1])
+        limit = PRUNE_TARGET_S if n == 3 else PRUNE_TARGET_S_HIGH
+        per_step = row.jax.steady / steps
+        section.targets.append(
+            Target(
+                f"`prune` of one planner step of about {k} candidates at n = {n} under {limit:g} s",
+                f"{fmt_time(per_step)} per step",
+                None if config.quick else per_step < limit,
+                "" if per_step < limit else "the block LP of the undecided candidates",
+            )
+        )
     section.extra_columns = ("rows kept", "exact area", "IoU")
     section.notes.append(
         f"First call (with compilation) {fmt_time(first)}; steady {fmt_time(steady)}. The "

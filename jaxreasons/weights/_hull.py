@@ -99,9 +99,18 @@ def _probe_weights(n: int) -> np.ndarray:
     return np.vstack([np.full((1, n), 1.0 / n), rng.dirichlet(np.ones(n), size=_PROBES)])
 
 
+def _scores(W: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """``W @ U.T`` one agent at a time: with a handful of agents BLAS gains nothing and, on a
+    loaded machine, its threads cost more than the product."""
+    out = W[:, None, 0] * U[None, :, 0]
+    for i in range(1, W.shape[1]):
+        out += W[:, None, i] * U[None, :, i]
+    return out
+
+
 def _margins_at(U: np.ndarray, cand: np.ndarray, W: np.ndarray) -> np.ndarray:
     """Exact margin of each candidate ``cand[j]`` at weight ``W[j]`` against every other row."""
-    sw = W @ U.T
+    sw = _scores(W, U)
     mine = sw[np.arange(len(cand)), cand]
     sw[np.arange(len(cand)), cand] = -np.inf
     return mine - sw.max(axis=1) if U.shape[0] > 1 else np.full(len(cand), np.inf)
@@ -137,7 +146,7 @@ def _qhull3(U: np.ndarray, idx: np.ndarray):
         np.add.at(weights, ends[mine], normals[mine])
     is_vertex = np.zeros(len(idx), bool)
     is_vertex[hull.vertices[hull.vertices < len(idx)]] = True
-    depth = -np.max(V @ normals.T + offsets, axis=1)  # distance inside the hull
+    depth = -np.max(_scores(V, normals) + offsets, axis=1)  # distance inside the hull
     upper = np.where(~is_vertex & (depth > PRUNE_TOL), -depth / np.sqrt(n), np.inf)
     return _simplex_point(np.where(is_vertex[:, None], weights, 0.0)), upper
 
@@ -153,7 +162,7 @@ def lp_margins(U: np.ndarray, cand: np.ndarray, w0: np.ndarray):
     W = np.array(w0, np.float64)
     if K == 1:
         return np.full(C, np.inf), np.full(C, np.inf), W
-    sw = W @ U.T
+    sw = _scores(W, U)
     sw[np.arange(C), cand] = -np.inf
     take = min(_LP_RIVALS, K - 1)
     first = np.argpartition(-sw, take - 1, axis=1)[:, :take]
@@ -167,7 +176,7 @@ def lp_margins(U: np.ndarray, cand: np.ndarray, w0: np.ndarray):
         if t is None:
             return optimum, exact, W
         W[todo], optimum[todo] = w, t
-        gap = np.sum(U[cand[todo]] * w, axis=1)[:, None] - w @ U.T
+        gap = np.sum(U[cand[todo]] * w, axis=1)[:, None] - _scores(w, U)
         gap[np.arange(len(todo)), cand[todo]] = np.inf
         exact[todo] = gap.min(axis=1)
         violated = gap < t[:, None] - 1e-12
@@ -254,7 +263,7 @@ def hull_info(agent_scores, exact: bool = True, tol: float = WIN_TOL) -> HullInf
         # certificates: own direction, probes, and (n = 3) facet normals
         tries = [_simplex_point(U[idx])]
         P = _probe_weights(n)
-        sw = P @ U[idx].T
+        sw = _scores(P, U[idx])
         winner = np.argmax(sw, axis=1)
         score = np.sort(sw, axis=1)
         gap = score[:, -1] - score[:, -2] if idx.size > 1 else np.full(len(P), np.inf)
