@@ -338,7 +338,7 @@ def _real_scene(example_path) -> dict:
 
 
 def test_fast_build_equals_scenario_from_dict(collection, example_path, dtype):
-    from jaxreasons.batch._build import build
+    from jaxreasons.batch._build import _fast, build
 
     rng = np.random.default_rng(11)
     with_heading = scene_dict(rng, 7, 9)
@@ -365,6 +365,8 @@ def test_fast_build_equals_scenario_from_dict(collection, example_path, dtype):
             assert str(got.value) == str(err)
             continue
         _same_scenario(build(data, "src", dtype), expected)
+    for data in [*scenes, with_heading, plain_real]:  # the fast way was taken, not the full
+        assert _fast(data, np.dtype(dtype)) is not None
 
 
 def test_parse_scene_reads_what_parse_json_reads():
