@@ -209,6 +209,8 @@ def sweep_scenario(
     consts, tol = _options(n, dtype, balance_variant, w_star, tie_tol)
     w, mask = _weights(weights, n, dtype)
     mode = "full" if keep_scores else "light"
+    # The mean and the min never read the discount: not passing it saves a transfer per call.
+    discount = None if phi in ("mean", "min") else discount
     out = _scenario_sweep(
         anon,
         selection,
