@@ -208,13 +208,14 @@ CommonRoadFileWriter(
 print("wrote", path)
 
 # %% [markdown]
-# ## Convert: the decision at t = 3 s, with 40 generated alternatives
+# ## Convert: the decision at t = 3 s, with 120 generated alternatives
 #
 # The same as `jaxreasons convert commonroad cyclist_overtake.xml --ego 100 --at 3
-# --horizon 8 --alternatives 40 --out scene.json`. The recorded trajectory from 3 s on is the
+# --horizon 8 --alternatives 120 --out scene.json`. The recorded trajectory from 3 s on is the
 # candidate `recorded` (the scene's observed choice); the alternatives come from the project's
 # lattice (target lateral offsets across the road x target speeds x durations, kinematically
-# checked). The 3 s of following become the initial follow-time counters.
+# checked; `JAXREASONS_NOTEBOOK_ALTERNATIVES` sets how many, the tests use 12). The 3 s of
+# following become the initial follow-time counters.
 
 # %%
 N_ALT = int(os.environ.get("JAXREASONS_NOTEBOOK_ALTERNATIVES", "120"))
