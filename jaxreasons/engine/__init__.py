@@ -27,7 +27,6 @@ from jaxreasons.engine._library import road_edge_compliance as road_edge_complia
 from jaxreasons.engine._library import safety_comfort_entities as safety_comfort_entities
 from jaxreasons.engine._library import speed_compliance as speed_compliance
 from jaxreasons.engine._library import with_entities as with_entities
-from jaxreasons.engine._line_proof import window_bounds as window_bounds
 from jaxreasons.engine._reasons import PAPER_AGENTS as PAPER_AGENTS
 from jaxreasons.engine._reasons import Agent as Agent
 from jaxreasons.engine._reasons import Context as Context
@@ -63,7 +62,6 @@ __all__ = [
     "evaluate",
     "footprint_gap",
     "line_margin",
-    "window_bounds",
     "headway",
     "lane_compliance",
     "make_reason",

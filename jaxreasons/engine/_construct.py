@@ -14,7 +14,6 @@ from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._kernels import _selection
 from jaxreasons.engine._library import ENTITY_TYPES
-from jaxreasons.engine._line_proof import window_bounds
 from jaxreasons.engine._paths import (
     heading_from_path,
     masked_heading,
@@ -354,13 +353,6 @@ def make_scenario(
     window = search_window(
         points + ([] if div is None else [div]), cx, cy, cand["heading"], ego_length, ego_width
     )
-
-    def proof(line, extend=False):
-        # the windowed search's check (shifted line, as the kernels see it), float64
-        if not window or line.shape[0] - 1 <= 2 * window + 1:
-            return None
-        return jnp.asarray(window_bounds(line - shift, window, extend), dtype=dtype)
-
     road = Road(
         None if div is None else arr(div - shift, "road.divider"),
         arr(lane_width, "road.lane_width"),
@@ -369,8 +361,6 @@ def make_scenario(
         tuple(kinds),
         tuple(sides),
         window,
-        tuple(proof(p) for p in points),
-        None if div is None else proof(div, extend=True),
     )
     q = len(entity_names)
     ex = np.stack(ents["x"]) - ox if q else np.zeros((0, length))

@@ -10,11 +10,11 @@ XLA:CPU vectorises elementwise work over the big axes well and short-axis reduct
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 from jax import Array
-
-from jaxreasons.engine._line_search import Segments, nearest_all, nearest_windowed
 
 _UNROLL_SEGMENTS = 16
 
@@ -120,25 +120,104 @@ def distance(ax: Array, ay: Array, bx: Array, by: Array) -> Array:
 # --- Format-2 road lines: polylines that apply only alongside themselves -----------------------
 
 
-def _projection_values(state, seg: Segments, side, extend=False):
+def _segment_eval(px, py, ax, ay, dx, dy, first, last, extend: bool):
+    """Signed distance (right-positive), arc parameter and 'beyond the line' of points to one
+    segment ``a -> a + (dx, dy)``; ``first``/``last`` flag the line's end segments."""
+    seg_len2 = dx * dx + dy * dy
+    rx, ry = px - ax, py - ay
+    t = (rx * dx + ry * dy) / seg_len2
+    lo: Any
+    hi: Any
+    if extend:
+        lo = jnp.where(first, -jnp.inf, 0.0)
+        hi = jnp.where(last, jnp.inf, 1.0)
+    else:
+        lo, hi = 0.0, 1.0
+    t_clamped = jnp.clip(t, lo, hi)
+    cross = dx * ry - dy * rx
+    perpendicular = -cross / jnp.sqrt(seg_len2)
+    to_vertex = _hypot(rx - t_clamped * dx, ry - t_clamped * dy)
+    signed = jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex), perpendicular)
+    beyond = (first & (t < 0)) | (last & (t > 1))
+    return signed, jnp.where(first | last, t, t_clamped), beyond
+
+
+class _Segments:
+    """A polyline as segment arrays: starts, directions, arc length at each start."""
+
+    def __init__(self, line: Array):
+        self.ax, self.ay = line[:-1, 0], line[:-1, 1]
+        self.dx, self.dy = line[1:, 0] - line[:-1, 0], line[1:, 1] - line[:-1, 1]
+        seg = jnp.sqrt(self.dx * self.dx + self.dy * self.dy)
+        self.length = seg
+        self.start = jnp.concatenate([jnp.zeros((1,), line.dtype), jnp.cumsum(seg)[:-1]])
+        self.count = line.shape[0] - 1
+
+    def at(self, px, py, j, extend):
+        n = self.count
+        return _segment_eval(
+            px, py, self.ax[j], self.ay[j], self.dx[j], self.dy[j], j == 0, j == n - 1, extend
+        )
+
+
+def _best(state, cand, j):
+    """Keep the nearer of two (signed, t, beyond, index) projections (the earlier on a tie)."""
+    signed, t, beyond, idx = state
+    s, tt, b = cand
+    better = jnp.abs(s) < jnp.abs(signed)
+    return (
+        jnp.where(better, s, signed),
+        jnp.where(better, tt, t),
+        jnp.where(better, b, beyond),
+        jnp.where(better, j, idx),
+    )
+
+
+def _nearest_all(px, py, seg: _Segments, extend: bool):
+    """Exhaustive nearest-segment projection of points ``px, py`` (any shape)."""
+    zero = jnp.zeros(jnp.shape(px), jnp.int32)
+    s, t, b = seg.at(px, py, zero, extend)
+    state = (s, t, b, zero)
+    if seg.count <= _UNROLL_SEGMENTS:
+        for j in range(1, seg.count):
+            jj = jnp.full(jnp.shape(px), j, jnp.int32)
+            state = _best(state, seg.at(px, py, jj, extend), jj)
+        return state
+
+    def body(j, st):
+        jj = jnp.full(jnp.shape(px), j, jnp.int32)
+        return _best(st, seg.at(px, py, jj, extend), jj)
+
+    return jax.lax.fori_loop(1, seg.count, body, state)
+
+
+def _nearest_window(px, py, seg: _Segments, extend: bool, previous, window: int):
+    """Nearest segment among ``previous - window .. previous + window`` (clipped)."""
+    lo = jnp.clip(previous - window, 0, seg.count - 1)
+    s, t, b = seg.at(px, py, lo, extend)
+    state = (s, t, b, lo)
+    for o in range(-window + 1, window + 1):
+        jj = jnp.clip(previous + o, 0, seg.count - 1)
+        state = _best(state, seg.at(px, py, jj, extend), jj)
+    return state
+
+
+def _projection_values(state, seg: _Segments, side, extend=False):
     signed, t, beyond, idx = state
     margin = signed if extend else jnp.where(beyond, jnp.inf, side * signed)
     arc = seg.start[idx] + t * seg.length[idx]
     return margin, arc
 
 
-def _frenet_margin(state, seg: Segments, side, heading, length, width):
+def _frenet_margin(state, seg: _Segments, side, heading, length, width):
     """The footprint's margin from the centre's projection: the centre's signed distance less
     the footprint's half extent along the normal of the nearest segment."""
     signed, t, beyond, idx = state
-    # one gather of the nearest segment's direction, start and length per point
-    table = jnp.stack([seg.dx / seg.length, seg.dy / seg.length, seg.start, seg.length], 1)
-    row = table.at[idx].get(mode="promise_in_bounds")
-    ux, uy, start, seg_length = row[..., 0], row[..., 1], row[..., 2], row[..., 3]
+    ux, uy = seg.dx[idx] / seg.length[idx], seg.dy[idx] / seg.length[idx]
     c, s = jnp.cos(heading), jnp.sin(heading)
     along, across = c * ux + s * uy, s * ux - c * uy
     margin = side * signed - 0.5 * length * jnp.abs(across) - 0.5 * width * jnp.abs(along)
-    return jnp.where(beyond, jnp.inf, margin), start + t * seg_length
+    return jnp.where(beyond, jnp.inf, margin), seg.start[idx] + t * seg.length[idx]
 
 
 def line_margin(
@@ -152,7 +231,6 @@ def line_margin(
     side: float = 1.0,
     window: int = 0,
     extend: bool = False,
-    bounds: Array | None = None,
 ) -> tuple[Array, Array]:
     r"""Footprint margin to a road line and the centre's arc coordinate along it, ``(K, T)``.
 
@@ -168,21 +246,33 @@ def line_margin(
     smallest signed distance of the four corners, each projected on its own, as
     :func:`lane_margin` computes it.
 
-    With ``window > 0`` and ``bounds`` (:func:`jaxreasons.engine.window_bounds` of this line,
-    window and ``extend``; :func:`jaxreasons.make_scenario` computes them) each point is
-    searched among ``2 window + 1`` consecutive segments around its previous step's nearest
-    one (one ``lax.scan`` over time; the first step from a coarse search over chords), and
-    every answer is checked against ``bounds``: a segment outside the window cannot be
-    nearer. If any answer fails the check, all are searched exhaustively, so the result is
-    the exhaustive search's either way (docs/reasons.md, *Road lines*). Without ``bounds``
-    the search is exhaustive.
+    With ``window > 0`` the nearest segment is searched exhaustively at the first step only
+    and, at each later step, among ``window`` segments either side of the previous step's
+    (one ``lax.scan`` over time): ``2 window + 1`` segment evaluations per point instead of
+    ``V - 1``. The window must cover how far a point's nearest segment moves in one step
+    (:func:`jaxreasons.make_scenario` sizes it from the candidates).
     """
-    seg = Segments(line)
+    seg = _Segments(line)
     points = [(x, y), *_corners_xy(x, y, heading, length, width)] if extend else [(x, y)]
-    if bounds is None or window < 2 or 2 * window + 1 >= seg.count or x.shape[-1] < 2:
-        states = [nearest_all(px, py, seg, extend) for px, py in points]
+    count = len(points)
+    if window == 0 or 2 * window + 1 >= seg.count:
+        states = [_nearest_all(px, py, seg, extend) for px, py in points]
     else:
-        states = nearest_windowed(points, seg, extend, window, bounds)
+        px0 = jnp.stack([p[0][:, 0] for p in points])
+        py0 = jnp.stack([p[1][:, 0] for p in points])
+        first = _nearest_all(px0, py0, seg, extend)[3]
+        xs = (
+            jnp.stack([p[0] for p in points]).transpose(2, 0, 1),
+            jnp.stack([p[1] for p in points]).transpose(2, 0, 1),
+        )
+
+        def step(previous, pts):
+            state = _nearest_window(pts[0], pts[1], seg, extend, previous, window)
+            return state[3], state
+
+        _, stacked = jax.lax.scan(step, first, xs)
+        stacked = [a.transpose(1, 2, 0) for a in stacked]
+        states = [tuple(a[i] for a in stacked) for i in range(count)]
     if not extend:
         return _frenet_margin(states[0], seg, side, heading, length, width)
     values = [_projection_values(st, seg, side, extend) for st in states]

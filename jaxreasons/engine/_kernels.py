@@ -75,18 +75,15 @@ def _margins(scenario: Scenario) -> tuple[Array, Array, Array]:
         d_veh = inf
     elif road.window and road.divider.shape[0] - 1 > 2 * road.window + 1:
         # a long divider: the windowed search finds the same nearest segments
-        d_veh = line_margin(
-            *args, road.divider, window=road.window, extend=True, bounds=road.divider_bounds
-        )[0]
+        d_veh = line_margin(*args, road.divider, window=road.window, extend=True)[0]
     else:
         d_veh = lane_margin(*args, road.divider)
     d_edge = inf
-    proofs = road.bounds or (None,) * len(road.lines)
-    for line, kind, side, proof in zip(road.lines, road.kinds, road.road_on, proofs, strict=True):
+    for line, kind, side in zip(road.lines, road.kinds, road.road_on, strict=True):
         if kind == "lane_line":
             continue
         sign = -1.0 if kind == "road_edge" and side == "left" else 1.0
-        margin = line_margin(*args, line, side=sign, window=road.window, bounds=proof)[0]
+        margin = line_margin(*args, line, side=sign, window=road.window)[0]
         if kind == "no_passing":
             d_veh = jnp.minimum(d_veh, margin)
         else:
@@ -107,12 +104,7 @@ def _margins(scenario: Scenario) -> tuple[Array, Array, Array]:
         step = distance(c.x[:, 1:], c.y[:, 1:], c.x[:, :-1], c.y[:, :-1])
         made_good = jnp.concatenate([jnp.zeros_like(c.x[:, :1]), jnp.cumsum(step, axis=1)], axis=1)
     else:
-        proof = (
-            road.divider_bounds
-            if reference is road.divider
-            else proofs[[i for i, ln in enumerate(road.lines) if ln is reference][0]]
-        )
-        arc = line_margin(*args, reference, window=road.window, bounds=proof)[1]
+        arc = line_margin(*args, reference, window=road.window)[1]
         made_good = arc - arc[:, :1]
     return d_veh, d_edge, made_good
 

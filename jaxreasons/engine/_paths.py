@@ -138,10 +138,8 @@ def search_window(
     width: float,
 ) -> int:
     """Segments either side of the previous step's nearest one that the windowed
-    nearest-segment search looks at: how far a footprint corner moves in one step over the
-    shortest segment, plus one (at least 2), rounded up to a power of two (0: search all).
-    Any window gives the exhaustive answer (each answer is checked); one that covers the
-    motion lets the check pass, so the search stays windowed."""
+    nearest-segment search must look at: how far a footprint corner moves in one step over
+    the shortest segment, plus one, rounded up to a power of two (0: search all)."""
     long_lines = [ln for ln in lines if ln.shape[0] - 1 > 16]
     if not long_lines or xs.shape[1] < 2:
         return 0
@@ -152,8 +150,7 @@ def search_window(
         px = xs + c * sl * length / 2 - s * sw * width / 2
         py = ys + s * sl * length / 2 + c * sw * width / 2
         travel = max(travel, float(np.max(np.hypot(np.diff(px, axis=1), np.diff(py, axis=1)))))
-    # at least 2: an answer one segment on from the previous one must stay inside the window
-    window = max(int(math.ceil(travel / shortest)) + 1, 2)
+    window = int(math.ceil(travel / shortest)) + 1
     window = 1 << (window - 1).bit_length()
     segments = max(ln.shape[0] - 1 for ln in long_lines)
     return 0 if 2 * window + 1 >= segments else window

@@ -59,10 +59,6 @@ class Road:
     - ``window``: static nearest-segment search window (segments either side of the previous
       step's nearest one), chosen by :func:`jaxreasons.make_scenario` for its candidates;
       0 searches every segment.
-    - ``bounds``, ``divider_bounds``: the windowed search's proof tables
-      (:func:`jaxreasons.engine.window_bounds`), one per line (``None``: exhaustive search)
-      and the divider's; derived by :func:`jaxreasons.make_scenario` from the lines and
-      ``window``, so a changed line or window needs them recomputed.
     """
 
     divider: Array | None
@@ -72,8 +68,6 @@ class Road:
     kinds: tuple[str, ...] = _static(default=())
     road_on: tuple[str, ...] = _static(default=())
     window: int = _static(default=0)
-    bounds: tuple[Array | None, ...] = ()
-    divider_bounds: Array | None = None
 
     def lines_of(self, kind: str) -> tuple[Array, ...]:
         return tuple(line for line, k in zip(self.lines, self.kinds, strict=True) if k == kind)
