@@ -442,3 +442,45 @@ def test_bad_queries_get_clear_errors():
         inverse.consistent_region(S, 0, orderings=[("cyclist", "nobody")])
     with pytest.raises(jr.InputError, match="reference"):
         inverse.minimal_shift(S, 0, reference=[0.5, 0.5, 0.5])
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_search_projections_are_the_exact_projections(n):
+    """The linear search's end points are the Euclidean projections of its starts onto the
+    search set, against SciPy's SLSQP on every row of the pooled scenes."""
+    from scipy.optimize import minimize
+
+    from jaxreasons.inverse._problem import FLOOR, TARGET
+    from jaxreasons.inverse._search import search
+
+    rng = np.random.default_rng(40 + n)
+    w_true = rng.dirichlet(np.full(n, 4.0))
+    scenes = []
+    for _ in range(3):
+        S = rng.random((12, n))
+        scenes.append(Scene(S, int(np.argmax(S @ w_true))))
+    region = inverse.consistent_region(scenes=scenes, num_starts=16, lattice=0, dtype="float64")
+    problem = region.problem
+    starts = rng.dirichlet(np.ones(n), size=12)
+    points, _, ok = search(problem, starts, 400)
+    assert ok.all()
+    A, c = problem.A, problem.strict + TARGET
+    for w0, w in zip(starts, points):
+        ref = minimize(
+            lambda x, w0=w0: 0.5 * np.sum((x - w0) ** 2),
+            w0,
+            jac=lambda x, w0=w0: x - w0,
+            method="SLSQP",
+            bounds=[(FLOOR, 1.0)] * n,
+            constraints=[
+                {"type": "eq", "fun": lambda x: np.sum(x) - 1.0},
+                {"type": "ineq", "fun": lambda x: A @ x - c},
+            ],
+            options={"ftol": 1e-14, "maxiter": 500},
+        )
+        # SLSQP may stop at its precision limit (status 8) with a feasible optimum
+        assert ref.success or ref.status == 8
+        assert np.all(A @ ref.x - c >= -1e-9)
+        assert np.all(A @ w - c >= -1e-9)
+        assert np.linalg.norm(w - w0) <= np.linalg.norm(ref.x - w0) + 1e-9
+        np.testing.assert_allclose(w, ref.x, atol=1e-6)

@@ -31,7 +31,7 @@ from jaxreasons import _checks
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BALANCE_VARIANTS, BalanceVariant
 from jaxreasons.engine._types import Scenario
-from jaxreasons.weights._hull import WIN_TOL, candidate_margin, hull_info
+from jaxreasons.weights._hull import WIN_TOL, candidate_margin, undominated
 from jaxreasons.weights._polytopes import simplex_polytope
 
 PAPER_AGENT_NAMES = ("policymaker", "driver", "cyclist")
@@ -159,20 +159,20 @@ def _rivals(scores: np.ndarray, o: int) -> tuple[np.ndarray, bool]:
     $\{(S_o - S_b)\cdot\mathbf w \ge 0\}$ is full-dimensional exactly when ``o`` is winnable,
     and its edges name the only rivals that matter. For $n > 3$ (where a polytope's volume is
     costly and not needed here) the margin LP of the hull pass
-    (:mod:`jaxreasons.weights._hull`) decides whether ``o`` is winnable. Either way the rivals
-    are first pruned by the hull pass: those ``o`` does not weakly dominate and that are on the
-    hull (a row under the hull of the others is implied by theirs). An identical row ties ``o``
-    wherever it would win, so ``o`` is then not winnable."""
+    (:func:`jaxreasons.weights._hull.candidate_margin`) decides whether ``o`` is winnable, and
+    the rivals are those ``o`` does not weakly dominate and no other rival dominates (such a row
+    is implied). An identical row ties ``o`` wherever it would win, so ``o`` is then not
+    winnable."""
     k, n = scores.shape
     others = np.flatnonzero(np.arange(k) != o)
     if np.any(np.all(scores[others] == scores[o], axis=1)):
         return np.zeros(0, np.int64), False
     others = others[~np.all(scores[o] >= scores[others], axis=1)]
-    if len(others):
-        others = others[hull_info(scores, exact=False).keep[others]]
     if len(others) == 0:
         return others.astype(np.int64), True
     if n > 3:
+        # a rival dominated by another rival is implied by that one's row
+        others = others[undominated(scores[others])]
         return others.astype(np.int64), bool(candidate_margin(scores, o) > WIN_TOL)
     poly = simplex_polytope(scores[o][None] - scores[others], np.zeros(len(others)))
     if poly.empty or poly.dimension < n - 1:

@@ -13,20 +13,65 @@ inconsistent observations.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
 
 from jaxreasons.inverse._optim import dual_projection, dual_step, penalty_search
-from jaxreasons.inverse._problem import TARGET, Problem
+from jaxreasons.inverse._problem import FLOOR, TARGET, Problem
+
+#: Most faces (tight sets) the exact projection enumerates before it leaves the work to the
+#: dual ascent.
+MAX_PROJECTION_FACES = 4096
+
+
+def exact_projection(problem: Problem, starts: np.ndarray, rows: np.ndarray):
+    r"""The exact Euclidean projections of ``starts`` onto the linear search set
+    $\{A_r\mathbf w \ge c_r + \delta\ (r \in$ ``rows``$),\ w_i \ge$ ``FLOOR``$\}$, the
+    limit the dual ascent converges to, or ``None`` (empty set, or more than
+    :data:`MAX_PROJECTION_FACES` faces). Each projection lies in the relative interior of one
+    face, so it is the nearest feasible one of the projections onto the affine hulls of every
+    set of at most $n - 1$ rows (with $\sum w = 1$): one affine map per set, applied to all
+    starts at once."""
+    n = problem.n
+    G = np.concatenate([np.eye(n), problem.A[rows]])
+    h = np.concatenate([np.full(n, FLOOR), problem.strict[rows] + TARGET])
+    sets = [c for k in range(n) for c in itertools.combinations(range(len(G)), k)]
+    if len(sets) > MAX_PROJECTION_FACES:
+        return None
+    r = np.asarray(starts, np.float64)
+    best = np.full(len(r), np.inf)
+    out = np.zeros_like(r)
+    for tight in sets:
+        eq = np.concatenate([np.ones((1, n)), G[list(tight)]])
+        b = np.concatenate([[1.0], h[list(tight)]])
+        pinv = np.linalg.pinv(eq @ eq.T)
+        w = r - ((r @ eq.T - b) @ pinv.T) @ eq
+        if np.max(np.abs(w[0] @ eq.T - b)) > 1e-9:
+            continue  # the rows of this set cannot all be tight
+        d = np.sum((w - r) ** 2, axis=1)
+        better = np.all(w @ G.T - h >= -1e-12, axis=1) & (d < best)
+        out[better], best[better] = w[better], d[better]
+    if not np.all(np.isfinite(best)):
+        return None
+    return out
 
 
 def search(problem: Problem, starts: np.ndarray, steps: int, active: np.ndarray | None = None):
-    """``(points (N, n), loss (N,), verified (N,))`` from ``starts`` for the active items."""
+    """``(points (N, n), loss (N,), verified (N,))`` from ``starts`` for the active items.
+
+    Linear: on the rows that bound the set only (the same set), the exact projection where its
+    faces are few enough (:func:`exact_projection`), else the dual ascent."""
     if problem.linear:
-        # the rows that bound the set: the same projection, a fraction of the work
         rows = problem.search_rows(active)
+        exact = exact_projection(problem, starts, rows)
+        if exact is not None:
+            points = exact.astype(problem.dtype)
+            gap = problem.strict[rows] - points.astype(np.float64) @ problem.A[rows].T
+            loss = 0.5 * np.sum(np.maximum(gap, 0.0) ** 2, axis=1)
+            return points, loss, problem.consistent(points, active)
         arrays = problem.arrays(active, rows)
         points, loss = dual_projection(
             starts, None, arrays, dual_step(problem.A[rows]), steps, TARGET
