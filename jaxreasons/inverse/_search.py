@@ -14,6 +14,7 @@ inconsistent observations.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,9 +39,10 @@ def exact_projection(problem: Problem, starts: np.ndarray, rows: np.ndarray):
     n = problem.n
     G = np.concatenate([np.eye(n), problem.A[rows]])
     h = np.concatenate([np.full(n, FLOOR), problem.strict[rows] + TARGET])
-    sets = [c for k in range(n) for c in itertools.combinations(range(len(G)), k)]
-    if len(sets) > MAX_PROJECTION_FACES:
+    # counted before any set is built: the count grows like len(G)^(n-1)
+    if sum(math.comb(len(G), k) for k in range(n)) > MAX_PROJECTION_FACES:
         return None
+    sets = (c for k in range(n) for c in itertools.combinations(range(len(G)), k))
     r = np.asarray(starts, np.float64)
     best = np.full(len(r), np.inf)
     out = np.zeros_like(r)
