@@ -128,3 +128,22 @@ def test_region_figure_draws_the_consistent_region(plt):
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "consistent (verified raster)" in labels and "minimal shift" in labels
     assert "least violating" not in labels
+
+
+@pytest.mark.parametrize("fontsize", [6.0, 8.0, 12.0])
+def test_ternary_title_clears_the_top_corner_and_stays_put(plt, fontsize):
+    fig = plt.figure(figsize=(4.0, 4.0), layout="constrained")
+    ax = plot.ternary_axes(fig, ("a", "b", "a much longer top label"), fontsize=fontsize)
+    title = plot.ternary_title(ax, "two\nlines", pad=5.0, fontsize=fontsize)
+    with pytest.raises(jr.InputError, match="ax"):
+        plot.ternary_title(fig.add_axes((0, 0, 0.1, 0.1)), "x")
+    fig.delaxes(fig.axes[-1])
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    above = max(a.get_tightbbox(renderer).y1 for a in (ax.taxis, ax.laxis, ax.raxis))
+    bottom = title.get_window_extent(renderer).y0
+    assert bottom > above
+    # Layout ran after the title was placed: it must not have moved the title off its place.
+    assert title.get_position()[1] == 1.0
+    gap_points = (bottom - above) * 72.0 / fig.dpi
+    assert gap_points < 5.0 + fontsize

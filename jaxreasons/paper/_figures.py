@@ -16,7 +16,13 @@ import numpy as np
 from jaxreasons.plot._style import COLUMN_WIDTH, PALETTE, TIE_COLOUR, candidate_colour, pyplot
 from jaxreasons.plot._style import close as close
 from jaxreasons.plot._style import rc as _style
-from jaxreasons.plot._ternary import plot_contours, plot_field, plot_polygon, ternary_axes
+from jaxreasons.plot._ternary import (
+    plot_contours,
+    plot_field,
+    plot_polygon,
+    ternary_axes,
+    ternary_title,
+)
 
 HISTORY_COLOUR = PALETTE[3]
 AFTER_COLOUR = PALETTE[0]
@@ -326,12 +332,13 @@ def balance_figure(divisions: int = 150, agent_names=("policymaker", "driver", "
             aspect=30,
         )
         cb.set_label("balance $B(\\mathbf{w}, \\mathbf{w}^*)$ (–)")
-        ax.set_title(
+        ternary_title(
+            ax,
             "Balance function, eq. (6), $\\mathbf{w}^*$ uniform; 0 on the edges\n"
             f"a: w = (0.2, 0.6, 0.2), B = {bp:.5f}; the paper's 0.487 is {br:.5f},\n"
             "the same formula without the division by $\\|\\mathbf{w}^*\\|_2$",
             fontsize=6.5,
-            pad=16,
+            pad=12,
         )
     return fig
 
@@ -411,11 +418,12 @@ def weight_map_figure(rep):
             ncol=2,
             columnspacing=1.0,
         )
-        ax.set_title(
+        ternary_title(
+            ax,
             f"Winner at each weight (exact regions); white: best score S\n"
             f"ties from a {w.shape[0]:,}-point lattice (authors: 1,326)",
             fontsize=7,
-            pad=16,
+            pad=12,
         )
     return fig
 

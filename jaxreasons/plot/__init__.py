@@ -21,6 +21,7 @@ from jaxreasons.plot._ternary import plot_points as plot_points
 from jaxreasons.plot._ternary import plot_polygon as plot_polygon
 from jaxreasons.plot._ternary import plot_winner_map as plot_winner_map
 from jaxreasons.plot._ternary import ternary_axes as ternary_axes
+from jaxreasons.plot._ternary import ternary_title as ternary_title
 
 __all__ = [
     "OKABE_ITO",
@@ -38,5 +39,6 @@ __all__ = [
     "polygons_figure",
     "region_figure",
     "ternary_axes",
+    "ternary_title",
     "winner_map_figure",
 ]

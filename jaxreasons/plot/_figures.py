@@ -20,6 +20,7 @@ from jaxreasons.plot._ternary import (
     plot_polygon,
     plot_winner_map,
     ternary_axes,
+    ternary_title,
 )
 
 
@@ -58,8 +59,7 @@ def winner_map_figure(
         for r in regions:
             if r.can_win:
                 plot_points(ax, r.centroid, labels=[r.name], color="black", marker="x", size=25)
-    if title:
-        ax.set_title(title)
+    ternary_title(ax, title or "")
     return fig
 
 
@@ -80,8 +80,7 @@ def field_figure(
     plot_field(ax, weights, values, cmap=cmap, contours=contours, label=label)
     if points is not None:
         plot_points(ax, points, labels=point_labels, color="red", marker="*", size=60)
-    if title:
-        ax.set_title(title)
+    ternary_title(ax, title or "")
     return fig
 
 
@@ -135,8 +134,7 @@ def acceptability_figure(
     ax.set_ylim(0, 1.05 if rank is not None else max(1e-3, float(np.max(exact_areas)) * 1.15))
     ax.set_ylabel("acceptability")
     ax.legend(fontsize=8, frameon=False, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4)
-    if title:
-        ax.set_title(title)
+    ternary_title(ax, title or "")
     return fig
 
 
@@ -245,6 +243,5 @@ def polygons_figure(
         plot_points(ax, points, labels=point_labels)
     if labels is not None:
         ax.legend(fontsize=8, frameon=False, loc="upper left")
-    if title:
-        ax.set_title(title)
+    ternary_title(ax, title or "")
     return fig

@@ -6,7 +6,14 @@ import numpy as np
 
 from jaxreasons._errors import InputError
 from jaxreasons.plot._style import PALETTE, TEXT_COLOUR, candidate_colour, pyplot
-from jaxreasons.plot._ternary import _tlr, axis_titles, plot_points, plot_polygon, ternary_axes
+from jaxreasons.plot._ternary import (
+    _tlr,
+    axis_titles,
+    plot_points,
+    plot_polygon,
+    ternary_axes,
+    ternary_title,
+)
 
 _REGION = PALETTE[5]  # sky blue: the verified raster
 _POINTS = PALETTE[0]  # blue: verified gradient points
@@ -129,6 +136,5 @@ def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | No
             markerscale=1.2,
             labelcolor=TEXT_COLOUR,
         )
-    if title:
-        ax.set_title(title, fontsize=9, pad=18)
+    ternary_title(ax, title or "", fontsize=9, pad=18)
     return fig

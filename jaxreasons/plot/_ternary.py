@@ -9,6 +9,7 @@ title; the grid is drawn over fills and maps.
 API (each takes the ternary ``Axes`` that :func:`ternary_axes` returns):
 
 - :func:`ternary_axes`: ternary axes with ticks, grid and agent names.
+- :func:`ternary_title`: a title above the top agent's name, placed once.
 - :func:`plot_field`: a scalar field over lattice points (``tripcolor`` or ``tricontourf``);
   :func:`plot_contours`: its labelled iso-lines.
 - :func:`plot_winner_map`: the winner over the simplex: exact region polygons, or filled
@@ -118,6 +119,27 @@ def ternary_axes(
     ax._jaxreasons_grid = bool(grid)
     _grid(ax)
     return ax
+
+
+def ternary_title(ax, text: str, *, pad: float = 6.0, **kwargs: Any):
+    """Title ternary axes ``pad`` points above everything at the top corner; returns the ``Text``.
+
+    mpltern's automatic title position is recomputed from every tick label's outline on each
+    draw, several times per ``savefig`` (seconds per figure). This measures the top corner's
+    clearance once, in points (it does not depend on the axes' size), and fixes the title there.
+    An empty ``text`` only switches the automatic placement off. ``kwargs`` go to
+    ``Axes.set_title`` (``fontsize``, ``loc``, ...).
+    """
+    if not _is_ternary(ax):
+        raise InputError("ax", "ternary axes (from ternary_axes)", type(ax).__name__)
+    clearance = 0.0
+    if text:
+        fig = ax.figure
+        renderer = fig.canvas.get_renderer()
+        top = ax.get_window_extent(renderer).y1
+        above = max(axis.get_tightbbox(renderer).y1 for axis in (ax.taxis, ax.laxis, ax.raxis))
+        clearance = max(0.0, above - top) * 72.0 / fig.dpi
+    return ax.set_title(text, y=1.0, pad=clearance + float(pad), **kwargs)
 
 
 def _grid(ax) -> None:
