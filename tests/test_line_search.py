@@ -10,6 +10,7 @@ import math
 from importlib import resources
 
 import _reference as ref
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -63,7 +64,7 @@ def _random_walk(rng, n, turn, step=(0.5, 5.0)):
     return np.concatenate([np.zeros((1, 2)), xy])
 
 
-def _hairpin(gap=4.0, straight=100.0):
+def _hairpin(gap=4.0, straight=56.0):
     """Out along y = 0 at 1 m vertices, a half circle, and back along y = gap."""
     out = np.stack([np.arange(0.0, straight + 1), np.zeros(int(straight) + 1)], 1)
     a = np.linspace(-np.pi / 2, np.pi / 2, 9)[1:-1]
@@ -80,16 +81,23 @@ def _loop(radius=30.0, count=121):
     return line
 
 
+# Every test line has the same vertex count, so the search's operations compile once per
+# window for all of them (each new count would compile them again).
+_VERTICES = 121
+_GENTLE_SPACING = 1260.0 / (_VERTICES - 1)
+
+
 def _lines():
     rng = np.random.default_rng(7)
-    x = np.linspace(-60.0, 1200.0, 200)
+    x = np.linspace(-60.0, 1200.0, _VERTICES)
+    zig = np.arange(float(_VERTICES))
     return {
         "gentle": np.stack([x, 0.00004 * (x + 60.0) ** 2], 1),
-        "walk": _random_walk(rng, 150, 0.3),
-        "wild": _random_walk(rng, 120, 2.5),
-        "zigzag": np.stack([np.arange(80.0) * 0.3, 0.2 * (np.arange(80) % 2)], 1),
+        "walk": _random_walk(rng, _VERTICES - 1, 0.3),
+        "wild": _random_walk(rng, _VERTICES - 1, 2.5),
+        "zigzag": np.stack([zig * 0.3, 0.2 * (zig % 2)], 1),
         "hairpin": _hairpin(),
-        "loop": _loop(),
+        "loop": _loop(count=_VERTICES),
     }
 
 
@@ -135,7 +143,7 @@ def test_a_proven_answer_is_the_nearest_segment(name, extend):
         assert_close(arc[same], want_arc[same], np.float64, atol=1e-9)
         if name == "gentle":
             # the near points (within about a window's segments) are all proven
-            close = np.abs(want_signed) < 0.5 * window * 6.3 - 0.5
+            close = np.abs(want_signed) < 0.5 * window * _GENTLE_SPACING - 0.5
             assert ok[: len(ok) // 2][close[: len(ok) // 2]].all()
             assert ok.mean() > 0.3
 
@@ -146,19 +154,24 @@ def _path(x, y):
 
 _STEPS = np.arange(10) * 0.1
 _HARD = {
-    # 40 m per step along a curve of 1 m vertices: a window that follows the previous step's
+    # 12 m per step along a curve of 1 m vertices: a window that follows the previous step's
     # segment would lose it (the bucketed search has no memory of the previous step)
     "fast": (
-        np.stack([np.arange(0.0, 400.0), 0.0005 * np.arange(0.0, 400.0) ** 2], 1),
-        _path(-5.0 + 400.0 * _STEPS, 0.0005 * (-5.0 + 400.0 * _STEPS) ** 2 - 1.5),
+        np.stack([np.arange(float(_VERTICES)), 0.004 * np.arange(float(_VERTICES)) ** 2], 1),
+        _path(-5.0 + 120.0 * _STEPS, 0.004 * (-5.0 + 120.0 * _STEPS) ** 2 - 1.5),
     ),
     # between the branches of a hairpin 4 m apart (the proof fails: exhaustive)
-    "hairpin, between": (_hairpin(), _path(10.0 + 80.0 * _STEPS, 2.0 + 0 * _STEPS)),
+    "hairpin, between": (_hairpin(), _path(10.0 + 40.0 * _STEPS, 2.0 + 0 * _STEPS)),
     # round the bend and beside a branch
-    "hairpin, round": (_hairpin(), _path(90.0 + 20.0 * _STEPS, -1.5 + 9.0 * _STEPS)),
+    "hairpin, round": (_hairpin(), _path(46.0 + 20.0 * _STEPS, -1.5 + 9.0 * _STEPS)),
     # across a closed loop, inside and outside
     "loop": (_loop(), _path(-40.0 + 800.0 * _STEPS, -3.0 + 60.0 * _STEPS)),
 }
+
+
+# Jitted as the engine calls it: eagerly, each call would trace and compile both branches of
+# its conditionals anew; jitted, the lines of equal vertex count share one program.
+_line_margin = jax.jit(line_margin, static_argnames=("side", "window", "extend"))
 
 
 def _margins(dtype, line, candidates, window, extend=False):
@@ -171,7 +184,7 @@ def _margins(dtype, line, candidates, window, extend=False):
     c = s.candidates
     args = (c.x, c.y, c.heading, c.length, c.width)
     line_arr = s.road.lines[0]
-    got = line_margin(*args, line_arr, window=window, extend=extend)
+    got = _line_margin(*args, line_arr, window=window, extend=extend)
     want_line = np.asarray(line_arr, float).tolist()
     states = [
         list(zip(*(np.asarray(a, float)[k].tolist() for a in (c.x, c.y, c.heading))))
@@ -184,7 +197,7 @@ def _margins(dtype, line, candidates, window, extend=False):
 @pytest.mark.parametrize("name", list(_HARD))
 def test_line_margin_on_hard_lines_matches_reference(dtype, name):
     line, candidates = _HARD[name]
-    # float32: the distances are differences of coordinates of up to 400 m (ulp 3e-5)
+    # float32: the distances are differences of coordinates of up to 120 m (ulp 8e-6)
     tol = 2e-4 if dtype == np.float32 else 1e-9
     for window in (1, 2):
         _, (margin, arc), states, size, lst = _margins(dtype, line, candidates, window)
@@ -201,15 +214,15 @@ def test_point_equidistant_to_two_segments_takes_the_earlier(dtype):
     """A peak at vertex 20 of a straight line: (20, 0) is 1/sqrt(2) m from the segments on
     both sides (exactly, in both precisions); the earlier one decides the footprint's
     margin (its normal) and the arc coordinate, as in the exhaustive search."""
-    x = np.arange(41.0)
+    x = np.arange(float(_VERTICES))
     line = np.stack([x, np.where(x == 20, 1.0, 0.0)], 1)
-    t = np.arange(3) * 0.1
-    candidates = {"C0": {"x": 20.0 + 0 * t, "y": 0 * t, "heading": np.full(3, 0.3)}}
+    t = np.arange(10) * 0.1
+    candidates = {"C0": {"x": 20.0 + 0 * t, "y": 0 * t, "heading": np.full(10, 0.3)}}
     for window in (1, 2, 4):
         s, (margin, arc), states, size, lst = _margins(dtype, line, candidates, window)
         want = [ref.line_margin(x, y, h, *size, lst) for x, y, h in states[0]]
         assert_close(np.asarray(margin)[0], want, dtype)
-        assert_close(np.asarray(arc)[0], [ref.line_signed(20.0, 0.0, lst)[1]] * 3, dtype)
+        assert_close(np.asarray(arc)[0], [ref.line_signed(20.0, 0.0, lst)[1]] * 10, dtype)
     # the two segments' margins differ, so the test tells which one was taken
     later = 2**-0.5 - 0.5 * size[0] * abs(math.sin(0.3 + math.pi / 4))
     later -= 0.5 * size[1] * abs(math.cos(0.3 + math.pi / 4))
@@ -271,3 +284,96 @@ def test_search_window_is_zero_without_long_lines_and_a_power_of_two_otherwise()
     # farther from the line than the window covers: a wider window (or none)
     far = search_window([long], xs, ys - 30.0, hs, 4.5, 1.8)
     assert far == 0 or far > w
+
+
+def _proven_reference(line, window, px, py, extend):
+    """Plain Python, from the definitions: is every point's bucketed answer proven at this
+    window? (bucket b of the chord coordinate s; window [low, low + 2w]; reach: the least
+    s-gap from the bucket to a segment outside the window; the float64 sizing margin)."""
+    n = len(line) - 1
+    (x0, y0), (x1, y1) = line[0], line[-1]
+    norm = math.hypot(x1 - x0, y1 - y0)
+    if norm > 0:
+        ux, uy = (x1 - x0) / norm, (y1 - y0) / norm
+    else:
+        d = math.hypot(line[1][0] - x0, line[1][1] - y0)
+        ux, uy = (line[1][0] - x0) / d, (line[1][1] - y0) / d
+    s = [(x - x0) * ux + (y - y0) * uy for x, y in line]
+    buckets = 4 * n
+    inverse = buckets / (max(s) - min(s))
+    running, climbing = [], -math.inf
+    for v in s:
+        climbing = max(climbing, v)
+        running.append(climbing)
+    ends = {0, n - 1} if extend else set()
+    tolerance = 1e-3 * (1.0 + max(abs(c) for xy in line for c in xy))
+
+    def distance(p, q, j):
+        (ax, ay), (bx, by) = line[j], line[j + 1]
+        dx, dy = bx - ax, by - ay
+        t = ((p - ax) * dx + (q - ay) * dy) / (dx * dx + dy * dy)
+        if not (extend and (j == 0 and t < 0 or j == n - 1 and t > 1)):
+            t = min(max(t, 0.0), 1.0)
+        return math.hypot(p - ax - t * dx, q - ay - t * dy)
+
+    def bucket(b):
+        centre = min(s) + (b + 0.5) / inverse
+        guess = sum(1 for v in running if v < centre) - 1
+        low = min(max(guess - window, 0), n - (2 * window + 1))
+        inside = set(range(low, low + 2 * window + 1))
+        lower = -math.inf if b == 0 else min(s) + b / inverse
+        upper = math.inf if b == buckets - 1 else min(s) + (b + 1) / inverse
+        reach = math.inf
+        for j in set(range(n)) - inside - ends:
+            lo_j, hi_j = min(s[j], s[j + 1]), max(s[j], s[j + 1])
+            reach = min(reach, lo_j - upper if j > low else lower - hi_j)
+        return inside, reach
+
+    table = {}
+    for p, q in zip(px, py, strict=True):
+        b = min(max(math.floor(((p - x0) * ux + (q - y0) * uy - min(s)) * inverse), 0), buckets - 1)
+        if b not in table:
+            table[b] = bucket(b)
+        inside, reach = table[b]
+        best = min(distance(p, q, j) for j in inside | ends)
+        if not reach > 1.01 * best + tolerance:
+            return False
+    return True
+
+
+def test_search_window_is_the_least_window_that_proves_every_answer():
+    """The sizing's shortcuts (each doubling only revisits unproven points and the added
+    segments) give the window that trying each window in turn, from the definitions, gives."""
+    rng = np.random.default_rng(5)
+    lines = [*_lines().values()]
+    seen = set()
+    for trial in range(12):
+        line = lines[trial % len(lines)]
+        K, T = int(rng.integers(1, 5)), int(rng.integers(2, 6))
+        j = rng.integers(0, len(line) - 1, (K, 1))
+        spread = (0.5, 3.0, 20.0)[trial % 3]
+        xs = line[j, 0] + rng.normal(0, spread, (K, T)) + np.linspace(0, 8.0, T)
+        ys = line[j, 1] + rng.normal(0, spread, (K, T))
+        hs = rng.uniform(-np.pi, np.pi, (K, T))
+        divider = line if trial % 2 else None
+        got = search_window([line], xs, ys, hs, 4.5, 1.8, divider=divider)
+        sets = [(xs, ys, False)]
+        if divider is not None:
+            sets.append((xs, ys, True))
+            c, s = np.cos(hs), np.sin(hs)
+            for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+                cx = xs + c * sl * 2.25 - s * sw * 0.9
+                cy = ys + s * sl * 2.25 + c * sw * 0.9
+                sets.append((cx, cy, True))
+        want, window = 0, 1
+        lst = line.tolist()
+        while 2 * window + 1 < len(line) - 1:
+            if all(
+                _proven_reference(lst, window, px.ravel(), py.ravel(), ext) for px, py, ext in sets
+            ):
+                want = window
+                break
+            window *= 2
+        assert got == want, trial
+        seen.add(got)
+    assert len(seen) >= 3, seen

@@ -137,47 +137,95 @@ _LONG_LINE = 16
 """Lines of more segments than this are searched by window; shorter ones exhaustively."""
 
 
-def _bucket_proof(line: np.ndarray, window: int, px: np.ndarray, py: np.ndarray, extend: bool):
-    """Whether the bucketed search of a window proves its answer for each point (float64; the
-    engine's rule with a margin, so that its float32 rounding passes too)."""
-    n, width = line.shape[0] - 1, 2 * window + 1
-    ax, ay = line[:-1, 0], line[:-1, 1]
-    dx, dy = np.diff(line[:, 0]), np.diff(line[:, 1])
-    chord = line[-1] - line[0]
-    norm = math.hypot(*chord)
-    u = chord / norm if norm > 0 else np.array([dx[0], dy[0]]) / math.hypot(dx[0], dy[0])
-    s = (line - line[0]) @ u
-    buckets = _BUCKETS_PER_SEGMENT * n
-    inverse = buckets / max(float(s.max() - s.min()), np.finfo(float).tiny)
-    centres = s.min() + (np.arange(buckets) + 0.5) / inverse
-    low = np.clip(np.searchsorted(np.maximum.accumulate(s), centres) - 1 - window, 0, n - width)
-    seg_min, seg_max = np.minimum(s[:-1], s[1:]), np.maximum(s[:-1], s[1:])
-    if extend:
-        seg_min[[0, n - 1]], seg_max[[0, n - 1]] = np.inf, -np.inf
-    after = np.append(np.minimum.accumulate(seg_min[::-1])[::-1], np.inf)[low + width]
-    before = np.insert(np.maximum.accumulate(seg_max), 0, -np.inf)[low]
-    # each bucket's reach: from its edges (the end buckets open), as the engine bounds it
-    edges = s.min() + np.arange(buckets + 1) / inverse
-    upper, lower = edges[1:].copy(), edges[:-1].copy()
-    upper[-1], lower[0] = np.inf, -np.inf
-    with np.errstate(invalid="ignore"):
-        right = np.where(after == np.inf, np.inf, after - upper)
-        left = np.where(before == -np.inf, np.inf, lower - before)
-    reach = np.minimum(right, left)
-    s_p = (px - line[0, 0]) * u[0] + (py - line[0, 1]) * u[1]
-    bucket = np.clip(np.floor((s_p - s.min()) * inverse), 0, buckets - 1).astype(np.intp)
-    lo = low[bucket]
-    best = np.full(px.shape, np.inf)
-    window_segments = [lo + o for o in range(width)] + ([0, n - 1] if extend else [])
-    for j in window_segments:
-        len2 = dx[j] ** 2 + dy[j] ** 2
-        t = ((px - ax[j]) * dx[j] + (py - ay[j]) * dy[j]) / len2
+class _BucketProof:
+    """The engine's bucketed-search proof for one line, in float64 with a margin (so that the
+    engine's float32 rounding passes too), for points given once and windows tried in
+    increasing order.
+
+    A window of half-width ``w`` holds the window of every smaller ``w`` and reaches at least
+    as far, so a point proven at ``w`` stays proven at every larger window: each doubling only
+    looks at the points still unproven, and at the segments the wider window adds.
+    """
+
+    def __init__(self, line: np.ndarray, px: np.ndarray, py: np.ndarray, extend: bool):
+        n = line.shape[0] - 1
+        self.n, self.extend = n, extend
+        self.ax, self.ay = line[:-1, 0], line[:-1, 1]
+        self.dx, self.dy = np.diff(line[:, 0]), np.diff(line[:, 1])
+        chord = line[-1] - line[0]
+        norm = math.hypot(*chord)
+        dx0, dy0 = self.dx[0], self.dy[0]
+        u = chord / norm if norm > 0 else np.array([dx0, dy0]) / math.hypot(dx0, dy0)
+        s = (line - line[0]) @ u
+        buckets = _BUCKETS_PER_SEGMENT * n
+        inverse = buckets / max(float(s.max() - s.min()), np.finfo(float).tiny)
+        centres = s.min() + (np.arange(buckets) + 0.5) / inverse
+        self.guess = np.searchsorted(np.maximum.accumulate(s), centres) - 1
+        seg_min, seg_max = np.minimum(s[:-1], s[1:]), np.maximum(s[:-1], s[1:])
         if extend:
-            t = np.where((j == 0) & (t < 0) | (j == n - 1) & (t > 1), t, np.clip(t, 0, 1))
+            seg_min[[0, n - 1]], seg_max[[0, n - 1]] = np.inf, -np.inf
+        self.after_all = np.append(np.minimum.accumulate(seg_min[::-1])[::-1], np.inf)
+        self.before_all = np.insert(np.maximum.accumulate(seg_max), 0, -np.inf)
+        # each bucket's reach is measured from its edges (the end buckets open), as the engine's
+        edges = s.min() + np.arange(buckets + 1) / inverse
+        self.upper, self.lower = edges[1:].copy(), edges[:-1].copy()
+        self.upper[-1], self.lower[0] = np.inf, -np.inf
+        self.px, self.py = px.reshape(-1), py.reshape(-1)
+        s_p = (self.px - line[0, 0]) * u[0] + (self.py - line[0, 1]) * u[1]
+        self.bucket = np.clip(np.floor((s_p - s.min()) * inverse), 0, buckets - 1).astype(np.intp)
+        self.tolerance = 1e-3 * (1.0 + np.abs(line).max())
+
+    def low(self, window: int) -> np.ndarray:
+        """Each bucket's first window segment."""
+        return np.clip(self.guess - window, 0, self.n - (2 * window + 1))
+
+    def reach(self, window: int, low: np.ndarray) -> np.ndarray:
+        after = self.after_all[low + 2 * window + 1]
+        before = self.before_all[low]
+        with np.errstate(invalid="ignore"):
+            right = np.where(after == np.inf, np.inf, after - self.upper)
+            left = np.where(before == -np.inf, np.inf, self.lower - before)
+        return np.minimum(right, left)
+
+    def distance(self, points: np.ndarray, j) -> np.ndarray:
+        px, py = self.px[points], self.py[points]
+        dx, dy = self.dx[j], self.dy[j]
+        t = ((px - self.ax[j]) * dx + (py - self.ay[j]) * dy) / (dx * dx + dy * dy)
+        if self.extend:
+            end = (j == 0) & (t < 0) | (j == self.n - 1) & (t > 1)
+            t = np.where(end, t, np.clip(t, 0.0, 1.0))
         else:
             t = np.clip(t, 0.0, 1.0)
-        best = np.minimum(best, np.hypot(px - ax[j] - t * dx[j], py - ay[j] - t * dy[j]))
-    return reach[bucket] > 1.01 * best + 1e-3 * (1.0 + np.abs(line).max())
+        return np.hypot(px - self.ax[j] - t * dx, py - self.ay[j] - t * dy)
+
+    def least_window(self) -> int:
+        """The least power of two that proves every point, or the first whose window covers
+        the line (``2 w + 1 >= n``: searched exhaustively)."""
+        window = 1
+        if 2 * window + 1 >= self.n:
+            return window
+        points = np.arange(self.px.size)
+        low = self.low(window)[self.bucket]
+        best = np.full(points.size, np.inf)
+        first = [low + o for o in range(2 * window + 1)]
+        for j in first + ([0, self.n - 1] if self.extend else []):
+            best = np.minimum(best, self.distance(points, j))
+        while True:
+            reach = self.reach(window, self.low(window))[self.bucket[points]]
+            open_ = ~(reach > 1.01 * best + self.tolerance)
+            points, best, low = points[open_], best[open_], low[open_]
+            if points.size == 0:
+                return window
+            wider = 2 * window
+            if 2 * wider + 1 >= self.n:
+                return wider
+            new_low = self.low(wider)[self.bucket[points]]
+            # the segments the wider window adds: before the old window, then after it
+            before = low - new_low
+            for k in range(2 * (wider - window)):
+                j = np.where(k < before, new_low + k, low + 2 * window + 1 + (k - before))
+                best = np.minimum(best, self.distance(points, j))
+            window, low = wider, new_low
 
 
 def search_window(
@@ -201,8 +249,8 @@ def search_window(
         checks.append((divider, True))
     if not checks or xs.size == 0:
         return 0
-    rows = np.unique(np.linspace(0, xs.shape[0] - 1, max(1, _SIZING_STATES // xs.shape[1])))
-    rows = rows.astype(np.intp)
+    spread = np.linspace(0, xs.shape[0] - 1, max(1, _SIZING_STATES // xs.shape[1]))
+    rows = np.unique(spread.astype(np.intp))
     xs, ys, hs = xs[rows], ys[rows], hs[rows]
     centre = [(xs, ys)]
     c, s = np.cos(hs), np.sin(hs)
@@ -214,15 +262,12 @@ def search_window(
         for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1))
     ]
     segments = max(ln.shape[0] - 1 for ln, _ in checks)
+    # Proofs only get easier as the window grows, so the window that suits every line and
+    # point set is the largest of the least windows that suit each.
     window = 1
-    while 2 * window + 1 < segments:
-        if all(
-            2 * window + 1 >= ln.shape[0] - 1
-            or all(
-                _bucket_proof(ln, window, px, py, ext).all() for px, py in centre + corners * ext
-            )
-            for ln, ext in checks
-        ):
-            return window
-        window *= 2
-    return 0
+    for ln, ext in checks:
+        for px, py in centre + corners * ext:
+            window = max(window, _BucketProof(ln, px, py, ext).least_window())
+            if 2 * window + 1 >= segments:
+                return 0
+    return window
