@@ -6,7 +6,6 @@ All functions are pure and batch over leading axes where stated.
 
 from __future__ import annotations
 
-from functools import partial
 from typing import Literal
 
 import jax
@@ -110,17 +109,7 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
     ``w_star`` defaults to uniform weights $1/n$; it must be strictly positive.
     Dimensionless.
     """
-    if variant not in BALANCE_VARIANTS:
-        raise InputError(
-            "variant", f"a balance variant ({', '.join(BALANCE_VARIANTS)})", repr(variant)
-        )
     w = jnp.asarray(w)
-    return _balance(w, None if w_star is None else jnp.asarray(w_star), variant)
-
-
-@partial(jax.jit, static_argnames=("variant",))
-def _balance(w: Array, w_star: Array | None, variant: BalanceVariant) -> Array:
-    # One compiled program per shape: called eagerly, the dozen separate ops would each compile.
     if not jnp.issubdtype(w.dtype, jnp.floating):
         w = w.astype(jnp.result_type(float))
     n = w.shape[-1]
@@ -135,8 +124,12 @@ def _balance(w: Array, w_star: Array | None, variant: BalanceVariant) -> Array:
     rms = jnp.where(positive, jnp.sqrt(jnp.where(positive, mean_sq, 1.0)), 0.0)
     if variant == "formula":
         deviation = rms / jnp.sqrt(_sum_agents(w_star**2))
-    else:
+    elif variant == "reported":
         deviation = rms
+    else:
+        raise InputError(
+            "variant", f"a balance variant ({', '.join(BALANCE_VARIANTS)})", repr(variant)
+        )
     ratio = w / w_star
     smallest = ratio[..., 0]
     for i in range(1, n):

@@ -134,7 +134,8 @@ def acceptability_figure(
     ax.set_ylim(0, 1.05 if rank is not None else max(1e-3, float(np.max(exact_areas)) * 1.15))
     ax.set_ylabel("acceptability")
     ax.legend(fontsize=8, frameon=False, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4)
-    ternary_title(ax, title or "")
+    if title:
+        ax.set_title(title)
     return fig
 
 
