@@ -23,6 +23,9 @@ import jax.numpy as jnp
 from jax import Array
 
 _UNROLL_SEGMENTS = 16
+_UNROLL_WINDOW = 4
+"""Windows up to this half-width are searched by unrolled code (fastest); wider ones by a
+loop over the window's segments, whose compile time does not grow with the window."""
 _BUCKETS_PER_SEGMENT = 4
 """Buckets of $s$ per segment: a bucket rarely straddles more than one vertex."""
 
@@ -160,6 +163,8 @@ def bucket_table(seg: Segments, window: int, extend: bool):
     vertex = low[:, None] + jnp.arange(width + 1, dtype=jnp.int32)[None, :]
     xs, ys = line[vertex, 0], line[vertex, 1]
     scale = jnp.max(jnp.abs(line))
+    if window > _UNROLL_WINDOW:
+        return line[0], (ux, uy), s_low, inverse, scale, low, reach, xs, ys
     columns = [xs[:, o] for o in range(width + 1)], [ys[:, o] for o in range(width + 1)]
     return line[0], (ux, uy), s_low, inverse, scale, low, reach, *columns
 
@@ -179,7 +184,6 @@ def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> A
     def take(column):
         return column.at[bucket].get(mode="promise_in_bounds")
 
-    xs, ys = [take(c) for c in xs_t], [take(c) for c in ys_t]
     low = take(low_t)
 
     def squared(ax, ay, dx, dy, first, last):
@@ -197,18 +201,42 @@ def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> A
         first, last = j == 0, j == n - 1
         return squared(seg.ax[j], seg.ay[j], seg.dx[j], seg.dy[j], first, last), j
 
-    # in increasing segment order, so that ties keep the earlier one
-    candidates = [end(0)] if extend else []
-    for o in range(2 * window + 1):
-        j = low + o
-        dx, dy = xs[o + 1] - xs[o], ys[o + 1] - ys[o]
-        candidates.append((squared(xs[o], ys[o], dx, dy, j == 0, j == n - 1), j))
-    if extend:
-        candidates.append(end(n - 1))
-    best, index = candidates[0][0], jnp.broadcast_to(candidates[0][1], jnp.shape(px))
-    for d2, j in candidates[1:]:
+    def keep_nearer(state, candidate):
+        best, index = state
+        d2, j = candidate
         better = d2 < best
-        best, index = jnp.where(better, d2, best), jnp.where(better, j, index)
+        return jnp.where(better, d2, best), jnp.where(better, j, index)
+
+    # in increasing segment order, so that ties keep the earlier one
+    if window > _UNROLL_WINDOW:
+
+        def offset(o, state):
+            x0, x1 = (take(jax.lax.dynamic_index_in_dim(xs_t, i, 1, False)) for i in (o, o + 1))
+            y0, y1 = (take(jax.lax.dynamic_index_in_dim(ys_t, i, 1, False)) for i in (o, o + 1))
+            j = low + o
+            return keep_nearer(state, (squared(x0, y0, x1 - x0, y1 - y0, j == 0, j == n - 1), j))
+
+        if extend:
+            start = end(0)[0], jnp.zeros(jnp.shape(px), jnp.int32)
+        else:
+            start = jnp.full(jnp.shape(px), jnp.inf, px.dtype), low
+        state = jax.lax.fori_loop(0, 2 * window + 1, offset, start)
+        if extend:
+            state = keep_nearer(state, end(n - 1))
+        best, index = state
+    else:
+        xs, ys = [take(c) for c in xs_t], [take(c) for c in ys_t]
+        candidates = [end(0)] if extend else []
+        for o in range(2 * window + 1):
+            j = low + o
+            dx, dy = xs[o + 1] - xs[o], ys[o + 1] - ys[o]
+            candidates.append((squared(xs[o], ys[o], dx, dy, j == 0, j == n - 1), j))
+        if extend:
+            candidates.append(end(n - 1))
+        state = candidates[0][0], jnp.broadcast_to(candidates[0][1], jnp.shape(px))
+        for candidate in candidates[1:]:
+            state = keep_nearer(state, candidate)
+        best, index = state
     # float rounding of s and of the distances, from the magnitudes of the coordinates
     tol = 64 * jnp.finfo(px.dtype).eps * (jnp.abs(px) + jnp.abs(py) + 4 * scale)
     reach = take(reach_t) - tol
