@@ -3,9 +3,9 @@ process and on a 2-worker local Dask cluster, against a plain Python loop over `
 
 The scene count is ``JAXREASONS_BENCH_BATCH_SCENES`` (default 10^4; 4 with ``--quick``, which
 also skips the cluster). The cluster runs on the first ``JAXREASONS_BENCH_BATCH_CLUSTER`` of
-them (default 1,000) and the loop on the first ``JAXREASONS_BENCH_BATCH_LOOP`` (default 5: it
-compiles a kernel per scene); the loop's per-scene rate is scaled to the collection and marked
-extrapolated. The defaults keep the whole workload near ten minutes on two cores.
+them (default all of them) and the loop on the first ``JAXREASONS_BENCH_BATCH_LOOP`` (default 5:
+it compiles a kernel per scene); the loop's per-scene rate is scaled to the collection and marked
+extrapolated. With the defaults the workload takes about twenty minutes on two cores.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def run(config: Config, ceilings) -> Section:
     quick = config.quick
     count = int(os.environ.get("JAXREASONS_BENCH_BATCH_SCENES", 4 if quick else 10**4))
     loop_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_LOOP", 2 if quick else 5)))
-    cluster_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_CLUSTER", 1000)))
+    cluster_count = min(count, int(os.environ.get("JAXREASONS_BENCH_BATCH_CLUSTER", count)))
     sizes, steps = ((9, 12), 11) if quick else ((200, 800), 31)
     section = Section(
         "batch",
