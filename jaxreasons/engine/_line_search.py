@@ -210,17 +210,22 @@ def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> A
     # in increasing segment order, so that ties keep the earlier one
     if window > _UNROLL_WINDOW:
 
-        def offset(o, state):
-            x0, x1 = (take(jax.lax.dynamic_index_in_dim(xs_t, i, 1, False)) for i in (o, o + 1))
-            y0, y1 = (take(jax.lax.dynamic_index_in_dim(ys_t, i, 1, False)) for i in (o, o + 1))
+        def vertex(i):
+            return tuple(take(jax.lax.dynamic_index_in_dim(t, i, 1, False)) for t in (xs_t, ys_t))
+
+        def offset(o, carry):
+            # the segment's end vertex is the next segment's start: one gather per vertex
+            state, (x0, y0) = carry
+            x1, y1 = vertex(o + 1)
             j = low + o
-            return keep_nearer(state, (squared(x0, y0, x1 - x0, y1 - y0, j == 0, j == n - 1), j))
+            d2 = squared(x0, y0, x1 - x0, y1 - y0, j == 0, j == n - 1)
+            return keep_nearer(state, (d2, j)), (x1, y1)
 
         if extend:
             start = end(0)[0], jnp.zeros(jnp.shape(px), jnp.int32)
         else:
             start = jnp.full(jnp.shape(px), jnp.inf, px.dtype), low
-        state = jax.lax.fori_loop(0, 2 * window + 1, offset, start)
+        state, _ = jax.lax.fori_loop(0, 2 * window + 1, offset, (start, vertex(0)))
         if extend:
             state = keep_nearer(state, end(n - 1))
         best, index = state
