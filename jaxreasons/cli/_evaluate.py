@@ -113,8 +113,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "evaluate",
         help="score the candidates of a scenario file",
-        description="Score every candidate trajectory of SCENARIO (JSON, format 1 or 2) against the "
-        "agents' reasons and select the best-aligned one.",
+        description="Score every candidate trajectory of SCENARIO (JSON, format 1 or 2) against "
+        "the agents' reasons and select the best-aligned one.",
         epilog="example: jaxreasons evaluate jaxreasons/data/example.json --weights 0.2,0.6,0.2",
     )
     p.add_argument("scenario", help="scenario JSON file (docs/scenario-format.md)")

@@ -232,6 +232,69 @@ def _initial(initial: Any, entity_names: tuple[str, ...]):
     return t_elapsed, check.number(follow, "initial.t_follow", nonnegative=True)
 
 
+def reach(dtype: Any) -> float:
+    """The largest magnitude a scene's coordinates (m, after re-centring) and its candidates'
+    speeds, accelerations and jerks (m/s, m/s^2, m/s^3) may have in ``dtype``: a quarter of
+    the square root of its largest value (4.6e18 in float32, 3.4e153 in float64), so that the
+    kernels' squares and products of differences stay finite."""
+    return float(np.sqrt(np.finfo(dtype).max) / 4.0)
+
+
+def _gradient_np(f: np.ndarray, dt: float) -> np.ndarray:
+    """The kernels' ``_gradient`` (central differences, one-sided at the ends) in NumPy."""
+    if f.shape[-1] == 1:
+        return np.zeros_like(f)
+    g = np.empty_like(f)
+    g[..., 0] = (f[..., 1] - f[..., 0]) / dt
+    g[..., -1] = (f[..., -1] - f[..., -2]) / dt
+    g[..., 1:-1] = (f[..., 2:] - f[..., :-2]) / (2.0 * dt)
+    return g
+
+
+def _check_reach(dtype, dt, groups, cand, names) -> None:
+    """Refuse coordinates, and candidate kinematics (as the kernels derive them), beyond
+    :func:`reach`: values that fit ``dtype`` but whose squares would not (a jump of 1e21 m
+    in one step gives an infinite speed, then NaN accelerations and scores)."""
+    limit = reach(dtype)
+    where = f"in the {np.dtype(dtype)} compute dtype"
+    for field, values, labels in groups:
+        with np.errstate(invalid="ignore"):
+            far = np.abs(values) > limit
+        if far.any():
+            idx = np.argwhere(far)[0]
+            if labels:
+                group, key = field.split(".")
+                label = f"{group}.{labels[idx[0]]}.{key}" + "".join(f"[{i}]" for i in idx[1:])
+            else:
+                label = field + "".join(f"[{i}]" for i in idx)
+            raise InputError(
+                label,
+                f"a coordinate within {limit:.3g} m of the scene's origin {where}",
+                check.plain(values[tuple(idx)]),
+            )
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = np.hypot(_gradient_np(groups[0][1], dt), _gradient_np(groups[1][1], dt))
+        v = v if cand["v"] is None else cand["v"]
+        a = _gradient_np(v, dt) if cand["a"] is None else cand["a"]
+        a_lat = v * _gradient_np(np.unwrap(cand["heading"], axis=-1), dt)
+        channels = (
+            ("speed", "m/s", v),
+            ("acceleration", "m/s^2", a),
+            ("lateral acceleration", "m/s^2", a_lat),
+            ("jerk", "m/s^3", _gradient_np(a, dt)),
+            ("lateral jerk", "m/s^3", _gradient_np(a_lat, dt)),
+        )
+        for what, unit, values in channels:
+            bad = ~(np.abs(values) <= limit)
+            if bad.any():
+                k, t = np.argwhere(bad)[0]
+                raise InputError(
+                    f"candidates.{names[k]}",
+                    f"a path whose speed, acceleration and jerk stay within {limit:.3g} {where}",
+                    f"a {what} of {float(values[k, t]):.3g} {unit} at step {t}",
+                )
+
+
 def make_scenario(
     *,
     dt: float,
@@ -278,7 +341,8 @@ def make_scenario(
     Coordinates are re-centred in float64 (``Scenario.origin``) before the cast to ``dtype``;
     every value must be finite in ``dtype``. Raises :class:`InputError` naming the field.
     """
-    dtype = np.dtype(dtype or jnp.result_type(float))
+    # The dtype the arrays will have: float64 is float32 while JAX's x64 mode is off.
+    dtype = np.dtype(jax.dtypes.canonicalize_dtype(dtype or jnp.result_type(float)))
     dt = check.number(dt, "dt", positive=True)
     lane_width = check.number(lane_width, "road.lane_width", positive=True)
     if divider is None and lines is None:
@@ -350,6 +414,21 @@ def make_scenario(
         return jnp.asarray(value, dtype=dtype)
 
     cx, cy = cand["x"] - ox, cand["y"] - oy
+    names = tuple(candidates)
+    entity_xy = [
+        (f"entities.{k}", np.stack(ents[k]) - o if entity_names else np.zeros((0, 1)), entity_names)
+        for k, o in (("x", ox), ("y", oy))
+    ]
+    road_xy = [(f"road.lines[{i}].points", p - shift, None) for i, p in enumerate(points)]
+    if div is not None:
+        road_xy.append(("road.divider", div - shift, None))
+    _check_reach(
+        dtype,
+        dt,
+        [("candidates.x", cx, names), ("candidates.y", cy, names), *entity_xy, *road_xy],
+        cand,
+        names,
+    )
     window = search_window(
         [p - shift for p in points],
         cx,
@@ -375,7 +454,6 @@ def make_scenario(
     def stacked(key):
         return np.stack(ents[key]) if q else np.zeros((0, length))
 
-    names = tuple(candidates)
     return Scenario(
         dt=arr(dt, "dt"),
         road=road,

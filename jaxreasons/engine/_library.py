@@ -138,6 +138,8 @@ def _comfort_step(carry, x: StepInputs, ctx: Context):
         + (j_lon / p.jerk_max) ** 2
         + (j_lat / p.jerk_max) ** 2
     )
+    # A square that overflows is the largest finite load, so that k_comfort = 0 still gives 1.
+    load = jnp.minimum(load, jnp.finfo(load.dtype).max)
     return carry, jnp.exp(-p.k_comfort * load)
 
 
