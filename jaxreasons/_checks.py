@@ -234,6 +234,24 @@ def array(
     return out
 
 
+def real_array(value: Any, field: str, expected: str) -> Any:
+    """``value`` as an array of real numbers, or :class:`InputError` naming ``field``: ragged
+    nesting, strings, ``None``, objects, booleans and complex numbers are refused here rather
+    than by NumPy's own exceptions. An array (NumPy, JAX, a tracer) is returned as it is, so
+    device arrays are never copied to the host; anything else becomes a NumPy array."""
+    if hasattr(value, "dtype") and hasattr(value, "shape"):
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):
+            raise InputError(field, expected, _kind(value)) from None
+    dtype = np.dtype(arr.dtype)
+    if dtype.kind not in "iuf":
+        raise InputError(field, f"{expected} of real numbers", f"dtype {dtype}")
+    return arr
+
+
 def fits_dtype(values: Any, dtype: Any, field: str) -> None:
     """Refuse values whose cast to the compute ``dtype`` overflows (1e39 in float32)."""
     limit = float(np.finfo(dtype).max)

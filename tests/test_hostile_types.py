@@ -197,3 +197,46 @@ def test_cli_weights_named_twice(tmp_path, capsys, example_path):
         tmp_path / "r.json",
         contains="twice",
     )
+
+
+_S = [[0.9, 0.2, 0.4], [0.3, 0.8, 0.5], [0.5, 0.5, 0.9]]
+_W = [[0.2, 0.3, 0.5]]
+_API = {
+    "sweep": lambda s, w: jr.sweep(s, w),
+    "sweep_summary": lambda s, w: jr.sweep_summary(s, w),
+    "winner_regions": lambda s, w: jr.winner_regions(s),
+    "stability_radius": lambda s, w: jr.stability_radius(s, w[0] if w is _W else w),
+    "prune": lambda s, w: jr.prune(s),
+    "winnable": lambda s, w: jr.winnable(s),
+    "rank_acceptability": lambda s, w: jr.rank_acceptability(s, jr.simplex_grid(3, 4)),
+}
+
+
+@pytest.mark.parametrize("api", sorted(_API))
+@pytest.mark.parametrize(
+    "matrix",
+    [[[0.1, 0.2, 0.3], [0.3]], [["a", "b", "c"]], None, [[0.5 + 1j, 0.1, 0.2]], [[True, False]]],
+    ids=["ragged", "strings", "none", "complex", "booleans"],
+)
+def test_api_score_matrices_that_are_not_real_arrays_are_refused(api, matrix):
+    with pytest.raises(jr.InputError) as err:
+        _API[api](matrix, _W)
+    assert str(err.value).startswith("agent_scores:"), str(err.value)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("api", ["sweep", "sweep_summary", "stability_radius"])
+@pytest.mark.parametrize(
+    "weights", [[[0.2, 0.8], [0.5]], [["a", "b", "c"]], [[0.2 + 0j, 0.3, 0.5]]], ids=str
+)
+def test_api_weights_that_are_not_real_arrays_are_refused(api, weights):
+    with pytest.raises(jr.InputError) as err:
+        _API[api](_S, weights)
+    assert str(err.value).split(":")[0] in ("weights", "w"), str(err.value)
+
+
+@pytest.mark.parametrize("key", ["names", "agent_names"])
+@pytest.mark.parametrize("value", [5, "abc", {"a": 1}])
+def test_inverse_names_that_are_not_lists_are_refused(key, value):
+    with pytest.raises(jr.InputError, match=rf"^{key}: expected a list of names"):
+        jr.inverse.consistent_region(np.asarray(_S), 0, **{key: value})

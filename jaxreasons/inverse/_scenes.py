@@ -185,12 +185,19 @@ def facet_labels(poly) -> np.ndarray:
     return np.unique(np.asarray([lab for lab, _ in poly.facets(labels_only=True)], np.int64))
 
 
+def _listed(value: Any) -> Any:
+    """A NumPy array of names as a list; anything else as it is, for :func:`_checks.names`."""
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
 def resolve_scenes(
     items: list[Scene], agent_names: Sequence[str] | None, phi: str
 ) -> tuple[list[SceneData], tuple[str, ...]]:
     """Check every scene, prune its rivals, and settle the agent names."""
     out: list[SceneData] = []
-    agents: tuple[str, ...] | None = None if agent_names is None else tuple(agent_names)
+    agents: tuple[str, ...] | None = (
+        None if agent_names is None else _checks.names(_listed(agent_names), "agent_names")
+    )
     n = None
     multi = len(items) > 1
     for s, item in enumerate(items):
@@ -204,7 +211,7 @@ def resolve_scenes(
             agents = scen_agents
         names_field = f"{field}.names" if multi else "names"
         if item.names is not None:
-            cand = _checks.names(list(item.names), names_field, scores.shape[0])
+            cand = _checks.names(_listed(item.names), names_field, scores.shape[0])
         else:
             cand = scen_names or tuple(f"T{a + 1}" for a in range(scores.shape[0]))
         obs = item.observed

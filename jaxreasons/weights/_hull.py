@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 
 #: Margin (relative to ``max |S|``) below which :func:`prune` may drop a row.
@@ -63,7 +64,9 @@ class HullInfo(NamedTuple):
 
 
 def _matrix(agent_scores) -> np.ndarray:
-    S = np.asarray(agent_scores)
+    S = np.asarray(
+        check.real_array(agent_scores, "agent_scores", "a (K, n) matrix (rows of equal length)")
+    )
     if S.ndim != 2 or S.shape[0] < 1 or S.shape[1] < 2:
         raise InputError(
             "agent_scores", "a (K, n) matrix with K >= 1 and n >= 2", f"shape {S.shape}"

@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.weights._hull import hull_info
 from jaxreasons.weights._tie_projection import project_on_tie
@@ -144,11 +145,11 @@ def stability_radius(agent_scores, w, *, tie_tol: float | None = None) -> Stabil
     """
     from jaxreasons.weights._regions import scores_np
 
-    dtype = np.asarray(agent_scores).dtype
     S = scores_np(agent_scores)
+    dtype = np.asarray(agent_scores).dtype
     tol = check_tie_tol(tie_tol, dtype if np.issubdtype(dtype, np.floating) else np.float64)
     k, n = S.shape
-    w = np.asarray(w, dtype=np.float64)
+    w = np.asarray(check.real_array(w, "w", f"(n,) or (P, n) weights with n = {n}"), np.float64)
     if w.shape[-1:] != (n,) or w.ndim not in (1, 2):
         raise InputError("w", f"(n,) or (P, n) weights with n = {n}", f"shape {w.shape}")
     if not np.all(np.isfinite(w)) or np.any(w < -1e-9) or np.any(np.abs(w.sum(axis=-1) - 1) > 1e-6):

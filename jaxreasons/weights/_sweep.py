@@ -44,6 +44,7 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from jaxreasons import _checks as check
 from jaxreasons._checks import w_star as check_w_star
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BALANCE_VARIANTS, BalanceVariant
@@ -97,7 +98,9 @@ class SweepSummary(NamedTuple):
 
 def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
     """The checks of :func:`check_agent_scores` in NumPy; the matrix in its JAX dtype."""
-    arr = np.asarray(agent_scores)
+    arr = np.asarray(
+        check.real_array(agent_scores, field, "a (K, n) matrix (rows of equal length)")
+    )
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
         raise InputError(
             field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {arr.shape}"
@@ -114,8 +117,7 @@ def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
 
 def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
     """Check a ``(K, n)`` score matrix (finite, ``K >= 1``, ``n >= 2``); return it as an array."""
-    arr = np.asarray(agent_scores)
-    _scores_on_host(arr, field)
+    arr = _scores_on_host(agent_scores, field)
     if np.issubdtype(arr.dtype, np.floating):
         return jnp.asarray(agent_scores, dtype=jax.dtypes.canonicalize_dtype(arr.dtype))
     return jnp.asarray(arr, dtype=jnp.result_type(float))
@@ -195,7 +197,7 @@ def _pad_block(part, *, size, shape):
 def _as_weight_source(weights, n: int):
     """An array ``(W, n)`` -> ``([array], W)``; an iterable of arrays -> ``(iterable, None)``."""
     if isinstance(weights, (jax.Array, np.ndarray, list, tuple)):
-        arr = weights if isinstance(weights, (jax.Array, np.ndarray)) else np.asarray(weights)
+        arr = check.real_array(weights, "weights", f"a (W, {n}) array")
         return [arr], arr.shape[0] if arr.ndim == 2 else None
     if isinstance(weights, Iterable):
         return weights, None
@@ -264,7 +266,7 @@ def _run(
         flat = mesh is None and _columnwise(S.shape[0], n)
         done = 0
         for arr in source:
-            arr = arr if hasattr(arr, "shape") else np.asarray(arr)
+            arr = check.real_array(arr, "weights", f"(W, {n}) blocks")
             _check_block(arr, n)
             for w_block, count in blocker.blocks(arr):
                 out = _block_kernel(
