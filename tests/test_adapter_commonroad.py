@@ -762,3 +762,46 @@ def test_route_reaches_beyond_the_path(tmp_path):
     assert scene["metadata"]["route_lanelets"] == [1, 3]
     scene = adapter.convert(path, planning_problem=True, alternatives=3, horizon=10.0)
     assert scene["metadata"]["route_lanelets"] == [1, 3, 5]
+
+
+def _edited(path, old, new, count=1):
+    text = path.read_text()
+    assert old in text
+    edited = path.with_name("edited.xml")
+    edited.write_text(text.replace(old, new, count))
+    return edited
+
+
+@pytest.mark.parametrize(
+    "old, new, args, text",
+    [
+        ('timeStepSize="0.1"', 'timeStepSize="nan"', [], "dt: expected a declared time step"),
+        ('timeStepSize="0.1"', 'timeStepSize="0"', [], "dt: expected a declared time step"),
+        ('timeStepSize="0.1"', 'timeStepSize="-0.1"', [], "dt: expected a declared time step"),
+        ("<x>145.0</x>", "<x>-inf</x>", [], "lanelet 1: expected finite vertices"),
+        ("<x>145.0</x>", "<x>nan</x>", [], "lanelet 1: expected finite vertices"),
+        ("<x>145.0</x>", "<x>1e30</x>", ["--alternatives", "3"], "road: expected a reference"),
+    ],
+)
+def test_cli_malformed_file_values_one_line(overtake_file, tmp_path, capsys, old, new, args, text):
+    path, _ = overtake_file
+    edited = _edited(path, old, new)
+    out = tmp_path / "scene.json"
+    rc = main(
+        [
+            "convert",
+            "commonroad",
+            str(edited),
+            "--ego",
+            "100",
+            "--at",
+            "3",
+            *args,
+            "--out",
+            str(out),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2 and not out.exists(), err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert text in err, err

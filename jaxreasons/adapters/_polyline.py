@@ -9,6 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxreasons._errors import InputError
+
+#: Most vertices a resampled reference path may have (1,000 km at the default 0.5 m spacing):
+#: a longer one is a unit or data error, and its arrays would not fit in memory.
+MAX_PATH_VERTICES = 2_000_000
+
 
 def drop_repeats(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """The vertices without consecutive duplicates (closer than ``tol`` m)."""
@@ -30,6 +36,13 @@ def resample(points: np.ndarray, spacing: float) -> np.ndarray:
     """Vertices every ``spacing`` m along the polyline (both ends kept)."""
     points = drop_repeats(points)
     s = arc_length(points)
+    if not (np.isfinite(s[-1]) and s[-1] / spacing <= MAX_PATH_VERTICES):
+        raise InputError(
+            "road",
+            f"a reference line (lane centre) of finite length up to "
+            f"{MAX_PATH_VERTICES * spacing / 1000:,.0f} km",
+            f"{s[-1]:.4g} m",
+        )
     n = max(int(np.ceil(s[-1] / spacing)), 1)
     t = np.linspace(0.0, s[-1], n + 1)
     return np.column_stack([np.interp(t, s, points[:, 0]), np.interp(t, s, points[:, 1])])

@@ -217,6 +217,10 @@ def time_step(declared: float, all_tracks, override: float | None) -> float:
     """The time step to use: the declared one, checked against the obstacles' motion, or
     ``override`` (with a :class:`TimeStepWarning`)."""
     implied = implied_time_step(all_tracks)
+    if override is None and not (math.isfinite(declared) and declared > 0):
+        raise InputError(
+            "dt", "a declared time step (timeStepSize) > 0 in seconds, or --dt", f"{declared:g}"
+        )
     if override is not None:
         if not (isinstance(override, int | float) and math.isfinite(override) and override > 0):
             raise InputError("--dt", "a time step > 0 in seconds", repr(override))

@@ -67,7 +67,24 @@ def read_scenario(path: str | os.PathLike):
         raise InputError(
             str(path), "a CommonRoad scenario file (XML or protobuf)", text[:100]
         ) from None
+    _check_lanelets(scenario.lanelet_network)
     return scenario, problems
+
+
+def _check_lanelets(network) -> None:
+    """Every lanelet bound and centre a finite polyline (commonroad-io reads NaN and inf)."""
+    for lanelet in network.lanelets:
+        for side in ("left", "right", "center"):
+            vertices = np.asarray(getattr(lanelet, f"{side}_vertices"), dtype=float)
+            if vertices.ndim != 2 or vertices.shape[1] != 2 or not np.isfinite(vertices).all():
+                bad = vertices[~np.isfinite(vertices)] if vertices.size else vertices
+                raise InputError(
+                    f"lanelet {lanelet.lanelet_id}",
+                    f"finite vertices in its {side} bound"
+                    if side != "center"
+                    else "finite vertices in its centre line",
+                    f"{bad.flat[0]:g}" if bad.size else f"shape {vertices.shape}",
+                )
 
 
 def _step_of(at: float, dt: float, field: str) -> int:
