@@ -85,6 +85,19 @@ def test_rear_axle_offset_matches_the_logged_vehicle_centre():
         ),
         (lambda h, r: (h, [r[0].replace("2.85729e+01,", "", 1)]), "line 2", "arrays of one length"),
         (lambda h, r: (h, [r[4]]), "trajectories.csv", "at least one candidate row"),
+        (
+            lambda h, r: (h, [r[0].replace("2.85729e+01,", "nan,", 1)]),
+            "x_positions_m",
+            "finite comma-separated numbers",
+        ),
+        (lambda h, r: (h, [r[0].replace(";0.1;", ";0;", 1)]), "dt", "a time step > 0"),
+        (lambda h, r: (h, [r[0].replace(";0.1;", ";inf;", 1)]), "dt", "a finite number"),
+        (lambda h, r: (h, ["1.5" + r[0][1:]]), "time_step", "an integer"),
+        (
+            lambda h, r: (h, [";".join(r[0].split(";")[:8])]),
+            "theta_orientations_rad",
+            "fewer cells",
+        ),
     ],
 )
 def test_bad_logs(tmp_path, edit, field, text):
@@ -298,3 +311,17 @@ def test_cli_step_errors(tmp_path, capsys):
         ]
     )
     assert rc == 2 and "either --planner-log or --ego/--at" in capsys.readouterr().err
+
+
+def test_executed_trajectory_of_unequal_x_and_y_is_refused(tmp_path):
+    (tmp_path / "trajectories.csv").write_text((DATA / "trajectories.csv").read_text())
+    header, *rows = (DATA / "logs.csv").read_text().splitlines()
+    cells = rows[1].split(";")
+    column = header.split(";").index("y_positions_m")
+    cells[column] = ",".join(cells[column].split(",")[:-3])
+    rows[1] = ";".join(cells)
+    (tmp_path / "logs.csv").write_text("\n".join([header, *rows]) + "\n")
+    with pytest.raises(InputError) as err:
+        read_planner_log(tmp_path / "trajectories.csv")
+    assert err.value.field == "logs.csv line 3: y_positions_m", err.value.field
+    assert "like x_positions_m" in str(err.value)

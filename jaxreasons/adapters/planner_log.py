@@ -80,19 +80,43 @@ class PlannerLog:
     source: str = ""
 
 
-def _array(text: str, field_name: str) -> np.ndarray:
+_SHORT_ROW = "nothing (the row has fewer cells than the header)"
+
+
+def _array(text: str | None, field_name: str) -> np.ndarray:
+    if text is None:
+        raise InputError(field_name, "comma-separated numbers", _SHORT_ROW)
     try:
         values = np.array(text.split(","), dtype=float)
     except ValueError:
         raise InputError(field_name, "comma-separated numbers", repr(text[:30])) from None
+    bad = ~np.isfinite(values)
+    if bad.any():
+        raise InputError(
+            field_name,
+            "finite comma-separated numbers",
+            f"{values[bad][0]} at position {int(np.argmax(bad))}",
+        )
     return values
 
 
-def _number(text: str, field_name: str) -> float:
+def _number(text: str | None, field_name: str, *, finite: bool = True) -> float:
+    if text is None:
+        raise InputError(field_name, "a number", _SHORT_ROW)
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         raise InputError(field_name, "a number", repr(text[:30])) from None
+    if finite and not math.isfinite(value):
+        raise InputError(field_name, "a finite number", repr(text[:30]))
+    return value
+
+
+def _integer(text: str | None, field_name: str) -> int:
+    value = _number(text, field_name)
+    if value != round(value) or abs(value) > 2**53:
+        raise InputError(field_name, "an integer", repr(str(text)[:30]))
+    return int(value)
 
 
 def _rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
@@ -120,13 +144,15 @@ def read_planner_log(
     steps: dict[int, PlannerStep] = {}
     for i, row in enumerate(_rows(path, _REQUIRED), start=2):
         where = f"{path.name} line {i}"
-        k = int(_number(row["time_step"], f"{where}: time_step"))
+        k = _integer(row["time_step"], f"{where}: time_step")
         dt = _number(row["dt"], f"{where}: dt")
+        if dt <= 0:
+            raise InputError(f"{where}: dt", "a time step > 0 in seconds", f"{dt:g}")
         step = steps.setdefault(k, PlannerStep(k, dt, {}, 0))
         step.rows += 1
         if abs(step.dt - dt) > 1e-9:
             raise InputError(f"{where}: dt", f"the step's dt {step.dt:g} s", f"{dt:g} s")
-        if row["feasible"].strip() != "True":
+        if (row["feasible"] or "").strip() != "True":
             continue
         cand: dict[str, Any] = {
             key: _array(row[col], f"{where}: {col}") for key, col in _ARRAYS.items()
@@ -138,18 +164,18 @@ def read_planner_log(
                 "x, y, theta, v and a arrays of one length >= 2",
                 f"lengths {sorted(lengths)}",
             )
-        number = int(_number(row["trajectory_number"], f"{where}: trajectory_number"))
+        number = _integer(row["trajectory_number"], f"{where}: trajectory_number")
         cost = {}
         for col, text in row.items():
             if col and (col.endswith("_cost") or col == "costs_cumulative_weighted") and text:
                 name = "cumulative_weighted" if col.startswith("costs_") else col[:-5]
-                cost[name] = _number(text, f"{where}: {col}")
+                cost[name] = _number(text, f"{where}: {col}", finite=False)
         meta: dict[str, Any] = {"trajectory_number": number, "cost": cost}
         if row.get("unique_id"):
-            meta["unique_id"] = int(_number(row["unique_id"], f"{where}: unique_id"))
+            meta["unique_id"] = _integer(row["unique_id"], f"{where}: unique_id")
         for col in ("ego_risk", "obst_risk"):
             if row.get(col):
-                meta[col] = _number(row[col], f"{where}: {col}")
+                meta[col] = _number(row[col], f"{where}: {col}", finite=False)
         cand["metadata"] = meta
         step.candidates[f"traj{number}"] = cand
     if not steps:
@@ -171,16 +197,21 @@ def _read_executed(path: Path, log: PlannerLog) -> None:
     )
     for i, row in enumerate(_rows(path, cols), start=2):
         where = f"{path.name} line {i}"
-        k = int(_number(row["trajectory_number"], f"{where}: trajectory_number"))
+        k = _integer(row["trajectory_number"], f"{where}: trajectory_number")
         log.history[k] = (
             _number(row["x_position_vehicle_m"], f"{where}: x_position_vehicle_m"),
             _number(row["y_position_vehicle_m"], f"{where}: y_position_vehicle_m"),
         )
         if k in log.steps:
-            log.steps[k].executed = (
-                _array(row["x_positions_m"], f"{where}: x_positions_m"),
-                _array(row["y_positions_m"], f"{where}: y_positions_m"),
-            )
+            ex = _array(row["x_positions_m"], f"{where}: x_positions_m")
+            ey = _array(row["y_positions_m"], f"{where}: y_positions_m")
+            if len(ex) != len(ey):
+                raise InputError(
+                    f"{where}: y_positions_m",
+                    f"{len(ex)} numbers, like x_positions_m",
+                    f"{len(ey)}",
+                )
+            log.steps[k].executed = (ex, ey)
 
 
 def to_centre(cand: dict[str, Any], offset: float) -> dict[str, Any]:
