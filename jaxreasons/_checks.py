@@ -400,8 +400,9 @@ def simplex_weights(values: Any, names: Sequence[str], field: str) -> np.ndarray
 
 
 def check_parameters(values: Mapping[str, Any], field: str) -> dict[str, float]:
-    """Known reason parameters with finite values; rates >= 0 and thresholds >= 0."""
-    from jaxreasons.engine._types import PARAMETER_NAMES
+    """Known reason parameters with finite values; rates >= 0 and thresholds >= 0, the
+    comfort bounds (which divide) > 0."""
+    from jaxreasons.engine._types import PARAMETER_NAMES, POSITIVE_PARAMETERS
 
     if not isinstance(values, Mapping):
         raise InputError(field, "an object of parameter values", _describe(values))
@@ -411,7 +412,8 @@ def check_parameters(values: Mapping[str, Any], field: str) -> dict[str, float]:
             raise InputError(
                 f"{field}.{name}", f"one of {', '.join(PARAMETER_NAMES)}", "an unknown parameter"
             )
-        out[name] = number(value, f"{field}.{name}", nonnegative=True)
+        positive = name in POSITIVE_PARAMETERS
+        out[name] = number(value, f"{field}.{name}", nonnegative=not positive, positive=positive)
     return out
 
 

@@ -188,3 +188,44 @@ def test_evaluate_weights(tmp_path, capsys, example_path, weights):
         "--weights",
         tmp_path / "r.json",
     )
+
+
+@pytest.mark.parametrize("name", ["a_accel_max", "a_brake_max", "a_lat_max", "jerk_max"])
+def test_comfort_bounds_must_be_positive_everywhere(tmp_path, capsys, name):
+    import json
+    from importlib import resources
+
+    from jaxreasons.io import scenario_from_dict
+
+    data = json.loads((resources.files("jaxreasons") / "data" / "real_scene.json").read_text())
+    data["parameters"] = {name: 0.0}
+    with pytest.raises(jr.InputError, match=rf"^parameters\.{name}: expected a number > 0"):
+        scenario_from_dict(data)
+    with pytest.raises(jr.InputError, match=rf"{name}: expected a number > 0"):
+        jr.make_reason("comfort", parameters={name: 0.0})
+    with pytest.raises(jr.InputError, match=r"finite values > 0"):
+        jr.parameter_map(
+            scenario_from_dict(json.loads(json.dumps({**data, "parameters": {}}))),
+            {name: [0.0, 1.0]},
+        )
+    definition = tmp_path / "p.toml"
+    definition.write_text(
+        'kind = "parameters"\n[scores]\nscenario = "builtin:real_scene"\n[parameters]\n'
+        f'[[parameters.axis]]\nname = "{name}"\nvalues = [1.0, 0.0]\n'
+    )
+    refused(
+        capsys,
+        ["sweep", definition, "--out", tmp_path / "out"],
+        "parameters.axis[0].values[1]",
+        tmp_path / "out",
+    )
+    definition.write_text(
+        'kind = "parameters"\n[scores]\nscenario = "builtin:real_scene"\n[parameters]\n'
+        f'[[parameters.axis]]\nname = "{name}"\nstart = 0.0\nstop = 2.0\nnum = 3\n'
+    )
+    refused(
+        capsys,
+        ["sweep", definition, "--out", tmp_path / "out"],
+        "parameters.axis[0].start",
+        tmp_path / "out",
+    )

@@ -423,13 +423,14 @@ def _run_parameters(defn, loaded, out: Path, log) -> dict:
         f"w = ({', '.join(f'{x:.3g}' for x in np.asarray(pm.weights))})"
     )
     counts = np.bincount(winner.reshape(-1) + 1, minlength=len(cands) + 1)
+    width = max(12, *(len(c) for c in cands))
     for a, c in enumerate(cands):
-        line = f"{c:<12} wins at {counts[a + 1]:>6} grid points"
+        line = f"{c:<{width}} wins at {counts[a + 1]:>6} grid points"
         if areas is not None:
             line += f"; region area {areas[:, a].min():.3f} .. {areas[:, a].max():.3f}"
         log(line)
     if counts[0]:
-        log(f"{'tie':<12} at {counts[0]:>6} grid points")
+        log(f"{'tie':<{width}} at {counts[0]:>6} grid points")
     return {
         "kind": "parameters",
         "points": int(flat[0].size),

@@ -194,6 +194,8 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "t_headway",
     "t_ttc",
 )
+#: Parameters that divide (the comfort bounds): they must be > 0; every other one is >= 0.
+POSITIVE_PARAMETERS: tuple[str, ...] = ("a_accel_max", "a_brake_max", "a_lat_max", "jerk_max")
 PARAMETER_DEFAULTS: dict[str, float] = {
     "k1": 0.2,
     "k2": 0.2,

@@ -257,23 +257,29 @@ def _weights_spec(data: Any) -> WeightsSpec:
 
 
 def _axis_spec(data: Any, field: str) -> AxisSpec:
-    from jaxreasons.engine._types import PARAMETER_NAMES
+    from jaxreasons.engine._types import PARAMETER_NAMES, POSITIVE_PARAMETERS
 
     axis = _table(data, field, AXIS_KEYS)
     name = check.string(axis.get("name"), f"{field}.name", choices=PARAMETER_NAMES)
+    positive = name in POSITIVE_PARAMETERS
     if "values" in axis:
         if any(k in axis for k in ("start", "stop", "num")):
             raise InputError(field, "either values or start/stop/num, not both")
         values = check.array(axis["values"], f"{field}.values", ndim=1)
         for i, v in enumerate(values):
-            if v < 0:
-                raise InputError(f"{field}.values[{i}]", "a parameter value >= 0", check.plain(v))
+            if v < 0 or (positive and v == 0):
+                raise InputError(
+                    f"{field}.values[{i}]",
+                    f"a value of {name} > 0" if positive else "a parameter value >= 0",
+                    check.plain(v),
+                )
         return AxisSpec(name, tuple(values.tolist()), None, None, len(values))
     for key in ("start", "stop", "num"):
         if key not in axis:
             raise InputError(f"{field}.{key}", "a value (or give values = [...])", "nothing")
-    start = check.number(axis["start"], f"{field}.start", nonnegative=True)
-    stop = check.number(axis["stop"], f"{field}.stop", nonnegative=True)
+    sign = dict(positive=True) if positive else dict(nonnegative=True)
+    start = check.number(axis["start"], f"{field}.start", **sign)
+    stop = check.number(axis["stop"], f"{field}.stop", **sign)
     num = check.integer(axis["num"], f"{field}.num", 1)
     return AxisSpec(name, None, start, stop, num)
 

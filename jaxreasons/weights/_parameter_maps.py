@@ -23,7 +23,7 @@ from jax import Array
 
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BalanceVariant, balance
-from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, Params
+from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, POSITIVE_PARAMETERS, Params
 from jaxreasons.weights._sweep import _check_options
 from jaxreasons.weights._ties import winner_margin
 
@@ -74,7 +74,10 @@ def _check_axes(axes: Mapping[str, Sequence[float]]) -> tuple[tuple[str, ...], t
             raise InputError(
                 f"axes.{name}", "a non-empty 1-D sequence of values", f"shape {arr.shape}"
             )
-        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        if name in POSITIVE_PARAMETERS:
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise InputError(f"axes.{name}", "finite values > 0", repr(arr.tolist()[:5]))
+        elif not np.all(np.isfinite(arr)) or np.any(arr < 0):
             raise InputError(f"axes.{name}", "finite values >= 0", repr(arr.tolist()[:5]))
         names.append(name)
         values.append(arr)
