@@ -298,3 +298,52 @@ def test_light_sweep_equals_full_on_both_sides_of_the_kernel_switch(num_points):
     top2 = np.sort(scores, axis=1)[:, -2:]
     clear = top2[:, 1] - top2[:, 0] > 1e-5
     np.testing.assert_array_equal(np.asarray(light.winner)[clear], np.argmax(scores, axis=1)[clear])
+
+
+@pytest.mark.parametrize("K", [4, 40])
+def test_sweep_inside_jit_and_vmap_equals_the_host_sweep_and_masks_what_it_cannot_check(K):
+    import jax
+    import jax.numpy as jnp
+
+    rng = np.random.default_rng(K)
+    S = jnp.asarray(rng.uniform(size=(K, 3)))
+    W = np.asarray(simplex_grid(3, 20))
+    host = sweep(S, W)
+    traced = jax.jit(lambda s, w: sweep(s, w))(S, jnp.asarray(W))
+    assert np.array_equal(np.asarray(host.winner), np.asarray(traced.winner))
+    for name in ("scores", "margin", "best", "balance"):
+        want, got = np.asarray(getattr(host, name)), np.asarray(getattr(traced, name))
+        if K <= _sweep_kernels.COLUMN_MAX_CANDIDATES:
+            assert np.array_equal(want, got), name  # the column-wise kernel: the same bits
+        else:  # XLA may compile B's division differently inside the larger program: ulps
+            ulp = np.finfo(want.dtype).eps * max(1.0, float(np.max(np.asarray(host.best))))
+            np.testing.assert_allclose(got, want, rtol=0, atol=4 * ulp)
+    light = jax.jit(lambda s, w: sweep(s, w, keep_scores=False))(S, jnp.asarray(W))
+    assert light.scores is None and light.balance is None
+    assert np.array_equal(np.asarray(light.winner), np.asarray(host.winner))
+    # rows off the simplex and non-finite scores cannot be refused under jit: NaN and -1
+    off = W.copy()
+    off[5] = [0.5, 0.6, 0.1]
+    masked = jax.jit(lambda s, w: sweep(s, w))(S, jnp.asarray(off))
+    assert int(masked.winner[5]) == -1 and np.isnan(float(masked.margin[5]))
+    assert np.isnan(np.asarray(masked.scores[5])).all()
+    keep = np.arange(len(W)) != 5
+    assert np.array_equal(np.asarray(masked.winner)[keep], np.asarray(host.winner)[keep])
+    nan_scores = jax.jit(lambda s, w: sweep(s, w).winner)(S.at[0, 0].set(jnp.nan), jnp.asarray(W))
+    assert np.all(np.asarray(nan_scores) == -1)
+    per_matrix = jax.vmap(lambda s: sweep(s, jnp.asarray(W)).winner)(jnp.stack([S, S[::-1]]))
+    assert np.array_equal(np.asarray(per_matrix[0]), np.asarray(host.winner))
+    assert np.array_equal(np.asarray(per_matrix[1]), np.asarray(sweep(S[::-1], W).winner))
+    with pytest.raises(InputError, match="weights"):
+        jax.jit(lambda s: sweep(s, W[:, :2]))(S)
+
+
+def test_evaluate_under_jit_says_what_to_use_instead():
+    import jax
+
+    from jaxreasons.engine._evaluate import evaluate
+    from jaxreasons.scenarios import overtaking
+
+    scenario = overtaking("paper").scenario
+    with pytest.raises(InputError, match=r"^scenario: .*cannot run inside jax\.jit"):
+        jax.jit(lambda s: evaluate(s).scores)(scenario)

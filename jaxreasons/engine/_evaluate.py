@@ -145,6 +145,13 @@ def evaluate(
 
     **Returns:** an :class:`Evaluation`.
     """
+    if isinstance(scenario.candidates.x, jax.core.Tracer) or isinstance(weights, jax.core.Tracer):
+        raise InputError(
+            "scenario",
+            "concrete arrays: evaluate reads its choice on the host, so it cannot run inside "
+            "jax.jit, vmap or grad (agent_scores, sweep and sweep_scenario can)",
+            "traced arrays",
+        )
     if phi not in PHI_NAMES:
         raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
     if balance_variant not in BALANCE_VARIANTS:

@@ -55,6 +55,7 @@ from jaxreasons.weights._sweep_kernels import (
     _block_kernel,
     _columnwise,
     _light_of_full,
+    _masked,
 )
 from jaxreasons.weights._ties import check_tie_tol
 
@@ -321,6 +322,10 @@ def sweep(
     matrix with the wrong number of columns, or rows off the simplex.
     """
     mode = "full" if keep_scores else "light"
+    if isinstance(agent_scores, jax.core.Tracer) or isinstance(weights, jax.core.Tracer):
+        return _traced_sweep(
+            agent_scores, weights, balance_variant, w_star, tie_tol, mode, chunk_size, block_chunks
+        )
     parts = list(
         _run(
             agent_scores,
@@ -348,6 +353,54 @@ def sweep(
         scores, winner, margin, best, b = fields
         return SweepResult(scores, winner, margin, best, b)
     winner, margin, best = fields
+    return SweepResult(None, winner, margin, best, None)
+
+
+def _traced_sweep(
+    agent_scores, weights, balance_variant, w_star, tie_tol, mode, chunk_size, block_chunks
+) -> SweepResult:
+    """:func:`sweep` inside a caller's ``jax.jit`` or ``vmap`` (scores or weights traced): the
+    shapes and options are checked on the host, the values cannot be, so a row off the simplex,
+    or any non-finite score, gives NaN scores, margin, best and B and winner -1."""
+    S = jnp.asarray(check.real_array(agent_scores, "agent_scores", "a (K, n) matrix"))
+    if S.ndim != 2 or S.shape[0] < 1 or S.shape[1] < 2:
+        raise InputError(
+            "agent_scores",
+            "a (K, n) matrix with K >= 1 candidates and n >= 2 agents",
+            f"shape {S.shape}",
+        )
+    if not jnp.issubdtype(S.dtype, jnp.floating):
+        S = S.astype(jnp.result_type(float))
+    K, n = S.shape
+    w = jnp.asarray(check.real_array(weights, "weights", f"a (W, {n}) array"))
+    if w.ndim != 2 or w.shape[1] != n or w.shape[0] < 1:
+        raise InputError("weights", f"a (W, {n}) array with W >= 1", f"shape {tuple(w.shape)}")
+    w = w.astype(S.dtype)
+    w_star_arr, tol = _options_on_host(
+        n, S.dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
+    )
+    consts = _balance_constants(w_star_arr.astype(S.dtype), balance_variant, S.dtype)
+    if _columnwise(K, n):
+        kernel_mode = _array_mode(mode, w.shape[0])
+        out = _array_kernel(S, w, consts, tol, variant=balance_variant, mode=kernel_mode)[:-1]
+        out = _light_of_full(out) if kernel_mode != mode else out
+    else:  # the host path's padded blocks, so that the arithmetic is the same
+        blocker = _Blocker(n, S.dtype, chunk_size, block_chunks, None, w.shape[0])
+        parts = [
+            tuple(
+                f[:count]
+                for f in _block_kernel(
+                    S, block, count, consts, tol, variant=balance_variant, mode=mode
+                )[:-1]
+            )
+            for block, count in blocker.blocks(w)
+        ]
+        out = tuple(jnp.concatenate(fs) for fs in zip(*parts, strict=True))
+    out = _masked(out, w, S.dtype, mode, finite=jnp.all(jnp.isfinite(S)))
+    if mode == "full":
+        scores, winner, margin, best, b = out
+        return SweepResult(scores, winner, margin, best, b)
+    winner, margin, best = out
     return SweepResult(None, winner, margin, best, None)
 
 

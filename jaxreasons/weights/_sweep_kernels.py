@@ -58,6 +58,25 @@ def _light_of_full(out: tuple) -> tuple:
     return out[1:4]
 
 
+def _masked(out: tuple, w, dtype, mode: str, finite=None) -> tuple:
+    """The outputs of a sweep kernel with the rows that could not be checked on the host
+    (traced weights) masked: off the simplex (or ``finite`` False) gives NaN scores, margin,
+    best and B and winner ``-1``."""
+    ok = _rows_ok([w[:, i] for i in range(w.shape[1])], dtype)
+    if finite is not None:
+        ok = ok & finite
+    nan = jnp.asarray(jnp.nan, dtype)
+    if mode == "full":
+        scores, winner, margin, best, b = out
+        scores = jnp.where(ok[:, None], scores, nan)
+        b = jnp.where(ok, b, nan)
+    else:
+        winner, margin, best = out
+    winner = jnp.where(ok, winner, jnp.int32(-1))
+    margin, best = jnp.where(ok, margin, nan), jnp.where(ok, best, nan)
+    return (scores, winner, margin, best, b) if mode == "full" else (winner, margin, best)
+
+
 def _columnwise(K: int, n: int) -> bool:
     """Static choice of the kernel form for ``K`` candidates and ``n`` agents."""
     return n <= COLUMN_MAX_AGENTS and K <= COLUMN_MAX_CANDIDATES

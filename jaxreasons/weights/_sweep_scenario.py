@@ -54,7 +54,7 @@ from jaxreasons.weights._sweep_kernels import (
     _chunk_outputs,
     _columnwise,
     _light_of_full,
-    _rows_ok,
+    _masked,
     _rows_ok_np,
 )
 from jaxreasons.weights._ties import check_tie_tol
@@ -275,19 +275,7 @@ def _scenario_sweep(
     else:
         valid = jnp.ones(w.shape[:1], bool)
         out = _chunk_outputs(S, w, valid, consts, tie_tol, balance_variant, mode)[:-1]
-    if not mask:
-        return out
-    ok = _rows_ok([w[:, i] for i in range(w.shape[1])], S.dtype)
-    nan = jnp.asarray(jnp.nan, S.dtype)
-    if mode == "full":
-        scores, winner, margin, best, b = out
-        scores = jnp.where(ok[:, None], scores, nan)
-        b = jnp.where(ok, b, nan)
-    else:
-        winner, margin, best = out
-    winner = jnp.where(ok, winner, jnp.int32(-1))
-    margin, best = jnp.where(ok, margin, nan), jnp.where(ok, best, nan)
-    return (scores, winner, margin, best, b) if mode == "full" else (winner, margin, best)
+    return _masked(out, w, S.dtype, mode) if mask else out
 
 
 def sweep_scenario(
