@@ -16,6 +16,9 @@ import jaxreasons as jr
 EXAMPLE = json.loads(
     (resources.files("jaxreasons") / "data" / "example.json").read_text(encoding="utf-8")
 )
+REAL = json.loads(
+    (resources.files("jaxreasons") / "data" / "real_scene.json").read_text(encoding="utf-8")
+)
 
 
 def _paths(node, prefix=()):
@@ -28,7 +31,7 @@ def _paths(node, prefix=()):
             yield from _paths(value, (*prefix, i))
 
 
-PATHS = [p for p in _paths(EXAMPLE) if p]
+PATHS = {id(EXAMPLE): [p for p in _paths(EXAMPLE) if p], id(REAL): [p for p in _paths(REAL) if p]}
 
 values = st.one_of(
     st.none(),
@@ -50,10 +53,10 @@ def _get(data, path):
 
 
 @st.composite
-def mutations(draw):
-    data = json.loads(json.dumps(EXAMPLE))
+def mutations(draw, base=EXAMPLE):
+    data = json.loads(json.dumps(base))
     for _ in range(draw(st.integers(1, 3))):
-        path = draw(st.sampled_from(PATHS))
+        path = draw(st.sampled_from(PATHS[id(base)]))
         try:
             parent = _get(data, path[:-1])
             parent[path[-1]]
@@ -85,6 +88,21 @@ def mutations(draw):
 )
 @given(text=mutations())
 def test_mutated_example_loads_or_is_refused(tmp_path, text):
+    _loads_or_is_refused(tmp_path, text)
+
+
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(text=mutations(base=REAL))
+def test_mutated_real_scene_loads_or_is_refused(tmp_path, text):
+    _loads_or_is_refused(tmp_path, text)
+
+
+def _loads_or_is_refused(tmp_path, text):
     path = tmp_path / "mutated.json"
     path.write_text(text, encoding="utf-8")
     try:

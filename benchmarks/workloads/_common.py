@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .._harness import Timing, fmt_ratio, repeat_timer, time_jax
+from .._harness import Timing, _median, fmt_ratio, repeat_timer, time_jax
 
 #: The checkout's root (the streaming and cold-start workloads run child processes there).
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -178,6 +178,42 @@ def timed_call(call: Callable[[], Any], config: Config, repeat: int | None = Non
         budget_s=config.budget_s,
     )
     return Timing(steady=steady, median=median, compile=max(first - steady, 0.0), repeat=count)
+
+
+def timed_rounds(
+    calls: dict[str, Callable[[], Any]], config: Config, repeat: int, rounds: int
+) -> dict[str, Timing]:
+    """:func:`timed_call` for several Python-level calls, interleaved: ``rounds`` rounds of
+    ``repeat`` calls of each in turn, every figure the minimum over all its rounds, so that a
+    transient on a shared machine (a few hundred ms) cannot set one row's figure alone."""
+    first = {}
+    for name, call in calls.items():
+        start = time.perf_counter()
+        block_until_ready(call())
+        first[name] = time.perf_counter() - start
+    best = {name: math.inf for name in calls}
+    medians: dict[str, list[float]] = {name: [] for name in calls}
+    counts = dict.fromkeys(calls, 0)
+    for _ in range(max(1, rounds)):
+        for name, call in calls.items():
+            steady, median, count = repeat_timer(
+                lambda call=call: block_until_ready(call()),
+                repeat=repeat,
+                warmup=0,
+                budget_s=config.budget_s,
+            )
+            best[name] = min(best[name], steady)
+            medians[name].append(median)
+            counts[name] += count
+    return {
+        name: Timing(
+            steady=best[name],
+            median=_median(medians[name]),
+            compile=max(first[name] - best[name], 0.0),
+            repeat=counts[name],
+        )
+        for name in calls
+    }
 
 
 def assert_close(what: str, engine: Any, baseline: Any, atol: float) -> float:

@@ -21,11 +21,15 @@ from ._common import (
     numpy_target,
     sweep_unrolled,
     timed_call,
+    timed_rounds,
 )
 from ._scenarios import paper_scenario
 
 #: Timed calls of the µs-scale rows (each row stops early at ``config.budget_s``).
 _MICRO_REPEAT = 300
+#: Interleaved rounds of the one-call rows (``sweep_scenario``, the two calls, the no-op and
+#: the compiled program): each figure is its minimum over all rounds.
+_MICRO_ROUNDS = 5
 
 
 def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
@@ -84,8 +88,25 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     # Calls of a few hundred µs on a shared machine: the minimum of many calls (within the
     # time budget), not of config.repeat (10), which is mostly scheduling noise at this scale.
     many = config.repeat if config.quick else max(config.repeat, _MICRO_REPEAT)
-    jax_t = timed_call(engine, config, repeat=many)
-    two_t = timed_call(two_calls, config, repeat=many)
+    # The one-call rows that are compared with each other run interleaved, in rounds.
+    noop = jax.jit(lambda s, g: s.dt)  # the floor of any jitted call on these arguments
+    # The host/device split of the one call: its compiled program called directly on the
+    # prepared arguments (no checks, no argument processing beyond the executable's own).
+    program, program_args = _compiled_program(scenario, grid)
+    rounds = timed_rounds(
+        {
+            "engine": engine,
+            "two_calls": two_calls,
+            "noop": lambda: noop(scenario, grid),
+            "program": lambda: program(*program_args),
+        },
+        config,
+        repeat=many,
+        rounds=1 if config.quick else _MICRO_ROUNDS,
+    )
+    jax_t, two_t, noop_t, program_t = (
+        rounds[k] for k in ("engine", "two_calls", "noop", "program")
+    )
     numpy_t = time_python(
         lambda: base.numpy_end_to_end(arrays, grid_np),
         repeat=config.repeat,
@@ -109,13 +130,6 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
             assert_close("paper sweep, fused what-if scores", result.scores, out[0], config.atol)
         ),
     )
-    # The floor of any one jitted call on these arguments: a no-op taking the same pytrees.
-    noop = jax.jit(lambda s, g: s.dt)
-    noop_t = timed_call(lambda: noop(scenario, grid), config, repeat=many)
-    # The host/device split of the one call: its compiled program called directly on the
-    # prepared arguments (no checks, no argument processing beyond the executable's own).
-    program, program_args = _compiled_program(scenario, grid)
-    program_t = timed_call(lambda: program(*program_args), config, repeat=many)
     row = Row(
         f"K={K}, T={T}, W={W:,}",
         W,
@@ -145,6 +159,9 @@ def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     quoted = AUTHORS_QUOTED_SWEEP_S / jax_t.steady
     speed = row.speedup(py_t)
     section.notes += [
+        f"`sweep_scenario`, `agent_scores` then `sweep`, the no-op jit and the compiled "
+        f"program run interleaved: {_MICRO_ROUNDS if not config.quick else 1} rounds of "
+        f"{many} calls of each in turn, each figure the minimum over all its rounds.",
         f"Agreement checked before timing: NumPy max |diff| {diff_np:.2g} on all points, "
         f"the Python loop {diff_py:.2g} on its {points:,} points; winners identical wherever "
         "the engine's margin exceeds 1e-4.",
