@@ -251,6 +251,15 @@ def _gradient_np(f: np.ndarray, dt: float) -> np.ndarray:
     return g
 
 
+def _element_field(field: str, labels, idx) -> str:
+    """The field of one element as the user wrote it: ``candidates.x`` with the candidates'
+    names and index ``(k, t)`` gives ``candidates.NAME.x[t]``; without names, ``field[i][j]``."""
+    if not labels:
+        return field + "".join(f"[{i}]" for i in idx)
+    group, key = field.split(".")
+    return f"{group}.{labels[idx[0]]}.{key}" + "".join(f"[{i}]" for i in idx[1:])
+
+
 def _check_reach(dtype, dt, groups, cand, names) -> None:
     """Refuse coordinates, and candidate kinematics (as the kernels derive them), beyond
     :func:`reach`: values that fit ``dtype`` but whose squares would not (a jump of 1e21 m
@@ -262,13 +271,8 @@ def _check_reach(dtype, dt, groups, cand, names) -> None:
             far = np.abs(values) > limit
         if far.any():
             idx = np.argwhere(far)[0]
-            if labels:
-                group, key = field.split(".")
-                label = f"{group}.{labels[idx[0]]}.{key}" + "".join(f"[{i}]" for i in idx[1:])
-            else:
-                label = field + "".join(f"[{i}]" for i in idx)
             raise InputError(
-                label,
+                _element_field(field, labels, idx),
                 f"a coordinate within {limit:.3g} m of the scene's origin {where}",
                 check.plain(values[tuple(idx)]),
             )
@@ -407,18 +411,15 @@ def make_scenario(
                 raise
             # name the candidate or entity and the step, as the user wrote them
             where = np.argwhere(np.abs(value) > np.finfo(dtype).max)[0]
-            group, key = field.split(".")
-            raise InputError(
-                f"{group}.{names[where[0]]}.{key}[{where[1]}]", err.expected, err.got
-            ) from None
+            raise InputError(_element_field(field, names, where), err.expected, err.got) from None
         return jnp.asarray(value, dtype=dtype)
 
     cx, cy = cand["x"] - ox, cand["y"] - oy
     names = tuple(candidates)
-    entity_xy = [
-        (f"entities.{k}", np.stack(ents[k]) - o if entity_names else np.zeros((0, 1)), entity_names)
-        for k, o in (("x", ox), ("y", oy))
-    ]
+    q = len(entity_names)
+    ex = np.stack(ents["x"]) - ox if q else np.zeros((0, length))
+    ey = np.stack(ents["y"]) - oy if q else np.zeros((0, length))
+    entity_xy = [("entities.x", ex, entity_names), ("entities.y", ey, entity_names)]
     road_xy = [(f"road.lines[{i}].points", p - shift, None) for i, p in enumerate(points)]
     if div is not None:
         road_xy.append(("road.divider", div - shift, None))
@@ -447,9 +448,6 @@ def make_scenario(
         tuple(sides),
         window,
     )
-    q = len(entity_names)
-    ex = np.stack(ents["x"]) - ox if q else np.zeros((0, length))
-    ey = np.stack(ents["y"]) - oy if q else np.zeros((0, length))
 
     def stacked(key):
         return np.stack(ents[key]) if q else np.zeros((0, length))

@@ -261,23 +261,18 @@ def _axis_spec(data: Any, field: str) -> AxisSpec:
 
     axis = _table(data, field, AXIS_KEYS)
     name = check.string(axis.get("name"), f"{field}.name", choices=PARAMETER_NAMES)
-    positive = name in POSITIVE_PARAMETERS
+    # the rule of check_parameters: the comfort bounds (which divide) > 0, the rest >= 0
+    sign = dict(positive=True) if name in POSITIVE_PARAMETERS else dict(nonnegative=True)
     if "values" in axis:
         if any(k in axis for k in ("start", "stop", "num")):
             raise InputError(field, "either values or start/stop/num, not both")
         values = check.array(axis["values"], f"{field}.values", ndim=1)
-        for i, v in enumerate(values):
-            if v < 0 or (positive and v == 0):
-                raise InputError(
-                    f"{field}.values[{i}]",
-                    f"a value of {name} > 0" if positive else "a parameter value >= 0",
-                    check.plain(v),
-                )
+        for i, v in enumerate(values.tolist()):
+            check.number(v, f"{field}.values[{i}]", **sign)
         return AxisSpec(name, tuple(values.tolist()), None, None, len(values))
     for key in ("start", "stop", "num"):
         if key not in axis:
             raise InputError(f"{field}.{key}", "a value (or give values = [...])", "nothing")
-    sign = dict(positive=True) if positive else dict(nonnegative=True)
     start = check.number(axis["start"], f"{field}.start", **sign)
     stop = check.number(axis["stop"], f"{field}.stop", **sign)
     num = check.integer(axis["num"], f"{field}.num", 1)

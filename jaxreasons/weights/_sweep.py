@@ -102,10 +102,7 @@ def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
     arr = np.asarray(
         check.real_array(agent_scores, field, "a (K, n) matrix (rows of equal length)")
     )
-    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
-        raise InputError(
-            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {arr.shape}"
-        )
+    _check_scores_shape(arr.shape, field)
     if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
         raise InputError(field, "real numbers", f"dtype {arr.dtype}")
     bad = ~np.isfinite(arr.astype(np.float64))
@@ -114,6 +111,13 @@ def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
         raise InputError(field, "finite numbers", f"{arr[k, i]} at candidate {k}, agent {i}")
     dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else jnp.result_type(float)
     return arr.astype(jax.dtypes.canonicalize_dtype(dtype), copy=False)
+
+
+def _check_scores_shape(shape: tuple, field: str) -> None:
+    if len(shape) != 2 or shape[0] < 1 or shape[1] < 2:
+        raise InputError(
+            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {shape}"
+        )
 
 
 def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
@@ -363,18 +367,14 @@ def _traced_sweep(
     shapes and options are checked on the host, the values cannot be, so a row off the simplex,
     or any non-finite score, gives NaN scores, margin, best and B and winner -1."""
     S = jnp.asarray(check.real_array(agent_scores, "agent_scores", "a (K, n) matrix"))
-    if S.ndim != 2 or S.shape[0] < 1 or S.shape[1] < 2:
-        raise InputError(
-            "agent_scores",
-            "a (K, n) matrix with K >= 1 candidates and n >= 2 agents",
-            f"shape {S.shape}",
-        )
+    _check_scores_shape(S.shape, "agent_scores")
     if not jnp.issubdtype(S.dtype, jnp.floating):
         S = S.astype(jnp.result_type(float))
     K, n = S.shape
     w = jnp.asarray(check.real_array(weights, "weights", f"a (W, {n}) array"))
-    if w.ndim != 2 or w.shape[1] != n or w.shape[0] < 1:
-        raise InputError("weights", f"a (W, {n}) array with W >= 1", f"shape {tuple(w.shape)}")
+    _check_block(w, n)
+    if w.shape[0] < 1:
+        raise InputError("weights", "at least one weight point", "none")
     w = w.astype(S.dtype)
     w_star_arr, tol = _options_on_host(
         n, S.dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
