@@ -160,11 +160,16 @@ def test_prune_and_winnable_against_the_lp_oracle(n, delta, dtype):
         m = oracle[order] / scale
         # never drops a candidate that wins somewhere
         assert set(order[m > 1e-9].tolist()) <= kept_user
-        # winnable is the oracle's answer wherever the LP's accuracy decides it
-        clear = np.abs(m) > 1e-8
-        np.testing.assert_array_equal(win[clear], m[clear] > 0)
-        # the planted sliver wins; the row under the hull never does
-        assert win[np.flatnonzero(order == 60)[0]]
+        # winnable is the oracle's answer, a margin above the dtype's tie band (the one
+        # decision: a smaller margin is a tie at every weight), wherever the LP's accuracy
+        # decides it
+        band = 64 * float(np.finfo(dtype).eps)
+        clear = (np.abs(m) > 1e-8) & (np.abs(m - band) > 1e-8)
+        np.testing.assert_array_equal(win[clear], m[clear] > band)
+        # the planted sliver wins unless its margin is inside float32's band; the row under
+        # the hull never does
+        sliver = win[np.flatnonzero(order == 60)[0]]
+        assert sliver == (delta > band)
         assert not win[np.flatnonzero(order == 61)[0]]
 
 

@@ -22,7 +22,8 @@ from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.batch import _buckets
 from jaxreasons.engine import Scenario, balance, per_step_values
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES
+from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES, select
+from jaxreasons.weights._ties import decide
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,8 @@ class SceneResult:
     ``agent_scores`` $S_i$ ``(K, n)``; ``weighted`` $S_w$ ``(K,)``; ``scores`` $S$ ``(K,)``;
     ``balance`` $B$; ``selected`` the index of $T^*$; ``margin`` best minus second-best $S$
     (``inf`` for ``K = 1``); ``radius``/``across`` from :func:`jaxreasons.stability_radius`
-    (NaN / ``-1`` when not computed); ``weights`` $\mathbf w$ used.
+    (NaN / ``-1`` when not computed); ``weights`` $\mathbf w$ used; ``tie`` whether the
+    selection is a tie under the one decision of weight space (as :attr:`Evaluation.tie`).
     """
 
     agent_scores: np.ndarray
@@ -90,6 +92,7 @@ class SceneResult:
     radius: float
     across: int
     weights: np.ndarray
+    tie: bool = False
 
 
 def _membership(agents: tuple) -> np.ndarray:
@@ -147,12 +150,15 @@ def _chunk_kernel(
         b = balance(w, w_star, variant)
         scores = b * s_w
         position = jnp.arange(scores.shape[0], dtype=k.dtype)
-        ranked = jnp.where(position < k, scores, -jnp.inf)
-        selected = jnp.argmax(ranked).astype(k.dtype)
+        real = position < k
+        # evaluate's selection (first index of the best, NaN never chosen) on the real rows
+        selected = select(jnp.where(real, scores, -jnp.inf)).astype(k.dtype)
+        ranked = jnp.where(real & ~jnp.isnan(scores), scores, -jnp.inf)
         best = ranked[selected]
         second = jnp.max(jnp.where(position == selected, -jnp.inf, ranked))
         margin = jnp.where(k > 1, best - second, jnp.inf)
-        return s_i, s_w, scores, b, selected, margin
+        tie = decide(s_i, w, candidates=real) < 0  # the one decision (docs/sensitivity.md)
+        return s_i, s_w, scores, b, selected, margin, tie
 
     return jax.vmap(one)(batch, num_candidates, num_steps, weights)
 
@@ -216,7 +222,7 @@ def evaluate_bucket(
         settings.phi,
         settings.balance_variant,
     )
-    s_i, s_w, scores, b, selected, margin = (np.asarray(x) for x in out)
+    s_i, s_w, scores, b, selected, margin, tie = (np.asarray(x) for x in out)
     results = []
     for j in range(count):
         k = int(ks[j])
@@ -236,6 +242,7 @@ def evaluate_bucket(
                 radius,
                 across,
                 ws[j].astype(np.asarray(s_i).dtype),
+                bool(tie[j]),
             )
         )
     return results

@@ -61,6 +61,7 @@ def evaluate_schema():
             ("selected", pa.int32()),
             ("selected_name", pa.string()),
             ("margin", pa.float64()),
+            ("tie", pa.bool_()),
             ("stability_radius", pa.float64()),
             ("across", pa.string()),
             ("observed", pa.string()),

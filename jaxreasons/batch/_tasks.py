@@ -129,6 +129,7 @@ def _row(record: SceneRecord, scenario, index: int | None, r: SceneResult) -> di
         "selected": r.selected,
         "selected_name": names[r.selected],
         "margin": r.margin,
+        "tie": r.tie,
         "stability_radius": None if np.isnan(r.radius) else r.radius,
         "across": names[r.across] if r.across >= 0 else None,
         "observed": None if index is None else names[index],

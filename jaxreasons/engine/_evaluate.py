@@ -34,6 +34,7 @@ from jaxreasons.engine._kernels import per_step_values as per_step_values
 from jaxreasons.engine._kernels import step_inputs as step_inputs
 from jaxreasons.engine._reasons import flat_reasons
 from jaxreasons.engine._types import Params, Scenario
+from jaxreasons.weights._ties import decide
 
 # make_scenario, agent_scores, per_step_values, step_inputs, scenario_with_dtype and
 # _time_major_inputs are re-exported here for modules that still import them from this path.
@@ -60,7 +61,10 @@ def _evaluate_arrays(
     s_w = weighted_score(s_i, w)
     b = balance(w, w_star, balance_variant)
     scores = b * s_w
-    return per_step, reason_values, s_i, s_w, b, scores, select(scores)
+    # The one decision of weight space (jaxreasons.weights._ties.decide) says whether the
+    # selection is a tie; the selection itself stays the first index of the best score.
+    tie = decide(s_i, w) < 0
+    return per_step, reason_values, s_i, s_w, b, scores, select(scores), tie
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,9 @@ class Evaluation:
     - ``per_step``: $f$, ``(K, R, T)``; ``reason_values``: $F$, ``(K, R)``;
       ``agent_scores``: $S_i$, ``(K, n)``; ``weighted``: $S_w$, ``(K,)``;
       ``balance``: $B(\mathbf w, \mathbf w^*)$; ``scores``: $S = B\,S_w$, ``(K,)``;
-      ``selected``: index of $T^*$ (exact ties go to the lowest index);
+      ``selected``: index of $T^*$ (exact ties go to the lowest index); ``tie``: whether
+      that choice is a tie under the one decision of weight space (docs/sensitivity.md: best
+      and second-best $S_w$ within the band of the compute dtype, or some $w_i = 0$);
       ``weights``: $\mathbf w$, ``(n,)``; the names of candidates, agents and reasons;
       the settings used (``phi``, ``balance_variant``).
     """
@@ -88,6 +94,7 @@ class Evaluation:
     reason_names: tuple[str, ...]
     phi: str = "mean"
     balance_variant: str = "formula"
+    tie: bool = False
 
     @property
     def selected_name(self) -> str:
@@ -116,6 +123,7 @@ class Evaluation:
             "phi": self.phi,
             "selected": self.selected_name,
             "selected_index": self.selected,
+            "tie": self.tie,
         }
 
 
@@ -174,7 +182,7 @@ def evaluate(
     out = _evaluate_arrays(
         anon, selection, overrides, w, params, phi, discount, balance_variant, w_star, temperature
     )
-    per_step, reason_values, s_i, s_w, b, scores, selected = out
+    per_step, reason_values, s_i, s_w, b, scores, selected, tie = out
     if bool(jnp.isnan(scores[selected])):
         raise InputError(
             "scenario",
@@ -196,4 +204,5 @@ def evaluate(
         tuple(r.name for r in reasons),
         phi,
         balance_variant,
+        bool(tie),
     )

@@ -57,6 +57,7 @@ def reproduce(
     from jaxreasons.weights._regions import winner_regions
     from jaxreasons.weights._simplex import simplex_grid
     from jaxreasons.weights._sweep import sweep
+    from jaxreasons.weights._ties import decide_at
 
     start = time.perf_counter()
     if isinstance(divisions, bool) or not isinstance(divisions, int | np.integer) or divisions < 2:
@@ -78,11 +79,10 @@ def reproduce(
         s_w = np.asarray(s_i, dtype=float) @ w
         b = float(balance(jnp.asarray(w)))
         s = b * s_w
-        order = np.argsort(-s, kind="stable")
-        tie = s.size > 1 and abs(s[order[0]] - s[order[1]]) <= 1e-12
+        winner = int(decide_at(s_i, w))  # the one decision, in the scores' dtype
         return {
             "weights": dict(zip(agents, map(float, w), strict=True)),
-            "winner": None if tie else names[int(order[0])],
+            "winner": None if winner < 0 else names[winner],
             "balance": b,
             "scores": dict(zip(names, map(float, s), strict=True)),
         }

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxreasons._errors import InputError
-from jaxreasons.weights._ties import check_tie_tol, winner_margin
+from jaxreasons.weights._ties import check_tie_tol, decide, decision_dtype, weighted, x64_for
 
 
 class Acceptability(NamedTuple):
@@ -47,10 +47,9 @@ def _acceptability_chunks(S, samples, valid, tie_tol):
 
     def one(args):
         w, v = args
-        sw = w @ S.T  # (c, K)
-        winner, _, _ = winner_margin(sw, tie_tol)
-        inside = jnp.all(w > 0, axis=1) if k >= 2 else jnp.ones(w.shape[0], bool)
-        ranked = v & (winner >= 0) & inside
+        sw = weighted(S, w)  # (c, K), the sums of the one decision
+        winner = decide(S, w, tie_tol)
+        ranked = v & (winner >= 0)
         order = jnp.argsort(-sw, axis=1, stable=True)  # order[:, r] = candidate at rank r
         rf = ranked.astype(S.dtype)
         rank_counts = jnp.einsum("c,crk->kr", rf, jax.nn.one_hot(order, k, dtype=S.dtype))
@@ -70,7 +69,8 @@ def rank_acceptability(
 
     **Arguments:**
 
-    - ``agent_scores``: $S$, ``(K, n)``; its float dtype is the dtype of the computation.
+    - ``agent_scores``: $S$, ``(K, n)``; the dtype it is given in is the dtype of the
+      computation (float64 with x64 off too: the dtype rule of docs/sensitivity.md).
     - ``samples``: ``(N, n)`` weights on the simplex, e.g. :func:`jaxreasons.dirichlet_samples`
       (uniform: the SMAA default of no preference information).
     - ``chunk_size``: samples per ``lax.map`` step (bounded memory).
@@ -79,6 +79,13 @@ def rank_acceptability(
     With uniform samples ``rank[:, 0]`` estimates :attr:`Region.area` and ``central_weights``
     :attr:`Region.centroid`.
     """
+    # The dtype rule (docs/sensitivity.md): float64 scores are ranked in float64, with x64
+    # off too (the outputs are NumPy float64 either way).
+    with x64_for(decision_dtype(agent_scores)):
+        return _rank_acceptability(agent_scores, samples, chunk_size, tie_tol)
+
+
+def _rank_acceptability(agent_scores, samples, chunk_size, tie_tol) -> Acceptability:
     from jaxreasons.weights._sweep import check_agent_scores
 
     S = check_agent_scores(agent_scores)

@@ -41,6 +41,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
+from jaxreasons.weights._ties import decision_dtype, tie_tolerance
 
 #: Margin (relative to ``max |S|``) below which :func:`prune` may drop a row.
 PRUNE_TOL = 1e-9
@@ -328,11 +329,12 @@ def winnable(agent_scores, *, tol: float | None = None) -> np.ndarray:
 
     - ``agent_scores``: $S$, ``(K, n)``, finite.
     - ``tol``: the smallest margin $\max_{\mathbf w}\min_{b\ne a}(S_a - S_b)\cdot\mathbf w$,
-      relative to ``max |S|``, that counts as a win (default ``1e-12``).
+      relative to ``max |S|``, that counts as a win (default the tie band of the one
+      decision, ``64 * eps`` of the dtype the scores are given in: docs/sensitivity.md).
 
     Members of a group of identical rows are never winnable (they tie wherever they lead).
     """
-    tol = WIN_TOL if tol is None else float(tol)
+    tol = tie_tolerance(decision_dtype(agent_scores)) if tol is None else float(tol)
     if not np.isfinite(tol) or tol < 0:
         raise InputError("tol", "a finite number >= 0", repr(tol))
     info = hull_info(agent_scores, tol=tol)

@@ -25,7 +25,7 @@ from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BalanceVariant, balance
 from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, POSITIVE_PARAMETERS, Params
 from jaxreasons.weights._sweep import _check_options
-from jaxreasons.weights._ties import winner_margin
+from jaxreasons.weights._ties import decide, winner_margin
 
 
 class ParameterMap(NamedTuple):
@@ -164,7 +164,8 @@ def parameter_map(
     w_star_arr, tol = _check_options(n, dtype, balance_variant, w_star, tie_tol, 1, 1)
     b = balance(w, w_star_arr, balance_variant)
     scores = b * (S @ w)
-    winner, margin, _ = winner_margin(scores, jnp.asarray(tol, dtype))
+    _, margin, _ = winner_margin(scores, jnp.asarray(tol, dtype))
+    winner = decide(S, w, jnp.asarray(tol, dtype))  # the one decision (docs/sensitivity.md)
     areas = centroids = None
     if regions:
         flat = np.asarray(S, np.float64).reshape((-1,) + S.shape[-2:])

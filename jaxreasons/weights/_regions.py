@@ -43,14 +43,14 @@ import numpy as np
 
 from jaxreasons._errors import InputError
 from jaxreasons.weights._envelope import envelope_faces, identical_groups
-from jaxreasons.weights._hull import WIN_TOL, hull_info
+from jaxreasons.weights._hull import hull_info
 from jaxreasons.weights._polytopes import (
     Polytope,
     facets,
     polytope_from_vertices,
     simplex_polytopes,
 )
-from jaxreasons.weights._ties import ranked_winner_np, tie_tolerance
+from jaxreasons.weights._ties import decide_at, decision_dtype, tie_tolerance
 
 RegionMethod = Literal["exact", "monte_carlo", "auto"]
 
@@ -142,7 +142,7 @@ def _ubt(m: int, d: int) -> float:
     return float(math.comb(m - (d + 1) // 2, d // 2) + math.comb(m - d // 2 - 1, (d - 1) // 2))
 
 
-def _monte_carlo(S, kept, names, num_samples, seed, tie) -> list[Region]:
+def _monte_carlo(S, kept, names, num_samples, seed, tie, S_given) -> list[Region]:
     K, n = S.shape
     rng = np.random.default_rng(seed)
     counts = np.zeros(K)
@@ -153,7 +153,7 @@ def _monte_carlo(S, kept, names, num_samples, seed, tie) -> list[Region]:
         m = min(100_000, num_samples - done)
         w = rng.standard_exponential((m, n))  # normalised: uniform on the simplex
         w /= w.sum(axis=1, keepdims=True)
-        win = ranked_winner_np(w @ S[rows].T, w, tie)
+        win = decide_at(S_given[rows], w, tie)  # the one decision, in the given dtype
         ok = win >= 0
         counts[rows] += np.bincount(win[ok], minlength=rows.size)
         for i in range(n):
@@ -235,10 +235,11 @@ def winner_regions(
                 )
             method = "monte_carlo"
     if n >= 4 and method == "monte_carlo":
+        band = tie_tolerance(decision_dtype(agent_scores))
         regions = _monte_carlo(
-            S, info.keep, names, int(num_samples), seed, tie_tolerance(np.float64)
+            S, info.keep, names, int(num_samples), seed, band, np.asarray(agent_scores)
         )
-        winnable = alone & (info.margin > WIN_TOL)
+        winnable = alone & (info.margin > band)
         return [r._replace(can_win=bool(winnable[r.index])) for r in regions]
     regions = _pruned(names, n)
     own = [int(a) for a in rows if alone[a]]

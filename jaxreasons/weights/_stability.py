@@ -33,7 +33,7 @@ from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.weights._hull import hull_info
 from jaxreasons.weights._tie_projection import project_on_tie
-from jaxreasons.weights._ties import check_tie_tol, winner_margin_np
+from jaxreasons.weights._ties import check_tie_tol, decide_at, decision_dtype
 
 #: Elements of one ``(points, rivals, n)`` block.
 _BLOCK_ELEMENTS = 1 << 20
@@ -136,9 +136,11 @@ def stability_radius(agent_scores, w, *, tie_tol: float | None = None) -> Stabil
 
     - ``agent_scores``: $S$, ``(K, n)``.
     - ``w``: ``(n,)`` or ``(P, n)`` weights on the simplex.
-    - ``tie_tol``: relative tie tolerance (default ``64 * eps`` of the score dtype).
+    - ``tie_tol``: relative tie tolerance (default ``64 * eps`` of the dtype the scores are
+      given in: the dtype rule of docs/sensitivity.md).
 
-    The winner is ranked by $S_w$ under the tie rule ($B > 0$ scales every candidate alike in
+    The winner is the one decision (:func:`jaxreasons.weights.winners_at`): ranked by $S_w$
+    under the tie rule ($B > 0$ scales every candidate alike in
     the open simplex; a point with some $w_i = 0$ is a tie). The cost is a closed-form bound per
     point and rival and an exact projection for the few rivals that the bound cannot rule out
     (module docstring); no region is built.
@@ -146,8 +148,7 @@ def stability_radius(agent_scores, w, *, tie_tol: float | None = None) -> Stabil
     from jaxreasons.weights._regions import scores_np
 
     S = scores_np(agent_scores)
-    dtype = np.asarray(agent_scores).dtype
-    tol = check_tie_tol(tie_tol, dtype if np.issubdtype(dtype, np.floating) else np.float64)
+    tol = check_tie_tol(tie_tol, decision_dtype(agent_scores))
     k, n = S.shape
     w = np.asarray(check.real_array(w, "w", f"(n,) or (P, n) weights with n = {n}"), np.float64)
     if w.shape[-1:] != (n,) or w.ndim not in (1, 2):
@@ -158,10 +159,8 @@ def stability_radius(agent_scores, w, *, tie_tol: float | None = None) -> Stabil
     pts = np.atleast_2d(w)
     P = pts.shape[0]
     sw = pts @ S.T
-    winner, _, _ = winner_margin_np(sw, tol)
+    winner = decide_at(agent_scores, pts, tol)  # the one decision, in the given dtype
     edge = np.min(pts, axis=1) <= 0
-    if k >= 2:
-        winner = np.where(edge, -1, winner).astype(np.int32)
     radius = np.full(P, np.inf)
     across = np.full(P, -1, np.int64)
     nearest = np.full(pts.shape, np.nan)

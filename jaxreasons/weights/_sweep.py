@@ -13,7 +13,10 @@ a sweep never re-runs the reason kernels, it is a ``(W, n) x (n, K)`` product sc
 docs/sensitivity.md): the winner is the arg max, except that a point whose best and second-best
 scores differ by at most ``tie_tol * |best|`` (relative; default ``64 * eps`` of the score
 dtype) is a tie, reported as ``-1``; exact ties and the simplex edges ($B = 0$, every score 0)
-are ties too. ``tie_tol=0`` reports exact ties only.
+are ties too. ``tie_tol=0`` reports exact ties only. The winner is the one decision
+(:func:`jaxreasons.weights.winners_at`): ranked by $S_w$, in the dtype the scores were given in
+(a float64 NumPy matrix is decided in float64 with x64 off too; the scores, margin and best
+stay in JAX's dtype).
 
 **Kernels** (the jit-compiled XLA programs) are in :mod:`jaxreasons.weights._sweep_kernels`.
 
@@ -57,7 +60,7 @@ from jaxreasons.weights._sweep_kernels import (
     _light_of_full,
     _masked,
 )
-from jaxreasons.weights._ties import check_tie_tol
+from jaxreasons.weights._ties import check_tie_tol, decide_at, decision_dtype
 
 Progress = Callable[[int, "int | None"], None]
 
@@ -246,6 +249,16 @@ def _run(
         n, S_host.dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
     )
     consts = _balance_constants(w_star_arr.astype(S_host.dtype), balance_variant, S_host.dtype)
+    # The dtype rule (jaxreasons.weights._ties): scores given in a wider dtype than JAX holds
+    # (float64 with x64 off) are decided in that dtype, never cast down first.
+    given = decision_dtype(agent_scores)
+    redecide = None
+    if given != S_host.dtype:
+        given_tol = check_tie_tol(tie_tol, given)
+
+        def redecide(out, part):
+            return _with_winners(out, decide_at(agent_scores, part, given_tol), mode)
+
     mesh = _mesh(devices)
     if mesh is not None:
         S = jax.device_put(S, NamedSharding(mesh, PartitionSpec()))
@@ -262,6 +275,8 @@ def _run(
             out = _array_kernel(S, arr, consts, tol, variant=balance_variant, mode=kernel_mode)
             if kernel_mode != mode:
                 out = _light_of_full(out) + out[-1:]
+            if redecide is not None:
+                out = redecide(out, arr)
             invalid.append(out[-1])
             yield out[:-1], total
             if progress is not None:
@@ -273,10 +288,14 @@ def _run(
         for arr in source:
             arr = check.real_array(arr, "weights", f"(W, {n}) blocks")
             _check_block(arr, n)
+            start = 0
             for w_block, count in blocker.blocks(arr):
                 out = _block_kernel(
                     S, w_block, count, consts, tol, variant=balance_variant, mode=mode, flat=flat
                 )
+                if redecide is not None:
+                    out = redecide(out, arr[start : start + count])
+                start += count
                 # Waiting for each block keeps a stream from queueing up ahead of the device
                 # (memory) and makes ``progress`` report finished points.
                 invalid.append(int(out[-1]))
@@ -289,6 +308,21 @@ def _run(
         raise InputError(
             "weights", "finite rows on the simplex (w_i >= 0, sum 1)", f"{bad} invalid row(s)"
         )
+
+
+def _with_winners(out: tuple, winner: np.ndarray, mode: str) -> tuple:
+    """A kernel's outputs with the winners of the first ``len(winner)`` points replaced (the
+    counts recounted in ``"counts"`` mode)."""
+    if mode == "counts":
+        counts, _, invalid = out
+        K = counts.shape[0]
+        hits = np.bincount(winner[winner >= 0], minlength=K)
+        return jnp.asarray(hits, counts.dtype), int(np.sum(winner < 0)), invalid
+    at = 1 if mode == "full" else 0
+    kept = out[at]
+    full = np.asarray(kept).copy()
+    full[: winner.shape[0]] = winner
+    return out[:at] + (jnp.asarray(full, kept.dtype),) + out[at + 1 :]
 
 
 def sweep(

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxreasons.engine._aggregate import balance
-from jaxreasons.weights._ties import winner_margin
+from jaxreasons.weights._ties import decide, winner_margin
 
 #: Largest ``n`` (agents) and ``K`` (candidates) for the column-wise kernel; beyond them the
 #: vectorised kernel (reductions over the trailing axes) is used.
@@ -182,18 +182,27 @@ def _columns_outputs(S, w, valid, consts, tie_tol, variant, mode):
     K, n = S.shape
     w_cols = [w[:, i] for i in range(n)]
     b = _balance_columns(w_cols, consts)
-    cols = []
+    sw_cols = []
     for k in range(K):
         sw = w_cols[0] * S[k, 0]
         for i in range(1, n):
             sw = sw + w_cols[i] * S[k, i]
-        cols.append(b * sw)
+        sw_cols.append(sw)
+    cols = [b * sw for sw in sw_cols]
     if mode == "full":
         # The scores and B are outputs anyway: materialise them once, so that XLA does not
         # recompute them inside each of the winner / margin / best loops.
         scores, b = jax.lax.optimization_barrier((jnp.stack(cols, axis=1), b))
         cols = [scores[:, k] for k in range(K)]
-    winner, margin, best = _winner_margin_columns(cols, tie_tol)
+    # The one decision (jaxreasons.weights._ties.decide): the winner from S_w, a tie where
+    # some w_i <= 0; margin and best are those of the balanced scores.
+    winner, _, _ = _winner_margin_columns(sw_cols, tie_tol)
+    if K >= 2:
+        smallest = w_cols[0]
+        for i in range(1, n):
+            smallest = jnp.minimum(smallest, w_cols[i])
+        winner = jnp.where(smallest <= 0, jnp.int32(-1), winner)
+    _, margin, best = _winner_margin_columns(cols, tie_tol)
     ok = _rows_ok(w_cols, dtype)
     bad = ~ok if valid is None else valid & ~ok
     if mode == "counts":
@@ -231,7 +240,8 @@ def _chunk_outputs(S, w, valid, consts, tie_tol, variant, mode):
     for i in range(1, S.shape[1]):
         sw = sw + w[:, i : i + 1] * S[None, :, i]
     scores = b[:, None] * sw
-    winner, margin, best = winner_margin(scores, tie_tol)
+    _, margin, best = winner_margin(scores, tie_tol)
+    winner = decide(S, w, tie_tol)  # the one decision, from S_w (the same sums as above)
     slack = _slack(dtype)
     ok = (
         jnp.all(jnp.isfinite(w), axis=-1)

@@ -18,11 +18,28 @@ $S_w(T_a) = \sum_i w_i S_{ai}$. The winner is the arg max of $S_a(\mathbf w)$, e
 With a single candidate (``K = 1``) there is no rival: it wins everywhere (``margin = inf``).
 
 :func:`winner_margin` is the JAX form (inside the sweep kernels), :func:`winner_margin_np` its
-NumPy twin, and :func:`winners_at` a float64 host oracle on any weights.
+NumPy twin.
+
+**The one decision.** Every public function that names a winner at a weight point decides it by
+:func:`decide` (JAX) or its NumPy twin :func:`decide_np`: the rule above applied to the
+*unbalanced* scores $S_w(T_a) = \sum_i w_i S_{ai}$, summed by multiply-adds in agent order,
+with a point where ``min(w) <= 0`` a tie ($B = 0$ there) when ``K >= 2``. $B > 0$ scales every
+candidate alike in the open simplex, so ranking by $S_w$ is the rule on the balanced scores,
+without a rounding of $B$ that could move a point across the band's edge.
+
+**The dtype rule.** A matrix is decided in the dtype it was *given* in
+(:func:`decision_dtype`): a float32 array (NumPy or JAX) in float32 with float32's band, a
+float64 array in float64 with float64's band, never cast down first (with x64 off as well:
+then the decision runs under a local ``jax.enable_x64``), anything else (lists, integers) in
+float64. The weights are cast to that dtype. Host callers decide through :func:`decide_at`,
+the jitted :func:`decide`, so a host function and a jitted sweep run the same XLA arithmetic
+(XLA:CPU fuses multiply-adds, so a NumPy sum can differ from it in the last bit: only
+:func:`decide_np`, the documented reference, is written in NumPy).
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
@@ -118,35 +135,137 @@ def balance_np(weights, w_star=None, variant: str = "formula") -> np.ndarray:
     return (1.0 - deviation) * np.min(w / ws, axis=-1)
 
 
+def decision_dtype(agent_scores) -> np.dtype:
+    """The dtype in which winners of ``agent_scores`` are decided (module docstring): the
+    float dtype the matrix was given in; float64 for anything else (lists, integers)."""
+    dtype = getattr(agent_scores, "dtype", None)
+    dtype = np.asarray(agent_scores).dtype if dtype is None else np.dtype(dtype)
+    if dtype in (np.dtype(np.float32), np.dtype(np.float64)):
+        return dtype
+    return np.dtype(np.float64)
+
+
+def _expand(x, ndim: int):
+    return x.reshape((1,) * (ndim - x.ndim) + x.shape)
+
+
+def weighted(S, w):
+    r"""$S_w$ ``(..., K)`` of scores ``S (..., K, n)`` at weights ``w (..., n)`` (JAX), summed
+    by multiply-adds in agent order (no dot: the same arithmetic for every shape)."""
+    n = S.shape[-1]
+    out = None
+    for i in range(n):
+        a, b = w[..., i : i + 1], S[..., i]
+        nd = max(a.ndim, b.ndim)
+        term = _expand(a, nd) * _expand(b, nd)
+        out = term if out is None else out + term
+    return out
+
+
+def weighted_np(S, w) -> np.ndarray:
+    """NumPy twin of :func:`weighted`."""
+    n = S.shape[-1]
+    out = w[..., 0:1] * S[..., 0]
+    for i in range(1, n):
+        out = out + w[..., i : i + 1] * S[..., i]
+    return out
+
+
+def decide(S, w, tie_tol=None, candidates=None) -> Array:
+    """The winner at weights ``w (..., n)`` for scores ``S (K, n)`` or ``(..., K, n)`` (JAX,
+    in ``S.dtype``): :func:`winner_margin` of :func:`weighted`, a tie where ``min(w) <= 0``
+    (``K >= 2``). int32, ``-1`` at a tie. ``tie_tol`` may be traced; ``candidates`` an
+    optional ``(K,)`` bool mask of the real rows (padding left out; the edge rule then
+    applies only with two or more)."""
+    S = jnp.asarray(S)
+    w = jnp.asarray(w).astype(S.dtype)
+    tol = tie_tolerance(S.dtype) if tie_tol is None else jnp.asarray(tie_tol, S.dtype)
+    sw = weighted(S, w)
+    if candidates is not None:
+        sw = jnp.where(_expand(candidates, sw.ndim), sw, -jnp.inf)
+    winner, _, _ = winner_margin(sw, tol)
+    if S.shape[-2] >= 2:
+        edge = _expand(jnp.min(w, axis=-1) <= 0, winner.ndim)
+        if candidates is not None:
+            edge = edge & (jnp.sum(candidates) >= 2)
+        winner = jnp.where(edge, jnp.int32(-1), winner)
+    return winner
+
+
+def decide_np(S, w, tie_tol=None) -> np.ndarray:
+    """NumPy twin of :func:`decide` (in ``S``'s float dtype; int32 winners)."""
+    S = np.asarray(S)
+    if not np.issubdtype(S.dtype, np.floating):
+        S = S.astype(np.float64)
+    w = np.asarray(w).astype(S.dtype)
+    tol = check_tie_tol(tie_tol, S.dtype)
+    winner, _, _ = winner_margin_np(weighted_np(S, w), S.dtype.type(tol))
+    if S.shape[-2] >= 2:
+        winner = np.where(np.min(w, axis=-1) <= 0, -1, winner).astype(np.int32)
+    return winner
+
+
+_decide_jit = jax.jit(decide)
+
+
+def _bucket(count: int) -> int:
+    """Rows a host decision is padded to (powers of two from 8: few compiled shapes)."""
+    return max(8, 1 << max(count - 1, 0).bit_length())
+
+
+def decide_at(agent_scores, weights, tie_tol=None) -> np.ndarray:
+    """The one host entry of the decision: winners ``(W,)`` int32 of ``agent_scores (K, n)`` at
+    ``weights (W, n)`` or ``(n,)`` (then a 0-d array), by the jitted :func:`decide` in
+    :func:`decision_dtype` (module docstring). ``tie_tol`` defaults to that dtype's band."""
+    dtype = decision_dtype(agent_scores)
+    tol = check_tie_tol(tie_tol, dtype)
+    S = np.asarray(agent_scores).astype(dtype)
+    w = np.asarray(weights).astype(dtype)
+    single = w.ndim == 1
+    w = np.atleast_2d(w)
+    count, n = w.shape
+    if count == 0:
+        return np.zeros(0, np.int32)
+    size = _bucket(count)
+    if size != count:
+        w = np.concatenate([w, np.full((size - count, n), 1.0 / n, dtype)])
+    with x64_for(dtype):
+        winner = np.asarray(_decide_jit(S, w, np.asarray(tol, dtype)))[:count]
+    return winner[0] if single else winner
+
+
+def jax_holds(dtype) -> bool:
+    """Whether JAX keeps arrays of ``dtype`` as they are (float64 only with x64 on)."""
+    return jax.dtypes.canonicalize_dtype(np.dtype(dtype)) == np.dtype(dtype)
+
+
+def x64_for(dtype):
+    """A context in which JAX computes in ``dtype``: ``jax.enable_x64`` for float64 with x64
+    off, else nothing."""
+    import contextlib
+
+    if jax_holds(dtype):
+        return contextlib.nullcontext()
+    return jax.enable_x64(True)
+
+
 def winners_at(
     agent_scores, weights, *, w_star=None, variant: str = "formula", tie_tol=None
 ) -> np.ndarray:
-    r"""Host oracle: the winner at each weight point under the tie rule, in float64.
+    r"""Host form of the one decision: the winner at each weight point.
 
-    ``agent_scores`` $S$ ``(K, n)``, ``weights`` ``(W, n)`` or ``(n,)``; the final scores
-    $B(\mathbf w, \mathbf w^*)\,\mathbf w\cdot S_a$ in float64. ``tie_tol`` defaults to the
-    tolerance of the *input* score dtype, so that a float32 matrix is judged by the float32 band.
+    ``agent_scores`` $S$ ``(K, n)``, ``weights`` ``(W, n)`` or ``(n,)``, decided by
+    :func:`decide_at` in the dtype the scores were given in (module docstring; $B$ scales every
+    candidate alike, so ``w_star`` and ``variant`` are checked but never change the answer).
     **Returns:** int32 winners, ``-1`` at ties, shaped like ``weights`` without its last axis.
     """
-    S_in = np.asarray(agent_scores)
-    S = S_in.astype(np.float64)
-    w = np.asarray(weights, dtype=np.float64)
-    if S.ndim != 2 or w.shape[-1:] != S.shape[1:]:
+    S = np.asarray(agent_scores)
+    w = np.asarray(weights)
+    if S.ndim != 2 or w.shape[-1:] != S.shape[1:] or w.ndim not in (1, 2):
         raise InputError(
             "weights",
             f"(W, {S.shape[-1]}) weights for a (K, n) score matrix",
             f"shapes {S.shape} and {w.shape}",
         )
-    dtype = S_in.dtype if np.issubdtype(S_in.dtype, np.floating) else np.float64
-    b = balance_np(w, w_star, variant)
-    scores = b[..., None] * (w @ S.T)
-    winner, _, _ = winner_margin_np(scores, check_tie_tol(tie_tol, dtype))
-    return winner
-
-
-def ranked_winner_np(sw, weights, tie_tol) -> np.ndarray:
-    """Winners from unbalanced $S_w$ ``(..., K)``: the rule with ``min(w) <= 0`` a tie."""
-    winner, _, _ = winner_margin_np(sw, tie_tol)
-    if sw.shape[-1] >= 2:
-        winner = np.where(np.min(weights, axis=-1) <= 0, -1, winner).astype(np.int32)
-    return winner
+    balance_np(np.full(S.shape[1], 1.0 / S.shape[1]), w_star, variant)  # checks the options
+    return decide_at(agent_scores, weights, tie_tol)
