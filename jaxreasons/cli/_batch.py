@@ -159,6 +159,10 @@ def run_inverse(args: argparse.Namespace) -> int:
             f"most balanced: {fmt(result.most_balanced.weight)} "
             f"(B = {result.most_balanced.balance:.4f})"
         )
+        if result.region.note:
+            lines.append(result.region.note)
+    elif result.region.status == "unresolvable":
+        lines.append(result.region.note)
     else:
         lines.append("inconsistent: no weight explains every observed choice")
         lines.append(f"conflicting scenes: {', '.join(result.conflicts)}")

@@ -279,6 +279,11 @@ def run(args) -> int:
                 f"most balanced ({variant}): {w(mb.weight)}, B = {mb.balance:.4f}"
                 + (f" ({mb.note})" if mb.note else "")
             )
+        if reg.note:
+            print(f"  {reg.note}")
+    elif reg.status == "unresolvable":
+        print(f"{reg.note}")
+        print(f"within the tie band at: {w(reg.unresolved_weight)}")
     else:
         inc = reg.inconsistency
         print("inconsistent: no weight explains every observation")

@@ -13,6 +13,7 @@ from jaxreasons.inverse._minimal_shift import minimal_shift as minimal_shift
 from jaxreasons.inverse._most_balanced import most_balanced as most_balanced
 from jaxreasons.inverse._points import EDGE_MARGIN as EDGE_MARGIN
 from jaxreasons.inverse._points import PointAnswer as PointAnswer
+from jaxreasons.inverse._query import QueryOptions as QueryOptions
 from jaxreasons.inverse._region import ConsistentRegion as ConsistentRegion
 from jaxreasons.inverse._region import consistent_region as consistent_region
 from jaxreasons.inverse._report import InverseReport as InverseReport
@@ -29,6 +30,7 @@ __all__ = [
     "InverseReport",
     "LikelihoodFit",
     "PointAnswer",
+    "QueryOptions",
     "Scene",
     "calibrate",
     "consistent_region",

@@ -7,14 +7,14 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse import _geometry as geo
 from jaxreasons.inverse._optim import dual_projection, dual_step, nearest_lagrangian
 from jaxreasons.inverse._points import (
-    EDGE_MARGIN,
     PointAnswer,
     Query,
+    QueryOptions,
     answer,
+    finished,
     keeps_margin,
     margin_arrays,
     nonlinear_pool,
@@ -61,14 +61,15 @@ def _solve(q: Query, margin: float) -> PointAnswer:
         seeds, best = seeds_from(q, pool, distance)
         polished = np.asarray(
             nearest_lagrangian(
-                jnp.asarray(seeds, problem.dtype),
+                jnp.asarray(seeds, problem.search_dtype),
                 arrays,
                 problem.variant,
-                jnp.asarray(ref, problem.dtype),
-                jnp.asarray(TARGET, problem.dtype),
+                jnp.asarray(ref, problem.search_dtype),
+                jnp.asarray(TARGET, problem.search_dtype),
             )
         )
         found = np.concatenate([polished, repair(q, polished, arrays), best], axis=0)
+    found = finished(q, found, distance, "nearest", margin)
     return answer(q, "nearest", found, distance, margin, _exact_nearest(q, margin), arrays)
 
 
@@ -78,19 +79,8 @@ def minimal_shift(
     reference: Any = None,
     *,
     scenes: Any = None,
-    threshold: Any = None,
-    bounds: Any = None,
-    orderings: Any = None,
-    names: Any = None,
-    agent_names: Any = None,
-    balance_variant: BalanceVariant = "formula",
-    w_star: Any = None,
-    edge_margin: float = EDGE_MARGIN,
-    num_starts: int = 64,
-    steps: int = 1500,
-    seed: int = 0,
-    phi: str = "mean",
-    dtype: Any = None,
+    options: QueryOptions | None = None,
+    **keywords: Any,
 ) -> PointAnswer:
     r"""The consistent weight nearest ``reference`` (default equal weights $1/n$).
 
@@ -115,23 +105,5 @@ def minimal_shift(
     counterpart). The returned point lies a margin $\delta = 10^{-5}$ inside the set, so
     ``distance`` exceeds the exact infimum by at most about $\delta$.
     """
-    q = prepare(
-        agent_scores,
-        observed,
-        scenes,
-        names,
-        reference,
-        agent_names=agent_names,
-        threshold=threshold,
-        bounds=bounds,
-        orderings=orderings,
-        balance_variant=balance_variant,
-        w_star=w_star,
-        num_starts=num_starts,
-        steps=steps,
-        seed=seed,
-        phi=phi,
-        dtype=dtype,
-        edge_margin=edge_margin,
-    )
+    q = prepare("minimal_shift", agent_scores, observed, scenes, options, keywords, reference)
     return solve_with_margin(q, lambda margin: _solve(q, margin))

@@ -7,7 +7,6 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse._optim import (
     balanced_lagrangian,
     dual_projection,
@@ -16,10 +15,11 @@ from jaxreasons.inverse._optim import (
     with_rows,
 )
 from jaxreasons.inverse._points import (
-    EDGE_MARGIN,
     PointAnswer,
     Query,
+    QueryOptions,
     answer,
+    finished,
     margin_arrays,
     nonlinear_pool,
     prepare,
@@ -128,13 +128,14 @@ def _solve(q: Query, margin: float) -> PointAnswer:
         seeds, best = seeds_from(q, pool, negative_balance)
         polished = np.asarray(
             balanced_lagrangian(
-                jnp.asarray(seeds, problem.dtype),
+                jnp.asarray(seeds, problem.search_dtype),
                 arrays,
                 problem.variant,
-                jnp.asarray(TARGET, problem.dtype),
+                jnp.asarray(TARGET, problem.search_dtype),
             )
         )
         found = np.concatenate([polished, repair(q, polished, arrays), best], axis=0)
+    found = finished(q, found, negative_balance, "balanced", margin)
     return answer(
         q, "balanced", found, negative_balance, margin, _exact_balanced(q, margin), arrays
     )
@@ -145,20 +146,8 @@ def most_balanced(
     observed: Any = None,
     *,
     scenes: Any = None,
-    threshold: Any = None,
-    bounds: Any = None,
-    orderings: Any = None,
-    reference: Any = None,
-    names: Any = None,
-    agent_names: Any = None,
-    balance_variant: BalanceVariant = "formula",
-    w_star: Any = None,
-    edge_margin: float = EDGE_MARGIN,
-    num_starts: int = 64,
-    steps: int = 1500,
-    seed: int = 0,
-    phi: str = "mean",
-    dtype: Any = None,
+    options: QueryOptions | None = None,
+    **keywords: Any,
 ) -> PointAnswer:
     r"""The consistent weight with the largest balance $B(\mathbf w, \mathbf w^*)$.
 
@@ -179,23 +168,5 @@ def most_balanced(
     Lagrangian refinement of the best verified raster cells and feasibility-search points.
     Run it once per ``balance_variant`` to compare both variants.
     """
-    q = prepare(
-        agent_scores,
-        observed,
-        scenes,
-        names,
-        reference,
-        agent_names=agent_names,
-        threshold=threshold,
-        bounds=bounds,
-        orderings=orderings,
-        balance_variant=balance_variant,
-        w_star=w_star,
-        num_starts=num_starts,
-        steps=steps,
-        seed=seed,
-        phi=phi,
-        dtype=dtype,
-        edge_margin=edge_margin,
-    )
+    q = prepare("most_balanced", agent_scores, observed, scenes, options, keywords)
     return solve_with_margin(q, lambda margin: _solve(q, margin))

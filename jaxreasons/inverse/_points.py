@@ -20,18 +20,11 @@ import numpy as np
 from jaxreasons import _checks
 from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse._optim import edge_rows, penalty_search, starts, with_rows
-from jaxreasons.inverse._problem import (
-    TARGET,
-    Problem,
-    ProblemArrays,
-    build,
-)
+from jaxreasons.inverse._problem import TARGET, Problem, ProblemArrays
+from jaxreasons.inverse._query import EDGE_MARGIN, POINT_FIELDS, QueryOptions, check, merged
 from jaxreasons.inverse._region import classify_cells, preflight
-from jaxreasons.inverse._scenes import reference_weight, scene_list
+from jaxreasons.inverse._scenes import reference_weight
 from jaxreasons.inverse._search import strict_point
-
-#: Default distance of a point answer from the simplex boundary (weight units).
-EDGE_MARGIN = 1e-4
 
 
 @dataclass(frozen=True)
@@ -113,45 +106,31 @@ class Query:
 
 
 def prepare(
-    agent_scores,
-    observed,
-    scenes,
-    names,
-    reference,
-    *,
-    agent_names,
-    threshold,
-    bounds,
-    orderings,
-    balance_variant,
-    w_star,
-    num_starts,
-    steps,
-    seed,
-    phi,
-    dtype,
-    edge_margin,
+    query: str,
+    agent_scores: Any,
+    observed: Any,
+    scenes: Any,
+    options: QueryOptions | None,
+    keywords: dict,
+    reference: Any = None,
 ) -> Query:
-    """Check every input of a point query and build its problem."""
-    items = scene_list(agent_scores, observed, scenes, names)
-    problem, agents = build(
-        items,
-        agent_names=agent_names,
-        threshold=threshold,
-        bounds=bounds,
-        orderings=orderings,
-        balance_variant=balance_variant,
-        w_star=w_star,
-        phi=phi,
-        dtype=dtype,
-    )
-    num_starts = _checks.integer(num_starts, "num_starts")
-    steps = _checks.integer(steps, "steps")
-    seed = _checks.integer(seed, "seed", minimum=0)
-    margin = _checks.number(edge_margin, "edge_margin", minimum=0.0, maximum=0.5 / problem.n)
-    preflight(problem, num_starts=num_starts, steps=steps, lattice=0)
+    """Check every input of a point query (the shared body, :func:`check`) and build its
+    problem; ``reference`` given positionally overrides the options' field."""
+    if reference is not None:
+        keywords = {**keywords, "reference": reference}
+    opts = merged(query, POINT_FIELDS, options, keywords)
+    q = check("point", agent_scores, observed, scenes, opts)
+    problem = q.problem
+    margin = _checks.number(opts.edge_margin, "edge_margin", minimum=0.0, maximum=0.5 / problem.n)
+    preflight(problem, num_starts=q.num_starts, steps=q.steps, lattice=0)
     return Query(
-        problem, agents, reference_weight(reference, problem.n), num_starts, steps, seed, margin
+        problem,
+        q.agents,
+        reference_weight(opts.reference, problem.n),
+        q.num_starts,
+        q.steps,
+        q.seed,
+        margin,
     )
 
 
@@ -172,7 +151,11 @@ def least_violating(q: Query, arrays: ProblemArrays) -> np.ndarray:
     """The weight of smallest squared-hinge violation of a penalty search."""
     problem = q.problem
     found, viol = penalty_search(
-        starts(problem.n, q.num_starts, q.seed, problem.dtype), arrays, problem.variant, 400, TARGET
+        starts(problem.n, q.num_starts, q.seed, problem.search_dtype),
+        arrays,
+        problem.variant,
+        400,
+        TARGET,
     )
     return np.asarray(found, np.float64)[int(np.argmin(np.asarray(viol)))]
 
@@ -233,8 +216,8 @@ def nonlinear_pool(q: Query, arrays: ProblemArrays, margin: float, anchor: np.nd
     star = problem.w_star
     probes = np.concatenate(
         [
-            np.stack([q.reference, star]).astype(problem.dtype),
-            starts(problem.n, 256, q.seed, problem.dtype),
+            np.stack([q.reference, star]).astype(problem.search_dtype),
+            starts(problem.n, 256, q.seed, problem.search_dtype),
         ]
     )
     probes, _ = penalty_search(probes, arrays, problem.variant, 400, TARGET)
@@ -256,6 +239,122 @@ def seeds_from(q: Query, pool: np.ndarray, key) -> tuple[np.ndarray, np.ndarray]
     best = pool[order[: q.num_starts]]
     seeds = best
     if len(seeds) < q.num_starts:
-        extra = np.asarray(starts(q.problem.n, q.num_starts - len(seeds), q.seed, q.problem.dtype))
+        extra = np.asarray(
+            starts(q.problem.n, q.num_starts - len(seeds), q.seed, q.problem.search_dtype)
+        )
         seeds = np.concatenate([seeds, extra])
     return seeds, best
+
+
+def _deviation_scale(problem: Problem) -> float:
+    """The divisor of the RMS deviation in $B$ (``formula``: $\\lVert\\mathbf w^*\\rVert_2$)."""
+    star = np.asarray(problem.w_star, np.float64)
+    return float(np.sqrt(np.sum(star**2))) if problem.variant == "formula" else 1.0
+
+
+def polish(q: Query, seeds: np.ndarray, query: str, margin: float, count: int = 4) -> np.ndarray:
+    r"""The float64 finish of a point query: SciPy's SLSQP from the best ``count`` distinct
+    ``seeds`` (best first) on the same set the searches aim at, kept a margin inside it
+    (scene rows $A\mathbf w \ge c_{strict} + \delta$ over the rows that bound the set,
+    $w_i \ge m$, and with a threshold $B\,T_s\cdot\mathbf w \ge \theta_s + \delta_B$, $B$'s
+    minimum written as an epigraph $\mu \le w_i / w^*_i$ so that every function is smooth).
+
+    ``query``: ``"nearest"`` ($\min \tfrac12\lVert\mathbf w - \mathbf r\rVert^2$) or
+    ``"balanced"`` ($\max B$). The searches before it run in the search dtype (float32 with
+    x64 off), whose last bits differ between CPUs; this step takes their end points to the
+    optimum of the same problem in float64, so the answer does not depend on those bits.
+    Returns the polished points ``(P, n)`` (each still to be verified by the oracle)."""
+    from scipy.optimize import minimize
+
+    problem = q.problem
+    n = problem.n
+    seeds = np.asarray(seeds, np.float64).reshape(-1, n)
+    if not len(seeds):
+        return np.zeros((0, n))
+    _, keep = np.unique(np.round(seeds, 9), axis=0, return_index=True)
+    seeds = seeds[np.sort(keep)][:count]
+    rows = problem.search_rows()
+    A = problem.A[rows]
+    c = problem.strict[rows] + TARGET
+    star = np.asarray(problem.w_star, np.float64)
+    scale = _deviation_scale(problem)
+    T, theta = np.asarray(problem.T, np.float64), np.asarray(problem.theta, np.float64)
+    ref = np.asarray(q.reference, np.float64)
+
+    def parts(x):
+        w, mu = x[:n], x[n]
+        d = w - star
+        rms = np.sqrt(max(np.sum(d**2) / n, 1e-30))
+        return w, mu, 1.0 - rms / scale, d / (n * rms * scale)
+
+    def objective(x):
+        w, mu, dev, _ = parts(x)
+        if query == "nearest":
+            return 0.5 * float(np.sum((w - ref) ** 2))
+        return -float(dev * mu)
+
+    def gradient(x):
+        w, mu, dev, ddev = parts(x)
+        if query == "nearest":
+            return np.r_[w - ref, 0.0]
+        return np.r_[mu * ddev, -dev]  # d(-(1 - rms/s) mu)/dw = mu d(rms/s)/dw
+
+    constraints = [
+        {"type": "eq", "fun": lambda x: np.sum(x[:n]) - 1.0, "jac": lambda x: np.r_[np.ones(n), 0]},
+        {
+            "type": "ineq",
+            "fun": lambda x: x[:n] / star - x[n],
+            "jac": lambda x: np.hstack([np.diag(1.0 / star), -np.ones((n, 1))]),
+        },
+    ]
+    if len(A):
+        constraints.append(
+            {
+                "type": "ineq",
+                "fun": lambda x: A @ x[:n] - c,
+                "jac": lambda x: np.hstack([A, np.zeros((len(A), 1))]),
+            }
+        )
+    if len(theta):
+
+        def thr(x):
+            w, mu, dev, _ = parts(x)
+            return dev * mu * (T @ w) - theta - 1e-9
+
+        def thr_jac(x):
+            w, mu, dev, ddev = parts(x)
+            tw = T @ w
+            dw = -mu * np.outer(tw, ddev) + dev * mu * T
+            return np.hstack([dw, (dev * tw)[:, None]])
+
+        constraints.append({"type": "ineq", "fun": thr, "jac": thr_jac})
+    out = []
+    low = margin * (1.0 + 1e-9) + 1e-12
+    for seed in seeds:
+        x0 = np.r_[seed, float(np.min(seed / star))]
+        res = minimize(
+            objective,
+            x0,
+            jac=gradient,
+            method="SLSQP",
+            bounds=[(low, 1.0)] * n + [(0.0, None)],
+            constraints=constraints,
+            options={"ftol": 1e-15, "maxiter": 200},
+        )
+        w = np.asarray(res.x[:n], np.float64)
+        if np.all(np.isfinite(w)):
+            out.append(w / np.sum(w))
+    return np.asarray(out, np.float64).reshape(-1, n)
+
+
+def finished(q: Query, found: np.ndarray, key, query: str, margin: float) -> np.ndarray:
+    """``found`` with the float64 :func:`polish` of its best verified points appended (or of
+    its best points by ``key`` when none is verified yet)."""
+    problem = q.problem
+    found = np.asarray(found, np.float64).reshape(-1, problem.n)
+    if not len(found):
+        return found
+    ok = problem.consistent(found) & keeps_margin(found, margin)
+    pool = found[ok] if ok.any() else found
+    pool = pool[np.argsort(key(pool), kind="stable")]
+    return np.concatenate([found, polish(q, pool, query, margin)], axis=0)

@@ -24,7 +24,7 @@ from jaxreasons.inverse._scenes import (
     Scene,
     SceneData,
     check_variant,
-    compute_dtype,
+    decision_dtype,
     facet_labels,
     parse_prior,
     parse_thresholds,
@@ -96,6 +96,12 @@ class Problem:
     Raw rows ``G w >= h`` (the closure of the consistent set, for the exact polytope), their
     normalised form ``A w >= c``, each tagged with its item; ``strict`` adds the dtype's tie
     band to the scene rows, so that a point satisfying them wins under the tie rule.
+
+    Three dtypes: ``dtype`` decides winners (its tie band; the oracle's arithmetic is float64
+    on the scores cast to it) and is the dtype of the points a query returns;
+    ``search_dtype`` is what the JAX searches run in (``dtype`` where JAX has it, float32
+    with x64 off); ``resolution`` is the coarsest of ``dtype`` and the dtypes the scores came
+    in: differences below its tie band are not in the data.
     """
 
     def __init__(
@@ -110,7 +116,12 @@ class Problem:
         n = scenes[0].scores.shape[1]
         self.n, self.scenes, self.prior = n, scenes, prior
         self.variant, self.w_star, self.thresholds = variant, w_star, thresholds
-        self.dtype = jnp.dtype(dtype)
+        self.dtype = np.dtype(dtype)
+        self.search_dtype = np.dtype(jax.dtypes.canonicalize_dtype(self.dtype))
+        self.resolution = max(
+            [self.dtype] + [np.dtype(s.input_dtype) for s in scenes],
+            key=lambda d: float(np.finfo(d).eps),
+        )
         self.items = tuple(s.label for s in scenes) + prior.labels
         tol = float(tie_tolerance(self.dtype))
         raw, offs, item, band = [], [], [], []
@@ -160,7 +171,7 @@ class Problem:
         """The traced arrays in the problem's dtype, rows of inactive items masked; row counts
         are padded to buckets so that queries of similar size reuse one compiled kernel.
         ``rows`` (indices of linear rows) keeps only those, all active."""
-        dtype = self.dtype
+        dtype = self.search_dtype
         lin_on = self.rows_of(active_items)
         A, strict = self.A, self.strict
         if rows is not None:
@@ -311,7 +322,7 @@ def build(
     thresholds = parse_thresholds(threshold, len(scenes))
     variant = check_variant(balance_variant)
     star = _checks.w_star(w_star, len(agents))
-    return Problem(scenes, prior, thresholds, variant, star, compute_dtype(dtype)), agents
+    return Problem(scenes, prior, thresholds, variant, star, decision_dtype(dtype)), agents
 
 
 def upper_bound_vertices(constraints: int, dim: int) -> int:

@@ -15,17 +15,16 @@ import numpy as np
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.inverse import _geometry as geo
 from jaxreasons.inverse._optim import start_bucket, starts
 from jaxreasons.inverse._problem import (
     Problem,
-    build,
     row_bucket,
     upper_bound_vertices,
 )
-from jaxreasons.inverse._scenes import scene_list
+from jaxreasons.inverse._query import REGION_FIELDS, QueryOptions, check, merged
 from jaxreasons.inverse._search import Inconsistency, diagnose, search, strict_point
+from jaxreasons.inverse._search import resolution as judge_resolution
 
 #: Largest exact polytope attempted: vertices by McMullen's upper bound, estimated up front.
 MAX_EXACT_VERTICES = 1_000_000
@@ -53,9 +52,21 @@ class ConsistentRegion:
     - ``linear``: no threshold, so the set is a convex polytope; then ``exact_vertices`` and
       ``exact_area`` (its closure) and ``iou`` (gradient hull vs exact polytope, $n = 3$) are
       filled in, unless the polytope was too large (``exact_skipped``, see ``oversize``).
-    - ``consistent``: whether some weight explains everything under the tie rule (a candidate
-      that wins nowhere in the open simplex, a tie on an edge where $B = 0$ included, is never
-      consistent); if not, ``inconsistency``.
+    - ``consistent``: whether some weight explains everything under the tie rule of ``dtype``
+      (a candidate that wins nowhere in the open simplex, a tie on an edge where $B = 0$
+      included, is never consistent).
+    - ``status``: ``"consistent"``; ``"unresolvable"`` when nothing is consistent in ``dtype``
+      but some weight (at least $10^{-4}$ inside the simplex, ``unresolved_weight``) has
+      every observed candidate ahead, tied or behind by less than the tie band of
+      ``resolution``: the scores as given cannot tell, so this is no inconsistency; or
+      ``"inconsistent"``, with ``inconsistency`` (least-violating weight, minimal conflicting
+      set).
+    - ``dtype``: the dtype whose tie band decided (default float64); ``resolution``: the
+      precision the scores came in (the coarser of the scores' dtype and ``dtype``).
+    - ``unresolved``: the observations that ``resolution`` cannot resolve: consistent, they
+      lead by less than its tie band at every consistent weight where the others lead by
+      more; unresolvable, they need the band. Empty when every observation is resolved.
+    - ``note``: one sentence for reports when ``unresolved`` is not empty.
     """
 
     points: np.ndarray
@@ -77,6 +88,36 @@ class ConsistentRegion:
     num_starts: int
     exact_skipped: bool = False
     problem: Problem | None = field(default=None, repr=False)
+    status: str = ""
+    dtype: str = "float64"
+    resolution: str = "float64"
+    unresolved: tuple[str, ...] = ()
+    unresolved_weight: np.ndarray | None = None
+
+    def __post_init__(self):
+        if not self.status:
+            status = "consistent" if self.consistent else "inconsistent"
+            object.__setattr__(self, "status", status)
+
+    @property
+    def note(self) -> str | None:
+        """A sentence for reports on what the scores' precision cannot resolve."""
+        if not self.unresolved and self.status != "unresolvable":
+            return None
+        which = "; ".join(self.unresolved) or "some"
+        res = self.resolution
+        if self.status == "unresolvable":
+            return (
+                f"unresolvable in {res} (the precision the scores came in): no weight explains "
+                f"every observation in {self.dtype}, but at the unresolved weight every "
+                f"observation is explained or within {res}'s tie band, {which} only within it; "
+                "the scores as given cannot tell, so this is not an inconsistency"
+            )
+        return (
+            f"unresolvable in {res} (the precision the scores came in): consistent in "
+            f"{self.dtype} arithmetic on the given scores, but {which} lead by less than "
+            f"{res}'s tie band wherever the other observations are resolved"
+        )
 
     def to_dict(self, max_points: int = 200) -> dict:
         step = max(1, len(self.points) // max_points) if len(self.points) else 1
@@ -84,6 +125,14 @@ class ConsistentRegion:
             "agent_names": list(self.agent_names),
             "observations": list(self.observations),
             "consistent": self.consistent,
+            "status": self.status,
+            "dtype": self.dtype,
+            "resolution": self.resolution,
+            "unresolved": list(self.unresolved),
+            "unresolved_weight": None
+            if self.unresolved_weight is None
+            else np.asarray(self.unresolved_weight).tolist(),
+            "note": self.note,
             "area": self.area,
             "area_se": self.area_se,
             "area_method": self.area_method,
@@ -108,7 +157,7 @@ def classify_cells(problem: Problem, resolution: int, num_samples: int, seed: in
     from jaxreasons.weights._simplex import dirichlet_samples
 
     return np.asarray(
-        dirichlet_samples(seed + 1, problem.n, num_samples, dtype=problem.dtype)
+        dirichlet_samples(seed + 1, problem.n, num_samples, dtype=problem.search_dtype)
     ), "monte-carlo"
 
 
@@ -131,7 +180,7 @@ def preflight(
 ) -> None:
     """Refuse, in one line naming the field, a size whose memory or time would not fit."""
     n, m = problem.n, bucket_rows(problem)
-    itemsize = problem.dtype.itemsize
+    itemsize = problem.search_dtype.itemsize
     count = start_bucket(start_count(n, num_starts, lattice))
     _checks.fits_memory("num_starts", num_starts, count * (6 * m + 8 * n) * itemsize)
     seconds = float(count) * steps * m * n * 12 / ASSUMED_FLOPS
@@ -180,22 +229,8 @@ def consistent_region(
     observed: Any = None,
     *,
     scenes: Any = None,
-    threshold: Any = None,
-    bounds: Any = None,
-    orderings: Any = None,
-    names: Any = None,
-    agent_names: Any = None,
-    balance_variant: BalanceVariant = "formula",
-    w_star: Any = None,
-    num_starts: int = 1024,
-    lattice: int = 30,
-    steps: int = 400,
-    resolution: int = 200,
-    num_samples: int = 20_000,
-    seed: int = 0,
-    phi: str = "mean",
-    dtype: Any = None,
-    oversize: Oversize = "monte-carlo",
+    options: QueryOptions | None = None,
+    **keywords: Any,
 ) -> ConsistentRegion:
     r"""Every weight $\mathbf w$ on the simplex under which the observed candidate(s) win.
 
@@ -205,47 +240,36 @@ def consistent_region(
       :class:`jaxreasons.Scenario`) and the chosen candidate's index or name (``None``: the
       scenario's own observed choice).
     - ``scenes``: instead, any number of scenes, ``[inverse.Scene(scores, observed), ...]``.
-    - ``threshold``: $\theta \in [0, 1]$: also require $B(\mathbf w)\,S_o\cdot\mathbf w \ge
-      \theta$ (a number, or one per scene). Makes the set non-convex.
-    - ``bounds``: ``{agent: (lo, hi)}`` or ``n`` pairs in [0, 1]; ``orderings``: pairs
-      ``(i, j)`` meaning $w_i \ge w_j$ (e.g. ``[("cyclist", "driver")]``).
+    - ``options``: an :class:`~jaxreasons.inverse.QueryOptions`; or its fields as keywords
+      (``threshold``, ``bounds``, ``orderings``, ``names``, ``agent_names``,
+      ``balance_variant``, ``w_star``, ``phi``, ``dtype``, ``num_starts`` (default 1,024),
+      ``steps`` (default 400), ``seed``, ``lattice``, ``resolution``, ``num_samples``,
+      ``oversize``), each overriding the field of ``options``.
 
-    **Other arguments (keyword-only):**
+    The region is decided in ``dtype`` (default float64). The scores are also judged at the
+    precision they came in (float32 arrays, or a scenario's scores with x64 off): an
+    observation whose chosen candidate leads its runner-up by less than that dtype's tie band
+    at every consistent weight is named in ``unresolved``; where nothing is consistent but
+    every observation is explained within that band, the answer is ``status =
+    "unresolvable"``, never ``"inconsistent"`` (see :class:`ConsistentRegion`).
 
-    - ``names`` (candidate names of the one scene), ``agent_names`` (default the paper's three
-      for $n = 3$), ``phi`` (temporal aggregation for scenarios).
-    - ``balance_variant``, ``w_star``: the balance $B$ (see :func:`jaxreasons.balance`).
-    - ``num_starts`` (Dirichlet starts), ``lattice`` (plus a simplex lattice of this many
-      divisions, $n = 3$), ``steps`` (dual-ascent or Adam steps per start), ``seed``.
-    - ``resolution``: the raster for $n = 3$ ($D^2$ cells); ``num_samples``: Monte Carlo
-      samples for $n > 3$. Sizes whose memory or estimated time do not fit are refused.
-    - ``dtype``: the compute dtype (default float64 with x64, else float32).
-    - ``oversize``: when the exact polytope could exceed 1,000,000 vertices (McMullen's bound,
-      estimated up front): ``"monte-carlo"`` (default) skips it (the area is then the
-      uniform-sample estimate with its standard error, and ``exact_skipped`` is true);
-      ``"raise"`` refuses in one line naming the bound.
+    Sizes whose memory or estimated time do not fit are refused. ``oversize``: when the exact
+    polytope could exceed 1,000,000 vertices (McMullen's bound, estimated up front):
+    ``"monte-carlo"`` (default) skips it (the area is then the uniform-sample estimate with
+    its standard error, and ``exact_skipped`` is true); ``"raise"`` refuses in one line naming
+    the bound.
 
     **Returns:** a :class:`ConsistentRegion`.
     """
-    items = scene_list(agent_scores, observed, scenes, names)
-    problem, agents = build(
-        items,
-        agent_names=agent_names,
-        threshold=threshold,
-        bounds=bounds,
-        orderings=orderings,
-        balance_variant=balance_variant,
-        w_star=w_star,
-        phi=phi,
-        dtype=dtype,
-    )
-    mode = _checks.string(oversize, "oversize", choices=("raise", "monte-carlo"))
+    opts = merged("consistent_region", REGION_FIELDS, options, keywords)
+    q = check("region", agent_scores, observed, scenes, opts)
+    problem, agents = q.problem, q.agents
+    mode = _checks.string(opts.oversize, "oversize", choices=("raise", "monte-carlo"))
     n = problem.n
-    num_starts = _checks.integer(num_starts, "num_starts")
-    steps = _checks.integer(steps, "steps")
-    lattice = _checks.integer(lattice, "lattice", minimum=0) if n == 3 else 0
-    resolution = _checks.integer(resolution, "resolution")
-    num_samples = _checks.integer(num_samples, "num_samples")
+    num_starts, steps, seed = q.num_starts, q.steps, q.seed
+    lattice = _checks.integer(opts.lattice, "lattice", minimum=0) if n == 3 else 0
+    resolution = _checks.integer(opts.resolution, "resolution")
+    num_samples = _checks.integer(opts.num_samples, "num_samples")
     cells_count = resolution**2 if n == 3 else num_samples
     preflight(
         problem,
@@ -257,14 +281,20 @@ def consistent_region(
         cells_value=resolution if n == 3 else num_samples,
     )
     exact = exact_polytope_or_skip(problem, mode) if problem.linear else None
-    start = starts(n, num_starts, seed, problem.dtype, lattice)
+    start = starts(n, num_starts, seed, problem.search_dtype, lattice)
     points, loss, ok = search(problem, start, steps)
-    verified = points[ok]
+    verified = np.asarray(points[ok], problem.dtype)
     interior = strict_point(problem) if problem.linear else None
     if interior is not None and problem.consistent(interior[None])[0]:
-        verified = np.concatenate([verified, interior[None].astype(verified.dtype)])
+        verified = np.concatenate([verified, interior[None].astype(problem.dtype)])
     cells, method = classify_cells(problem, resolution, num_samples, seed)
     mask = problem.consistent(cells)
+    consistent = bool(len(verified) or mask.any())
+    judged = judge_resolution(problem, consistent)
+    if not consistent and judged.weight is not None:
+        extra = judged.weight[None].astype(problem.dtype)
+        if problem.consistent(extra)[0]:  # a set too thin for the searches and the raster
+            verified, consistent = extra, True
     area = float(mask.mean())
     area_se = None if method == "raster" else float(math.sqrt(area * (1 - area) / mask.size))
     boundary = outline = None
@@ -279,9 +309,11 @@ def consistent_region(
             iou = geo.polygon_iou3(
                 boundary if boundary is not None else np.zeros((0, 3)), exact_vertices
             )
-    consistent = bool(len(verified) or mask.any())
-    inconsistency = None
-    if not consistent:
+    status = "consistent" if consistent else "inconsistent"
+    inconsistency = unresolved_weight = None
+    if not consistent and judged.within_band:
+        status, unresolved_weight = "unresolvable", judged.weight
+    elif not consistent:
         inconsistency = diagnose(problem, points, loss, cells, start, steps)
     return ConsistentRegion(
         points=verified,
@@ -303,4 +335,9 @@ def consistent_region(
         num_starts=int(start.shape[0]),
         exact_skipped=problem.linear and exact is None,
         problem=problem,
+        status=status,
+        dtype=problem.dtype.name,
+        resolution=judged.dtype.name,
+        unresolved=tuple(problem.items[s] for s in judged.unresolved),
+        unresolved_weight=unresolved_weight,
     )

@@ -63,7 +63,15 @@ def build_markdown(data: dict) -> str:
             "(B matters; the region is not convex)."
         )
     lines += ["", "## Consistent region", ""]
-    if not reg["consistent"]:
+    if reg.get("status") == "unresolvable":
+        lines += [
+            f"**Unresolvable in {reg['resolution']}**: {reg['note']}.",
+            "",
+            f"- within the tie band at: {_fmt_w(reg['unresolved_weight'], agents)}",
+            f"- unresolved: {', '.join(reg['unresolved'])}",
+            "",
+        ]
+    elif not reg["consistent"]:
         inc = reg["inconsistency"]
         lines += [
             "**No weight explains every observation.**",
@@ -74,6 +82,8 @@ def build_markdown(data: dict) -> str:
             f"- a minimal conflicting set: {', '.join(inc['conflicts'])}",
             "",
         ]
+    if reg["consistent"] and reg.get("note"):
+        lines += [f"- {reg['note']}."]
     lines.append(
         f"- area: {reg['area']:.6f} of the simplex ({reg['area_method']}, every cell "
         "classified by exact forward evaluation"

@@ -62,7 +62,9 @@ class SceneData:
 
     ``rivals`` are the candidates whose rows ``S_o - S_b`` bound the observed candidate's
     region (its facets among the winnable candidates); ``winnable`` is ``False`` when the
-    observed candidate can win on no set of positive measure.
+    observed candidate can win on no set of positive measure. ``input_dtype``: the float dtype
+    the scores came in (a float32 array, or a scenario's scores computed with x64 off, is
+    float32; lists and other numbers are float64).
     """
 
     scores: np.ndarray
@@ -71,6 +73,7 @@ class SceneData:
     label: str
     rivals: np.ndarray
     winnable: bool
+    input_dtype: np.dtype = np.dtype(np.float64)
 
 
 def scene_list(agent_scores: Any, observed: Any, scenes: Any, names: Any) -> list[Scene]:
@@ -109,12 +112,26 @@ def scene_list(agent_scores: Any, observed: Any, scenes: Any, names: Any) -> lis
     return scenes
 
 
+def input_dtype(value: Any) -> np.dtype:
+    """The float dtype scores came in: that of a float array (NumPy or JAX) of at least 32
+    bits, float32 for narrower floats, else float64 (lists, integers, Python numbers)."""
+    dtype = getattr(value, "dtype", None)
+    try:
+        dtype = np.dtype(dtype) if dtype is not None else None
+    except TypeError:
+        return np.dtype(np.float64)
+    if dtype is None or not np.issubdtype(dtype, np.floating):
+        return np.dtype(np.float64)
+    return dtype if dtype.itemsize >= 4 else np.dtype(np.float32)
+
+
 def _scene_scores(item: Any, field: str, phi: str):
     if isinstance(item, Scenario):
         from jaxreasons.engine._evaluate import agent_scores
 
-        scores = np.asarray(agent_scores(item, phi=phi), dtype=np.float64)
-        return scores, tuple(item.candidate_names), tuple(item.agent_names)
+        raw = agent_scores(item, phi=phi)
+        scores = np.asarray(raw, dtype=np.float64)
+        return scores, tuple(item.candidate_names), tuple(item.agent_names), input_dtype(raw)
     if isinstance(item, list | tuple) and item and isinstance(item[0], Scenario):
         raise InputError(
             field,
@@ -129,7 +146,7 @@ def _scene_scores(item: Any, field: str, phi: str):
             "one (K, n) score matrix; for several scenes pass scenes=[inverse.Scene(...), ...]",
             f"shape {arr.shape}",
         )
-    return _checks.score_matrix(item, field), None, None
+    return _checks.score_matrix(item, field), None, None, input_dtype(item)
 
 
 def resolve_observed(observed: Any, names: tuple[str, ...], field: str) -> int:
@@ -202,7 +219,7 @@ def resolve_scenes(
     multi = len(items) > 1
     for s, item in enumerate(items):
         field = f"scenes[{s}]" if multi else "agent_scores"
-        scores, scen_names, scen_agents = _scene_scores(item.scores, field, phi)
+        scores, scen_names, scen_agents, came_in = _scene_scores(item.scores, field, phi)
         if n is None:
             n = scores.shape[1]
         elif scores.shape[1] != n:
@@ -220,7 +237,9 @@ def resolve_scenes(
         index = resolve_observed(obs, cand, f"scenes[{s}].observed" if multi else "observed")
         label = item.label if item.label is not None else (f"scene {s}" if multi else "scene")
         rivals, can_win = _rivals(scores, index)
-        out.append(SceneData(scores, index, cand, f"{label}: {cand[index]}", rivals, can_win))
+        out.append(
+            SceneData(scores, index, cand, f"{label}: {cand[index]}", rivals, can_win, came_in)
+        )
     if n is None:
         raise InputError("scenes", "a non-empty list of scenes", "an empty list")
     if agents is None:
@@ -326,6 +345,20 @@ def check_variant(variant: Any) -> BalanceVariant:
 
 def compute_dtype(dtype: Any):
     return jnp.dtype(dtype) if dtype is not None else jnp.result_type(float)
+
+
+def decision_dtype(dtype: Any) -> np.dtype:
+    """The dtype whose tie band decides a winner in the hard inverse: ``dtype``, default
+    float64 (the work is on small ``(K, n)`` matrices, on the host where x64 is off)."""
+    if dtype is None:
+        return np.dtype(np.float64)
+    try:
+        out = np.dtype(jnp.dtype(dtype))
+    except TypeError:
+        raise InputError("dtype", "float32 or float64", _checks.plain(dtype)) from None
+    if out not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise InputError("dtype", "float32 or float64", str(out))
+    return out
 
 
 def reference_weight(reference: Any, n: int) -> np.ndarray:

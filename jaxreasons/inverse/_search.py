@@ -9,6 +9,9 @@ inconsistent observations.
   $B > 0$), the priors held closed. The set has a winner somewhere exactly when $t^* > 0$ and
   the oracle confirms the optimum; this decides ``consistent`` for linear problems.
 - :func:`diagnose`: the least-violating weight and a minimal conflicting set (deletion filter).
+- :func:`resolution`: whether the observations are resolved at the precision the scores came
+  in (every scene row cleared by more than that dtype's tie band), and if not which scenes
+  are not: linear programs (HiGHS) on every rival row of every scene.
 """
 
 from __future__ import annotations
@@ -21,7 +24,15 @@ import numpy as np
 from scipy.optimize import linprog
 
 from jaxreasons.inverse._optim import dual_projection, dual_step, penalty_search
-from jaxreasons.inverse._problem import FLOOR, TARGET, Problem
+from jaxreasons.inverse._problem import FLOOR, TARGET, Problem, _observed_wins, normalised
+from jaxreasons.weights._ties import tie_tolerance
+
+#: Tolerances of HiGHS for the margin programs: far below the float32 tie band (7.6e-6), so
+#: that margins of 1e-8 are decided by the program and not by its default 1e-7 tolerance.
+LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+#: Edge margin of the weights that may show an observation unresolvable (see
+#: :func:`resolution`): nearer the simplex boundary B vanishes and every score ties.
+RESOLUTION_EDGE = 1e-4
 
 #: Most faces (tight sets) the exact projection enumerates before it leaves the work to the
 #: dual ascent.
@@ -110,6 +121,7 @@ def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarr
         b_eq=[1.0],
         bounds=[(0.0, 1.0)] * n + [(None, 1.0)],
         method="highs",
+        options=LP_OPTIONS,
     )
     if res.status != 0 or -res.fun <= 0:
         return None
@@ -185,3 +197,121 @@ def diagnose(
         conflicts,
         float(count[best]) / len(problem.items),
     )
+
+
+@dataclass(frozen=True)
+class Resolution:
+    r"""Whether the observations are resolved at the precision their scores came in.
+
+    - ``dtype``: that precision (the coarsest of the compute dtype and the scores' dtypes).
+    - ``resolved``: some weight explains every scene with each observed candidate ahead of every
+      rival by more than ``dtype``'s tie band.
+    - ``within_band``: some weight at least :data:`RESOLUTION_EDGE` inside the simplex has
+      every observed candidate ahead, tied, or behind by less than that band: the scores as
+      given cannot refute the observations.
+    - ``unresolved``: indices of the scenes that need the band (an inclusion-minimal set:
+      with every other scene resolved, these cannot be).
+    - ``weight``: a weight where every scene outside ``unresolved`` is resolved and those in it
+      are within the band (``None`` when nothing is within the band).
+    """
+
+    dtype: np.dtype
+    resolved: bool
+    within_band: bool
+    unresolved: tuple[int, ...]
+    weight: np.ndarray | None
+
+
+def _scene_band_rows(problem: Problem, s: int, band: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""Every rival row of scene ``s`` as the tie rule reads it, normalised: the observed
+    candidate wins by more than ``band`` (relative) where $((1 - \text{band}) S_o - S_b)\cdot
+    \mathbf w > 0$ (scores $\ge 0$), ``band < 0`` loosening the rows by as much."""
+    scene = problem.scenes[s]
+    S = scene.scores.astype(problem.resolution).astype(np.float64)
+    o = scene.observed
+    G = (1.0 - band) * S[o][None] - np.delete(S, o, axis=0)
+    A, c, _ = normalised(G, np.zeros(len(G)))
+    return A, c
+
+
+def _max_margin(problem: Problem, bands: np.ndarray, edge: float):
+    """The largest margin ``t`` with every scene ``s``'s rows at relative ``bands[s]`` held by
+    ``t`` and ``w_i >= max(t, edge)``, the priors held closed: ``(t, w)`` (``t = -inf`` when
+    infeasible)."""
+    n = problem.n
+    parts = [_scene_band_rows(problem, s, bands[s]) for s in range(len(problem.scenes))]
+    parts = [p for p in parts if len(p[0])]
+    A = np.concatenate([p[0] for p in parts] + [np.eye(n)]) if parts else np.eye(n)
+    c = np.concatenate([p[1] for p in parts] + [np.zeros(n)]) if parts else np.zeros(n)
+    prior = problem.row_item >= len(problem.scenes)
+    A_ub = np.concatenate(
+        [
+            np.concatenate([-A, np.ones((len(A), 1))], axis=1),
+            np.concatenate([-problem.A[prior], np.zeros((int(prior.sum()), 1))], axis=1),
+        ]
+    )
+    b_ub = np.concatenate([-c, -problem.c[prior]])
+    res = linprog(
+        np.r_[np.zeros(n), -1.0],
+        A_ub=A_ub,
+        b_ub=b_ub,
+        A_eq=np.r_[np.ones(n), 0.0][None],
+        b_eq=[1.0],
+        bounds=[(edge, 1.0)] * n + [(None, 1.0)],
+        method="highs",
+        options=LP_OPTIONS,
+    )
+    if res.status != 0:
+        return -np.inf, None
+    return float(-res.fun), np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
+
+
+def _holds(problem: Problem, w: np.ndarray | None, bands: np.ndarray, t: float) -> bool:
+    """The margin program found a positive margin and, where its band is the resolution's
+    own, the one tie rule confirms the scene there (in the resolution dtype)."""
+    if w is None or not t > 0:
+        return False
+    tol = tie_tolerance(problem.resolution)
+    b = problem.balance_at(w[None].astype(np.float64))
+    for s, scene in enumerate(problem.scenes):
+        if bands[s] >= tol and not _observed_wins(scene, w[None], b, problem.resolution)[0]:
+            return False
+    return True
+
+
+def resolution(problem: Problem, consistent: bool) -> Resolution:
+    """Whether ``problem``'s scenes are resolved at ``problem.resolution`` (see
+    :class:`Resolution`); ``consistent`` is the query's own verdict in its dtype.
+
+    Where the query is consistent and its dtype is no finer than the resolution, the scenes
+    are resolved by construction and no program runs. Otherwise: one margin program with
+    every scene at the resolution's band; where that fails, a greedy pass from every scene at
+    the weaker band (the compute dtype's band when the query is consistent, minus the
+    resolution's band when it is not) that moves each scene in turn to the stronger band and
+    keeps it there where the program stays feasible."""
+    res_tol = tie_tolerance(problem.resolution)
+    own_tol = tie_tolerance(problem.dtype)
+    count = len(problem.scenes)
+    if consistent and own_tol >= res_tol:
+        return Resolution(problem.resolution, True, True, (), None)
+    strong = np.full(count, res_tol)
+    t, w = _max_margin(problem, strong, 0.0)
+    if _holds(problem, w, strong, t):
+        return Resolution(problem.resolution, True, True, (), w)
+    if consistent:
+        weak_band, strong_band, edge = own_tol, res_tol, 0.0
+    else:
+        weak_band, strong_band, edge = -res_tol, own_tol, RESOLUTION_EDGE
+    bands = np.full(count, weak_band)
+    t, w = _max_margin(problem, bands, edge)
+    if not t > 0:
+        return Resolution(problem.resolution, False, False, (), None)
+    for s in range(count):
+        bands[s] = strong_band
+        t_s, w_s = _max_margin(problem, bands, edge)
+        if t_s > 0:
+            t, w = t_s, w_s
+        else:
+            bands[s] = weak_band
+    unresolved = tuple(int(s) for s in np.flatnonzero(bands == weak_band))
+    return Resolution(problem.resolution, False, True, unresolved, w)
