@@ -123,9 +123,7 @@ def test_float32_near_ties_are_consistent_and_named_unresolvable(near_ties):
 def test_float32_band_answers_unresolvable_never_inconsistent(near_ties):
     w_true, scenes = near_ties
     labels = [f"scene {s}: T{o + 1}" for s, (_, o) in enumerate(scenes)]
-    r = inverse.consistent_region(
-        scenes=[Scene(S, o) for S, o in scenes], dtype="float32", **SMALL
-    )
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in scenes], dtype="float32", **SMALL)
     assert not r.consistent and r.status == "unresolvable" and r.inconsistency is None
     assert r.unresolved == tuple(labels[s] for s in NEAR)
     assert "unresolvable in float32" in r.note and "not an inconsistency" in r.note
