@@ -282,13 +282,22 @@ def consistent_region(
     )
     exact = exact_polytope_or_skip(problem, mode) if problem.linear else None
     start = starts(n, num_starts, seed, problem.search_dtype, lattice)
-    points, loss, ok = search(problem, start, steps)
-    verified = np.asarray(points[ok], problem.dtype)
     interior = strict_point(problem) if problem.linear else None
+    cells, method = classify_cells(problem, resolution, num_samples, seed)
+    if problem.linear and interior is None:
+        # the margin program proves that nothing wins anywhere: no search, no raster to
+        # classify (the resolution check below still looks within the tie band)
+        points = np.zeros((0, n), problem.dtype)
+        loss = np.zeros(0)
+        ok = np.zeros(0, bool)
+        mask = np.zeros(len(cells), bool)
+    else:
+        points, loss, ok = search(problem, start, steps)
+        points = np.asarray(points)
+        mask = problem.consistent(cells)
+    verified = np.asarray(points[np.asarray(ok, bool)]).astype(problem.dtype)
     if interior is not None and problem.consistent(interior[None])[0]:
         verified = np.concatenate([verified, interior[None].astype(problem.dtype)])
-    cells, method = classify_cells(problem, resolution, num_samples, seed)
-    mask = problem.consistent(cells)
     consistent = bool(len(verified) or mask.any())
     judged = judge_resolution(problem, consistent)
     if not consistent and judged.weight is not None:

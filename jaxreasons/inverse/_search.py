@@ -30,6 +30,11 @@ from jaxreasons.weights._ties import tie_tolerance
 #: Tolerances of HiGHS for the margin programs: far below the float32 tie band (7.6e-6), so
 #: that margins of 1e-8 are decided by the program and not by its default 1e-7 tolerance.
 LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+#: Rows per scene (or item) that the first program of a row generation starts from (plus a
+#: scene's own bounding rivals), and the most violated rows added per scene per round.
+_FIRST_ROWS = 16
+#: Most items whose subsets :func:`most_explained` enumerates (else a mixed-integer program).
+MAX_ENUMERATED_ITEMS = 6
 #: Edge margin of the weights that may show an observation unresolvable (see
 #: :func:`resolution`): nearer the simplex boundary B vanishes and every score ties.
 RESOLUTION_EDGE = 1e-4
@@ -98,34 +103,18 @@ def search(problem: Problem, starts: np.ndarray, steps: int, active: np.ndarray 
 def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarray | None:
     """The most interior point of a linear problem's active rows, or ``None`` when the
     largest margin is not positive (nothing wins there under the tie rule)."""
-    n = problem.n
     rows = problem.rows_of(active)
-    scene_row = problem.row_item < len(problem.scenes)
-    strict = rows & scene_row
-    closed = rows & ~scene_row
-    # variables (w_1..w_n, t): maximise t
-    a_strict = np.concatenate([problem.A[strict], np.eye(n)])
-    b_strict = np.concatenate([problem.strict[strict], np.zeros(n)])
-    A_ub = np.concatenate(
-        [
-            np.concatenate([-a_strict, np.ones((len(a_strict), 1))], axis=1),
-            np.concatenate([-problem.A[closed], np.zeros((int(closed.sum()), 1))], axis=1),
-        ]
-    )
-    b_ub = np.concatenate([-b_strict, -problem.c[closed]])
-    res = linprog(
-        np.r_[np.zeros(n), -1.0],
-        A_ub=A_ub,
-        b_ub=b_ub,
-        A_eq=np.r_[np.ones(n), 0.0][None],
-        b_eq=[1.0],
-        bounds=[(0.0, 1.0)] * n + [(None, 1.0)],
-        method="highs",
-        options=LP_OPTIONS,
-    )
-    if res.status != 0 or -res.fun <= 0:
+    scenes = len(problem.scenes)
+    blocks = [
+        (problem.A[sel], problem.strict[sel], None)
+        for s in range(scenes)
+        if (sel := rows & (problem.row_item == s)).any()
+    ]
+    closed = rows & (problem.row_item >= scenes)
+    t, w = _max_margin_rows(problem, blocks, closed, 0.0)
+    if w is None or not t > 0:
         return None
-    return np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
+    return w
 
 
 def feasible(problem: Problem, active: np.ndarray, starts: np.ndarray, steps: int) -> bool:
@@ -168,6 +157,81 @@ class Inconsistency:
         }
 
 
+def most_explained(problem: Problem) -> np.ndarray | None:
+    r"""The least-violating weight of a linear problem, exactly: the items (scenes and priors)
+    that the most weights can explain together, by a mixed-integer program (HiGHS,
+    :func:`scipy.optimize.milp`) with one binary $z_j$ per item,
+
+    $$\max \sum_j z_j \quad\text{s.t.}\quad A_r\mathbf w \ge c_r + \delta - M(1 - z_{j(r)}),
+    \ w_i \ge \delta,\ \textstyle\sum w = 1,$$
+
+    rows normalised (so $|A_r\mathbf w - c_r| < M = 4$ on the simplex), $\delta$ =
+    ``TARGET``; then the most interior weight of that set of items (:func:`strict_point`).
+    By row generation, as in :func:`_max_margin_rows`: the program on a few rows per item has the
+    larger optimum, and one whose weight holds every row of the items it explains is the full
+    program's. ``None`` when the solver gives no optimum.
+
+    With at most :data:`MAX_ENUMERATED_ITEMS` items the same optimum comes from the margin
+    programs of the subsets of items, largest first (at most $2^k - 1$ programs of a few
+    milliseconds, where the mixed-integer program's weak relaxation costs more)."""
+    k = len(problem.items)
+    if k <= MAX_ENUMERATED_ITEMS:
+        for size in range(k, 0, -1):
+            for members in itertools.combinations(range(k), size):
+                active = np.zeros(k, bool)
+                active[list(members)] = True
+                point = strict_point(problem, active)
+                if point is not None:
+                    return point
+        return None
+    return _most_explained_milp(problem)
+
+
+def _most_explained_milp(problem: Problem) -> np.ndarray | None:
+    """:func:`most_explained` by the mixed-integer program, for many items."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix, hstack
+
+    n, k = problem.n, len(problem.items)
+    A, c, item = problem.A, problem.strict + TARGET, problem.row_item
+    big = 4.0
+    centre = np.full(n, 1.0 / n)
+    pick = np.zeros(len(A), bool)
+    for j in range(k):
+        rows = np.flatnonzero(item == j)
+        pick[rows[np.argsort(A[rows] @ centre - c[rows])[:_FIRST_ROWS]]] = True
+    while True:
+        sub = np.flatnonzero(pick)
+        z = coo_matrix(
+            (np.full(len(sub), -big), (np.arange(len(sub)), item[sub])), shape=(len(sub), k)
+        )
+        res = milp(
+            np.r_[np.zeros(n), -np.ones(k)],
+            constraints=[
+                LinearConstraint(hstack([coo_matrix(A[sub]), z]), c[sub] - big, np.inf),
+                LinearConstraint(np.r_[np.ones(n), np.zeros(k)][None], 1.0, 1.0),
+            ],
+            integrality=np.r_[np.zeros(n), np.ones(k)],
+            bounds=Bounds(np.r_[np.full(n, TARGET), np.zeros(k)], np.ones(n + k)),
+            options={"mip_rel_gap": 0.0},
+        )
+        if res.x is None:
+            return None
+        w, active = np.asarray(res.x[:n], np.float64), np.asarray(res.x[n:]) > 0.5
+        gap = A @ w - c
+        bad = (gap < -1e-9) & active[item] & ~pick
+        if not bad.any():
+            break
+        for j in np.unique(item[bad]):
+            rows = np.flatnonzero(bad & (item == j))
+            pick[rows[np.argsort(gap[rows])[:_FIRST_ROWS]]] = True
+    point = strict_point(problem, active)
+    if point is None:
+        w = np.clip(w, 0.0, 1.0)
+        return w / w.sum()
+    return point
+
+
 def diagnose(
     problem: Problem,
     points: np.ndarray,
@@ -176,10 +240,19 @@ def diagnose(
     starts: np.ndarray,
     steps: int,
 ) -> Inconsistency:
-    """The least-violating weight among ``points`` and ``cells``, and a deletion filter: drop
-    every item whose removal keeps the rest infeasible."""
-    pool = np.concatenate([points, np.asarray(cells, points.dtype)], axis=0)
-    pool_loss = np.concatenate([loss, np.full(len(cells), np.inf)])
+    """The least-violating weight and a deletion filter: drop every item whose removal keeps
+    the rest infeasible.
+
+    Linear problems: the weight of :func:`most_explained` (exact), and each deletion step one
+    margin program (:func:`strict_point`). With a threshold: the best of ``points`` and
+    ``cells`` by the oracle's count (ties: the smaller squared-hinge ``loss``), and the
+    deletion steps also try the searches."""
+    exact = most_explained(problem) if problem.linear else None
+    if exact is not None:
+        pool, pool_loss = exact[None], np.zeros(1)
+    else:
+        pool = np.concatenate([points, np.asarray(cells, points.dtype)], axis=0)
+        pool_loss = np.concatenate([loss, np.full(len(cells), np.inf)])
     scene_ok, prior_ok = problem.explained(pool)
     ok = np.concatenate([scene_ok, prior_ok], axis=1)
     count = ok.sum(axis=1)
@@ -234,23 +307,20 @@ def _scene_band_rows(problem: Problem, s: int, band: float) -> tuple[np.ndarray,
     return A, c
 
 
-def _max_margin(problem: Problem, bands: np.ndarray, edge: float):
-    """The largest margin ``t`` with every scene ``s``'s rows at relative ``bands[s]`` held by
-    ``t`` and ``w_i >= max(t, edge)``, the priors held closed: ``(t, w)`` (``t = -inf`` when
-    infeasible)."""
+def _margin_program(problem: Problem, A: np.ndarray, c: np.ndarray, closed, edge: float):
+    """``max t`` s.t. ``A w - t >= c``, ``w_i - t >= 0``, ``w_i >= edge``, the linear rows
+    ``closed`` (a mask, the priors) held without margin: ``(t, w)``, ``t = -inf`` when
+    infeasible."""
     n = problem.n
-    parts = [_scene_band_rows(problem, s, bands[s]) for s in range(len(problem.scenes))]
-    parts = [p for p in parts if len(p[0])]
-    A = np.concatenate([p[0] for p in parts] + [np.eye(n)]) if parts else np.eye(n)
-    c = np.concatenate([p[1] for p in parts] + [np.zeros(n)]) if parts else np.zeros(n)
-    prior = problem.row_item >= len(problem.scenes)
+    A = np.concatenate([A, np.eye(n)])
+    c = np.concatenate([c, np.zeros(n)])
     A_ub = np.concatenate(
         [
             np.concatenate([-A, np.ones((len(A), 1))], axis=1),
-            np.concatenate([-problem.A[prior], np.zeros((int(prior.sum()), 1))], axis=1),
+            np.concatenate([-problem.A[closed], np.zeros((int(closed.sum()), 1))], axis=1),
         ]
     )
-    b_ub = np.concatenate([-c, -problem.c[prior]])
+    b_ub = np.concatenate([-c, -problem.c[closed]])
     res = linprog(
         np.r_[np.zeros(n), -1.0],
         A_ub=A_ub,
@@ -264,6 +334,58 @@ def _max_margin(problem: Problem, bands: np.ndarray, edge: float):
     if res.status != 0:
         return -np.inf, None
     return float(-res.fun), np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
+
+
+def _max_margin_rows(problem: Problem, blocks, closed, edge: float):
+    """The largest margin ``t`` with every block's rows ``A w - t >= c`` and ``w_i >=
+    max(t, edge)``, the rows ``closed`` held: ``(t, w)`` (``t = -inf`` when infeasible).
+
+    By row generation: the program on each block's rows of the mask it comes with (or, for
+    ``None``, its rows nearest violation at the centre); every row the optimum violates is
+    added (the most violated first, up to ``_FIRST_ROWS`` per block and round) until it
+    violates none. A program on fewer rows has the larger optimum, so ``t <= 0`` on a subset
+    is exact, and an optimum that holds every row is the full program's."""
+    n = problem.n
+    centre = np.full(n, 1.0 / n)
+    chosen = []
+    for A, c, first in blocks:
+        pick = np.zeros(len(A), bool) if first is None else first.copy()
+        pick[np.argsort(A @ centre - c, kind="stable")[:_FIRST_ROWS]] = True
+        chosen.append(pick)
+    while True:
+        sub_A = [A[p] for (A, _, _), p in zip(blocks, chosen)]
+        sub_c = [c[p] for (_, c, _), p in zip(blocks, chosen)]
+        t, w = _margin_program(
+            problem,
+            np.concatenate(sub_A + [np.zeros((0, n))]),
+            np.concatenate(sub_c + [np.zeros(0)]),
+            closed,
+            edge,
+        )
+        if w is None or not t > 0:
+            return t, w
+        added = False
+        for (A, c, _), pick in zip(blocks, chosen):
+            gap = A @ w - c - t
+            bad = np.flatnonzero((gap < -1e-12) & ~pick)
+            if len(bad):
+                pick[bad[np.argsort(gap[bad], kind="stable")[:_FIRST_ROWS]]] = True
+                added = True
+        if not added:
+            return t, w
+
+
+def _max_margin(problem: Problem, bands: np.ndarray, edge: float):
+    """:func:`_max_margin_rows` on every rival row of every scene at relative ``bands[s]``
+    (see :func:`_scene_band_rows`), starting from each scene's bounding rivals; the priors
+    held closed."""
+    blocks = []
+    for s, scene in enumerate(problem.scenes):
+        A, c = _scene_band_rows(problem, s, bands[s])
+        first = np.zeros(len(A), bool)
+        first[scene.rivals - (scene.rivals > scene.observed)] = True  # indices without o
+        blocks.append((A, c, first))
+    return _max_margin_rows(problem, blocks, problem.row_item >= len(problem.scenes), edge)
 
 
 def _holds(problem: Problem, w: np.ndarray | None, bands: np.ndarray, t: float) -> bool:
