@@ -110,6 +110,7 @@ def readme(example_path, tmp_path_factory):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_readme_path_runs_in_float32(readme):
     assert readme["dtypes"] == ["float32"]
@@ -125,6 +126,7 @@ def test_readme_path_runs_in_float32(readme):
     assert readme["equal_selected"] == "T1"
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 @pytest.mark.x64
 def test_float32_scores_match_the_float64_engine(readme, example_path):
@@ -133,6 +135,7 @@ def test_float32_scores_match_the_float64_engine(readme, example_path):
     np.testing.assert_allclose(readme["S"], S64, **F32)
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_float32_sweep_and_regions_against_numpy(readme):
     S = np.asarray(readme["S"], dtype=np.float64)

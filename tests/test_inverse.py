@@ -182,6 +182,7 @@ def test_deterministic_for_a_seed():
     assert a.area == b.area
 
 
+@pytest.mark.numerics
 def test_float32():
     dtype = np.dtype("float32")
     S = random_scores(1)
@@ -192,6 +193,7 @@ def test_float32():
     assert r.iou >= 0.98
 
 
+@pytest.mark.numerics
 def test_float32_scores_with_x64_match_exact_polytope():
     """Regression: float32 scores and dtype float32 while jax_enable_x64 is on (conftest), where
     a float64 optimiser state would break the fori_loop carry of every search (the dual
@@ -234,6 +236,7 @@ def test_float32_scores_with_x64_match_exact_polytope():
     assert mt.distance <= brute_nearest(S, o, ref, threshold=0.05) + 1e-3
 
 
+@pytest.mark.numerics
 def test_optimiser_loop_keeps_float32_carry_under_x64():
     """The shared optax loop: a float32 start whose loss promotes to float64 (a float64
     constant, as x64 allows) must still trace, and keep params and Adam state float32."""

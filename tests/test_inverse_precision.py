@@ -13,6 +13,9 @@ from scipy.optimize import linprog
 from jaxreasons import inverse
 from jaxreasons.inverse import Scene
 
+# float32 scores at the edge of float32's tie band: CI reruns these with XLA limited to AVX2
+pytestmark = pytest.mark.numerics
+
 TOL32 = 64 * float(np.finfo(np.float32).eps)
 TOL64 = 64 * float(np.finfo(np.float64).eps)
 NEAR = (1, 3)  # the scenes with a near-tie at the planted weight

@@ -41,6 +41,7 @@ EDGE_TIE = [
 ]
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("case", range(4))
 def test_dominated_and_edge_tie_candidates_are_never_consistent(case, dtype):
     S = (DOMINATED + EDGE_TIE)[case]
@@ -60,6 +61,7 @@ def test_dominated_and_edge_tie_candidates_are_never_consistent(case, dtype):
     assert other.consistent and other.exact_area == pytest.approx(1.0, abs=1e-9)
 
 
+@pytest.mark.numerics
 def test_cli_float32_dominated_candidate_inconsistent_in_both_orders(tmp_path, capsys):
     from jaxreasons.cli import main
 

@@ -12,6 +12,8 @@ from ._common import Config, Row, Section, Target
 
 #: The plan's target for the multi-scene consistent region (s).
 TARGET_S = 2.0
+#: Target for the hard inverse on five inconsistent planner steps (s), each n in 3..6.
+INCONSISTENT_TARGET_S = 1.0
 #: Targets for ``prune`` of one planner step (s): n = 3, and n up to 10.
 PRUNE_TARGET_S = 0.2
 PRUNE_TARGET_S_HIGH = 1.0
@@ -97,6 +99,95 @@ def _prune_rows(config: Config, steps: int, k: int) -> list[Row]:
     return rows
 
 
+def inconsistent_steps(steps: int, k: int, n: int, seed: int = 5):
+    """``steps`` planner steps whose observed candidates are the winners at independent random
+    weights: an inconsistent set of observations, as real choices are (the first draw that
+    the SciPy baseline finds inconsistent)."""
+    mats = [planner_step(200 + s, k, n) for s in range(steps)]
+    for attempt in range(100):
+        rng = np.random.default_rng([seed, n, attempt])
+        observed = [int(np.argmax(S @ rng.dirichlet(np.ones(n)))) for S in mats]
+        if _lp_most_explained(mats, observed) < steps:
+            return mats, observed
+    raise AssertionError(f"no inconsistent draw of {steps} planner steps at n = {n}")
+
+
+def _lp_most_explained(mats: list[np.ndarray], observed: list[int]) -> int:
+    """SciPy baseline: the most scenes one weight explains, by one margin LP (HiGHS) on every
+    rival row of the scenes of each subset, largest subsets first (what a user would write)."""
+    import itertools
+
+    from scipy.optimize import linprog
+
+    n = mats[0].shape[1]
+    rows = []
+    for S, o in zip(mats, observed):
+        G = S[o] - np.delete(S, o, axis=0)
+        P = G - G.mean(axis=1, keepdims=True)
+        rows.append(G / np.maximum(np.linalg.norm(P, axis=1, keepdims=True), 1e-300))
+    for size in range(len(mats), 0, -1):
+        for members in itertools.combinations(range(len(mats)), size):
+            G = np.concatenate([rows[i] for i in members] + [np.eye(n)])
+            res = linprog(
+                np.r_[np.zeros(n), -1.0],
+                A_ub=np.hstack([-G, np.ones((len(G), 1))]),
+                b_ub=np.zeros(len(G)),
+                A_eq=np.r_[np.ones(n), 0.0][None],
+                b_eq=[1.0],
+                bounds=[(0, 1)] * n + [(None, 1)],
+                method="highs",
+            )
+            if res.status == 0 and -res.fun > 1e-9:
+                return size
+    return 0
+
+
+def _inconsistent_rows(config: Config, steps: int, k: int) -> list[Row]:
+    """``consistent_region`` on ``steps`` inconsistent planner steps at n = 3..6: the verdict,
+    the least-violating weight and a minimal conflicting set, beside the SciPy subset LPs."""
+    from jaxreasons import inverse
+
+    rows = []
+    repeat = min(config.repeat, 3)
+    for n in (3, 4, 5, 6):
+        mats, observed = inconsistent_steps(steps, k, n)
+        scenes = [inverse.Scene(S, o) for S, o in zip(mats, observed)]
+
+        def call(scenes=scenes):
+            return inverse.consistent_region(scenes=scenes)
+
+        region = call()
+        engine = time_python(call, repeat=repeat, warmup=0, budget_s=config.budget_s)
+        best = _lp_most_explained(mats, observed)
+        lp = time_python(
+            lambda mats=mats, observed=observed: _lp_most_explained(mats, observed),
+            repeat=1,
+            warmup=0,
+        )
+        inc = region.inconsistency
+        if region.consistent or inc is None:
+            raise AssertionError(f"inconsistent steps n = {n}: the engine says consistent")
+        if round(inc.explained_fraction * steps) != best:
+            raise AssertionError(
+                f"inconsistent steps n = {n}: least-violating weight explains "
+                f"{inc.explained_fraction * steps:g} scenes, the SciPy LPs {best}"
+            )
+        rows.append(
+            Row(
+                f"inconsistent {steps} x {k}, n = {n}",
+                steps * k,
+                engine,
+                lp,
+                extra={
+                    "rows kept": f"{len(region.problem.G)} of {steps * (k - 1)}",
+                    "explained": f"{best} of {steps}",
+                    "conflicts": str(len(inc.conflicts)),
+                },
+            )
+        )
+    return rows
+
+
 def run(config: Config, ceilings: Ceilings) -> Section:
     from jaxreasons import inverse
     from jaxreasons.inverse import _geometry as geo
@@ -117,7 +208,12 @@ def run(config: Config, ceilings: Ceilings) -> Section:
         "of the already pruned rows alone. Rows *prune*: `jaxreasons.weights.prune` on each of "
         "the same number of planner steps at n = 3, 6 and 10 agents; baseline one SciPy margin "
         "LP (HiGHS) per candidate, timed on 60 candidates of the first step and extrapolated "
-        "(its answers checked against `winnable` in this run).",
+        "(its answers checked against `winnable` in this run). Rows *inconsistent*: the same "
+        "number of planner steps at n = 3..6 whose observed candidates win at independent "
+        "random weights, so that no weight explains them all: `consistent_region` gives the "
+        "verdict, the least-violating weight and a minimal conflicting set; baseline one SciPy "
+        "margin LP (HiGHS) on every rival row per subset of scenes, largest first (the most "
+        "scenes one weight explains, checked against the engine's in this run).",
     )
     w_true = np.array([0.3, 0.45, 0.25])
     mats = [planner_step(s, k) for s in range(steps)]
@@ -161,6 +257,19 @@ def run(config: Config, ceilings: Ceilings) -> Section:
             },
         )
     )
+    hard = _inconsistent_rows(config, steps, k)
+    section.rows.extend(hard)
+    worst = max(row.jax.steady for row in hard)
+    section.targets.append(
+        Target(
+            f"hard inverse on {steps} inconsistent planner steps of about {k} candidates "
+            f"(n = 3..6): verdict, least-violating weight and minimal conflicting set under "
+            f"{INCONSISTENT_TARGET_S:g} s",
+            f"worst {fmt_time(worst)} (n = 3..6)",
+            None if config.quick else worst < INCONSISTENT_TARGET_S,
+            "" if worst < INCONSISTENT_TARGET_S else "the subset margin programs",
+        )
+    )
     prune_rows = _prune_rows(config, steps, k)
     section.rows.extend(prune_rows)
     for row in prune_rows:
@@ -175,7 +284,7 @@ def run(config: Config, ceilings: Ceilings) -> Section:
                 "" if per_step < limit else "the block LP of the undecided candidates",
             )
         )
-    section.extra_columns = ("rows kept", "exact area", "IoU")
+    section.extra_columns = ("rows kept", "exact area", "IoU", "explained", "conflicts")
     section.notes.append(
         f"First call (with compilation) {fmt_time(first)}; steady {fmt_time(steady)}. The "
         "engine's area comes from the same raster as the baseline's and agrees with it "
