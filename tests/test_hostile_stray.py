@@ -142,3 +142,31 @@ def test_outputs_never_overwrite_inputs(tmp_path, capsys, example_path):
         encoding="utf-8",
     )
     refused(capsys, ["sweep", toml, "--out", tmp_path], "--out", tmp_path)
+
+
+def test_sigterm_right_after_the_temporary_file_is_created_removes_it(tmp_path, monkeypatch):
+    """The gap between creating the temporary file and writing it: SIGTERM delivered by the
+    very system call that creates the file (``os.open`` with ``O_CREAT``, whatever calls it)
+    must find the file registered for cleanup, so nothing is left behind."""
+    from jaxreasons.io._atomic import Terminated
+
+    original = os.open
+    created = []
+
+    def open_then_signal(file, flags, *args, **kwargs):
+        fd = original(file, flags, *args, **kwargs)
+        if flags & os.O_CREAT and not created:
+            created.append(file)
+            os.kill(os.getpid(), signal.SIGTERM)
+        return fd
+
+    monkeypatch.setattr(os, "open", open_then_signal)
+    previous = signal.signal(signal.SIGTERM, signal.SIG_DFL)  # so the writer installs its own
+    try:
+        with pytest.raises(Terminated) as info:
+            write_text(tmp_path / "out.txt", "never written")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        monkeypatch.undo()
+    assert created and info.value.code == 143
+    assert list(tmp_path.iterdir()) == []

@@ -2,12 +2,14 @@
 
 A reader never sees a half-written file, and a failure leaves the previous file (or none):
 
-- The temporary file is ``.<name>.<pid>.<random><suffix>`` beside the target. While it exists,
-  SIGTERM is handled like Ctrl-C (SIGINT): the temporary file is removed and the process exits
-  with status 143 (:class:`Terminated`). A later write to the same target removes temporary files
-  of this naming whose process is no longer alive (left by a ``kill -9`` or a power cut).
+- The temporary file is ``.<name>.<pid>.<random><suffix>`` beside the target. It is registered
+  for cleanup before it is created and leaves the registry only once removed or renamed, so at
+  every moment it exists SIGTERM is handled like Ctrl-C (SIGINT): the temporary file is removed
+  and the process exits with status 143 (:class:`Terminated`). A later write to the same target
+  removes temporary files of this naming whose process is no longer alive (left by a
+  ``kill -9`` or a power cut).
 - The final file gets the permissions of an ordinary new file, ``0o666 & ~umask``
-  (``mkstemp`` alone would leave it ``0o600``).
+  (it is created ``0o600``).
 - :func:`check_output_file` and :func:`check_output_dir` check a target before any computation,
   so a path through or onto an existing regular file fails in one line, naming the user's path,
   never the temporary file.
@@ -18,8 +20,8 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import secrets
 import signal
-import tempfile
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -161,6 +163,32 @@ def check_not_input(outputs: list[Path], inputs: list[Path], field: str = "--out
                     )
 
 
+def _create(tmp: Path) -> None:
+    """Create ``tmp`` exclusively (mode 0o600), empty: the step after which the file exists."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    os.close(os.open(tmp, flags, 0o600))
+
+
+def _registered_temporary(path: Path, suffix: str) -> Path:
+    """A new empty temporary file beside ``path``, registered for the SIGTERM cleanup *before*
+    it is created: a signal at any moment after the creation finds it in ``_LIVE``."""
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}{suffix}"
+        _LIVE.add(tmp)
+        try:
+            _create(tmp)
+        except FileExistsError:
+            _LIVE.discard(tmp)
+            continue
+        except OSError as err:
+            _LIVE.discard(tmp)
+            raise InputError(
+                str(path), "a folder this process can write to", err.strerror or type(err).__name__
+            ) from None
+        return tmp
+    raise InputError(str(path), "a folder with a free temporary name", "100 names taken")
+
+
 @contextlib.contextmanager
 def _temporary_beside(path: Path, suffix: str) -> Iterator[Path]:
     check_output_file(path, "output file")
@@ -172,25 +200,16 @@ def _temporary_beside(path: Path, suffix: str) -> Iterator[Path]:
         ) from None
     remove_stale(path)
     with _sigterm_cleans_up():
-        try:
-            fd, tmp = tempfile.mkstemp(
-                prefix=f".{path.name}.{os.getpid()}.", suffix=suffix, dir=path.parent
-            )
-        except OSError as err:
-            raise InputError(
-                str(path), "a folder this process can write to", err.strerror or type(err).__name__
-            ) from None
-        os.close(fd)
-        tmp_path = Path(tmp)
-        _LIVE.add(tmp_path)
+        tmp_path = _registered_temporary(path, suffix)
         try:
             yield tmp_path
             os.chmod(tmp_path, 0o666 & ~_umask())
             os.replace(tmp_path, path)
         finally:
-            _LIVE.discard(tmp_path)
-            if tmp_path.exists():
+            # removed before it leaves the registry, so no signal finds it unregistered
+            with contextlib.suppress(FileNotFoundError):
                 tmp_path.unlink()
+            _LIVE.discard(tmp_path)
 
 
 def write_with(path: str | os.PathLike, writer: Callable[[Path], Any]) -> Path:
