@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -27,6 +28,20 @@ def snapshot(*paths: str | os.PathLike) -> dict[str, tuple[bytes, int]]:
                 if path.is_file():
                     out[str(path)] = (path.read_bytes(), path.stat().st_mode)
     return out
+
+
+_DOUBLED = re.compile(r"\b([A-Za-z]+) \1\b", re.IGNORECASE)
+_A_VOWEL = re.compile(r"\ba (?=[aeio][a-z])", re.IGNORECASE)
+
+
+def garbled(message: str) -> str | None:
+    """What reads wrong in an error message: a doubled word ("expected a a for ...", a field
+    name put where its description belongs) or "a" before a vowel ("a acceleration")."""
+    for pattern in (_DOUBLED, _A_VOWEL):
+        found = pattern.search(message)
+        if found:
+            return found.group(0)
+    return None
 
 
 def refused(
@@ -51,6 +66,7 @@ def refused(
     if contains is not None:
         assert contains in lines[0], (contains, lines[0])
     assert "np.float" not in lines[0] and "/.tmp" not in lines[0]
+    assert garbled(lines[0]) is None, lines[0]
     assert snapshot(*watch) == before
     assert [Path(p).exists() for p in watch] == existed
     return lines[0]

@@ -8,6 +8,7 @@ import math
 from importlib import resources
 
 import numpy as np
+from _hostile import garbled
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -108,7 +109,8 @@ def _loads_or_is_refused(tmp_path, text):
     try:
         scenario = jr.load_scenario(path)
         result = jr.evaluate(scenario)
-    except jr.InputError:
+    except jr.InputError as err:
+        assert garbled(str(err)) is None, str(err)
         return
     for array in (result.scores, result.agent_scores, result.weighted):
         a = np.asarray(array, np.float64)

@@ -156,6 +156,7 @@ def assemble(
     }
     if limit is not None:
         road["speed_limit"] = limit
+    candidates, derived = complete_motion(candidates, dt)
     out_candidates = {}
     for name, c in candidates.items():
         entry = {
@@ -175,6 +176,8 @@ def assemble(
         "origin": [ox, oy],
         "route_lanelets": [int(i) for i in route_ids],
     }
+    if derived:
+        meta["derived"] = derived
     scene: dict[str, Any] = {"format": 2}
     if options.description:
         scene["description"] = options.description
@@ -194,6 +197,52 @@ def assemble(
     if observed is not None:
         scene["observed"] = observed
     return scene
+
+
+MOTION_FIELDS = ("v", "a")
+"""The candidate fields a format-2 scene takes for every candidate or for none."""
+
+
+def complete_motion(
+    candidates: dict[str, dict], dt: float
+) -> tuple[dict[str, dict], dict[str, list[str]]]:
+    r"""Candidates that all have ``v`` and ``a`` where any of them has it (or none has), and
+    ``{name: [derived fields]}``.
+
+    A missing field is derived by the rule the engine applies to a scene without it, so a
+    candidate scores the same whether the field is written or left out: $v$ the path speed
+    $|(\dot x, \dot y)|$, $a = \dot v$ (of its own or the derived $v$), each
+    derivative by central differences, one-sided at the ends (``numpy.gradient``). Without
+    this a recorded trajectory that has no acceleration beside generated candidates that have
+    one would give a scene that the loader refuses.
+    """
+    given = {key: [key in c for c in candidates.values()] for key in MOTION_FIELDS}
+    wanted = [key for key in MOTION_FIELDS if any(given[key]) and not all(given[key])]
+    out: dict[str, dict] = {}
+    derived: dict[str, list[str]] = {}
+    for name, c in candidates.items():
+        c = dict(c)
+        for key in wanted:
+            if key in c:
+                continue
+            if key == "v":
+                x, y = np.asarray(c["x"], float), np.asarray(c["y"], float)
+                value = np.hypot(_derivative(x, dt), _derivative(y, dt))
+            else:
+                v = c.get("v")
+                if v is None:  # no candidate has v: the engine's path speed
+                    x, y = np.asarray(c["x"], float), np.asarray(c["y"], float)
+                    v = np.hypot(_derivative(x, dt), _derivative(y, dt))
+                value = _derivative(np.asarray(v, float), dt)
+            c[key] = value.tolist()
+            derived.setdefault(name, []).append(key)
+        out[name] = c
+    return out, derived
+
+
+def _derivative(f: np.ndarray, dt: float) -> np.ndarray:
+    """Central differences, one-sided at the ends (the engine's rule); 0 for one sample."""
+    return np.gradient(f, dt) if f.shape[0] > 1 else np.zeros_like(f)
 
 
 def alternatives(

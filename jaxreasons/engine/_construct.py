@@ -95,6 +95,9 @@ def _lines(lines: Any) -> tuple[list[np.ndarray], list[str], list[str]]:
     return points, kinds, sides
 
 
+_MOTION_FIELDS = {"v": "a speed v (m/s)", "a": "an acceleration a (m/s^2)"}
+
+
 def _candidates(candidates: Any, reference: str, offset: float):
     if not isinstance(candidates, Mapping) or not candidates:
         raise InputError("candidates", "at least one named candidate trajectory")
@@ -140,7 +143,7 @@ def _candidates(candidates: Any, reference: str, offset: float):
             missing = list(candidates)[given.index(False)]
             raise InputError(
                 f"candidates.{missing}.{key}",
-                f"a {key} for every candidate (or for none)",
+                f"{_MOTION_FIELDS[key]} for every candidate (or for none)",
                 "nothing",
             )
         out[key] = np.stack(out[key]) if all(given) else None
@@ -282,11 +285,11 @@ def _check_reach(dtype, dt, groups, cand, names) -> None:
         a = _gradient_np(v, dt) if cand["a"] is None else cand["a"]
         a_lat = v * _gradient_np(np.unwrap(cand["heading"], axis=-1), dt)
         channels = (
-            ("speed", "m/s", v),
-            ("acceleration", "m/s^2", a),
-            ("lateral acceleration", "m/s^2", a_lat),
-            ("jerk", "m/s^3", _gradient_np(a, dt)),
-            ("lateral jerk", "m/s^3", _gradient_np(a_lat, dt)),
+            ("a speed", "m/s", v),
+            ("an acceleration", "m/s^2", a),
+            ("a lateral acceleration", "m/s^2", a_lat),
+            ("a jerk", "m/s^3", _gradient_np(a, dt)),
+            ("a lateral jerk", "m/s^3", _gradient_np(a_lat, dt)),
         )
         for what, unit, values in channels:
             bad = ~(np.abs(values) <= limit)
@@ -295,7 +298,7 @@ def _check_reach(dtype, dt, groups, cand, names) -> None:
                 raise InputError(
                     f"candidates.{names[k]}",
                     f"a path whose speed, acceleration and jerk stay within {limit:.3g} {where}",
-                    f"a {what} of {float(values[k, t]):.3g} {unit} at step {t}",
+                    f"{what} of {float(values[k, t]):.3g} {unit} at step {t}",
                 )
 
 
