@@ -111,7 +111,10 @@ def test_huge_number_literals_refused(tmp_path):
         path.write_text(text, encoding="utf-8")
         with pytest.raises(jr.InputError) as info:
             jr.load_scenario(path)
-        assert info.value.field == str(path)
+        # a literal is named by its field, line and column (a too long integer by the file)
+        literal = "9" * 50 not in text
+        assert info.value.field == (f"{path}: dt" if literal else str(path))
+        assert ("at line 1 column 8" in str(info.value)) == literal
 
 
 def test_names_that_break_csv_are_quoted(tmp_path, capsys):

@@ -9,7 +9,8 @@ whose field is the user's path:
 - JSON syntax errors (line and column), nesting deeper than :data:`MAX_DEPTH`;
 - a key that appears twice in one object (both places named, by line and column);
 - the non-standard literals ``NaN``, ``Infinity``, ``-Infinity``, and number literals that
-  no float64 can hold (``1e400``) or that are too long to convert;
+  no float64 can hold (``1e400``) or that are too long to convert (the first one named by its
+  field path, ``candidates.T1.x[3]``, line and column);
 - TOML decode errors.
 
 Types inside the parsed document are checked by the accessors of ``jaxreasons._checks``
@@ -146,6 +147,54 @@ def _duplicate_places(text: str, key: str) -> tuple[str, str, str] | None:
     return None
 
 
+_VALUE_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[{}\[\]:,]|[^\s{}\[\]:,"]+')
+
+
+def _nonstandard(token: str) -> bool:
+    """A bare JSON token that no standard parser takes as a finite number."""
+    if token in ("NaN", "Infinity", "-Infinity"):
+        return True
+    if token[0] not in "-0123456789":
+        return False
+    try:
+        return not math.isfinite(float(token))
+    except ValueError:
+        return False
+
+
+def _literal_place(text: str) -> tuple[str, str, str] | None:
+    """The first non-standard number literal: ``(field path, token, line and column)``; the
+    path as the user wrote it, ``candidates.T1.x[3]`` (empty for a top-level value)."""
+    # stack entries: [kind, path, key awaiting its value, index]
+    stack: list[list[Any]] = []
+    last_string: str | None = None
+    for match in _VALUE_TOKEN.finditer(text):
+        tok = match.group()
+        if tok[0] == '"':
+            last_string = tok
+            continue
+        if tok == ":" and stack and stack[-1][0] == "{" and last_string is not None:
+            stack[-1][2] = json.loads(last_string)
+        elif tok in "{[" or tok not in "}],:":
+            parent = stack[-1] if stack else None
+            if parent is None:
+                path = ""
+            elif parent[0] == "{":
+                path = f"{parent[1]}.{parent[2]}" if parent[1] else str(parent[2])
+            else:
+                path = f"{parent[1]}[{parent[3]}]"
+            if tok in "{[":
+                stack.append([tok, path, None, 0])
+            elif _nonstandard(tok):
+                return path, tok, _line_col(text, match.start())
+        elif tok in "}]" and stack:
+            stack.pop()
+        elif tok == "," and stack and stack[-1][0] == "[":
+            stack[-1][3] += 1
+        last_string = None
+    return None
+
+
 def _check_depth(text: str, source: str) -> None:
     depth = 0
     for match in re.finditer(r'"(?:[^"\\]|\\.)*"|[{}\[\]]', text):
@@ -182,9 +231,13 @@ def parse_json(text: str, source: str) -> Any:
             f"{source}: {path}", "each key once per object", f"a duplicate at {first} and {second}"
         ) from None
     except _Literal as lit:
-        raise InputError(
-            source, "standard JSON numbers (finite, no NaN or Infinity)", lit.text
-        ) from None
+        expected = "standard JSON numbers (finite, no NaN or Infinity)"
+        place = _literal_place(text)
+        if place is None:
+            raise InputError(source, expected, lit.text) from None
+        path, token, where = place
+        field = f"{source}: {path}" if path else source
+        raise InputError(field, expected, f"{token} at {where}") from None
     except RecursionError:
         _check_depth(text, source)
         raise InputError(
