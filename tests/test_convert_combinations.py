@@ -231,3 +231,48 @@ def test_a_path_too_fast_names_its_quantity_with_the_right_article():
         )
     assert garbled(str(info.value)) is None, str(info.value)
     assert "got an acceleration of" in str(info.value)
+
+
+def _noisy_file(tmp_path):
+    """The overtake file with an intersection in commonroad-io's deprecated 2020a layout
+    (``successorsRight``/``successorsLeft``): commonroad-io logs one line per link."""
+    path, _ = _file(tmp_path, ("velocity", "acceleration"))
+    links = '<successorsRight ref="2"/><successorsLeft ref="2"/><successorsRight ref="1"/>'
+    snippet = f'<intersection id="900"><incoming id="901"><incomingLanelet ref="1"/>{links}'
+    text = path.read_text(encoding="utf-8")
+    path.write_text(
+        text.replace("</commonRoad>", snippet + "</incoming></intersection></commonRoad>"),
+        encoding="utf-8",
+    )
+    return path
+
+
+def test_library_messages_are_captured_and_summed_up(tmp_path, capsys):
+    from jaxreasons.adapters import commonroad
+
+    path = _noisy_file(tmp_path)
+    args = ["convert", "commonroad", str(path), "--ego", "100", "--at", "3", "--horizon", "3"]
+    assert main([*args, "--out", str(tmp_path / "a.json")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        "jaxreasons convert: note: commonroad-io reported 3 messages reading "
+        f"{path.name} (2 kinds), 2 like 'successorRight 2 is of deprecated format, thus "
+        "mapped to outgoingRight' (--verbose lists them)"
+    ]
+    assert main([*args, "--verbose", "--out", str(tmp_path / "b.json")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    prefix = "jaxreasons convert: commonroad-io: "
+    assert sorted(err) == sorted(  # one line per message, in the reader's order
+        [
+            f"{prefix}successorRight 2 is of deprecated format, thus mapped to outgoingRight",
+            f"{prefix}successorRight 1 is of deprecated format, thus mapped to outgoingRight",
+            f"{prefix}successorLeft 2 is of deprecated format, thus mapped to outgoingLeft",
+        ]
+    )
+    # the API: collected into notes, or one warning
+    notes: list[str] = []
+    commonroad.read_scenario(path, notes=notes)
+    assert len(notes) == 3 and capsys.readouterr().err == ""
+    with pytest.warns(commonroad.LibraryNoteWarning, match="reported 3 messages"):
+        commonroad.read_scenario(path)
+    assert capsys.readouterr().err == ""

@@ -20,9 +20,15 @@ from the ego's history, coordinates re-centred on the ego.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import math
 import os
+import re
 import warnings
+from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +43,7 @@ from jaxreasons.adapters._tracks import DT_TOLERANCE, ENTITY_TYPES, TimeStepWarn
 __all__ = [
     "DT_TOLERANCE",
     "ENTITY_TYPES",
+    "LibraryNoteWarning",
     "TimeStepWarning",
     "convert",
     "read_scenario",
@@ -45,11 +52,15 @@ __all__ = [
 ]
 
 
-def read_scenario(path: str | os.PathLike):
+def read_scenario(path: str | os.PathLike, *, notes: list[str] | None = None):
     """``(scenario, planning_problem_set)`` of a CommonRoad file, through commonroad-io.
 
     Raises ``FileNotFoundError`` for a missing file and :class:`jaxreasons.InputError` for one
     commonroad-io cannot read, or when the ``commonroad`` extra is not installed.
+
+    What commonroad-io logs, warns or prints while reading (such as one line per lanelet link
+    of a deprecated format) is collected, not shown: appended to ``notes`` when given (one
+    string per message), else summed up in one :class:`LibraryNoteWarning`.
     """
     require("commonroad")
     from commonroad.common.file_reader import CommonRoadFileReader
@@ -57,10 +68,9 @@ def read_scenario(path: str | os.PathLike):
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(2, "No such file", str(path))
+    captured: list[str] = []
     try:
-        with warnings.catch_warnings():
-            # commonroad-io warns about content it fills with defaults; the checks here are ours
-            warnings.simplefilter("ignore")
+        with _library_output(captured):
             scenario, problems = CommonRoadFileReader(str(path)).open()
     except Exception as err:  # the reader raises many types for a malformed file
         text = f"{type(err).__name__}: {err}".splitlines()[0]
@@ -68,7 +78,68 @@ def read_scenario(path: str | os.PathLike):
             str(path), "a CommonRoad scenario file (XML or protobuf)", text[:100]
         ) from None
     _check_lanelets(scenario.lanelet_network)
+    if notes is not None:
+        notes.extend(captured)
+    elif captured:
+        warnings.warn(summarize_notes(captured, path.name), LibraryNoteWarning, stacklevel=2)
     return scenario, problems
+
+
+class LibraryNoteWarning(UserWarning):
+    """commonroad-io reported something (logged, warned or printed) while reading a file."""
+
+
+class _Collect(logging.Handler):
+    def __init__(self, into: list[str]):
+        super().__init__(logging.INFO)
+        self.into = into
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.into.append(" ".join(record.getMessage().split()))
+
+
+@contextlib.contextmanager
+def _library_output(into: list[str]) -> Iterator[None]:
+    """Collect into ``into`` what commonroad-io logs (its ``commonroad`` loggers, INFO and
+    above), warns and prints (Python's stdout and stderr) meanwhile, instead of letting it
+    reach the terminal between our own lines."""
+    logger = logging.getLogger("commonroad")
+    handler = _Collect(into)
+    propagate, level = logger.propagate, logger.level
+    logger.addHandler(handler)
+    logger.propagate = False
+    if logger.getEffectiveLevel() > logging.INFO:
+        logger.setLevel(logging.INFO)
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with (
+            warnings.catch_warnings(record=True) as caught,
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+        ):
+            warnings.simplefilter("always")
+            yield
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate, logger.level = propagate, level
+        into.extend(" ".join(str(w.message).split()) for w in caught)
+        for text in (out.getvalue(), err.getvalue()):
+            into.extend(line.strip() for line in text.splitlines() if line.strip())
+
+
+def summarize_notes(notes: list[str], name: str) -> str:
+    """One line on what commonroad-io reported reading ``name``: how many messages, of how
+    many kinds (messages that differ only in their numbers are one kind), the most frequent."""
+    kinds = Counter(re.sub(r"\d+(\.\d+)?", "N", note) for note in notes)
+    common, count = kinds.most_common(1)[0]
+    example = next(n for n in notes if re.sub(r"\d+(\.\d+)?", "N", n) == common)
+    if len(notes) == 1:
+        return f"commonroad-io reported 1 message reading {name}: '{example[:120]}'"
+    return (
+        f"commonroad-io reported {len(notes)} messages reading {name}"
+        + (f" ({len(kinds)} kinds)" if len(kinds) > 1 else "")
+        + f", {count} like '{example[:120]}'"
+    )
 
 
 def _check_lanelets(network) -> None:
@@ -325,14 +396,15 @@ def convert(
     dt: float | None = None,
     parameters: dict[str, float] | None = None,
     planning_problem: int | bool | None = None,
+    notes: list[str] | None = None,
 ) -> dict[str, Any] | dict[int, dict]:
     """Convert a CommonRoad file: with ``ego`` and ``at`` the scene of a recorded obstacle
     (:func:`scene_from_recording`); with ``planner_log`` the scene of planner step ``step``,
     or ``{step: scene}`` for every step when ``step`` is ``None``
     (:func:`jaxreasons.adapters.planner_log.planner_scenes`); with ``planning_problem`` (an id,
     or ``True`` for the file's only one) the scene at its initial state
-    (:func:`scene_from_planning_problem`)."""
-    scenario, problems = read_scenario(path)
+    (:func:`scene_from_planning_problem`). ``notes``: as for :func:`read_scenario`."""
+    scenario, problems = read_scenario(path, notes=notes)
     if planning_problem is not None and planning_problem is not False:
         if ego is not None or at is not None or planner_log is not None:
             raise InputError("--planning-problem", "no --ego, --at or --planner-log with it")

@@ -70,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     if args.alternatives < 0:
         raise InputError("--alternatives", "an integer >= 0", str(args.alternatives))
     scenes: dict[Any, dict]
+    notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", commonroad.TimeStepWarning)
         if args.planner_log is not None:
@@ -77,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
 
             if args.ego is not None or args.at is not None:
                 raise InputError("--planner-log", "either --planner-log or --ego/--at")
-            scenario, problems = commonroad.read_scenario(args.scenario)
+            scenario, problems = commonroad.read_scenario(args.scenario, notes=notes)
             log = read_planner_log(args.planner_log, executed=args.executed)
             scenes = planner_scenes(
                 scenario,
@@ -92,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         elif args.planning_problem is not None:
             if args.ego is not None or args.at is not None or args.step is not None:
                 raise InputError("--planning-problem", "no --ego, --at or --step with it")
-            scenario, problems = commonroad.read_scenario(args.scenario)
+            scenario, problems = commonroad.read_scenario(args.scenario, notes=notes)
             pid = None if args.planning_problem == "only" else _integer(args.planning_problem)
             size = _pair(args.ego_size, "--ego-size", 2) if args.ego_size else VEHICLE_TYPE_2[:2]
             scenes = {
@@ -119,8 +120,15 @@ def run(args: argparse.Namespace) -> int:
                     alternatives=args.alternatives,
                     sampler=args.sampler,
                     dt=args.dt,
+                    notes=notes,
                 )
             }
+    if notes and args.verbose:
+        for note in notes:
+            print(f"jaxreasons convert: commonroad-io: {note}", file=sys.stderr)
+    elif notes:
+        summary = commonroad.summarize_notes(notes, Path(args.scenario).name)
+        print(f"jaxreasons convert: note: {summary} (--verbose lists them)", file=sys.stderr)
     for w in caught:
         if issubclass(w.category, commonroad.TimeStepWarning):
             print(f"jaxreasons convert: warning: {w.message}", file=sys.stderr)
@@ -225,6 +233,12 @@ def register(subparsers) -> None:
         type=float,
         metavar="B",
         help="planner ego's rear axle to centre, m (default 1.4227)",
+    )
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        help="list every message commonroad-io reports while reading the file (default: "
+        "one line that sums them up)",
     )
     p.add_argument(
         "--out",
