@@ -33,6 +33,9 @@ from jaxreasons.engine._library import road_edge_compliance as road_edge_complia
 from jaxreasons.engine._library import safety_comfort_entities as safety_comfort_entities
 from jaxreasons.engine._library import speed_compliance as speed_compliance
 from jaxreasons.engine._library import with_entities as with_entities
+from jaxreasons.engine._online import OnlineResult as OnlineResult
+from jaxreasons.engine._online import OnlineScorer as OnlineScorer
+from jaxreasons.engine._online import online_scorer as online_scorer
 from jaxreasons.engine._reasons import PAPER_AGENTS as PAPER_AGENTS
 from jaxreasons.engine._reasons import Agent as Agent
 from jaxreasons.engine._reasons import Context as Context
@@ -84,6 +87,8 @@ __all__ = [
     "Evaluation",
     "Initial",
     "InputError",
+    "OnlineResult",
+    "OnlineScorer",
     "PAPER_AGENTS",
     "ParameterMap",
     "Params",
@@ -109,6 +114,7 @@ __all__ = [
     "lane_compliance",
     "load_scenario",
     "make_scenario",
+    "online_scorer",
     "paper",
     "parameter_grid",
     "parameter_map",

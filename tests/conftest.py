@@ -10,6 +10,11 @@
   ``tests/test_float32_mode.py`` also runs the README's API path and the CLI in a fresh process
   without ``JAX_ENABLE_X64`` and without strict promotion.
 - ``slow`` marks the end-to-end tests; CI runs them all (``-m "not slow"`` for a quick pass).
+- JAX's persistent compilation cache (``jaxreasons._compile_cache``) is on for the suite, in
+  ``jaxreasons-jax/`` under pytest's cache folder (``.pytest_cache/``; ``JAXREASONS_CACHE_DIR``
+  names another, ``JAXREASONS_CACHE=0`` turns it off), shared with the CLI runs in
+  subprocesses: a rerun loads the programs an earlier run compiled. ``pytest --cache-clear``
+  empties it with the rest of pytest's cache.
 - Data comes from the installed package (``example_path``: ``importlib.resources``) or from
   ``source_root``, the folder holding ``tests/`` beside ``benchmarks/``, ``notebooks/`` and
   ``sweeps/``: the checkout, or the copy of the sdist's folders that ``.ci/run`` tests the
@@ -33,6 +38,15 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_enable_x64", False)
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    from jaxreasons import _compile_cache
+
+    if _compile_cache.ENV_DIR not in os.environ and config.cache is not None:
+        # the CLI runs in subprocesses share the folder (and leave the user's alone)
+        os.environ[_compile_cache.ENV_DIR] = str(config.cache.mkdir("jaxreasons-jax"))
+    _compile_cache.enable()
 
 
 def _wants_x64(item: pytest.Item) -> bool:

@@ -14,7 +14,6 @@ bit for bit.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,8 +21,9 @@ import jax
 import numpy as np
 
 from jaxreasons.engine import Scenario
+from jaxreasons.engine._columns import headings, rows
 from jaxreasons.engine._construct import DEFAULT_EGO_LENGTH, DEFAULT_EGO_WIDTH
-from jaxreasons.engine._paths import MIN_STEP, polyline, search_window
+from jaxreasons.engine._paths import polyline, search_window
 from jaxreasons.io import scenario_from_dict
 
 _NUMBER_TYPES = {float, int}
@@ -33,36 +33,6 @@ _KEYS = {1: frozenset({"x", "y", "heading"}), 2: frozenset({"x", "y", "heading",
 def host(scenario: Scenario) -> Scenario:
     """``scenario`` with NumPy leaves (what the buckets pad and stack)."""
     return jax.tree_util.tree_map(np.asarray, scenario)
-
-
-def _rows(trajectories: list[dict], key: str) -> np.ndarray | None:
-    """The ``(K, T)`` float64 array of ``key`` over all candidates, or ``None`` unless every
-    entry is a list of JSON numbers (no bools), all of one non-zero length, all finite."""
-    rows = [t[key] for t in trajectories]
-    if not all(type(r) is list for r in rows) or len(set(map(len, rows))) != 1:
-        return None
-    if not rows[0] or not set(map(type, itertools.chain.from_iterable(rows))) <= _NUMBER_TYPES:
-        return None
-    out = np.array(rows, np.float64)
-    return out if np.all(np.isfinite(out)) else None
-
-
-def headings(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
-    """:func:`jaxreasons.engine._paths.heading_from_path` of every row at once (``None``
-    where a path never moves: the full path names that error)."""
-    if x.shape[1] < 2:
-        return None
-    dx, dy = np.diff(x, axis=1), np.diff(y, axis=1)
-    moving = np.hypot(dx, dy) > MIN_STEP
-    if not np.all(moving.any(axis=1)):
-        return None
-    angle = np.arctan2(dy, dx)
-    steps = np.arange(dx.shape[1])
-    # the last moving step at or before each step; before the first motion, the first one
-    last = np.maximum.accumulate(np.where(moving, steps, -1), axis=1)
-    last = np.where(last < 0, np.argmax(moving, axis=1)[:, None], last)
-    h = np.take_along_axis(angle, last, axis=1)
-    return np.concatenate([h, h[:, -1:]], axis=1)
 
 
 def _travel(x, y, heading, length: float, width: float) -> np.ndarray:
@@ -97,7 +67,7 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
     observed = data.get("observed")
     if observed is not None and (type(observed) is not str or observed not in candidates):
         return None
-    found = {k: _rows(trajectories, k) for k in key}
+    found = {k: rows(trajectories, k) for k in key}
     arrays: dict[str, Any] = {k: a for k, a in found.items() if a is not None}
     if len(arrays) != len(found) or len({a.shape for a in arrays.values()}) != 1:
         return None

@@ -78,6 +78,20 @@ class DaskRunner:
         self.workers = max(
             1, len(self.client.scheduler_info().get("workers", {})) or (workers or 1)
         )
+        self._cache_setup()
+
+    def _cache_setup(self) -> None:
+        """Turn the persistent compilation cache on in every worker: this process's folder
+        for a local cluster (one machine, one cache), else each worker's own default;
+        off where this process turned it off (``--no-cache``, ``JAXREASONS_CACHE=0``)."""
+        from jaxreasons import _compile_cache
+
+        if not _compile_cache.wanted():
+            return
+        # a joined cluster's workers may be on other machines: each uses its own default
+        folder = _compile_cache.enabled_dir() if self.cluster is not None else None
+        with contextlib.suppress(Exception):
+            self.client.run(_compile_cache.worker_setup, None if folder is None else str(folder))
 
     def map(self, fn: Callable, blocks: Iterable[Any], *args: Any) -> Iterator[Any]:
         as_completed = self._distributed.as_completed

@@ -10,7 +10,6 @@ Nothing is held beyond the scene being read.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Iterator, Mapping
@@ -19,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from jaxreasons._errors import InputError
-from jaxreasons.io._json import MAX_DEPTH, _constant, _pairs, parse_json
+from jaxreasons.io._json import parse_json
 
 _ENVELOPE_KEYS = {"name", "time", "observed", "scene"}
 JSONL_SUFFIXES = (".jsonl", ".ndjson")
@@ -45,46 +44,9 @@ class SceneRecord:
     error: str | None = None
 
 
-_CONTAINERS = (dict, list)
-
-
-def _plain(value: Any, limit: int) -> bool:
-    """Whether ``value`` nests arrays and objects at most ``limit`` levels deep and holds
-    no infinite float (the C decoder reads an overflowing literal such as ``1e400`` as one).
-    May answer ``False`` for a plain value (finite numbers whose sum overflows): the strict
-    reader then decides."""
-    stack = [(value, 1)]
-    while stack:
-        item, depth = stack.pop()
-        if depth > limit:
-            return False
-        children = list(item.values()) if type(item) is dict else item
-        try:
-            total = sum(children)  # a flat array of numbers: one pass in C
-        except TypeError:
-            pass
-        else:
-            if total - total != 0:  # an infinity among them (or an overflowing sum)
-                return False
-            continue
-        for child in children:
-            if type(child) in _CONTAINERS:
-                stack.append((child, depth + 1))
-            elif type(child) is float and not math.isfinite(child):
-                return False
-    return True
-
-
 def parse_scene(text: str, source: str) -> Any:
-    """:func:`jaxreasons.io._json.parse_json` of ``text``, with the floats parsed by the C
-    decoder; text it reads differently (an overflowing literal, nesting too deep), and every
-    error, goes to the strict reader, which names the problem."""
-    try:
-        value = json.loads(text, object_pairs_hook=_pairs, parse_constant=_constant)
-    except Exception:  # noqa: BLE001 - parse_json below names it
-        return parse_json(text, source)
-    if type(value) in _CONTAINERS and _plain(value, MAX_DEPTH):
-        return value
+    """:func:`jaxreasons.io._json.parse_json` of ``text`` (the C decoder's floats, the strict
+    reader's errors)."""
     return parse_json(text, source)
 
 

@@ -21,6 +21,7 @@ import sys
 import tomllib
 from collections.abc import Sequence
 
+from jaxreasons import _compile_cache
 from jaxreasons._errors import InputError
 from jaxreasons.io._atomic import Terminated
 
@@ -65,6 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
     from jaxreasons import __version__
 
     parser.add_argument("--version", action="version", version=f"jaxreasons {__version__}")
+    parser.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="compile without the persistent compilation cache (also: JAXREASONS_CACHE=0; "
+        "the cache folder is JAXREASONS_CACHE_DIR or ~/.cache/jaxreasons/jax, "
+        "docs/performance.md)",
+    )
     subparsers = parser.add_subparsers(
         dest="command", metavar="COMMAND", required=True, parser_class=Parser
     )
@@ -100,6 +108,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{err.prog}: error: {err} (see {err.prog} --help)", file=sys.stderr)
         return 2
     prefix = f"jaxreasons {args.command}: error"
+    if args.no_cache:
+        _compile_cache.disable()
+    else:
+        _compile_cache.enable()
     try:
         return int(args.func(args) or 0)
     except InputError as err:

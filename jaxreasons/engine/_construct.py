@@ -12,6 +12,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
+from jaxreasons.engine._columns import candidate_columns
 from jaxreasons.engine._kernels import _selection
 from jaxreasons.engine._library import ENTITY_TYPES
 from jaxreasons.engine._paths import (
@@ -98,6 +99,10 @@ def _lines(lines: Any) -> tuple[list[np.ndarray], list[str], list[str]]:
 def _candidates(candidates: Any, reference: str, offset: float):
     if not isinstance(candidates, Mapping) or not candidates:
         raise InputError("candidates", "at least one named candidate trajectory")
+    columns = candidate_columns(candidates, reference, offset)
+    if columns is not None:  # ordinary candidates, read as (K, T) arrays at once
+        columns["metadata"] = CandidateMetadata({})
+        return columns, columns["x"].shape[1]
     length = None
     out: dict[str, Any] = {"x": [], "y": [], "heading": [], "v": [], "a": []}
     allowed = {"x", "y", "heading", "v", "a", "metadata"}

@@ -162,8 +162,52 @@ def _check_depth(text: str, source: str) -> None:
             depth -= 1
 
 
+_CONTAINERS = (dict, list)
+
+
+def _plain(value: Any, limit: int) -> bool:
+    """Whether ``value`` nests arrays and objects at most ``limit`` levels deep and holds
+    no infinite float (the C decoder reads an overflowing literal such as ``1e400`` as one).
+    May answer ``False`` for a plain value (finite numbers whose sum overflows): the strict
+    reader then decides."""
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if depth > limit:
+            return False
+        children = list(item.values()) if type(item) is dict else item
+        try:
+            total = sum(children)  # a flat array of numbers: one pass in C
+        except TypeError:
+            pass
+        else:
+            if total - total != 0:  # an infinity among them (or an overflowing sum)
+                return False
+            continue
+        for child in children:
+            if type(child) in _CONTAINERS:
+                stack.append((child, depth + 1))
+            elif type(child) is float and not math.isfinite(child):
+                return False
+    return True
+
+
 def parse_json(text: str, source: str) -> Any:
-    """Parse JSON text strictly; ``source`` (the user's path) is the field of every error."""
+    """Parse JSON text strictly; ``source`` (the user's path) is the field of every error.
+
+    The numbers are parsed by the C decoder first (the same correctly rounded floats); a
+    document it reads differently (an overflowing literal, nesting too deep, a top-level
+    scalar), and every error, goes to the strict reader, which names the problem."""
+    try:
+        value = json.loads(text, object_pairs_hook=_pairs, parse_constant=_constant)
+    except Exception:  # noqa: BLE001 - the strict reader below names it
+        return _parse_strict(text, source)
+    if type(value) in _CONTAINERS and _plain(value, MAX_DEPTH):
+        return value
+    return _parse_strict(text, source)
+
+
+def _parse_strict(text: str, source: str) -> Any:
     _check_depth(text, source)
     try:
         return json.loads(
