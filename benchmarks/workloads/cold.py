@@ -44,6 +44,7 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env["JAXREASONS_CACHE"] = "0"  # every compile paid (the `online` workload times the cache)
     try:
         wall, _ = run_command(_cli_argv() + args, cwd=tmp, env=env, timeout=600)
         floor = None
@@ -85,7 +86,8 @@ def cold_start(config: Config, ceilings: Ceilings) -> Section:
         )
     section.notes.append(
         "No persistent JAX compilation cache is used (JAX_COMPILATION_CACHE_DIR "
-        "is removed from the environment), so every compile is paid."
+        "is removed from the environment, JAXREASONS_CACHE=0), so every compile is paid; "
+        "the `online` workload times a start with the cache."
     )
     goal = "main-job command (`jaxreasons reproduce`) < 30 s cold"
     if use_reproduce:

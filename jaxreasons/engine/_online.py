@@ -6,7 +6,8 @@ called every cycle with arrays only: the candidates ``(K, T)`` ``x``, ``y``, ``h
 (``v``, ``a`` where the template has them), optionally the road users' ``(Q, T)`` positions,
 and the weights. Nothing static is checked again and no scenario, file or dict is built.
 
-The call runs the program :func:`jaxreasons.evaluate` runs, on the template with the new
+The call runs the program :func:`jaxreasons.evaluate` runs (the same compiled program), on
+the template with the new
 arrays put in (coordinates re-centred on the template's origin in float64, then cast, as
 :func:`jaxreasons.make_scenario` does), so its scores and selection are those of
 ``evaluate`` on that scene, bit for bit (tests/test_online.py). Candidate counts are padded
@@ -17,12 +18,10 @@ planner whose candidate count changes from cycle to cycle compiles one program p
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -57,37 +56,13 @@ def _ladder(size: int) -> int:
     return padded_size(size)
 
 
-@functools.partial(jax.jit, static_argnames=("phi", "balance_variant", "selection"))
-def _online_arrays(
-    scenario,
-    selection,
-    overrides,
-    weights,
-    params,
-    phi,
-    discount,
-    balance_variant,
-    w_star,
-    temperature,
-    count,
-):
-    # evaluate's own program (inlined), plus the margin over the first ``count`` candidates
-    _, _, s_i, s_w, b, scores, selected = _evaluate_arrays(
-        scenario,
-        selection,
-        overrides,
-        weights,
-        params,
-        phi,
-        discount,
-        balance_variant,
-        w_star,
-        temperature,
-    )
-    position = jnp.arange(scores.shape[0])
-    others = jnp.where((position == selected) | (position >= count), -jnp.inf, scores)
-    margin = jnp.where(count > 1, scores[selected] - jnp.max(others), jnp.inf)
-    return s_i, s_w, b, scores, selected, margin
+def _margin(scores: np.ndarray, selected: int) -> float:
+    """Best minus second-best score (``inf`` for one candidate), on the host: inside the
+    program XLA may fuse a second copy of the scores' arithmetic into the margin."""
+    if scores.shape[0] < 2:
+        return float("inf")
+    others = np.delete(scores, selected)
+    return float(scores[selected] - others.max())
 
 
 def _world(value: Any, field: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -201,7 +176,7 @@ class OnlineScorer:
             anon.cyclist,
             anon.agents,
         )
-        out = _online_arrays(
+        out = _evaluate_arrays(
             scenario,
             selection,
             overrides,
@@ -212,10 +187,18 @@ class OnlineScorer:
             self.balance_variant,
             self.w_star,
             self.temperature,
-            np.int32(K),
         )
-        s_i, s_w, b, scores, selected, margin = (np.asarray(o) for o in out)
-        return OnlineResult(scores[:K], int(selected), float(margin), s_i[:K], s_w[:K], float(b))
+        _, _, s_i, s_w, b, scores, selected = out
+        scores = np.asarray(scores)[:K]
+        chosen = int(selected)
+        return OnlineResult(
+            scores,
+            chosen,
+            _margin(scores, chosen),
+            np.asarray(s_i)[:K],
+            np.asarray(s_w)[:K],
+            float(b),
+        )
 
     def _entities(self, given: Mapping[str, Any], e: Entities, dtype) -> Any:
         ox, oy = self.template.origin
