@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from jaxreasons.inverse._optim import dual_projection, dual_step, penalty_search
 from jaxreasons.inverse._problem import FLOOR, TARGET, Problem
@@ -102,6 +101,8 @@ def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarr
         ]
     )
     b_ub = np.concatenate([-b_strict, -problem.c[closed]])
+    from scipy.optimize import linprog  # imported here: scipy.optimize takes ~0.3 s
+
     res = linprog(
         np.r_[np.zeros(n), -1.0],
         A_ub=A_ub,
