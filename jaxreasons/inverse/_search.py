@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from jaxreasons.inverse._optim import dual_projection, dual_step, penalty_search
 from jaxreasons.inverse._problem import FLOOR, TARGET, Problem, _observed_wins, normalised
@@ -321,6 +320,8 @@ def _margin_program(problem: Problem, A: np.ndarray, c: np.ndarray, closed, edge
         ]
     )
     b_ub = np.concatenate([-c, -problem.c[closed]])
+    from scipy.optimize import linprog  # imported here: scipy.optimize takes ~0.3 s
+
     res = linprog(
         np.r_[np.zeros(n), -1.0],
         A_ub=A_ub,
