@@ -32,6 +32,7 @@ _SUBCOMMAND_MODULES = (
     "bench",
     "convert",
     "batch",
+    "view",
 )
 
 

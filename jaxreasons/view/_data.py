@@ -182,7 +182,9 @@ def view_data(
         chosen = check.names(slice_agents, "slice_agents", 3)
         unknown = [a for a in chosen if a not in names]
         if unknown:
-            raise InputError("slice_agents", f"agents of the scene ({', '.join(names)})", unknown[0])
+            raise InputError(
+                "slice_agents", f"agents of the scene ({', '.join(names)})", unknown[0]
+            )
         idx = [names.index(a) for a in chosen]
         if len(set(idx)) != 3:
             raise InputError("slice_agents", "three different agents", ", ".join(chosen))
@@ -238,9 +240,7 @@ def view_data(
         "steps": int(cx.shape[1]),
         "origin": [float(v) for v in scenario.origin],
         "agents": list(names),
-        "reasons": [
-            {"name": r.name, "agent": int(a)} for r, a in zip(reasons, owner, strict=True)
-        ],
+        "reasons": [{"name": r.name, "agent": int(a)} for r, a in zip(reasons, owner, strict=True)],
         "candidates": list(cand),
         "S": _exact(S),
         "F": _rounded(ev.reason_values, VALUE_DECIMALS),
