@@ -126,10 +126,7 @@ def test_click_inside_a_winner_region_reads_back_its_winner(example, shots, name
     assert page.page.text_content("#jr-winner") == name
     assert page.page.text_content("#jr-selected") == name
     # the highlighted path is the winner's
-    sel = page.page.evaluate("window.jr.sceneTraces_[window.jr.sceneIndex.selected].x")
-    np.testing.assert_allclose(
-        sel, np.asarray(scenario.candidates.x[scenario.candidate_names.index(name)]), atol=2e-3
-    )
+    assert page.page.evaluate("window.jr.drawn.selected") == scenario.candidate_names.index(name)
     assert page.errors == []
     if name == "T2":
         page.page.screenshot(path=str(shots / "view-example-T2.png"), full_page=True)
@@ -178,11 +175,21 @@ def test_time_slider_moves_the_road_users(example, shots):
     page.page.locator("#jr-t").fill("50")
     page.page.wait_for_function("window.jr.t === 50")
     assert "t = 5.00 s" in page.page.text_content("#jr-t-label")
-    xs = page.page.evaluate("window.jr.sceneTraces_[window.jr.sceneIndex.cyclists].x")
-    corners = np.array([v for v in xs[:4]])
+    placed = page.page.evaluate("window.jr.placed")
     raw = json.loads(_data_file("example.json").read_text())
-    ox = scenario.origin[0]
-    assert corners.mean() == pytest.approx(raw["entities"]["cyclist"]["x"][50] - ox, abs=1e-3)
+    ox, oy = scenario.origin
+    assert [p["name"] for p in placed] == ["cyclist"]
+    assert placed[0]["x"] == pytest.approx(raw["entities"]["cyclist"]["x"][50] - ox, abs=1e-3)
+    assert placed[0]["y"] == pytest.approx(raw["entities"]["cyclist"]["y"][50] - oy, abs=1e-3)
+    # something is painted on the canvas where the cyclist is
+    alpha = page.page.evaluate(
+        """(p) => { const c = document.getElementById('jr-canvas');
+            const r = window.devicePixelRatio || 1;
+            return c.getContext('2d').getImageData(Math.round(p.px * r), Math.round(p.py * r),
+                1, 1).data[3]; }""",
+        placed[0],
+    )
+    assert alpha > 100
     other = next(c for c in scenario.candidate_names if c != page.page.text_content("#jr-selected"))
     page.page.select_option("#jr-pick", label=other)
     assert f"clicked {other}" in page.page.text_content("#jr-table")

@@ -81,14 +81,15 @@ def _entities(scenario) -> list[dict]:
     types = ent.types or ("cyclist",) * q
     out = []
     for i, name in enumerate(ent.names):
+        # a point entity (format 1: no footprint) is drawn as a 1.8 m x 0.6 m rider
+        point = length is None or width is None or not (length[i] > 0 and width[i] > 0)
         out.append(
             {
                 "name": name,
                 "type": types[i],
-                # format 1's point entities: drawn as a 1.8 m x 0.6 m rider footprint
-                "length": 1.8 if length is None else float(length[i]),
-                "width": 0.6 if width is None else float(width[i]),
-                "point": length is None,
+                "length": 1.8 if point or length is None else float(length[i]),
+                "width": 0.6 if point or width is None else float(width[i]),
+                "point": bool(point),
                 "x": _rounded(x[i], POSITION_DECIMALS),
                 "y": _rounded(y[i], POSITION_DECIMALS),
                 "heading": _rounded(heading[i], 4),

@@ -236,11 +236,9 @@ View.prototype.footprint = function (x, y, h, L, W) {
   return [xs, ys];
 };
 
-View.prototype.candidatePath = function (k) {
-  return [this.D.x[k], this.D.y[k]];
-};
-
 View.prototype.sceneTraces = function () {
+  // plotly draws what does not change with the weights or the time: the road, the tracks,
+  // the observed path, and legend entries for what the canvas layer draws
   const D = this.D, traces = [], index = {};
   const add = (key, tr) => { index[key] = traces.length; traces.push(tr); };
   const style = {
@@ -251,17 +249,9 @@ View.prototype.sceneTraces = function () {
   for (const kind of ["road_edge", "no_passing", "lane_line"]) {
     const xs = [], ys = [];
     for (const line of D.road) if (line.kind === kind) { xs.push(...line.x, null); ys.push(...line.y, null); }
-    add("road_" + kind, { type: "scatter", mode: "lines", x: xs, y: ys, name: kind.replace("_", " "),
-      line: style[kind], hoverinfo: "skip", showlegend: xs.length > 0 });
+    if (xs.length) add("road_" + kind, { type: "scatter", mode: "lines", x: xs, y: ys, name: kind.replace("_", " "),
+      line: style[kind], hoverinfo: "skip" });
   }
-  for (let b = 0; b < NB; b++) {
-    add("bin" + b, { type: "scatter", mode: "lines", x: [], y: [], customdata: [], text: [],
-      line: { color: VIRIDIS[b], width: 1 }, hovertemplate: "%{text}<extra></extra>", showlegend: false });
-  }
-  // a marker trace carrying the colour bar of the candidates' scores
-  add("colourbar", { type: "scatter", mode: "markers", x: [null], y: [null], hoverinfo: "skip", showlegend: false,
-    marker: { color: [0], cmin: 0, cmax: 1, colorscale: "Viridis", showscale: true,
-      colorbar: { title: { text: "S = B S.w" }, thickness: 12, len: 0.8 } } });
   const tx = [], ty = [];
   for (const e of D.entities) {
     for (let t = 0; t < D.steps; t++) {
@@ -271,25 +261,20 @@ View.prototype.sceneTraces = function () {
   }
   add("tracks", { type: "scatter", mode: "lines", x: tx, y: ty, name: "road-user tracks",
     line: { color: "rgb(255,127,14)", width: 1, dash: "dot" }, hoverinfo: "skip" });
-  add("cyclists", { type: "scatter", mode: "lines", fill: "toself", x: [], y: [], name: "cyclists",
-    line: { color: "rgb(230,85,13)", width: 1 }, fillcolor: "rgba(253,141,60,0.7)", hoverinfo: "skip" });
-  add("others", { type: "scatter", mode: "lines", fill: "toself", x: [], y: [], name: "other road users",
-    line: { color: "rgb(49,130,189)", width: 1 }, fillcolor: "rgba(107,174,214,0.7)", hoverinfo: "skip" });
-  add("dth", { type: "scatter", mode: "lines", x: [], y: [], name: "d_th = " + fmt(D.d_th, 1) + " m",
-    line: { color: "rgb(230,85,13)", width: 1, dash: "dash" }, hoverinfo: "skip" });
   if (D.observed !== null) {
-    const [x, y] = this.candidatePath(D.observed);
-    add("observed", { type: "scatter", mode: "lines", x: x, y: y, name: "observed: " + D.candidates[D.observed],
-      line: { color: "black", width: 2, dash: "dot" }, hoverinfo: "skip" });
+    add("observed", { type: "scatter", mode: "lines", x: D.x[D.observed], y: D.y[D.observed],
+      name: "observed: " + D.candidates[D.observed], line: { color: "black", width: 2, dash: "dot" }, hoverinfo: "skip" });
   }
-  add("clicked", { type: "scatter", mode: "lines", x: [], y: [], name: "clicked",
-    line: { color: CLICKED, width: 3, dash: "dash" }, hoverinfo: "skip" });
-  add("clickedEgo", { type: "scatter", mode: "lines", fill: "toself", x: [], y: [], showlegend: false,
-    line: { color: CLICKED, width: 1 }, fillcolor: "rgba(227,119,194,0.35)", hoverinfo: "skip" });
-  add("selected", { type: "scatter", mode: "lines", x: [], y: [], name: "selected",
-    line: { color: SELECTED, width: 3.5 }, hoverinfo: "skip" });
-  add("selectedEgo", { type: "scatter", mode: "lines", fill: "toself", x: [], y: [], showlegend: false,
-    line: { color: SELECTED, width: 1 }, fillcolor: "rgba(214,39,40,0.45)", hoverinfo: "skip" });
+  const legend = (name, line, fill) => add(name, { type: "scatter", mode: "lines", x: [null], y: [null], name: name,
+    line: line, fill: fill ? "toself" : "none", fillcolor: fill, hoverinfo: "skip" });
+  legend("candidates (coloured by S)", { color: VIRIDIS[6], width: 1 });
+  legend("selected", { color: SELECTED, width: 3.5 });
+  legend("clicked", { color: CLICKED, width: 3, dash: "dash" });
+  if (D.entities.some(e => e.type === "cyclist")) {
+    legend("cyclists", { color: "rgb(230,85,13)", width: 1 }, "rgba(253,141,60,0.8)");
+    legend("d_th = " + fmt(D.d_th, 1) + " m", { color: "rgb(230,85,13)", width: 1, dash: "dash" });
+  }
+  if (D.entities.some(e => e.type !== "cyclist")) legend("other road users", { color: "rgb(49,130,189)", width: 1 }, "rgba(107,174,214,0.8)");
   this.sceneIndex = index;
   return traces;
 };
@@ -304,61 +289,103 @@ View.prototype.sceneRange = function () {
   return [[x0 - pad, x1 + pad], [y0 - pad, y1 + pad]];
 };
 
+function viridis(f) {
+  // the Viridis colour at f in [0, 1], interpolated between the ten stops
+  const g = Math.max(0, Math.min(1, f)) * (NB - 1), i = Math.min(NB - 2, Math.floor(g)), r = g - i;
+  const p = VIRIDIS[i].match(/\d+/g).map(Number), q = VIRIDIS[i + 1].match(/\d+/g).map(Number);
+  return "rgb(" + [0, 1, 2].map(j => Math.round(p[j] + r * (q[j] - p[j]))).join(",") + ")";
+}
+
 View.prototype.recolour = function (ev) {
-  // candidates into NB score bins at the current weights, lowest bin drawn first
-  const D = this.D, tr = this.sceneTraces_, idx = this.sceneIndex, K = this.K, T = this.T;
+  // each candidate's colour at the current weights, and the drawing order (best on top)
+  const K = this.K;
   let lo = Infinity, hi = -Infinity;
   for (let k = 0; k < K; k++) { const s = ev.score[k]; if (s > -Infinity) { lo = Math.min(lo, s); hi = Math.max(hi, s); } }
+  if (!(hi >= lo)) { lo = 0; hi = 1; }
   const span = hi > lo ? hi - lo : 1;
-  const bins = [];
-  for (let b = 0; b < NB; b++) bins.push({ x: [], y: [], c: [], t: [] });
-  for (let k = 0; k < K; k++) {
-    const s = ev.score[k];
-    const b = s > -Infinity ? Math.min(NB - 1, Math.floor((s - lo) / span * NB)) : 0;
-    const bin = bins[b], xs = D.x[k], ys = D.y[k];
-    const label = D.candidates[k] + "  S = " + fmt(s);
-    for (let t = 0; t < T; t++) { bin.x.push(xs[t]); bin.y.push(ys[t]); bin.c.push(k); bin.t.push(label); }
-    bin.x.push(null); bin.y.push(null); bin.c.push(k); bin.t.push(label);
-  }
-  for (let b = 0; b < NB; b++) {
-    const old = tr[idx["bin" + b]];
-    tr[idx["bin" + b]] = Object.assign({}, old, { x: bins[b].x, y: bins[b].y, customdata: bins[b].c, text: bins[b].t });
-  }
-  const cb = tr[idx.colourbar];
-  tr[idx.colourbar] = Object.assign({}, cb, { marker: Object.assign({}, cb.marker, { cmin: lo, cmax: hi > lo ? hi : lo + 1 }) });
-  const [sx, sy] = this.candidatePath(ev.arg);
-  tr[idx.selected] = Object.assign({}, tr[idx.selected], { x: sx, y: sy, name: "selected: " + D.candidates[ev.arg] });
+  this.colours = new Array(K);
+  for (let k = 0; k < K; k++) this.colours[k] = ev.score[k] > -Infinity ? viridis((ev.score[k] - lo) / span) : "rgb(200,200,200)";
+  this.order = Array.from({ length: K }, (_, k) => k).sort((a, b) => ev.score[a] - ev.score[b]);
+  this.range = [lo, hi];
+  document.getElementById("jr-cb-lo").textContent = fmt(lo);
+  document.getElementById("jr-cb-hi").textContent = fmt(hi);
 };
 
-View.prototype.placeTime = function () {
-  // road users, d_th circles and the two highlighted egos at the slider's time
-  const D = this.D, tr = this.sceneTraces_, idx = this.sceneIndex, t = this.t;
-  const cyc = { x: [], y: [] }, oth = { x: [], y: [] }, circ = { x: [], y: [] };
+View.prototype.axes = function () {
+  const fl = this.sceneDiv._fullLayout, xa = fl.xaxis, ya = fl.yaxis;
+  return { x0: xa.range[0], x1: xa.range[1], y0: ya.range[0], y1: ya.range[1],
+    left: xa._offset, width: xa._length, top: ya._offset, height: ya._length };
+};
+
+View.prototype.draw = function () {
+  // the canvas layer over the plot area: candidates, highlights, road users and d_th at the
+  // slider's time
+  const D = this.D, cv = this.canvas, g = this.axes(), t = this.t;
+  const ratio = window.devicePixelRatio || 1;
+  cv.style.left = g.left + "px"; cv.style.top = g.top + "px";
+  cv.style.width = g.width + "px"; cv.style.height = g.height + "px";
+  if (cv.width !== Math.round(g.width * ratio) || cv.height !== Math.round(g.height * ratio)) {
+    cv.width = Math.round(g.width * ratio); cv.height = Math.round(g.height * ratio);
+  }
+  const ctx = cv.getContext("2d");
+  ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
+  ctx.clearRect(0, 0, g.width, g.height);
+  const sx = g.width / (g.x1 - g.x0), sy = g.height / (g.y1 - g.y0);
+  const X = (x) => (x - g.x0) * sx, Y = (y) => (g.y1 - y) * sy;
+  this.toPixel = { X: X, Y: Y };
+  const path = (xs, ys) => {
+    ctx.beginPath();
+    ctx.moveTo(X(xs[0]), Y(ys[0]));
+    for (let i = 1; i < xs.length; i++) ctx.lineTo(X(xs[i]), Y(ys[i]));
+  };
+  ctx.lineWidth = 1;
+  ctx.globalAlpha = 0.9;
+  for (const k of this.order) { ctx.strokeStyle = this.colours[k]; path(D.x[k], D.y[k]); ctx.stroke(); }
+  ctx.globalAlpha = 1;
+  const poly = (fp, stroke, fill) => { path(fp[0], fp[1]); ctx.closePath(); ctx.fillStyle = fill; ctx.fill(); ctx.strokeStyle = stroke; ctx.stroke(); };
+  this.placed = [];
   for (const e of D.entities) {
     if (!e.valid[t]) continue;
-    const [fx, fy] = this.footprint(e.x[t], e.y[t], e.heading[t], e.length, e.width);
-    const into = e.type === "cyclist" ? cyc : oth;
-    into.x.push(...fx, null); into.y.push(...fy, null);
-    if (e.type === "cyclist") {
-      for (let j = 0; j <= 48; j++) {
-        const a = 2 * Math.PI * j / 48;
-        circ.x.push(e.x[t] + D.d_th * Math.cos(a)); circ.y.push(e.y[t] + D.d_th * Math.sin(a));
-      }
-      circ.x.push(null); circ.y.push(null);
+    this.placed.push({ name: e.name, x: e.x[t], y: e.y[t], px: X(e.x[t]), py: Y(e.y[t]) });
+    const cyc = e.type === "cyclist";
+    poly(this.footprint(e.x[t], e.y[t], e.heading[t], e.length, e.width),
+      cyc ? "rgb(230,85,13)" : "rgb(49,130,189)", cyc ? "rgba(253,141,60,0.8)" : "rgba(107,174,214,0.8)");
+    if (cyc) {
+      ctx.setLineDash([6, 4]); ctx.strokeStyle = "rgb(230,85,13)";
+      ctx.beginPath(); ctx.ellipse(X(e.x[t]), Y(e.y[t]), D.d_th * sx, D.d_th * sy, 0, 0, 2 * Math.PI); ctx.stroke();
+      ctx.setLineDash([]);
     }
   }
-  const set = (key, v) => { tr[idx[key]] = Object.assign({}, tr[idx[key]], v); };
-  set("cyclists", cyc); set("others", oth); set("dth", circ);
-  const ego = (k) => k < 0 ? { x: [], y: [] } : (() => {
-    const [fx, fy] = this.footprint(D.x[k][t], D.y[k][t], D.heading[k][t], D.ego.length, D.ego.width);
-    return { x: fx, y: fy };
-  })();
-  set("selectedEgo", ego(this.ev.arg));
-  set("clickedEgo", ego(this.clicked));
-  if (this.clicked >= 0) {
-    const [cx, cy] = this.candidatePath(this.clicked);
-    set("clicked", { x: cx, y: cy, name: "clicked: " + D.candidates[this.clicked] });
-  } else set("clicked", { x: [], y: [] });
+  const ego = (k, colour, fill, width, dash) => {
+    if (k < 0) return;
+    ctx.lineWidth = width; ctx.setLineDash(dash); ctx.strokeStyle = colour;
+    path(D.x[k], D.y[k]); ctx.stroke();
+    ctx.setLineDash([]); ctx.lineWidth = 1;
+    poly(this.footprint(D.x[k][t], D.y[k][t], D.heading[k][t], D.ego.length, D.ego.width), colour, fill);
+  };
+  if (this.clicked !== this.ev.arg) ego(this.clicked, CLICKED, "rgba(227,119,194,0.45)", 3, [8, 5]);
+  ego(this.ev.arg, SELECTED, "rgba(214,39,40,0.5)", 3.5, []);
+  this.drawn = { selected: this.ev.arg, clicked: this.clicked, t: t };
+};
+
+View.prototype.candidateAt = function (ev) {
+  // the candidate with a sample nearest the mouse (within 8 px), or -1
+  if (!this.toPixel) return -1;
+  const g = this.axes(), box = this.sceneDiv.getBoundingClientRect();
+  const px = ev.clientX - box.left - g.left, py = ev.clientY - box.top - g.top, D = this.D;
+  let best = 64, arg = -1;
+  for (let k = 0; k < this.K; k++) {
+    const xs = D.x[k], ys = D.y[k];
+    for (let t = 0; t < this.T; t++) {
+      const dx = this.toPixel.X(xs[t]) - px, dy = this.toPixel.Y(ys[t]) - py, d = dx * dx + dy * dy;
+      if (d < best) { best = d; arg = k; }
+    }
+  }
+  return arg;
+};
+
+View.prototype.timeLabel = function () {
+  const D = this.D, t = this.t;
   document.getElementById("jr-t-label").textContent = "t = " + fmt(t * D.dt, 2) + " s (step " + t + " of " + (this.T - 1) + ")";
 };
 
@@ -385,9 +412,8 @@ View.prototype.mapTraces = function () {
       name: o.label, hoverinfo: "skip",
       line: o.kind === "consistent" ? { color: "black", width: 2.5, dash: "dash" } : { color: "rgb(106,61,154)", width: 2.5, dash: "dot" } });
   }
-  const u = abc(sl.point(this.w));
-  this.mapMarker = traces.length;
-  traces.push({ type: "scatterternary", mode: "markers", a: [u.a], b: [u.b], c: [u.c], name: "current weights",
+  // legend entry only: the marker itself is an element over the map (moved without a redraw)
+  traces.push({ type: "scatterternary", mode: "markers", a: [null], b: [null], c: [null], name: "current weights",
     marker: { size: 12, color: SELECTED, symbol: "x", line: { color: "white", width: 1 } }, hoverinfo: "skip" });
   return traces;
 };
@@ -471,7 +497,6 @@ View.prototype.panel = function () {
   for (let l = 0; l < this.T; l++) t.push(l * D.dt);
   const curves = [];
   D.reasons.forEach((r, j) => {
-    const colour = PASTEL[j % PASTEL.length].replace("rgb", "rgb");
     ks.forEach((k, m) => curves.push({ type: "scatter", mode: "lines", x: t, y: D.f[k][j],
       name: r.name + " (" + D.candidates[k] + ")", line: { color: ["rgb(31,119,180)", "rgb(255,127,14)", "rgb(44,160,44)", "rgb(148,103,189)", "rgb(140,86,75)", "rgb(23,190,207)"][j % 6], width: 2, dash: m ? "dash" : "solid" } }));
   });
@@ -500,45 +525,65 @@ View.prototype.info = function () {
   document.getElementById("jr-overlays").textContent = notes.join("; ");
 };
 
-View.prototype.redrawScene = function () {
-  return Plotly.react(this.sceneDiv, this.sceneTraces_, this.sceneLayout, { displaylogo: false, responsive: true });
+View.prototype.moveMarker = function () {
+  const m = document.getElementById("jr-marker"), p = this.pixelOf(this.w);
+  const box = this.mapDiv.getBoundingClientRect();
+  m.style.left = (p.x - window.scrollX - box.left) + "px";
+  m.style.top = (p.y - window.scrollY - box.top) + "px";
+  m.style.display = "block";
+};
+
+View.prototype.panelLater = function () {
+  // the table and f(t) follow the selected and clicked candidates, after the re-colour
+  const key = this.ev.arg + "/" + this.clicked + "/" + this.w.join(",");
+  if (key === this.panelKey) return Promise.resolve();
+  this.panelKey = key;
+  return new Promise(res => setTimeout(res, 0)).then(() => this.panel());
 };
 
 View.prototype.setWeights = function (w, regionsChanged) {
-  // the one update path after a weight click or a slider: re-colour, move the highlight
+  // the one update path after a weight click or a slider: S.w, winner, colours, highlight
   const start = performance.now();
   this.w = w;
   this.ev = this.model.at(w);
   this.recolour(this.ev);
-  this.placeTime();
+  this.draw();
   this.info();
-  const u = this.slice.point(w);
-  const mt = this.mapTraces_[this.mapMarker];
-  this.mapTraces_[this.mapMarker] = Object.assign({}, mt, { a: [u[2]], b: [u[0]], c: [u[1]] });
+  this.moveMarker();
+  let map = Promise.resolve();
   if (regionsChanged) {
     this.mapTraces_ = this.mapTraces();
+    map = Plotly.react(this.mapDiv, this.mapTraces_, this.mapLayout_, { displaylogo: false });
   }
-  const done = Promise.all([this.redrawScene(), Plotly.react(this.mapDiv, this.mapTraces_, this.mapLayout_, { displaylogo: false }), this.panel()]);
-  return done.then(() => new Promise(res => requestAnimationFrame(() => {
+  return map.then(() => new Promise(res => requestAnimationFrame(() => {
     const ms = performance.now() - start;
     this.timings.updates.push(ms);
     this.timings.last_update_ms = ms;
     document.getElementById("jr-update").textContent = fmt(ms, 1) + " ms";
-    res(ms);
+    this.panelLater().then(() => res(ms));
   })));
 };
 
 View.prototype.setTime = function (t) {
   this.t = t;
-  this.placeTime();
-  return Promise.all([this.redrawScene(), this.panel()]);
+  this.timeLabel();
+  this.draw();
+  return this.panelTime();
+};
+
+View.prototype.panelTime = function () {
+  // move the time cursor of the f(t) plot
+  const n = this.curvesDiv.data ? this.curvesDiv.data.length : 0;
+  if (!n) return Promise.resolve();
+  const x = this.t * this.D.dt;
+  return Plotly.restyle(this.curvesDiv, { x: [[x, x]] }, [n - 1]);
 };
 
 View.prototype.setClicked = function (k) {
   this.clicked = k;
   document.getElementById("jr-pick").value = String(k);
-  this.placeTime();
-  return Promise.all([this.redrawScene(), this.panel()]);
+  this.draw();
+  return this.panelLater();
 };
 
 View.prototype.sliders = function () {
@@ -576,6 +621,7 @@ View.prototype.start = async function () {
   this.sceneDiv = document.getElementById("jr-scene");
   this.mapDiv = document.getElementById("jr-map");
   this.curvesDiv = document.getElementById("jr-curves");
+  this.canvas = document.getElementById("jr-canvas");
   const pick = document.getElementById("jr-pick");
   pick.innerHTML = "<option value='-1'>(none)</option>" + D.candidates.map((c, k) => "<option value='" + k + "'>" + c + "</option>").join("");
   pick.value = String(this.clicked);
@@ -586,17 +632,28 @@ View.prototype.start = async function () {
   slider.addEventListener("input", () => this.setTime(Number(slider.value)));
   this.sceneTraces_ = this.sceneTraces();
   const [xr, yr] = this.sceneRange();
-  this.sceneLayout = { margin: { l: 50, r: 20, t: 30, b: 40 }, hovermode: "closest",
+  this.sceneLayout = { margin: { l: 50, r: 72, t: 30, b: 40 }, hovermode: false,
     xaxis: { range: xr, title: { text: "x (m)" } }, yaxis: { range: yr, scaleanchor: "x", title: { text: "y (m)" } },
     legend: { orientation: "h", x: 0, y: -0.15, font: { size: 10 } }, title: { text: "scene from above", font: { size: 12 } } };
   this.ev = this.model.at(this.w);
   this.recolour(this.ev);
-  this.placeTime();
   this.info();
+  this.timeLabel();
   this.mapTraces_ = this.mapTraces();
   this.mapLayout_ = this.mapLayout();
-  await Promise.all([this.redrawScene(), Plotly.newPlot(this.mapDiv, this.mapTraces_, this.mapLayout_, { displaylogo: false }), this.panel()]);
+  await Promise.all([
+    Plotly.newPlot(this.sceneDiv, this.sceneTraces_, this.sceneLayout, { displaylogo: false, responsive: true }),
+    Plotly.newPlot(this.mapDiv, this.mapTraces_, this.mapLayout_, { displaylogo: false, responsive: true }),
+  ]);
+  this.draw();
+  this.moveMarker();
+  await this.panelLater();
   this.sliders();
+  const redraw = () => { this.draw(); this.moveMarker(); };
+  this.sceneDiv.on("plotly_relayout", redraw);
+  this.sceneDiv.on("plotly_relayouting", redraw);
+  this.mapDiv.on("plotly_relayout", () => this.moveMarker());
+  window.addEventListener("resize", () => setTimeout(redraw, 50));
   const tip = document.getElementById("jr-tip");
   this.mapDiv.addEventListener("mousemove", (e) => {
     const u = this.uFromEvent(e);
@@ -613,9 +670,20 @@ View.prototype.start = async function () {
     const u = this.uFromEvent(e);
     if (u) this.setWeights(this.slice.weight(u, this.w));
   });
-  this.sceneDiv.on("plotly_click", (data) => {
-    const p = data.points && data.points[0];
-    if (p && typeof p.customdata === "number") this.setClicked(p.customdata);
+  const stip = document.getElementById("jr-stip");
+  this.sceneDiv.addEventListener("mousemove", (e) => {
+    const k = this.candidateAt(e);
+    if (k < 0) { stip.style.display = "none"; return; }
+    const box = this.sceneDiv.getBoundingClientRect();
+    stip.textContent = D.candidates[k] + "  S = " + fmt(this.ev.score[k]) + (k === this.ev.arg ? " (selected)" : "");
+    stip.style.left = (e.clientX - box.left + 14) + "px";
+    stip.style.top = (e.clientY - box.top + 14) + "px";
+    stip.style.display = "block";
+  });
+  this.sceneDiv.addEventListener("mouseleave", () => { stip.style.display = "none"; });
+  this.sceneDiv.addEventListener("click", (e) => {
+    const k = this.candidateAt(e);
+    if (k >= 0) this.setClicked(k);
   });
 };
 
