@@ -33,6 +33,7 @@ _SUBCOMMAND_MODULES = (
     "bench",
     "convert",
     "batch",
+    "view",
 )
 
 
