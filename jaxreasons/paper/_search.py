@@ -47,6 +47,8 @@ TARGET = 2e-3
 TEMPERATURE = 0.25
 #: Box half-widths (share of each range) of the dense map's Latin hypercubes.
 SCALES = (1.0, 0.5, 0.25, 0.1)
+#: Spreads (share of each range) of the local stage's random steps.
+LOCAL_SPREADS = (0.05, 0.02, 0.01)
 #: Indices of the values the gradient stage moves (reasons and threshold).
 SMOOTH = np.array([sp.NAMES.index(k) for k in (*sp.REASON_NAMES, "threshold")])
 
@@ -61,12 +63,14 @@ class Budget:
     steps: int = 200
     rounds: int = 20
     grid: int = 8
+    local: int = 3
+    pulls: int = 4
     batch: int = 256
 
 
 #: The budget of ``python -m jaxreasons.paper.search`` and the tests' tiny one.
 FULL = Budget()
-TINY = Budget(dense=32, starts=2, steps=10, rounds=1, grid=2, batch=32)
+TINY = Budget(dense=32, starts=2, steps=10, rounds=1, grid=2, local=1, pulls=1, batch=32)
 
 
 def passes(batch: sp.Batch) -> np.ndarray:
@@ -245,6 +249,27 @@ def pull_stage(ev: sp.Evaluator, theta: np.ndarray, budget: Budget) -> tuple[np.
     return sp.from_unit(u), evaluated
 
 
+def local_stage(
+    ev: sp.Evaluator, theta: np.ndarray, budget: Budget, seed: int
+) -> tuple[np.ndarray, int]:
+    """Random steps around the setting (shrinking spread), keeping the nearest passing one."""
+    rng = np.random.default_rng([seed, 99])
+    u = sp.to_unit(theta)
+    evaluated = 0
+    for spread in LOCAL_SPREADS:
+        for _ in range(budget.local):
+            trials = np.clip(u + spread * rng.standard_normal((budget.batch, u.size)), 0, 1)
+            b = ev.evaluate(sp.from_unit(trials))
+            evaluated += budget.batch
+            ok = passes(b)
+            dist = sp.distance(b.theta)
+            if ok.any():
+                best = int(np.nonzero(ok)[0][np.argmin(dist[ok])])
+                if dist[best] < sp.distance(sp.from_unit(u)) - 1e-9:
+                    u = trials[best]
+    return sp.from_unit(u), evaluated
+
+
 # ---------------------------------------------------------------------------- the search
 def search(budget: Budget = FULL, seed: int = 0, ev: sp.Evaluator | None = None) -> SearchResult:
     """Run the stages; see the module docstring."""
@@ -275,42 +300,59 @@ def search(budget: Budget = FULL, seed: int = 0, ev: sp.Evaluator | None = None)
     grad = gradient_stage(ev, _starts(dense, budget.starts), budget)
     found["gradient"] = note("gradient", grad)
     batches = [dense, grad]
-    theta = found_by = margins = dist = None
+    theta: np.ndarray | None = None
+    found_by: str | None = None
+    margins = dist = None
     chain: list[str] = []
     hits = [(v[0], k, v[1]) for k, v in found.items() if v is not None]
     if hits:
-        dist, found_by, theta = min(hits, key=lambda f: f[0])
-        chain = [found_by]
-        for round_ in (1, 2):
-            pulled, n_pull = pull_stage(ev, theta, budget)
-            d_pull = float(sp.distance(pulled))
-            now = time.perf_counter()
-            stages[f"pull {round_}"] = {
-                "evaluated": n_pull,
-                "from": dist,
-                "nearest": d_pull,
-                "elapsed_s": now - clock,
-            }
-            clock = now
-            if d_pull < dist - 1e-9:
-                theta, dist = pulled, d_pull
-                chain.append("pull")
-            if round_ == 2:
-                break
-            # gradients again from the pulled setting (its generator values) and the
-            # nearest passing settings so far
-            pool = _concat(batches)
-            starts = np.concatenate([theta[None], _starts(pool, budget.starts - 1)])
-            again = gradient_stage(ev, starts, budget)
-            batches.append(again)
-            hit = note("gradient 2", again)
-            if hit is not None and hit[0] < dist - 1e-9:
-                dist, theta = hit
-                chain.append("gradient")
+        pool = _concat(batches)
+        ok = passes(pool)
+        d_pool = sp.distance(pool.theta)
+        order = _distinct(pool.theta, np.nonzero(ok)[0][np.argsort(d_pool[ok], kind="stable")])
+        order = order[: budget.pulls]
+        origin = np.where(np.arange(pool.theta.shape[0]) < dense.theta.shape[0], 0, 1)
+        best: tuple[float, str, np.ndarray] | None = None
+        n_pull = 0
+        for i in order:
+            pulled, n = pull_stage(ev, pool.theta[i], budget)
+            n_pull += n
+            d = float(sp.distance(pulled))
+            if best is None or d < best[0]:
+                best = (d, ("dense map", "gradient")[origin[i]], pulled)
+        assert best is not None
+        now = time.perf_counter()
+        stages["pull"] = {
+            "evaluated": n_pull,
+            "starts": int(order.size),
+            "from": float(d_pool[order[0]]),
+            "nearest": best[0],
+            "elapsed_s": now - clock,
+        }
+        clock = now
+        dist, found_by, theta = best
+        chain = [found_by, "pull"]
+        moved, n_local = local_stage(ev, theta, budget, seed)
+        d_local = float(sp.distance(moved))
+        now = time.perf_counter()
+        stages["local"] = {
+            "evaluated": n_local,
+            "from": dist,
+            "nearest": d_local,
+            "elapsed_s": now - clock,
+        }
+        if d_local < dist - 1e-9:
+            theta, dist = moved, d_local
+            chain.append("local")
+            again, n = pull_stage(ev, theta, budget)
+            stages["local"]["evaluated"] += n
+            if float(sp.distance(again)) < dist - 1e-9:
+                theta, dist = again, float(sp.distance(again))
+                stages["local"]["nearest"] = dist
         margins = ev.evaluate(theta[None]).margins[0]
     everything = _concat(batches)
     evaluated = int(everything.theta.shape[0]) + sum(
-        int(v["evaluated"]) for k, v in stages.items() if k.startswith("pull")
+        int(v["evaluated"]) for k, v in stages.items() if k in ("pull", "local")
     )
     subsets, conflicts = claim_subsets(everything)
     return SearchResult(
@@ -327,6 +369,16 @@ def search(budget: Budget = FULL, seed: int = 0, ev: sp.Evaluator | None = None)
         time.perf_counter() - start,
         chain,
     )
+
+
+def _distinct(theta: np.ndarray, rows: np.ndarray, apart: float = 0.05) -> np.ndarray:
+    """``rows`` (in order) keeping only those at least ``apart`` (unit box) from kept ones."""
+    kept: list[int] = []
+    u = sp.to_unit(theta)
+    for i in rows:
+        if all(np.linalg.norm(u[i] - u[j]) >= apart for j in kept):
+            kept.append(int(i))
+    return np.asarray(kept, int)
 
 
 def _concat(batches: list[sp.Batch]) -> sp.Batch:
