@@ -27,9 +27,11 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--preset",
-        choices=("paper", "authors-code"),
+        choices=("paper", "authors-code", "claims-fitted"),
         default="paper",
-        help="scenario values: the paper's (default) or the authors' code's",
+        help="scenario values: the paper's (default), the authors' code's, or claims-fitted: "
+        "the setting nearest the defaults under which every parameter-dependent claim holds, "
+        "from python -m jaxreasons.paper.search (docs/overtaking.md)",
     )
     p.add_argument(
         "--force",

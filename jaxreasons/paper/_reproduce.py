@@ -33,6 +33,30 @@ from jaxreasons.paper._report import report_markdown
 from jaxreasons.paper._result import Reproduction
 
 DEFAULT_DIVISIONS = 300
+#: The preset of the search's setting (the values of ``claims_fitted.json``).
+FITTED_PRESET = "claims-fitted"
+PRESETS = ("paper", "authors-code", FITTED_PRESET)
+
+
+def fitted_document() -> dict[str, Any]:
+    """``claims_fitted.json``: the search's setting, its fragility and sensitivities."""
+    import json
+
+    from jaxreasons.paper.search import FITTED_PATH
+
+    return json.loads(FITTED_PATH.read_text())
+
+
+def fitted_overrides() -> dict[str, Any]:
+    """The :func:`jaxreasons.scenarios.overtaking` keywords of the ``claims-fitted`` preset."""
+    from jaxreasons._errors import InputError
+    from jaxreasons.paper import _space as sp
+
+    doc = fitted_document()
+    values = doc["search"]["values"]
+    if values is None:
+        raise InputError("preset", "a preset with values", "the search found no setting")
+    return sp.overrides([values[k] for k in sp.NAMES])
 
 
 def reproduce(
@@ -42,7 +66,11 @@ def reproduce(
 
     **Arguments:**
 
-    - ``preset``: ``"paper"`` or ``"authors-code"`` (see :func:`jaxreasons.scenarios.overtaking`).
+    - ``preset``: ``"paper"`` or ``"authors-code"`` (see :func:`jaxreasons.scenarios.overtaking`),
+      or ``"claims-fitted"``: the ``"paper"`` preset with the values of
+      ``jaxreasons/paper/claims_fitted.json``, the setting nearest the defaults under which
+      every claim holds that the search found (``python -m jaxreasons.paper.search``;
+      docs/overtaking.md).
     - ``divisions``: simplex lattice resolution of the dense sweep, $N$ (spacing $1/N$;
       300 gives 45,451 points against the authors' 1,326 at $N = 50$).
     - ``overrides``: fields of :class:`jaxreasons.scenarios.OvertakingConfig`.
@@ -63,7 +91,10 @@ def reproduce(
         from jaxreasons._errors import InputError
 
         raise InputError("divisions", "an integer >= 2", repr(divisions))
-    case = overtaking(preset, **overrides)
+    if preset == FITTED_PRESET:
+        case = overtaking("paper", **{**fitted_overrides(), **overrides})
+    else:
+        case = overtaking(preset, **overrides)
     ev = evaluate(case.scenario)
     names, agents = ev.candidate_names, ev.agent_names
     n = len(agents)

@@ -96,8 +96,9 @@ class Reproduction:
         c = self.case.config
         rule = rule_words(c.trigger, c.running, c.threshold)
         forced = " (forced by trigger_at)" if h.forced else ""
-        lines = [
-            f"overtaking experiment, preset {self.preset!r}",
+        lines = [f"overtaking experiment, preset {self.preset!r}"]
+        lines += fitted_lines(self.preset)
+        lines += [
             f"trigger: t* = {h.trigger_time:.1f} s{forced}: {rule}",
             f"counters carried over: t_elapsed = {h.trigger_t_elapsed:.1f} s, "
             f"t_follow = {h.trigger_t_follow:.1f} s; horizon {c.horizon:g} s "
@@ -209,3 +210,24 @@ def _region_dict(region) -> dict[str, Any]:
         "vertices": np.asarray(region.vertices, dtype=float).round(12).tolist(),
         "neighbours": [int(b) for b in region.neighbours],
     }
+
+
+def fitted_lines(preset: str) -> list[str]:
+    """For the ``claims-fitted`` preset: the values that differ from the defaults, the distance
+    and the stage of the search that found them (empty for the other presets)."""
+    if preset != "claims-fitted":
+        return []
+    from jaxreasons.paper import _space as sp
+    from jaxreasons.paper._reproduce import fitted_document
+
+    s = fitted_document()["search"]
+    moved = ", ".join(
+        f"{r.name} {s['values'][r.name]:.4g} (default {r.default:g})"
+        for r in sp.SPACE
+        if abs(s["values"][r.name] - r.default) > 1e-9 * max(1.0, abs(r.default))
+    )
+    return [
+        f"fitted values (python -m jaxreasons.paper.search, seed {s['seed']}; found by the "
+        f"{s['found_by']} stage, then {', '.join(s['chain'][1:]) or 'nothing'}): {moved}",
+        f"range-scaled distance from the defaults {s['distance']:.3f}",
+    ]
