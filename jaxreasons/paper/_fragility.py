@@ -6,10 +6,12 @@ how each winner region's area responds to each value.
   every claim keeps its verdict at the setting (exact evaluation): a grid to the end of the
   range, then bisection between the last point that keeps every verdict and the first that
   does not. ``None``: no flip before the range ends.
-- :func:`sensitivity`: central differences of the exact winner-region areas (share of the
-  triangle, :func:`jaxreasons.weights.winner_regions`' areas for ``n = 3``) with a step of
-  :data:`STEP` of each range: ``dA/du``, the change in area share per unit of the range-scaled
-  value, i.e. percentage points of the triangle per 1 % of the range.
+- :func:`sensitivity`: central and one-sided differences of the exact winner-region areas
+  (share of the triangle, :func:`jaxreasons.weights.winner_regions`' areas for ``n = 3``) with
+  a step of :data:`STEP` of each range: ``dA/du``, the change in area share per unit of the
+  range-scaled value, i.e. percentage points of the triangle per 1 % of the range. The areas
+  are not differentiable everywhere (a region that appears on one side only, a distance gate
+  or the trigger step that jumps), so the one-sided differences are kept beside the central.
 
 Both evaluate every trial setting in one batched call of :class:`Evaluator
 <jaxreasons.paper._space.Evaluator>`.
@@ -44,7 +46,7 @@ def fragility(
     ends = np.concatenate([sp.LOW - theta, sp.HIGH - theta])  # (2k,) signed room
     fractions = np.arange(1, grid + 1) / grid
 
-    def trial(moves: np.ndarray) -> np.ndarray:  # moves (2k, m) -> verdict kept (2k, m)
+    def trial(moves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rows = np.repeat(theta[None], moves.size, axis=0)
         which = np.repeat(np.arange(2 * k) % k, moves.shape[1])
         rows[np.arange(moves.size), which] += moves.ravel()
@@ -110,7 +112,8 @@ def region_areas(scores: np.ndarray) -> np.ndarray:
 
 
 def sensitivity(ev: sp.Evaluator, theta: np.ndarray, step: float = STEP) -> dict[str, Any]:
-    """Areas at ``theta`` and ``dA/du`` ``(14, 4)`` by central differences (see above)."""
+    """Areas at ``theta`` and ``dA/du`` per value and region: central (``d_area_du``) and
+    one-sided (``d_area_du_up``, ``d_area_du_down``) differences (see above)."""
     theta = np.asarray(theta, float)
     k = len(sp.SPACE)
     h = step * sp.SPAN
@@ -119,13 +122,18 @@ def sensitivity(ev: sp.Evaluator, theta: np.ndarray, step: float = STEP) -> dict
     rows[k + np.arange(k), np.arange(k)] -= h
     b = ev.evaluate(rows)
     areas = region_areas(b.scores)
-    derivative = (areas[:k] - areas[k : 2 * k]) / (2 * step)
+    names = ("T1", "T2", "T3", "T4")
+
+    def table(d: np.ndarray) -> dict[str, dict[str, float]]:
+        return {
+            r.name: dict(zip(names, map(float, d[j]), strict=True)) for j, r in enumerate(sp.SPACE)
+        }
+
     return {
         "step": step,
-        "areas": dict(zip(("T1", "T2", "T3", "T4"), map(float, areas[-1]), strict=True)),
-        "d_area_du": {
-            r.name: dict(zip(("T1", "T2", "T3", "T4"), map(float, derivative[j]), strict=True))
-            for j, r in enumerate(sp.SPACE)
-        },
+        "areas": dict(zip(names, map(float, areas[-1]), strict=True)),
+        "d_area_du": table((areas[:k] - areas[k : 2 * k]) / (2 * step)),
+        "d_area_du_up": table((areas[:k] - areas[-1]) / step),
+        "d_area_du_down": table((areas[-1] - areas[k : 2 * k]) / step),
         "valid": bool(np.all(b.valid)),
     }

@@ -192,7 +192,7 @@ def _descend(u_start, tracks, history, template, u0, low, span, steps, record):
         d = jnp.where(mask, u - u0, 0.0)
         return jnp.sum(d * d) + lam * jnp.sum(jax.nn.relu(target - m) ** 2)
 
-    opt = optax.adam(0.01)
+    opt = optax.adam(jnp.asarray(0.01, dtype))
 
     def one(u_init, track):
         def step(i, carry):
@@ -202,8 +202,9 @@ def _descend(u_start, tracks, history, template, u0, low, span, steps, record):
             )
             g = jax.grad(loss)(u, lam, track)
             g = jnp.where(mask, g, 0.0)
-            upd, state = opt.update(g, state, u)
-            u = jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0)
+            with jax.numpy_dtype_promotion("standard"):  # optax mixes its int32 step count
+                upd, state = opt.update(g, state, u)
+            u = jnp.clip(u + upd.astype(dtype), 0.0, 1.0)
             out = jax.lax.cond(
                 (i + 1) % record == 0,
                 lambda o: o.at[(i + 1) // record - 1].set(u),

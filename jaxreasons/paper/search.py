@@ -54,6 +54,47 @@ def run_search(budget: str = "full", seed: int = 0) -> dict[str, Any]:
     return doc
 
 
+def _num(v: float) -> str:
+    return f"{v:.3g}"
+
+
+def tables_markdown(doc: dict[str, Any]) -> str:
+    """The docs' tables (docs/overtaking.md) from a stored document: the setting, the
+    fragility, and the one-sided area sensitivities."""
+    lines = [
+        "| value | range | default | fitted | can move down | can move up |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in doc["fragility"]:
+        unit = "" if r["unit"] == "1" else f" {r['unit']}"
+
+        def move(v: float | None, claim: str | None, room: float) -> str:
+            if v is None:
+                return f"to the end ({_num(room)})"
+            return f"{_num(v)} ({claim})"
+
+        lines.append(
+            f"| `{r['name']}` | {r['low']:g}-{r['high']:g}{unit} | {r['default']:g} "
+            f"| {r['value']:.4g} | {move(r['down'], r['down_claim'], r['value'] - r['low'])} "
+            f"| {move(r['up'], r['up_claim'], r['high'] - r['value'])} |"
+        )
+    sens = doc["sensitivity"]
+    names = ("T1", "T2", "T3", "T4")
+    lines += [
+        "",
+        "| value | " + " | ".join(f"{k} down / up" for k in names) + " |",
+        "| --- | " + " | ".join("---" for _ in names) + " |",
+    ]
+    for r in doc["fragility"]:
+        down, up = sens["d_area_du_down"][r["name"]], sens["d_area_du_up"][r["name"]]
+        lines.append(
+            f"| `{r['name']}` | "
+            + " | ".join(f"{down[k]:+.2f} / {up[k]:+.2f}" for k in names)
+            + " |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     from jaxreasons import _checks as check
     from jaxreasons._errors import InputError
@@ -65,7 +106,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--out", metavar="FILE", default=str(FITTED_PATH), help="JSON file to write (atomically)"
     )
+    p.add_argument(
+        "--tables",
+        action="store_true",
+        help="print the docs' markdown tables from the stored document and exit (no search)",
+    )
     args = p.parse_args(argv)
+    if args.tables:
+        import json
+
+        print(tables_markdown(json.loads(FITTED_PATH.read_text())))
+        return 0
     try:
         check.integer(args.seed, "--seed", 0)
         out = files.check_output_file(args.out)
