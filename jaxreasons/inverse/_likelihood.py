@@ -10,26 +10,44 @@ unit) is the inverse temperature: $\beta \to \infty$ is the hard argmax of the p
 
 Identifiability, precisely. The likelihood sees only the utility differences
 $\beta B(\mathbf w)(S_a - S_b)\cdot\mathbf w$. Write $\mathbf u = \beta B(\mathbf w)\mathbf w$;
-the data determine at most $\mathbf u$ (and only its components along the span of the
-observed differences $S_a - S_b$). Because $\mathbf w$ is pinned to the simplex
+the data determine at most $\mathbf u$. Because $\mathbf w$ is pinned to the simplex
 ($\sum_i w_i = 1$), $\mathbf w = \mathbf u / \sum_i u_i$ and $\beta B(\mathbf w) = \sum_i u_i$:
 $\beta$ is identifiable *only* through that normalisation. Consequences:
 
 - rescaling every score by $c$ is indistinguishable from $\beta \to c\beta$ (the scale of $S$
   and $\beta$ are not separately identified; $\beta$ is reported in the units of the scores
   given);
-- with $B$ included, $\beta$ and $B(\mathbf w)$ enter as one product: the fitted $\beta$ is the
-  effective $\beta B(\hat{\mathbf w})$ divided by $B(\hat{\mathbf w})$, so it depends on the
-  balance variant and on $\mathbf w^*$, while the choice probabilities do not;
+- with $B$ included, $\beta$ and $B(\mathbf w)$ enter as one product: the fitted $\beta$ is
+  $\sum_i \hat u_i / B(\hat{\mathbf w})$, so it depends on the balance variant and on
+  $\mathbf w^*$, while the choice probabilities and $\hat{\mathbf w}$ do not;
 - if the observations are perfectly separable (some $\mathbf w$ explains them all), the
   likelihood increases without bound in $\beta$: the fit stops at the upper bound of
   ``beta_bounds`` and says so (``beta_at_bound``); the weight is then a point of the
   consistent region (prefer :func:`jaxreasons.inverse.consistent_region` there).
 
-Method: projected Adam (optax) on $-\frac1S\sum_s \log P(o_s \mid \mathbf w, \beta)$ over
-$\mathbf w$ (projected onto the simplex after each step) and $\log\beta$ (clipped to the bounds),
-from ``num_starts`` starts vmapped in one jit; the best start is reported. There is no exact
-counterpart; the tests compare with a brute-force grid.
+Method. Without $B$ the model is a conditional logit in $\mathbf u$, a convex problem:
+:mod:`jaxreasons.inverse._logit` solves it by damped Newton with the exact Hessian, the
+constraints $\mathbf u \ge 0$ and $\beta_{lo} \le \sum_i u_i \le \beta_{hi}$ (or
+$\sum_i u_i = \beta$ for a given $\beta$) handled exactly by an active-set step, in float64 on
+the host. With $B$ and $\beta$ fitted, every $\mathbf u$ with $B(\mathbf u/\sum u) > 0$ is
+reached by exactly one $(\mathbf w, \beta)$, so the two models have the same optimum whenever
+$\hat{\mathbf w}$ is interior (every $\hat u_i > 0$) and $\sum_i\hat u_i/B(\hat{\mathbf w})$ lies
+in ``beta_bounds``; the convex answer is then exact for the paper's model too. Otherwise
+(a weight at zero, where $B = 0$; the bounds binding; or a given $\beta$ with $B$) the
+general path runs: projected Adam (optax) over $\mathbf w$ and $\log\beta$, from the convex
+solution and ``num_starts - 1`` other starts vmapped in one jit; the best is reported
+(``method``).
+
+Uncertainty. The observed information $I = -\nabla^2_{\mathbf u}\log L$ at $\hat{\mathbf u}$
+gives $\mathrm{Cov}(\hat{\mathbf u}) = I^{-1}$ (restricted to $\sum_i u_i$ fixed where $\beta$ is
+given or at its bound); the delta method maps it to $\mathbf w = \mathbf u/\sum u$:
+$\mathrm{Cov}(\hat{\mathbf w}) = J I^{-1} J^\top$, $J = (I_n - \hat{\mathbf w}\mathbf 1^\top)/\sum
+\hat u_i$, rank $n - 1$. :meth:`LikelihoodFit.region` is the Wald (Laplace) ellipsoid
+$\{(\mathbf w - \hat{\mathbf w})^\top \mathrm{Cov}^+ (\mathbf w - \hat{\mathbf w}) \le
+\chi^2_{n-1}(\text{level})\}$ on the simplex, and per-agent intervals
+$\hat w_i \pm z\,\sigma_i$ clipped to [0, 1]. It is asymptotic: with few scenes or an estimate
+near the simplex's edge it is approximate (the tests compare it with an exact raster posterior
+and measure its coverage).
 """
 
 from __future__ import annotations
@@ -37,7 +55,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import jax
@@ -48,12 +66,112 @@ import optax
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BalanceVariant, balance
+from jaxreasons.inverse import _logit
 from jaxreasons.inverse._optim import learning_rate, optimise, project, starts
-from jaxreasons.inverse._scenes import check_variant, compute_dtype, resolve_scenes, scene_list
-from jaxreasons.weights._ties import winners_at
+from jaxreasons.inverse._scenes import (
+    SceneData,
+    check_variant,
+    compute_dtype,
+    resolve_scenes,
+    scene_list,
+)
+from jaxreasons.weights._ties import balance_np, winner_margin_np
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
+class CredibleRegion:
+    r"""A Wald (Laplace) region of $\mathbf w$ at ``level``, on the simplex.
+
+    - ``center`` $\hat{\mathbf w}$; ``covariance`` ``(n, n)`` of $\hat{\mathbf w}$ (rank
+      $n - 1$); ``quantile`` $\chi^2_{n-1}(\text{level})$: $\mathbf w$ is inside where
+      $(\mathbf w - \hat{\mathbf w})^\top \mathrm{Cov}^+(\mathbf w - \hat{\mathbf w}) \le$
+      ``quantile`` (:meth:`contains`).
+    - ``intervals`` ``(n, 2)``: each weight's marginal interval $\hat w_i \pm z\sigma_i$ at
+      ``level``, clipped to [0, 1].
+    - ``polygon`` (``n = 3``): ``(m, 3)`` weights tracing the ellipse's boundary clipped to
+      the simplex, for the ternary map; ``None`` for other ``n``.
+    """
+
+    level: float
+    center: np.ndarray
+    covariance: np.ndarray
+    quantile: float
+    intervals: np.ndarray
+    polygon: np.ndarray | None
+    agent_names: tuple[str, ...]
+
+    def distance(self, weights: Any) -> np.ndarray:
+        """The squared Mahalanobis distance of each weight ``(..., n)`` from the center."""
+        w = np.asarray(weights, np.float64)
+        diff = w - self.center
+        prec = np.linalg.pinv(self.covariance, hermitian=True, rcond=1e-12)
+        return np.einsum("...i,ij,...j->...", diff, prec, diff)
+
+    def contains(self, weights: Any) -> np.ndarray:
+        """Whether each weight ``(..., n)`` lies in the region."""
+        return self.distance(weights) <= self.quantile
+
+    def to_dict(self) -> dict:
+        return {
+            "level": self.level,
+            "center": self.center.tolist(),
+            "covariance": self.covariance.tolist(),
+            "quantile": self.quantile,
+            "intervals": {
+                a: [float(lo), float(hi)] for a, (lo, hi) in zip(self.agent_names, self.intervals)
+            },
+            "polygon": None if self.polygon is None else self.polygon.tolist(),
+        }
+
+
+def _clip_polygon(points: np.ndarray) -> np.ndarray:
+    """Clip a closed polygon of barycentric points ``(m, 3)`` to the simplex (each
+    coordinate >= 0; Sutherland-Hodgman against the three edges)."""
+    out = points
+    for i in range(points.shape[1]):
+        if len(out) == 0:
+            break
+        kept = []
+        for j in range(len(out)):
+            a, b = out[j - 1], out[j]
+            ina, inb = a[i] >= 0, b[i] >= 0
+            if ina != inb:
+                t = a[i] / (a[i] - b[i])
+                cross = a + t * (b - a)
+                cross[i] = 0.0
+                kept.append(cross)
+            if inb:
+                kept.append(b)
+        out = np.asarray(kept).reshape(-1, points.shape[1])
+    return out
+
+
+def wald_region(
+    center: np.ndarray, cov: np.ndarray, level: float, agents: tuple[str, ...], points: int = 96
+) -> CredibleRegion:
+    """The :class:`CredibleRegion` of a simplex estimate with covariance ``cov``."""
+    n = len(center)
+    level = _logit.check_level(level)
+    quantile = _logit.chi2_quantile(level, n - 1)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    half = _logit.z_value(level) * sd
+    intervals = np.clip(np.stack([center - half, center + half], axis=1), 0.0, 1.0)
+    polygon = None
+    if n == 3:
+        # an orthonormal basis of the simplex's tangent plane {x : sum x = 0}
+        basis = np.linalg.svd(np.eye(3) - 1.0 / 3.0)[0][:, :2]
+        inner = basis.T @ cov @ basis
+        vals, vecs = np.linalg.eigh(0.5 * (inner + inner.T))
+        radii = np.sqrt(np.clip(vals, 0.0, None) * quantile)
+        t = np.linspace(0.0, 2 * np.pi, points, endpoint=False)
+        circle = np.stack([np.cos(t), np.sin(t)], axis=1) * radii
+        ring = center + (circle @ vecs.T) @ basis.T
+        polygon = _clip_polygon(ring)
+        polygon = polygon / polygon.sum(axis=1, keepdims=True)
+    return CredibleRegion(level, center, cov, quantile, intervals, polygon, agents)
+
+
+@dataclass(frozen=True, eq=False)
 class LikelihoodFit:
     r"""The maximum-likelihood answer.
 
@@ -64,6 +182,15 @@ class LikelihoodFit:
       (``"tie"`` where no candidate wins).
     - ``explained``: ``(S,)`` whether that argmax equals the observation.
     - ``beta_fitted``, ``beta_at_bound``: see the module docstring.
+    - ``u`` $\hat{\mathbf u} = \hat\beta B(\hat{\mathbf w})\hat{\mathbf w}$: the utility
+      weights the choice probabilities depend on.
+    - ``information`` ``(n, n)``: the observed information in $\mathbf u$;
+      ``covariance_u``, ``covariance`` (of $\hat{\mathbf w}$, by the delta method) and
+      ``beta_se``; ``intervals`` ``(n, 2)`` per-agent intervals at ``level``. ``None`` on the
+      general path (no Laplace approximation there).
+    - ``method``: ``"newton"`` (the convex fit, exact for this model) or ``"adam"`` (the
+      general path, warm-started from it); ``iterations``, ``converged`` of the Newton fit.
+    - ``num_parameters``: $n$ with $\beta$ fitted, $n - 1$ with it given (for AIC/BIC).
     """
 
     weight: np.ndarray
@@ -78,8 +205,29 @@ class LikelihoodFit:
     balance_variant: BalanceVariant
     agent_names: tuple[str, ...]
     observations: tuple[str, ...]
+    u: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    information: np.ndarray | None = None
+    covariance_u: np.ndarray | None = None
+    covariance: np.ndarray | None = None
+    beta_se: float | None = None
+    level: float = 0.95
+    intervals: np.ndarray | None = None
+    method: str = "newton"
+    iterations: int = 0
+    converged: bool = True
+    num_parameters: int = 0
+
+    def region(self, level: float | None = None) -> CredibleRegion | None:
+        """The Wald region of $\\mathbf w$ at ``level`` (default the fit's ``level``);
+        ``None`` on the general path."""
+        if self.covariance is None:
+            return None
+        return wald_region(
+            self.weight, self.covariance, self.level if level is None else level, self.agent_names
+        )
 
     def to_dict(self) -> dict:
+        region = self.region()
         return {
             "weight": self.weight.tolist(),
             "beta": self.beta,
@@ -93,6 +241,21 @@ class LikelihoodFit:
             "balance_variant": self.balance_variant,
             "agent_names": list(self.agent_names),
             "observations": list(self.observations),
+            "u": self.u.tolist(),
+            "information": None if self.information is None else self.information.tolist(),
+            "covariance": None if self.covariance is None else self.covariance.tolist(),
+            "beta_se": self.beta_se,
+            "level": self.level,
+            "intervals": None
+            if self.intervals is None
+            else {
+                a: [float(lo), float(hi)] for a, (lo, hi) in zip(self.agent_names, self.intervals)
+            },
+            "region": None if region is None else region.to_dict(),
+            "method": self.method,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "num_parameters": self.num_parameters,
         }
 
 
@@ -142,6 +305,122 @@ def _fit(
     return jax.vmap(one)(w0s, lb0s)
 
 
+@dataclass(frozen=True, eq=False)
+class ConvexFit:
+    """The conditional-logit fit in ``u`` (no balance): the Newton result, the covariance of
+    ``u`` (on the free directions) and of ``w``, and whether the sum bound is active."""
+
+    result: _logit.NewtonResult
+    covariance_u: np.ndarray
+    covariance_w: np.ndarray
+    at_upper: bool
+    at_lower: bool
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.result.u
+
+    @property
+    def weight(self) -> np.ndarray:
+        return self.result.u / self.result.u.sum()
+
+
+def beta_limits(beta: float | None, beta_bounds: Any) -> tuple[float, float]:
+    """``(lo, hi)`` of the checked ``beta_bounds`` (both ``beta`` where it is given)."""
+    try:
+        lo, hi = (float(x) for x in beta_bounds)
+    except (TypeError, ValueError):
+        raise InputError(
+            "beta_bounds", "a pair (lo, hi) with 0 < lo <= hi", repr(beta_bounds)
+        ) from None
+    if not (0 < lo <= hi and math.isfinite(hi)):
+        raise InputError("beta_bounds", "a pair (lo, hi) with 0 < lo <= hi", repr(beta_bounds))
+    if beta is not None:
+        beta = float(beta)
+        if not (beta > 0 and math.isfinite(beta)):
+            raise InputError("beta", "a positive number (1/score)", repr(beta))
+        lo = hi = beta
+    return lo, hi
+
+
+def convex_fit(
+    derivs: Any,
+    value: Any,
+    n: int,
+    lo: float,
+    hi: float,
+    *,
+    u0: np.ndarray | None = None,
+    tol: float = 1e-11,
+) -> ConvexFit:
+    """The Newton fit of :mod:`jaxreasons.inverse._logit` under ``lo <= sum(u) <= hi`` with its
+    covariances. ``derivs(u) -> (ll, grad, info)`` and ``value(u) -> ll`` may sum over blocks
+    held anywhere (the fleet's map-reduce)."""
+    c = _logit.Constraints(n, lo, hi)
+    res = _logit.newton(derivs, value, c, u0=u0, tol=tol)
+    total = float(res.u.sum())
+    at_upper = lo < hi and total >= hi * (1 - 1e-9)
+    at_lower = lo < hi and total <= lo * (1 + 1e-9)
+    # the covariance ignores the bounds u >= 0 (a weight at zero gets its two-sided Wald
+    # spread, clipped to the simplex by the region) and keeps sum(u) fixed where beta is
+    # given or at one of its bounds
+    null = None
+    if lo == hi or at_upper or at_lower:
+        null = _logit.free_directions(np.ones((1, n)))
+    cov_u = _logit.reduced_covariance(res.information, null)
+    cov_w = _logit.simplex_covariance(res.u, cov_u) if total > 0 else np.zeros((n, n))
+    return ConvexFit(res, cov_u, cov_w, at_upper, at_lower)
+
+
+def _predicted(scenes: list[SceneData], d, weight, star, variant, include_balance, dtype):
+    """The argmax at ``weight`` of every scene under the one tie rule (as
+    :func:`jaxreasons.weights.winners_at`: float64 scores of the ``dtype``-rounded inputs,
+    the tie band of ``dtype``), all scenes in one pass. Without $B$ the model ranks by
+    $S\mathbf w$ alone (B would tie every scene on the simplex's boundary)."""
+    rows = d.rows.astype(dtype).astype(np.float64)
+    sw = _logit.padded(d, rows @ weight)
+    if include_balance:
+        sw = float(balance_np(weight, star, variant)) * sw
+    choice, _, _ = winner_margin_np(sw, _tie_tol(dtype))
+    if include_balance and not np.all(weight > 0):
+        choice = np.full_like(choice, -1)
+    predicted = tuple(
+        s.candidate_names[c] if c >= 0 else "tie" for s, c in zip(scenes, choice.tolist())
+    )
+    return predicted, choice == d.observed
+
+
+def _tie_tol(dtype) -> float:
+    from jaxreasons.weights._ties import tie_tolerance
+
+    return tie_tolerance(dtype)
+
+
+def scene_design(scenes: list[SceneData]) -> _logit.Design:
+    return _logit.design([s.scores for s in scenes], [s.observed for s in scenes])
+
+
+def _beta_se(cf: ConvexFit, star, variant) -> float | None:
+    """Delta-method standard error of $\\beta = \\sum u / B(\\mathbf u / \\sum u)$ (central
+    differences of $B$, which is smooth away from $\\mathbf w^*$ and its min's kinks)."""
+    u = cf.u
+    n = len(u)
+
+    def beta_of(v):
+        return float(v.sum() / balance_np(v / v.sum(), star, variant))
+
+    step = 1e-6 * max(1.0, float(np.abs(u).max()))
+    grad = np.zeros(n)
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = step
+        if u[i] - step <= 0:
+            return None
+        grad[i] = (beta_of(u + e) - beta_of(u - e)) / (2 * step)
+    var = float(grad @ cf.covariance_u @ grad)
+    return math.sqrt(max(var, 0.0))
+
+
 def max_likelihood(
     agent_scores: Any = None,
     observed: Any = None,
@@ -159,56 +438,151 @@ def max_likelihood(
     seed: int = 0,
     phi: str = "mean",
     dtype: Any = None,
+    level: float = 0.95,
 ) -> LikelihoodFit:
     r"""Maximum-likelihood $\hat{\mathbf w}$ (and $\hat\beta$ unless ``beta`` is given) under the
-    logit choice model of the module docstring.
+    logit choice model of the module docstring, with its observed information, covariance
+    and a Wald region at ``level``.
 
     **Main arguments:** ``agent_scores`` and ``observed`` (one scene) or ``scenes`` (a list
     of :class:`jaxreasons.inverse.Scene`; repeated scenes with different observed choices are
     allowed: that is what noisy data look like); ``beta`` (given, 1/score; ``None`` fits it
     within ``beta_bounds``); ``include_balance`` (multiply the scores by $B(\mathbf w)$ as the
-    paper's $S$ does).
+    paper's $S$ does; the fit is the same as without it except where the module docstring
+    says); ``level`` of the intervals and region (default 0.95).
 
     **Other arguments (keyword-only):** ``balance_variant``, ``w_star``, ``beta_bounds``,
-    ``names``, ``agent_names``, ``num_starts``, ``steps``, ``seed``, ``phi``, ``dtype``, as
-    for :func:`jaxreasons.inverse.consistent_region`.
+    ``names``, ``agent_names``, ``phi``, ``dtype`` (of the tie rule of ``predicted`` and of
+    the general path; the Newton fit is float64), as for
+    :func:`jaxreasons.inverse.consistent_region`; ``num_starts``, ``steps``, ``seed``: the
+    general path's search.
 
-    **Returns:** a :class:`LikelihoodFit`.
+    **Returns:** a :class:`LikelihoodFit`. Raises :class:`jaxreasons.InputError` for a
+    column constant over every scene's candidates, or linearly dependent columns (their
+    weights are not identified).
     """
     items = scene_list(agent_scores, observed, scenes, names)
-    scenes, agents = resolve_scenes(items, agent_names, phi)
+    scenes, agents = resolve_scenes(items, agent_names, phi, prune=False)
     variant = check_variant(balance_variant)
     dtype = compute_dtype(dtype)
     num_starts = _checks.integer(num_starts, "num_starts")
     steps = _checks.integer(steps, "steps")
-    n = agents.__len__()
-    try:
-        lo, hi = (float(x) for x in beta_bounds)
-    except (TypeError, ValueError):
-        raise InputError(
-            "beta_bounds", "a pair (lo, hi) with 0 < lo <= hi", repr(beta_bounds)
-        ) from None
-    if not (0 < lo <= hi and math.isfinite(hi)):
-        raise InputError("beta_bounds", "a pair (lo, hi) with 0 < lo <= hi", repr(beta_bounds))
-    if beta is not None:
-        beta = float(beta)
-        if not (beta > 0 and math.isfinite(beta)):
-            raise InputError("beta", "a positive number (1/score)", repr(beta))
-        lo = hi = beta
+    level = _logit.check_level(level)
+    n = len(agents)
+    lo, hi = beta_limits(beta, beta_bounds)
     star = _checks.w_star(w_star, n)
-    k_max = max(s.scores.shape[0] for s in scenes)
+    d = scene_design(scenes)
+    _logit.check_identified(d, agents)
+    include_balance = bool(include_balance)
+    if include_balance and beta is None:
+        # beta = sum(u) / B with B <= 1: sum(u) <= hi is necessary; lo is checked after
+        cf = convex_fit(
+            lambda v: _logit.derivatives(d, v), lambda v: _logit.log_likelihood(d, v), n, 0.0, hi
+        )
+    else:
+        cf = convex_fit(
+            lambda v: _logit.derivatives(d, v), lambda v: _logit.log_likelihood(d, v), n, lo, hi
+        )
+    u = cf.u
+    weight = cf.weight
+    total = float(u.sum())
+    method = "newton"
+    cov_w: np.ndarray | None = cf.covariance_w
+    cov_u: np.ndarray | None = cf.covariance_u
+    info: np.ndarray | None = cf.result.information
+    beta_se: float | None = None
+    if not include_balance:
+        beta_hat = total
+        if beta is None and not (cf.at_upper or cf.at_lower):
+            beta_se = math.sqrt(max(float(np.sum(cf.covariance_u)), 0.0))
+        at_bound = beta is None and cf.at_upper
+        ll = cf.result.log_likelihood
+    else:
+        b_hat = float(balance_np(weight, star, variant)) if np.all(u > 0) else 0.0
+        exact = beta is None and b_hat > 0 and lo <= total / b_hat <= hi and not cf.at_upper
+        if exact:
+            beta_hat = total / b_hat
+            beta_se = _beta_se(cf, star, variant)
+            at_bound = False
+            ll = cf.result.log_likelihood
+        else:
+            weight, beta_hat, ll = _general(
+                scenes,
+                d,
+                weight,
+                total,
+                star,
+                lo,
+                hi,
+                variant,
+                beta,
+                num_starts,
+                steps,
+                seed,
+                dtype,
+            )
+            u = beta_hat * float(balance_np(weight, star, variant)) * weight
+            at_bound = beta is None and beta_hat >= hi * (1 - 1e-6)
+            method = "adam"
+            cov_w = cov_u = info = None
+    lp = _logit.log_probabilities(d, u)
+    probs = np.exp(lp[d.chosen])
+    if method == "newton":
+        ll = float(np.sum(lp[d.chosen]))
+    predicted, explained = _predicted(scenes, d, weight, star, variant, include_balance, dtype)
+    intervals = None
+    if cov_w is not None:
+        intervals = wald_region(weight, cov_w, level, agents).intervals
+    return LikelihoodFit(
+        weight,
+        float(beta_hat),
+        float(ll),
+        probs,
+        predicted,
+        explained,
+        beta is None,
+        bool(at_bound),
+        include_balance,
+        variant,
+        agents,
+        tuple(s.label for s in scenes),
+        u=u,
+        information=info,
+        covariance_u=cov_u,
+        covariance=cov_w,
+        beta_se=beta_se,
+        level=level,
+        intervals=intervals,
+        method=method,
+        iterations=cf.result.iterations,
+        converged=cf.result.converged,
+        num_parameters=n if beta is None else n - 1,
+    )
+
+
+def _general(
+    scenes, d, w_convex, total, star, lo, hi, variant, beta, num_starts, steps, seed, dtype
+):
+    """The balance model's fit where it differs from the convex one: projected Adam over
+    ``(w, log beta)`` from the convex solution (moved off the boundary, where B = 0) and
+    ``num_starts - 1`` other starts. Returns ``(weight, beta, log-likelihood)``."""
+    n = len(w_convex)
+    k_max = int(d.counts.max())
     scores = np.zeros((len(scenes), k_max, n))
     valid = np.zeros((len(scenes), k_max), bool)
     for i, s in enumerate(scenes):
         scores[i, : s.scores.shape[0]] = s.scores
         valid[i, : s.scores.shape[0]] = True
     obs = np.asarray([s.observed for s in scenes])
-    w0s = starts(n, int(num_starts), seed, dtype)
-    lb0s = jnp.linspace(math.log(lo), math.log(hi), int(num_starts), dtype=dtype)
-    lb0s = jnp.asarray(np.random.default_rng(seed).permutation(np.asarray(lb0s)), dtype)
+    w0s = np.asarray(starts(n, max(int(num_starts), 2), seed, dtype), np.float64)
+    w0s[0] = 0.98 * w_convex + 0.02 / n
+    lb0s = np.linspace(math.log(lo), math.log(hi), len(w0s))
+    lb0s = np.random.default_rng(seed).permutation(lb0s)
+    b0 = float(balance_np(w0s[0], star, variant))
+    lb0s[0] = math.log(min(max(total / max(b0, 1e-12), lo), hi))
     w, lb, loss = _fit(
-        w0s,
-        lb0s,
+        jnp.asarray(w0s, dtype),
+        jnp.asarray(lb0s, dtype),
         jnp.asarray(scores, dtype),
         jnp.asarray(valid),
         jnp.asarray(obs),
@@ -216,45 +590,12 @@ def max_likelihood(
         jnp.asarray(math.log(lo), dtype),
         jnp.asarray(math.log(hi), dtype),
         variant,
-        bool(include_balance),
+        True,
         int(steps),
         beta is None,
     )
-    loss = np.asarray(loss)
-    best = int(np.nanargmin(loss))
+    best = int(np.nanargmin(np.asarray(loss)))
     weight = np.asarray(w[best], np.float64)
-    log_beta = float(lb[best])
-    lp = np.asarray(
-        _log_probs(
-            jnp.asarray(weight),
-            jnp.asarray(log_beta),
-            jnp.asarray(scores),
-            jnp.asarray(valid),
-            jnp.asarray(star),
-            variant,
-            bool(include_balance),
-        )
-    )
-    probs = np.exp(lp[np.arange(len(scenes)), obs])
-    predicted, explained = [], []
-    for s in scenes:
-        choice = int(
-            winners_at(s.scores.astype(dtype), weight[None], w_star=star, variant=variant)[0]
-        )
-        predicted.append(s.candidate_names[choice] if choice >= 0 else "tie")
-        explained.append(choice == s.observed)
-    at_bound = beta is None and log_beta >= math.log(hi) - 1e-6
-    return LikelihoodFit(
-        weight,
-        float(math.exp(log_beta)),
-        float(np.sum(np.log(probs))),
-        probs,
-        tuple(predicted),
-        np.asarray(explained),
-        beta is None,
-        bool(at_bound),
-        bool(include_balance),
-        variant,
-        agents,
-        tuple(s.label for s in scenes),
-    )
+    beta_hat = float(math.exp(float(lb[best])))
+    u = beta_hat * float(balance_np(weight, star, variant)) * weight
+    return weight, beta_hat, _logit.log_likelihood(d, u)

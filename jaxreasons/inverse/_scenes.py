@@ -20,6 +20,7 @@ itself.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -185,15 +186,22 @@ def facet_labels(poly) -> np.ndarray:
     return np.unique(np.asarray([lab for lab, _ in poly.facets(labels_only=True)], np.int64))
 
 
+@functools.lru_cache(maxsize=64)
+def default_names(k: int) -> tuple[str, ...]:
+    """``T1..TK``, the candidate names of a bare score matrix."""
+    return tuple(f"T{a + 1}" for a in range(k))
+
+
 def _listed(value: Any) -> Any:
     """A NumPy array of names as a list; anything else as it is, for :func:`_checks.names`."""
     return value.tolist() if isinstance(value, np.ndarray) else value
 
 
 def resolve_scenes(
-    items: list[Scene], agent_names: Sequence[str] | None, phi: str
+    items: list[Scene], agent_names: Sequence[str] | None, phi: str, prune: bool = True
 ) -> tuple[list[SceneData], tuple[str, ...]]:
-    """Check every scene, prune its rivals, and settle the agent names."""
+    """Check every scene, prune its rivals (``prune=False``: none found, every candidate
+    kept; the likelihood needs them all), and settle the agent names."""
     out: list[SceneData] = []
     agents: tuple[str, ...] | None = (
         None if agent_names is None else _checks.names(_listed(agent_names), "agent_names")
@@ -213,13 +221,16 @@ def resolve_scenes(
         if item.names is not None:
             cand = _checks.names(_listed(item.names), names_field, scores.shape[0])
         else:
-            cand = scen_names or tuple(f"T{a + 1}" for a in range(scores.shape[0]))
+            cand = scen_names or default_names(scores.shape[0])
         obs = item.observed
         if obs is None and isinstance(item.scores, Scenario):
             obs = getattr(item.scores, "observed", None)
         index = resolve_observed(obs, cand, f"scenes[{s}].observed" if multi else "observed")
         label = item.label if item.label is not None else (f"scene {s}" if multi else "scene")
-        rivals, can_win = _rivals(scores, index)
+        if prune:
+            rivals, can_win = _rivals(scores, index)
+        else:
+            rivals, can_win = np.zeros(0, np.int64), True
         out.append(SceneData(scores, index, cand, f"{label}: {cand[index]}", rivals, can_win))
     if n is None:
         raise InputError("scenes", "a non-empty list of scenes", "an empty list")
