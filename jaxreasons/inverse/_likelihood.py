@@ -373,7 +373,7 @@ def convex_fit(
 
 
 def _predicted(scenes: list[SceneData], d, weight, star, variant, include_balance, dtype):
-    """The argmax at ``weight`` of every scene under the one tie rule (as
+    r"""The argmax at ``weight`` of every scene under the one tie rule (as
     :func:`jaxreasons.weights.winners_at`: float64 scores of the ``dtype``-rounded inputs,
     the tie band of ``dtype``), all scenes in one pass. Without $B$ the model ranks by
     $S\mathbf w$ alone (B would tie every scene on the simplex's boundary)."""
