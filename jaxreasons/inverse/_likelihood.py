@@ -492,7 +492,7 @@ def max_likelihood(
     info: np.ndarray | None = cf.result.information
     beta_se: float | None = None
     if not include_balance:
-        beta_hat = total
+        beta_hat = total if beta is None else float(beta)
         if beta is None and not (cf.at_upper or cf.at_lower):
             beta_se = math.sqrt(max(float(np.sum(cf.covariance_u)), 0.0))
         at_bound = beta is None and cf.at_upper
