@@ -235,3 +235,72 @@ def test_bad_input_gets_one_line():
         inverse.max_likelihood(scenes=scenes_of(dup, obs))
     with pytest.raises(jr.InputError, match="level"):
         inverse.max_likelihood(scenes=scenes_of(x, obs), level=1.5)
+
+
+# ---- held-out checks and model comparison ------------------------------------------------------
+
+
+def test_folds_partition_the_scenes_without_leaking(data4):
+    x, obs = data4
+    folds = inverse.kfold(len(obs), 5)
+    every = np.concatenate(folds)
+    assert sorted(every.tolist()) == list(range(len(obs)))
+    assert all(np.all(np.diff(f) == 1) for f in folds)  # contiguous: one time block each
+    rand = inverse.kfold(len(obs), 4, contiguous=False, seed=1)
+    assert sorted(np.concatenate(rand).tolist()) == list(range(len(obs)))
+    ho = inverse.held_out(scenes=scenes_of(x, obs), folds=5)
+    lp, top1 = [], []
+    for test, w in zip(ho.folds, ho.fold_weights):
+        train = np.setdiff1d(np.arange(len(obs)), test)
+        # each fold's weight is the fit of exactly its training scenes
+        u, _ = numpy_newton(x[train], obs[train])
+        np.testing.assert_allclose(w, u / u.sum(), atol=1e-6)
+        z = x[test] @ u
+        lse = np.log(np.exp(z - z.max(1, keepdims=True)).sum(1)) + z.max(1)
+        lp.extend(z[np.arange(len(test)), obs[test]] - lse)
+        top1.extend(np.argmax(z, axis=1) == obs[test])
+    assert abs(ho.model.log_loss + np.mean(lp)) < 1e-8
+    assert abs(ho.model.top1 - np.mean(top1)) < 1e-12
+    uniform = ho.baselines[0]
+    assert uniform.name == "uniform" and abs(uniform.log_loss - np.log(8)) < 1e-12
+    assert ho.model.log_loss < ho.baselines[1].log_loss < uniform.log_loss
+    assert abs(ho.pseudo_r2 - (1 - np.sum(lp) / (-len(obs) * np.log(8)))) < 1e-9
+    assert "McFadden" in ho.summary()
+
+
+def test_planner_cost_baseline_ranks_by_logged_cost(data4):
+    x, obs = data4
+    costs = [-(s @ np.array([0.4, 0.3, 0.2, 0.1])) for s in x]  # the planted utility, as a cost
+    ho = inverse.held_out(scenes=scenes_of(x, obs), folds=4, costs=costs)
+    cost = ho.baselines[2]
+    assert cost.name == "planner cost"
+    expected = np.mean([np.argmin(c) == o for c, o in zip(costs, obs)])
+    assert abs(cost.top1 - expected) < 1e-12
+    with pytest.raises(jr.InputError, match=r"costs\[0\]: expected 8 costs"):
+        inverse.held_out(scenes=scenes_of(x, obs), costs=[c[:3] for c in costs])
+
+
+def test_compare_reasons_aic_bic_and_nested_ratio_test(data4):
+    from scipy.stats import chi2
+
+    x, obs = data4
+    sets = {"ab": ["agent1", "agent2"], "abc": [0, 1, 2], "all": [0, 1, 2, 3]}
+    cmp = inverse.compare_reasons(sets, scenes=scenes_of(x, obs), folds=4)
+    ll = {}
+    for name, cols in (("ab", [0, 1]), ("abc", [0, 1, 2]), ("all", [0, 1, 2, 3])):
+        u, _ = numpy_newton(x[:, :, cols], obs)
+        ll[name] = loglik(x[:, :, cols], obs, u)
+    for fit in cmp.sets:
+        assert abs(fit.log_likelihood - ll[fit.name]) < 1e-8
+        k = fit.num_parameters
+        assert abs(fit.aic - (2 * k - 2 * ll[fit.name])) < 1e-7
+        assert abs(fit.bic - (k * np.log(len(obs)) - 2 * ll[fit.name])) < 1e-7
+    pairs = {(t.small, t.big): t for t in cmp.tests}
+    assert set(pairs) == {("ab", "abc"), ("ab", "all"), ("abc", "all")}
+    t = pairs[("ab", "all")]
+    assert t.df == 2 and abs(t.statistic - 2 * (ll["all"] - ll["ab"])) < 1e-7
+    assert abs(t.p_value - chi2.sf(t.statistic, 2)) < 1e-12
+    # the planted third reason (weight 0.2) is needed: the test rejects dropping it
+    assert pairs[("ab", "abc")].p_value < 1e-3
+    with pytest.raises(jr.InputError, match=r"reason_sets.bad: expected agents among"):
+        inverse.compare_reasons({"bad": ["nobody"]}, scenes=scenes_of(x, obs))

@@ -7,6 +7,15 @@ One scene is ``(agent_scores, observed)``; several are ``scenes=[Scene(scores, o
 
 from jaxreasons.inverse._calibration import Calibration as Calibration
 from jaxreasons.inverse._calibration import calibrate as calibrate
+from jaxreasons.inverse._heldout import Comparison as Comparison
+from jaxreasons.inverse._heldout import HeldOut as HeldOut
+from jaxreasons.inverse._heldout import HeldOutScore as HeldOutScore
+from jaxreasons.inverse._heldout import RatioTest as RatioTest
+from jaxreasons.inverse._heldout import ReasonSetFit as ReasonSetFit
+from jaxreasons.inverse._heldout import compare_reasons as compare_reasons
+from jaxreasons.inverse._heldout import held_out as held_out
+from jaxreasons.inverse._heldout import kfold as kfold
+from jaxreasons.inverse._likelihood import CredibleRegion as CredibleRegion
 from jaxreasons.inverse._likelihood import LikelihoodFit as LikelihoodFit
 from jaxreasons.inverse._likelihood import max_likelihood as max_likelihood
 from jaxreasons.inverse._minimal_shift import minimal_shift as minimal_shift
@@ -24,15 +33,24 @@ from jaxreasons.inverse._search import Inconsistency as Inconsistency
 __all__ = [
     "EDGE_MARGIN",
     "Calibration",
+    "Comparison",
+    "CredibleRegion",
     "ConsistentRegion",
+    "HeldOut",
+    "HeldOutScore",
     "Inconsistency",
     "InverseReport",
     "LikelihoodFit",
     "PointAnswer",
+    "RatioTest",
+    "ReasonSetFit",
     "Scene",
     "calibrate",
+    "compare_reasons",
     "consistent_region",
+    "held_out",
     "inverse_report",
+    "kfold",
     "max_likelihood",
     "minimal_shift",
     "most_balanced",

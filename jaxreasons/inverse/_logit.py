@@ -261,7 +261,8 @@ def newton(
             break
         t = 1.0
         trial = _clean(u + d, u)
-        new_ll, new_g, new_info = derivs(trial)  # the full step is taken almost always
+        new_ll, full_g, new_info = derivs(trial)  # the full step is taken almost always
+        new_g: np.ndarray | None = full_g
         while not (new_ll >= ll + 1e-4 * t * decrement) and t >= 1e-12:
             t *= 0.5
             trial = _clean(u + t * d, u)
