@@ -304,3 +304,63 @@ def test_compare_reasons_aic_bic_and_nested_ratio_test(data4):
     assert pairs[("ab", "abc")].p_value < 1e-3
     with pytest.raises(jr.InputError, match=r"reason_sets.bad: expected agents among"):
         inverse.compare_reasons({"bad": ["nobody"]}, scenes=scenes_of(x, obs))
+
+
+# ---- the command line --------------------------------------------------------------------------
+
+
+def _write_scores(folder, x):
+    paths = []
+    for i, s in enumerate(x):
+        p = folder / f"s{i:02d}.csv"
+        rows = ["candidate,policymaker,driver,cyclist"]
+        rows += [f"T{k + 1}," + ",".join(repr(float(v)) for v in r) for k, r in enumerate(s)]
+        p.write_text("\n".join(rows) + "\n")
+        paths.append(str(p))
+    return paths
+
+
+def test_cli_likelihood_report(tmp_path, capsys):
+    import json
+
+    from jaxreasons.cli import main
+
+    x, obs = planted(7, 24, 5, [0.5, 0.3, 0.2], 10.0)
+    args = ["inverse"]
+    for p, o in zip(_write_scores(tmp_path, x), obs):
+        args += ["--scores", p, "--observed", f"T{o + 1}"]
+    out = tmp_path / "out"
+    rc = main(
+        args
+        + ["--likelihood-only", "--folds", "4", "--compare", "two=policymaker,driver"]
+        + ["--out", str(out), "--level", "0.9"]
+    )
+    text = capsys.readouterr().out
+    assert rc == 0 and "max likelihood:" in text and "90% intervals" in text
+    assert "McFadden" in text and "likelihood ratio two inside" not in text  # one set only
+    data = json.loads((out / "inverse.json").read_text())
+    u_ref, _ = numpy_newton(x, obs)
+    np.testing.assert_allclose(data["max_likelihood"]["weight"], u_ref / u_ref.sum(), atol=1e-4)
+    assert len(data["max_likelihood"]["region"]["polygon"]) >= 3
+    assert len(data["held_out"]["folds"]) == 4
+    assert (out / "inverse.png").exists() and "## Noisy-choice" in (out / "inverse.md").read_text()
+
+
+def test_cli_likelihood_bad_input_one_line(tmp_path, capsys):
+    from jaxreasons.cli import main
+
+    x, obs = planted(8, 3, 4, [0.5, 0.3, 0.2], 5.0)
+    x[:, :, 2] = 0.25
+    paths = _write_scores(tmp_path, x)
+    args = ["inverse", "--likelihood-only"]
+    for p in paths:
+        args += ["--scores", p, "--observed", "T1"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cyclist" in err[0] and "constant" in err[0]
+    bad = ["inverse", "--likelihood-only", "--scores", paths[0], "--observed", "T9"]
+    assert main(bad) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "T9" in err[0]
+    assert main(["inverse", "--likelihood-only"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -5,6 +5,7 @@ Examples::
     jaxreasons inverse jaxreasons/data/example.json --observed T4 --out out/
     jaxreasons inverse --scores scores.csv --observed T2 --threshold 0.7 --reference 0.2,0.6,0.2
     jaxreasons inverse a.json b.json --observed T1 --observed T3 --order cyclist>=driver --json
+    jaxreasons inverse steps/*.json --likelihood-only --level 0.9 --folds 5 --out out/
 
 Score files are read by the package's one score-matrix reader (CSV or JSON; see
 docs/inverse.md). ``--observed`` may be left out for a scenario file that names its observed
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
@@ -89,6 +89,29 @@ def register(subparsers) -> None:
     p.add_argument(
         "--beta", default=None, help="fixed logit beta for --likelihood (default: fitted)"
     )
+    p.add_argument(
+        "--likelihood-only",
+        action="store_true",
+        help="fit only the logit model (skip the consistent region and the point queries: "
+        "the answer for noisy, inconsistent data)",
+    )
+    p.add_argument("--level", default="0.95", help="level of the likelihood intervals and region")
+    p.add_argument(
+        "--folds",
+        default="5",
+        help="folds of the held-out check by scene (contiguous, in input order; 0: skip)",
+    )
+    p.add_argument(
+        "--random-folds", action="store_true", help="random folds (--seed) instead of contiguous"
+    )
+    p.add_argument(
+        "--compare",
+        action="append",
+        default=[],
+        metavar="NAME=A,B",
+        help="a reason set to compare by AIC/BIC, held-out log-loss and likelihood-ratio "
+        "tests (repeatable; agents by name), e.g. no-driver=policymaker,cyclist",
+    )
     p.add_argument("--seed", default="0", help="random seed of the searches (integer >= 0)")
     p.add_argument(
         "--resolution",
@@ -143,6 +166,104 @@ def _parse_orders(items: list[str]):
             raise InputError("--order", "A>=B, e.g. cyclist>=driver", repr(item))
         pairs.append((a.strip(), b.strip()))
     return pairs or None
+
+
+def _parse_sets(items: list[str]) -> dict[str, list[str]] | None:
+    sets: dict[str, list[str]] = {}
+    for item in items:
+        name, sep, agents = item.partition("=")
+        members = [a.strip() for a in agents.split(",") if a.strip()]
+        if not sep or not name.strip() or not members:
+            raise InputError(
+                "--compare", "NAME=AGENT,AGENT,..., e.g. two=driver,cyclist", repr(item)
+            )
+        if name.strip() in sets:
+            raise InputError("--compare", "each set name once", repr(name.strip()))
+        sets[name.strip()] = members
+    return sets or None
+
+
+def _likelihood(args, scenes, agent_names, beta, seed):
+    """The logit fit, its held-out check and reason-set comparison for the report."""
+    from jaxreasons.inverse import compare_reasons, held_out, max_likelihood
+
+    level = _float(args.level, "--level")
+    if not 0.0 < level < 1.0:
+        raise InputError("--level", "a probability in (0, 1), e.g. 0.95", repr(args.level))
+    folds = _integer(args.folds, "--folds", 0)
+    if folds == 1:
+        raise InputError("--folds", "0 (skip) or an integer >= 2", "1")
+    fit = max_likelihood(
+        scenes=scenes,
+        agent_names=agent_names,
+        beta=beta,
+        balance_variant=args.balance_variant,
+        seed=seed,
+        level=level,
+    )
+    ho, note = None, None
+    k = min(folds, len(scenes))
+    if folds == 0:
+        note = "skipped (--folds 0)"
+    elif k < 2:
+        note = "needs at least 2 scenes"
+    else:
+        ho = held_out(
+            scenes=scenes,
+            agent_names=agent_names,
+            folds=k,
+            contiguous=not args.random_folds,
+            seed=seed,
+        )
+    sets = _parse_sets(args.compare)
+    cmp = None
+    if sets is not None:
+        cmp = compare_reasons(
+            sets,
+            scenes=scenes,
+            agent_names=agent_names,
+            folds=max(k, 2) if len(scenes) >= 2 else 2,
+            contiguous=not args.random_folds,
+            seed=seed,
+        )
+    return fit, ho, note, cmp
+
+
+def _print_likelihood(fit, ho, note, cmp, w) -> None:
+    line = f"max likelihood: {w(fit.weight)}, beta = {fit.beta:.4g}"
+    if fit.beta_se is not None:
+        line += f" (se {fit.beta_se:.3g})"
+    if fit.beta_at_bound:
+        line += " (at its upper bound: separable data)"
+    print(line + f", log-likelihood {fit.log_likelihood:.4f} ({fit.method})")
+    if fit.intervals is not None:
+        print(
+            f"  {fit.level:.0%} intervals: "
+            + ", ".join(
+                f"{a} [{lo:.4f}, {hi:.4f}]" for a, (lo, hi) in zip(fit.agent_names, fit.intervals)
+            )
+        )
+    if ho is not None:
+        print("  " + ho.summary())
+        for b in ho.baselines:
+            print(
+                f"    baseline {b.name}: log-loss {b.log_loss:.4f}, top-1 {b.top1:.1%}, "
+                f"top-5 {b.top5:.1%}"
+            )
+    elif note:
+        print(f"  held out: {note}")
+    if cmp is not None:
+        for r in cmp.sets:
+            print(
+                f"  reason set {r.name} ({', '.join(r.agents)}): log-likelihood "
+                f"{r.log_likelihood:.4f}, AIC {r.aic:.3f}, BIC {r.bic:.3f}, held-out log-loss "
+                f"{r.held_out.log_loss:.4f}"
+            )
+        for t in cmp.tests:
+            print(
+                f"  likelihood ratio {t.small} inside {t.big}: {t.statistic:.4g} on {t.df} df, "
+                f"p = {t.p_value:.3g}"
+            )
 
 
 def _integer(text: str, field: str, minimum: int) -> int:
@@ -212,6 +333,41 @@ def run(args) -> int:
     scenes, agent_names = _inputs(args)
     from jaxreasons.inverse import inverse_report
 
+    likelihood = args.likelihood or args.likelihood_only
+    fit = ho = note = cmp = None
+    if likelihood:
+        # first: it is fast and checks the scenes for the model (constant columns, ...)
+        fit, ho, note, cmp = _likelihood(args, scenes, agent_names, beta, seed)
+    if args.likelihood_only:
+        from jaxreasons.inverse._report import likelihood_report
+
+        try:
+            data, _, paths = likelihood_report(
+                fit,
+                out_dir=args.out,
+                held_out=ho,
+                comparison=cmp,
+                held_out_note=note,
+                figure=not args.no_figure,
+            )
+        except InputError as err:
+            if err.field == "out_dir":
+                raise InputError("--out", err.expected, err.got) from None
+            raise
+        if args.json:
+            from jaxreasons.io._json import dumps_json
+
+            sys.stdout.write(dumps_json(data, indent=2) + "\n")
+            return 0
+
+        def wl(x):
+            return "(" + ", ".join(f"{a}={float(v):.4f}" for a, v in zip(fit.agent_names, x)) + ")"
+
+        print("observations: " + f"{len(fit.observations)} scenes")
+        _print_likelihood(fit, ho, note, cmp, wl)
+        for kind, path in paths.items():
+            print(f"wrote {kind}: {path}")
+        return 0
     try:
         report = inverse_report(
             scenes=scenes,
@@ -225,6 +381,10 @@ def run(args) -> int:
             seed=seed,
             resolution=resolution,
             figure=not args.no_figure,
+            likelihood=fit,
+            held_out=ho,
+            comparison=cmp,
+            held_out_note=note,
         )
     except InputError as err:
         if err.field in ("resolution", "out_dir", "seed"):
@@ -233,21 +393,6 @@ def run(args) -> int:
             ) from None
         raise
     data = report.data
-    if args.likelihood:
-        from jaxreasons.inverse import max_likelihood
-
-        fit = max_likelihood(
-            scenes=scenes,
-            agent_names=agent_names,
-            beta=beta,
-            balance_variant=args.balance_variant,
-            seed=seed,
-        )
-        data["max_likelihood"] = fit.to_dict()
-        if args.out is not None:
-            from jaxreasons.io._atomic import write_json
-
-            write_json(Path(args.out) / "inverse.json", data, indent=2)
     if args.json:
         from jaxreasons.io._json import dumps_json
 
@@ -287,12 +432,8 @@ def run(args) -> int:
             f"{', '.join(inc.violated)}"
         )
         print(f"conflicting observations: {', '.join(inc.conflicts)}")
-    if args.likelihood:
-        fit = data["max_likelihood"]
-        print(
-            f"max likelihood: {w(fit['weight'])}, beta = {fit['beta']:.4g}"
-            + (" (at its upper bound: separable data)" if fit["beta_at_bound"] else "")
-        )
+    if fit is not None:
+        _print_likelihood(fit, ho, note, cmp, w)
     for kind, path in report.paths.items():
         print(f"wrote {kind}: {path}")
     return 0

@@ -143,17 +143,153 @@ def build_markdown(data: dict) -> str:
         "by vertex enumeration, the minimal shift by face enumeration of the projection.",
         "",
     ]
+    lines += likelihood_markdown(data)
     if data.get("figure"):
         lines += [f"![consistent region]({data['figure']})", ""]
     return "\n".join(lines)
 
 
-def plot_region(region, shift=None, balanced=None, *, ax=None, title: str | None = None):
-    """Ternary figure of a :class:`ConsistentRegion` (``n = 3``) with the point answers;
-    returns the figure (drawn by :func:`jaxreasons.plot.region_figure`)."""
+def likelihood_markdown(data: dict) -> list[str]:
+    """The noisy-choice section of the report: the fit (``data["max_likelihood"]``), its
+    intervals and region, the held-out check and the reason-set comparison where present."""
+    fit = data.get("max_likelihood")
+    if fit is None:
+        return []
+    agents = fit["agent_names"]
+    lines = ["## Noisy-choice (logit) fit", ""]
+    beta = f"beta = {fit['beta']:.6g}"
+    if fit.get("beta_se") is not None:
+        beta += f" (standard error {fit['beta_se']:.3g})"
+    if not fit["beta_fitted"]:
+        beta += " (given)"
+    elif fit["beta_at_bound"]:
+        beta += " (at its upper bound: the observations are separable)"
+    lines += [
+        f"- maximum-likelihood weight: {_fmt_w(fit['weight'], agents)}, {beta}",
+        f"- log-likelihood {fit['log_likelihood']:.6f} nats over "
+        f"{len(fit['observations'])} scenes; {fit['num_parameters']} parameters; "
+        f"argmax explains {sum(fit['explained'])} of {len(fit['explained'])} observations",
+        f"- method: {fit['method']}"
+        + (
+            f" (damped Newton, exact Hessian, {fit['iterations']} iterations, "
+            f"{'converged' if fit['converged'] else 'NOT converged'})"
+            if fit["method"] == "newton"
+            else " (the balance model differs from the convex one here: projected Adam, "
+            "warm-started from the Newton solution; no Laplace region)"
+        ),
+    ]
+    if fit.get("intervals"):
+        level = fit["level"]
+        lines += ["", f"| agent | weight | {level:.0%} interval |", "| --- | --- | --- |"]
+        for a, wi in zip(agents, fit["weight"]):
+            lo, hi = fit["intervals"][a]
+            lines.append(f"| {a} | {wi:.4f} | [{lo:.4f}, {hi:.4f}] |")
+        lines += [
+            "",
+            f"Intervals and region: Wald (Laplace) from the observed information, mapped to "
+            f"the simplex by the delta method; the {level:.0%} region is the ellipse "
+            f"(w - w_hat)' Cov^+ (w - w_hat) <= {fit['region']['quantile']:.4g} "
+            f"(chi2 with {len(agents) - 1} degrees of freedom)"
+            + (", drawn on the figure" if data.get("figure") and len(agents) == 3 else "")
+            + ".",
+        ]
+    ho = data.get("held_out")
+    if ho is not None:
+        lines += [
+            "",
+            "### Held out",
+            "",
+            ho["summary"] + ".",
+            "",
+            "| model | log-loss (nats/scene) | top-1 | top-5 |",
+            "| --- | --- | --- | --- |",
+        ]
+        for row in [ho["model"]] + ho["baselines"]:
+            name = "the reasons (fitted w, beta)" if row["name"] == "model" else row["name"]
+            lines.append(
+                f"| {name} | {row['log_loss']:.4f} | {row['top1']:.1%} | {row['top5']:.1%} |"
+            )
+    elif data.get("held_out_note"):
+        lines += ["", f"Held out: {data['held_out_note']}."]
+    cmp = data.get("comparison")
+    if cmp is not None:
+        lines += [
+            "",
+            "### Reason sets",
+            "",
+            "| set | agents | log-likelihood | k | AIC | BIC | held-out log-loss |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for r in cmp["sets"]:
+            lines.append(
+                f"| {r['name']} | {', '.join(r['agents'])} | {r['log_likelihood']:.4f} | "
+                f"{r['num_parameters']} | {r['aic']:.3f} | {r['bic']:.3f} | "
+                f"{r['held_out']['log_loss']:.4f} |"
+            )
+        for t in cmp["tests"]:
+            lines.append(
+                f"- likelihood ratio {t['small']} inside {t['big']}: statistic "
+                f"{t['statistic']:.4g}, {t['df']} df, p = {t['p_value']:.3g}"
+            )
+        lines.append(
+            f"- best by held-out log-loss: {cmp['best_held_out']}; by BIC: {cmp['best_bic']}"
+        )
+    return lines + [""]
+
+
+def plot_region(
+    region, shift=None, balanced=None, *, ax=None, title: str | None = None, likelihood=None
+):
+    """Ternary figure of a :class:`ConsistentRegion` (``n = 3``) with the point answers (and
+    a :class:`LikelihoodFit`'s estimate and region); returns the figure (drawn by
+    :func:`jaxreasons.plot.region_figure`)."""
     from jaxreasons.plot import region_figure
 
-    return region_figure(region, shift, balanced, ax=ax, title=title)
+    return region_figure(region, shift, balanced, ax=ax, title=title, likelihood=likelihood)
+
+
+def likelihood_report(
+    fit: Any,
+    *,
+    out_dir: str | os.PathLike | None = None,
+    held_out: Any = None,
+    comparison: Any = None,
+    held_out_note: str | None = None,
+    figure: bool = True,
+) -> tuple[dict, str, dict]:
+    """The noisy-choice report alone (no consistent region): ``(data, markdown, paths)``,
+    written as ``inverse.json``, ``inverse.md`` and (``n = 3``) ``inverse.png`` under
+    ``out_dir``."""
+    if out_dir is not None:
+        _files.check_output_dir(out_dir, "out_dir")
+    data: dict[str, Any] = {
+        "max_likelihood": fit.to_dict(),
+        "held_out": None if held_out is None else held_out.to_dict(),
+        "comparison": None if comparison is None else comparison.to_dict(),
+        "held_out_note": held_out_note,
+        "figure": None,
+    }
+    paths: dict[str, Path] = {}
+    if out_dir is not None and figure and len(fit.agent_names) == 3:
+        from jaxreasons.plot import likelihood_figure
+
+        fig = likelihood_figure(fit, title="maximum likelihood")
+        paths["figure"] = _files.save_figure(
+            fig, Path(out_dir) / "inverse.png", dpi=150, bbox_inches="tight"
+        )
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        data["figure"] = "inverse.png"
+    lines = ["# Inverse interpretability report (noisy choices)", ""]
+    lines += likelihood_markdown(data)
+    if data["figure"]:
+        lines += [f"![likelihood region]({data['figure']})", ""]
+    markdown = "\n".join(lines)
+    if out_dir is not None:
+        paths["json"] = _files.write_json(Path(out_dir) / "inverse.json", data, indent=2)
+        paths["markdown"] = _files.write_text(Path(out_dir) / "inverse.md", markdown)
+    return data, markdown, paths
 
 
 def inverse_report(
@@ -173,6 +309,10 @@ def inverse_report(
     resolution: int = 200,
     figure: bool = True,
     dtype: Any = None,
+    likelihood: Any = None,
+    held_out: Any = None,
+    comparison: Any = None,
+    held_out_note: str | None = None,
     **region_kwargs: Any,
 ) -> InverseReport:
     """Run every query and (if ``out_dir``) write ``inverse.json``, ``inverse.md``, ``inverse.png``.
@@ -183,7 +323,9 @@ def inverse_report(
 
     **Other arguments (keyword-only):** ``balance_variant``, ``names``, ``agent_names``,
     ``seed``, ``resolution``, ``dtype``, ``figure`` (write ``inverse.png`` for $n = 3$) and
-    further keywords of :func:`consistent_region`.
+    further keywords of :func:`consistent_region`; ``likelihood`` (a :class:`LikelihoodFit`),
+    ``held_out`` (a :class:`HeldOut`), ``comparison`` (a :class:`Comparison`) add the
+    noisy-choice section (and the likelihood region on the figure).
 
     The minimal shift and the region use ``balance_variant``; the most balanced weight is
     reported for both variants.
@@ -223,11 +365,22 @@ def inverse_report(
         "most_balanced": {v: b.to_dict() for v, b in balanced.items()},
         "figure": None,
     }
+    if likelihood is not None:
+        data["max_likelihood"] = likelihood.to_dict()
+        data["held_out"] = None if held_out is None else held_out.to_dict()
+        data["comparison"] = None if comparison is None else comparison.to_dict()
+        data["held_out_note"] = held_out_note
     paths: dict[str, Path] = {}
     if out_dir is not None:
         out = Path(out_dir)
         if figure and len(region.agent_names) == 3:
-            fig = plot_region(region, shift, balanced, title="; ".join(region.observations))
+            fig = plot_region(
+                region,
+                shift,
+                balanced,
+                title="; ".join(region.observations),
+                likelihood=likelihood,
+            )
             paths["figure"] = _files.save_figure(
                 fig, out / "inverse.png", dpi=150, bbox_inches="tight"
             )

@@ -10,6 +10,7 @@ from jaxreasons.plot._figures import field_figure as field_figure
 from jaxreasons.plot._figures import parameter_map_figure as parameter_map_figure
 from jaxreasons.plot._figures import polygons_figure as polygons_figure
 from jaxreasons.plot._figures import winner_map_figure as winner_map_figure
+from jaxreasons.plot._inverse import likelihood_figure as likelihood_figure
 from jaxreasons.plot._inverse import region_figure as region_figure
 from jaxreasons.plot._style import OKABE_ITO as OKABE_ITO
 from jaxreasons.plot._style import PALETTE as PALETTE
@@ -37,6 +38,7 @@ __all__ = [
     "plot_polygon",
     "plot_winner_map",
     "polygons_figure",
+    "likelihood_figure",
     "region_figure",
     "ternary_axes",
     "ternary_title",

@@ -20,9 +20,59 @@ _POINTS = PALETTE[0]  # blue: verified gradient points
 _HULL = PALETTE[3]  # vermillion: the gradient hull
 _SHIFT = PALETTE[4]  # reddish purple: the minimal shift
 _BALANCED = PALETTE[1]  # bluish green: the most balanced weights
+_LIKELIHOOD = PALETTE[2]  # orange: the maximum-likelihood weight and its region
 
 
-def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | None = None):
+def draw_likelihood(ax, fit) -> None:
+    """The maximum-likelihood weight of a :class:`jaxreasons.inverse.LikelihoodFit` and the
+    outline of its Wald region at the fit's level (where it has one) on ternary axes."""
+    region = fit.region()
+    if region is not None and region.polygon is not None and len(region.polygon) >= 3:
+        plot_polygon(
+            ax,
+            region.polygon,
+            color=_LIKELIHOOD,
+            linestyle="-.",
+            linewidth=1.3,
+            zorder=5,
+            label=f"{region.level:.0%} likelihood region (Wald)",
+        )
+    plot_points(ax, fit.weight, marker="P", color=_LIKELIHOOD, size=80, label="max likelihood")
+
+
+def likelihood_figure(fit, *, ax=None, title: str | None = None):
+    """Ternary figure of a :class:`jaxreasons.inverse.LikelihoodFit` (``n = 3``): the estimate
+    and its region; returns the figure."""
+    names = tuple(fit.agent_names)
+    if len(names) != 3:
+        raise InputError("fit", "a likelihood fit of n = 3 agents", f"{len(names)} agents")
+    if ax is None:
+        fig = pyplot().figure(figsize=(6.2, 5.6), layout="constrained")
+        ax = ternary_axes(fig, axis_titles(names))
+    else:
+        ax = ternary_axes(ax, axis_titles(names))
+        fig = ax.figure
+    draw_likelihood(ax, fit)
+    _legend(ax)
+    ternary_title(ax, title or "", fontsize=9, pad=18)
+    return fig
+
+
+def _legend(ax) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(-0.08, 1.08),
+            fontsize=7,
+            frameon=False,
+            markerscale=1.2,
+            labelcolor=TEXT_COLOUR,
+        )
+
+
+def region_figure(
+    region, shift=None, balanced=None, *, ax=None, title: str | None = None, likelihood=None
+):
     """Ternary figure of a consistent region (``n = 3``); returns the figure.
 
     - ``region``: a :class:`jaxreasons.inverse.ConsistentRegion`: its verified raster (filled,
@@ -32,6 +82,8 @@ def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | No
       consistent weight and the segment between them.
     - ``balanced``: ``{variant: answer}`` of :func:`jaxreasons.inverse.most_balanced`.
     - ``ax``: draw into these axes (replaced by ternary axes unless they are some already).
+    - ``likelihood``: a :class:`jaxreasons.inverse.LikelihoodFit`: its estimate and the
+      outline of its Wald region (:func:`draw_likelihood`).
 
     The legend lists only what is drawn.
     """
@@ -127,14 +179,8 @@ def region_figure(region, shift=None, balanced=None, *, ax=None, title: str | No
             size=70,
             label="least violating",
         )
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(
-            loc="upper left",
-            bbox_to_anchor=(-0.08, 1.08),
-            fontsize=7,
-            frameon=False,
-            markerscale=1.2,
-            labelcolor=TEXT_COLOUR,
-        )
+    if likelihood is not None:
+        draw_likelihood(ax, likelihood)
+    _legend(ax)
     ternary_title(ax, title or "", fontsize=9, pad=18)
     return fig
