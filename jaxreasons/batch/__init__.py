@@ -15,16 +15,20 @@ from jaxreasons.batch._evaluate import evaluate_scenarios as evaluate_scenarios
 from jaxreasons.batch._inverse import PooledInverse as PooledInverse
 from jaxreasons.batch._inverse import inverse_collection as inverse_collection
 from jaxreasons.batch._inverse import pool as pool
+from jaxreasons.batch._likelihood import PooledLikelihood as PooledLikelihood
+from jaxreasons.batch._likelihood import likelihood_collection as likelihood_collection
 
 __all__ = [
     "BatchSummary",
     "Collection",
     "PooledInverse",
+    "PooledLikelihood",
     "SceneRecord",
     "SceneResult",
     "Settings",
     "evaluate_collection",
     "evaluate_scenarios",
     "inverse_collection",
+    "likelihood_collection",
     "pool",
 ]

@@ -89,11 +89,15 @@ def run_blocks(
     on_error: Callable[[str, str], None] | None,
     progress: Callable[[int, int | None], None] | None,
     summary: BatchSummary,
+    pool: Any = None,
 ) -> None:
-    """Run ``task`` over the blocks; ``on_result`` gets each block's result as it finishes."""
+    """Run ``task`` over the blocks; ``on_result`` gets each block's result as it finishes.
+    ``pool``: a runner of :mod:`jaxreasons.batch._cluster` to use (and leave open) instead
+    of one made from ``workers`` / ``scheduler``."""
     counter = {"already": 0}
     done = 0
-    pool = runner(workers, scheduler)
+    own = pool is None
+    pool = runner(workers, scheduler) if own else pool
     if progress is not None:
         progress(len(skip), summary.total)
     try:
@@ -115,7 +119,8 @@ def run_blocks(
             if progress is not None:
                 progress(counter["already"] + done, summary.total)
     finally:
-        pool.close()
+        if own:
+            pool.close()
         summary.already = counter["already"]
 
 

@@ -115,10 +115,53 @@ def run_evaluate(args: argparse.Namespace) -> int:
     return _report(summary, args.out, "evaluated")
 
 
+def run_likelihood(args: argparse.Namespace) -> int:
+    from jaxreasons.batch import likelihood_collection
+    from jaxreasons.io import _atomic
+
+    _atomic.check_output_dir(args.out, "--out")
+    settings = _settings(args, weights=False)
+    try:
+        level = float(args.level)
+    except ValueError:
+        level = float("nan")
+    if not 0.0 < level < 1.0:
+        raise InputError("--level", "a probability in (0, 1), e.g. 0.95", repr(args.level))
+    bar = _Rate("batch inverse --likelihood")
+    try:
+        result = likelihood_collection(
+            args.scenes, args.out, settings=settings, progress=bar, level=level, **_common(args)
+        )
+    finally:
+        bar.close()
+    agents = result.agent_names
+
+    def fmt(w) -> str:
+        return ", ".join(f"{a} {float(v):.4f}" for a, v in zip(agents, w, strict=True))
+
+    beta = f"beta {result.beta:.4g}"
+    if result.beta_se is not None:
+        beta += f" (se {result.beta_se:.3g})"
+    if result.beta_at_bound:
+        beta += " (at its upper bound: separable data)"
+    lines = [
+        f"pooled {len(result.scenes):,} observed scenes ({result.candidates:,} candidate rows) "
+        f"in {result.blocks} blocks: logit fit by Newton, {result.iterations} iterations"
+        + ("" if result.converged else " (NOT converged)"),
+        f"max likelihood: {fmt(result.weight)}, {beta}, log-likelihood {result.log_likelihood:.4f}",
+        f"{result.level:.0%} intervals: "
+        + ", ".join(f"{a} [{lo:.4f}, {hi:.4f}]" for a, (lo, hi) in zip(agents, result.intervals)),
+    ]
+    sys.stdout.write("\n".join(lines) + "\n")
+    return _report(result.summary, f"{args.out}/scores.parquet", "scored")
+
+
 def run_inverse(args: argparse.Namespace) -> int:
     from jaxreasons.batch import inverse_collection
     from jaxreasons.io import _atomic
 
+    if args.likelihood:
+        return run_likelihood(args)
     _atomic.check_output_dir(args.out, "--out")
     settings = _settings(args, weights=False)
     reference = None if args.reference is None else _weights(args.reference, "--reference")
@@ -275,5 +318,14 @@ def register(subparsers) -> None:
         "--reference",
         metavar="P,D,C",
         help="the point the minimal shift is measured from (default uniform)",
+    )
+    i.add_argument(
+        "--likelihood",
+        action="store_true",
+        help="fit the logit (noisy-choice) model instead, as map-reduce over blocks: "
+        "writes scores.parquet (resumable) and likelihood.json",
+    )
+    i.add_argument(
+        "--level", default="0.95", help="level of the --likelihood intervals (default 0.95)"
     )
     i.set_defaults(func=run_inverse)
