@@ -338,7 +338,7 @@ def run(args) -> int:
     if likelihood:
         # first: it is fast and checks the scenes for the model (constant columns, ...)
         fit, ho, note, cmp = _likelihood(args, scenes, agent_names, beta, seed)
-    if args.likelihood_only:
+    if args.likelihood_only and fit is not None:
         from jaxreasons.inverse._report import likelihood_report
 
         try:
@@ -360,10 +360,12 @@ def run(args) -> int:
             sys.stdout.write(dumps_json(data, indent=2) + "\n")
             return 0
 
-        def wl(x):
-            return "(" + ", ".join(f"{a}={float(v):.4f}" for a, v in zip(fit.agent_names, x)) + ")"
+        names = fit.agent_names
 
-        print("observations: " + f"{len(fit.observations)} scenes")
+        def wl(x):
+            return "(" + ", ".join(f"{a}={float(v):.4f}" for a, v in zip(names, x)) + ")"
+
+        print(f"observations: {len(fit.observations)} scenes")
         _print_likelihood(fit, ho, note, cmp, wl)
         for kind, path in paths.items():
             print(f"wrote {kind}: {path}")
