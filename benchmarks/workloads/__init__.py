@@ -29,6 +29,7 @@ WORKLOADS: tuple[str, ...] = (
     "cold",
     "batch",
     "regions_planner",
+    "likelihood",
 )
 
 

@@ -43,8 +43,11 @@ class Design:
     observed: np.ndarray
 
     def __post_init__(self) -> None:
-        # the rows agent-major, for contiguous passes over the candidates
-        object.__setattr__(self, "rows_t", np.ascontiguousarray(self.rows.T))
+        # the rows agent-major, for contiguous passes over the candidates; ``rows`` becomes
+        # a view of that one copy
+        rows_t = np.ascontiguousarray(np.asarray(self.rows, np.float64).T)
+        object.__setattr__(self, "rows_t", rows_t)
+        object.__setattr__(self, "rows", rows_t.T)
         object.__setattr__(self, "equal", bool(np.all(self.counts == self.counts[0])))
 
     rows_t: np.ndarray = dataclasses.field(init=False, repr=False)
