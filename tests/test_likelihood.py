@@ -364,3 +364,55 @@ def test_cli_likelihood_bad_input_one_line(tmp_path, capsys):
     assert len(err) == 1 and "T9" in err[0]
     assert main(["inverse", "--likelihood-only"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+# ---- a planner's logged cost terms as criteria -------------------------------------------------
+
+
+def _planner_step(rng, k, lam, ranges):
+    raw = rng.uniform(0.0, 1.0, (k, len(lam))) * ranges
+    z = -(raw @ lam)
+    p = np.exp(z - z.max())
+    p /= p.sum()
+    o = int(rng.choice(k, p=p))
+    cands = {}
+    for a in range(k):
+        cost = {f"t{j}": float(raw[a, j]) for j in range(len(lam))}
+        cost["flat"] = 2.0  # constant everywhere: dropped
+        cost["cumulative_weighted"] = float(raw[a] @ lam)
+        cands[f"traj{a}"] = {
+            "x": [1.75] * 4,
+            "y": [0.0, 3.0 + 0.1 * a, 6.0, 9.0],
+            "metadata": {"cost": cost},
+        }
+    scene = {
+        "format": 2,
+        "dt": 0.5,
+        "road": {"lines": [{"kind": "no_passing", "points": [[0.0, -20.0], [0.0, 200.0]]}]},
+        "candidates": cands,
+        "entities": {},
+        "observed": f"traj{o}",
+    }
+    return jr.io.scenario_from_dict(scene), raw, o
+
+
+def test_cost_terms_as_criteria_map_back_to_planner_units():
+    rng = np.random.default_rng(12)
+    lam, ranges = np.array([3.0, 0.5, 0.02]), np.array([1.0, 10.0, 100.0])
+    steps = [_planner_step(rng, 10, lam, ranges) for _ in range(150)]
+    crit = inverse.cost_criteria([s for s, _, _ in steps])
+    assert crit.terms == ("t0", "t1", "t2") and crit.dropped == ("flat",)
+    fit = inverse.max_likelihood(scenes=list(crit.scenes), include_balance=False)
+    # the affine map is a reparametrisation: the fit on -cost directly gives the same lambda
+    raw = np.stack([r for _, r, _ in steps])
+    obs = np.array([o for _, _, o in steps])
+    u_ref, _ = numpy_newton(-raw, obs)
+    np.testing.assert_allclose(crit.to_planner(fit.weight, fit.beta), u_ref, rtol=1e-6)
+    np.testing.assert_allclose(crit.to_planner(fit.weight), lam / lam.mean(), rtol=0.25)
+    np.testing.assert_allclose(crit.scores(raw[0]), crit.scenes[0].scores, atol=1e-12)
+    ho = inverse.held_out(scenes=list(crit.scenes), folds=3, costs=list(crit.costs))
+    cost = next(b for b in ho.baselines if b.name == "planner cost")
+    # the planner's own ranking is the planted utility: as good as the fitted reasons
+    assert abs(cost.log_loss - ho.model.log_loss) < 0.05
+    with pytest.raises(jr.InputError, match="terms: expected cost terms logged"):
+        inverse.cost_criteria([s for s, _, _ in steps[:2]], terms=["nope"])

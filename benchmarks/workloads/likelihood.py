@@ -80,6 +80,15 @@ def _coverage(reps: int, s: int, k: int, w: np.ndarray, beta: float) -> tuple[in
     return hits, time.perf_counter() - t0
 
 
+def _cpu_time(call, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(max(repeat, 1)):
+        t0 = time.process_time()
+        call()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
 def _fleet(s: int, k: int, n: int, repeat: int) -> Row:
     """The map-reduce fit of ``batch inverse --likelihood`` in this process: ``s`` planted
     scenes in blocks of 256, each block generated on its own (the fleet is never one array)."""
@@ -102,6 +111,7 @@ def _fleet(s: int, k: int, n: int, repeat: int) -> Row:
     call()
     first = time.perf_counter() - t0
     steady, median, count = repeat_timer(call, repeat=repeat, warmup=0, budget_s=60.0)
+    cpu = _cpu_time(call, 1)
     fit = out["fit"]
     err = float(np.abs(fit.weight - w).max())
     sd = float(np.sqrt(np.diag(fit.covariance_w)).max())
@@ -110,6 +120,7 @@ def _fleet(s: int, k: int, n: int, repeat: int) -> Row:
         s * k,
         Timing(steady, median, max(first - steady, 0.0), count),
         extra={
+            "CPU time": fmt_time(cpu),
             "iterations": str(fit.result.iterations),
             "agreement": f"planted w within {err:.1e} (largest sd {sd:.1e})",
             "log-likelihood": f"{fit.result.log_likelihood:.1f}",
@@ -148,6 +159,7 @@ def run(config: Config, ceilings: Ceilings) -> Section:
         first = time.perf_counter() - t0
         steady, median, count = repeat_timer(call, repeat=repeat, warmup=0, budget_s=10.0)
         engine = Timing(steady, median, max(first - steady, 0.0), count)
+        cpu = _cpu_time(call, repeat)
         from jaxreasons.inverse import _likelihood, _logit
 
         d = _logit.design(list(x), obs)
@@ -189,6 +201,7 @@ def run(config: Config, ceilings: Ceilings) -> Section:
                 None,
                 bare,
                 {
+                    "CPU time": fmt_time(cpu),
                     "iterations": str(fit.iterations),
                     "agreement": f"{agree:.1e} ({ref})",
                     "log-likelihood": f"{fit.log_likelihood:.4f}",
@@ -199,8 +212,8 @@ def run(config: Config, ceilings: Ceilings) -> Section:
             section.targets.append(
                 Target(
                     f"S = 200, K = 750, n = 6 planted: max_likelihood under {TARGET_S:g} s steady",
-                    f"{fmt_time(steady)} steady ({fmt_time(bare.steady)} the fit alone), "
-                    f"{fmt_time(first)} first",
+                    f"{fmt_time(steady)} steady ({fmt_time(bare.steady)} the fit alone, "
+                    f"{fmt_time(cpu)} CPU time), {fmt_time(first)} first",
                     steady < TARGET_S,
                     "" if steady < TARGET_S else "the passes over the 150,000 candidate rows",
                 )
@@ -216,7 +229,12 @@ def run(config: Config, ceilings: Ceilings) -> Section:
                 "" if fleet < FLEET_TARGET_S else "the passes over 7.5 million candidate rows",
             )
         )
-    section.extra_columns = ("iterations", "agreement", "log-likelihood")
+    section.extra_columns = ("CPU time", "iterations", "agreement", "log-likelihood")
+    section.notes.append(
+        "*CPU time*: the least process CPU time (all threads) of one whole call over the "
+        "repeats: on a shared machine the wall time includes waiting for a core, CPU time "
+        "does not."
+    )
     reps = 200 if not config.quick else 10
     cases = [(200, 20, np.array([0.5, 0.3, 0.2])), (300, 20, np.array([0.3, 0.25, 0.2, 0.15, 0.1]))]
     if config.quick:

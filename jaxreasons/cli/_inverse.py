@@ -105,6 +105,14 @@ def register(subparsers) -> None:
         "--random-folds", action="store_true", help="random folds (--seed) instead of contiguous"
     )
     p.add_argument(
+        "--criteria",
+        choices=("reasons", "planner-costs"),
+        default="reasons",
+        help="what the likelihood fits: the agents' reason scores (default) or the planner's "
+        "logged cost terms of converted planner steps, each mapped to [0, 1] by a recorded "
+        "affine map (weights map back to multipliers of the logged terms)",
+    )
+    p.add_argument(
         "--compare",
         action="append",
         default=[],
@@ -185,8 +193,24 @@ def _parse_sets(items: list[str]) -> dict[str, list[str]] | None:
 
 def _likelihood(args, scenes, agent_names, beta, seed):
     """The logit fit, its held-out check and reason-set comparison for the report."""
-    from jaxreasons.inverse import compare_reasons, held_out, max_likelihood
+    from jaxreasons.engine._types import Scenario
+    from jaxreasons.inverse import compare_reasons, cost_criteria, held_out, max_likelihood
+    from jaxreasons.inverse._costs import logged_totals
 
+    scenarios = [s.scores for s in scenes if isinstance(s.scores, Scenario)]
+    crit = None
+    if args.criteria == "planner-costs":
+        if len(scenarios) != len(scenes):
+            raise InputError(
+                "--criteria planner-costs", "scenario files of converted planner steps", "--scores"
+            )
+        crit = cost_criteria(scenarios, [s.observed for s in scenes])
+        scenes, agent_names = list(crit.scenes), crit.terms
+    costs = (
+        list(crit.costs)
+        if crit is not None
+        else (logged_totals(scenarios) if len(scenarios) == len(scenes) else None)
+    )
     level = _float(args.level, "--level")
     if not 0.0 < level < 1.0:
         raise InputError("--level", "a probability in (0, 1), e.g. 0.95", repr(args.level))
@@ -214,6 +238,7 @@ def _likelihood(args, scenes, agent_names, beta, seed):
             folds=k,
             contiguous=not args.random_folds,
             seed=seed,
+            costs=costs,
         )
     sets = _parse_sets(args.compare)
     cmp = None
@@ -226,16 +251,23 @@ def _likelihood(args, scenes, agent_names, beta, seed):
             contiguous=not args.random_folds,
             seed=seed,
         )
-    return fit, ho, note, cmp
+    return fit, ho, note, cmp, crit
 
 
-def _print_likelihood(fit, ho, note, cmp, w) -> None:
+def _print_likelihood(fit, ho, note, cmp, w, crit=None) -> None:
     line = f"max likelihood: {w(fit.weight)}, beta = {fit.beta:.4g}"
     if fit.beta_se is not None:
         line += f" (se {fit.beta_se:.3g})"
     if fit.beta_at_bound:
         line += " (at its upper bound: separable data)"
     print(line + f", log-likelihood {fit.log_likelihood:.4f} ({fit.method})")
+    if crit is not None:
+        lam = crit.to_planner(fit.weight)
+        print(
+            "  multipliers of the logged cost terms (1 each: the planner's own sum): "
+            + ", ".join(f"{t} {v:.3g}" for t, v in zip(crit.terms, lam))
+            + (f"; constant, dropped: {', '.join(crit.dropped)}" if crit.dropped else "")
+        )
     if fit.intervals is not None:
         print(
             f"  {fit.level:.0%} intervals: "
@@ -334,10 +366,14 @@ def run(args) -> int:
     from jaxreasons.inverse import inverse_report
 
     likelihood = args.likelihood or args.likelihood_only
-    fit = ho = note = cmp = None
+    fit = ho = note = cmp = crit = None
     if likelihood:
         # first: it is fast and checks the scenes for the model (constant columns, ...)
-        fit, ho, note, cmp = _likelihood(args, scenes, agent_names, beta, seed)
+        fit, ho, note, cmp, crit = _likelihood(args, scenes, agent_names, beta, seed)
+    if crit is not None and not args.likelihood_only:
+        raise InputError(
+            "--criteria planner-costs", "--likelihood-only (the cost terms are no agents)", "none"
+        )
     if args.likelihood_only and fit is not None:
         from jaxreasons.inverse._report import likelihood_report
 
@@ -349,6 +385,7 @@ def run(args) -> int:
                 comparison=cmp,
                 held_out_note=note,
                 figure=not args.no_figure,
+                criteria=crit,
             )
         except InputError as err:
             if err.field == "out_dir":
@@ -366,7 +403,7 @@ def run(args) -> int:
             return "(" + ", ".join(f"{a}={float(v):.4f}" for a, v in zip(names, x)) + ")"
 
         print(f"observations: {len(fit.observations)} scenes")
-        _print_likelihood(fit, ho, note, cmp, wl)
+        _print_likelihood(fit, ho, note, cmp, wl, crit)
         for kind, path in paths.items():
             print(f"wrote {kind}: {path}")
         return 0

@@ -7,6 +7,8 @@ One scene is ``(agent_scores, observed)``; several are ``scenes=[Scene(scores, o
 
 from jaxreasons.inverse._calibration import Calibration as Calibration
 from jaxreasons.inverse._calibration import calibrate as calibrate
+from jaxreasons.inverse._costs import CostCriteria as CostCriteria
+from jaxreasons.inverse._costs import cost_criteria as cost_criteria
 from jaxreasons.inverse._heldout import Comparison as Comparison
 from jaxreasons.inverse._heldout import HeldOut as HeldOut
 from jaxreasons.inverse._heldout import HeldOutScore as HeldOutScore
@@ -34,6 +36,7 @@ __all__ = [
     "EDGE_MARGIN",
     "Calibration",
     "Comparison",
+    "CostCriteria",
     "CredibleRegion",
     "ConsistentRegion",
     "HeldOut",
@@ -47,6 +50,7 @@ __all__ = [
     "Scene",
     "calibrate",
     "compare_reasons",
+    "cost_criteria",
     "consistent_region",
     "held_out",
     "inverse_report",

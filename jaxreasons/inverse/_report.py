@@ -256,6 +256,7 @@ def likelihood_report(
     comparison: Any = None,
     held_out_note: str | None = None,
     figure: bool = True,
+    criteria: Any = None,
 ) -> tuple[dict, str, dict]:
     """The noisy-choice report alone (no consistent region): ``(data, markdown, paths)``,
     written as ``inverse.json``, ``inverse.md`` and (``n = 3``) ``inverse.png`` under
@@ -269,6 +270,13 @@ def likelihood_report(
         "held_out_note": held_out_note,
         "figure": None,
     }
+    if criteria is not None:
+        data["criteria"] = criteria.to_dict()
+        data["criteria"]["planner_multipliers"] = criteria.to_planner(fit.weight).tolist()
+        if fit.beta_fitted:
+            data["criteria"]["planner_multipliers_per_cost"] = criteria.to_planner(
+                fit.weight, fit.beta
+            ).tolist()
     paths: dict[str, Path] = {}
     if out_dir is not None and figure and len(fit.agent_names) == 3:
         from jaxreasons.plot import likelihood_figure
@@ -282,6 +290,21 @@ def likelihood_report(
         plt.close(fig)
         data["figure"] = "inverse.png"
     lines = ["# Inverse interpretability report (noisy choices)", ""]
+    if criteria is not None:
+        lam = data["criteria"]["planner_multipliers"]
+        lines += [
+            "Criteria: the planner's logged cost terms, each mapped to a score by "
+            "score = (high - cost) / (high - low) over every candidate of every scene. "
+            "Multipliers of the logged terms (1 each: the planner's own sum): "
+            + ", ".join(f"{t} {v:.4g}" for t, v in zip(criteria.terms, lam))
+            + (
+                f". Constant terms dropped: {', '.join(criteria.dropped)}"
+                if criteria.dropped
+                else ""
+            )
+            + ".",
+            "",
+        ]
     lines += likelihood_markdown(data)
     if data["figure"]:
         lines += [f"![likelihood region]({data['figure']})", ""]
