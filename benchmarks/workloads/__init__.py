@@ -31,6 +31,7 @@ WORKLOADS: tuple[str, ...] = (
     "regions_planner",
     "online",
     "view",
+    "likelihood",
 )
 
 
