@@ -383,4 +383,11 @@ def _remember_plan(key, scenario, weights, arguments) -> None:
     def forget(_: object, key: tuple = key) -> None:
         _PLANS.pop(key, None)
 
-    _PLANS[key] = (weakref.ref(scenario, forget), weakref.ref(weights, forget), *arguments)
+    before, after, static = arguments
+    _PLANS[key] = (
+        weakref.ref(scenario, forget),
+        weakref.ref(weights, forget),
+        before,
+        after,
+        static,
+    )
