@@ -199,6 +199,17 @@ def test_search_is_deterministic_for_a_seed_and_its_margins_match_the_builder():
     b = ev.evaluate(theta[None])
     np.testing.assert_allclose(b.scores[0], scores_of(VALUES), atol=1e-5)
     assert b.valid[0]
+    # robustness to 1 % moves agrees with the fragility table: some value flips a claim
+    # within 1 % of its range at the fitted setting, none at the stored robust one
+    short = [
+        r
+        for r in DOC["fragility"]
+        for move in (r["down"], r["up"])
+        if move is not None and move < 0.01 * SPAN[r["name"]]
+    ]
+    assert bool(_search.robust(ev, theta)[0]) is (not short) is False
+    sturdy = DOC["search"]["robust"]["values"]
+    assert _search.robust(ev, np.array([sturdy[k] for k in sp.NAMES]))[0]
 
 
 @pytest.mark.slow

@@ -49,6 +49,10 @@ TEMPERATURE = 0.25
 SCALES = (1.0, 0.5, 0.25, 0.1)
 #: Spreads (share of each range) of the local stage's random steps.
 LOCAL_SPREADS = (0.05, 0.02, 0.01)
+#: One-at-a-time move (share of each range) a *robust* setting survives (:func:`robust`).
+ROBUST_STEP = 0.01
+#: At most this many passing settings are checked for robustness.
+ROBUST_CHECKED = 64
 #: Indices of the values the gradient stage moves (reasons and threshold).
 SMOOTH = np.array([sp.NAMES.index(k) for k in (*sp.REASON_NAMES, "threshold")])
 
@@ -91,6 +95,9 @@ class SearchResult:
     - ``subsets``: the largest sets of claims that hold together anywhere searched, with the
       nearest distance; ``conflicts``: pairs of claims that never hold together.
     - ``evaluated``: settings evaluated; ``seed``; ``budget``; ``elapsed_s``.
+    - ``robust``: the nearest of the dense map's and gradient stage's passing settings whose
+      verdicts survive moves of :data:`ROBUST_STEP` of each range (:func:`robust`), and
+      whether the returned setting does.
     """
 
     theta: np.ndarray | None
@@ -105,6 +112,7 @@ class SearchResult:
     budget: Budget
     elapsed_s: float
     chain: list[str] = field(default_factory=list)
+    robust: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -113,6 +121,7 @@ class SearchResult:
             "distance": self.distance,
             "found_by": self.found_by,
             "chain": self.chain,
+            "robust": self.robust,
             "margins": None
             if self.margins is None
             else dict(zip(sp.CLAIMS, map(float, self.margins), strict=True)),
@@ -352,8 +361,28 @@ def search(budget: Budget = FULL, seed: int = 0, ev: sp.Evaluator | None = None)
                 stages["local"]["nearest"] = dist
         margins = ev.evaluate(theta[None]).margins[0]
     everything = _concat(batches)
+    # the nearest passing settings of the first two stages that survive 1 % moves
+    clock = time.perf_counter()
+    ok = passes(everything)
+    d_all = sp.distance(everything.theta)
+    rows = np.nonzero(ok)[0][np.argsort(d_all[ok], kind="stable")][:ROBUST_CHECKED]
+    sturdy = robust(ev, everything.theta[rows]) if rows.size else np.zeros(0, bool)
+    if theta is not None:
+        final_sturdy = bool(robust(ev, theta)[0])
+    robust_rec: dict[str, Any] = {
+        "step": ROBUST_STEP,
+        "checked": int(rows.size),
+        "robust": int(sturdy.sum()),
+        "nearest": float(d_all[rows[sturdy][0]]) if sturdy.any() else None,
+        "values": sp.as_dict(everything.theta[rows[sturdy][0]]) if sturdy.any() else None,
+        "found_setting_robust": None if theta is None else final_sturdy,
+    }
+    stages["robust"] = {
+        "evaluated": int(rows.size + (theta is not None)) * 2 * len(sp.SPACE),
+        "elapsed_s": time.perf_counter() - clock,
+    }
     evaluated = int(everything.theta.shape[0]) + sum(
-        int(v["evaluated"]) for k, v in stages.items() if k in ("pull", "local")
+        int(v["evaluated"]) for k, v in stages.items() if k in ("pull", "local", "robust")
     )
     subsets, conflicts = claim_subsets(everything)
     return SearchResult(
@@ -369,6 +398,7 @@ def search(budget: Budget = FULL, seed: int = 0, ev: sp.Evaluator | None = None)
         budget,
         time.perf_counter() - start,
         chain,
+        robust_rec,
     )
 
 
@@ -380,6 +410,19 @@ def _distinct(theta: np.ndarray, rows: np.ndarray, apart: float = 0.05) -> np.nd
         if all(np.linalg.norm(u[i] - u[j]) >= apart for j in kept):
             kept.append(int(i))
     return np.asarray(kept, int)
+
+
+def robust(ev: sp.Evaluator, theta: np.ndarray, step: float = ROBUST_STEP) -> np.ndarray:
+    """``(N,)`` whether every claim still holds with each value of each setting moved by
+    ``step`` of its range (one at a time, either way, clipped to the range)."""
+    theta = np.atleast_2d(np.asarray(theta, float))
+    k = theta.shape[1]
+    moves = np.concatenate([np.eye(k), -np.eye(k)]) * step * sp.SPAN
+    rows = np.clip(theta[:, None, :] + moves[None], sp.LOW, sp.HIGH).reshape(-1, k)
+    b = ev.evaluate(rows)
+    m = b.margins
+    holds = b.valid & np.all(m[:, :5] > 0, axis=1) & (m[:, 5] >= 0)
+    return holds.reshape(theta.shape[0], 2 * k).all(axis=1)
 
 
 def _concat(batches: list[sp.Batch]) -> sp.Batch:
