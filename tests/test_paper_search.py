@@ -251,3 +251,24 @@ def test_search_command_refuses_a_negative_seed(capsys):
 
     assert main(["--seed", "-1", "--out", "unused.json"]) == 2
     assert "--seed" in capsys.readouterr().err
+    # a tiny budget never replaces the stored preset by default
+    assert main(["--budget", "tiny"]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_claims_fitted_overrides_merge_the_reason_parameters(monkeypatch):
+    import jaxreasons.paper._reproduce as rp
+
+    seen = {}
+
+    def fake(preset, **kw):
+        seen.update(kw, preset=preset)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr("jaxreasons.scenarios.overtaking", fake)
+    with pytest.raises(RuntimeError):
+        rp.reproduce("claims-fitted", parameters={"k1": 0.5})
+    assert seen["preset"] == "paper"
+    assert seen["parameters"]["k1"] == 0.5
+    assert seen["parameters"]["k4"] == pytest.approx(VALUES["k4"])
+    assert seen["acceleration"] == pytest.approx(VALUES["acceleration"])

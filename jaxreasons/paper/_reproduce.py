@@ -73,7 +73,8 @@ def reproduce(
       docs/overtaking.md).
     - ``divisions``: simplex lattice resolution of the dense sweep, $N$ (spacing $1/N$;
       300 gives 45,451 points against the authors' 1,326 at $N = 50$).
-    - ``overrides``: fields of :class:`jaxreasons.scenarios.OvertakingConfig`.
+    - ``overrides``: fields of :class:`jaxreasons.scenarios.OvertakingConfig` (with
+      ``"claims-fitted"``, ``parameters`` updates the fitted reason parameters).
 
     **Returns:** :class:`Reproduction`.
     """
@@ -92,7 +93,10 @@ def reproduce(
 
         raise InputError("divisions", "an integer >= 2", repr(divisions))
     if preset == FITTED_PRESET:
-        case = overtaking("paper", **{**fitted_overrides(), **overrides})
+        fitted = fitted_overrides()
+        if isinstance(overrides.get("parameters"), dict):  # merge, as the other presets do
+            overrides["parameters"] = {**fitted["parameters"], **overrides["parameters"]}
+        case = overtaking("paper", **{**fitted, **overrides})
     else:
         case = overtaking(preset, **overrides)
     ev = evaluate(case.scenario)

@@ -104,7 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="seed of every random stage (default 0)")
     p.add_argument("--budget", choices=("full", "tiny"), default="full")
     p.add_argument(
-        "--out", metavar="FILE", default=str(FITTED_PATH), help="JSON file to write (atomically)"
+        "--out",
+        metavar="FILE",
+        default=None,
+        help="JSON file to write (atomically); default the preset's file, with the full "
+        "budget only",
     )
     p.add_argument(
         "--tables",
@@ -119,7 +123,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         check.integer(args.seed, "--seed", 0)
-        out = files.check_output_file(args.out)
+        if args.out is None and args.budget != "full":
+            raise InputError(
+                "--out", "a file path (only the full budget replaces the stored preset)", "none"
+            )
+        out = files.check_output_file(FITTED_PATH if args.out is None else args.out)
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
