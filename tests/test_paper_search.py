@@ -36,7 +36,8 @@ def build(values):
 def scores_of(values):
     from jaxreasons import agent_scores
 
-    return np.asarray(agent_scores(build(values).scenario), dtype=float)
+    scores = agent_scores(build(values).scenario)
+    return np.asarray(scores, dtype=float)
 
 
 def lattice(n):
@@ -71,8 +72,8 @@ def test_the_stored_setting_is_in_its_ranges_and_at_the_stated_distance():
 
 
 @pytest.mark.slow
-def test_every_parameter_claim_holds_at_the_stored_setting_on_a_dense_lattice():
-    S = scores_of(VALUES)  # (4, 3): T1..T4 x policymaker, driver, cyclist
+def test_every_parameter_claim_holds_at_the_stored_setting_on_a_dense_lattice(dtype):
+    S = scores_of(VALUES)  # (4, 3): T1..T4 x policymaker, driver, cyclist, in `dtype`
     w = lattice(90)
     b = balance_np(w)
     balanced = b[:, None] * (w @ S.T)
@@ -89,6 +90,7 @@ def test_every_parameter_claim_holds_at_the_stored_setting_on_a_dense_lattice():
     assert not np.any((best == 1) & (t2_lead > 0))  # T2 wins at no interior lattice point
     assert exact_areas(VALUES)[1] == 0.0
     assert {0, 2, 3} <= set(best.tolist())
+    assert str(build(VALUES).scenario.params.k1.dtype) == str(dtype)  # x64 as asked
 
 
 def test_t2_margin_is_the_largest_lead_over_the_triangle():
@@ -243,6 +245,8 @@ def test_cli_reproduce_claims_fitted(tmp_path, capsys):
     ):
         assert verdicts[key], key
     assert not verdicts["balance-point"]  # B = 0.487 does not depend on reason parameters
+    assert report["fitted"]["values"] == VALUES
+    assert report["config"]["parameters"]["k4"] == pytest.approx(VALUES["k4"])
     assert "fitted values" in capsys.readouterr().out
 
 

@@ -171,6 +171,7 @@ class Reproduction:
             "balance": self.balance_values,
             "claims": [c.as_dict() for c in self.claims],
             "elapsed_s": self.elapsed_s,
+            **fitted_record(self.preset),
         }
 
 
@@ -231,3 +232,16 @@ def fitted_lines(preset: str) -> list[str]:
         f"{s['found_by']} stage, then {', '.join(s['chain'][1:]) or 'nothing'}): {moved}",
         f"range-scaled distance from the defaults {s['distance']:.3f}",
     ]
+
+
+def fitted_record(preset: str) -> dict[str, Any]:
+    """``{"fitted": ...}`` for report.json of the ``claims-fitted`` preset: the values, the
+    distance, the finding stage and the command that computed them (empty otherwise)."""
+    if preset != "claims-fitted":
+        return {}
+    from jaxreasons.paper._reproduce import fitted_document
+
+    doc = fitted_document()
+    s = doc["search"]
+    keys = ("values", "distance", "found_by", "chain", "margins", "seed")
+    return {"fitted": {"command": doc["command"], **{k: s[k] for k in keys}}}
