@@ -1,8 +1,8 @@
 r"""The search for the setting nearest the defaults under which every claim holds.
 
 Over the 14 values of :data:`jaxreasons.paper._space.SPACE` (range-scaled distance
-:func:`distance <jaxreasons.paper._space.distance>`), in three stages, every one deterministic
-for a seed:
+:func:`distance <jaxreasons.paper._space.distance>`), in stages, each deterministic for a
+seed:
 
 1. **Dense map** (:func:`dense_stage`): Latin-hypercube samples (``scipy.stats.qmc``) in the
    whole box and in boxes of half-width 0.5, 0.25 and 0.1 of each range around the defaults,
@@ -14,15 +14,20 @@ for a seed:
    threshold, with the margins $m_c$ of the relaxed kernels (sigmoid gates of temperature
    :data:`TEMPERATURE`, a relaxed trigger) and the generator's values held (they enter through
    a bisection and have no useful gradient). Every 25th iterate is re-evaluated exactly.
-3. **Pull toward the defaults** (:func:`pull_stage`): from the nearest exact setting, each
-   value in turn (all 14, the generator's too) moved toward its default on a grid of steps,
-   exactly, keeping the move that shortens the distance most while every claim still holds
-   with margin :data:`MARGIN`; repeated until no move helps.
+3. **Pull toward the defaults** (:func:`pull_stage`): from the nearest distinct passing
+   settings (:attr:`Budget.pulls` of them), each value in turn (all 14, the generator's too)
+   and the whole setting moved toward the defaults on a grid of steps, exactly, keeping the
+   move that shortens the distance most while the setting still passes; repeated until no
+   move helps. Then **local steps** (:func:`local_stage`): seeded random steps of shrinking
+   spread around the nearest, keeping any nearer passing setting (and pulling once more).
 
 A setting *passes* when it is valid (feasible candidates, a trigger) and each point claim's
 exact margin is at least :data:`MARGIN` and T2's is at least 0 (T2's region empty). The result
-names the stage that found the setting it returns. When no setting passes, the largest subsets
-of claims that hold together and the pairs that never do are reported instead.
+names the stage that found the first passing setting the answer descends from, and the stages
+that moved it. It also records the nearest passing setting of the first two stages that is
+:func:`robust` (every claim survives a 1 % move of any one value). When no setting passes,
+the largest subsets of claims that hold together and the pairs that never do are reported
+instead.
 """
 
 from __future__ import annotations
