@@ -103,5 +103,5 @@ def fragility_figure(doc: dict[str, Any]):
                 bx.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=5.5)
         cb = fig.colorbar(im, ax=bx, shrink=0.8)
         cb.set_label("area change, pp of the triangle per 1 % of the range", fontsize=6)
-        bx.set_title("sensitivity of each region's area", fontsize=7)
+        bx.set_title("sensitivity of each region's area (central differences)", fontsize=7)
     return fig
