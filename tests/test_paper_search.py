@@ -36,7 +36,8 @@ def build(values):
 def scores_of(values):
     from jaxreasons import agent_scores
 
-    return np.asarray(agent_scores(build(values).scenario), dtype=float)
+    scores = agent_scores(build(values).scenario)
+    return np.asarray(scores, dtype=float)
 
 
 def lattice(n):
@@ -71,8 +72,8 @@ def test_the_stored_setting_is_in_its_ranges_and_at_the_stated_distance():
 
 
 @pytest.mark.slow
-def test_every_parameter_claim_holds_at_the_stored_setting_on_a_dense_lattice():
-    S = scores_of(VALUES)  # (4, 3): T1..T4 x policymaker, driver, cyclist
+def test_every_parameter_claim_holds_at_the_stored_setting_on_a_dense_lattice(dtype):
+    S = scores_of(VALUES)  # (4, 3): T1..T4 x policymaker, driver, cyclist, in `dtype`
     w = lattice(90)
     b = balance_np(w)
     balanced = b[:, None] * (w @ S.T)
@@ -89,6 +90,7 @@ def test_every_parameter_claim_holds_at_the_stored_setting_on_a_dense_lattice():
     assert not np.any((best == 1) & (t2_lead > 0))  # T2 wins at no interior lattice point
     assert exact_areas(VALUES)[1] == 0.0
     assert {0, 2, 3} <= set(best.tolist())
+    assert str(build(VALUES).scenario.params.k1.dtype) == str(dtype)  # x64 as asked
 
 
 def test_t2_margin_is_the_largest_lead_over_the_triangle():
@@ -199,6 +201,17 @@ def test_search_is_deterministic_for_a_seed_and_its_margins_match_the_builder():
     b = ev.evaluate(theta[None])
     np.testing.assert_allclose(b.scores[0], scores_of(VALUES), atol=1e-5)
     assert b.valid[0]
+    # robustness to 1 % moves agrees with the fragility table: some value flips a claim
+    # within 1 % of its range at the fitted setting, none at the stored robust one
+    short = [
+        r
+        for r in DOC["fragility"]
+        for move in (r["down"], r["up"])
+        if move is not None and move < 0.01 * SPAN[r["name"]]
+    ]
+    assert bool(_search.robust(ev, theta)[0]) is (not short) is False
+    sturdy = DOC["search"]["robust"]["values"]
+    assert _search.robust(ev, np.array([sturdy[k] for k in sp.NAMES]))[0]
 
 
 @pytest.mark.slow
@@ -232,6 +245,8 @@ def test_cli_reproduce_claims_fitted(tmp_path, capsys):
     ):
         assert verdicts[key], key
     assert not verdicts["balance-point"]  # B = 0.487 does not depend on reason parameters
+    assert report["fitted"]["values"] == VALUES
+    assert report["config"]["parameters"]["k4"] == pytest.approx(VALUES["k4"])
     assert "fitted values" in capsys.readouterr().out
 
 
@@ -240,3 +255,24 @@ def test_search_command_refuses_a_negative_seed(capsys):
 
     assert main(["--seed", "-1", "--out", "unused.json"]) == 2
     assert "--seed" in capsys.readouterr().err
+    # a tiny budget never replaces the stored preset by default
+    assert main(["--budget", "tiny"]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_claims_fitted_overrides_merge_the_reason_parameters(monkeypatch):
+    import jaxreasons.paper._reproduce as rp
+
+    seen = {}
+
+    def fake(preset, **kw):
+        seen.update(kw, preset=preset)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr("jaxreasons.scenarios.overtaking", fake)
+    with pytest.raises(RuntimeError):
+        rp.reproduce("claims-fitted", parameters={"k1": 0.5})
+    assert seen["preset"] == "paper"
+    assert seen["parameters"]["k1"] == 0.5
+    assert seen["parameters"]["k4"] == pytest.approx(VALUES["k4"])
+    assert seen["acceleration"] == pytest.approx(VALUES["acceleration"])
