@@ -199,3 +199,36 @@ def test_cli_region_file_and_out_checks(tmp_path, capsys):
     bad.write_text(json.dumps([[0.5, 0.7, 0.1], [0.2, 0.2, 0.6], [0.1, 0.1, 0.8]]))
     assert main(["view", str(EXAMPLE), "--out", str(out), "--region", f"r={bad}"]) == 2
     assert "--region: expected points of the simplex" in capsys.readouterr().err
+
+
+def _page_data(path):
+    text = Path(path).read_text(encoding="utf-8")
+    return json.loads(re.search(r'id="jr-data">(.*?)</script>', text, re.S).group(1))
+
+
+def test_inverse_out_writes_the_page_with_the_consistent_region(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    from jaxreasons.weights import polygon_area3
+
+    out = tmp_path / "inv"
+    argv = ["inverse", str(EXAMPLE), "--observed", "T4", "--out", str(out), "--resolution", "30"]
+    assert main(argv) == 0
+    assert f"wrote view: {out / 'view.html'}" in capsys.readouterr().out
+    data = _page_data(out / "view.html")
+    report = json.loads((out / "inverse.json").read_text())
+    (overlay,) = data["overlays"]
+    assert overlay["label"] == "consistent with the observation"
+    assert overlay["vertices"] == report["region"]["exact_vertices"]
+    assert polygon_area3(overlay["vertices"]) == pytest.approx(report["region"]["exact_area"])
+    assert data["observed"] == 3
+
+
+@pytest.mark.slow
+def test_reproduce_writes_the_page(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    out = tmp_path / "repro"
+    assert main(["reproduce", "--out", str(out), "--divisions", "6", "--dpi", "10"]) == 0
+    assert "view.html" in capsys.readouterr().out
+    data = _page_data(out / "view.html")
+    assert data["candidates"] == ["T1", "T2", "T3", "T4"]
+    assert data["title"] == "reproduce (paper preset)"

@@ -190,6 +190,35 @@ def _inputs(args):
     return scenes, agent_names
 
 
+def _write_pages(args, report) -> None:
+    """The interactive page of each scenario file (docs/view.md), with the consistent region
+    of all the observations outlined, where the view extra is installed."""
+    from jaxreasons.io._scenario_file import load_scenario
+    from jaxreasons.view import write_view_if_available
+
+    vertices = report.region.exact_vertices
+    several = len(args.scenarios) > 1
+    label = "consistent with " + ("every observation" if several else "the observation")
+    for i, path in enumerate(args.scenarios):
+        name = f"view_{i + 1}.html" if several else "view.html"
+        scenario = load_scenario(path)
+        observed = args.observed[i] if i < len(args.observed) else None
+        if observed is not None and observed not in scenario.candidate_names:
+            observed = scenario.candidate_names[int(observed)]  # an index, checked by the inverse
+        page = write_view_if_available(
+            Path(args.out) / name,
+            scenario,
+            consistent=vertices if vertices is not None and len(vertices) else None,
+            consistent_label=label,
+            observed=observed,
+            balance_variant=args.balance_variant,
+            title=f"inverse: {Path(path).name}",
+        )
+        if page is None:
+            return
+        report.paths[name.removesuffix(".html").replace("_", " ")] = page
+
+
 def run(args) -> int:
     from jaxreasons.io._atomic import check_output_dir
 
@@ -232,6 +261,8 @@ def run(args) -> int:
                 f"--{err.field.replace('_', '-').replace('out-dir', 'out')}", err.expected, err.got
             ) from None
         raise
+    if args.out is not None and not args.no_figure and args.scenarios:
+        _write_pages(args, report)
     data = report.data
     if args.likelihood:
         from jaxreasons.inverse import max_likelihood

@@ -74,6 +74,13 @@ def run(args: argparse.Namespace) -> int:
 
     rep = reproduce(args.preset, divisions=args.divisions)
     written = write_report(rep, out, figures=not args.no_figures, dpi=args.dpi)
+    if not args.no_figures:  # the interactive page (docs/view.md), where the view extra is
+        from jaxreasons.view import write_view_if_available
+
+        page = write_view_if_available(
+            out / "view.html", rep.case.scenario, title=f"reproduce ({args.preset} preset)"
+        )
+        written = [*written, page] if page is not None else written
     print(rep.summary_text())
     print()
     print(

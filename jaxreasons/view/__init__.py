@@ -31,4 +31,19 @@ def write_view(path: str | Path, scenario, weights: Any = None, **options: Any) 
     return write_page(path, view_data(scenario, weights, **options))
 
 
-__all__ = ["page_html", "view_data", "view_html", "write_view"]
+def write_view_if_available(
+    path: str | Path, scenario, weights: Any = None, **options: Any
+) -> Path | None:
+    """:func:`write_view`, or ``None`` with nothing written when the ``view`` extra (plotly) is
+    not installed (for commands that write the page beside their other outputs)."""
+    from jaxreasons._errors import InputError
+    from jaxreasons.view._page import require_plotly
+
+    try:
+        require_plotly()
+    except InputError:
+        return None
+    return write_view(path, scenario, weights, **options)
+
+
+__all__ = ["page_html", "view_data", "view_html", "write_view", "write_view_if_available"]

@@ -145,6 +145,8 @@ def view_data(
     *,
     regions: Sequence[tuple[str, Any]] = (),
     consistent: Any = "auto",
+    consistent_label: str | None = None,
+    observed: str | None = None,
     slice_agents: Sequence[str] | None = None,
     phi: str = "mean",
     balance_variant: str = "formula",
@@ -161,6 +163,8 @@ def view_data(
       or ``"auto"``: for a scene with an observed choice, the observed candidate's exact winner
       region, which is the closure of the set of weights consistent with that one choice
       (what ``consistent_region(S, observed).exact_vertices`` gives, without its searches).
+    - ``consistent_label``: its label on the map (default "consistent with OBSERVED").
+    - ``observed``: the observed candidate's name (default the scenario's own), drawn dotted.
     - ``slice_agents``: for ``n > 3``, the three agents of the map (default the first three).
     - ``phi``, ``balance_variant``: as for :func:`jaxreasons.evaluate`.
     """
@@ -194,7 +198,10 @@ def view_data(
     cand = scenario.candidate_names
     S3 = S if n == 3 else slice_scores(S, idx, w)
     overlays: list[dict] = []
-    observed = scenario.observed
+    if observed is None:
+        observed = scenario.observed
+    elif observed not in cand:
+        raise InputError("observed", "a candidate of the scene", repr(observed))
     if isinstance(consistent, str) and consistent == "auto":
         consistent = None
         if observed is not None and n == 3:
@@ -204,7 +211,9 @@ def view_data(
             consistent = region.vertices if region.can_win else np.zeros((0, 3))
     if consistent is not None and n == 3:
         v = np.asarray(consistent, dtype=np.float64)
-        label = f"consistent with {observed}" if observed else "consistent region"
+        label = consistent_label or (
+            f"consistent with {observed}" if observed else "consistent region"
+        )
         if v.size == 0:
             overlays.append({"label": label, "kind": "consistent", "vertices": []})
         else:
