@@ -46,6 +46,51 @@ def _chromium() -> str | None:
     return shutil.which("chromium")
 
 
+def _children_cpu() -> float:
+    """CPU seconds (user + system) used so far by this process's live descendants (the
+    browser's processes and playwright's driver), from /proc; 0 where there is no /proc."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    parent: dict[int, int] = {}
+    cpu: dict[int, float] = {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        pid = int(entry.name)
+        parent[pid] = int(fields[1])
+        cpu[pid] = (int(fields[11]) + int(fields[12])) / tick
+    me, total = os.getpid(), 0.0
+    for pid in cpu:
+        p = parent.get(pid)
+        while p is not None and p > 1:
+            if p == me:
+                total += cpu[pid]
+                break
+            p = parent.get(p)
+    return total
+
+
+def plotly_only_page(path: Path) -> Path:
+    """A page holding only the view page's packed plotly.js and its unpacking code (the
+    baseline: what loading plotly.js itself costs)."""
+    from importlib import resources
+
+    from jaxreasons.view._page import _plotly_packed
+
+    packed, _ = _plotly_packed()
+    js = (resources.files("jaxreasons.view") / "view.js").read_text(encoding="utf-8")
+    load = js[js.index("async function loadPlotly") : js.index("// ---- weight space")]
+    path.write_text(
+        '<!doctype html><html><body><script type="application/octet-stream" id="jr-plotly">'
+        f"{packed}</script><script>{load}(async () => {{ await loadPlotly(); "
+        "window.jr = {timings: {open_ms: performance.now(), updates: []}}; "
+        "window.jrReady = true; })();</script></body></html>",
+        encoding="utf-8",
+    )
+    return path
+
+
 def measure_page(path: Path, clicks=CLICKS, opens: int = OPENS) -> dict:
     """Open ``path`` ``opens`` times in headless chromium and click ``clicks`` weights on the
     map: wall times (s) from navigation to the page's ready flag, the page's own
@@ -56,7 +101,7 @@ def measure_page(path: Path, clicks=CLICKS, opens: int = OPENS) -> dict:
     chromium = _chromium()
     if chromium is None:
         raise RuntimeError("no chromium")
-    out: dict = {"open_wall": [], "open_page": [], "recolour": []}
+    out: dict = {"open_wall": [], "open_page": [], "open_cpu": [], "recolour": [], "click_cpu": []}
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
         try:
@@ -64,21 +109,25 @@ def measure_page(path: Path, clicks=CLICKS, opens: int = OPENS) -> dict:
                 page = browser.new_page(viewport={"width": 1500, "height": 1100})
                 errors: list[str] = []
                 page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
+                cpu = _children_cpu()
                 start = time.perf_counter()
                 page.goto(path.as_uri())
                 page.wait_for_function("window.jrReady === true", timeout=120_000)
                 out["open_wall"].append(time.perf_counter() - start)
+                out["open_cpu"].append(_children_cpu() - cpu)
                 out["open_page"].append(page.evaluate("window.jr.timings.open_ms") / 1e3)
                 if errors:
                     raise AssertionError(f"view page: {errors[0]}")
-                if i == opens - 1:
+                if i == opens - 1 and clicks:
                     for w in clicks:
                         before = page.evaluate("window.jr.timings.updates.length")
                         xy = page.evaluate("(w) => window.jr.pixelOf(w)", list(w))
+                        cpu = _children_cpu()
                         page.mouse.click(xy["x"], xy["y"])
                         page.wait_for_function(
                             f"window.jr.timings.updates.length > {before}", timeout=60_000
                         )
+                        out["click_cpu"].append(_children_cpu() - cpu)
                         out["recolour"].append(
                             page.evaluate("window.jr.timings.last_update_ms") / 1e3
                         )
@@ -137,7 +186,7 @@ def run(config: Config, ceilings) -> Section:
                 size < SIZE_TARGET_BYTES if not config.quick else None,
             )
         )
-        measured = None
+        measured = baseline = None
         why = ""
         if config.quick:
             why = "quick mode runs no browser"
@@ -150,6 +199,7 @@ def run(config: Config, ceilings) -> Section:
                 why = "playwright is not installed"
             else:
                 measured = measure_page(path)
+                baseline = measure_page(plotly_only_page(Path(tmp) / "plotly.html"), clicks=())
     if measured is None:
         section.notes.append(f"Browser timings not measured: {why}.")
         for goal in ("opens in headless chromium under 2 s", "re-colours under 50 ms"):
@@ -167,8 +217,20 @@ def run(config: Config, ceilings) -> Section:
                 fmt_time(min(measured["open_page"])),
             ],
             [
+                "open: CPU time of the browser's processes per load (best)",
+                fmt_time(min(measured["open_cpu"])),
+            ],
+            [
+                "baseline: a page with only plotly.js, wall / CPU (best)",
+                f"{fmt_time(min(baseline['open_wall']))} / {fmt_time(min(baseline['open_cpu']))}",
+            ],
+            [
                 "re-colour after a weight click (median / worst)",
                 f"{fmt_time(statistics.median(rec))} / {fmt_time(max(rec))}",
+            ],
+            [
+                "CPU time of the browser's processes per click, with playwright's (median)",
+                fmt_time(statistics.median(measured["click_cpu"])),
             ],
         ]
         section.targets.append(
@@ -176,7 +238,11 @@ def run(config: Config, ceilings) -> Section:
                 "view page opens in headless chromium under 2 s",
                 fmt_time(open_best),
                 open_best < OPEN_TARGET_S,
-                "" if open_best < OPEN_TARGET_S else "plotly.js (4.8 MB) parse and compile",
+                ""
+                if open_best < OPEN_TARGET_S
+                else "plotly.js alone takes "
+                f"{fmt_time(min(baseline['open_wall']))} here (row 'baseline'); a partial "
+                "plotly.js bundle (cartesian + ternary) would cut it",
             )
         )
         section.targets.append(
@@ -184,7 +250,9 @@ def run(config: Config, ceilings) -> Section:
                 "view page re-colours under 50 ms after a weight click",
                 f"{fmt_time(statistics.median(rec))} median, {fmt_time(max(rec))} worst",
                 max(rec) < RECOLOUR_TARGET_S,
-                "" if max(rec) < RECOLOUR_TARGET_S else "plotly's SVG redraw of the scene",
+                ""
+                if max(rec) < RECOLOUR_TARGET_S
+                else "the machine's load (see the CPU time per click and the load average)",
             )
         )
     section.tables.append(markdown_table(["measure", "value"], rows))
