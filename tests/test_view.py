@@ -232,3 +232,29 @@ def test_reproduce_writes_the_page(tmp_path, capsys):
     data = _page_data(out / "view.html")
     assert data["candidates"] == ["T1", "T2", "T3", "T4"]
     assert data["title"] == "reproduce (paper preset)"
+
+
+def test_batch_index_links_the_worst_margin_and_most_contested_scenes(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    pq = pytest.importorskip("pyarrow.parquet")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    raw = json.loads(EXAMPLE.read_text())
+    for name, w in (("a", [0.2, 0.6, 0.2]), ("b", [1 / 3, 1 / 3, 1 / 3]), ("c", [0.1, 0.3, 0.6])):
+        raw["weights"] = dict(zip(["policymaker", "driver", "cyclist"], w, strict=True))
+        (scenes / f"{name}.json").write_text(json.dumps(raw))
+    table, index = tmp_path / "r.parquet", tmp_path / "index"
+    argv = ["batch", "evaluate", str(scenes), "--out", str(table), "--index", str(index)]
+    assert main([*argv, "--index-count", "2"]) == 0
+    assert f"wrote {index / 'index.html'} and " in capsys.readouterr().out
+    rows = pq.read_table(table).to_pylist()
+    text = (index / "index.html").read_text(encoding="utf-8")
+    worst, contested = text.split("Most contested")
+    by_margin = [r["scene"] for r in sorted(rows, key=lambda r: r["margin"])[:2]]
+    by_radius = [r["scene"] for r in sorted(rows, key=lambda r: r["stability_radius"])[:2]]
+    assert re.findall(r">(\w)</a>", worst) == by_margin
+    assert re.findall(r">(\w)</a>", contested) == by_radius
+    for href in set(re.findall(r'href="([^"]+)"', text)):
+        data = _page_data(index / href)
+        row = next(r for r in rows if f"scene_{r['index']:06d}.html" == href)
+        assert data["weights"] == pytest.approx(row["weights"])

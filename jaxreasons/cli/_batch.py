@@ -104,6 +104,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from jaxreasons.io import _atomic
 
     _atomic.check_output_file(args.out, "--out")
+    if args.index is not None:  # the index page (docs/view.md): checked before any work
+        from jaxreasons.view._page import require_plotly
+
+        _atomic.check_output_dir(args.index, "--index")
+        require_plotly()
     settings = _settings(args, weights=True)
     bar = _Rate("batch evaluate")
     try:
@@ -112,7 +117,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
         )
     finally:
         bar.close()
-    return _report(summary, args.out, "evaluated")
+    status = _report(summary, args.out, "evaluated")
+    if args.index is not None:
+        from jaxreasons.view._index import write_index
+
+        done = write_index(args.scenes, args.out, args.index, count=args.index_count)
+        sys.stdout.write(f"wrote {done['index']} and {len(done['pages'])} scene pages\n")
+    return status
 
 
 def run_inverse(args: argparse.Namespace) -> int:
@@ -250,6 +261,19 @@ def register(subparsers) -> None:
         "--weights",
         metavar="P,D,C",
         help="agent weights in agent order for every scene (default: each scene's)",
+    )
+    e.add_argument(
+        "--index",
+        metavar="DIR",
+        help="also write DIR/index.html linking the worst-margin and most contested scenes, "
+        "each to its own interactive page (needs jaxreasons[view]; docs/view.md)",
+    )
+    e.add_argument(
+        "--index-count",
+        type=int,
+        default=10,
+        metavar="N",
+        help="scenes in each list of --index (default 10)",
     )
     e.add_argument(
         "--no-radius",
