@@ -258,3 +258,14 @@ def test_batch_index_links_the_worst_margin_and_most_contested_scenes(tmp_path, 
         data = _page_data(index / href)
         row = next(r for r in rows if f"scene_{r['index']:06d}.html" == href)
         assert data["weights"] == pytest.approx(row["weights"])
+
+
+def test_the_view_module_and_the_parser_import_no_plotly():
+    import subprocess
+
+    code = (
+        "import sys, jaxreasons.view, jaxreasons.cli._main as m; m.build_parser(); "
+        "print(sys.modules.get('plotly') is not None)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False"]

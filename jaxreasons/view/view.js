@@ -424,7 +424,7 @@ View.prototype.mapLayout = function () {
   return {
     ternary: { sum: 1, aaxis: ax(2), baxis: ax(0), caxis: ax(1), bgcolor: "rgb(245,245,245)" },
     margin: { l: 50, r: 50, t: 40, b: 40 }, dragmode: false, hovermode: false,
-    legend: { orientation: "h", x: 0, y: -0.08 }, showlegend: true,
+    legend: { orientation: "h", x: 0, y: -0.08, itemclick: false, itemdoubleclick: false }, showlegend: true,
   };
 };
 
@@ -553,7 +553,7 @@ View.prototype.setWeights = function (w, regionsChanged) {
   let map = Promise.resolve();
   if (regionsChanged) {
     this.mapTraces_ = this.mapTraces();
-    map = Plotly.react(this.mapDiv, this.mapTraces_, this.mapLayout_, { displaylogo: false });
+    map = Plotly.react(this.mapDiv, this.mapTraces_, this.mapLayout_, { displayModeBar: false, responsive: true });
   }
   return map.then(() => new Promise(res => requestAnimationFrame(() => {
     const ms = performance.now() - start;
@@ -634,7 +634,7 @@ View.prototype.start = async function () {
   const [xr, yr] = this.sceneRange();
   this.sceneLayout = { margin: { l: 50, r: 72, t: 30, b: 40 }, hovermode: false,
     xaxis: { range: xr, title: { text: "x (m)" } }, yaxis: { range: yr, scaleanchor: "x", title: { text: "y (m)" } },
-    legend: { orientation: "h", x: 0, y: -0.15, font: { size: 10 } }, title: { text: "scene from above", font: { size: 12 } } };
+    legend: { orientation: "h", x: 0, y: -0.15, font: { size: 10 }, itemclick: false, itemdoubleclick: false }, title: { text: "scene from above", font: { size: 12 } } };
   this.ev = this.model.at(this.w);
   this.recolour(this.ev);
   this.info();
@@ -643,7 +643,7 @@ View.prototype.start = async function () {
   this.mapLayout_ = this.mapLayout();
   await Promise.all([
     Plotly.newPlot(this.sceneDiv, this.sceneTraces_, this.sceneLayout, { displaylogo: false, responsive: true }),
-    Plotly.newPlot(this.mapDiv, this.mapTraces_, this.mapLayout_, { displaylogo: false, responsive: true }),
+    Plotly.newPlot(this.mapDiv, this.mapTraces_, this.mapLayout_, { displayModeBar: false, responsive: true }),
   ]);
   this.draw();
   this.moveMarker();
