@@ -13,6 +13,7 @@ const PASTEL = ["rgb(102,197,204)", "rgb(246,207,113)", "rgb(248,156,116)", "rgb
 const SELECTED = "rgb(214,39,40)";
 const CLICKED = "rgb(227,119,194)";
 const NB = VIRIDIS.length;
+const LEVELS = 64;
 
 async function loadPlotly() {
   if (window.Plotly) return;
@@ -289,23 +290,35 @@ View.prototype.sceneRange = function () {
   return [[x0 - pad, x1 + pad], [y0 - pad, y1 + pad]];
 };
 
+const VIRIDIS_RGB = VIRIDIS.map(c => c.match(/\d+/g).map(Number));
+
 function viridis(f) {
   // the Viridis colour at f in [0, 1], interpolated between the ten stops
   const g = Math.max(0, Math.min(1, f)) * (NB - 1), i = Math.min(NB - 2, Math.floor(g)), r = g - i;
-  const p = VIRIDIS[i].match(/\d+/g).map(Number), q = VIRIDIS[i + 1].match(/\d+/g).map(Number);
-  return "rgb(" + [0, 1, 2].map(j => Math.round(p[j] + r * (q[j] - p[j]))).join(",") + ")";
+  const p = VIRIDIS_RGB[i], q = VIRIDIS_RGB[i + 1];
+  return "rgb(" + Math.round(p[0] + r * (q[0] - p[0])) + "," + Math.round(p[1] + r * (q[1] - p[1])) + "," +
+    Math.round(p[2] + r * (q[2] - p[2])) + ")";
 }
 
+const VIRIDIS_LEVELS = Array.from({ length: LEVELS }, (_, b) => viridis((b + 0.5) / LEVELS));
+
 View.prototype.recolour = function (ev) {
-  // each candidate's colour at the current weights, and the drawing order (best on top)
+  // each candidate into one of LEVELS colour levels of its score at the current weights (one
+  // canvas stroke per level, lowest first: the best drawn on top)
   const K = this.K;
   let lo = Infinity, hi = -Infinity;
   for (let k = 0; k < K; k++) { const s = ev.score[k]; if (s > -Infinity) { lo = Math.min(lo, s); hi = Math.max(hi, s); } }
   if (!(hi >= lo)) { lo = 0; hi = 1; }
   const span = hi > lo ? hi - lo : 1;
-  this.colours = new Array(K);
-  for (let k = 0; k < K; k++) this.colours[k] = ev.score[k] > -Infinity ? viridis((ev.score[k] - lo) / span) : "rgb(200,200,200)";
-  this.order = Array.from({ length: K }, (_, k) => k).sort((a, b) => ev.score[a] - ev.score[b]);
+  const groups = [];
+  for (let b = 0; b < LEVELS; b++) groups.push([]);
+  this.unscored = [];
+  for (let k = 0; k < K; k++) {
+    const s = ev.score[k];
+    if (!(s > -Infinity)) { this.unscored.push(k); continue; }
+    groups[Math.min(LEVELS - 1, Math.floor((s - lo) / span * LEVELS))].push(k);
+  }
+  this.groups = groups;
   this.range = [lo, hi];
   document.getElementById("jr-cb-lo").textContent = fmt(lo);
   document.getElementById("jr-cb-hi").textContent = fmt(hi);
@@ -340,7 +353,19 @@ View.prototype.draw = function () {
   };
   ctx.lineWidth = 1;
   ctx.globalAlpha = 0.9;
-  for (const k of this.order) { ctx.strokeStyle = this.colours[k]; path(D.x[k], D.y[k]); ctx.stroke(); }
+  const trace = (k) => {
+    const xs = D.x[k], ys = D.y[k];
+    ctx.moveTo(X(xs[0]), Y(ys[0]));
+    for (let i = 1; i < xs.length; i++) ctx.lineTo(X(xs[i]), Y(ys[i]));
+  };
+  if (this.unscored.length) {
+    ctx.strokeStyle = "rgb(200,200,200)"; ctx.beginPath(); this.unscored.forEach(trace); ctx.stroke();
+  }
+  this.groups.forEach((group, b) => {
+    if (!group.length) return;
+    ctx.strokeStyle = VIRIDIS_LEVELS[b];
+    ctx.beginPath(); group.forEach(trace); ctx.stroke();
+  });
   ctx.globalAlpha = 1;
   const poly = (fp, stroke, fill) => { path(fp[0], fp[1]); ctx.closePath(); ctx.fillStyle = fill; ctx.fill(); ctx.strokeStyle = stroke; ctx.stroke(); };
   this.placed = [];
