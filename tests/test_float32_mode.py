@@ -7,6 +7,7 @@ checked against NumPy float64 references computed here from the child's own agen
 and against the engine in float64 in this process.
 """
 
+import importlib.util
 import json
 import os
 import shutil
@@ -199,7 +200,9 @@ def test_cli_reproduce_in_float32(tmp_path):
     # Every promised file (tests/test_reproduce.py checks the numbers, in float64).
     figures = ("scenario", "timeline", "balance", "weight_map")
     expected = {f"{f}.{ext}" for f in figures for ext in ("png", "pdf")}
-    assert {p.name for p in out.iterdir()} == expected | {"report.md", "report.json"}
+    # and the interactive page where the view extra is installed (docs/view.md)
+    page = {"view.html"} if importlib.util.find_spec("plotly") is not None else set()
+    assert {p.name for p in out.iterdir()} == expected | {"report.md", "report.json"} | page
     assert set(report["figures"]) == expected
     for f in figures:
         assert (out / f"{f}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
