@@ -227,3 +227,26 @@ def test_slice_sliders_recompute_the_exact_regions(browser, tmp_path, shots):
         page.page.screenshot(path=str(shots / "view-real-slice.png"), full_page=True)
     finally:
         page.page.close()
+
+
+def test_clicking_a_trajectory_makes_it_the_clicked_candidate(example):
+    page, scenario, S = example
+    names = scenario.candidate_names
+    # the last sample of each candidate, in page pixels, and the one lying alone (8 px)
+    points = page.page.evaluate(
+        """() => { const jr = window.jr, g = jr.axes(), box = jr.sceneDiv.getBoundingClientRect();
+            return jr.D.x.map((xs, k) => {
+                const t = xs.length - 1;
+                return [box.left + window.scrollX + g.left + jr.toPixel.X(xs[t]),
+                        box.top + window.scrollY + g.top + jr.toPixel.Y(jr.D.y[k][t])]; }); }"""
+    )
+    p = np.array(points)
+    gap = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(len(p)) * 1e9
+    k = int(np.argmax(gap.min(axis=1)))
+    assert gap[k].min() > 16
+    page.page.mouse.click(*points[k])
+    page.page.wait_for_function(f"window.jr.clicked === {k}")
+    assert f"clicked {names[k]}" in page.page.text_content("#jr-table") or (
+        page.page.text_content("#jr-selected") == names[k]
+    )
+    assert page.errors == []
