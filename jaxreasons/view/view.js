@@ -23,7 +23,6 @@ async function loadPlotly() {
   for (let i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
   const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
   const code = await new Response(stream).text();
-  window.jrUnpackMs = performance.now();
   const s = document.createElement("script");
   s.textContent = code;
   document.head.appendChild(s);
@@ -717,8 +716,9 @@ View.prototype.start = async function () {
   try {
     const D = JSON.parse(document.getElementById("jr-data").textContent);
     await loadPlotly();
-    window.jrPlotlyMs = performance.now();
+    const loaded = performance.now();
     const view = new View(D);
+    view.timings.plotly_ms = loaded;
     window.jr = view;
     await view.start();
     view.timings.open_ms = performance.now();
