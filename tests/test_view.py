@@ -199,3 +199,73 @@ def test_cli_region_file_and_out_checks(tmp_path, capsys):
     bad.write_text(json.dumps([[0.5, 0.7, 0.1], [0.2, 0.2, 0.6], [0.1, 0.1, 0.8]]))
     assert main(["view", str(EXAMPLE), "--out", str(out), "--region", f"r={bad}"]) == 2
     assert "--region: expected points of the simplex" in capsys.readouterr().err
+
+
+def _page_data(path):
+    text = Path(path).read_text(encoding="utf-8")
+    return json.loads(re.search(r'id="jr-data">(.*?)</script>', text, re.S).group(1))
+
+
+def test_inverse_out_writes_the_page_with_the_consistent_region(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    from jaxreasons.weights import polygon_area3
+
+    out = tmp_path / "inv"
+    argv = ["inverse", str(EXAMPLE), "--observed", "T4", "--out", str(out), "--resolution", "30"]
+    assert main(argv) == 0
+    assert f"wrote view: {out / 'view.html'}" in capsys.readouterr().out
+    data = _page_data(out / "view.html")
+    report = json.loads((out / "inverse.json").read_text())
+    (overlay,) = data["overlays"]
+    assert overlay["label"] == "consistent with the observation"
+    assert overlay["vertices"] == report["region"]["exact_vertices"]
+    assert polygon_area3(overlay["vertices"]) == pytest.approx(report["region"]["exact_area"])
+    assert data["observed"] == 3
+
+
+@pytest.mark.slow
+def test_reproduce_writes_the_page(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    out = tmp_path / "repro"
+    assert main(["reproduce", "--out", str(out), "--divisions", "6", "--dpi", "10"]) == 0
+    assert "view.html" in capsys.readouterr().out
+    data = _page_data(out / "view.html")
+    assert data["candidates"] == ["T1", "T2", "T3", "T4"]
+    assert data["title"] == "reproduce (paper preset)"
+
+
+def test_batch_index_links_the_worst_margin_and_most_contested_scenes(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    pq = pytest.importorskip("pyarrow.parquet")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    raw = json.loads(EXAMPLE.read_text())
+    for name, w in (("a", [0.2, 0.6, 0.2]), ("b", [1 / 3, 1 / 3, 1 / 3]), ("c", [0.1, 0.3, 0.6])):
+        raw["weights"] = dict(zip(["policymaker", "driver", "cyclist"], w, strict=True))
+        (scenes / f"{name}.json").write_text(json.dumps(raw))
+    table, index = tmp_path / "r.parquet", tmp_path / "index"
+    argv = ["batch", "evaluate", str(scenes), "--out", str(table), "--index", str(index)]
+    assert main([*argv, "--index-count", "2"]) == 0
+    assert f"wrote {index / 'index.html'} and " in capsys.readouterr().out
+    rows = pq.read_table(table).to_pylist()
+    text = (index / "index.html").read_text(encoding="utf-8")
+    worst, contested = text.split("Most contested")
+    by_margin = [r["scene"] for r in sorted(rows, key=lambda r: r["margin"])[:2]]
+    by_radius = [r["scene"] for r in sorted(rows, key=lambda r: r["stability_radius"])[:2]]
+    assert re.findall(r">(\w)</a>", worst) == by_margin
+    assert re.findall(r">(\w)</a>", contested) == by_radius
+    for href in set(re.findall(r'href="([^"]+)"', text)):
+        data = _page_data(index / href)
+        row = next(r for r in rows if f"scene_{r['index']:06d}.html" == href)
+        assert data["weights"] == pytest.approx(row["weights"])
+
+
+def test_the_view_module_and_the_parser_import_no_plotly():
+    import subprocess
+
+    code = (
+        "import sys, jaxreasons.view, jaxreasons.cli._main as m; m.build_parser(); "
+        "print(sys.modules.get('plotly') is not None)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False"]
