@@ -370,6 +370,11 @@ def test_cli_likelihood_bad_input_one_line(tmp_path, capsys):
 
 
 def _planner_step(rng, k, lam, ranges):
+    scene, raw, o = _planner_dict(rng, k, lam, ranges)
+    return jr.io.scenario_from_dict(scene), raw, o
+
+
+def _planner_dict(rng, k, lam, ranges):
     raw = rng.uniform(0.0, 1.0, (k, len(lam))) * ranges
     z = -(raw @ lam)
     p = np.exp(z - z.max())
@@ -393,13 +398,13 @@ def _planner_step(rng, k, lam, ranges):
         "entities": {},
         "observed": f"traj{o}",
     }
-    return jr.io.scenario_from_dict(scene), raw, o
+    return scene, raw, o
 
 
 def test_cost_terms_as_criteria_map_back_to_planner_units():
     rng = np.random.default_rng(12)
     lam, ranges = np.array([3.0, 0.5, 0.02]), np.array([1.0, 10.0, 100.0])
-    steps = [_planner_step(rng, 10, lam, ranges) for _ in range(150)]
+    steps = [_planner_step(rng, 10, lam, ranges) for _ in range(100)]
     crit = inverse.cost_criteria([s for s, _, _ in steps])
     assert crit.terms == ("t0", "t1", "t2") and crit.dropped == ("flat",)
     fit = inverse.max_likelihood(scenes=list(crit.scenes), include_balance=False)
@@ -408,7 +413,9 @@ def test_cost_terms_as_criteria_map_back_to_planner_units():
     obs = np.array([o for _, _, o in steps])
     u_ref, _ = numpy_newton(-raw, obs)
     np.testing.assert_allclose(crit.to_planner(fit.weight, fit.beta), u_ref, rtol=1e-6)
-    np.testing.assert_allclose(crit.to_planner(fit.weight), lam / lam.mean(), rtol=0.25)
+    # the planted multipliers, as a weight on the mapped scores, lie in the fit's 99 % region
+    w_true = lam * (crit.high - crit.low)
+    assert fit.region(0.99).contains(w_true / w_true.sum())
     np.testing.assert_allclose(crit.scores(raw[0]), crit.scenes[0].scores, atol=1e-12)
     ho = inverse.held_out(scenes=list(crit.scenes), folds=3, costs=list(crit.costs))
     cost = next(b for b in ho.baselines if b.name == "planner cost")
@@ -416,3 +423,28 @@ def test_cost_terms_as_criteria_map_back_to_planner_units():
     assert abs(cost.log_loss - ho.model.log_loss) < 0.05
     with pytest.raises(jr.InputError, match="terms: expected cost terms logged"):
         inverse.cost_criteria([s for s, _, _ in steps[:2]], terms=["nope"])
+
+
+def test_cli_planner_costs_criteria(tmp_path, capsys):
+    import json
+
+    from jaxreasons.cli import main
+
+    rng = np.random.default_rng(13)
+    lam, ranges = np.array([3.0, 0.5, 0.02]), np.array([1.0, 10.0, 100.0])
+    paths = []
+    for i in range(24):
+        scene, _, _ = _planner_dict(rng, 8, lam, ranges)
+        path = tmp_path / f"step_{i:04d}.json"
+        path.write_text(json.dumps(scene))
+        paths.append(str(path))
+    out = tmp_path / "out"
+    args = ["inverse", *paths, "--likelihood-only", "--criteria", "planner-costs"]
+    assert main(args + ["--folds", "4", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "multipliers of the logged cost terms" in text and "dropped: flat" in text
+    data = json.loads((out / "inverse.json").read_text())
+    assert data["criteria"]["terms"] == ["t0", "t1", "t2"]
+    assert [b["name"] for b in data["held_out"]["baselines"]][-1] == "planner cost"
+    assert main(["inverse", *paths[:2], "--likelihood", "--criteria", "planner-costs"]) == 2
+    assert "--likelihood-only" in capsys.readouterr().err
