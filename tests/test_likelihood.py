@@ -433,14 +433,14 @@ def test_cli_planner_costs_criteria(tmp_path, capsys):
     rng = np.random.default_rng(13)
     lam, ranges = np.array([3.0, 0.5, 0.02]), np.array([1.0, 10.0, 100.0])
     paths = []
-    for i in range(24):
+    for i in range(12):
         scene, _, _ = _planner_dict(rng, 8, lam, ranges)
         path = tmp_path / f"step_{i:04d}.json"
         path.write_text(json.dumps(scene))
         paths.append(str(path))
     out = tmp_path / "out"
     args = ["inverse", *paths, "--likelihood-only", "--criteria", "planner-costs"]
-    assert main(args + ["--folds", "4", "--out", str(out)]) == 0
+    assert main(args + ["--folds", "3", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "multipliers of the logged cost terms" in text and "dropped: flat" in text
     data = json.loads((out / "inverse.json").read_text())

@@ -344,8 +344,6 @@ def compare_reasons(
     scenes' score matrices) on the same scenes and compare them (module docstring).
 
     **Returns:** a :class:`Comparison`."""
-    from scipy.stats import chi2
-
     if not isinstance(reason_sets, Mapping) or not reason_sets:
         raise InputError("reason_sets", "a mapping name -> list of agents", repr(reason_sets))
     _, d, agents = _resolved(agent_scores, observed, scenes, names, agent_names, phi)
@@ -386,5 +384,5 @@ def compare_reasons(
             if columns[small.name] < columns[big.name]:
                 stat = max(0.0, 2.0 * (big.log_likelihood - small.log_likelihood))
                 df = big.num_parameters - small.num_parameters
-                tests.append(RatioTest(small.name, big.name, stat, df, float(chi2.sf(stat, df))))
+                tests.append(RatioTest(small.name, big.name, stat, df, _logit.chi2_sf(stat, df)))
     return Comparison(tuple(fits), tuple(tests), d.num_scenes, len(parts))

@@ -332,11 +332,14 @@ def check_identified(d: Design, agents: Sequence[str]) -> None:
     of every scene), or the columns are linearly dependent within scenes."""
     if d.rows.shape[0] == d.num_scenes:
         raise InputError("scenes", "scenes with at least two candidates", "one candidate each")
-    centred = d.rows - np.repeat((_per_scene(d, d.rows_t) / d.counts).T, d.counts, axis=0)
-    scale = np.abs(d.rows).max(initial=0.0)
-    spread = np.abs(centred).max(axis=0)
+    # the within-scene scatter of the columns, sum_s sum_a (x - mean_s)(x - mean_s)^T
+    raw = d.rows_t @ d.rows
+    sums = _per_scene(d, d.rows_t)  # (n, S)
+    scatter = raw - (sums / d.counts) @ sums.T
+    scatter = 0.5 * (scatter + scatter.T)
+    scale = np.maximum(np.diag(raw), 1e-300)
     for i, name in enumerate(agents):
-        if spread[i] <= 1e-12 * max(1.0, scale):
+        if scatter[i, i] <= 1e-12 * scale[i]:
             raise InputError(
                 f"agent_scores[:, {i}] ({name})",
                 "scores that differ between the candidates of some scene (a column constant "
@@ -344,26 +347,37 @@ def check_identified(d: Design, agents: Sequence[str]) -> None:
                 "identified)",
                 "a constant column",
             )
-    ev = np.linalg.eigvalsh(centred.T @ centred)
-    if ev[0] <= 1e-12 * ev[-1]:
+    norm = np.sqrt(np.diag(scatter))
+    ev = np.linalg.eigvalsh(scatter / np.outer(norm, norm))
+    if ev[0] <= 1e-10:
         raise InputError(
             "agent_scores",
             "agent columns that are not linearly dependent over the candidates (their weights "
             "are then not identified)",
-            f"columns {', '.join(agents)} of rank {int(np.sum(ev > 1e-12 * ev[-1]))}",
+            f"columns {', '.join(agents)} of rank {int(np.sum(ev > 1e-10))}",
         )
 
 
 def z_value(level: float) -> float:
-    from scipy.stats import norm
+    """The two-sided normal quantile of ``level`` (scipy.special: scipy.stats costs seconds
+    to import)."""
+    from scipy.special import erfinv
 
-    return float(norm.ppf(0.5 + level / 2))
+    return float(math.sqrt(2.0) * erfinv(level))
 
 
 def chi2_quantile(level: float, df: int) -> float:
-    from scipy.stats import chi2
+    """The ``level`` quantile of the chi-square law with ``df`` degrees of freedom."""
+    from scipy.special import gammaincinv
 
-    return float(chi2.ppf(level, df))
+    return float(2.0 * gammaincinv(df / 2.0, level))
+
+
+def chi2_sf(statistic: float, df: int) -> float:
+    """$P(\\chi^2_{df} > $ ``statistic``$)$."""
+    from scipy.special import gammaincc
+
+    return float(gammaincc(df / 2.0, statistic / 2.0))
 
 
 def check_level(level: float) -> float:
