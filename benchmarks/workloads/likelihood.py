@@ -140,8 +140,9 @@ def run(config: Config, ceilings: Ceilings) -> Section:
         "(S scenes of K uniform candidates, planted Dirichlet weight, beta 8): the whole call "
         "(scene checks, the float64 projected Newton fit, covariance, region, predictions). "
         "*bare kernel*: the Newton fit alone on the stacked design. NumPy baseline: a plain "
-        "unconstrained Newton on dense (S, K, n) arrays (what a user would write); Python "
-        "column: statsmodels' `ConditionalLogit` (Newton, tol 1e-12) where installed. "
+        "unconstrained Newton on dense (S, K, n) arrays (what a user would write). In this "
+        "section the *authors' loop* column holds statsmodels' `ConditionalLogit` (Newton, "
+        "tol 1e-12, one call) where installed. "
         "*agreement*: the largest difference in w from statsmodels (else the NumPy Newton).",
     )
     repeat = min(config.repeat, 5)
