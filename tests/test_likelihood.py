@@ -448,3 +448,35 @@ def test_cli_planner_costs_criteria(tmp_path, capsys):
     assert [b["name"] for b in data["held_out"]["baselines"]][-1] == "planner cost"
     assert main(["inverse", *paths[:2], "--likelihood", "--criteria", "planner-costs"]) == 2
     assert "--likelihood-only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "log",
+    [
+        "tests/data/frenetix/trajectories.csv",
+        "/work/shared/data/frenetix-log-sample/trajectories.csv",
+    ],
+)
+def test_cost_criteria_of_a_real_planner_log(log):
+    from pathlib import Path
+
+    from jaxreasons.adapters.planner_log import read_planner_log
+
+    if not Path(log).exists():
+        pytest.skip(f"{log} is not here")
+    crit = inverse.cost_criteria(read_planner_log(log))
+    assert crit.terms == (
+        "distance_to_reference_path",
+        "lateral_jerk",
+        "longitudinal_jerk",
+        "prediction",
+        "velocity_offset",
+    )
+    assert "velocity" in crit.dropped and len(crit.scenes) == 2
+    # the executed candidate is the one of least logged total: the choices are separable
+    for scene, cost in zip(crit.scenes, crit.costs):
+        assert scene.observed == int(np.argmin(cost))
+    fit = inverse.max_likelihood(
+        scenes=list(crit.scenes), agent_names=crit.terms, include_balance=False
+    )
+    assert fit.explained.all() and fit.separable

@@ -260,6 +260,8 @@ def _print_likelihood(fit, ho, note, cmp, w, crit=None) -> None:
         line += f" (se {fit.beta_se:.3g})"
     if fit.beta_at_bound:
         line += " (at its upper bound: separable data)"
+    elif fit.separable:
+        line += " (the observations are separable: beta is not determined)"
     print(line + f", log-likelihood {fit.log_likelihood:.4f} ({fit.method})")
     if crit is not None:
         lam = crit.to_planner(fit.weight)

@@ -100,18 +100,33 @@ def cost_criteria(
     """Cost-term criteria of planner steps (module docstring).
 
     ``scenarios``: :class:`jaxreasons.Scenario` objects of converted planner steps (their
-    candidates' ``metadata.cost``); ``observed``: one choice per scene (default each
-    scenario's own ``observed``); ``terms``: the cost terms to use (default every term logged
-    for every candidate, without the total).
+    candidates' ``metadata.cost``), or a planner log read by
+    :func:`jaxreasons.adapters.planner_log.read_planner_log` (every step, in time order, the
+    executed candidate observed: :func:`~jaxreasons.adapters.planner_log.match_executed`; no
+    map needed); ``observed``: one choice per scene (default each scenario's own
+    ``observed``); ``terms``: the cost terms to use (default every term logged for every
+    candidate, without the total).
     """
-    if not scenarios:
-        raise InputError("scenarios", "a non-empty list of planner steps", "none")
     per_scene = []
-    for s, scen in enumerate(scenarios):
-        names, rows = _candidate_costs(scen, f"scene {s}")
-        obs = observed[s] if observed is not None else getattr(scen, "observed", None)
-        index = resolve_observed(obs, names, f"scenes[{s}].observed")
-        per_scene.append((names, rows, index))
+    if hasattr(scenarios, "steps") and hasattr(scenarios, "history"):
+        from jaxreasons.adapters.planner_log import match_executed
+
+        for k in sorted(scenarios.steps):
+            step = scenarios.steps[k]
+            names = tuple(step.candidates)
+            rows = [dict(c["metadata"]["cost"]) for c in step.candidates.values()]
+            obs = match_executed(step)[0] if observed is None else observed[len(per_scene)]
+            per_scene.append((names, rows, resolve_observed(obs, names, f"step {k}: observed")))
+    else:
+        if not scenarios:
+            raise InputError("scenarios", "a non-empty list of planner steps", "none")
+        for s, scen in enumerate(scenarios):
+            names, rows = _candidate_costs(scen, f"scene {s}")
+            obs = observed[s] if observed is not None else getattr(scen, "observed", None)
+            index = resolve_observed(obs, names, f"scenes[{s}].observed")
+            per_scene.append((names, rows, index))
+    if not per_scene:
+        raise InputError("scenarios", "a non-empty list of planner steps", "none")
     common = set.intersection(*(set(r) for _, rows, _ in per_scene for r in rows))
     if terms is None:
         chosen = sorted(common - {TOTAL})

@@ -217,6 +217,15 @@ class LikelihoodFit:
     converged: bool = True
     num_parameters: int = 0
 
+    @property
+    def separable(self) -> bool:
+        """Whether the observations are (numerically) separable: $\\beta$ stopped at its
+        bound, or every observed choice already has probability 1 to within $10^{-6}$ in all
+        (the Newton fit stops there, as the remaining gain is below its tolerance). $\\beta$
+        and the intervals then mean little: prefer
+        :func:`jaxreasons.inverse.consistent_region`."""
+        return bool(self.beta_fitted and (self.beta_at_bound or self.log_likelihood > -1e-6))
+
     def region(self, level: float | None = None) -> CredibleRegion | None:
         """The Wald region of $\\mathbf w$ at ``level`` (default the fit's ``level``);
         ``None`` on the general path."""
@@ -256,6 +265,7 @@ class LikelihoodFit:
             "iterations": self.iterations,
             "converged": self.converged,
             "num_parameters": self.num_parameters,
+            "separable": self.separable,
         }
 
 

@@ -164,6 +164,8 @@ def likelihood_markdown(data: dict) -> list[str]:
         beta += " (given)"
     elif fit["beta_at_bound"]:
         beta += " (at its upper bound: the observations are separable)"
+    elif fit.get("separable"):
+        beta += " (the observations are separable: every one has probability 1 to 1e-6)"
     lines += [
         f"- maximum-likelihood weight: {_fmt_w(fit['weight'], agents)}, {beta}",
         f"- log-likelihood {fit['log_likelihood']:.6f} nats over "
