@@ -450,20 +450,12 @@ def test_cli_planner_costs_criteria(tmp_path, capsys):
     assert "--likelihood-only" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(
-    "log",
-    [
-        "tests/data/frenetix/trajectories.csv",
-        "/work/shared/data/frenetix-log-sample/trajectories.csv",
-    ],
-)
-def test_cost_criteria_of_a_real_planner_log(log):
+def test_cost_criteria_of_a_real_planner_log():
     from pathlib import Path
 
     from jaxreasons.adapters.planner_log import read_planner_log
 
-    if not Path(log).exists():
-        pytest.skip(f"{log} is not here")
+    log = Path(__file__).parent / "data" / "frenetix" / "trajectories.csv"
     crit = inverse.cost_criteria(read_planner_log(log))
     assert crit.terms == (
         "distance_to_reference_path",

@@ -107,7 +107,7 @@ def cost_criteria(
     ``observed``); ``terms``: the cost terms to use (default every term logged for every
     candidate, without the total).
     """
-    per_scene = []
+    per_scene: list[tuple[tuple[str, ...], list[dict], int]] = []
     if hasattr(scenarios, "steps") and hasattr(scenarios, "history"):
         from jaxreasons.adapters.planner_log import match_executed
 
