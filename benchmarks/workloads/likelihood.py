@@ -4,6 +4,7 @@ its 95 % Wald region over repeated planted data sets."""
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import numpy as np
@@ -89,7 +90,7 @@ def _cpu_time(call, repeat: int) -> float:
     return best
 
 
-def _fleet(s: int, k: int, n: int, repeat: int) -> Row:
+def _fleet(s: int, k: int, n: int, repeat: int) -> list[Row]:
     """The map-reduce fit of ``batch inverse --likelihood`` in this process: ``s`` planted
     scenes in blocks of 256, each block generated on its own (the fleet is never one array)."""
     from jaxreasons.batch._cluster import InProcess
@@ -115,17 +116,51 @@ def _fleet(s: int, k: int, n: int, repeat: int) -> Row:
     fit = out["fit"]
     err = float(np.abs(fit.weight - w).max())
     sd = float(np.sqrt(np.diag(fit.covariance_w)).max())
-    return Row(
-        f"S = {s:,}, K = {k}, n = {n} (blocks of 256, map-reduce in-process)",
-        s * k,
-        Timing(steady, median, max(first - steady, 0.0), count),
-        extra={
-            "CPU time": fmt_time(cpu),
-            "iterations": str(fit.result.iterations),
-            "agreement": f"planted w within {err:.1e} (largest sd {sd:.1e})",
-            "log-likelihood": f"{fit.result.log_likelihood:.1f}",
-        },
+    rows = [
+        Row(
+            f"S = {s:,}, K = {k}, n = {n} (blocks of 256, map-reduce in-process)",
+            s * k,
+            Timing(steady, median, max(first - steady, 0.0), count),
+            extra={
+                "CPU time": fmt_time(cpu),
+                "iterations": str(fit.result.iterations),
+                "agreement": f"planted w within {err:.1e} (largest sd {sd:.1e})",
+                "log-likelihood": f"{fit.result.log_likelihood:.1f}",
+            },
+        )
+    ]
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return rows
+    from jaxreasons.batch._cluster import runner
+
+    pool = runner(workers=2)
+    try:
+        # the workers import the package first (not timed: a worker does it once)
+        pool.client.run(importlib.import_module, "jaxreasons.batch._likelihood")
+        t0 = time.perf_counter()
+        there, sums = fit_blocks(designs, names, pool)
+        spent = time.perf_counter() - t0
+    finally:
+        pool.close()
+    diff = float(np.abs(there.u - fit.u).max() / np.abs(fit.u).max())
+    if diff > 1e-9:
+        raise AssertionError(f"likelihood fleet: the cluster's u differs by {diff:.1e}")
+    rows.append(
+        Row(
+            f"S = {s:,}, K = {k}, n = {n} (the same on a 2-worker local Dask cluster)",
+            s * k,
+            Timing(spent, spent, None, 1),
+            extra={
+                "CPU time": "-",
+                "iterations": f"{there.result.iterations} ({sums.calls} map rounds)",
+                "agreement": f"u equal to the in-process fit to {diff:.0e} (relative)",
+                "log-likelihood": f"{there.result.log_likelihood:.1f}",
+            },
+        )
     )
+    return rows
 
 
 def run(config: Config, ceilings: Ceilings) -> Section:
@@ -220,8 +255,9 @@ def run(config: Config, ceilings: Ceilings) -> Section:
                 )
             )
     if not config.quick:
-        section.rows.append(_fleet(10_000, 750, 8, repeat=2))
-        fleet = section.rows[-1].jax.steady
+        fleet_rows = _fleet(10_000, 750, 8, repeat=2)
+        section.rows.extend(fleet_rows)
+        fleet = fleet_rows[0].jax.steady
         section.targets.append(
             Target(
                 f"S = 10^4 scenes x 750 x n = 8 in-process under {FLEET_TARGET_S:g} s",
@@ -231,6 +267,12 @@ def run(config: Config, ceilings: Ceilings) -> Section:
             )
         )
     section.extra_columns = ("CPU time", "iterations", "agreement", "log-likelihood")
+    section.notes.append(
+        "Fleet rows: the Newton map-reduce of `batch inverse --likelihood` on blocks already in "
+        "memory (the first map, evaluating scene files to score matrices, is not timed here); "
+        "the cluster row includes sending the blocks to the workers once (one call, the "
+        "cluster's start and the workers' import of the package not included)."
+    )
     section.notes.append(
         "*CPU time*: the least process CPU time (all threads) of one whole call over the "
         "repeats: on a shared machine the wall time includes waiting for a core, CPU time "
