@@ -83,8 +83,9 @@ def design(scores: Sequence[np.ndarray], observed: Sequence[int]) -> Design:
     """Stack ``(K_s, n)`` score matrices and observed indices into a :class:`Design`."""
     counts = np.asarray([s.shape[0] for s in scores], np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    rows = np.concatenate([np.asarray(s, np.float64) for s in scores], axis=0)
-    return Design(rows, starts, counts, np.asarray(observed, np.int64))
+    # built agent-major at once (one copy): Design keeps rows_t and views rows from it
+    rows_t = np.concatenate([np.asarray(s, np.float64).T for s in scores], axis=1)
+    return Design(rows_t.T, starts, counts, np.asarray(observed, np.int64))
 
 
 def padded(d: Design, values: np.ndarray, fill: float = -np.inf) -> np.ndarray:
