@@ -487,3 +487,27 @@ def test_search_projections_are_the_exact_projections(n):
         assert np.all(A @ w - c >= -1e-9)
         assert np.linalg.norm(w - w0) <= np.linalg.norm(ref.x - w0) + 1e-9
         np.testing.assert_allclose(w, ref.x, atol=1e-6)
+
+
+def test_query_options_object_equals_keywords():
+    S = random_scores(0)
+    opts = inverse.QueryOptions(seed=3, orderings=[("cyclist", "driver")], **FAST)
+    a = inverse.consistent_region(S, 1, options=opts)
+    b = inverse.consistent_region(S, 1, seed=3, orderings=[("cyclist", "driver")], **FAST)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.area == b.area and a.exact_area == b.exact_area
+    # a keyword overrides the field of the options object
+    c = inverse.consistent_region(S, 1, options=opts, orderings=None)
+    d = inverse.consistent_region(S, 1, seed=3, **FAST)
+    np.testing.assert_array_equal(c.points, d.points)
+    # one options object serves every query; a keyword a query does not read is refused
+    ref = np.array([0.2, 0.5, 0.3])
+    shifted = inverse.minimal_shift(S, 1, ref, options=opts)
+    assert shifted.distance == inverse.minimal_shift(S, 1, options=opts, reference=ref).distance
+    assert inverse.most_balanced(S, 1, options=opts).verified
+    with pytest.raises(TypeError, match="unexpected keyword argument 'lattice'"):
+        inverse.minimal_shift(S, 1, lattice=4)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'edge_margin'"):
+        inverse.consistent_region(S, 1, edge_margin=0.1)
+    with pytest.raises(jr.InputError, match="options: expected an inverse.QueryOptions"):
+        inverse.consistent_region(S, 1, options={"seed": 3})

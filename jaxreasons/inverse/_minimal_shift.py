@@ -91,10 +91,14 @@ def minimal_shift(
     ``reference`` $\mathbf r$ (``n`` weights summing to 1), ``threshold``, ``bounds``,
     ``orderings``, as for :func:`consistent_region`.
 
-    **Other arguments (keyword-only):** ``names``, ``agent_names``, ``balance_variant``,
-    ``w_star``, ``phi``, ``dtype`` as for :func:`consistent_region`; ``edge_margin`` $m$
-    (weight units, default $10^{-4}$); ``num_starts`` (seeds of the non-convex case),
-    ``steps`` (dual-ascent iterations), ``seed``.
+    **Other arguments (keyword-only):** ``options``, an
+    :class:`~jaxreasons.inverse.QueryOptions`, or its fields as keywords: ``names``,
+    ``agent_names``, ``balance_variant``, ``w_star``, ``phi``, ``dtype`` as for
+    :func:`consistent_region`; ``edge_margin`` $m$ (weight units, default $10^{-4}$);
+    ``num_starts`` (seeds of the non-convex case, default 64), ``steps`` (dual-ascent
+    iterations, default 1,500), ``seed``. The best verified points are finished in float64
+    by SciPy's SLSQP on the same set (so the answer does not depend on the float32 bits of
+    the searches).
 
     Linear problems (no threshold): the projection of $\mathbf r$ by projected gradient
     ascent on the dual (optax SGD with Nesterov momentum), checked against the exact

@@ -154,10 +154,11 @@ def most_balanced(
     **Main arguments:** ``agent_scores`` and ``observed`` (one scene) or ``scenes``,
     ``threshold``, ``bounds``, ``orderings``, as for :func:`consistent_region`.
 
-    **Other arguments (keyword-only):** ``reference`` (only the point ``distance`` is measured
-    to, default $1/n$), ``names``, ``agent_names``, ``balance_variant``, ``w_star``, ``phi``,
-    ``dtype``, ``edge_margin``, ``num_starts``, ``steps``, ``seed`` as for
-    :func:`minimal_shift`.
+    **Other arguments (keyword-only):** ``options`` (an
+    :class:`~jaxreasons.inverse.QueryOptions`) or its fields as keywords: ``reference`` (only
+    the point ``distance`` is measured to, default $1/n$), ``names``, ``agent_names``,
+    ``balance_variant``, ``w_star``, ``phi``, ``dtype``, ``edge_margin``, ``num_starts``,
+    ``steps``, ``seed`` as for :func:`minimal_shift`.
 
     $B$ is the product of two non-negative concave functions of $\mathbf w$, so it is
     quasi-concave. Linear problems: for a level $t$ the best weight with
