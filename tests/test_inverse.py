@@ -511,3 +511,27 @@ def test_query_options_object_equals_keywords():
         inverse.consistent_region(S, 1, edge_margin=0.1)
     with pytest.raises(jr.InputError, match="options: expected an inverse.QueryOptions"):
         inverse.consistent_region(S, 1, options={"seed": 3})
+
+
+def test_least_violating_weight_is_the_most_explained_by_both_exact_paths(monkeypatch):
+    """Eight random scenes, observed at scattered weights: the least-violating weight explains
+    as many scenes as the best point of a fine lattice (NumPy argmax), by the subset margin
+    programs and by the mixed-integer program alike."""
+    from jaxreasons.inverse import _search
+
+    rng = np.random.default_rng(3)  # a draw where at most 6 of the 8 fit together
+    mats = [rng.uniform(0, 1, (12, 3)) for _ in range(8)]
+    observed = [int(np.argmax(S @ rng.dirichlet(np.ones(3)))) for S in mats]
+    counts = sum(np_explained(S, o, FINE).astype(int) for S, o in zip(mats, observed))
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in zip(mats, observed)], **FAST)
+    assert not r.consistent and r.status == "inconsistent"
+    inc = r.inconsistency
+    explained = sum(
+        int(np_explained(S, o, inc.least_violating[None])[0]) for S, o in zip(mats, observed)
+    )
+    assert explained >= counts.max() and explained == round(inc.explained_fraction * 8)
+    monkeypatch.setattr(_search, "MAX_ENUMERATED_ITEMS", 8)  # 8 items: the MILP ran above
+    subsets = _search.most_explained(r.problem)
+    by_subsets = sum(int(np_explained(S, o, subsets[None])[0]) for S, o in zip(mats, observed))
+    assert by_subsets == explained
+    assert len(inc.violated) == 8 - explained

@@ -118,14 +118,13 @@ def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarr
 
 
 def feasible(problem: Problem, active: np.ndarray, starts: np.ndarray, steps: int) -> bool:
-    """Exact where linear (:func:`strict_point` confirmed by the oracle); for thresholds, some
-    search end point verified."""
+    """Exact where linear (:func:`strict_point` confirmed by the oracle, no search); for
+    thresholds, some search end point verified."""
     if problem.linear:
+        # the margin program is exact: where its optimum does not win, the largest margin is
+        # within the tie band, and no other weight wins either
         point = strict_point(problem, active)
-        if point is None:
-            return False
-        if problem.consistent(point[None], active)[0]:
-            return True
+        return point is not None and bool(problem.consistent(point[None], active)[0])
     _, _, ok = search(problem, starts, steps, active)
     return bool(ok.any())
 
