@@ -153,6 +153,10 @@ def test_rounded_past_the_rival_is_unresolvable_and_a_real_conflict_is_not():
     r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in scenes], **SMALL)
     assert r.status == "inconsistent" and r.inconsistency is not None
     assert r.unresolved == () and r.note is None
+    # near-ties that float64 resolves, but a threshold no weight clears: a conflict, no tie
+    w_true, scenes = planted(3, lead=1e-6)
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in scenes], threshold=0.99, **SMALL)
+    assert r.status == "inconsistent" and r.inconsistency is not None and r.unresolved == ()
 
 
 def test_float64_scores_are_resolved_at_float64():

@@ -156,7 +156,7 @@ class Inconsistency:
         }
 
 
-def most_explained(problem: Problem) -> np.ndarray | None:
+def most_explained(problem: Problem, infeasible: list | None = None) -> np.ndarray | None:
     r"""The least-violating weight of a linear problem, exactly: the items (scenes and priors)
     that the most weights can explain together, by a mixed-integer program (HiGHS,
     :func:`scipy.optimize.milp`) with one binary $z_j$ per item,
@@ -172,13 +172,18 @@ def most_explained(problem: Problem) -> np.ndarray | None:
 
     With at most :data:`MAX_ENUMERATED_ITEMS` items the same optimum comes from the margin
     programs of the subsets of items, largest first (at most $2^k - 1$ programs of a few
-    milliseconds, where the mixed-integer program's weak relaxation costs more)."""
+    milliseconds, where the mixed-integer program's weak relaxation costs more); a subset
+    holding one of the item masks ``infeasible`` (known infeasible, such as those the
+    deletion filter met) is infeasible too, and skipped."""
     k = len(problem.items)
+    known = [np.asarray(m, bool) for m in infeasible or ()]
     if k <= MAX_ENUMERATED_ITEMS:
         for size in range(k, 0, -1):
             for members in itertools.combinations(range(k), size):
                 active = np.zeros(k, bool)
                 active[list(members)] = True
+                if any(np.all(active[m]) for m in known):
+                    continue
                 point = strict_point(problem, active)
                 if point is not None:
                     return point
@@ -242,11 +247,21 @@ def diagnose(
     """The least-violating weight and a deletion filter: drop every item whose removal keeps
     the rest infeasible.
 
-    Linear problems: the weight of :func:`most_explained` (exact), and each deletion step one
-    margin program (:func:`strict_point`). With a threshold: the best of ``points`` and
+    Linear problems: each deletion step is one margin program (:func:`strict_point`), and
+    the weight is :func:`most_explained`'s (exact), which skips every subset holding a set the
+    filter found infeasible. With a threshold: the best of ``points`` and
     ``cells`` by the oracle's count (ties: the smaller squared-hinge ``loss``), and the
     deletion steps also try the searches."""
-    exact = most_explained(problem) if problem.linear else None
+    active = np.ones(len(problem.items), bool)
+    infeasible = [active.copy()]
+    for i in range(len(problem.items)):
+        active[i] = False
+        if feasible(problem, active, starts, steps):
+            active[i] = True
+        else:
+            infeasible.append(active.copy())
+    conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
+    exact = most_explained(problem, infeasible) if problem.linear else None
     if exact is not None:
         pool, pool_loss = exact[None], np.zeros(1)
     else:
@@ -257,12 +272,6 @@ def diagnose(
     count = ok.sum(axis=1)
     best = np.lexsort((pool_loss, -count))[0]
     violated = tuple(problem.items[i] for i in np.flatnonzero(~ok[best]))
-    active = np.ones(len(problem.items), bool)
-    for i in range(len(problem.items)):
-        active[i] = False
-        if feasible(problem, active, starts, steps):
-            active[i] = True
-    conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
     return Inconsistency(
         np.asarray(pool[best], np.float64),
         violated,
@@ -404,24 +413,30 @@ def resolution(problem: Problem, consistent: bool) -> Resolution:
     """Whether ``problem``'s scenes are resolved at ``problem.resolution`` (see
     :class:`Resolution`); ``consistent`` is the query's own verdict in its dtype.
 
-    Where the query is consistent and its dtype is no finer than the resolution, the scenes
-    are resolved by construction and no program runs. Otherwise: one margin program with
-    every scene at the resolution's band; where that fails, a greedy pass from every scene at
-    the weaker band (the compute dtype's band when the query is consistent, minus the
-    resolution's band when it is not) that moves each scene in turn to the stronger band and
-    keeps it there where the program stays feasible."""
+    Consistent: where the query's dtype is no finer than the resolution, the scenes are
+    resolved by construction and no program runs; else one margin program with every scene
+    at the resolution's band, and where that fails a greedy pass from every scene at the
+    query's band that moves each scene in turn to the resolution's band and keeps it there
+    where the program stays feasible. Not consistent: where the scene rows hold in the
+    query's own band, what fails is no tie (``within_band`` false; the weight is returned for
+    the caller to check); else the same greedy pass between minus the resolution's band
+    (at least :data:`RESOLUTION_EDGE` inside the simplex) and the query's band."""
     res_tol = tie_tolerance(problem.resolution)
     own_tol = tie_tolerance(problem.dtype)
     count = len(problem.scenes)
-    if consistent and own_tol >= res_tol:
-        return Resolution(problem.resolution, True, True, (), None)
-    strong = np.full(count, res_tol)
-    t, w = _max_margin(problem, strong, 0.0)
-    if _holds(problem, w, strong, t):
-        return Resolution(problem.resolution, True, True, (), w)
     if consistent:
+        if own_tol >= res_tol:
+            return Resolution(problem.resolution, True, True, (), None)
+        strong = np.full(count, res_tol)
+        t, w = _max_margin(problem, strong, 0.0)
+        if _holds(problem, w, strong, t):
+            return Resolution(problem.resolution, True, True, (), w)
         weak_band, strong_band, edge = own_tol, res_tol, 0.0
     else:
+        # explained in the query's own band: what fails is not a tie (a threshold, say)
+        t, w = _max_margin(problem, np.full(count, own_tol), 0.0)
+        if t > 0:
+            return Resolution(problem.resolution, False, False, (), w)
         weak_band, strong_band, edge = -res_tol, own_tol, RESOLUTION_EDGE
     bands = np.full(count, weak_band)
     t, w = _max_margin(problem, bands, edge)
