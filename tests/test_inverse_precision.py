@@ -166,3 +166,18 @@ def test_float64_scores_are_resolved_at_float64():
     assert r.consistent and r.resolution == "float64" and r.unresolved == ()
     m = inverse.minimal_shift(scenes=[Scene(S, o) for S, o in scenes64])
     assert m.consistent and explained_at(scenes, m.weight, TOL64).all()
+
+
+def test_report_says_unresolvable_in_float32():
+    w_true, scenes = planted(3, lead=-1e-6)
+    report = inverse.inverse_report(
+        scenes=[Scene(S, o) for S, o in scenes],
+        figure=False,
+        resolution=40,
+        num_starts=64,
+        lattice=6,
+        steps=200,
+    )
+    assert report.data["region"]["status"] == "unresolvable"
+    assert "Unresolvable in float32" in report.markdown
+    assert "No weight explains every observation" not in report.markdown
