@@ -344,21 +344,22 @@ def _margin_program(problem: Problem, A: np.ndarray, c: np.ndarray, closed, edge
     return float(-res.fun), np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
 
 
-def _max_margin_rows(problem: Problem, blocks, closed, edge: float):
+def _max_margin_rows(problem: Problem, blocks, closed, edge: float, at=None):
     """The largest margin ``t`` with every block's rows ``A w - t >= c`` and ``w_i >=
     max(t, edge)``, the rows ``closed`` held: ``(t, w)`` (``t = -inf`` when infeasible).
 
-    By row generation: the program on each block's rows of the mask it comes with (or, for
-    ``None``, its rows nearest violation at the centre); every row the optimum violates is
-    added (the most violated first, up to ``_FIRST_ROWS`` per block and round) until it
-    violates none. A program on fewer rows has the larger optimum, so ``t <= 0`` on a subset
-    is exact, and an optimum that holds every row is the full program's."""
+    By row generation: the program on each block's rows of the mask it comes with (or none)
+    and its ``_FIRST_ROWS`` rows nearest violation at ``at`` (default the centre); every row
+    the optimum violates is added (the most violated first, up to ``_FIRST_ROWS`` per block and
+    round) until it violates none. A program on fewer rows has the larger optimum, so
+    ``t <= 0`` on a subset is exact, and an optimum that holds every row is the full
+    program's."""
     n = problem.n
-    centre = np.full(n, 1.0 / n)
+    point = np.full(n, 1.0 / n) if at is None else np.asarray(at, np.float64)
     chosen = []
     for A, c, first in blocks:
         pick = np.zeros(len(A), bool) if first is None else first.copy()
-        pick[np.argsort(A @ centre - c, kind="stable")[:_FIRST_ROWS]] = True
+        pick[np.argsort(A @ point - c, kind="stable")[:_FIRST_ROWS]] = True
         chosen.append(pick)
     while True:
         sub_A = [A[p] for (A, _, _), p in zip(blocks, chosen)]
@@ -383,17 +384,18 @@ def _max_margin_rows(problem: Problem, blocks, closed, edge: float):
             return t, w
 
 
-def _max_margin(problem: Problem, bands: np.ndarray, edge: float):
+def _max_margin(problem: Problem, bands: np.ndarray, edge: float, at=None):
     """:func:`_max_margin_rows` on every rival row of every scene at relative ``bands[s]``
-    (see :func:`_scene_band_rows`), starting from each scene's bounding rivals; the priors
-    held closed."""
+    (see :func:`_scene_band_rows`), starting from the rows nearest violation at ``at`` (and,
+    for $n = 3$, each scene's few bounding rivals); the priors held closed."""
     blocks = []
     for s, scene in enumerate(problem.scenes):
         A, c = _scene_band_rows(problem, s, bands[s])
         first = np.zeros(len(A), bool)
-        first[scene.rivals - (scene.rivals > scene.observed)] = True  # indices without o
+        if problem.n == 3:
+            first[scene.rivals - (scene.rivals > scene.observed)] = True  # indices without o
         blocks.append((A, c, first))
-    return _max_margin_rows(problem, blocks, problem.row_item >= len(problem.scenes), edge)
+    return _max_margin_rows(problem, blocks, problem.row_item >= len(problem.scenes), edge, at)
 
 
 def _holds(problem: Problem, w: np.ndarray | None, bands: np.ndarray, t: float) -> bool:
@@ -444,7 +446,7 @@ def resolution(problem: Problem, consistent: bool) -> Resolution:
         return Resolution(problem.resolution, False, False, (), None)
     for s in range(count):
         bands[s] = strong_band
-        t_s, w_s = _max_margin(problem, bands, edge)
+        t_s, w_s = _max_margin(problem, bands, edge, at=w)
         if t_s > 0:
             t, w = t_s, w_s
         else:
