@@ -487,3 +487,51 @@ def test_search_projections_are_the_exact_projections(n):
         assert np.all(A @ w - c >= -1e-9)
         assert np.linalg.norm(w - w0) <= np.linalg.norm(ref.x - w0) + 1e-9
         np.testing.assert_allclose(w, ref.x, atol=1e-6)
+
+
+def test_query_options_object_equals_keywords():
+    S = random_scores(0)
+    opts = inverse.QueryOptions(seed=3, orderings=[("cyclist", "driver")], **FAST)
+    a = inverse.consistent_region(S, 1, options=opts)
+    b = inverse.consistent_region(S, 1, seed=3, orderings=[("cyclist", "driver")], **FAST)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.area == b.area and a.exact_area == b.exact_area
+    # a keyword overrides the field of the options object
+    c = inverse.consistent_region(S, 1, options=opts, orderings=None)
+    d = inverse.consistent_region(S, 1, seed=3, **FAST)
+    np.testing.assert_array_equal(c.points, d.points)
+    # one options object serves every query; a keyword a query does not read is refused
+    ref = np.array([0.2, 0.5, 0.3])
+    shifted = inverse.minimal_shift(S, 1, ref, options=opts)
+    assert shifted.distance == inverse.minimal_shift(S, 1, options=opts, reference=ref).distance
+    assert inverse.most_balanced(S, 1, options=opts).verified
+    with pytest.raises(TypeError, match="unexpected keyword argument 'lattice'"):
+        inverse.minimal_shift(S, 1, lattice=4)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'edge_margin'"):
+        inverse.consistent_region(S, 1, edge_margin=0.1)
+    with pytest.raises(jr.InputError, match="options: expected an inverse.QueryOptions"):
+        inverse.consistent_region(S, 1, options={"seed": 3})
+
+
+def test_least_violating_weight_is_the_most_explained_by_both_exact_paths(monkeypatch):
+    """Eight random scenes, observed at scattered weights: the least-violating weight explains
+    as many scenes as the best point of a fine lattice (NumPy argmax), by the subset margin
+    programs and by the mixed-integer program alike."""
+    from jaxreasons.inverse import _search
+
+    rng = np.random.default_rng(3)  # a draw where at most 6 of the 8 fit together
+    mats = [rng.uniform(0, 1, (12, 3)) for _ in range(8)]
+    observed = [int(np.argmax(S @ rng.dirichlet(np.ones(3)))) for S in mats]
+    counts = sum(np_explained(S, o, FINE).astype(int) for S, o in zip(mats, observed))
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in zip(mats, observed)], **FAST)
+    assert not r.consistent and r.status == "inconsistent"
+    inc = r.inconsistency
+    explained = sum(
+        int(np_explained(S, o, inc.least_violating[None])[0]) for S, o in zip(mats, observed)
+    )
+    assert explained >= counts.max() and explained == round(inc.explained_fraction * 8)
+    monkeypatch.setattr(_search, "MAX_ENUMERATED_ITEMS", 8)  # 8 items: the MILP ran above
+    subsets = _search.most_explained(r.problem)
+    by_subsets = sum(int(np_explained(S, o, subsets[None])[0]) for S, o in zip(mats, observed))
+    assert by_subsets == explained
+    assert len(inc.violated) == 8 - explained

@@ -153,6 +153,10 @@ def test_rounded_past_the_rival_is_unresolvable_and_a_real_conflict_is_not():
     r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in scenes], **SMALL)
     assert r.status == "inconsistent" and r.inconsistency is not None
     assert r.unresolved == () and r.note is None
+    # near-ties that float64 resolves, but a threshold no weight clears: a conflict, no tie
+    w_true, scenes = planted(3, lead=1e-6)
+    r = inverse.consistent_region(scenes=[Scene(S, o) for S, o in scenes], threshold=0.99, **SMALL)
+    assert r.status == "inconsistent" and r.inconsistency is not None and r.unresolved == ()
 
 
 def test_float64_scores_are_resolved_at_float64():
@@ -162,3 +166,18 @@ def test_float64_scores_are_resolved_at_float64():
     assert r.consistent and r.resolution == "float64" and r.unresolved == ()
     m = inverse.minimal_shift(scenes=[Scene(S, o) for S, o in scenes64])
     assert m.consistent and explained_at(scenes, m.weight, TOL64).all()
+
+
+def test_report_says_unresolvable_in_float32():
+    w_true, scenes = planted(3, lead=-1e-6)
+    report = inverse.inverse_report(
+        scenes=[Scene(S, o) for S, o in scenes],
+        figure=False,
+        resolution=40,
+        num_starts=64,
+        lattice=6,
+        steps=200,
+    )
+    assert report.data["region"]["status"] == "unresolvable"
+    assert "Unresolvable in float32" in report.markdown
+    assert "No weight explains every observation" not in report.markdown

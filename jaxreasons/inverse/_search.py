@@ -117,14 +117,13 @@ def strict_point(problem: Problem, active: np.ndarray | None = None) -> np.ndarr
 
 
 def feasible(problem: Problem, active: np.ndarray, starts: np.ndarray, steps: int) -> bool:
-    """Exact where linear (:func:`strict_point` confirmed by the oracle); for thresholds, some
-    search end point verified."""
+    """Exact where linear (:func:`strict_point` confirmed by the oracle, no search); for
+    thresholds, some search end point verified."""
     if problem.linear:
+        # the margin program is exact: where its optimum does not win, the largest margin is
+        # within the tie band, and no other weight wins either
         point = strict_point(problem, active)
-        if point is None:
-            return False
-        if problem.consistent(point[None], active)[0]:
-            return True
+        return point is not None and bool(problem.consistent(point[None], active)[0])
     _, _, ok = search(problem, starts, steps, active)
     return bool(ok.any())
 
@@ -156,7 +155,7 @@ class Inconsistency:
         }
 
 
-def most_explained(problem: Problem) -> np.ndarray | None:
+def most_explained(problem: Problem, infeasible: list | None = None) -> np.ndarray | None:
     r"""The least-violating weight of a linear problem, exactly: the items (scenes and priors)
     that the most weights can explain together, by a mixed-integer program (HiGHS,
     :func:`scipy.optimize.milp`) with one binary $z_j$ per item,
@@ -172,13 +171,18 @@ def most_explained(problem: Problem) -> np.ndarray | None:
 
     With at most :data:`MAX_ENUMERATED_ITEMS` items the same optimum comes from the margin
     programs of the subsets of items, largest first (at most $2^k - 1$ programs of a few
-    milliseconds, where the mixed-integer program's weak relaxation costs more)."""
+    milliseconds, where the mixed-integer program's weak relaxation costs more); a subset
+    holding one of the item masks ``infeasible`` (known infeasible, such as those the
+    deletion filter met) is infeasible too, and skipped."""
     k = len(problem.items)
+    known = [np.asarray(m, bool) for m in infeasible or ()]
     if k <= MAX_ENUMERATED_ITEMS:
         for size in range(k, 0, -1):
             for members in itertools.combinations(range(k), size):
                 active = np.zeros(k, bool)
                 active[list(members)] = True
+                if any(np.all(active[m]) for m in known):
+                    continue
                 point = strict_point(problem, active)
                 if point is not None:
                     return point
@@ -242,11 +246,21 @@ def diagnose(
     """The least-violating weight and a deletion filter: drop every item whose removal keeps
     the rest infeasible.
 
-    Linear problems: the weight of :func:`most_explained` (exact), and each deletion step one
-    margin program (:func:`strict_point`). With a threshold: the best of ``points`` and
+    Linear problems: each deletion step is one margin program (:func:`strict_point`), and
+    the weight is :func:`most_explained`'s (exact), which skips every subset holding a set the
+    filter found infeasible. With a threshold: the best of ``points`` and
     ``cells`` by the oracle's count (ties: the smaller squared-hinge ``loss``), and the
     deletion steps also try the searches."""
-    exact = most_explained(problem) if problem.linear else None
+    active = np.ones(len(problem.items), bool)
+    infeasible = [active.copy()]
+    for i in range(len(problem.items)):
+        active[i] = False
+        if feasible(problem, active, starts, steps):
+            active[i] = True
+        else:
+            infeasible.append(active.copy())
+    conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
+    exact = most_explained(problem, infeasible) if problem.linear else None
     if exact is not None:
         pool, pool_loss = exact[None], np.zeros(1)
     else:
@@ -257,12 +271,6 @@ def diagnose(
     count = ok.sum(axis=1)
     best = np.lexsort((pool_loss, -count))[0]
     violated = tuple(problem.items[i] for i in np.flatnonzero(~ok[best]))
-    active = np.ones(len(problem.items), bool)
-    for i in range(len(problem.items)):
-        active[i] = False
-        if feasible(problem, active, starts, steps):
-            active[i] = True
-    conflicts = tuple(problem.items[i] for i in np.flatnonzero(active))
     return Inconsistency(
         np.asarray(pool[best], np.float64),
         violated,
@@ -337,21 +345,22 @@ def _margin_program(problem: Problem, A: np.ndarray, c: np.ndarray, closed, edge
     return float(-res.fun), np.clip(np.asarray(res.x[:n], np.float64), 0.0, 1.0)
 
 
-def _max_margin_rows(problem: Problem, blocks, closed, edge: float):
+def _max_margin_rows(problem: Problem, blocks, closed, edge: float, at=None):
     """The largest margin ``t`` with every block's rows ``A w - t >= c`` and ``w_i >=
     max(t, edge)``, the rows ``closed`` held: ``(t, w)`` (``t = -inf`` when infeasible).
 
-    By row generation: the program on each block's rows of the mask it comes with (or, for
-    ``None``, its rows nearest violation at the centre); every row the optimum violates is
-    added (the most violated first, up to ``_FIRST_ROWS`` per block and round) until it
-    violates none. A program on fewer rows has the larger optimum, so ``t <= 0`` on a subset
-    is exact, and an optimum that holds every row is the full program's."""
+    By row generation: the program on each block's rows of the mask it comes with (or none)
+    and its ``_FIRST_ROWS`` rows nearest violation at ``at`` (default the centre); every row
+    the optimum violates is added (the most violated first, up to ``_FIRST_ROWS`` per block and
+    round) until it violates none. A program on fewer rows has the larger optimum, so
+    ``t <= 0`` on a subset is exact, and an optimum that holds every row is the full
+    program's."""
     n = problem.n
-    centre = np.full(n, 1.0 / n)
+    point = np.full(n, 1.0 / n) if at is None else np.asarray(at, np.float64)
     chosen = []
     for A, c, first in blocks:
         pick = np.zeros(len(A), bool) if first is None else first.copy()
-        pick[np.argsort(A @ centre - c, kind="stable")[:_FIRST_ROWS]] = True
+        pick[np.argsort(A @ point - c, kind="stable")[:_FIRST_ROWS]] = True
         chosen.append(pick)
     while True:
         sub_A = [A[p] for (A, _, _), p in zip(blocks, chosen)]
@@ -376,17 +385,18 @@ def _max_margin_rows(problem: Problem, blocks, closed, edge: float):
             return t, w
 
 
-def _max_margin(problem: Problem, bands: np.ndarray, edge: float):
+def _max_margin(problem: Problem, bands: np.ndarray, edge: float, at=None):
     """:func:`_max_margin_rows` on every rival row of every scene at relative ``bands[s]``
-    (see :func:`_scene_band_rows`), starting from each scene's bounding rivals; the priors
-    held closed."""
+    (see :func:`_scene_band_rows`), starting from the rows nearest violation at ``at`` (and,
+    for $n = 3$, each scene's few bounding rivals); the priors held closed."""
     blocks = []
     for s, scene in enumerate(problem.scenes):
         A, c = _scene_band_rows(problem, s, bands[s])
         first = np.zeros(len(A), bool)
-        first[scene.rivals - (scene.rivals > scene.observed)] = True  # indices without o
+        if problem.n == 3:
+            first[scene.rivals - (scene.rivals > scene.observed)] = True  # indices without o
         blocks.append((A, c, first))
-    return _max_margin_rows(problem, blocks, problem.row_item >= len(problem.scenes), edge)
+    return _max_margin_rows(problem, blocks, problem.row_item >= len(problem.scenes), edge, at)
 
 
 def _holds(problem: Problem, w: np.ndarray | None, bands: np.ndarray, t: float) -> bool:
@@ -406,24 +416,30 @@ def resolution(problem: Problem, consistent: bool) -> Resolution:
     """Whether ``problem``'s scenes are resolved at ``problem.resolution`` (see
     :class:`Resolution`); ``consistent`` is the query's own verdict in its dtype.
 
-    Where the query is consistent and its dtype is no finer than the resolution, the scenes
-    are resolved by construction and no program runs. Otherwise: one margin program with
-    every scene at the resolution's band; where that fails, a greedy pass from every scene at
-    the weaker band (the compute dtype's band when the query is consistent, minus the
-    resolution's band when it is not) that moves each scene in turn to the stronger band and
-    keeps it there where the program stays feasible."""
+    Consistent: where the query's dtype is no finer than the resolution, the scenes are
+    resolved by construction and no program runs; else one margin program with every scene
+    at the resolution's band, and where that fails a greedy pass from every scene at the
+    query's band that moves each scene in turn to the resolution's band and keeps it there
+    where the program stays feasible. Not consistent: where the scene rows hold in the
+    query's own band, what fails is no tie (``within_band`` false; the weight is returned for
+    the caller to check); else the same greedy pass between minus the resolution's band
+    (at least :data:`RESOLUTION_EDGE` inside the simplex) and the query's band."""
     res_tol = tie_tolerance(problem.resolution)
     own_tol = tie_tolerance(problem.dtype)
     count = len(problem.scenes)
-    if consistent and own_tol >= res_tol:
-        return Resolution(problem.resolution, True, True, (), None)
-    strong = np.full(count, res_tol)
-    t, w = _max_margin(problem, strong, 0.0)
-    if _holds(problem, w, strong, t):
-        return Resolution(problem.resolution, True, True, (), w)
     if consistent:
+        if own_tol >= res_tol:
+            return Resolution(problem.resolution, True, True, (), None)
+        strong = np.full(count, res_tol)
+        t, w = _max_margin(problem, strong, 0.0)
+        if _holds(problem, w, strong, t):
+            return Resolution(problem.resolution, True, True, (), w)
         weak_band, strong_band, edge = own_tol, res_tol, 0.0
     else:
+        # explained in the query's own band: what fails is not a tie (a threshold, say)
+        t, w = _max_margin(problem, np.full(count, own_tol), 0.0)
+        if t > 0:
+            return Resolution(problem.resolution, False, False, (), w)
         weak_band, strong_band, edge = -res_tol, own_tol, RESOLUTION_EDGE
     bands = np.full(count, weak_band)
     t, w = _max_margin(problem, bands, edge)
@@ -431,7 +447,7 @@ def resolution(problem: Problem, consistent: bool) -> Resolution:
         return Resolution(problem.resolution, False, False, (), None)
     for s in range(count):
         bands[s] = strong_band
-        t_s, w_s = _max_margin(problem, bands, edge)
+        t_s, w_s = _max_margin(problem, bands, edge, at=w)
         if t_s > 0:
             t, w = t_s, w_s
         else:
