@@ -21,8 +21,8 @@ import jax
 import numpy as np
 
 from jaxreasons.engine import Scenario
-from jaxreasons.engine._columns import headings, rows
-from jaxreasons.engine._construct import DEFAULT_EGO_LENGTH, DEFAULT_EGO_WIDTH
+from jaxreasons.engine._columns import column_arrays, headings, rows
+from jaxreasons.engine._construct import DEFAULT_EGO_LENGTH, DEFAULT_EGO_WIDTH, _check_reach
 from jaxreasons.engine._paths import polyline, search_window
 from jaxreasons.io import scenario_from_dict
 
@@ -54,22 +54,28 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
     candidates = data.get("candidates")
     if type(version) is not int or version not in _KEYS or not isinstance(candidates, Mapping):
         return None
-    trajectories = list(candidates.values())
-    if len(trajectories) < 2 or not all(type(t) is dict for t in trajectories):
-        return None
-    keys = {frozenset(t) for t in trajectories}
-    key = next(iter(keys))
-    if len(keys) != 1 or not {"x", "y"} <= key <= _KEYS[version]:
-        return None
+    packed = column_arrays(candidates)
+    if packed is not None:
+        if len(candidates) < 2 or not set(packed) <= _KEYS[version]:
+            return None
+        arrays: dict[str, Any] = dict(packed)
+    else:
+        trajectories = list(candidates.values())
+        if len(trajectories) < 2 or not all(type(t) is dict for t in trajectories):
+            return None
+        keys = {frozenset(t) for t in trajectories}
+        key = next(iter(keys))
+        if len(keys) != 1 or not {"x", "y"} <= key <= _KEYS[version]:
+            return None
+        found = {k: rows(trajectories, k) for k in key}
+        arrays = {k: a for k, a in found.items() if a is not None}
+        if len(arrays) != len(found) or len({a.shape for a in arrays.values()}) != 1:
+            return None
     ego = data.get("ego", {})
     if not isinstance(ego, Mapping) or ego.get("reference", "centre") != "centre":
         return None
     observed = data.get("observed")
     if observed is not None and (type(observed) is not str or observed not in candidates):
-        return None
-    found = {k: rows(trajectories, k) for k in key}
-    arrays: dict[str, Any] = {k: a for k, a in found.items() if a is not None}
-    if len(arrays) != len(found) or len({a.shape for a in arrays.values()}) != 1:
         return None
     x, y = arrays["x"], arrays["y"]
     heading: Any = arrays["heading"] if "heading" in arrays else headings(x, y)
@@ -93,6 +99,10 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
     base = scenario_from_dict(small, dtype=dtype)
     ox, oy = base.origin
     cx, cy = x - ox, y - oy
+    # every candidate's coordinates and kinematics within reach (raises: the full path names it)
+    kinematics = {"heading": heading, "v": arrays.get("v"), "a": arrays.get("a")}
+    groups = [("candidates.x", cx, tuple(names)), ("candidates.y", cy, tuple(names))]
+    _check_reach(dtype, float(data["dt"]), groups, kinematics, tuple(names))
     # the window is sized in the re-centred frame, the divider's corners checked (as built)
     shift = np.array([ox, oy])
     others = [ln - shift for ln in (lines[:-1] if divider is not None else lines)]

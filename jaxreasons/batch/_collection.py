@@ -22,6 +22,7 @@ from jaxreasons.io._json import parse_json
 
 _ENVELOPE_KEYS = {"name", "time", "observed", "scene"}
 JSONL_SUFFIXES = (".jsonl", ".ndjson")
+PACKED_SUFFIXES = (".parquet",)
 
 
 @dataclass(frozen=True)
@@ -116,8 +117,10 @@ def _message(err: Exception) -> str:
 
 
 class Collection:
-    """The scenes of ``path``: a folder of ``*.json`` scene files (sorted by name) or a
-    JSON-lines file (``.jsonl``/``.ndjson``, one scene per non-empty line).
+    """The scenes of ``path``: a folder of ``*.json`` scene files (sorted by name), a
+    JSON-lines file (``.jsonl``/``.ndjson``, one scene per non-empty line) or a packed
+    collection (``.parquet``, written by ``jaxreasons batch pack``; see
+    :mod:`jaxreasons.batch._columnar`).
 
     Iterating yields :class:`SceneRecord` one at a time; a scene that cannot be read is
     yielded with its ``error`` set, never raised, so a batch can report it and go on. Scene
@@ -132,10 +135,12 @@ class Collection:
             self.kind = "folder"
         elif self.path.suffix.lower() in JSONL_SUFFIXES:
             self.kind = "jsonl"
+        elif self.path.suffix.lower() in PACKED_SUFFIXES:
+            self.kind = "packed"
         else:
             raise InputError(
                 str(self.path),
-                "a folder of scene files or a .jsonl file",
+                "a folder of scene files, a .jsonl file or a packed .parquet collection",
                 f"a {self.path.suffix or 'suffix-less'} file",
             )
 
@@ -146,6 +151,10 @@ class Collection:
         """The number of scenes (files, or non-empty lines), counted without parsing."""
         if self.kind == "folder":
             return len(self._files())
+        if self.kind == "packed":
+            from jaxreasons.batch._columnar import count
+
+            return count(self.path)
         with open(self.path, "rb") as handle:
             return sum(1 for line in handle if line.strip())
 
@@ -168,6 +177,11 @@ class Collection:
             yield record
 
     def _records(self) -> Iterator[SceneRecord]:
+        if self.kind == "packed":
+            from jaxreasons.batch._columnar import records
+
+            yield from records(self.path)
+            return
         if self.kind == "folder":
             for index, file in enumerate(self._files()):
                 source = str(file)

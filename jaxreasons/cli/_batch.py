@@ -115,6 +115,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
     return _report(summary, args.out, "evaluated")
 
 
+def run_pack(args: argparse.Namespace) -> int:
+    from jaxreasons.batch import pack_collection
+
+    count = pack_collection(args.scenes, args.out)
+    sys.stdout.write(f"{args.out}: {count:,} scenes packed\n")
+    return 0
+
+
 def run_inverse(args: argparse.Namespace) -> int:
     from jaxreasons.batch import inverse_collection
     from jaxreasons.io import _atomic
@@ -277,3 +285,14 @@ def register(subparsers) -> None:
         help="the point the minimal shift is measured from (default uniform)",
     )
     i.set_defaults(func=run_inverse)
+    pk = sub.add_parser(
+        "pack",
+        help="pack a folder or JSON-lines file of scenes into one Parquet collection",
+        description="Write the scenes of SCENES (a folder of scene files, a JSON-lines file) "
+        "into one packed collection, the candidates as columns (docs/batch.md); batch "
+        "evaluate and batch inverse read it as they read the folder, faster.",
+        epilog="example: jaxreasons batch pack steps/ --out steps.parquet",
+    )
+    pk.add_argument("scenes", help="a folder of scene files or a .jsonl file")
+    pk.add_argument("--out", required=True, metavar="FILE", help="the .parquet file to write")
+    pk.set_defaults(func=run_pack)

@@ -131,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
         _atomic.write_json(out, scene, indent=None)
         print(_summary(str(out), scene))
         return 0
+    if out.suffix.lower() == ".parquet":
+        return _packed(out, scenes)
     if out.exists() and not out.is_dir():
         raise InputError("--out", "a folder for one scene per planner step", f"the file {out}")
     texts = {}
@@ -145,6 +147,28 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{out}: {len(texts)} scenes (steps {min(scenes)} to {max(scenes)}); "
         + _summary(f"step_{min(scenes):04d}.json", first)
+    )
+    return 0
+
+
+def _packed(out: Path, scenes: dict) -> int:
+    """Every planner step's scene into one packed collection (jaxreasons batch pack's)."""
+    from jaxreasons.batch._collection import _record
+    from jaxreasons.batch._columnar import pack
+    from jaxreasons.io import _atomic
+
+    _atomic.check_output_file(out, "--out")
+    records = []
+    for i, (k, scene) in enumerate(scenes.items()):
+        name = f"step_{k:04d}"
+        _check(scene, name)
+        # named, timed and observed as the folder's step_NNNN.json files would be
+        records.append(_record(i, name, f"{out}[{name}]", scene))
+    count = pack(records, out)
+    first = next(iter(scenes.values()))
+    print(
+        f"{out}: {count} scenes packed (steps {min(scenes)} to {max(scenes)}); "
+        + _summary(f"step_{min(scenes):04d}", first)
     )
     return 0
 
@@ -230,6 +254,7 @@ def register(subparsers) -> None:
         "--out",
         required=True,
         metavar="PATH",
-        help="scene JSON file, or a folder for every planner step",
+        help="scene JSON file, or a folder (or a packed .parquet collection) for every "
+        "planner step",
     )
     p.set_defaults(func=run)

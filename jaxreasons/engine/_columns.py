@@ -11,7 +11,7 @@ and names what is wrong. Both give the same arrays, bit for bit (tests/test_load
 from __future__ import annotations
 
 import itertools
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,60 @@ import numpy as np
 from jaxreasons.engine._paths import MIN_STEP
 
 _NUMBER_TYPES = {float, int}
+
+
+class CandidateColumns(Mapping[str, Mapping[str, Any]]):
+    """Candidates held as ``(K, T)`` float64 ``arrays`` by key (``x``, ``y`` and any of
+    ``heading``, ``v``, ``a``) with their ``names``: a packed collection's scene.
+
+    As a mapping it is a scene file's ``candidates`` object (``{name: {key: list}}``, each
+    trajectory built on access), so every reader takes it; :func:`candidate_columns` and
+    the batch builder take the arrays as they are."""
+
+    __slots__ = ("_index", "arrays", "names")
+
+    def __init__(self, names: tuple[str, ...], arrays: dict[str, np.ndarray]):
+        self.names = names
+        self.arrays = arrays
+        self._index = {name: k for k, name in enumerate(names)}
+
+    def __getitem__(self, name: str) -> dict[str, list]:
+        k = self._index[name]
+        return {key: values[k].tolist() for key, values in self.arrays.items()}
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Mapping):
+            return NotImplemented
+        return len(other) == len(self) and all(
+            name in other and other[name] == self[name] for name in self.names
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def to_json(self) -> dict[str, dict[str, list]]:
+        """The plain ``{name: {key: list}}`` object."""
+        return {name: self[name] for name in self.names}
+
+
+def column_arrays(candidates: Any) -> dict[str, np.ndarray] | None:
+    """The finite ``(K, T)`` arrays of :class:`CandidateColumns` (``None`` for any other
+    value, or where a value is not finite: the per-candidate path names it)."""
+    if not isinstance(candidates, CandidateColumns) or not candidates.names:
+        return None
+    arrays = candidates.arrays
+    if not {"x", "y"} <= set(arrays) or len({a.shape for a in arrays.values()}) != 1:
+        return None
+    if not all(np.all(np.isfinite(a)) for a in arrays.values()):
+        return None
+    return arrays
+
+
 _KEYS = frozenset({"x", "y", "heading", "v", "a"})
 
 
@@ -56,23 +110,27 @@ def candidate_columns(candidates: Any, reference: str, offset: float) -> dict[st
     """``{"x", "y", "heading", "v", "a"}`` as ``(K, T)`` float64 arrays (``v``, ``a``:
     ``None`` when absent), what ``make_scenario``'s per-candidate loop gives, or ``None``
     where the candidates are not ordinary (see the module's docstring)."""
-    if not isinstance(candidates, Mapping) or not candidates:
-        return None
-    trajectories = list(candidates.values())
-    if not all(type(t) is dict for t in trajectories):
-        return None
-    keys = {frozenset(t) for t in trajectories}
-    key = next(iter(keys))
-    if len(keys) != 1 or not {"x", "y"} <= key <= _KEYS:
-        return None
-    arrays = {}
-    for name in key:
-        found = rows(trajectories, name)
-        if found is None:
+    packed = column_arrays(candidates)
+    if packed is not None:
+        arrays = dict(packed)
+    else:
+        if not isinstance(candidates, Mapping) or not candidates:
             return None
-        arrays[name] = found
-    if len({a.shape for a in arrays.values()}) != 1:
-        return None
+        trajectories = list(candidates.values())
+        if not all(type(t) is dict for t in trajectories):
+            return None
+        keys = {frozenset(t) for t in trajectories}
+        key = next(iter(keys))
+        if len(keys) != 1 or not {"x", "y"} <= key <= _KEYS:
+            return None
+        arrays = {}
+        for name in key:
+            found = rows(trajectories, name)
+            if found is None:
+                return None
+            arrays[name] = found
+        if len({a.shape for a in arrays.values()}) != 1:
+            return None
     x, y = arrays["x"], arrays["y"]
     h = arrays["heading"] if "heading" in arrays else headings(x, y)
     if h is None:
