@@ -154,7 +154,9 @@ def _chunk_kernel(
         margin = jnp.where(k > 1, best - second, jnp.inf)
         return s_i, s_w, scores, b, selected, margin
 
-    return jax.vmap(one)(batch, num_candidates, num_steps, weights)
+    # one scene after another (each vectorised over its candidates): under vmap the road
+    # search's conditionals would run both branches, the exhaustive one included
+    return jax.lax.map(lambda args: one(*args), (batch, num_candidates, num_steps, weights))
 
 
 def _scene_weights(scenario: Scenario, settings: Settings) -> np.ndarray:
