@@ -30,6 +30,7 @@ WORKLOADS: tuple[str, ...] = (
     "batch",
     "regions_planner",
     "online",
+    "collection",
 )
 
 
