@@ -187,6 +187,8 @@ def test_quick_run_writes_every_section(tmp_path):
         "## Inverse queries",
         "## Streaming W = 1e8",
         "## Cold start of the main-job command",
+        "## A planner's cycle",
+        "## Batch evaluation from a packed collection",
         "Sweep profile",
         "Kernel profile",
     ):
@@ -204,7 +206,12 @@ def test_quick_run_writes_every_section(tmp_path):
     summary = text.split("## Summary", 1)[1].split("\n## ", 1)[0]
     rows = [line for line in summary.splitlines() if line.startswith("| ")][2:]
     assert len(rows) >= 7
-    assert all(re.search(r"\d(\.\d+)?(e\d+)?x", row) for row in rows if "cold start" not in row)
+    with_baseline = [
+        row
+        for row in rows
+        if "cold start" not in row and [c.strip() for c in row.split("|")][4:7:2] != ["-", "-"]
+    ]
+    assert all(re.search(r"\d(\.\d+)?(e\d+)?x", row) for row in with_baseline)
     assert (tmp_path / "scaling.png").stat().st_size > 1000
 
 
