@@ -198,10 +198,24 @@ def test_a_table_that_is_not_a_collection_is_refused(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def evaluated(folder, packed):
-    out_folder = folder.parent / "from_folder.parquet"
-    out_packed = folder.parent / "from_packed.parquet"
-    evaluate_collection(folder, out_folder, block_size=5)
+def small(folder) -> tuple[Path, Path]:
+    """The seeded scenes only (four shape buckets): a folder and its packed collection."""
+    root = folder.parent / "small"
+    root.mkdir()
+    for path in folder.glob("*.json"):
+        if path.stem not in ("example", "real_scene"):
+            shutil.copy(path, root / path.name)
+    out = folder.parent / "small.parquet"
+    pack_collection(root, out)
+    return root, out
+
+
+@pytest.fixture(scope="module")
+def evaluated(small):
+    root, packed = small
+    out_folder = root.parent / "from_folder.parquet"
+    out_packed = root.parent / "from_packed.parquet"
+    evaluate_collection(root, out_folder, block_size=5)
     summary = evaluate_collection(packed, out_packed, block_size=5)
     return pq.read_table(out_folder), out_packed, summary
 
@@ -215,7 +229,19 @@ def test_batch_from_packed_equals_from_folder(evaluated):
             assert from_packed.column(name).equals(from_folder.column(name)), name
 
 
-def test_resumed_batch_equals_uninterrupted(packed, evaluated, tmp_path):
+def test_batch_rows_match_evaluate(folder, evaluated):
+    rows = {r["scene"]: r for r in evaluated[0].to_pylist()}
+    for name in ("random_0", "random_3"):  # 29-segment lines: the bucketed road search
+        scenario = jr.io.scenario_from_dict(json.loads((folder / f"{name}.json").read_text()))
+        result = jr.evaluate(scenario)
+        np.testing.assert_allclose(
+            rows[name]["agent_scores"], np.asarray(result.agent_scores, np.float64), rtol=2e-6
+        )
+        assert rows[name]["selected"] == result.selected
+
+
+def test_resumed_batch_equals_uninterrupted(small, evaluated, tmp_path):
+    packed = small[1]
     out = tmp_path / "resumed.parquet"
 
     class Stop(Exception):

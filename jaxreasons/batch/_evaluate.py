@@ -154,9 +154,12 @@ def _chunk_kernel(
         margin = jnp.where(k > 1, best - second, jnp.inf)
         return s_i, s_w, scores, b, selected, margin
 
-    # one scene after another (each vectorised over its candidates): under vmap the road
-    # search's conditionals would run both branches, the exhaustive one included
-    return jax.lax.map(lambda args: one(*args), (batch, num_candidates, num_steps, weights))
+    args = (batch, num_candidates, num_steps, weights)
+    if batch.road.window == 0:  # no bucketed road search (static): all scenes at once
+        return jax.vmap(one)(*args)
+    # one scene after another, each vectorised over its candidates: under vmap the road
+    # search's conditionals would run both branches, the exhaustive search for every point
+    return jax.lax.map(lambda a: one(*a), args)
 
 
 def _scene_weights(scenario: Scenario, settings: Settings) -> np.ndarray:
