@@ -278,3 +278,22 @@ def test_convert_planner_log_into_a_collection(tmp_path, capsys):
     for a, b in zip(folder, packed, strict=True):
         assert (a.name, a.time, a.observed, b.error) == (b.name, b.time, b.observed, None)
         assert a.data == b.data
+
+
+def test_batch_inverse_from_packed_equals_from_folder(small, tmp_path):
+    from jaxreasons.batch import inverse_collection
+
+    root, packed = small
+    inverse_collection(root, tmp_path / "folder")
+    inverse_collection(packed, tmp_path / "packed")
+    a = json.loads((tmp_path / "folder" / "inverse.json").read_text())
+    b = json.loads((tmp_path / "packed" / "inverse.json").read_text())
+    assert {k: v for k, v in a.items() if k != "collection"} == {
+        k: v for k, v in b.items() if k != "collection"
+    }
+    constraints = [
+        pq.read_table(tmp_path / folder / "constraints.parquet") for folder in ("folder", "packed")
+    ]
+    for name in constraints[0].column_names:
+        if name != "source":
+            assert constraints[0].column(name).equals(constraints[1].column(name)), name
