@@ -32,6 +32,7 @@ WORKLOADS: tuple[str, ...] = (
     "online",
     "view",
     "likelihood",
+    "collection",
 )
 
 
