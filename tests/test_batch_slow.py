@@ -170,9 +170,14 @@ def test_pooled_inverse_names_the_conflicting_scenes(collection, in_process_inve
     folder, result = in_process_inverse
     assert [n for n, _ in result.summary.failed] == ["s99_broken"]
     assert not result.region.consistent
-    assert "s09" in result.conflicts and len(result.conflicts) >= 2
+    # s08 and s09 are one scene with two choices: only a weight on the tie of the two explains
+    # both, and float32 scores cannot tell a tie from a win there, so the pool is unresolvable
+    # (never "inconsistent") and names both scenes.
+    assert result.region.status == "unresolvable" and result.conflicts == ()
+    unresolved = {label.split(":")[0] for label in result.region.unresolved}
+    assert {"s08", "s09"} <= unresolved
     saved = json.loads((folder / "inverse.json").read_text())
-    assert saved["consistent"] is False and saved["conflicts"] == list(result.conflicts)
+    assert saved["consistent"] is False and saved["conflicts"] == []
     scenes = _scenarios(collection, np.float32)
     full = [np.asarray(jr.evaluate(s).agent_scores, np.float64) for s in scenes]
     observed = [r.observed for r in list(batch.Collection(collection))[:10]]
@@ -185,7 +190,7 @@ def test_pooled_inverse_names_the_conflicting_scenes(collection, in_process_inve
         **SEARCH,
     )
     assert not single.consistent
-    assert single.inconsistency.conflicts == result.region.inconsistency.conflicts
+    assert (single.status, single.unresolved) == (result.region.status, result.region.unresolved)
 
 
 def test_format2_scenes_pad_candidates_but_not_steps(example_path):
