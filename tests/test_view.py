@@ -223,6 +223,18 @@ def test_inverse_out_writes_the_page_with_the_consistent_region(tmp_path, capsys
     assert data["observed"] == 3
 
 
+def test_inverse_likelihood_out_draws_the_logit_region_on_the_page(tmp_path, capsys):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    out = tmp_path / "inv"
+    argv = ["inverse", str(EXAMPLE), "--observed", "T1", "--likelihood", "--out", str(out)]
+    assert main(argv) == 0
+    data = _page_data(out / "view.html")
+    region = json.loads((out / "inverse.json").read_text())["max_likelihood"]["region"]
+    (drawn,) = [o for o in data["overlays"] if o["label"] == "95% region (logit fit)"]
+    np.testing.assert_allclose(drawn["vertices"], region["polygon"])
+    assert np.allclose(np.sum(drawn["vertices"], axis=1), 1.0)
+
+
 @pytest.mark.slow
 def test_reproduce_writes_the_page(tmp_path, capsys):
     pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
@@ -345,15 +346,22 @@ def _inputs(args):
     return scenes, agent_names
 
 
-def _write_pages(args, report) -> None:
+def _write_pages(args, report, fit=None) -> None:
     """The interactive page of each scenario file (docs/view.md), with the consistent region
-    of all the observations outlined, where the view extra is installed."""
+    of all the observations outlined (and the logit fit's credible region, for three agents),
+    where the view extra is installed."""
     from jaxreasons.io._scenario_file import load_scenario
     from jaxreasons.view import write_view_if_available
 
     vertices = report.region.exact_vertices
     several = len(args.scenarios) > 1
     label = "consistent with " + ("every observation" if several else "the observation")
+    credible = None if fit is None else fit.region()
+    regions = (
+        [(f"{credible.level:.0%} region (logit fit)", credible.polygon)]
+        if credible is not None and credible.polygon is not None and len(credible.polygon)
+        else ()
+    )
     for i, path in enumerate(args.scenarios):
         name = f"view_{i + 1}.html" if several else "view.html"
         scenario = load_scenario(path)
@@ -366,6 +374,7 @@ def _write_pages(args, report) -> None:
             consistent=vertices if vertices is not None and len(vertices) else None,
             consistent_label=label,
             observed=observed,
+            regions=regions,
             balance_variant=args.balance_variant,
             title=f"inverse: {Path(path).name}",
         )
@@ -463,7 +472,7 @@ def run(args) -> int:
             ) from None
         raise
     if args.out is not None and not args.no_figure and args.scenarios:
-        _write_pages(args, report)
+        _write_pages(args, report, fit)
     data = report.data
     if args.json:
         from jaxreasons.io._json import dumps_json
