@@ -288,9 +288,14 @@ def test_search_window_is_zero_without_long_lines_and_a_power_of_two_otherwise()
 
 def _proven_reference(line, window, px, py, extend):
     """Plain Python, from the definitions: is every point's bucketed answer proven at this
-    window? (bucket b of the chord coordinate s; window [low, low + 2w]; reach: the least
-    s-gap from the bucket to a segment outside the window; the float64 sizing margin)."""
+    window? (bucket b of the chord coordinate s gives a guess segment; the point's foot by arc
+    length along it picks a cell of arc length, whose segment is the window's centre; the
+    window [low, low + 2w]; the segments outside it in groups of 4, 16 and the rest on each
+    side, each bounded by the box of its vertices, in the frame along the window's chord (the
+    rest: in the line's own axes); the
+    float64 sizing margin; a point near a cell boundary must pass in both cells)."""
     n = len(line) - 1
+    width = 2 * window + 1
     (x0, y0), (x1, y1) = line[0], line[-1]
     norm = math.hypot(x1 - x0, y1 - y0)
     if norm > 0:
@@ -305,6 +310,9 @@ def _proven_reference(line, window, px, py, extend):
     for v in s:
         climbing = max(climbing, v)
         running.append(climbing)
+    lengths = [math.dist(line[j], line[j + 1]) for j in range(n)]
+    starts = [sum(lengths[:j]) for j in range(n)]
+    per_arc = buckets / sum(lengths)
     ends = {0, n - 1} if extend else set()
     tolerance = 1e-3 * (1.0 + max(abs(c) for xy in line for c in xy))
 
@@ -316,34 +324,71 @@ def _proven_reference(line, window, px, py, extend):
             t = min(max(t, 0.0), 1.0)
         return math.hypot(p - ax - t * dx, q - ay - t * dy)
 
-    def bucket(b):
-        centre = min(s) + (b + 0.5) / inverse
-        guess = sum(1 for v in running if v < centre) - 1
-        low = min(max(guess - window, 0), n - (2 * window + 1))
-        inside = set(range(low, low + 2 * window + 1))
-        lower = -math.inf if b == 0 else min(s) + b / inverse
-        upper = math.inf if b == buckets - 1 else min(s) + (b + 1) / inverse
-        reach = math.inf
-        for j in set(range(n)) - inside - ends:
-            lo_j, hi_j = min(s[j], s[j + 1]), max(s[j], s[j + 1])
-            reach = min(reach, lo_j - upper if j > low else lower - hi_j)
-        return inside, reach
+    def home(cell):
+        middle = (cell + 0.5) / per_arc
+        return min(max(sum(1 for v in starts if v <= middle) - 1, 0), n - 1)
 
-    table = {}
+    def groups(low):
+        first, last = (1, n - 1) if extend else (0, n)
+        out, edge = [], low
+        for size in (4, 16, None):
+            start = first if size is None else max(edge - size, first)
+            out.append((start, edge))
+            edge = start
+        edge = low + width
+        for size in (4, 16, None):
+            stop = last if size is None else min(edge + size, last)
+            out.append((edge, stop))
+            edge = stop
+        return out
+
+    def bound(p, q, low):
+        (ox, oy), (ex, ey) = line[low], line[low + width]
+        fx, fy = ex - ox, ey - oy
+        if math.hypot(fx, fy) <= 0:
+            (ax, ay), (bx, by) = line[low], line[low + 1]
+            fx, fy = bx - ax, by - ay
+        f = math.hypot(fx, fy)
+        bx, by = fx / f, fy / f
+
+        def frame(x, y):
+            return (x - ox) * bx + (y - oy) * by, (y - oy) * bx - (x - ox) * by
+
+        ps, pn = frame(p, q)
+        best = math.inf
+        for g, (a, b) in enumerate(groups(low)):
+            if b <= a:
+                continue
+            rest = g in (2, 5)  # the rest on each side: a box in the line's own axes
+            coords = [tuple(line[v]) if rest else frame(*line[v]) for v in range(a, b + 1)]
+            if rest:
+                ps, pn = p, q
+            else:
+                ps, pn = frame(p, q)
+            ss, nn = [c[0] for c in coords], [c[1] for c in coords]
+            gs = max(min(ss) - ps, ps - max(ss), 0.0)
+            gn = max(min(nn) - pn, pn - max(nn), 0.0)
+            best = min(best, math.hypot(gs, gn))
+        return best
+
     for p, q in zip(px, py, strict=True):
         b = min(max(math.floor(((p - x0) * ux + (q - y0) * uy - min(s)) * inverse), 0), buckets - 1)
-        if b not in table:
-            table[b] = bucket(b)
-        inside, reach = table[b]
-        best = min(distance(p, q, j) for j in inside | ends)
-        if not reach > 1.01 * best + tolerance:
-            return False
+        centre = min(s) + (b + 0.5) / inverse
+        g = min(max(sum(1 for v in running if v < centre) - 1, 0), n - 1)
+        (ax, ay), (ex, ey) = line[g], line[g + 1]
+        arc = starts[g] + ((p - ax) * (ex - ax) + (q - ay) * (ey - ay)) / lengths[g]
+        cells = {min(max(math.floor(arc * per_arc + e), 0), buckets - 1) for e in (-1e-3, 0, 1e-3)}
+        for cell in cells:
+            low = min(max(home(cell) - window, 0), n - width)
+            best = min(distance(p, q, j) for j in set(range(low, low + width)) | ends)
+            if not bound(p, q, low) > 1.01 * best + tolerance:
+                return False
     return True
 
 
 def test_search_window_is_the_least_window_that_proves_every_answer():
-    """The sizing's shortcuts (each doubling only revisits unproven points and the added
-    segments) give the window that trying each window in turn, from the definitions, gives."""
+    """The sizing gives the window that trying each window in turn, from the definitions,
+    gives."""
     rng = np.random.default_rng(5)
     lines = [*_lines().values()]
     seen = set()

@@ -21,20 +21,61 @@ def _lateral(line: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.interp(x, line[:, 0], line[:, 1])
 
 
-def real_scene(K: int, T: int, Q: int, vertices: int, dtype: str):
+def lanelet_bound(vertices: int, seed: int = 3) -> np.ndarray:
+    """A lanelet bound as CommonRoad files have them: 40 m straight, then a 50 m radius
+    left curve (150 m in all, a 126 degree turn), its vertices unevenly spaced (gaps drawn
+    log-normal, a factor of about 30 between the densest and the sparsest); 2 vertices: the
+    chord between its ends."""
+    rng = np.random.default_rng(seed)
+    gaps = rng.lognormal(0.0, 0.8, 200)
+    arc = np.concatenate([[0.0], np.cumsum(gaps)]) / gaps.sum() * 150.0
+    fine = _on_curve(np.interp(np.linspace(0, 200, 201), np.arange(201), arc))
+    if vertices == 2:
+        return fine[[0, -1]]
+    pick = np.linspace(0, 200, vertices).round().astype(int)
+    return fine[pick]
+
+
+def _on_curve(s: np.ndarray, d: np.ndarray | float = 0.0) -> np.ndarray:
+    """Points at arc length ``s`` along lanelet_bound's curve, ``d`` m to its left."""
+    s = np.asarray(s, float)
+    bend = np.maximum(s - 40.0, 0.0) / 50.0
+    x = np.where(s < 40.0, s, 40.0 + 50.0 * np.sin(bend))
+    y = np.where(s < 40.0, 0.0, 50.0 * (1.0 - np.cos(bend)))
+    return np.stack([x - d * np.sin(bend), y + d * np.cos(bend)], axis=-1)
+
+
+def real_scene(K: int, T: int, Q: int, vertices: int, dtype: str, geometry: str = "gentle"):
     """A seeded scene: K overtaking-like candidates, Q cyclists ahead (a third of them
-    entering the window late), one no-passing line of ``vertices`` vertices."""
+    entering the window late), one no-passing line of ``vertices`` vertices.
+
+    ``geometry="lanelet"``: the line is :func:`lanelet_bound` (a real lanelet's uneven
+    vertex spacing on a curve; 2 vertices: its chord, the same candidates) and the candidates
+    spread across both lanes, like a planner's step (ego lane centre 1.75 m right of the
+    line, lateral targets from 1.5 m further right to 5 m left)."""
     import jaxreasons as jr
 
     rng = np.random.default_rng(11)
     t = np.arange(T) * _DT
-    line = _line(vertices)
-    v = rng.uniform(6.0, 14.0, K)[:, None]
-    x = rng.uniform(-3.0, 3.0, K)[:, None] + v * t
-    swing = rng.uniform(0.0, 3.5, K)[:, None] * np.sin(np.pi * t / t[-1]) ** 2
-    y = _lateral(line, x) - 1.75 + swing
-    ex = rng.uniform(8.0, 60.0, Q)[:, None] + rng.uniform(3.0, 6.0, Q)[:, None] * t
-    ey = _lateral(line, ex) - 2.6
+    if geometry == "lanelet":
+        line = lanelet_bound(vertices)
+        v = rng.uniform(6.0, 14.0, K)[:, None]
+        s = 20.0 + rng.uniform(-1.0, 1.0, K)[:, None] + v * t
+        target = rng.uniform(-1.5, 5.0, K)[:, None]
+        d = -1.75 + target * np.minimum(t / max(t[-1], _DT), 1.0)
+        xy = _on_curve(s, d)
+        x, y = xy[..., 0], xy[..., 1]
+        es = rng.uniform(28.0, 60.0, Q)[:, None] + rng.uniform(3.0, 6.0, Q)[:, None] * t
+        exy = _on_curve(es, -2.6)
+        ex, ey = exy[..., 0], exy[..., 1]
+    else:
+        line = _line(vertices)
+        v = rng.uniform(6.0, 14.0, K)[:, None]
+        x = rng.uniform(-3.0, 3.0, K)[:, None] + v * t
+        swing = rng.uniform(0.0, 3.5, K)[:, None] * np.sin(np.pi * t / t[-1]) ** 2
+        y = _lateral(line, x) - 1.75 + swing
+        ex = rng.uniform(8.0, 60.0, Q)[:, None] + rng.uniform(3.0, 6.0, Q)[:, None] * t
+        ey = _lateral(line, ex) - 2.6
     late = np.arange(Q) % 3 == 2
     valid = np.where(late[:, None], t[None, :] >= 0.3 * t[-1], True)
     entities = {
@@ -209,7 +250,54 @@ def real_scenes(config: Config, ceilings: Ceilings) -> Section:
             )
         )
         del scenario, arrays
+    # a planner's step on a real lanelet bound: uneven vertex spacing, a curve, candidates
+    # across both lanes (the geometry where a window sized in segments grew to 16-32)
+    K, T = (100, 20) if config.quick else (755, 31)
+    lanelet: dict[int, float] = {}
+    for V in (2, 201):
+        scenario = real_scene(K, T, 1, V, config.dtype, geometry="lanelet")
+        arrays = _arrays(scenario)
+        reference = numpy_scores(arrays, config.np_dtype)
+
+        def check_lanelet(engine, reference=reference, label=f"lanelet K={K} T={T} V={V}"):
+            assert_close(f"real scenes {label}, NumPy", engine, reference, config.atol)
+
+        jax_t = time_jax(
+            lambda s: agent_scores(s),
+            scenario,
+            repeat=config.repeat,
+            budget_s=config.budget_s,
+            check=check_lanelet,
+        )
+        numpy_t = time_python(
+            lambda arrays=arrays: numpy_scores(arrays, config.np_dtype),
+            repeat=3,
+            budget_s=config.budget_s,
+        )
+        lanelet[V] = jax_t.steady
+        section.rows.append(
+            Row(
+                f"lanelet bound, K={fmt_count(K)}, T={T}, Q=1, V={V}",
+                K * T,
+                jax_t,
+                numpy_t,
+                extra={"window": str(scenario.road.window)},
+                group="lanelet bound",
+            )
+        )
+        del scenario, arrays
     section.extra_columns = ("window",)
+    ratio = lanelet[201] / lanelet[2]
+    section.targets.append(
+        Target(
+            "a real lanelet bound (201 unevenly spaced vertices, candidates across both lanes) "
+            "costs at most 3x its 2-point chord",
+            f"ratio {ratio:.2f}x",
+            ratio <= 3.0,
+            "bucketed search placed by arc length, answers proven by boxes in each window's "
+            "frame (lanelet_bound in benchmarks/workloads/real_scenes.py)",
+        )
+    )
     ratios_v = [
         times[(K, T, Q, 200)] / times[(K, T, Q, 2)]
         for K, T, Q, V in sizes

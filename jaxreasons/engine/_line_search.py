@@ -119,16 +119,48 @@ def nearest_all(px, py, seg: Segments, extend: bool):
     return (signed, t, beyond, idx, *fields)
 
 
+GROUP_SIZES = (4, 16)
+"""Segments outside a bucket's window are bounded in groups: on each side the nearest 4, the
+next 16, then the rest (each group by one box in the bucket's own frame)."""
+
+
+def _group_ranges(low, n: int, width: int, extend: bool, xp):
+    """Per bucket, the vertex ranges ``[a, b]`` of the groups of segments outside its window
+    (left side outwards, then right side outwards), empty as ``a > b``. With ``extend`` the
+    two end segments are left out: they are evaluated for every point."""
+    first, last = (1, n - 1) if extend else (0, n)  # vertices of the groupable segments
+    out = []
+    edge = low
+    for size in (*GROUP_SIZES, None):
+        start = xp.maximum(edge - size, first) if size is not None else first + 0 * low
+        out.append((start, edge))  # segments start..edge-1: vertices start..edge
+        edge = start
+    edge = low + width
+    for size in (*GROUP_SIZES, None):
+        stop = xp.minimum(edge + size, last) if size is not None else last + 0 * low
+        out.append((edge, stop))
+        edge = stop
+    return out
+
+
 def bucket_table(seg: Segments, window: int, extend: bool):
     r"""The bucketed search's table: the line's vertices projected on its chord direction $u$
     (coordinate $s$), cut into equal buckets of $s$; per bucket, the first segment of its
-    window of ``2 window + 1`` consecutive segments, the window's vertices, and the bucket's
-    reach (module docstring; the extended end segments are left out of it: they are
-    evaluated for every point).
+    window of ``2 window + 1`` consecutive segments, the window's vertices, and the boxes that
+    bound the segments outside the window (module docstring; the extended end segments are
+    left out of them: they are evaluated for every point).
 
-    Returns ``(origin, u, s_low, inverse bucket width, coordinate scale, low, reach, xs,
-    ys)``: ``xs`` and ``ys`` one ``(buckets,)`` column per window vertex (a gather per column
-    is several times cheaper on XLA:CPU than one of a row).
+    Each bucket has its own frame: origin the window's first vertex, axes along and across
+    the window's chord. The segments outside the window are grouped by index
+    (:data:`GROUP_SIZES` on each side, then the rest), and each group is bounded by the box of
+    its vertices in that frame, ``(s_min, s_max, n_min, n_max)``; a point's distance to any
+    segment of a group is at least its distance to the group's box, which uses both the
+    along and the across gap (a lateral offset alone proves an answer).
+
+    Returns ``(origin, u, s_low, inverse bucket width, coordinate scale, low, frame, boxes,
+    xs, ys)``: ``frame`` the buckets' ``(ux, uy)`` columns, ``boxes`` four ``(buckets,)``
+    columns per group; ``xs`` and ``ys`` one ``(buckets,)`` column per window vertex (a gather
+    per column is several times cheaper on XLA:CPU than one of a row).
     """
     line = seg.line
     n, width = seg.count, 2 * window + 1
@@ -145,28 +177,81 @@ def bucket_table(seg: Segments, window: int, extend: bool):
     inverse = buckets / jnp.maximum(s_high - s_low, jnp.finfo(dtype).tiny)
     edges = s_low + jnp.arange(buckets + 1, dtype=dtype) / inverse
     centres = 0.5 * (edges[:-1] + edges[1:])
-    guess = jnp.searchsorted(jax.lax.cummax(s), centres) - 1
-    low = jnp.clip(guess - window, 0, n - width).astype(jnp.int32)
-    inf = jnp.full((1,), jnp.inf, dtype)
-    seg_min, seg_max = jnp.minimum(s[:-1], s[1:]), jnp.maximum(s[:-1], s[1:])
-    if extend:
-        seg_min = seg_min.at[jnp.array([0, n - 1])].set(jnp.inf)
-        seg_max = seg_max.at[jnp.array([0, n - 1])].set(-jnp.inf)
-    after = jnp.concatenate([jax.lax.cummin(seg_min, reverse=True), inf])[low + width]
-    before = jnp.concatenate([-inf, jax.lax.cummax(seg_max)])[low]
-    # the first and last buckets also hold every point before and after the line's s range
-    upper = jnp.where(jnp.arange(buckets) == buckets - 1, jnp.inf, edges[1:])
-    lower = jnp.where(jnp.arange(buckets) == 0, -jnp.inf, edges[:-1])
-    right = jnp.where(after == jnp.inf, jnp.inf, after - upper)
-    left = jnp.where(before == -jnp.inf, jnp.inf, lower - before)
-    reach = jnp.minimum(right, left)
+    guess = jnp.clip(jnp.searchsorted(jax.lax.cummax(s), centres) - 1, 0, n - 1)
+    # stage 1, per chord bucket: its guess segment's start, direction and arc coordinate,
+    # which place a point's foot on the line by arc length (a lateral offset on a curve moves
+    # the chord coordinate, not this)
+    first = (seg.ax[guess], seg.ay[guess], seg.ux[guess], seg.uy[guess], seg.start[guess])
+    # stage 2, per cell of arc length: the window around the cell's segment
+    total = seg.start[-1] + seg.length[-1]
+    per_arc = buckets / jnp.maximum(total, jnp.finfo(dtype).tiny)
+    middle = (jnp.arange(buckets, dtype=dtype) + 0.5) / per_arc
+    home = jnp.clip(jnp.searchsorted(seg.start, middle, side="right") - 1, 0, n - 1)
+    low = jnp.clip(home - window, 0, n - width).astype(jnp.int32)
     vertex = low[:, None] + jnp.arange(width + 1, dtype=jnp.int32)[None, :]
     xs, ys = line[vertex, 0], line[vertex, 1]
+    # each bucket's frame: along the window's chord (its first segment where that is 0)
+    fx, fy = xs[:, -1] - xs[:, 0], ys[:, -1] - ys[:, 0]
+    fn = jnp.sqrt(fx * fx + fy * fy)
+    flat = fn <= 0
+    bx = jnp.where(flat, seg.ux[low], fx / jnp.where(flat, 1.0, fn))
+    by = jnp.where(flat, seg.uy[low], fy / jnp.where(flat, 1.0, fn))
+    # the near groups: boxes in the frame, over a block of vertices around the window
+    reach = sum(GROUP_SIZES)
+    offsets = jnp.arange(-reach, width + reach + 1, dtype=jnp.int32)
+    index = jnp.clip(low[:, None] + offsets[None, :], 0, n)
+    rx, ry = line[index, 0] - xs[:, :1], line[index, 1] - ys[:, :1]
+    along, across = rx * bx[:, None] + ry * by[:, None], ry * bx[:, None] - rx * by[:, None]
+    boxes = []
+    ranges = _group_ranges(low, n, width, extend, jnp)
+    near = len(GROUP_SIZES)
+    for start, stop in ranges[:near] + ranges[near + 1 : 2 * near + 1]:
+        inside = (index >= start[:, None]) & (index <= stop[:, None]) & (stop > start)[:, None]
+        for values in (along, across):
+            boxes.append(jnp.min(jnp.where(inside, values, jnp.inf), axis=1))
+            boxes.append(jnp.max(jnp.where(inside, values, -jnp.inf), axis=1))
+    # the rest on each side: the box of its vertices in the line's own axes (running extremes)
+    far = []
+    (left, edge_l), (edge_r, right) = ranges[near], ranges[2 * near + 1]
+    vertices = jnp.arange(n + 1, dtype=jnp.int32)
+    for coord in (line[:, 0], line[:, 1]):
+        lo_from_start = jax.lax.cummin(jnp.where(vertices >= left[0], coord, jnp.inf))
+        hi_from_start = jax.lax.cummax(jnp.where(vertices >= left[0], coord, -jnp.inf))
+        end = right[0]
+        lo_to_end = jax.lax.cummin(jnp.where(vertices <= end, coord, jnp.inf), reverse=True)
+        hi_to_end = jax.lax.cummax(jnp.where(vertices <= end, coord, -jnp.inf), reverse=True)
+        far.append((lo_from_start[edge_l], hi_from_start[edge_l], edge_l > left))
+        far.append((lo_to_end[edge_r], hi_to_end[edge_r], right > edge_r))
+    # (x_min, x_max, y_min, y_max) of the left rest, then of the right rest; empty: inf
+    far_boxes = []
+    for side in (0, 1):
+        (x0, x1, ok), (y0, y1, _) = far[side], far[2 + side]
+        far_boxes += [jnp.where(ok, x0, jnp.inf), x1, y0, y1]
+    boxes += far_boxes
     scale = jnp.max(jnp.abs(line))
+    table = (line[0], (ux, uy), s_low, inverse, first, per_arc, scale, low, (bx, by), tuple(boxes))
     if window > _UNROLL_WINDOW:
-        return line[0], (ux, uy), s_low, inverse, scale, low, reach, xs, ys
+        return (*table, xs, ys)
     columns = [xs[:, o] for o in range(width + 1)], [ys[:, o] for o in range(width + 1)]
-    return line[0], (ux, uy), s_low, inverse, scale, low, reach, *columns
+    return (*table, *columns)
+
+
+def box_bound(px, py, ox, oy, bx, by, boxes):
+    """Least distance of points to the groups' boxes (module docstring), squared: the near
+    groups' boxes in the frame at ``(ox, oy)`` along ``(bx, by)``, the two last ones in the
+    line's own axes; an empty group (first bound ``inf``) is infinitely far."""
+    rx, ry = px - ox, py - oy
+    s, n = rx * bx + ry * by, ry * bx - rx * by
+    best = None
+    count = len(boxes) // 4
+    for g in range(count):
+        a0, a1, b0, b1 = boxes[4 * g : 4 * g + 4]
+        u, v = (s, n) if g < count - 2 else (px, py)
+        gu = jnp.maximum(jnp.maximum(a0 - u, u - a1), 0.0)
+        gv = jnp.maximum(jnp.maximum(b0 - v, v - b1), 0.0)
+        d2 = jnp.where(a0 == jnp.inf, jnp.inf, gu * gu + gv * gv)
+        best = d2 if best is None else jnp.minimum(best, d2)
+    return best
 
 
 def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> Array:
@@ -176,13 +261,17 @@ def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> A
     rounding (a vertex both share) the pick may differ from the exhaustive search's by
     that rounding."""
     n = seg.count
-    origin, (ux, uy), s_low, inverse, scale, low_t, reach_t, xs_t, ys_t = table
+    origin, (ux, uy), s_low, inverse, first_t, per_arc, scale, low_t = table[:8]
+    (bx_t, by_t), boxes_t, xs_t, ys_t = table[8:]
     buckets = low_t.shape[0]
     s_p = (px - origin[0]) * ux + (py - origin[1]) * uy
     bucket = jnp.clip(jnp.floor((s_p - s_low) * inverse), 0, buckets - 1).astype(jnp.int32)
+    gx, gy, gux, guy, garc = (c.at[bucket].get(mode="promise_in_bounds") for c in first_t)
+    arc = garc + (px - gx) * gux + (py - gy) * guy
+    cell = jnp.clip(jnp.floor(arc * per_arc), 0, buckets - 1).astype(jnp.int32)
 
     def take(column):
-        return column.at[bucket].get(mode="promise_in_bounds")
+        return column.at[cell].get(mode="promise_in_bounds")
 
     low = take(low_t)
 
@@ -242,9 +331,15 @@ def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> A
         for candidate in candidates[1:]:
             state = keep_nearer(state, candidate)
         best, index = state
-    # float rounding of s and of the distances, from the magnitudes of the coordinates
+    # the window's first vertex is each bucket's frame origin
+    if window > _UNROLL_WINDOW:
+        ox, oy = vertex(0)
+    else:
+        ox, oy = xs[0], ys[0]
+    bound2 = box_bound(px, py, ox, oy, take(bx_t), take(by_t), [take(b) for b in boxes_t])
+    # float rounding of the frame, the boxes and the distances, from the coordinates' size
     tol = 64 * jnp.finfo(px.dtype).eps * (jnp.abs(px) + jnp.abs(py) + 4 * scale)
-    reach = take(reach_t) - tol
+    reach = jnp.sqrt(bound2) - tol
     return jnp.where((reach > 0) & (best < reach * reach), index, -1)
 
 

@@ -138,18 +138,17 @@ _LONG_LINE = 16
 
 
 class _BucketProof:
-    """The engine's bucketed-search proof for one line, in float64 with a margin (so that the
-    engine's float32 rounding passes too), for points given once and windows tried in
-    increasing order.
-
-    A window of half-width ``w`` holds the window of every smaller ``w`` and reaches at least
-    as far, so a point proven at ``w`` stays proven at every larger window: each doubling only
-    looks at the points still unproven, and at the segments the wider window adds.
+    """The engine's bucketed-search proof for one line (jaxreasons.engine._line_search), in
+    float64 with a margin (so that the engine's float32 rounding passes too), for points given
+    once and windows tried in increasing order: a point's answer within its bucket's window is
+    proven when its distance to every box bounding the segments outside the window is larger.
     """
 
     def __init__(self, line: np.ndarray, px: np.ndarray, py: np.ndarray, extend: bool):
+        from jaxreasons.engine._line_search import GROUP_SIZES
+
         n = line.shape[0] - 1
-        self.n, self.extend = n, extend
+        self.line, self.n, self.extend, self.groups = line, n, extend, GROUP_SIZES
         self.ax, self.ay = line[:-1, 0], line[:-1, 1]
         self.dx, self.dy = np.diff(line[:, 0]), np.diff(line[:, 1])
         chord = line[-1] - line[0]
@@ -160,32 +159,28 @@ class _BucketProof:
         buckets = _BUCKETS_PER_SEGMENT * n
         inverse = buckets / max(float(s.max() - s.min()), np.finfo(float).tiny)
         centres = s.min() + (np.arange(buckets) + 0.5) / inverse
-        self.guess = np.searchsorted(np.maximum.accumulate(s), centres) - 1
-        seg_min, seg_max = np.minimum(s[:-1], s[1:]), np.maximum(s[:-1], s[1:])
-        if extend:
-            seg_min[[0, n - 1]], seg_max[[0, n - 1]] = np.inf, -np.inf
-        self.after_all = np.append(np.minimum.accumulate(seg_min[::-1])[::-1], np.inf)
-        self.before_all = np.insert(np.maximum.accumulate(seg_max), 0, -np.inf)
-        # each bucket's reach is measured from its edges (the end buckets open), as the engine's
-        edges = s.min() + np.arange(buckets + 1) / inverse
-        self.upper, self.lower = edges[1:].copy(), edges[:-1].copy()
-        self.upper[-1], self.lower[0] = np.inf, -np.inf
+        guess = np.clip(np.searchsorted(np.maximum.accumulate(s), centres) - 1, 0, n - 1)
         self.px, self.py = px.reshape(-1), py.reshape(-1)
         s_p = (self.px - line[0, 0]) * u[0] + (self.py - line[0, 1]) * u[1]
-        self.bucket = np.clip(np.floor((s_p - s.min()) * inverse), 0, buckets - 1).astype(np.intp)
+        bucket = np.clip(np.floor((s_p - s.min()) * inverse), 0, buckets - 1).astype(np.intp)
+        # stage 1: the foot's arc coordinate from the bucket's guess segment; stage 2: its cell
+        length = np.hypot(self.dx, self.dy)
+        start = np.concatenate([[0.0], np.cumsum(length)[:-1]])
+        g = guess[bucket]
+        arc = (
+            start[g]
+            + ((self.px - self.ax[g]) * self.dx[g] + (self.py - self.ay[g]) * self.dy[g])
+            / length[g]
+        )
+        per_arc = buckets / max(float(start[-1] + length[-1]), np.finfo(float).tiny)
+        cell = np.clip(np.floor(arc * per_arc), 0, buckets - 1).astype(np.intp)
+        middle = (np.arange(buckets) + 0.5) / per_arc
+        home = np.clip(np.searchsorted(start, middle, side="right") - 1, 0, n - 1)
+        self.home = home[cell]
+        # the arc cell's boundaries may fall either way in float32: both neighbours must pass
+        near = np.clip(np.floor(arc * per_arc + np.array([[-1e-3], [1e-3]])), 0, buckets - 1)
+        self.homes = [home[c.astype(np.intp)] for c in near]
         self.tolerance = 1e-3 * (1.0 + np.abs(line).max())
-
-    def low(self, window: int) -> np.ndarray:
-        """Each bucket's first window segment."""
-        return np.clip(self.guess - window, 0, self.n - (2 * window + 1))
-
-    def reach(self, window: int, low: np.ndarray) -> np.ndarray:
-        after = self.after_all[low + 2 * window + 1]
-        before = self.before_all[low]
-        with np.errstate(invalid="ignore"):
-            right = np.where(after == np.inf, np.inf, after - self.upper)
-            left = np.where(before == -np.inf, np.inf, self.lower - before)
-        return np.minimum(right, left)
 
     def distance(self, points: np.ndarray, j) -> np.ndarray:
         px, py = self.px[points], self.py[points]
@@ -198,34 +193,69 @@ class _BucketProof:
             t = np.clip(t, 0.0, 1.0)
         return np.hypot(px - self.ax[j] - t * dx, py - self.ay[j] - t * dy)
 
-    def least_window(self) -> int:
-        """The least power of two that proves every point, or the first whose window covers
-        the line (``2 w + 1 >= n``: searched exhaustively)."""
-        window = 1
-        if 2 * window + 1 >= self.n:
-            return window
-        points = np.arange(self.px.size)
-        low = self.low(window)[self.bucket]
+    def _bound(self, window: int, points: np.ndarray, low: np.ndarray) -> np.ndarray:
+        """Each point's distance to the nearest box of its bucket's outside groups."""
+        from jaxreasons.engine._line_search import _group_ranges
+
+        line, width = self.line, 2 * window + 1
+        ox, oy = line[low, 0], line[low, 1]
+        fx, fy = line[low + width, 0] - ox, line[low + width, 1] - oy
+        fn = np.hypot(fx, fy)
+        flat = fn <= 0
+        safe = np.where(flat, 1.0, fn)
+        seg_len = np.hypot(self.dx[low], self.dy[low])
+        bx = np.where(flat, self.dx[low] / seg_len, fx / safe)
+        by = np.where(flat, self.dy[low] / seg_len, fy / safe)
+        rx, ry = self.px[points] - ox, self.py[points] - oy
+        ps, pn = rx * bx + ry * by, ry * bx - rx * by
         best = np.full(points.size, np.inf)
-        first = [low + o for o in range(2 * window + 1)]
-        for j in first + ([0, self.n - 1] if self.extend else []):
-            best = np.minimum(best, self.distance(points, j))
-        while True:
-            reach = self.reach(window, self.low(window))[self.bucket[points]]
-            open_ = ~(reach > 1.01 * best + self.tolerance)
-            points, best, low = points[open_], best[open_], low[open_]
-            if points.size == 0:
-                return window
-            wider = 2 * window
-            if 2 * wider + 1 >= self.n:
-                return wider
-            new_low = self.low(wider)[self.bucket[points]]
-            # the segments the wider window adds: before the old window, then after it
-            before = low - new_low
-            for k in range(2 * (wider - window)):
-                j = np.where(k < before, new_low + k, low + 2 * window + 1 + (k - before))
-                best = np.minimum(best, self.distance(points, j))
-            window, low = wider, new_low
+        # the vertices in each point's frame, one group at a time (vertex ranges are short)
+        ranges = _group_ranges(low, self.n, width, self.extend, np)
+        rest = (len(self.groups), 2 * len(self.groups) + 1)
+        for g, (start, stop) in enumerate(ranges):
+            nonempty = stop > start
+            # the rest on each side is boxed in the line's own axes, the near groups in the frame
+            local = g not in rest
+            if not nonempty.any():
+                continue
+            gmin_s = np.full(points.size, np.inf)
+            gmax_s = np.full(points.size, -np.inf)
+            gmin_n, gmax_n = gmin_s.copy(), gmax_s.copy()
+            span = int((stop - start).max())
+            for k in range(span + 1):
+                v = np.minimum(start + k, stop)
+                vx, vy = line[v, 0] - ox, line[v, 1] - oy
+                vs, vn = (vx * bx + vy * by, vy * bx - vx * by) if local else line[v].T
+                gmin_s, gmax_s = np.minimum(gmin_s, vs), np.maximum(gmax_s, vs)
+                gmin_n, gmax_n = np.minimum(gmin_n, vn), np.maximum(gmax_n, vn)
+            us, un = (ps, pn) if local else (self.px[points], self.py[points])
+            gs = np.maximum(np.maximum(gmin_s - us, us - gmax_s), 0.0)
+            gn = np.maximum(np.maximum(gmin_n - un, un - gmax_n), 0.0)
+            best = np.minimum(best, np.where(nonempty, np.hypot(gs, gn), np.inf))
+        return best
+
+    def proves(self, window: int) -> bool:
+        """Whether every point's answer within its bucket's window is proven."""
+        points = np.arange(self.px.size)
+        for home in {id(h): h for h in (self.home, *self.homes)}.values():
+            low = np.clip(home - window, 0, self.n - (2 * window + 1))
+            best = np.full(points.size, np.inf)
+            for o in range(2 * window + 1):
+                best = np.minimum(best, self.distance(points, low + o))
+            if self.extend:
+                for j in (0, self.n - 1):
+                    best = np.minimum(best, self.distance(points, np.full(points.size, j)))
+            if not np.all(self._bound(window, points, low) > 1.01 * best + self.tolerance):
+                return False
+        return True
+
+    def least_window(self, start: int = 1) -> int:
+        """The least power of two from ``start`` on that proves every point, or the first
+        whose window covers the line (``2 w + 1 >= n``: searched exhaustively)."""
+        window = start
+        while 2 * window + 1 < self.n and not self.proves(window):
+            window *= 2
+        return window
 
 
 def search_window(
@@ -262,12 +292,18 @@ def search_window(
         for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1))
     ]
     segments = max(ln.shape[0] - 1 for ln, _ in checks)
-    # Proofs only get easier as the window grows, so the window that suits every line and
-    # point set is the largest of the least windows that suit each.
+    proofs = [
+        _BucketProof(ln, px, py, ext) for ln, ext in checks for px, py in centre + corners * ext
+    ]
+    # One window serves every line and point set: widen until it proves them all (a wider
+    # window usually proves more, but its boxes differ, so each is checked again).
     window = 1
-    for ln, ext in checks:
-        for px, py in centre + corners * ext:
-            window = max(window, _BucketProof(ln, px, py, ext).least_window())
-            if 2 * window + 1 >= segments:
+    while True:
+        wider = window
+        for proof in proofs:
+            wider = proof.least_window(wider)
+            if 2 * wider + 1 >= segments:
                 return 0
-    return window
+        if wider == window:
+            return window
+        window = wider
