@@ -334,19 +334,63 @@ def planner_scenes(
             "planner_rows": step.rows,
             "rear_axle_offset": offset,
         }
-        out[k] = assemble(
-            scenario.lanelet_network,
-            ego,
-            others,
-            cands,
-            observed,
-            k0=k,
-            steps=steps_n,
-            dt=step_dt,
-            options=options,
-            metadata=metadata,
+        out[k] = informative_agents(
+            assemble(
+                scenario.lanelet_network,
+                ego,
+                others,
+                cands,
+                observed,
+                k0=k,
+                steps=steps_n,
+                dt=step_dt,
+                options=options,
+                metadata=metadata,
+            )
         )
     return out
+
+
+def informative_agents(scene: dict[str, Any]) -> dict[str, Any]:
+    r"""A planner step's scene with default agents that can tell its candidates apart.
+
+    The paper's driver reason, ``time_efficiency``, only moves once the ego has followed a
+    cyclist for ``t_driver`` (8 s): on a planner's horizon (3 s) that is shorter than
+    ``t_driver`` it is 1 for every candidate. Such a scene gets the agents
+    ``policymaker`` (``lane_compliance``), ``driver`` (``progress``: distance made good
+    against the speed limit; where the road has no speed limit the driver keeps
+    ``time_efficiency``) and ``cyclist`` (``safety_comfort`` by footprint gap, so that a
+    lateral margin counts). ``metadata.default_agents`` says which and why. A horizon of at
+    least ``t_driver`` keeps the paper's three.
+    """
+    from jaxreasons.engine._types import PARAMETER_DEFAULTS
+
+    params = {**PARAMETER_DEFAULTS, **scene.get("parameters", {})}
+    t_driver = float(params["t_driver"])
+    horizon = (len(next(iter(scene["candidates"].values()))["x"]) - 1) * float(scene["dt"])
+    if horizon >= t_driver:
+        return scene
+    has_limit = "speed_limit" in scene["road"]
+    driver = {"reason": "progress"} if has_limit else {"reason": "time_efficiency"}
+    scene["agents"] = [
+        {"name": "policymaker", "reasons": [{"reason": "lane_compliance"}]},
+        {"name": "driver", "reasons": [driver]},
+        {
+            "name": "cyclist",
+            "reasons": [
+                {"reason": "safety_comfort", "entities": {"type": "cyclist"}, "distance": "gap"}
+            ],
+        },
+    ]
+    why = f"the horizon {horizon:g} s is shorter than t_driver {t_driver:g} s"
+    scene["metadata"]["default_agents"] = (
+        f"{why}: driver by progress (time_efficiency would be 1 for every candidate), "
+        "cyclist by safety_comfort on the footprint gap"
+        if has_limit
+        else f"{why}, but the road has no speed limit for progress: driver by time_efficiency "
+        "(1 for every candidate), cyclist by safety_comfort on the footprint gap"
+    )
+    return scene
 
 
 def _listed(c: dict[str, Any]) -> dict[str, Any]:

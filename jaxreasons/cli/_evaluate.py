@@ -6,6 +6,7 @@ import argparse
 import math
 import re
 import sys
+import warnings
 from pathlib import Path
 
 from jaxreasons._errors import InputError
@@ -74,7 +75,7 @@ def _table(report: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from jaxreasons import _checks as check
-    from jaxreasons.engine._evaluate import evaluate
+    from jaxreasons.engine._evaluate import UninformativeReasonWarning, evaluate
     from jaxreasons.io import _atomic as _files
     from jaxreasons.io._json import dumps_json
     from jaxreasons.io._scenario_file import load_scenario
@@ -88,7 +89,14 @@ def run(args: argparse.Namespace) -> int:
         weights = check.simplex_weights(
             parse_weights(args.weights, scenario.agent_names), scenario.agent_names, "--weights"
         )
-    result = evaluate(scenario, weights, phi=args.phi, balance_variant=args.balance_variant)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UninformativeReasonWarning)
+        result = evaluate(scenario, weights, phi=args.phi, balance_variant=args.balance_variant)
+    for w in caught:
+        if issubclass(w.category, UninformativeReasonWarning):
+            print(f"jaxreasons evaluate: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     report = result.to_dict()
     bad = [
         name

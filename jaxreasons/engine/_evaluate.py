@@ -7,6 +7,7 @@ Weights and $\mathbf w^*$ are traced, so new values never retrace.
 from __future__ import annotations
 
 import functools
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +38,26 @@ from jaxreasons.engine._types import Params, Scenario
 
 # make_scenario, agent_scores, per_step_values, step_inputs, scenario_with_dtype and
 # _time_major_inputs are re-exported here for modules that still import them from this path.
+
+
+class UninformativeReasonWarning(UserWarning):
+    """:func:`evaluate`: a reason has the same value for every candidate of the scene, so it
+    cannot tell them apart (e.g. the paper's ``time_efficiency`` on a 3 s planner horizon,
+    where no candidate follows the cyclist longer than ``t_driver`` = 8 s)."""
+
+
+def constant_reasons(reason_values, reasons, owner, agent_names) -> list[str]:
+    """``"NAME (agent AGENT) is VALUE"`` for every reason whose value $F$ is exactly the same
+    for all candidates (none with fewer than two candidates)."""
+    values = np.asarray(reason_values, dtype=float)
+    if values.ndim != 2 or values.shape[0] < 2:
+        return []
+    out = []
+    for j, reason in enumerate(reasons):
+        column = values[:, j]
+        if np.all(np.isfinite(column)) and np.all(column == column[0]):
+            out.append(f"{reason.name} (agent {agent_names[owner[j]]}) is {column[0]:.6g}")
+    return out
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "balance_variant", "selection"))
@@ -143,7 +164,8 @@ def evaluate(
     - ``w_star``: the ideal weights $\mathbf w^*$ (default uniform).
     - ``temperature``: $\tau$ (m) for smooth gates; ``None`` for the exact reasons.
 
-    **Returns:** an :class:`Evaluation`.
+    **Returns:** an :class:`Evaluation`. A reason that has the same value for every
+    candidate is named in one :class:`UninformativeReasonWarning`.
     """
     if isinstance(scenario.candidates.x, jax.core.Tracer) or isinstance(weights, jax.core.Tracer):
         raise InputError(
@@ -181,7 +203,16 @@ def evaluate(
             "inputs that give a finite score to some candidate",
             "NaN for every candidate",
         )
-    reasons, _ = flat_reasons(scenario.agents)
+    reasons, owner = flat_reasons(scenario.agents)
+    constant = constant_reasons(reason_values, reasons, owner, names)
+    if constant:
+        warnings.warn(
+            f"{', '.join(constant)} for every candidate: "
+            + ("it carries" if len(constant) == 1 else "they carry")
+            + " no information about the choice",
+            UninformativeReasonWarning,
+            stacklevel=2,
+        )
     return Evaluation(
         per_step,
         reason_values,
