@@ -8,6 +8,7 @@ The scenes come in two shape buckets, so the module compiles a handful of kernel
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -423,6 +424,10 @@ def test_format2_buckets_pad_steps_and_ignore_road_user_names(example_path):
     renamed["initial"]["t_follow"] = {rename[n]: v for n, v in follow.items()}
     del renamed["candidates"][next(n for n in renamed["candidates"] if n != base["observed"])]
     scenes = [jr.io.scenario_from_dict(d) for d in (base, renamed)]
+    # the search window is sized on each scene's own candidates (fewer and shorter here); any
+    # window gives the exhaustive margins, so the renamed scene takes the base's
+    road = dataclasses.replace(scenes[1].road, window=scenes[0].road.window)
+    scenes[1] = dataclasses.replace(scenes[1], road=road)
     assert scenes[0].entities.names != scenes[1].entities.names
     buckets = [bucket_of(s)[0] for s in scenes]
     assert buckets[0] == buckets[1]

@@ -114,8 +114,8 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
         float(ego.get("length", DEFAULT_EGO_LENGTH)),
         float(ego.get("width", DEFAULT_EGO_WIDTH)),
     )
-    # The road's search window (and what is derived from it) follows the fastest-moving
-    # candidate: that one stands in for all. Without lines the origin is the first one's.
+    # One candidate (the fastest-moving) stands in for all; the road's search window is sized
+    # on all of them below. Without lines the origin is the first one's.
     names = list(candidates)
     pick = names[int(np.argmax(_travel(x, y, heading, *size)))] if lines else names[0]
     small = {k: v for k, v in data.items() if k != "observed"}
@@ -130,7 +130,8 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
         others, cx, cy, heading, *size, divider=None if divider is None else divider - shift
     )
     if window != base.road.window:
-        return None
+        # the window is the road's only field that depends on the candidates
+        base = dataclasses.replace(base, road=dataclasses.replace(base.road, window=window))
     limit = float(np.finfo(dtype).max)
     values = [cx, cy, heading, arrays.get("v"), arrays.get("a")]
     if any(v is not None and np.any(np.abs(v) > limit) for v in values):

@@ -1,13 +1,15 @@
 r"""Nearest-segment projection of points on a polyline: exhaustive, and bucketed with a proof.
 
 The exhaustive search evaluates every segment for every point. The bucketed search looks at
-``2 w + 1`` consecutive segments per point, picked by the point's coordinate $s$ along the
-line's chord (first to last vertex): the vertices' $s$ are cut into equal buckets, and each
-bucket has a precomputed window and *reach* $R$, a lower bound on $|s_p - s_z|$ for any
-point $p$ of the bucket and any point $z$ of a segment outside the window. Since
-$|p - z| \ge |s_p - s_z|$, a window answer at distance $d < R$ (less a rounding allowance)
-is the exhaustive one; where any point's answer is not proven, every point is searched
-exhaustively (``jaxreasons.engine._geometry.line_margin``).
+``2 w + 1`` consecutive segments per point, placed by arc length: the point's coordinate along
+the line's chord (first to last vertex) picks a bucket whose guess segment gives the point's
+foot an arc coordinate, which picks a cell of arc length and its window. The segments outside
+the window are bounded in groups (:data:`GROUP_SIZES` on each side, then the rest), each by
+the box of its vertices (in the window's frame; the rest in the line's axes); since a point is
+at least its box distance from every segment of a group, a window answer at distance $d$ below
+the least box distance (less a rounding allowance) is the exhaustive one; where any point's
+answer is not proven, every point is searched exhaustively
+(``jaxreasons.engine._geometry.line_margin``).
 
 XLA:CPU turns the bucketed search into two loops over the points when every divide and
 square root has one user: the first finds each point's segment index (``-1`` if not
