@@ -422,3 +422,53 @@ def test_search_window_is_the_least_window_that_proves_every_answer():
         assert got == want, trial
         seen.add(got)
     assert len(seen) >= 3, seen
+
+
+def test_lanelet_bound_across_both_lanes_small_window_and_exact(dtype):
+    """A real lanelet bound's geometry (a curve of unevenly spaced vertices, a factor of about
+    30 between gaps) with a planner's candidates spread across both lanes: the window stays
+    small (a chord-placed window proven by the along gap alone needed 16), every state is
+    proven (no exhaustive fallback) and the margins are the brute-force NumPy search's."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from benchmarks.workloads.real_scenes import _on_curve, lanelet_bound
+
+    line = lanelet_bound(_VERTICES)
+    rng = np.random.default_rng(2)
+    t = np.arange(31) * 0.1
+    s = 20.0 + rng.uniform(6.0, 14.0, (24, 1)) * t
+    d = -1.75 + rng.uniform(-1.5, 5.0, (24, 1)) * np.minimum(t / 3.0, 1.0)
+    xy = _on_curve(s, d)
+    candidates = {f"C{k}": {"x": xy[k, :, 0], "y": xy[k, :, 1]} for k in range(24)}
+    scenario, (margin, _), states, size, lst = _margins(dtype, line, candidates, 0)
+    window = scenario.road.window
+    assert 1 <= window <= 4, window
+    seg = search.Segments(scenario.road.lines[0])
+    c = scenario.candidates
+    found = search.bucketed_index(
+        c.x, c.y, seg, search.bucket_table(seg, window, False), window, False
+    )
+    assert bool(np.all(np.asarray(found) >= 0))
+    got = np.asarray(
+        _line_margin(c.x, c.y, c.heading, c.length, c.width, seg.line, window=window)[0]
+    )
+    # the brute-force reference: every segment, in float64
+    px, py = np.asarray(c.x, float).ravel(), np.asarray(c.y, float).ravel()
+    index, signed, _, _ = _nearest_numpy(px, py, np.asarray(lst), False)
+    pts = np.asarray(lst)
+    theta = np.arctan2(*(pts[index + 1] - pts[index])[:, ::-1].T)
+    h = np.asarray(c.heading, float).ravel()
+    want = (
+        signed
+        - 0.5 * size[0] * np.abs(np.sin(h - theta))
+        - 0.5 * size[1] * np.abs(np.cos(h - theta))
+    )
+    tol = 2e-4 if dtype == np.float32 else 1e-9
+    assert_close(got.ravel(), want, dtype, atol=tol)
+    # and the exhaustive search (window 0) agrees
+    exhaustive = np.asarray(
+        _line_margin(c.x, c.y, c.heading, c.length, c.width, seg.line, window=0)[0]
+    )
+    np.testing.assert_allclose(got, exhaustive, rtol=0, atol=tol)
