@@ -21,9 +21,19 @@ import numpy as np
 
 from jaxreasons._errors import InputError
 
-#: Tolerance on ``sum(w) == 1`` for every weight vector on the simplex (weights, ``w_star``).
+#: Tolerance on ``sum(w) == 1`` for every weight vector on the simplex (weights, weight
+#: arrays of the sweeps and samples, ``w_star``, ``alpha``), in every dtype: the one simplex
+#: rule is "finite, every ``w_i >= 0``, ``|sum(w) - 1| <= SIMPLEX_TOLERANCE``"
+#: (:func:`on_simplex`, :func:`simplex_array`; the jitted sweeps apply the same test in their
+#: compute dtype).
 SIMPLEX_TOLERANCE = 1e-6
-WEIGHT_SUM_TOLERANCE = SIMPLEX_TOLERANCE
+#: The balance variants (:func:`jaxreasons.balance`): eq. 6 as printed, and without the
+#: division by ``||w*||`` (the paper's quoted value).
+BALANCE_VARIANTS: tuple[str, ...] = ("formula", "reported")
+#: What the simplex rule expects, in every message that refuses a weight.
+SIMPLEX_EXPECTED = (
+    f"weights on the simplex (finite, >= 0, summing to 1 within {SIMPLEX_TOLERANCE:g})"
+)
 
 
 def plain(value: Any) -> str:
@@ -130,6 +140,33 @@ def string(
         raise InputError(field, f"one of {', '.join(choices)}", plain(value))
     if nonempty and not value:
         raise InputError(field, "a non-empty string", "an empty one")
+    return value
+
+
+def balance_variant(value: Any, field: str = "balance_variant") -> str:
+    """The one check of a balance variant: one of :data:`BALANCE_VARIANTS`."""
+    if not isinstance(value, str) or value not in BALANCE_VARIANTS:
+        got = plain(value) if isinstance(value, str) else _kind(value)
+        raise InputError(field, f"a balance variant (one of {', '.join(BALANCE_VARIANTS)})", got)
+    return value
+
+
+def keys(
+    value: Mapping[str, Any], field: str, allowed: Any, required: Any = ()
+) -> Mapping[str, Any]:
+    """The one allowed-keys rule of every object read from a file or passed as a mapping: an
+    unknown key is named (``field.key``) with the allowed ones; a missing required key is named
+    too."""
+    unknown = sorted(set(value) - set(allowed))
+    if unknown:
+        raise InputError(
+            f"{field}.{unknown[0]}" if field else unknown[0],
+            f"one of the keys {', '.join(sorted(allowed))}",
+            "an unknown key",
+        )
+    missing = [k for k in required if k not in value]
+    if missing:
+        raise InputError(f"{field}.{missing[0]}" if field else missing[0], "a value", "nothing")
     return value
 
 
@@ -287,18 +324,40 @@ def score_matrix(value: Any, field: str, *, unit_interval: bool = True) -> np.nd
                 f"{len(value[k])}",
             )
     arr = _exact_array(value, field, 2)
-    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 2:
-        raise InputError(
-            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {arr.shape}"
-        )
-    bad = ~np.isfinite(arr)
+    score_shape(arr.shape, field)
+    _finite_scores(arr, field)
     if unit_interval:
-        bad |= (arr < 0) | (arr > 1)
+        bad = (arr < 0) | (arr > 1)
+        if bad.any():
+            k, i = np.argwhere(bad)[0]
+            raise InputError(f"{field}[{k}][{i}]", "a score in [0, 1]", plain(arr[k, i]))
+    return arr
+
+
+def score_array(value: Any, field: str = "agent_scores") -> np.ndarray:
+    """The score-matrix rule for arrays passed to the API (NumPy, JAX, lists): real, ``(K, n)``
+    with ``K >= 1``, ``n >= 2``, finite; the messages of :func:`score_matrix`. Returned as a
+    NumPy array in the dtype it was given in (its :func:`decision dtype
+    <jaxreasons.weights._ties.decision_dtype>`)."""
+    arr = np.asarray(real_array(value, field, "a (K, n) matrix (rows of equal length)"))
+    score_shape(arr.shape, field)
+    _finite_scores(arr, field)
+    return arr
+
+
+def score_shape(shape: tuple, field: str = "agent_scores") -> None:
+    """The shape rule of a score matrix (also for traced arrays, whose values are unknown)."""
+    if len(shape) != 2 or shape[0] < 1 or shape[1] < 2:
+        raise InputError(
+            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {shape}"
+        )
+
+
+def _finite_scores(arr: np.ndarray, field: str) -> None:
+    bad = ~np.isfinite(arr.astype(np.float64))
     if bad.any():
         k, i = np.argwhere(bad)[0]
-        expected = "a finite score in [0, 1]" if unit_interval else "a finite score"
-        raise InputError(f"{field}[{k}][{i}]", expected, plain(arr[k, i]))
-    return arr
+        raise InputError(f"{field}[{k}][{i}]", "a finite score", plain(arr[k, i]))
 
 
 def w_star(value: Any, n: int, field: str = "w_star") -> np.ndarray:
@@ -371,6 +430,41 @@ def fits_memory(field: str, value: Any, estimate_bytes: float, limit: int | None
             "(half the available memory, at most 16 GB)",
             f"{plain(value)}, needing about {_bytes(estimate_bytes)}",
         )
+
+
+def on_simplex(w: Any) -> np.ndarray:
+    """The one simplex rule on the rows of ``w (..., n)`` (NumPy): bool ``(...)``, each row
+    finite with every entry ``>= 0`` and a sum (in float64) within :data:`SIMPLEX_TOLERANCE`
+    of 1."""
+    w = np.asarray(w)
+    with np.errstate(invalid="ignore"):
+        return (
+            np.all(np.isfinite(w), axis=-1)
+            & np.all(w >= 0, axis=-1)
+            & (np.abs(np.sum(w, axis=-1, dtype=np.float64) - 1.0) <= SIMPLEX_TOLERANCE)
+        )
+
+
+def simplex_array(value: Any, field: str, n: int, *, ndim: tuple[int, ...] = (1, 2)) -> Any:
+    """A weight vector ``(n,)`` or weight array ``(W, n)`` (``ndim`` allowed) under the one
+    simplex rule; returned as given (an array keeps its dtype and device). A failing row is
+    named with its index; one message for every weight array of the package."""
+    shape_text = " or ".join("(n,)" if d == 1 else "(W, n)" for d in ndim)
+    arr = real_array(value, field, f"{shape_text} weights with n = {n}")
+    if arr.ndim not in ndim or arr.shape[-1] != n:
+        raise InputError(field, f"{shape_text} weights with n = {n}", f"shape {tuple(arr.shape)}")
+    ok = on_simplex(np.asarray(arr))
+    if not np.all(ok):
+        if arr.ndim == 1:
+            raise InputError(field, SIMPLEX_EXPECTED, _row_text(np.asarray(arr)))
+        row = int(np.argmin(ok))
+        raise InputError(f"{field}[{row}]", SIMPLEX_EXPECTED, _row_text(np.asarray(arr)[row]))
+    return arr
+
+
+def _row_text(row: np.ndarray) -> str:
+    total = float(np.sum(row, dtype=np.float64))
+    return f"({', '.join(plain(x) for x in row.tolist())}), a sum of {total:.9g}"
 
 
 def simplex_weights(values: Any, names: Sequence[str], field: str) -> np.ndarray:

@@ -2,6 +2,7 @@ import json
 import math
 import os
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -53,7 +54,7 @@ def test_weights_sweep_from_matrix(tmp_path, capsys):
         assert (out / name).stat().st_size > 0, name
     data = np.load(out / "sweep.npz")
     S = np.array([[0.9, 0.2, 0.3], [0.2, 0.9, 0.4], [0.3, 0.3, 0.9], [0.4, 0.4, 0.4]])
-    ref = sweep(S, simplex_grid(3, 20))
+    ref = sweep(jnp.asarray(S), simplex_grid(3, 20))  # as the CLI: in JAX's compute dtype
     np.testing.assert_array_equal(data["winner"], np.asarray(ref.winner))
     areas = [r.area for r in winner_regions(S)]
     np.testing.assert_allclose(data["region_area"], areas)

@@ -61,7 +61,7 @@ BAD = [
     (("initial", "t_follow"), -1, "initial.t_follow: expected a number >= 0"),
     (("candidates", "A", "speed"), [1, 2, 3], "candidates.A.speed: expected only x, y"),
     (("road",), KeyError, "road: expected a value"),
-    (("colour",), "red", "colour: expected a known key"),
+    (("colour",), "red", "colour: expected one of the keys"),
 ]
 
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jaxreasons._errors import InputError
+from jaxreasons import _checks as check
 from jaxreasons.adapters._polyline import Path
 
 _FINE = 4
@@ -193,8 +193,7 @@ def lattice_candidates(
     from jaxreasons.scenarios import ComfortLimits
 
     limits = limits or ComfortLimits()
-    if not (isinstance(n, int) and n >= 1):
-        raise InputError("--alternatives", "an integer >= 1", repr(n))
+    n = check.integer(n, "--alternatives")
     path = Path(centre_line)
     s0a, d0a = path.project(np.array([[start.x, start.y]]))
     s0, d0 = float(s0a[0]), float(d0a[0])

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.batch._cluster import runner
 from jaxreasons.batch._collection import Collection, SceneRecord
@@ -48,13 +49,7 @@ def dtype_name(dtype: Any) -> str:
 
 
 def check_block_size(block_size: Any) -> int:
-    if (
-        isinstance(block_size, bool)
-        or not isinstance(block_size, (int, np.integer))
-        or (block_size < 1)
-    ):
-        raise InputError("block_size", "an integer >= 1", repr(block_size))
-    return int(block_size)
+    return check.integer(block_size, "block_size")
 
 
 def blocks(

@@ -22,7 +22,8 @@ from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.batch import _buckets
 from jaxreasons.engine import Scenario, balance, per_step_values
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES, select
+from jaxreasons.engine._aggregate import PHI_NAMES, select
+from jaxreasons.engine._model import agent_model
 from jaxreasons.weights._ties import decide
 
 
@@ -43,12 +44,7 @@ class Settings:
     def checked(self) -> Settings:
         if self.phi not in PHI_NAMES:
             raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(self.phi))
-        if self.balance_variant not in BALANCE_VARIANTS:
-            raise InputError(
-                "balance_variant",
-                f"one of {', '.join(BALANCE_VARIANTS)}",
-                repr(self.balance_variant),
-            )
+        check.balance_variant(self.balance_variant)
         discount = check.number(self.discount, "discount", positive=True)
         if discount > 1:
             raise InputError("discount", "a per-step factor in (0, 1]", repr(discount))
@@ -56,17 +52,8 @@ class Settings:
             value = getattr(self, name)
             if value is None:
                 continue
-            w = np.asarray(value, np.float64)
-            if (
-                w.ndim != 1
-                or w.size < 2
-                or not np.all(np.isfinite(w))
-                or np.any(w < 0)
-                or abs(w.sum() - 1.0) > check.WEIGHT_SUM_TOLERANCE
-            ):
-                raise InputError(
-                    name, "non-negative weights in agent order summing to 1", repr(list(value))
-                )
+            w = check.array(value, name, ndim=1, min_length=2)
+            check.simplex_array(w, name, w.shape[0], ndim=(1,))
             if name == "w_star" and np.any(w <= 0):
                 raise InputError(name, "every ideal weight > 0", repr(list(value)))
         return self
@@ -93,19 +80,6 @@ class SceneResult:
     across: int
     weights: np.ndarray
     tie: bool = False
-
-
-def _membership(agents: tuple) -> np.ndarray:
-    r"""$M$ ``(R, n)`` with $S_i = F M$: each reason's $\alpha_{ib}$ in its agent's column."""
-    rows = []
-    for i, agent in enumerate(agents):
-        m = len(agent.reasons)
-        alpha = agent.alpha if agent.alpha is not None else [1.0 / m] * m
-        for a in alpha:
-            row = np.zeros(len(agents))
-            row[i] = a
-            rows.append(row)
-    return np.asarray(rows)
 
 
 def masked_phi(f, num_steps, phi: str, discount):
@@ -218,7 +192,7 @@ def evaluate_bucket(
         jnp.asarray(ws, dtype),
         _w_star(settings, first.agents, dtype),
         jnp.asarray(settings.discount, dtype),
-        jnp.asarray(_membership(first.agents), dtype),
+        jnp.asarray(agent_model(first.agents).membership(), dtype),
         settings.phi,
         settings.balance_variant,
     )

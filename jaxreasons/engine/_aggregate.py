@@ -12,13 +12,14 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 
 PhiName = Literal["mean", "min", "discounted", "trapezoid"]
 BalanceVariant = Literal["formula", "reported"]
 
 PHI_NAMES: tuple[str, ...] = ("mean", "min", "discounted", "trapezoid")
-BALANCE_VARIANTS: tuple[str, ...] = ("formula", "reported")
+BALANCE_VARIANTS = check.BALANCE_VARIANTS
 
 
 def temporal_aggregate(
@@ -122,14 +123,10 @@ def balance(w: Array, w_star: Array | None = None, variant: BalanceVariant = "fo
     # NaN-safe square root: B has a kink at w = w*, and its gradient must stay finite there.
     positive = mean_sq > 0
     rms = jnp.where(positive, jnp.sqrt(jnp.where(positive, mean_sq, 1.0)), 0.0)
-    if variant == "formula":
+    if check.balance_variant(variant, "variant") == "formula":
         deviation = rms / jnp.sqrt(_sum_agents(w_star**2))
-    elif variant == "reported":
-        deviation = rms
     else:
-        raise InputError(
-            "variant", f"a balance variant ({', '.join(BALANCE_VARIANTS)})", repr(variant)
-        )
+        deviation = rms
     ratio = w / w_star
     smallest = ratio[..., 0]
     for i in range(1, n):

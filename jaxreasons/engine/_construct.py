@@ -59,10 +59,7 @@ def _check_agents(agents: Any) -> tuple[Agent, ...]:
             alpha = check.array(
                 agent.alpha, f"agents.{agent.name}.alpha", ndim=1, length=len(agent.reasons)
             )
-            if np.any(alpha < 0) or abs(alpha.sum() - 1) > check.WEIGHT_SUM_TOLERANCE:
-                raise InputError(
-                    f"agents.{agent.name}.alpha", "non-negative reason weights summing to 1"
-                )
+            check.simplex_array(alpha, f"agents.{agent.name}.alpha", len(alpha), ndim=(1,))
     return tuple(agents)
 
 
@@ -74,11 +71,7 @@ def _lines(lines: Any) -> tuple[list[np.ndarray], list[str], list[str]]:
         field = f"road.lines[{i}]"
         if not isinstance(line, Mapping):
             raise InputError(field, "an object with kind and points", type(line).__name__)
-        unknown = set(line) - {"kind", "points", "road_on"}
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only kind, points and road_on", "an unknown key"
-            )
+        check.keys(line, field, {"kind", "points", "road_on"})
         for key in ("kind", "points"):
             if key not in line:
                 raise InputError(f"{field}.{key}", "a value", "nothing")
@@ -106,11 +99,7 @@ def _candidates(candidates: Any, reference: str, offset: float):
         field = f"candidates.{name}"
         if not isinstance(traj, Mapping):
             raise InputError(field, "an object with x, y and optional heading, v, a")
-        unknown = set(traj) - allowed
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only x, y, heading, v, a and metadata"
-            )
+        check.keys(traj, field, allowed)
         if traj.get("metadata") is not None:
             metadata[name] = check.mapping(traj["metadata"], f"{field}.metadata")
         for key in ("x", "y"):
@@ -161,11 +150,7 @@ def _entities(entities: Any, length: int, dt: float, required: bool):
         if not isinstance(ent, Mapping):
             raise InputError(field, "an object with x and y")
         allowed = {"x", "y", "type", "length", "width", "heading", "valid"}
-        unknown = set(ent) - allowed
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only type, length, width, x, y, heading and valid"
-            )
+        check.keys(ent, field, allowed)
         for key in ("x", "y"):
             if key not in ent:
                 raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
@@ -211,9 +196,7 @@ def _entities(entities: Any, length: int, dt: float, required: bool):
 
 def _initial(initial: Any, entity_names: tuple[str, ...]):
     initial = dict(initial or {})
-    unknown = set(initial) - {"t_elapsed", "t_follow"}
-    if unknown:
-        raise InputError(f"initial.{sorted(unknown)[0]}", "only t_elapsed and t_follow")
+    check.keys(initial, "initial", {"t_elapsed", "t_follow"})
     t_elapsed = check.number(initial.get("t_elapsed", 0.0), "initial.t_elapsed", nonnegative=True)
     follow = initial.get("t_follow", 0.0)
     if isinstance(follow, Mapping):

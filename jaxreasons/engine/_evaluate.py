@@ -19,7 +19,6 @@ from jax import Array
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import (
-    BALANCE_VARIANTS,
     PHI_NAMES,
     balance,
     select,
@@ -27,12 +26,12 @@ from jaxreasons.engine._aggregate import (
 )
 from jaxreasons.engine._construct import make_scenario as make_scenario
 from jaxreasons.engine._construct import scenario_with_dtype as scenario_with_dtype
-from jaxreasons.engine._kernels import _agent_scores, _prepare
+from jaxreasons.engine._kernels import _per_step_time_major, _prepare, trajectory_scores
 from jaxreasons.engine._kernels import _time_major_inputs as _time_major_inputs
 from jaxreasons.engine._kernels import agent_scores as agent_scores
 from jaxreasons.engine._kernels import per_step_values as per_step_values
 from jaxreasons.engine._kernels import step_inputs as step_inputs
-from jaxreasons.engine._reasons import flat_reasons
+from jaxreasons.engine._model import agent_model
 from jaxreasons.engine._types import Params, Scenario
 from jaxreasons.weights._ties import decide
 
@@ -53,10 +52,12 @@ def _evaluate_arrays(
     w_star,
     temperature,
 ):
-    per_step, reason_values, s_i = _agent_scores(
+    # f for the report; F and S_i by the one evaluation plan (as agent_scores: same bits)
+    per_step = _per_step_time_major(scenario, selection, overrides, params, temperature)
+    per_step = per_step.transpose(2, 0, 1)
+    reason_values, s_i = trajectory_scores(
         scenario, selection, overrides, params, phi, discount, temperature, None
     )
-    per_step = per_step.transpose(2, 0, 1)
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)
     b = balance(w, w_star, balance_variant)
@@ -162,10 +163,7 @@ def evaluate(
         )
     if phi not in PHI_NAMES:
         raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
-    if balance_variant not in BALANCE_VARIANTS:
-        raise InputError(
-            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
-        )
+    check.balance_variant(balance_variant)
     dtype = scenario.candidates.x.dtype
     names = scenario.agent_names
     if weights is None:
@@ -189,7 +187,6 @@ def evaluate(
             "inputs that give a finite score to some candidate",
             "NaN for every candidate",
         )
-    reasons, _ = flat_reasons(scenario.agents)
     return Evaluation(
         per_step,
         reason_values,
@@ -201,7 +198,7 @@ def evaluate(
         w,
         scenario.candidate_names,
         names,
-        tuple(r.name for r in reasons),
+        agent_model(scenario.agents).reason_names,
         phi,
         balance_variant,
         bool(tie),

@@ -23,13 +23,12 @@ from jax import Array
 from jaxreasons.engine._aggregate import agent_aggregate, temporal_aggregate
 from jaxreasons.engine._geometry import distance, lane_margin, line_margin
 from jaxreasons.engine._library import resolve_entities
+from jaxreasons.engine._model import agent_model
 from jaxreasons.engine._reasons import (
     _PER_CANDIDATE,
     Agent,
     Context,
     StepInputs,
-    default_alpha,
-    flat_reasons,
     run_reason_on_candidates,
 )
 from jaxreasons.engine._types import Candidates, Entities, Initial, Params, Scenario
@@ -186,7 +185,7 @@ def _run_all(
     params = scenario.params if params is None else params
     if temperature is not None:
         temperature = jnp.asarray(temperature, dtype=scenario.candidates.x.dtype)
-    reasons, _ = flat_reasons(scenario.agents)
+    reasons = agent_model(scenario.agents).reasons
     jobs = []
     for r, reason in enumerate(reasons):
         idx = selection[r] if selection else None
@@ -344,15 +343,15 @@ _step_inputs_jit = jax.jit(_step_inputs)
 
 def _by_agent(scenario: Scenario, reason_values: Array, alpha) -> Array:
     r"""``F (K, R) -> S_i (K, n)`` with the given or the agents' own $\alpha$."""
-    _, owner = flat_reasons(scenario.agents)
+    model = agent_model(scenario.agents)
     dtype = reason_values.dtype
-    alpha = jnp.asarray(default_alpha(scenario.agents) if alpha is None else alpha, dtype)
-    if owner == tuple(range(len(scenario.agents))):
+    alpha = jnp.asarray(model.alpha if alpha is None else alpha, dtype)
+    if model.one_per_agent:
         # One reason per agent (the paper's model): S_i = alpha_i F_i, the values of the
         # product with the membership matrix (its other terms are exact zeros) without a
         # matrix product, which XLA:CPU runs as a separate library call.
         return reason_values * alpha[None, :]
-    return agent_aggregate(reason_values, alpha, owner, len(scenario.agents))
+    return agent_aggregate(reason_values, alpha, model.owner, model.num_agents)
 
 
 def _per_step_time_major(scenario, selection, overrides, params, temperature) -> Array:
@@ -383,7 +382,7 @@ def _stripped_agents(agents: tuple[Agent, ...]):
 
 @functools.lru_cache(maxsize=256)
 def _selection(agents, names, types):
-    reasons, _ = flat_reasons(agents)
+    reasons = agent_model(agents).reasons
     if all(r.entities is None for r in reasons):
         return ()
     types = types or ("cyclist",) * len(names)
@@ -431,21 +430,33 @@ def per_step_values(scenario: Scenario, params: Params | None = None, temperatur
     return _per_step_jit(anon, selection, overrides, params, temperature)
 
 
-@functools.partial(jax.jit, static_argnames=("phi", "selection", "table"))
-def _agent_scores_jit(
+def trajectory_scores(
     scenario, selection, overrides, params, phi, discount, temperature, alpha, table=False
-):
+) -> tuple[Array, Array]:
+    """``(F (K, R), S_i (K, n))`` by the one evaluation plan, shared by :func:`agent_scores`,
+    :func:`jaxreasons.evaluate` and :func:`jaxreasons.sweep_scenario`, so that they give the
+    same bits: the mean and the min fold over time inside each scan (no ``(T, K)`` values
+    are stored); the other aggregations reduce the stored per-step values."""
     if phi not in ("mean", "min"):
-        return _agent_scores(
+        _, reason_values, s_i = _agent_scores(
             scenario, selection, overrides, params, phi, discount, temperature, alpha
-        )[2]
-    # The mean and the min fold over time inside each scan: no (T, K) values are stored.
+        )
+        return reason_values, s_i
     fold = "sum" if phi == "mean" else "min"
     folded = _run_all(scenario, selection, overrides, params, temperature, fold, table)
     folded = jnp.stack(folded, axis=1)
     steps = scenario.candidates.x.shape[1]
     reason_values = folded / steps if phi == "mean" else folded
-    return _by_agent(scenario, reason_values, alpha)
+    return reason_values, _by_agent(scenario, reason_values, alpha)
+
+
+@functools.partial(jax.jit, static_argnames=("phi", "selection", "table"))
+def _agent_scores_jit(
+    scenario, selection, overrides, params, phi, discount, temperature, alpha, table=False
+):
+    return trajectory_scores(
+        scenario, selection, overrides, params, phi, discount, temperature, alpha, table
+    )[1]
 
 
 def agent_scores(

@@ -47,15 +47,7 @@ def _object(
     value = data.get(key, {})
     if not isinstance(value, Mapping):
         raise InputError(key, "a JSON object", type(value).__name__)
-    unknown = set(value) - allowed
-    if unknown:
-        raise InputError(
-            f"{key}.{sorted(unknown)[0]}", f"one of {', '.join(sorted(allowed))}", "an unknown key"
-        )
-    missing = required - set(value)
-    if missing:
-        raise InputError(f"{key}.{sorted(missing)[0]}", "a value", "nothing")
-    return dict(value)
+    return dict(check.keys(value, key, allowed, sorted(required)))
 
 
 def _agents(value: Any) -> tuple[Agent, ...]:
@@ -69,14 +61,7 @@ def _agents(value: Any) -> tuple[Agent, ...]:
         field = f"agents[{i}]"
         if not isinstance(spec, Mapping):
             raise InputError(field, "an object with name and reasons", type(spec).__name__)
-        unknown = set(spec) - {"name", "reasons", "alpha"}
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only name, reasons and alpha", "an unknown key"
-            )
-        for key in ("name", "reasons"):
-            if key not in spec:
-                raise InputError(f"{field}.{key}", "a value", "nothing")
+        check.keys(spec, field, {"name", "reasons", "alpha"}, ("name", "reasons"))
         name = check.string(spec["name"], f"{field}.name")
         if name in seen:
             raise InputError(

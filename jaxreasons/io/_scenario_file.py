@@ -46,17 +46,7 @@ def _section(
     value = data.get(key, {})
     if not isinstance(value, Mapping):
         raise InputError(f"{source}{key}", "a JSON object", type(value).__name__)
-    unknown = set(value) - allowed
-    if unknown:
-        raise InputError(
-            f"{source}{key}.{sorted(unknown)[0]}",
-            f"one of {', '.join(sorted(allowed))}",
-            "an unknown key",
-        )
-    missing = required - set(value)
-    if missing:
-        raise InputError(f"{source}{key}.{sorted(missing)[0]}", "a value", "nothing")
-    return dict(value)
+    return dict(check.keys(value, f"{source}{key}", allowed, sorted(required)))
 
 
 def _format(data: Mapping[str, Any]) -> int:
@@ -67,11 +57,7 @@ def _format(data: Mapping[str, Any]) -> int:
 
 
 def _common(data: Mapping[str, Any], allowed: set[str]) -> None:
-    unknown = set(data) - allowed
-    if unknown:
-        raise InputError(
-            sorted(unknown)[0], f"a known key ({', '.join(sorted(allowed))})", "an unknown key"
-        )
+    check.keys(data, "", allowed)
     if "description" in data:
         check.string(data["description"], "description", nonempty=False)
     if "metadata" in data:

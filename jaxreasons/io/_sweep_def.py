@@ -39,7 +39,6 @@ PARAMETERS_KEYS = {"axis", "weights", "balance_variant", "w_star", "tie_tol", "r
 AXIS_KEYS = {"name", "start", "stop", "num", "values"}
 OUTPUT_KEYS = {"figures", "points_csv", "dpi"}
 KINDS = ("weights", "parameters")
-BALANCE_VARIANTS = ("formula", "reported")
 PHI_NAMES = ("mean", "min", "discounted", "trapezoid")
 #: Largest seed (jax.random keys take 32-bit seeds without loss on every backend).
 MAX_SEED = 2**32 - 1
@@ -161,21 +160,12 @@ def parameters_section(defn: SweepDefinition) -> ParametersSpec:
 def _table(data: Any, field: str, allowed: set[str]) -> dict:
     if not isinstance(data, dict):
         raise InputError(field or "FILE", "a table", check._kind(data))
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise InputError(
-            f"{field}.{unknown[0]}" if field else unknown[0],
-            f"one of the keys {', '.join(sorted(allowed))}",
-            "an unknown key",
-        )
-    return data
+    return check.keys(data, field, allowed)
 
 
 def _variant(section: dict, field: str) -> str:
-    return check.string(
-        section.get("balance_variant", "formula"),
-        f"{field}.balance_variant",
-        choices=BALANCE_VARIANTS,
+    return check.balance_variant(
+        section.get("balance_variant", "formula"), f"{field}.balance_variant"
     )
 
 

@@ -185,14 +185,10 @@ def per_step_scores(evaluation, agents=None, weights=None) -> np.ndarray:
 
 def _agent_matrix(agents) -> np.ndarray:
     """``(R, n)``: the weight alpha of each reason in its agent's score (default: the paper's)."""
-    from jaxreasons.engine._reasons import PAPER_AGENTS, default_alpha, flat_reasons
+    from jaxreasons.engine._model import agent_model
+    from jaxreasons.engine._reasons import PAPER_AGENTS
 
-    agents = agents or PAPER_AGENTS
-    reasons, owner = flat_reasons(agents)
-    alpha = np.asarray(default_alpha(agents))
-    m = np.zeros((len(reasons), len(agents)))
-    m[np.arange(len(reasons)), owner] = alpha
-    return m
+    return agent_model(tuple(agents or PAPER_AGENTS)).membership()
 
 
 def timeline_figure(case, evaluation):

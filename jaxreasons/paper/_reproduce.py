@@ -60,10 +60,9 @@ def reproduce(
     from jaxreasons.weights._ties import decide_at
 
     start = time.perf_counter()
-    if isinstance(divisions, bool) or not isinstance(divisions, int | np.integer) or divisions < 2:
-        from jaxreasons._errors import InputError
+    from jaxreasons import _checks as check
 
-        raise InputError("divisions", "an integer >= 2", repr(divisions))
+    divisions = check.integer(divisions, "divisions", minimum=2)
     case = overtaking(preset, **overrides)
     ev = evaluate(case.scenario)
     names, agents = ev.candidate_names, ev.agent_names

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.plot._style import GRID_COLOUR, TEXT_COLOUR, candidate_colour, pyplot
 
@@ -81,8 +82,7 @@ def ternary_axes(
     """
     if len(labels) != 3:
         raise InputError("labels", "three agent names", f"{len(labels)}")
-    if isinstance(ticks, bool) or not isinstance(ticks, int | np.integer) or ticks < 1:
-        raise InputError("ticks", "an integer >= 1", repr(ticks))
+    ticks = check.integer(ticks, "ticks")
     _mpltern()
     from matplotlib.figure import Figure
     from matplotlib.ticker import FormatStrFormatter, MultipleLocator

@@ -31,7 +31,7 @@ import numpy as np
 
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import balance
-from jaxreasons.engine._reasons import default_alpha, flat_reasons
+from jaxreasons.engine._model import agent_model
 
 
 @dataclass(frozen=True)
@@ -130,11 +130,10 @@ def follow_history(config) -> History:
     # cyclist's entity), without the footprint geometry the counters do not need
     c, e = scen.candidates, scen.entities
     d_vc = np.asarray(distance(c.x[0], c.y[0], e.x[scen.cyclist], e.y[scen.cyclist]), dtype=float)
-    reasons, owner = flat_reasons(scen.agents)
-    alpha = np.asarray(default_alpha(scen.agents))
+    model = agent_model(scen.agents)
+    reasons = model.reasons
     n = len(scen.agents)
-    membership = np.zeros((len(reasons), n))
-    membership[np.arange(len(reasons)), owner] = alpha
+    membership = model.membership()
     agent_step = membership.T @ per_step
     agent_mean = _running_mean(agent_step)
     w = np.full(n, 1.0 / n)

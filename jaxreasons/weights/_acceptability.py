@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.weights._ties import check_tie_tol, decide, decision_dtype, weighted, x64_for
 
@@ -91,15 +92,11 @@ def _rank_acceptability(agent_scores, samples, chunk_size, tie_tol) -> Acceptabi
     S = check_agent_scores(agent_scores)
     k, n = S.shape
     tol = check_tie_tol(tie_tol, S.dtype)
+    samples = check.simplex_array(samples, "samples", n, ndim=(2,))
     w = jnp.asarray(samples, dtype=S.dtype)
-    if w.ndim != 2 or w.shape[1] != n or w.shape[0] < 1:
+    if w.shape[0] < 1:
         raise InputError("samples", f"a (N, {n}) array of weights", f"shape {tuple(w.shape)}")
-    if (
-        isinstance(chunk_size, bool)
-        or not isinstance(chunk_size, (int, np.integer))
-        or (chunk_size < 1)
-    ):
-        raise InputError("chunk_size", "an integer >= 1", repr(chunk_size))
+    chunk_size = check.integer(chunk_size, "chunk_size")
     num = w.shape[0]
     chunk = min(chunk_size, num)
     m = -(-num // chunk)

@@ -65,17 +65,7 @@ class HullInfo(NamedTuple):
 
 
 def _matrix(agent_scores) -> np.ndarray:
-    S = np.asarray(
-        check.real_array(agent_scores, "agent_scores", "a (K, n) matrix (rows of equal length)")
-    )
-    if S.ndim != 2 or S.shape[0] < 1 or S.shape[1] < 2:
-        raise InputError(
-            "agent_scores", "a (K, n) matrix with K >= 1 and n >= 2", f"shape {S.shape}"
-        )
-    S = S.astype(np.float64)
-    if not np.all(np.isfinite(S)):
-        raise InputError("agent_scores", "finite numbers", "NaN or inf")
-    return S
+    return check.score_array(agent_scores).astype(np.float64)
 
 
 def undominated(S: np.ndarray) -> np.ndarray:

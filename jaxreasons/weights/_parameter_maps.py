@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BalanceVariant, balance
 from jaxreasons.engine._types import PARAMETER_NAMES, PARAMETER_UNITS, POSITIVE_PARAMETERS, Params
@@ -150,16 +151,7 @@ def parameter_map(
     if weights is None:
         w = jnp.asarray(scenario.weights, dtype)
     else:
-        w_np = np.asarray(weights, dtype=np.float64)
-        if (
-            w_np.shape != (n,)
-            or not np.all(np.isfinite(w_np))
-            or np.any(w_np < 0)
-            or abs(w_np.sum() - 1) > 1e-6
-        ):
-            raise InputError(
-                "weights", f"{n} finite weights >= 0 summing to 1", repr(w_np.tolist())
-            )
+        w_np = np.asarray(check.simplex_array(weights, "weights", n, ndim=(1,)), np.float64)
         w = jnp.asarray(w_np, dtype)
     w_star_arr, tol = _check_options(n, dtype, balance_variant, w_star, tie_tol, 1, 1)
     b = balance(w, w_star_arr, balance_variant)

@@ -41,6 +41,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.weights._envelope import envelope_faces, identical_groups
 from jaxreasons.weights._hull import hull_info
@@ -95,10 +96,7 @@ def candidate_names(names, k: int) -> tuple[str, ...]:
 
 def scores_np(agent_scores) -> np.ndarray:
     """The checked ``(K, n)`` matrix in float64 NumPy."""
-    from jaxreasons.weights._sweep import _scores_on_host
-
-    _scores_on_host(agent_scores)
-    return np.asarray(agent_scores, dtype=np.float64)
+    return check.score_array(agent_scores).astype(np.float64)
 
 
 def _empty_polytope(n: int, method: str) -> Polytope:
@@ -209,9 +207,8 @@ def winner_regions(
     """
     if method not in ("exact", "monte_carlo", "auto"):
         raise InputError("method", "one of exact, monte_carlo, auto", repr(method))
-    for field, value in (("max_vertices", max_vertices), ("num_samples", num_samples)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise InputError(field, "an integer >= 1", repr(value))
+    max_vertices = check.integer(max_vertices, "max_vertices")
+    num_samples = check.integer(num_samples, "num_samples")
     S = scores_np(agent_scores)
     K, n = S.shape
     names = candidate_names(names, K)

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 
 #: Cartesian coordinates of the triangle's corners, one row per agent (see the module docstring).
@@ -44,15 +45,11 @@ MAX_GRID_POINTS = 50_000_000
 
 
 def _check_n(n, field: str = "n") -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise InputError(field, "an integer number of agents >= 2", repr(n))
-    return int(n)
+    return check.integer(n, field, minimum=2)
 
 
 def _check_divisions(divisions, field: str = "divisions") -> int:
-    if isinstance(divisions, bool) or not isinstance(divisions, (int, np.integer)) or divisions < 1:
-        raise InputError(field, "an integer >= 1", repr(divisions))
-    return int(divisions)
+    return check.integer(divisions, field)
 
 
 def grid_size(n: int, divisions: int) -> int:
@@ -122,8 +119,7 @@ def simplex_grid_blocks(
     """
     n = _check_n(n)
     divisions = _check_divisions(divisions)
-    if block_size < 1:
-        raise InputError("block_size", "an integer >= 1", repr(block_size))
+    block_size = check.integer(block_size, "block_size")
     pending: list[np.ndarray] = []
     count = 0
     for slab in _composition_slabs(n, divisions, block_size):
@@ -140,9 +136,7 @@ def simplex_grid_blocks(
 
 
 def _check_num(num, field: str = "num") -> int:
-    if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
-        raise InputError(field, "an integer >= 1", repr(num))
-    return int(num)
+    return check.integer(num, field)
 
 
 def _check_concentration(concentration, n: int) -> np.ndarray:
@@ -205,8 +199,7 @@ def dirichlet_blocks(
     ``fold_in(key(seed), b)``; memory stays at one block whatever ``num``."""
     n = _check_n(n)
     num = _check_num(num)
-    if block_size < 1:
-        raise InputError("block_size", "an integer >= 1", repr(block_size))
+    block_size = check.integer(block_size, "block_size")
     alpha = _check_concentration(concentration, n)
     dtype = dtype or jnp.result_type(float)
     key = jax.random.key(seed)

@@ -30,7 +30,6 @@ from typing import NamedTuple
 import numpy as np
 
 from jaxreasons import _checks as check
-from jaxreasons._errors import InputError
 from jaxreasons.weights._hull import hull_info
 from jaxreasons.weights._tie_projection import project_on_tie
 from jaxreasons.weights._ties import check_tie_tol, decide_at, decision_dtype
@@ -150,11 +149,7 @@ def stability_radius(agent_scores, w, *, tie_tol: float | None = None) -> Stabil
     S = scores_np(agent_scores)
     tol = check_tie_tol(tie_tol, decision_dtype(agent_scores))
     k, n = S.shape
-    w = np.asarray(check.real_array(w, "w", f"(n,) or (P, n) weights with n = {n}"), np.float64)
-    if w.shape[-1:] != (n,) or w.ndim not in (1, 2):
-        raise InputError("w", f"(n,) or (P, n) weights with n = {n}", f"shape {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < -1e-9) or np.any(np.abs(w.sum(axis=-1) - 1) > 1e-6):
-        raise InputError("w", "finite weights on the simplex (w_i >= 0, sum 1)")
+    w = np.asarray(check.simplex_array(w, "w", n), np.float64)
     single = w.ndim == 1
     pts = np.atleast_2d(w)
     P = pts.shape[0]

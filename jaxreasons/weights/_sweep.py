@@ -50,7 +50,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxreasons import _checks as check
 from jaxreasons._checks import w_star as check_w_star
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS, BalanceVariant
+from jaxreasons.engine._aggregate import BalanceVariant
 from jaxreasons.weights._sweep_kernels import (
     _array_kernel,
     _array_mode,
@@ -102,25 +102,9 @@ class SweepSummary(NamedTuple):
 
 def _scores_on_host(agent_scores, field: str = "agent_scores") -> np.ndarray:
     """The checks of :func:`check_agent_scores` in NumPy; the matrix in its JAX dtype."""
-    arr = np.asarray(
-        check.real_array(agent_scores, field, "a (K, n) matrix (rows of equal length)")
-    )
-    _check_scores_shape(arr.shape, field)
-    if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
-        raise InputError(field, "real numbers", f"dtype {arr.dtype}")
-    bad = ~np.isfinite(arr.astype(np.float64))
-    if bad.any():
-        k, i = np.argwhere(bad)[0]
-        raise InputError(field, "finite numbers", f"{arr[k, i]} at candidate {k}, agent {i}")
+    arr = check.score_array(agent_scores, field)
     dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else jnp.result_type(float)
     return arr.astype(jax.dtypes.canonicalize_dtype(dtype), copy=False)
-
-
-def _check_scores_shape(shape: tuple, field: str) -> None:
-    if len(shape) != 2 or shape[0] < 1 or shape[1] < 2:
-        raise InputError(
-            field, "a (K, n) matrix with K >= 1 candidates and n >= 2 agents", f"shape {shape}"
-        )
 
 
 def check_agent_scores(agent_scores, field: str = "agent_scores") -> Array:
@@ -135,15 +119,11 @@ def _options_on_host(
     n: int, dtype, balance_variant, w_star, tie_tol, chunk_size, block_chunks
 ) -> tuple[np.ndarray, float]:
     """The checks of :func:`_check_options`; ``w_star`` as a float64 NumPy array."""
-    if balance_variant not in BALANCE_VARIANTS:
-        raise InputError(
-            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
-        )
+    check.balance_variant(balance_variant)
     w_star_arr = check_w_star(w_star, n, "w_star")
     tie_tol = check_tie_tol(tie_tol, dtype)
-    for name, value in (("chunk_size", chunk_size), ("block_chunks", block_chunks)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise InputError(name, "an integer >= 1", repr(value))
+    check.integer(chunk_size, "chunk_size")
+    check.integer(block_chunks, "block_chunks")
     return w_star_arr, float(tie_tol)
 
 
@@ -306,7 +286,7 @@ def _run(
     bad = sum(int(x) for x in invalid)
     if bad:
         raise InputError(
-            "weights", "finite rows on the simplex (w_i >= 0, sum 1)", f"{bad} invalid row(s)"
+            "weights", f"(W, {n}) rows of {check.SIMPLEX_EXPECTED}", f"{bad} invalid row(s)"
         )
 
 
@@ -401,7 +381,7 @@ def _traced_sweep(
     shapes and options are checked on the host, the values cannot be, so a row off the simplex,
     or any non-finite score, gives NaN scores, margin, best and B and winner -1."""
     S = jnp.asarray(check.real_array(agent_scores, "agent_scores", "a (K, n) matrix"))
-    _check_scores_shape(S.shape, "agent_scores")
+    check.score_shape(S.shape, "agent_scores")
     if not jnp.issubdtype(S.dtype, jnp.floating):
         S = S.astype(jnp.result_type(float))
     K, n = S.shape

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxreasons import _checks as check
 from jaxreasons.engine._aggregate import balance
 from jaxreasons.weights._ties import decide, winner_margin
 
@@ -80,10 +81,6 @@ def _masked(out: tuple, w, dtype, mode: str, finite=None) -> tuple:
 def _columnwise(K: int, n: int) -> bool:
     """Static choice of the kernel form for ``K`` candidates and ``n`` agents."""
     return n <= COLUMN_MAX_AGENTS and K <= COLUMN_MAX_CANDIDATES
-
-
-def _slack(dtype) -> float:
-    return 1e-6 if dtype == jnp.float64 else 4e-4
 
 
 def _balance_constants(w_star, variant, dtype) -> np.ndarray:
@@ -147,26 +144,16 @@ def _winner_margin_columns(cols, tol):
 
 
 def _rows_ok(w_cols, dtype):
-    """``(c,)`` bool: the weight rows on the simplex (finite, ``w_i >= -slack``, the sum within
-    ``slack`` of 1), from the ``n`` weight columns; the rule every sweep checks."""
-    slack = _slack(dtype)
-    ok = jnp.isfinite(w_cols[0]) & (w_cols[0] >= -slack)
+    """``(c,)`` bool: the one simplex rule (:func:`jaxreasons._checks.on_simplex`: finite,
+    ``w_i >= 0``, the sum within :data:`~jaxreasons._checks.SIMPLEX_TOLERANCE` of 1) on the
+    rows given by their ``n`` weight columns, in the compute dtype."""
+    tol = check.SIMPLEX_TOLERANCE
+    ok = jnp.isfinite(w_cols[0]) & (w_cols[0] >= 0)
     total = w_cols[0]
     for i in range(1, len(w_cols)):
-        ok = ok & jnp.isfinite(w_cols[i]) & (w_cols[i] >= -slack)
+        ok = ok & jnp.isfinite(w_cols[i]) & (w_cols[i] >= 0)
         total = total + w_cols[i]
-    return ok & (jnp.abs(total - 1) <= slack)
-
-
-def _rows_ok_np(w: np.ndarray, dtype) -> np.ndarray:
-    """:func:`_rows_ok` in NumPy on a ``(W, n)`` array (the host check of concrete weights)."""
-    slack = _slack(dtype)
-    with np.errstate(invalid="ignore"):
-        return (
-            np.all(np.isfinite(w), axis=1)
-            & np.all(w >= -slack, axis=1)
-            & (np.abs(w.sum(axis=1) - 1) <= slack)
-        )
+    return ok & (jnp.abs(total - 1) <= tol)
 
 
 def _columns_outputs(S, w, valid, consts, tie_tol, variant, mode):
@@ -242,12 +229,7 @@ def _chunk_outputs(S, w, valid, consts, tie_tol, variant, mode):
     scores = b[:, None] * sw
     _, margin, best = winner_margin(scores, tie_tol)
     winner = decide(S, w, tie_tol)  # the one decision, from S_w (the same sums as above)
-    slack = _slack(dtype)
-    ok = (
-        jnp.all(jnp.isfinite(w), axis=-1)
-        & jnp.all(w >= -slack, axis=-1)
-        & (jnp.abs(jnp.sum(w, axis=-1) - 1) <= slack)
-    )
+    ok = _rows_ok([w[:, i] for i in range(w.shape[1])], dtype)
     invalid = jnp.sum(valid & ~ok)
     if mode == "counts":
         hits = jnp.where(valid[:, None], jax.nn.one_hot(winner, K, dtype=jnp.int32), 0)

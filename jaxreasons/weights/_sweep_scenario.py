@@ -43,7 +43,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES, BalanceVariant
+from jaxreasons.engine._aggregate import PHI_NAMES, BalanceVariant
 from jaxreasons.engine._kernels import _agent_scores_jit, _prepare
 from jaxreasons.engine._types import Params, Scenario
 from jaxreasons.weights._sweep import SweepResult
@@ -55,7 +55,6 @@ from jaxreasons.weights._sweep_kernels import (
     _columnwise,
     _light_of_full,
     _masked,
-    _rows_ok_np,
 )
 from jaxreasons.weights._ties import check_tie_tol
 
@@ -158,10 +157,7 @@ def _default_options(n: int, dtype, balance_variant: str, tie_tol):
 
 
 def _options(n: int, dtype, balance_variant, w_star, tie_tol):
-    if balance_variant not in BALANCE_VARIANTS:
-        raise InputError(
-            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
-        )
+    check.balance_variant(balance_variant)
     if w_star is None and (tie_tol is None or type(tie_tol) is float):
         return _default_options(n, dtype, balance_variant, tie_tol)
     consts = _balance_constants(check.w_star(w_star, n, "w_star"), balance_variant, dtype)
@@ -190,14 +186,7 @@ def _weights(weights, n: int, dtype):
         )
     if traced:
         return weights, True
-    ok = _rows_ok_np(np.asarray(weights, dtype=dtype), dtype)
-    if not ok.all():
-        row = int(np.argmin(ok))
-        raise InputError(
-            "weights",
-            "finite rows on the simplex (w_i >= 0, sum 1)",
-            f"{int((~ok).sum())} invalid row(s), the first at row {row}",
-        )
+    check.simplex_array(weights, "weights", n, ndim=(2,))
     if isinstance(weights, jax.Array):
 
         def forget(_: object, key: tuple = key) -> None:

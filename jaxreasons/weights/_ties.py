@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 
 #: Multiple of the dtype's machine epsilon in the default relative tie tolerance.
@@ -126,12 +127,10 @@ def balance_np(weights, w_star=None, variant: str = "formula") -> np.ndarray:
     n = w.shape[-1]
     ws = np.full(n, 1.0 / n) if w_star is None else np.asarray(w_star, dtype=np.float64)
     rms = np.sqrt(np.sum((w - ws) ** 2, axis=-1) / n)
-    if variant == "formula":
+    if check.balance_variant(variant, "variant") == "formula":
         deviation = rms / np.sqrt(np.sum(ws**2))
-    elif variant == "reported":
-        deviation = rms
     else:
-        raise InputError("variant", "one of formula, reported", repr(variant))
+        deviation = rms
     return (1.0 - deviation) * np.min(w / ws, axis=-1)
 
 
@@ -267,5 +266,6 @@ def winners_at(
             f"(W, {S.shape[-1]}) weights for a (K, n) score matrix",
             f"shapes {S.shape} and {w.shape}",
         )
+    check.simplex_array(weights, "weights", S.shape[1])
     balance_np(np.full(S.shape[1], 1.0 / S.shape[1]), w_star, variant)  # checks the options
     return decide_at(agent_scores, weights, tie_tol)
