@@ -15,12 +15,12 @@ from jaxreasons._errors import InputError as InputError
 from jaxreasons.engine._aggregate import balance as balance
 from jaxreasons.engine._aggregate import select as select
 from jaxreasons.engine._aggregate import temporal_aggregate as temporal_aggregate
+from jaxreasons.engine._construct import make_scenario as make_scenario
 from jaxreasons.engine._evaluate import Evaluation as Evaluation
-from jaxreasons.engine._evaluate import agent_scores as agent_scores
 from jaxreasons.engine._evaluate import evaluate as evaluate
-from jaxreasons.engine._evaluate import make_scenario as make_scenario
-from jaxreasons.engine._evaluate import per_step_values as per_step_values
-from jaxreasons.engine._evaluate import step_inputs as step_inputs
+from jaxreasons.engine._kernels import agent_scores as agent_scores
+from jaxreasons.engine._kernels import per_step_values as per_step_values
+from jaxreasons.engine._kernels import step_inputs as step_inputs
 from jaxreasons.engine._library import FORMAT2_AGENTS as FORMAT2_AGENTS
 from jaxreasons.engine._library import comfort as comfort
 from jaxreasons.engine._library import headway as headway

@@ -33,7 +33,7 @@ def small_scenario():
 
 @pytest.mark.x64
 def test_python_and_numpy_reasons_match_engine(small_scenario):
-    from jaxreasons.engine._evaluate import agent_scores, per_step_values
+    from jaxreasons.engine._kernels import agent_scores, per_step_values
 
     arrays = base.scenario_arrays(small_scenario)
     engine_steps = np.asarray(jax.jit(per_step_values)(small_scenario))
@@ -86,7 +86,7 @@ def test_numpy_and_python_sweeps_match_engine():
 
 @pytest.mark.x64
 def test_authors_loop_matches_engine_end_to_end(small_scenario):
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.engine._kernels import agent_scores
     from jaxreasons.weights._simplex import simplex_grid
     from jaxreasons.weights._sweep import sweep
 

@@ -352,7 +352,7 @@ def test_new_weights_and_parameters_do_not_retrace():
     jr.agent_scores(s, s.params.replace(d_th=jnp.asarray(9.0, jnp.float32)))
     from jaxreasons.engine import _evaluate, _kernels
 
-    sizes = (_evaluate._evaluate_arrays._cache_size(), _kernels._agent_scores_jit._cache_size())
+    sizes = (_evaluate._evaluate_arrays._cache_size(), _kernels.agent_scores_jit._cache_size())
     jr.evaluate(s, [0.6, 0.3, 0.1])
     jr.evaluate(s, [0.1, 0.1, 0.8])
     for d_th in (7.0, 11.0, 13.5):
@@ -362,7 +362,7 @@ def test_new_weights_and_parameters_do_not_retrace():
         )
     assert (
         _evaluate._evaluate_arrays._cache_size(),
-        _kernels._agent_scores_jit._cache_size(),
+        _kernels.agent_scores_jit._cache_size(),
     ) == sizes
 
 

@@ -12,7 +12,7 @@ from _hostile import refused
 
 import jaxreasons as jr
 from jaxreasons.engine._construct import _gradient_np
-from jaxreasons.engine._kernels import _gradient
+from jaxreasons.engine._motion import gradient as _gradient
 from jaxreasons.io import scenario_from_dict
 
 

@@ -65,9 +65,9 @@ def test_candidate_metadata_never_keys_the_jit_cache():
     other["candidates"]["keep"]["metadata"] = {"cost": 99.0}
     b = scenario_from_dict(other)
     jr.agent_scores(a)
-    size = _kernels._agent_scores_jit._cache_size()
+    size = _kernels.agent_scores_jit._cache_size()
     np.testing.assert_array_equal(np.asarray(jr.agent_scores(b)), np.asarray(jr.agent_scores(a)))
-    assert _kernels._agent_scores_jit._cache_size() == size
+    assert _kernels.agent_scores_jit._cache_size() == size
     assert jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)
     assert b.candidate_metadata["keep"]["cost"] == 99.0
 

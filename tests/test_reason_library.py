@@ -338,10 +338,10 @@ def test_per_reason_parameters_do_not_recompile():
 
     s1 = _scene(np.float32, _one_agent(jr.make_reason("safety_comfort", parameters={"d_th": 7.0})))
     jr.agent_scores(s1)
-    size = _kernels._agent_scores_jit._cache_size()
+    size = _kernels.agent_scores_jit._cache_size()
     s2 = _scene(np.float32, _one_agent(jr.make_reason("safety_comfort", parameters={"d_th": 9.0})))
     a1, a2 = jr.agent_scores(s1), jr.agent_scores(s2)
-    assert _kernels._agent_scores_jit._cache_size() == size
+    assert _kernels.agent_scores_jit._cache_size() == size
     assert not np.allclose(np.asarray(a1), np.asarray(a2))
 
 

@@ -39,7 +39,7 @@ from ._scenarios import paper_scenario
 
 
 def dense_maps(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.engine._kernels import agent_scores
     from jaxreasons.weights._simplex import dirichlet_samples
     from jaxreasons.weights._sweep import sweep
 

@@ -35,7 +35,7 @@ _MICRO_ROUNDS = 5
 def paper_sweep(config: Config, ceilings: Ceilings) -> Section:
     import jax
 
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.engine._kernels import agent_scores
     from jaxreasons.weights._simplex import simplex_grid
     from jaxreasons.weights._sweep import sweep
     from jaxreasons.weights._sweep_scenario import sweep_scenario

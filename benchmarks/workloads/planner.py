@@ -34,7 +34,7 @@ from ._scenarios import first_candidates, synthetic_scenario
 
 
 def planner_scale(config: Config, ceilings: Ceilings) -> Section:
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.engine._kernels import agent_scores
 
     section = Section(
         "planner",
@@ -214,11 +214,12 @@ def kernel_profile(
     import jaxreasons.engine._kernels as ev
     import jaxreasons.engine._reasons as rs
     from jaxreasons.engine._geometry import distance, lane_margin
+    from jaxreasons.engine._inputs import reason_context, select_entities, time_major_inputs
 
     K, T = config.planner_target
     scenario = synthetic_scenario(K, T, config)
     c, e = scenario.candidates, scenario.entities
-    build = ev._time_major_inputs
+    build = time_major_inputs
     run_one = rs.run_reason_on_candidates
     x, y, h = c.x, c.y, c.heading
     cx, cy = e.x[scenario.cyclist][None, :], e.y[scenario.cyclist][None, :]
@@ -282,21 +283,19 @@ def kernel_profile(
         "what-if d_vc", distance(x, y, cx, cy), vc_components(x, y, cx, cy), config.atol
     )
     # Each reason as the engine runs it: its entity selection and its context.
-    anon, selection, overrides = ev._prepare(scenario)
+    anon, selection, overrides = ev.prepare(scenario)
     inputs = jax.jit(build)(anon)
     reasons, _ = rs.flat_reasons(anon.agents)
     for index, reason in enumerate(reasons):
         if config.quick and index < len(reasons) - 1:
             continue
         idx = selection[index] if selection else None
-        ctx = ev._reason_context(
-            anon, anon.params, None, idx, overrides[index] if overrides else None
-        )
+        ctx = reason_context(anon, anon.params, None, idx, overrides[index] if overrides else None)
         add(
             f"reason:{reason.name}",
             f"reason `{reason.name}` from precomputed inputs"
             + (" (lax.scan over T)" if reason.init is not None else ""),
-            lambda inputs, ctx, r=reason, i=idx: run_one(r, ev._select(inputs, i), ctx),
+            lambda inputs, ctx, r=reason, i=idx: run_one(r, select_entities(inputs, i), ctx),
             inputs,
             ctx,
         )

@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
-from jaxreasons.engine._kernels import _selection
+from jaxreasons.engine._kernels import entity_selection
 from jaxreasons.engine._library import ENTITY_TYPES
 from jaxreasons.engine._paths import (
     heading_from_path,
@@ -366,7 +366,7 @@ def make_scenario(
         if weights is None
         else check.simplex_weights(weights, agent_names, "weights")
     )
-    _selection(agents, entity_names, types)
+    entity_selection(agents, entity_names, types)
     for reason in flat_reasons(agents)[0]:
         if "speed_limit" in reason.requires and speed_limit is None:
             raise InputError(

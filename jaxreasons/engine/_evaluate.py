@@ -24,19 +24,14 @@ from jaxreasons.engine._aggregate import (
     select,
     weighted_score,
 )
-from jaxreasons.engine._construct import make_scenario as make_scenario
-from jaxreasons.engine._construct import scenario_with_dtype as scenario_with_dtype
-from jaxreasons.engine._kernels import _per_step_time_major, _prepare, trajectory_scores
-from jaxreasons.engine._kernels import _time_major_inputs as _time_major_inputs
 from jaxreasons.engine._kernels import agent_scores as agent_scores
-from jaxreasons.engine._kernels import per_step_values as per_step_values
-from jaxreasons.engine._kernels import step_inputs as step_inputs
+from jaxreasons.engine._kernels import per_step_time_major, prepare, trajectory_scores
 from jaxreasons.engine._model import agent_model
 from jaxreasons.engine._types import Params, Scenario
 from jaxreasons.weights._ties import decide
 
-# make_scenario, agent_scores, per_step_values, step_inputs, scenario_with_dtype and
-# _time_major_inputs are re-exported here for modules that still import them from this path.
+# agent_scores is re-exported here for the inverse (jaxreasons/inverse/, another branch's
+# files), which still imports it from this path; every other module imports _kernels.
 
 
 @functools.partial(jax.jit, static_argnames=("phi", "balance_variant", "selection"))
@@ -53,7 +48,7 @@ def _evaluate_arrays(
     temperature,
 ):
     # f for the report; F and S_i by the one evaluation plan (as agent_scores: same bits)
-    per_step = _per_step_time_major(scenario, selection, overrides, params, temperature)
+    per_step = per_step_time_major(scenario, selection, overrides, params, temperature)
     per_step = per_step.transpose(2, 0, 1)
     reason_values, s_i = trajectory_scores(
         scenario, selection, overrides, params, phi, discount, temperature, None
@@ -176,7 +171,7 @@ def evaluate(
         w_star = jnp.asarray(check.w_star(w_star, len(names), "w_star"), dtype)
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
-    anon, selection, overrides = _prepare(scenario)
+    anon, selection, overrides = prepare(scenario)
     out = _evaluate_arrays(
         anon, selection, overrides, w, params, phi, discount, balance_variant, w_star, temperature
     )

@@ -18,18 +18,13 @@ from jaxreasons.engine._line_search import (
     Segments,
     bucket_table,
     bucketed_index,
+    hypot,
     nearest_all,
+    segment_eval,
     state_at,
 )
 
 _UNROLL_SEGMENTS = 16
-
-
-def _hypot(dx: Array, dy: Array) -> Array:
-    """$\\sqrt{dx^2 + dy^2}$ with a finite gradient at 0."""
-    sq = dx * dx + dy * dy
-    positive = sq > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 
 
 def _corners_xy(x, y, heading, length, width) -> list[tuple[Array, Array]]:
@@ -43,18 +38,11 @@ def _corners_xy(x, y, heading, length, width) -> list[tuple[Array, Array]]:
 
 
 def _segment_signed(px, py, a, b, first: Array | bool, last: Array | bool) -> Array:
-    """Signed distance of points to segment a-b (a line beyond a first/last end)."""
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    seg_len2 = dx * dx + dy * dy
-    rx, ry = px - a[0], py - a[1]
-    t = (rx * dx + ry * dy) / seg_len2
-    lo = jnp.where(first, -jnp.inf, 0.0)
-    hi = jnp.where(last, jnp.inf, 1.0)
-    t_clamped = jnp.clip(t, lo, hi)
-    cross = dx * ry - dy * rx
-    perpendicular = -cross / jnp.sqrt(seg_len2)
-    to_vertex = _hypot(rx - t_clamped * dx, ry - t_clamped * dy)
-    return jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex), perpendicular)
+    """Signed distance of points to segment a-b (a line beyond a first/last end): the one
+    segment rule, :func:`jaxreasons.engine._line_search.segment_eval`."""
+    first, last = jnp.asarray(first), jnp.asarray(last)
+    signed, _, _ = segment_eval(px, py, a[0], a[1], b[0] - a[0], b[1] - a[1], first, last, True)
+    return signed
 
 
 def _signed_distance_xy(px: Array, py: Array, divider: Array) -> Array:
@@ -120,7 +108,7 @@ def lane_margin(
 
 def distance(ax: Array, ay: Array, bx: Array, by: Array) -> Array:
     r"""Euclidean distance between reference points, m (used for $d_{vc}$)."""
-    return _hypot(ax - bx, ay - by)
+    return hypot(ax - bx, ay - by)
 
 
 # --- Format-2 road lines: polylines that apply only alongside themselves -----------------------
@@ -245,6 +233,6 @@ def footprint_gap(ax, ay, ah, al, aw, bx, by, bh, bl, bw) -> Array:
             safe = jnp.where(e2 > 0, e2, 1.0)
             for px, py in pts:
                 t = jnp.clip(((px - qx) * ex + (py - qy) * ey) / safe, 0.0, 1.0)
-                d = _hypot(px - qx - t * ex, py - qy - t * ey)
+                d = hypot(px - qx - t * ex, py - qy - t * ey)
                 best = jnp.minimum(best, d)
     return jnp.where(overlap, 0.0, best)

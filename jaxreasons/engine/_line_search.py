@@ -26,11 +26,13 @@ _UNROLL_SEGMENTS = 16
 _UNROLL_WINDOW = 4
 """Windows up to this half-width are searched by unrolled code (fastest); wider ones by a
 loop over the window's segments, whose compile time does not grow with the window."""
-_BUCKETS_PER_SEGMENT = 4
-"""Buckets of $s$ per segment: a bucket rarely straddles more than one vertex."""
+BUCKETS_PER_SEGMENT = 4
+"""Buckets of $s$ per segment: a bucket rarely straddles more than one vertex (also the host
+proof's, :mod:`jaxreasons.engine._paths`)."""
 
 
-def _hypot(dx: Array, dy: Array) -> Array:
+def hypot(dx: Array, dy: Array) -> Array:
+    r"""$\sqrt{dx^2 + dy^2}$ with a finite gradient at 0 (the one hypot of the engine)."""
     sq = dx * dx + dy * dy
     positive = sq > 0
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
@@ -56,7 +58,7 @@ def segment_eval(px, py, ax, ay, dx, dy, first, last, extend: bool, inverse=None
     t_clamped = jnp.clip(t, lo, hi)
     cross = dx * ry - dy * rx
     perpendicular = -cross / jnp.sqrt(seg_len2) if inverse is None else -cross * inverse[1]
-    to_vertex = _hypot(rx - t_clamped * dx, ry - t_clamped * dy)
+    to_vertex = hypot(rx - t_clamped * dx, ry - t_clamped * dy)
     signed = jnp.where(t_clamped != t, jnp.where(cross > 0, -to_vertex, to_vertex), perpendicular)
     beyond = (first & (t < 0)) | (last & (t > 1))
     return signed, jnp.where(first | last, t, t_clamped), beyond
@@ -141,7 +143,7 @@ def bucket_table(seg: Segments, window: int, extend: bool):
     uy = jnp.where(closed, seg.uy[0], cy / jnp.where(closed, 1.0, norm))
     s = (line[:, 0] - line[0, 0]) * ux + (line[:, 1] - line[0, 1]) * uy
     s_low, s_high = jnp.min(s), jnp.max(s)
-    buckets = _BUCKETS_PER_SEGMENT * n
+    buckets = BUCKETS_PER_SEGMENT * n
     inverse = buckets / jnp.maximum(s_high - s_low, jnp.finfo(dtype).tiny)
     edges = s_low + jnp.arange(buckets + 1, dtype=dtype) / inverse
     centres = 0.5 * (edges[:-1] + edges[1:])

@@ -11,6 +11,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
+from jaxreasons.engine._line_search import BUCKETS_PER_SEGMENT
 
 MIN_STEP = 1e-9
 """A step shorter than this (m) has no direction."""
@@ -129,8 +130,6 @@ def polyline(value: Any, field: str) -> np.ndarray:
     return line
 
 
-_BUCKETS_PER_SEGMENT = 4
-"""As in the engine's bucketed search (jaxreasons.engine._geometry)."""
 _SIZING_STATES = 200_000
 """At most this many states (every step of evenly spread candidates) size the window."""
 _LONG_LINE = 16
@@ -157,7 +156,7 @@ class _BucketProof:
         dx0, dy0 = self.dx[0], self.dy[0]
         u = chord / norm if norm > 0 else np.array([dx0, dy0]) / math.hypot(dx0, dy0)
         s = (line - line[0]) @ u
-        buckets = _BUCKETS_PER_SEGMENT * n
+        buckets = BUCKETS_PER_SEGMENT * n  # the engine's own constant
         inverse = buckets / max(float(s.max() - s.min()), np.finfo(float).tiny)
         centres = s.min() + (np.arange(buckets) + 0.5) / inverse
         self.guess = np.searchsorted(np.maximum.accumulate(s), centres) - 1

@@ -172,7 +172,7 @@ PAPER_AGENTS: tuple[Agent, ...] = (
 """
 
 
-_PER_CANDIDATE = StepInputs(
+PER_CANDIDATE = StepInputs(
     t=None,
     ego=0,
     entities=None,
@@ -202,7 +202,7 @@ def run_reason_on_candidates(
     """
     with jax.named_scope(reason.name):
         if reason.init is None:
-            one = jax.vmap(lambda x: reason.step(None, x, ctx)[1], in_axes=(_PER_CANDIDATE,))
+            one = jax.vmap(lambda x: reason.step(None, x, ctx)[1], in_axes=(PER_CANDIDATE,))
             values = jax.vmap(one)(inputs)
             if reduce == "sum":
                 return jnp.sum(values, axis=0)
@@ -213,7 +213,7 @@ def run_reason_on_candidates(
         carry = jax.tree_util.tree_map(
             lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx)
         )
-        step = jax.vmap(reason.step, in_axes=(0, _PER_CANDIDATE, None))
+        step = jax.vmap(reason.step, in_axes=(0, PER_CANDIDATE, None))
         if reduce is None:
             _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
             return values

@@ -160,7 +160,8 @@ def parameters_section(defn: SweepDefinition) -> ParametersSpec:
 def _table(data: Any, field: str, allowed: set[str]) -> dict:
     if not isinstance(data, dict):
         raise InputError(field or "FILE", "a table", check._kind(data))
-    return check.keys(data, field, allowed)
+    check.keys(data, field, allowed)
+    return data
 
 
 def _variant(section: dict, field: str) -> str:
@@ -360,7 +361,7 @@ def load_scores(defn: SweepDefinition) -> LoadedScores:
     """Read the ``[scores]`` source: a scenario (scored by ``agent_scores``), a matrix or a file."""
     spec = defn.scores
     if spec.source == "scenario":
-        from jaxreasons.engine._evaluate import agent_scores
+        from jaxreasons.engine._kernels import agent_scores
         from jaxreasons.io._scenario_file import load_scenario
 
         scenario = load_scenario(scenario_path(defn))

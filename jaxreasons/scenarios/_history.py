@@ -105,8 +105,9 @@ def _first_below(series: np.ndarray, threshold: float) -> int | None:
 
 def follow_history(config) -> History:
     """Run the history phase of ``config`` (an :class:`OvertakingConfig`) and find the trigger."""
-    from jaxreasons.engine._evaluate import make_scenario, per_step_values
+    from jaxreasons.engine._construct import make_scenario
     from jaxreasons.engine._geometry import distance
+    from jaxreasons.engine._kernels import per_step_values
 
     dt = config.dt
     num = int(round(config.history_max / dt)) + 1

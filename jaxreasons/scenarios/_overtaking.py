@@ -447,7 +447,7 @@ def overtaking(preset: str = "paper", **overrides: Any) -> Overtaking:
     **Returns:** :class:`Overtaking`; ``.scenario`` is ready for :func:`jaxreasons.evaluate`.
     Raises :class:`jaxreasons.InputError` naming the field for bad values.
     """
-    from jaxreasons.engine._evaluate import make_scenario
+    from jaxreasons.engine._construct import make_scenario
     from jaxreasons.scenarios._history import follow_history
 
     config = overtaking_config(preset, **overrides)

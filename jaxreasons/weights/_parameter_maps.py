@@ -107,7 +107,7 @@ def parameter_scores(scenario, params: Params, **kwargs) -> Array:
 
     One vmapped call of :func:`jaxreasons.agent_scores` (``kwargs`` are passed to it).
     """
-    from jaxreasons.engine._evaluate import agent_scores
+    from jaxreasons.engine._kernels import agent_scores
 
     shape = params.k1.shape
     flat = jax.tree_util.tree_map(lambda x: x.reshape(-1), params)

@@ -44,7 +44,7 @@ import numpy as np
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import PHI_NAMES, BalanceVariant
-from jaxreasons.engine._kernels import _agent_scores_jit, _prepare
+from jaxreasons.engine._kernels import agent_scores_jit, prepare
 from jaxreasons.engine._types import Params, Scenario
 from jaxreasons.weights._sweep import SweepResult
 from jaxreasons.weights._sweep_kernels import (
@@ -68,7 +68,7 @@ _CACHE_LIMIT = 256
 #: The arguments of a repeated call (the same scenario and JAX weight array, by identity, with
 #: the default reason settings and options), so that it goes straight to the compiled program.
 #: Keyed by the identities and the options; an entry leaves with its scenario or weights.
-_PLANS: dict[tuple, tuple[weakref.ref, weakref.ref, tuple, tuple, dict]] = {}
+_PLANS: dict[tuple, tuple] = {}  # (ref(scenario), ref(weights), before, after, static)
 
 #: The static part of a packed scenario (pytree structure, where each leaf lies, entity
 #: selection), by a number that keys the jit cache: a number hashes and compares at no cost
@@ -136,7 +136,7 @@ def _prepared(scenario: Scenario):
     hit = _PREPARED.get(key)
     if hit is not None and hit[0]() is scenario:
         return hit[1]
-    out = _pack(*_prepare(scenario))
+    out = _pack(*prepare(scenario))
     if len(_PREPARED) >= _CACHE_LIMIT:
         _PREPARED.clear()
 
@@ -255,7 +255,7 @@ def _scenario_sweep(
     mask,
     table=False,
 ):
-    S = _agent_scores_jit(
+    S = agent_scores_jit(
         scenario, selection, overrides, params, phi, discount, temperature, alpha, table=table
     )
     w = weights.astype(S.dtype)
@@ -332,7 +332,7 @@ def sweep_scenario(
     discount = None if phi in ("mean", "min") else discount
     options = dict(phi=phi, balance_variant=balance_variant, mode=mode, mask=mask)
     if prepared is None:
-        anon, selection, overrides = _prepare(scenario)
+        anon, selection, overrides = prepare(scenario)
         out = _scenario_sweep(
             anon,
             selection,

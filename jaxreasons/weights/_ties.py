@@ -138,7 +138,12 @@ def decision_dtype(agent_scores) -> np.dtype:
     """The dtype in which winners of ``agent_scores`` are decided (module docstring): the
     float dtype the matrix was given in; float64 for anything else (lists, integers)."""
     dtype = getattr(agent_scores, "dtype", None)
-    dtype = np.asarray(agent_scores).dtype if dtype is None else np.dtype(dtype)
+    if dtype is None:
+        try:
+            dtype = np.asarray(agent_scores).dtype
+        except (TypeError, ValueError):  # ragged or odd input: the score check refuses it
+            return np.dtype(np.float64)
+    dtype = np.dtype(dtype)
     if dtype in (np.dtype(np.float32), np.dtype(np.float64)):
         return dtype
     return np.dtype(np.float64)
