@@ -464,7 +464,7 @@ def simplex_array(value: Any, field: str, n: int, *, ndim: tuple[int, ...] = (1,
 
 def _row_text(row: np.ndarray) -> str:
     total = float(np.sum(row, dtype=np.float64))
-    return f"({', '.join(plain(x) for x in row.tolist())}), a sum of {total:.9g}"
+    return f"({', '.join(f'{x:.6g}' for x in row.tolist())}), a sum of {total:.9g}"
 
 
 def simplex_weights(values: Any, names: Sequence[str], field: str) -> np.ndarray:

@@ -164,12 +164,12 @@ def test_bad_input_is_one_clear_error(example):
     off[3] = [0.6, 0.6, 0.1]
     off[7] = np.nan
     for bad in (off, jnp.asarray(off)):
-        with pytest.raises(InputError, match=r"2 invalid row\(s\), the first at row 3"):
+        with pytest.raises(InputError, match=r"weights\[3\]: expected weights on the simplex"):
             sweep_scenario(scenario, bad)
     # A JAX array that failed is not remembered as checked: it fails again.
     bad = jnp.asarray(off)
     for _ in range(2):
-        with pytest.raises(InputError, match="invalid row"):
+        with pytest.raises(InputError, match="on the simplex"):
             sweep_scenario(scenario, bad)
     with pytest.raises(InputError, match="balance_variant"):
         sweep_scenario(scenario, grid, balance_variant="printed")

@@ -205,7 +205,7 @@ def kernel_profile(
 
     ``whole`` is the row's own timing of ``agent_scores`` at this size, if there is one.
     The pieces follow the engine's own layout: its time-major input builder and per-reason
-    kernel (``_time_major_inputs``, ``run_reason_on_candidates``). ``--quick`` profiles one
+    kernel (``time_major_inputs``, ``run_reason_on_candidates``). ``--quick`` profiles one
     reason only.
     """
     import jax

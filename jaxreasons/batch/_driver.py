@@ -114,6 +114,39 @@ def run_blocks(
         summary.already = counter["already"]
 
 
+def run_to_parts(
+    block_fn: Callable[..., BlockResult],
+    collection: Collection,
+    parts: Parts,
+    schema: Any,
+    settings: Settings,
+    dtype: str,
+    *,
+    on_block: Callable[[BlockResult], None] | None = None,
+    **run: Any,
+) -> BatchSummary:
+    """The one block-and-merge driver: ``block_fn`` over the blocks of ``collection`` that
+    ``parts`` does not hold yet, each block's rows written as a part (``on_block`` sees each
+    result first), then the parts merged; ``summary.rows`` is the merged row count. ``run``:
+    the keyword arguments of :func:`run_blocks` (block size, workers, scheduler, strict,
+    on_error, progress)."""
+    skip = parts.done()
+    summary = BatchSummary(total=len(collection))
+
+    def write(result: BlockResult) -> None:
+        if on_block is not None:
+            on_block(result)
+        if result.rows:
+            parts.write(table(result.rows, schema, parts.options))
+
+    run_blocks(block_fn, collection, skip, settings, dtype, on_result=write, summary=summary, **run)
+    if parts.files() or not parts.out.exists():
+        summary.rows = parts.merge(schema)
+    else:
+        summary.rows = len(skip)
+    return summary
+
+
 def options(settings: Settings, dtype: str) -> dict[str, Any]:
     """The settings that decide a table's values (stored with it; a resume must match)."""
     return {
@@ -166,32 +199,19 @@ def evaluate_collection(
     size = check_block_size(block_size)
     collection = Collection(scenes)
     parts = Parts(out, options(settings, dtype))
-    skip = parts.done()
-    summary = BatchSummary(total=len(collection))
-    schema = evaluate_schema()
-
-    def write(result: BlockResult) -> None:
-        if result.rows:
-            parts.write(table(result.rows, schema, parts.options))
-
-    run_blocks(
+    summary = run_to_parts(
         evaluate_block,
         collection,
-        skip,
+        parts,
+        evaluate_schema(),
         settings,
         dtype,
         block_size=size,
         workers=workers,
         scheduler=scheduler,
         strict=strict,
-        on_result=write,
         on_error=on_error,
         progress=progress,
-        summary=summary,
     )
-    if parts.files() or not parts.out.exists():
-        summary.rows = parts.merge(schema)
-    else:
-        summary.rows = len(skip)
     summary.seconds = time.perf_counter() - start
     return summary

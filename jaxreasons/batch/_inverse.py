@@ -28,11 +28,11 @@ from jaxreasons.batch._driver import (
     check_block_size,
     dtype_name,
     options,
-    run_blocks,
+    run_to_parts,
 )
 from jaxreasons.batch._evaluate import Settings
-from jaxreasons.batch._parquet import Parts, pyarrow, table
-from jaxreasons.batch._tasks import BlockResult, reduce_block
+from jaxreasons.batch._parquet import Parts, pyarrow
+from jaxreasons.batch._tasks import reduce_block
 from jaxreasons.io import _atomic
 
 
@@ -211,33 +211,22 @@ def inverse_collection(
     opts.pop("weights")
     opts["stability_radius"] = False
     parts = Parts(folder / "constraints.parquet", opts)
-    skip = parts.done()
-    summary = BatchSummary(total=len(collection))
-    schema = constraints_schema()
     unobserved: list[str] = []
-
-    def write(result: BlockResult) -> None:
-        unobserved.extend(result.unobserved)
-        if result.rows:
-            parts.write(table(result.rows, schema, parts.options))
-
-    run_blocks(
+    summary = run_to_parts(
         reduce_block,
         collection,
-        skip,
+        parts,
+        constraints_schema(),
         settings,
         dtype,
         block_size=size,
         workers=workers,
         scheduler=scheduler,
         strict=strict,
-        on_result=write,
         on_error=on_error,
         progress=progress,
-        summary=summary,
+        on_block=lambda result: unobserved.extend(result.unobserved),
     )
-    if parts.files() or not parts.out.exists():
-        parts.merge(schema)
     _, pq = pyarrow()
     rows = pq.read_table(parts.out).to_pylist()
     summary.rows = len(rows)
