@@ -141,7 +141,8 @@ def test_scene_functions_give_one_answer(scene):
     S = jr.agent_scores(scene)
     S64 = np.asarray(S, np.float64)
     dtype = np.asarray(S).dtype
-    W = boundary_points(S64, np.random.default_rng(2))[:20]
+    rng = np.random.default_rng(2)
+    W = np.vstack([boundary_points(S64, rng)[:18], rng.dirichlet(np.ones(3), 6)])
     ref = [python_decision(np.asarray(S), w, dtype) for w in W]
     want = np.array([r[0] for r in ref])
     clear = np.array([r[1] < 0.25 or r[1] > 4 for r in ref])
