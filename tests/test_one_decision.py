@@ -160,3 +160,18 @@ def test_scene_functions_give_one_answer(scene):
         if got >= 0:
             assert ev.selected == got and row.selected == got
     assert np.sum(want[clear] == -1) > 3 and np.sum(want[clear] >= 0) > 3
+
+
+def test_numpy_twin_matches_the_decision(dtype):
+    """decide_np (the NumPy twin) and decide (JAX, through decide_at) name the same winners,
+    and both match the plain-Python rule away from the band's edge."""
+    from jaxreasons.weights._ties import decide_at, decide_np
+
+    (S, _), *_ = matrices()
+    S = S.astype(dtype)
+    W = boundary_points(S.astype(np.float64), np.random.default_rng(3)).astype(dtype)
+    ref = [python_decision(S, w, dtype) for w in W]
+    clear = np.array([r[1] < 0.25 or r[1] > 4 for r in ref])
+    want = np.array([r[0] for r in ref])
+    np.testing.assert_array_equal(decide_np(S, W)[clear], want[clear])
+    np.testing.assert_array_equal(decide_at(S, W)[clear], want[clear])

@@ -27,8 +27,10 @@ The pass, in float64 on scores scaled to ``max |S| = 1``, every step vectorised:
    margin is then recomputed exactly at the LP's weight.
 
 Margins count against every other distinct row (a dominated near-copy of $a$ included).
-:func:`winnable` answers whether the exact margin exceeds ``tol`` (default ``1e-12``, relative
-to ``max |S|``). :func:`prune` keeps, conservatively, every row whose margin bound is above
+:func:`winnable` answers whether the exact margin exceeds ``tol`` (relative to ``max |S|``;
+default the tie band of the dtype the scores are given in, so a candidate that no function
+ever names, its every win inside the band, is not winnable). :func:`prune` keeps,
+conservatively, every row whose margin bound is above
 ``-1e-9`` (the LP's accuracy), so it never drops a candidate that wins somewhere; what it keeps
 beyond the winnable ones has a region of measure zero, which the exact geometry then reports.
 """
