@@ -13,7 +13,7 @@ import numpy as np
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._columns import candidate_columns
-from jaxreasons.engine._kernels import _selection
+from jaxreasons.engine._kernels import entity_selection
 from jaxreasons.engine._library import ENTITY_TYPES
 from jaxreasons.engine._paths import (
     heading_from_path,
@@ -60,10 +60,7 @@ def _check_agents(agents: Any) -> tuple[Agent, ...]:
             alpha = check.array(
                 agent.alpha, f"agents.{agent.name}.alpha", ndim=1, length=len(agent.reasons)
             )
-            if np.any(alpha < 0) or abs(alpha.sum() - 1) > check.WEIGHT_SUM_TOLERANCE:
-                raise InputError(
-                    f"agents.{agent.name}.alpha", "non-negative reason weights summing to 1"
-                )
+            check.simplex_array(alpha, f"agents.{agent.name}.alpha", len(alpha), ndim=(1,))
     return tuple(agents)
 
 
@@ -75,11 +72,7 @@ def _lines(lines: Any) -> tuple[list[np.ndarray], list[str], list[str]]:
         field = f"road.lines[{i}]"
         if not isinstance(line, Mapping):
             raise InputError(field, "an object with kind and points", type(line).__name__)
-        unknown = set(line) - {"kind", "points", "road_on"}
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only kind, points and road_on", "an unknown key"
-            )
+        check.keys(line, field, {"kind", "points", "road_on"})
         for key in ("kind", "points"):
             if key not in line:
                 raise InputError(f"{field}.{key}", "a value", "nothing")
@@ -114,11 +107,7 @@ def _candidates(candidates: Any, reference: str, offset: float):
         field = f"candidates.{name}"
         if not isinstance(traj, Mapping):
             raise InputError(field, "an object with x, y and optional heading, v, a")
-        unknown = set(traj) - allowed
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only x, y, heading, v, a and metadata"
-            )
+        check.keys(traj, field, allowed)
         if traj.get("metadata") is not None:
             metadata[name] = check.mapping(traj["metadata"], f"{field}.metadata")
         for key in ("x", "y"):
@@ -169,11 +158,7 @@ def _entities(entities: Any, length: int, dt: float, required: bool):
         if not isinstance(ent, Mapping):
             raise InputError(field, "an object with x and y")
         allowed = {"x", "y", "type", "length", "width", "heading", "valid"}
-        unknown = set(ent) - allowed
-        if unknown:
-            raise InputError(
-                f"{field}.{sorted(unknown)[0]}", "only type, length, width, x, y, heading and valid"
-            )
+        check.keys(ent, field, allowed)
         for key in ("x", "y"):
             if key not in ent:
                 raise InputError(f"{field}.{key}", "an array of positions (m)", "nothing")
@@ -219,9 +204,7 @@ def _entities(entities: Any, length: int, dt: float, required: bool):
 
 def _initial(initial: Any, entity_names: tuple[str, ...]):
     initial = dict(initial or {})
-    unknown = set(initial) - {"t_elapsed", "t_follow"}
-    if unknown:
-        raise InputError(f"initial.{sorted(unknown)[0]}", "only t_elapsed and t_follow")
+    check.keys(initial, "initial", {"t_elapsed", "t_follow"})
     t_elapsed = check.number(initial.get("t_elapsed", 0.0), "initial.t_elapsed", nonnegative=True)
     follow = initial.get("t_follow", 0.0)
     if isinstance(follow, Mapping):
@@ -391,7 +374,7 @@ def make_scenario(
         if weights is None
         else check.simplex_weights(weights, agent_names, "weights")
     )
-    _selection(agents, entity_names, types)
+    entity_selection(agents, entity_names, types)
     for reason in flat_reasons(agents)[0]:
         if "speed_limit" in reason.requires and speed_limit is None:
             raise InputError(

@@ -20,25 +20,19 @@ from jax import Array
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import (
-    BALANCE_VARIANTS,
     PHI_NAMES,
     balance,
     select,
     weighted_score,
 )
-from jaxreasons.engine._construct import make_scenario as make_scenario
-from jaxreasons.engine._construct import scenario_with_dtype as scenario_with_dtype
-from jaxreasons.engine._kernels import _agent_scores, _prepare
-from jaxreasons.engine._kernels import _time_major_inputs as _time_major_inputs
 from jaxreasons.engine._kernels import agent_scores as agent_scores
-from jaxreasons.engine._kernels import per_step_values as per_step_values
-from jaxreasons.engine._kernels import step_inputs as step_inputs
-from jaxreasons.engine._reasons import flat_reasons
+from jaxreasons.engine._kernels import per_step_time_major, prepare, trajectory_scores
+from jaxreasons.engine._model import agent_model
 from jaxreasons.engine._types import Params, Scenario
 from jaxreasons.weights._ties import decide
 
-# make_scenario, agent_scores, per_step_values, step_inputs, scenario_with_dtype and
-# _time_major_inputs are re-exported here for modules that still import them from this path.
+# agent_scores is re-exported here for the inverse (jaxreasons/inverse/, another branch's
+# files), which still imports it from this path; every other module imports _kernels.
 
 
 class UninformativeReasonWarning(UserWarning):
@@ -74,10 +68,12 @@ def _evaluate_arrays(
     w_star,
     temperature,
 ):
-    per_step, reason_values, s_i = _agent_scores(
+    # f for the report; F and S_i by the one evaluation plan (as agent_scores: same bits)
+    per_step = per_step_time_major(scenario, selection, overrides, params, temperature)
+    per_step = per_step.transpose(2, 0, 1)
+    reason_values, s_i = trajectory_scores(
         scenario, selection, overrides, params, phi, discount, temperature, None
     )
-    per_step = per_step.transpose(2, 0, 1)
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)
     b = balance(w, w_star, balance_variant)
@@ -184,10 +180,7 @@ def evaluate(
         )
     if phi not in PHI_NAMES:
         raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
-    if balance_variant not in BALANCE_VARIANTS:
-        raise InputError(
-            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
-        )
+    check.balance_variant(balance_variant)
     dtype = scenario.candidates.x.dtype
     names = scenario.agent_names
     if weights is None:
@@ -200,7 +193,7 @@ def evaluate(
         w_star = jnp.asarray(check.w_star(w_star, len(names), "w_star"), dtype)
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
-    anon, selection, overrides = _prepare(scenario)
+    anon, selection, overrides = prepare(scenario)
     out = _evaluate_arrays(
         anon, selection, overrides, w, params, phi, discount, balance_variant, w_star, temperature
     )
@@ -211,8 +204,8 @@ def evaluate(
             "inputs that give a finite score to some candidate",
             "NaN for every candidate",
         )
-    reasons, owner = flat_reasons(scenario.agents)
-    constant = constant_reasons(reason_values, reasons, owner, names)
+    model = agent_model(scenario.agents)
+    constant = constant_reasons(reason_values, model.reasons, model.owner, names)
     if constant:
         warnings.warn(
             f"{', '.join(constant)} for every candidate: "
@@ -232,7 +225,7 @@ def evaluate(
         w,
         scenario.candidate_names,
         names,
-        tuple(r.name for r in reasons),
+        agent_model(scenario.agents).reason_names,
         phi,
         balance_variant,
         bool(tie),

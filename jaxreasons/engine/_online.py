@@ -29,7 +29,7 @@ from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES
 from jaxreasons.engine._evaluate import _evaluate_arrays
-from jaxreasons.engine._kernels import _prepare
+from jaxreasons.engine._kernels import prepare
 from jaxreasons.engine._paths import masked_heading, masked_speed
 from jaxreasons.engine._types import Candidates, Entities, Scenario
 
@@ -92,7 +92,7 @@ class OnlineScorer:
     _prepared: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "_prepared", _prepare(self.template))
+        object.__setattr__(self, "_prepared", prepare(self.template))
 
     @property
     def num_steps(self) -> int:
@@ -188,7 +188,7 @@ class OnlineScorer:
             self.w_star,
             self.temperature,
         )
-        _, _, s_i, s_w, b, scores, selected = out
+        _, _, s_i, s_w, b, scores, selected, _ = out
         scores = np.asarray(scores)[:K]
         chosen = int(selected)
         return OnlineResult(

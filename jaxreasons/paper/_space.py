@@ -233,7 +233,7 @@ class Evaluator:
     """
 
     def __init__(self, batch: int = 512, dtype: Any = None):
-        from jaxreasons.engine._evaluate import make_scenario
+        from jaxreasons.engine._construct import make_scenario
         from jaxreasons.scenarios import overtaking
 
         self.batch = int(batch)
@@ -382,7 +382,7 @@ def point_scores(a, history, template, temperature):
     grow), and the gates are sigmoids of the distance's excess.
     """
     from jaxreasons.engine._aggregate import balance
-    from jaxreasons.engine._evaluate import agent_scores, per_step_values
+    from jaxreasons.engine._kernels import agent_scores, per_step_values
     from jaxreasons.engine._types import Initial
 
     theta = a["theta"]

@@ -43,8 +43,8 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
-from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES, BalanceVariant
-from jaxreasons.engine._kernels import _agent_scores_jit, _prepare
+from jaxreasons.engine._aggregate import PHI_NAMES, BalanceVariant
+from jaxreasons.engine._kernels import agent_scores_jit, prepare
 from jaxreasons.engine._types import Params, Scenario
 from jaxreasons.weights._sweep import SweepResult
 from jaxreasons.weights._sweep_kernels import (
@@ -55,7 +55,6 @@ from jaxreasons.weights._sweep_kernels import (
     _columnwise,
     _light_of_full,
     _masked,
-    _rows_ok_np,
 )
 from jaxreasons.weights._ties import check_tie_tol
 
@@ -69,7 +68,7 @@ _CACHE_LIMIT = 256
 #: The arguments of a repeated call (the same scenario and JAX weight array, by identity, with
 #: the default reason settings and options), so that it goes straight to the compiled program.
 #: Keyed by the identities and the options; an entry leaves with its scenario or weights.
-_PLANS: dict[tuple, tuple[weakref.ref, weakref.ref, tuple, tuple, dict]] = {}
+_PLANS: dict[tuple, tuple] = {}  # (ref(scenario), ref(weights), before, after, static)
 
 #: The static part of a packed scenario (pytree structure, where each leaf lies, entity
 #: selection), by a number that keys the jit cache: a number hashes and compares at no cost
@@ -137,7 +136,7 @@ def _prepared(scenario: Scenario):
     hit = _PREPARED.get(key)
     if hit is not None and hit[0]() is scenario:
         return hit[1]
-    out = _pack(*_prepare(scenario))
+    out = _pack(*prepare(scenario))
     if len(_PREPARED) >= _CACHE_LIMIT:
         _PREPARED.clear()
 
@@ -158,10 +157,7 @@ def _default_options(n: int, dtype, balance_variant: str, tie_tol):
 
 
 def _options(n: int, dtype, balance_variant, w_star, tie_tol):
-    if balance_variant not in BALANCE_VARIANTS:
-        raise InputError(
-            "balance_variant", f"one of {', '.join(BALANCE_VARIANTS)}", repr(balance_variant)
-        )
+    check.balance_variant(balance_variant)
     if w_star is None and (tie_tol is None or type(tie_tol) is float):
         return _default_options(n, dtype, balance_variant, tie_tol)
     consts = _balance_constants(check.w_star(w_star, n, "w_star"), balance_variant, dtype)
@@ -190,14 +186,7 @@ def _weights(weights, n: int, dtype):
         )
     if traced:
         return weights, True
-    ok = _rows_ok_np(np.asarray(weights, dtype=dtype), dtype)
-    if not ok.all():
-        row = int(np.argmin(ok))
-        raise InputError(
-            "weights",
-            "finite rows on the simplex (w_i >= 0, sum 1)",
-            f"{int((~ok).sum())} invalid row(s), the first at row {row}",
-        )
+    check.simplex_array(weights, "weights", n, ndim=(2,))
     if isinstance(weights, jax.Array):
 
         def forget(_: object, key: tuple = key) -> None:
@@ -266,7 +255,7 @@ def _scenario_sweep(
     mask,
     table=False,
 ):
-    S = _agent_scores_jit(
+    S = agent_scores_jit(
         scenario, selection, overrides, params, phi, discount, temperature, alpha, table=table
     )
     w = weights.astype(S.dtype)
@@ -343,7 +332,7 @@ def sweep_scenario(
     discount = None if phi in ("mean", "min") else discount
     options = dict(phi=phi, balance_variant=balance_variant, mode=mode, mask=mask)
     if prepared is None:
-        anon, selection, overrides = _prepare(scenario)
+        anon, selection, overrides = prepare(scenario)
         out = _scenario_sweep(
             anon,
             selection,

@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 
 #: Multiple of the dtype's machine epsilon in the default relative tie tolerance.
@@ -126,12 +127,10 @@ def balance_np(weights, w_star=None, variant: str = "formula") -> np.ndarray:
     n = w.shape[-1]
     ws = np.full(n, 1.0 / n) if w_star is None else np.asarray(w_star, dtype=np.float64)
     rms = np.sqrt(np.sum((w - ws) ** 2, axis=-1) / n)
-    if variant == "formula":
+    if check.balance_variant(variant, "variant") == "formula":
         deviation = rms / np.sqrt(np.sum(ws**2))
-    elif variant == "reported":
-        deviation = rms
     else:
-        raise InputError("variant", "one of formula, reported", repr(variant))
+        deviation = rms
     return (1.0 - deviation) * np.min(w / ws, axis=-1)
 
 
@@ -139,7 +138,12 @@ def decision_dtype(agent_scores) -> np.dtype:
     """The dtype in which winners of ``agent_scores`` are decided (module docstring): the
     float dtype the matrix was given in; float64 for anything else (lists, integers)."""
     dtype = getattr(agent_scores, "dtype", None)
-    dtype = np.asarray(agent_scores).dtype if dtype is None else np.dtype(dtype)
+    if dtype is None:
+        try:
+            dtype = np.asarray(agent_scores).dtype
+        except (TypeError, ValueError):  # ragged or odd input: the score check refuses it
+            return np.dtype(np.float64)
+    dtype = np.dtype(dtype)
     if dtype in (np.dtype(np.float32), np.dtype(np.float64)):
         return dtype
     return np.dtype(np.float64)
@@ -267,5 +271,6 @@ def winners_at(
             f"(W, {S.shape[-1]}) weights for a (K, n) score matrix",
             f"shapes {S.shape} and {w.shape}",
         )
+    check.simplex_array(weights, "weights", S.shape[1])
     balance_np(np.full(S.shape[1], 1.0 / S.shape[1]), w_star, variant)  # checks the options
     return decide_at(agent_scores, weights, tie_tol)
