@@ -11,6 +11,7 @@ from jaxreasons import io as io
 from jaxreasons import paper as paper
 from jaxreasons import scenarios as scenarios
 from jaxreasons import weights as weights
+from jaxreasons._compile_cache import enable as enable_compile_cache
 from jaxreasons._errors import InputError as InputError
 from jaxreasons.engine._aggregate import balance as balance
 from jaxreasons.engine._aggregate import select as select
@@ -115,6 +116,7 @@ __all__ = [
     "load_scenario",
     "make_scenario",
     "online_scorer",
+    "enable_compile_cache",
     "paper",
     "parameter_grid",
     "parameter_map",

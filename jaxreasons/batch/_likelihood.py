@@ -282,7 +282,7 @@ def likelihood_collection(
     """
     import time
 
-    from jaxreasons.inverse._likelihood import wald_region
+    from jaxreasons.inverse._credible import wald_region
     from jaxreasons.weights._ties import balance_np
 
     start = time.perf_counter()

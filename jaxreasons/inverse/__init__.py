@@ -9,6 +9,7 @@ from jaxreasons.inverse._calibration import Calibration as Calibration
 from jaxreasons.inverse._calibration import calibrate as calibrate
 from jaxreasons.inverse._costs import CostCriteria as CostCriteria
 from jaxreasons.inverse._costs import cost_criteria as cost_criteria
+from jaxreasons.inverse._credible import CredibleRegion as CredibleRegion
 from jaxreasons.inverse._heldout import Comparison as Comparison
 from jaxreasons.inverse._heldout import HeldOut as HeldOut
 from jaxreasons.inverse._heldout import HeldOutScore as HeldOutScore
@@ -17,7 +18,6 @@ from jaxreasons.inverse._heldout import ReasonSetFit as ReasonSetFit
 from jaxreasons.inverse._heldout import compare_reasons as compare_reasons
 from jaxreasons.inverse._heldout import held_out as held_out
 from jaxreasons.inverse._heldout import kfold as kfold
-from jaxreasons.inverse._likelihood import CredibleRegion as CredibleRegion
 from jaxreasons.inverse._likelihood import LikelihoodFit as LikelihoodFit
 from jaxreasons.inverse._likelihood import max_likelihood as max_likelihood
 from jaxreasons.inverse._minimal_shift import minimal_shift as minimal_shift
