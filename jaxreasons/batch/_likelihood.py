@@ -36,10 +36,10 @@ from jaxreasons.batch._driver import (
     check_block_size,
     dtype_name,
     options,
-    run_blocks,
+    run_to_parts,
 )
 from jaxreasons.batch._evaluate import Settings
-from jaxreasons.batch._parquet import Parts, pyarrow, table
+from jaxreasons.batch._parquet import Parts, pyarrow
 from jaxreasons.batch._tasks import BlockResult, _evaluated, _use_dtype
 from jaxreasons.inverse import _logit
 from jaxreasons.io import _atomic
@@ -298,36 +298,26 @@ def likelihood_collection(
     opts.pop("weights")
     opts["stability_radius"] = False
     parts = Parts(folder / "scores.parquet", opts)
-    skip = parts.done()
-    summary = BatchSummary(total=len(collection))
     schema = scores_schema()
     unobserved: list[str] = []
-
-    def write(result: BlockResult) -> None:
-        unobserved.extend(result.unobserved)
-        if result.rows:
-            parts.write(table(result.rows, schema, parts.options))
-
     pool = runner(workers, scheduler)
     try:
-        run_blocks(
+        summary = run_to_parts(
             score_block,
             collection,
-            skip,
+            parts,
+            schema,
             settings,
             dtype,
+            on_block=lambda result: unobserved.extend(result.unobserved),
             block_size=size,
             workers=workers,
             scheduler=scheduler,
             strict=strict,
-            on_result=write,
             on_error=on_error,
             progress=progress,
-            summary=summary,
             pool=pool,
         )
-        if parts.files() or not parts.out.exists():
-            parts.merge(schema)
         _, pq = pyarrow()
         rows = pq.read_table(parts.out).to_pylist()
         summary.rows = len(rows)
