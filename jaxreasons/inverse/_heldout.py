@@ -26,6 +26,7 @@ $k$ when fewer than $k$ others have a utility at least as high.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -65,13 +66,7 @@ class HeldOutScore:
     log_likelihood: float
 
     def to_dict(self) -> dict:
-        return {
-            "name": self.name,
-            "log_loss": self.log_loss,
-            "top1": self.top1,
-            "top5": self.top5,
-            "log_likelihood": self.log_likelihood,
-        }
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
@@ -269,13 +264,7 @@ class RatioTest:
     p_value: float
 
     def to_dict(self) -> dict:
-        return {
-            "small": self.small,
-            "big": self.big,
-            "statistic": self.statistic,
-            "df": self.df,
-            "p_value": self.p_value,
-        }
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)

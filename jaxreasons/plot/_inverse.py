@@ -40,18 +40,23 @@ def draw_likelihood(ax, fit) -> None:
     plot_points(ax, fit.weight, marker="P", color=_LIKELIHOOD, size=80, label="max likelihood")
 
 
+def _three_agent_axes(ax, agent_names, field: str, what: str):
+    """``(figure, ternary axes)`` for a figure of three agents: new ones, or ``ax`` made
+    ternary; anything but three agents is refused naming ``field``."""
+    names = tuple(agent_names)
+    if len(names) != 3:
+        raise InputError(field, f"{what} of n = 3 agents", f"{len(names)} agents")
+    if ax is None:
+        fig = pyplot().figure(figsize=(6.2, 5.6), layout="constrained")
+        return fig, ternary_axes(fig, axis_titles(names))
+    ax = ternary_axes(ax, axis_titles(names))
+    return ax.figure, ax
+
+
 def likelihood_figure(fit, *, ax=None, title: str | None = None):
     """Ternary figure of a :class:`jaxreasons.inverse.LikelihoodFit` (``n = 3``): the estimate
     and its region; returns the figure."""
-    names = tuple(fit.agent_names)
-    if len(names) != 3:
-        raise InputError("fit", "a likelihood fit of n = 3 agents", f"{len(names)} agents")
-    if ax is None:
-        fig = pyplot().figure(figsize=(6.2, 5.6), layout="constrained")
-        ax = ternary_axes(fig, axis_titles(names))
-    else:
-        ax = ternary_axes(ax, axis_titles(names))
-        fig = ax.figure
+    fig, ax = _three_agent_axes(ax, fit.agent_names, "fit", "a likelihood fit")
     draw_likelihood(ax, fit)
     _legend(ax)
     ternary_title(ax, title or "", fontsize=9, pad=18)
@@ -87,15 +92,7 @@ def region_figure(
 
     The legend lists only what is drawn.
     """
-    names = tuple(region.agent_names)
-    if len(names) != 3:
-        raise InputError("region", "a consistent region of n = 3 agents", f"{len(names)} agents")
-    if ax is None:
-        fig = pyplot().figure(figsize=(6.2, 5.6), layout="constrained")
-        ax = ternary_axes(fig, axis_titles(names))
-    else:
-        ax = ternary_axes(ax, axis_titles(names))
-        fig = ax.figure
+    fig, ax = _three_agent_axes(ax, region.agent_names, "region", "a consistent region")
     cells = np.asarray(region.cells, dtype=np.float64)
     mask = np.asarray(region.mask, dtype=bool)
     if mask.any() and not mask.all() and cells.shape[0] >= 3:
