@@ -20,7 +20,6 @@ import pytest
 import jaxreasons as jr
 from jaxreasons import batch
 from jaxreasons.batch._buckets import padded_size
-from jaxreasons.batch._evaluate import masked_phi
 from jaxreasons.batch._tasks import reduce_block
 from jaxreasons.cli import main
 from tests._helpers import assert_close
@@ -119,13 +118,33 @@ def test_padded_sizes_follow_the_ladder():
 
 
 @pytest.mark.parametrize("phi", ["mean", "min", "discounted", "trapezoid"])
-def test_masked_phi_equals_phi_of_the_real_steps(phi, dtype):
+def test_padded_aggregate_equals_phi_of_the_real_steps(phi, dtype):
     rng = np.random.default_rng(3)
-    f = rng.uniform(0, 1, (4, 3, 16)).astype(dtype)
-    kernel = jax.jit(lambda f, t: masked_phi(f, t, phi, np.asarray(0.9, dtype)))
-    for steps in (1, 2, 9, 16):
-        expected = jr.temporal_aggregate(f[..., :steps], phi, np.asarray(0.9, dtype))
-        assert_close(kernel(f, np.int32(steps)), expected, dtype)
+    f = rng.uniform(0, 1, (4, 16, 3)).astype(dtype)
+    for axis in (1, -1):
+        g = f if axis == 1 else np.swapaxes(f, 1, 2)
+        kernel = jax.jit(
+            lambda g, t, axis=axis: jr.temporal_aggregate(
+                g, phi, np.asarray(0.9, dtype), axis=axis, num_steps=t
+            )
+        )
+        for steps in (1, 2, 9, 16):
+            real = g[:, :steps] if axis == 1 else g[..., :steps]
+            expected = jr.temporal_aggregate(real, phi, np.asarray(0.9, dtype), axis=axis)
+            assert_close(kernel(g, np.int32(steps)), expected, dtype)
+
+
+@pytest.mark.parametrize("phi", ["min", "discounted", "trapezoid"])
+def test_batch_aggregations_equal_evaluate(collection, phi):
+    # padded in candidates and in time (buckets (8, 12), (8, 16), (12, 16)), every temporal
+    # aggregation leaves the padded steps out: evaluate's values to rounding, its choice
+    scenes = _scenarios(collection, np.float32)
+    settings = batch.Settings(weights=WEIGHTS, phi=phi, radius=False)
+    for s, r in zip(scenes, batch.evaluate_scenarios(scenes, settings), strict=True):
+        ref = jr.evaluate(s, list(WEIGHTS), phi=phi)
+        assert_close(r.agent_scores, ref.agent_scores, np.float32)
+        assert_close(r.scores, ref.scores, np.float32)
+        assert (r.selected, r.tie) == (ref.selected, bool(ref.tie))
 
 
 # ------------------------------------------------------------------------------ evaluation

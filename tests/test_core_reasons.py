@@ -388,7 +388,7 @@ def test_default_parameters_are_the_papers():
     assert {k: PARAMETER_DEFAULTS[k] for k in paper} == paper
 
 
-@pytest.mark.parametrize("phi", ["mean", "min", "trapezoid"])
+@pytest.mark.parametrize("phi", ["mean", "min", "discounted", "trapezoid"])
 @pytest.mark.parametrize("temperature", [None, 0.5])
 def test_agent_scores_fold_equals_per_step_values(dtype, phi, temperature):
     s = random_scenario(12, dtype=dtype)
@@ -397,6 +397,9 @@ def test_agent_scores_fold_equals_per_step_values(dtype, phi, temperature):
         expected = f.mean(-1)
     elif phi == "min":
         expected = f.min(-1)
+    elif phi == "discounted":
+        gamma = 0.95 ** np.arange(f.shape[-1])
+        expected = (f * gamma).sum(-1) / gamma.sum()
     else:
         expected = np.trapezoid(f, dx=1.0, axis=-1) / (f.shape[-1] - 1)
     got = jr.agent_scores(s, phi=phi, temperature=temperature)

@@ -4,7 +4,10 @@ Per scene it gives what :func:`jaxreasons.evaluate` gives: agent scores $S_i$ ``
 $S_w$, $B$, $S = B\,S_w$ and the selected candidate (lowest index on exact ties), plus the
 margin (best minus second-best $S$) and the stability radius of the weights
 (:func:`jaxreasons.stability_radius`, on the scene's candidates). Padded candidates never
-win and never set a margin; padded steps are left out of $\Phi$.
+win and never set a margin; padded steps are left out of $\Phi$. The scores come from
+evaluate's own plan (``trajectory_scores`` with the scene's step count), so they equal
+evaluate's to rounding: XLA vectorises a chunk of scenes differently from one scene, which
+can move the last bit of a per-step value.
 """
 
 from __future__ import annotations
@@ -21,9 +24,9 @@ import numpy as np
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.batch import _buckets
-from jaxreasons.engine import Scenario, balance, per_step_values
-from jaxreasons.engine._aggregate import PHI_NAMES, select
-from jaxreasons.engine._model import agent_model
+from jaxreasons.engine import Scenario, balance
+from jaxreasons.engine._aggregate import PHI_NAMES, select, weighted_score
+from jaxreasons.engine._kernels import prepare, trajectory_scores
 from jaxreasons.weights._ties import decide
 
 
@@ -82,45 +85,19 @@ class SceneResult:
     tie: bool = False
 
 
-def masked_phi(f, num_steps, phi: str, discount):
-    r"""$\Phi$ over the last axis of ``f`` using only its first ``num_steps`` entries.
-
-    The same four aggregations as :func:`jaxreasons.temporal_aggregate`; the padded steps
-    after ``num_steps`` (a traced count) are left out."""
-    steps = f.shape[-1]
-    num_steps = jnp.asarray(num_steps)
-    index = jnp.arange(steps, dtype=num_steps.dtype).reshape((1,) * (f.ndim - 1) + (steps,))
-    valid = index < num_steps
-    count = jnp.asarray(num_steps, f.dtype)
-    if phi == "mean":
-        return jnp.sum(jnp.where(valid, f, 0.0), axis=-1) / count
-    if phi == "min":
-        return jnp.min(jnp.where(valid, f, jnp.inf), axis=-1)
-    if phi == "discounted":
-        gamma = jnp.where(valid, jnp.asarray(discount, f.dtype) ** index.astype(f.dtype), 0.0)
-        return jnp.sum(f * gamma, axis=-1) / jnp.sum(gamma)
-    if phi == "trapezoid":
-        total = jnp.sum(jnp.where(valid, f, 0.0), axis=-1)
-        first = f[..., 0]
-        last = jnp.take(f, jnp.maximum(num_steps - 1, 0), axis=-1)
-        inner = (total - 0.5 * (first + last)) / jnp.maximum(count - 1, 1)
-        return jnp.where(num_steps > 1, inner, first)
-    raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
-
-
 @functools.partial(jax.jit, static_argnames=("phi", "variant"))
-def _chunk_kernel(
-    batch, num_candidates, num_steps, weights, w_star, discount, membership, phi, variant
-):
+def _chunk_kernel(batch, num_candidates, num_steps, weights, w_star, discount, phi, variant):
     """Scores of a padded chunk: ``(S_i (C, K, n), S_w (C, K), S (C, K), B (C,), selected
-    (C,), margin (C,))``."""
+    (C,), margin (C,), tie (C,))``."""
 
     def one(scenario, k, t, w):
-        f = per_step_values(scenario)  # (K, R, T)
-        reason_values = masked_phi(f, t, phi, discount)
-        s_i = reason_values @ membership.astype(f.dtype)
-        w = w.astype(f.dtype)
-        s_w = s_i @ w
+        # evaluate's one evaluation plan, with the padded steps left out (same bits)
+        anon, selection, overrides = prepare(scenario)
+        _, s_i = trajectory_scores(
+            anon, selection, overrides, None, phi, discount, None, None, num_steps=t
+        )
+        w = w.astype(s_i.dtype)
+        s_w = weighted_score(s_i, w)
         b = balance(w, w_star, variant)
         scores = b * s_w
         position = jnp.arange(scores.shape[0], dtype=k.dtype)
@@ -197,7 +174,6 @@ def evaluate_bucket(
         jnp.asarray(ws, dtype),
         _w_star(settings, first.agents, dtype),
         jnp.asarray(settings.discount, dtype),
-        jnp.asarray(agent_model(first.agents).membership(), dtype),
         settings.phi,
         settings.balance_variant,
     )

@@ -23,7 +23,11 @@ BALANCE_VARIANTS = check.BALANCE_VARIANTS
 
 
 def temporal_aggregate(
-    f: Array, phi: PhiName = "mean", discount: Array | float = 0.95, axis: int = -1
+    f: Array,
+    phi: PhiName = "mean",
+    discount: Array | float = 0.95,
+    axis: int = -1,
+    num_steps: Array | int | None = None,
 ) -> Array:
     r"""Trajectory value $F = \Phi(\{f_l\}_{l=0}^{p})$ over the time axis ``axis`` (default last).
 
@@ -36,9 +40,16 @@ def temporal_aggregate(
       horizon in seconds for the cumulative integral cost in s.
 
     Every variant maps values in [0, 1] to [0, 1]. ``phi`` is static; ``discount`` may be traced.
+
+    ``num_steps`` (optional, may be traced): only the first ``num_steps`` entries along
+    ``axis`` are the trajectory's steps, the rest are padding (scenes of several lengths
+    padded to one). Padded entries add exact zeros to the sums and are skipped by the min,
+    so the result is ``temporal_aggregate`` of the first ``num_steps`` entries.
     """
     axis = axis % f.ndim
     steps = f.shape[axis]
+    if num_steps is not None:
+        return _padded_aggregate(f, phi, discount, axis, num_steps)
     if phi == "mean":
         return jnp.mean(f, axis=axis)
     if phi == "min":
@@ -58,6 +69,30 @@ def temporal_aggregate(
     raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
 
 
+def _padded_aggregate(f: Array, phi: str, discount, axis: int, num_steps) -> Array:
+    steps = f.shape[axis]
+    count = jnp.asarray(num_steps)
+    shape = [1] * f.ndim
+    shape[axis] = steps
+    valid = (jnp.arange(steps, dtype=count.dtype) < count).reshape(shape)
+    length = count.astype(f.dtype)
+    if phi == "mean":
+        return jnp.sum(jnp.where(valid, f, 0.0), axis=axis) / length
+    if phi == "min":
+        return jnp.min(jnp.where(valid, f, jnp.inf), axis=axis)
+    if phi == "discounted":
+        gamma = jnp.asarray(discount, dtype=f.dtype) ** jnp.arange(steps, dtype=f.dtype)
+        gamma = jnp.where(valid, gamma.reshape(shape), 0.0)
+        return jnp.sum(f * gamma, axis=axis) / jnp.sum(gamma)
+    if phi == "trapezoid":
+        first = jax.lax.index_in_dim(f, 0, axis, keepdims=False)
+        last = jnp.take(f, jnp.maximum(count - 1, 0), axis=axis)
+        total = jnp.sum(jnp.where(valid, f, 0.0), axis=axis)
+        inner = (total - 0.5 * (first + last)) / jnp.maximum(length - 1, 1)
+        return jnp.where(count > 1, inner, first)
+    raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
+
+
 def agent_aggregate(
     reason_values: Array, alpha: Array, reason_agent: tuple[int, ...], n_agents: int
 ) -> Array:
@@ -72,13 +107,24 @@ def agent_aggregate(
 
     **Returns:** shape ``(..., n)``.
     """
-    membership = jax.nn.one_hot(jnp.asarray(reason_agent), n_agents, dtype=reason_values.dtype)
-    return reason_values @ (alpha.astype(reason_values.dtype)[:, None] * membership)
+    # Unrolled adds in reason order, not a matrix product: a product's summation order
+    # depends on the batch shape (one scene, a padded batch), which would move the last bit.
+    alpha = alpha.astype(reason_values.dtype)
+    columns: list[Array] = []
+    for i in range(n_agents):
+        terms = [alpha[b] * reason_values[..., b] for b, a in enumerate(reason_agent) if a == i]
+        column = terms[0] if terms else jnp.zeros(reason_values.shape[:-1], reason_values.dtype)
+        for term in terms[1:]:
+            column = column + term
+        columns.append(column)
+    return jnp.stack(columns, axis=-1)
 
 
 def weighted_score(agent_scores: Array, w: Array) -> Array:
-    r"""Unbalanced score $S_w = \sum_i w_i S_i$: ``(..., n) x (n,) -> (...)``."""
-    return agent_scores @ w.astype(agent_scores.dtype)
+    r"""Unbalanced score $S_w = \sum_i w_i S_i$: ``(..., n) x (n,) -> (...)``, summed in agent
+    order (the same bits for one scene and for a padded batch of scenes)."""
+    w = w.astype(agent_scores.dtype)
+    return _sum_agents(agent_scores * w.reshape((1,) * (agent_scores.ndim - 1) + w.shape))
 
 
 def _sum_agents(x: Array) -> Array:

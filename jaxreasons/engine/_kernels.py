@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from jaxreasons.engine._aggregate import agent_aggregate, temporal_aggregate
-from jaxreasons.engine._fold import run_all
+from jaxreasons.engine._fold import FOLDS, fold_over_time, run_all
 from jaxreasons.engine._inputs import step_inputs_jit
 from jaxreasons.engine._library import resolve_entities
 from jaxreasons.engine._model import agent_model
@@ -59,14 +59,6 @@ def by_agent(scenario: Scenario, reason_values: Array, alpha) -> Array:
 def per_step_time_major(scenario, selection, overrides, params, temperature) -> Array:
     """Per-step values in the kernels' layout, ``(R, T, K)``."""
     return jnp.stack(run_all(scenario, selection, overrides, params, temperature), axis=0)
-
-
-def stored_scores(scenario, selection, overrides, params, phi, discount, temperature, alpha):
-    """``(f (R, T, K), F (K, R), S_i (K, n))``; time is reduced in the kernels' layout."""
-    per_step = per_step_time_major(scenario, selection, overrides, params, temperature)
-    dtype = per_step.dtype
-    reason_values = temporal_aggregate(per_step, phi, jnp.asarray(discount, dtype), axis=1).T
-    return per_step, reason_values, by_agent(scenario, reason_values, alpha)
 
 
 @functools.lru_cache(maxsize=256)
@@ -133,23 +125,32 @@ def per_step_values(scenario: Scenario, params: Params | None = None, temperatur
 
 
 def trajectory_scores(
-    scenario, selection, overrides, params, phi, discount, temperature, alpha, table=False
+    scenario,
+    selection,
+    overrides,
+    params,
+    phi,
+    discount,
+    temperature,
+    alpha,
+    table=False,
+    num_steps=None,
 ) -> tuple[Array, Array]:
     """``(F (K, R), S_i (K, n))`` by the one evaluation plan, shared by :func:`agent_scores`,
-    :func:`jaxreasons.evaluate` and :func:`jaxreasons.sweep_scenario`, so that they give the
-    same bits: the mean and the min fold over time inside each scan (no ``(T, K)`` values
-    are stored); the other aggregations reduce the stored per-step values."""
-    if phi not in ("mean", "min"):
-        _, reason_values, s_i = stored_scores(
-            scenario, selection, overrides, params, phi, discount, temperature, alpha
+    :func:`jaxreasons.evaluate`, :func:`jaxreasons.sweep_scenario`, the online scorer and
+    the batch, so that they give the same bits: the mean and the min fold every reason over
+    time in one scan (no ``(T, K)`` values are stored), the other aggregations reduce the
+    stored per-step values. ``num_steps`` (traced) counts the real steps of a scene
+    padded in time (the batch's buckets): the padded steps are left out, the bits of the
+    unpadded scene unchanged."""
+    if phi in FOLDS:
+        reason_values = fold_over_time(
+            scenario, selection, overrides, params, temperature, phi, table, num_steps
         )
-        return reason_values, s_i
-    fold = "sum" if phi == "mean" else "min"
-    folded = jnp.stack(
-        run_all(scenario, selection, overrides, params, temperature, fold, table), axis=1
-    )
-    steps = scenario.candidates.x.shape[1]
-    reason_values = folded / steps if phi == "mean" else folded
+    else:
+        per_step = per_step_time_major(scenario, selection, overrides, params, temperature)
+        discount = jnp.asarray(discount, per_step.dtype)
+        reason_values = temporal_aggregate(per_step, phi, discount, 1, num_steps).T
     return reason_values, by_agent(scenario, reason_values, alpha)
 
 

@@ -187,46 +187,27 @@ PER_CANDIDATE = StepInputs(
 )
 
 
-def run_reason_on_candidates(
-    reason: Reason, inputs: StepInputs, ctx: Context, reduce: str | None = None
-) -> Array:
+def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
     """Per-step values ``(T, K)`` of one reason over time-major inputs of ``K`` candidates.
 
     ``inputs`` has ``t (T,)``, ``ego (T, K, 3)``, ``entities (T, Q, 2)``, ``d_veh (T, K)``,
     ``d_vc (T, K)``. The step sees one candidate (vmapped over ``K``); the scan runs over
     time with a carry of shape ``(K, ...)``, so no array is transposed inside the loop.
-
-    ``reduce="sum"`` or ``"min"`` folds the values over time inside the scan carry and
-    returns ``(K,)`` without storing the ``(T, K)`` values (the fast path of
-    :func:`jaxreasons.agent_scores`).
+    Where only the trajectory values $F$ are wanted,
+    :func:`~jaxreasons.engine._fold.fold_over_time` folds every reason in one scan instead,
+    without storing the ``(T, K)`` values.
     """
     with jax.named_scope(reason.name):
         if reason.init is None:
             one = jax.vmap(lambda x: reason.step(None, x, ctx)[1], in_axes=(PER_CANDIDATE,))
-            values = jax.vmap(one)(inputs)
-            if reduce == "sum":
-                return jnp.sum(values, axis=0)
-            if reduce == "min":
-                return jnp.min(values, axis=0)
-            return values
+            return jax.vmap(one)(inputs)
         num_candidates = inputs.d_vc.shape[1]
         carry = jax.tree_util.tree_map(
             lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx)
         )
         step = jax.vmap(reason.step, in_axes=(0, PER_CANDIDATE, None))
-        if reduce is None:
-            _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
-            return values
-        fold = jnp.add if reduce == "sum" else jnp.minimum
-        start = jnp.full((num_candidates,), 0.0 if reduce == "sum" else jnp.inf, inputs.d_vc.dtype)
-
-        def body(state, x):
-            inner, acc = state
-            inner, value = step(inner, x, ctx)
-            return (inner, fold(acc, value)), None
-
-        (_, acc), _ = jax.lax.scan(body, (carry, start), inputs)
-        return acc
+        _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
+        return values
 
 
 def flat_reasons(agents: tuple[Agent, ...]) -> tuple[tuple[Reason, ...], tuple[int, ...]]:
