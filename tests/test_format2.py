@@ -52,7 +52,13 @@ def test_format1_results_equal_the_recorded_ones(dtype, scene):
     scores = np.asarray(jr.agent_scores(s), np.float64)
     if dtype == np.float64:
         assert np.array_equal(per_step, _hex(rec["per_step"]))
-        assert np.array_equal(scores, _hex(rec["agent_scores"]))
+        # The per-step values are the format's: bit for bit. The temporal mean is since summed
+        # as a running sum in step order (not the recorded reduction's order), so its last bits
+        # move by at most the rounding of T additions.
+        T = per_step.shape[-1]
+        np.testing.assert_allclose(
+            scores, _hex(rec["agent_scores"]), rtol=T * np.finfo(np.float64).eps, atol=0
+        )
     else:
         assert_close(per_step, _hex(rec["per_step"]), dtype)
         assert_close(scores, _hex(rec["agent_scores"]), dtype)

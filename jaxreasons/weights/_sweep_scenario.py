@@ -258,6 +258,9 @@ def _scenario_sweep(
     S = agent_scores_jit(
         scenario, selection, overrides, params, phi, discount, temperature, alpha, table=table
     )
+    # S is materialised before the sweep: fused into the sweep's loops, the agent sums could be
+    # contracted (multiply-add) differently than in sweep(agent_scores(...)), moving last bits.
+    S = jax.lax.optimization_barrier(S)
     w = weights.astype(S.dtype)
     if _columnwise(*S.shape):
         out = _array_kernel(S, w, consts, tie_tol, variant=balance_variant, mode=mode)[:-1]
