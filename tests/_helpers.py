@@ -113,3 +113,9 @@ def count_compiles() -> Iterator[CompileCount]:
         yield seen
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
+
+
+def load_npz(path) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file, with the file closed again (an open one warns)."""
+    with np.load(path) as data:
+        return {key: data[key] for key in data.files}

@@ -5,6 +5,7 @@ import os
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _helpers import load_npz
 
 from jaxreasons.cli import main
 
@@ -52,7 +53,7 @@ def test_weights_sweep_from_matrix(tmp_path, capsys):
         "acceptability.png",
     ):
         assert (out / name).stat().st_size > 0, name
-    data = np.load(out / "sweep.npz")
+    data = load_npz(out / "sweep.npz")
     S = np.array([[0.9, 0.2, 0.3], [0.2, 0.9, 0.4], [0.3, 0.3, 0.9], [0.4, 0.4, 0.4]])
     ref = sweep(jnp.asarray(S), simplex_grid(3, 20))  # as the CLI: in JAX's compute dtype
     np.testing.assert_array_equal(data["winner"], np.asarray(ref.winner))
@@ -84,7 +85,7 @@ figures = false
 """,
     )
     assert main(["sweep", path, "--out", str(tmp_path / "o1")]) == 0
-    data = np.load(tmp_path / "o1" / "sweep.npz")
+    data = load_npz(tmp_path / "o1" / "sweep.npz")
     assert list(data["candidates"]) == ["X", "Y"] and list(data["agents"]) == ["a", "b"]
     assert data["weights"].shape == (500, 2)
     scen = str(example_path)
@@ -111,7 +112,7 @@ figures = true
     )
     assert main(["sweep", path, "--out", str(tmp_path / "o2")]) == 0
     assert "parameter map d_th (3) x t_th (2)" in capsys.readouterr().out
-    data = np.load(tmp_path / "o2" / "parameter_map.npz")
+    data = load_npz(tmp_path / "o2" / "parameter_map.npz")
     assert data["winner"].shape == (3, 2) and data["region_area"].shape[:2] == (3, 2)
     assert (tmp_path / "o2" / "parameter_map.png").stat().st_size > 0
     assert len((tmp_path / "o2" / "parameter_map.csv").read_text().splitlines()) == 7

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from _helpers import load_npz
 
 from jaxreasons._errors import InputError
 from jaxreasons.weights import (
@@ -343,7 +344,7 @@ def test_cli_oversize_monte_carlo_reports_standard_errors(tmp_path, capsys):
     ref = np.bincount(np.argmax(W @ S.T, axis=1), minlength=40) / len(W)
     both = np.sqrt(se**2 + ref * (1 - ref) / len(W))
     assert np.all(np.abs(area - ref) <= 4 * both + 1e-12)
-    data = np.load(out / "sweep.npz")
+    data = load_npz(out / "sweep.npz")
     np.testing.assert_allclose(data["region_standard_error"], se, rtol=1e-5, atol=1e-12)
     assert json.loads((out / "summary.json").read_text())["regions"] == "monte_carlo"
 
