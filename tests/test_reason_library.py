@@ -298,23 +298,14 @@ def test_gap_distance_matches_reference():
     from jaxreasons.engine import footprint_gap
 
     rng = np.random.default_rng(3)
-    for _ in range(200):
-        a = (
-            rng.uniform(-3, 3),
-            rng.uniform(-3, 3),
-            rng.uniform(-3.2, 3.2),
-            rng.uniform(0.5, 5),
-            rng.uniform(0.3, 2.5),
-        )
-        b = (
-            rng.uniform(-3, 3),
-            rng.uniform(-3, 3),
-            rng.uniform(-3.2, 3.2),
-            rng.uniform(0.5, 5),
-            rng.uniform(0.3, 2.5),
-        )
-        got = float(footprint_gap(*(jnp.asarray(v) for v in a + b)))
-        assert abs(got - ref.rect_gap(a, b)) < 1e-9
+    low = [-3, -3, -3.2, 0.5, 0.3]
+    high = [3, 3, 3.2, 5, 2.5]
+    a = rng.uniform(low, high, size=(200, 5))
+    b = rng.uniform(low, high, size=(200, 5))
+    # one vmapped call under jit: 200 eager calls cost seconds of dispatch
+    got = np.asarray(jax.jit(jax.vmap(footprint_gap))(*jnp.asarray(np.hstack([a, b]).T)))
+    want = [ref.rect_gap(tuple(a[i]), tuple(b[i])) for i in range(200)]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
 def test_windowed_search_equals_exhaustive_reference(dtype):
