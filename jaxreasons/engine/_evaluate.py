@@ -25,6 +25,7 @@ from jaxreasons.engine._aggregate import (
     select,
     weighted_score,
 )
+from jaxreasons.engine._fold import reason_jobs
 from jaxreasons.engine._kernels import agent_scores as agent_scores
 from jaxreasons.engine._kernels import per_step_time_major, prepare, trajectory_scores
 from jaxreasons.engine._model import agent_model
@@ -69,10 +70,20 @@ def _evaluate_arrays(
     temperature,
 ):
     # f for the report; F and S_i by the one evaluation plan (as agent_scores: same bits)
-    per_step = per_step_time_major(scenario, selection, overrides, params, temperature)
-    per_step = per_step.transpose(2, 0, 1)
+    jobs = reason_jobs(scenario, selection, overrides, params, temperature)
+    time_major = per_step_time_major(scenario, selection, overrides, params, temperature, jobs)
+    per_step = time_major.transpose(2, 0, 1)
     reason_values, s_i = trajectory_scores(
-        scenario, selection, overrides, params, phi, discount, temperature, None
+        scenario,
+        selection,
+        overrides,
+        params,
+        phi,
+        discount,
+        temperature,
+        None,
+        jobs=jobs,
+        per_step=time_major,
     )
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)

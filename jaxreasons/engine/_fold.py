@@ -37,9 +37,11 @@ def reason_jobs(scenario, selection, overrides, params, temperature) -> list[tup
     return jobs
 
 
-def run_all(scenario, selection, overrides, params, temperature) -> list[Array]:
-    """Every reason's per-step values $f$, ``(T, K)`` each."""
-    jobs = reason_jobs(scenario, selection, overrides, params, temperature)
+def run_all(scenario, selection, overrides, params, temperature, jobs=None) -> list[Array]:
+    """Every reason's per-step values $f$, ``(T, K)`` each (``jobs``: those of
+    :func:`reason_jobs`, when the program has traced them already)."""
+    if jobs is None:
+        jobs = reason_jobs(scenario, selection, overrides, params, temperature)
     return [run_reason_on_candidates(reason, x, ctx) for reason, x, ctx in jobs]
 
 
@@ -64,6 +66,7 @@ def fold_over_time(
     phi: str = "mean",
     table: bool = False,
     num_steps=None,
+    jobs=None,
 ) -> Array:
     r"""$F$ ``(K, R)``: every reason's values folded over time in ONE ``lax.scan``, the
     ``"mean"`` $\sum_l f_l / (p+1)$ as a running sum in step order, or the ``"min"``.
@@ -93,7 +96,8 @@ def fold_over_time(
     """
     if phi not in FOLDS:
         raise InputError("phi", f"one of {', '.join(FOLDS)}", repr(phi))
-    jobs = reason_jobs(scenario, selection, overrides, params, temperature)
+    if jobs is None:
+        jobs = reason_jobs(scenario, selection, overrides, params, temperature)
     num_candidates, total_steps = scenario.candidates.x.shape
     dtype = scenario.candidates.x.dtype
     use_min = phi == "min"

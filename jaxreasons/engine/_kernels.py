@@ -56,9 +56,9 @@ def by_agent(scenario: Scenario, reason_values: Array, alpha) -> Array:
     return agent_aggregate(reason_values, alpha, model.owner, model.num_agents)
 
 
-def per_step_time_major(scenario, selection, overrides, params, temperature) -> Array:
+def per_step_time_major(scenario, selection, overrides, params, temperature, jobs=None) -> Array:
     """Per-step values in the kernels' layout, ``(R, T, K)``."""
-    return jnp.stack(run_all(scenario, selection, overrides, params, temperature), axis=0)
+    return jnp.stack(run_all(scenario, selection, overrides, params, temperature, jobs), axis=0)
 
 
 @functools.lru_cache(maxsize=256)
@@ -135,6 +135,8 @@ def trajectory_scores(
     alpha,
     table=False,
     num_steps=None,
+    jobs=None,
+    per_step=None,
 ) -> tuple[Array, Array]:
     """``(F (K, R), S_i (K, n))`` by the one evaluation plan, shared by :func:`agent_scores`,
     :func:`jaxreasons.evaluate`, :func:`jaxreasons.sweep_scenario`, the online scorer and
@@ -142,13 +144,18 @@ def trajectory_scores(
     time in one scan (no ``(T, K)`` values are stored), the other aggregations reduce the
     stored per-step values. ``num_steps`` (traced) counts the real steps of a scene
     padded in time (the batch's buckets): the padded steps are left out, the bits of the
-    unpadded scene unchanged."""
+    unpadded scene unchanged. A program that also reports the per-step values passes the
+    ``jobs`` of :func:`~jaxreasons.engine._fold.reason_jobs` and ``per_step`` ``(R, T, K)``
+    it has traced, so that the geometry is traced (and lowered) once."""
     if phi in FOLDS:
         reason_values = fold_over_time(
-            scenario, selection, overrides, params, temperature, phi, table, num_steps
+            scenario, selection, overrides, params, temperature, phi, table, num_steps, jobs
         )
     else:
-        per_step = per_step_time_major(scenario, selection, overrides, params, temperature)
+        if per_step is None:
+            per_step = per_step_time_major(
+                scenario, selection, overrides, params, temperature, jobs
+            )
         discount = jnp.asarray(discount, per_step.dtype)
         reason_values = temporal_aggregate(per_step, phi, discount, 1, num_steps).T
     return reason_values, by_agent(scenario, reason_values, alpha)
