@@ -33,6 +33,22 @@ BUCKETS_PER_SEGMENT = 4
 proof's, :mod:`jaxreasons.engine._paths`)."""
 
 
+def gather(column: Array, index: Array) -> Array:
+    """``column[index]`` for a 1-D ``column`` and in-bounds integer ``index`` of any shape: one
+    gather primitive (NumPy-style indexing costs milliseconds of tracing per call, and the
+    searches take hundreds of such columns)."""
+    numbers = jax.lax.GatherDimensionNumbers(
+        offset_dims=(), collapsed_slice_dims=(0,), start_index_map=(0,)
+    )
+    return jax.lax.gather(
+        column,
+        index[..., None],
+        numbers,
+        (1,),
+        mode=jax.lax.GatherScatterMode.PROMISE_IN_BOUNDS,
+    )
+
+
 def hypot(dx: Array, dy: Array) -> Array:
     r"""$\sqrt{dx^2 + dy^2}$ with a finite gradient at 0 (the one hypot of the engine)."""
     sq = dx * dx + dy * dy
@@ -270,12 +286,12 @@ def bucketed_index(px, py, seg: Segments, table, window: int, extend: bool) -> A
     buckets = low_t.shape[0]
     s_p = (px - origin[0]) * ux + (py - origin[1]) * uy
     bucket = jnp.clip(jnp.floor((s_p - s_low) * inverse), 0, buckets - 1).astype(jnp.int32)
-    gx, gy, gux, guy, garc = (c.at[bucket].get(mode="promise_in_bounds") for c in first_t)
+    gx, gy, gux, guy, garc = (gather(c, bucket) for c in first_t)
     arc = garc + (px - gx) * gux + (py - gy) * guy
     cell = jnp.clip(jnp.floor(arc * per_arc), 0, buckets - 1).astype(jnp.int32)
 
     def take(column):
-        return column.at[cell].get(mode="promise_in_bounds")
+        return gather(column, cell)
 
     low = take(low_t)
 
@@ -353,7 +369,7 @@ def state_at(px, py, seg: Segments, index, extend: bool):
     n = seg.count
 
     def take(a):
-        return a.at[index].get(mode="promise_in_bounds")
+        return gather(a, index)
 
     dx, dy = take(seg.dx), take(seg.dy)
     inverse = take(seg.inv_len2), take(seg.inv_len)
