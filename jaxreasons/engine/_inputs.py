@@ -40,28 +40,26 @@ def road_margins(scenario: Scenario) -> tuple[Array, Array, Array]:
     else:
         d_veh = lane_margin(*args, road.divider)
     d_edge = inf
-    for line, kind, side in zip(road.lines, road.kinds, road.road_on, strict=True):
+    arcs = {}  # a line's arc coordinates, from the projection its margin made already
+    for index, (line, kind, side) in enumerate(
+        zip(road.lines, road.kinds, road.road_on, strict=True)
+    ):
         if kind == "lane_line":
             continue
         sign = -1.0 if kind == "road_edge" and side == "left" else 1.0
-        margin = line_margin(*args, line, side=sign, window=road.window)[0]
+        margin, arcs[index] = line_margin(*args, line, side=sign, window=road.window)
         if kind == "no_passing":
             d_veh = jnp.minimum(d_veh, margin)
         else:
             d_edge = jnp.minimum(d_edge, margin)
     # The reference line of progress: the divider, else the first no_passing line, else the
     # first line; a road without lines measures the path length.
-    passing = road.lines_of("no_passing")
-    reference = (
-        road.divider
-        if road.divider is not None
-        else passing[0]
-        if passing
-        else road.lines[0]
-        if road.lines
-        else None
-    )
-    if reference is None:
+    passing = [i for i, kind in enumerate(road.kinds) if kind == "no_passing"]
+    at = None if road.divider is not None else passing[0] if passing else 0 if road.lines else None
+    reference = road.divider if road.divider is not None else None if at is None else road.lines[at]
+    if at in arcs:
+        made_good = arcs[at] - arcs[at][:, :1]
+    elif reference is None:
         step = distance(c.x[:, 1:], c.y[:, 1:], c.x[:, :-1], c.y[:, :-1])
         made_good = jnp.concatenate([jnp.zeros_like(c.x[:, :1]), jnp.cumsum(step, axis=1)], axis=1)
     else:
