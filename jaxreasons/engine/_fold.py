@@ -13,9 +13,9 @@ import numpy as np
 from jax import Array
 
 from jaxreasons._errors import InputError
-from jaxreasons.engine._inputs import reason_context, select_entities, time_major_inputs
+from jaxreasons.engine._inputs import reason_context, select_entities, time_major_inputs_jit
 from jaxreasons.engine._model import agent_model
-from jaxreasons.engine._reasons import PER_CANDIDATE, run_reason_on_candidates
+from jaxreasons.engine._reasons import candidate_step, run_reason_on_candidates
 
 #: The aggregations $\Phi$ that :func:`fold_over_time` folds (the others reduce stored values).
 FOLDS = ("mean", "min")
@@ -23,7 +23,7 @@ FOLDS = ("mean", "min")
 
 def reason_jobs(scenario, selection, overrides, params, temperature) -> list[tuple]:
     """``(reason, its time-major inputs, its context)`` for every reason in agent order."""
-    inputs = time_major_inputs(scenario)
+    inputs = time_major_inputs_jit(scenario)
     params = scenario.params if params is None else params
     if temperature is not None:
         temperature = jnp.asarray(temperature, dtype=scenario.candidates.x.dtype)
@@ -110,9 +110,9 @@ def fold_over_time(
 
     def stepper(reason):
         if reason.init is None:
-            stateless = jax.vmap(lambda x, ctx: reason.step(None, x, ctx)[1], (PER_CANDIDATE, None))
+            stateless = candidate_step(reason.step, False)
             return lambda carry, x, ctx: (carry, stateless(x, ctx))
-        return jax.vmap(reason.step, in_axes=(0, PER_CANDIDATE, None))
+        return candidate_step(reason.step, True)
 
     steps = [stepper(reason) for reason, _, _ in jobs]
     carries = tuple(

@@ -170,3 +170,9 @@ def step_inputs_of(scenario: Scenario) -> StepInputs:
 
 
 step_inputs_jit = jax.jit(step_inputs_of)
+
+#: :func:`time_major_inputs` as a program of its own, called inside the evaluation programs:
+#: JAX keeps its trace per input shape, so the programs of one scene (evaluate, agent_scores,
+#: per_step_values, sweep_scenario, each aggregation) trace the geometry once per process.
+#: XLA inlines it, so the compiled programs are those of the inlined code.
+time_major_inputs_jit = jax.jit(time_major_inputs, inline=True)

@@ -22,6 +22,7 @@ piece of the reasons is already continuous.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -187,6 +188,22 @@ PER_CANDIDATE = StepInputs(
 )
 
 
+@functools.lru_cache(maxsize=1024)
+def candidate_step(step: Callable, stateful: bool) -> Callable:
+    """A reason's ``step`` over ``K`` candidates at one time step: ``(carry (K, ...), inputs,
+    ctx) -> (carry, values (K,))`` (``stateful``), else ``(inputs, ctx) -> values (K,)``.
+
+    Jit-wrapped with ``inline=True``: JAX keeps the trace per input shape, so the programs of
+    one scene that run the reason (its per-step values, the fold, each aggregation) trace its
+    Python once per process, and the inlined code compiles to the same program."""
+    if stateful:
+        return jax.jit(jax.vmap(step, in_axes=(0, PER_CANDIDATE, None)), inline=True)
+    return jax.jit(
+        jax.vmap(lambda x, ctx: step(None, x, ctx)[1], in_axes=(PER_CANDIDATE, None)),
+        inline=True,
+    )
+
+
 def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context) -> Array:
     """Per-step values ``(T, K)`` of one reason over time-major inputs of ``K`` candidates.
 
@@ -199,13 +216,13 @@ def run_reason_on_candidates(reason: Reason, inputs: StepInputs, ctx: Context) -
     """
     with jax.named_scope(reason.name):
         if reason.init is None:
-            one = jax.vmap(lambda x: reason.step(None, x, ctx)[1], in_axes=(PER_CANDIDATE,))
-            return jax.vmap(one)(inputs)
+            one = candidate_step(reason.step, False)
+            return jax.vmap(lambda x: one(x, ctx))(inputs)
         num_candidates = inputs.d_vc.shape[1]
         carry = jax.tree_util.tree_map(
             lambda c: jnp.broadcast_to(c, (num_candidates, *jnp.shape(c))), reason.init(ctx)
         )
-        step = jax.vmap(reason.step, in_axes=(0, PER_CANDIDATE, None))
+        step = candidate_step(reason.step, True)
         _, values = jax.lax.scan(lambda c, x: step(c, x, ctx), carry, inputs)
         return values
 
