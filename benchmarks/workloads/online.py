@@ -68,6 +68,46 @@ def _cold_rows(section: Section, config: Config) -> None:
     )
 
 
+def _trace_rows(section: Section, scenario, K: int, T: int, rounds: int) -> None:
+    """The trace of `evaluate`'s program on a scene, then of `agent_scores`' on the same scene
+    in the same process (best of ``rounds``, JAX's in-memory caches cleared before each): what
+    a warm compile cache leaves of each program's start."""
+    import time
+
+    import jax
+    import numpy as np
+
+    from jaxreasons.engine._evaluate import _evaluate_arrays
+    from jaxreasons.engine._kernels import agent_scores_jit, prepare
+
+    anon, selection, overrides = prepare(scenario)
+    w = np.asarray(scenario.weights, scenario.candidates.x.dtype)
+    first, second = [], []
+    for _ in range(rounds):
+        jax.clear_caches()
+        t0 = time.perf_counter()
+        _evaluate_arrays.trace(
+            anon, selection, overrides, w, None, "mean", 0.95, "formula", None, None
+        )
+        t1 = time.perf_counter()
+        agent_scores_jit.trace(anon, selection, overrides, None, "mean", 0.95, None, None)
+        first.append(t1 - t0)
+        second.append(time.perf_counter() - t1)
+    jax.clear_caches()
+    for label, times in (
+        ("trace of `evaluate`'s program", first),
+        ("trace of `agent_scores`' program after it, same scene", second),
+    ):
+        section.rows.append(
+            Row(
+                f"{label}, {K} x {T} step",
+                K * T,
+                Timing(min(times), sorted(times)[len(times) // 2], None, len(times)),
+                group="trace",
+            )
+        )
+
+
 def online(config: Config, ceilings: Ceilings) -> Section:
     import jaxreasons as jr
 
@@ -84,7 +124,9 @@ def online(config: Config, ceilings: Ceilings) -> Section:
         "Online: `online_scorer(template)` called with the step's arrays (candidates and road "
         "users as NumPy arrays, world coordinates; scores, selection and margin back on the "
         "host), against `evaluate` and `agent_scores` on the loaded scene (equal bit for bit "
-        "to `evaluate`, checked here).",
+        "to `evaluate`, checked here). Trace: JAX's trace of `evaluate`'s program on the "
+        "step, then of `agent_scores`' on the same step in the same process (what a warm "
+        "compile cache leaves of a program's start besides lowering).",
     )
     data = planner_step_dict(seed=0, K=K, T=T, vertices=41 if config.quick else 201)
     tmp = Path(tempfile.mkdtemp(prefix="jaxreasons-bench-step-"))
@@ -160,6 +202,7 @@ def online(config: Config, ceilings: Ceilings) -> Section:
             "the call adds little to `agent_scores`: the reason kernels set the figure",
         )
     )
+    _trace_rows(section, scenario, K, T, 1 if config.quick else 3)
     if not config.quick:
         _cold_rows(section, config)
     section.extra_columns = ("reference",)
