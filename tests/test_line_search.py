@@ -472,3 +472,22 @@ def test_lanelet_bound_across_both_lanes_small_window_and_exact(dtype):
         _line_margin(c.x, c.y, c.heading, c.length, c.width, seg.line, window=0)[0]
     )
     np.testing.assert_allclose(got, exhaustive, rtol=0, atol=tol)
+
+
+def test_host_proof_rest_boxes_equal_the_extremes_of_their_vertices():
+    # The host proof boxes each side's rest of the line by running extremes: per point, the
+    # least and greatest coordinate over its own vertex range, as a slice would give them.
+    from jaxreasons.engine._paths import _BucketProof
+
+    rng = np.random.default_rng(11)
+    coord = rng.normal(size=60)
+    for left in (True, False):
+        fixed = 1 if left else 58
+        moving = rng.integers(0, 60, size=40)
+        start = np.full(40, fixed) if left else moving
+        stop = moving if left else np.full(40, fixed)
+        low, high = _BucketProof._rest_box(coord, start, stop, left)
+        for p in range(40):
+            a, b = start[p], stop[p]
+            if b >= a:
+                assert low[p] == coord[a : b + 1].min() and high[p] == coord[a : b + 1].max()

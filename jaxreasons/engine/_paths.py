@@ -217,21 +217,44 @@ class _BucketProof:
             local = g not in rest
             if not nonempty.any():
                 continue
-            gmin_s = np.full(points.size, np.inf)
-            gmax_s = np.full(points.size, -np.inf)
-            gmin_n, gmax_n = gmin_s.copy(), gmax_s.copy()
-            span = int((stop - start).max())
-            for k in range(span + 1):
-                v = np.minimum(start + k, stop)
-                vx, vy = line[v, 0] - ox, line[v, 1] - oy
-                vs, vn = (vx * bx + vy * by, vy * bx - vx * by) if local else line[v].T
-                gmin_s, gmax_s = np.minimum(gmin_s, vs), np.maximum(gmax_s, vs)
-                gmin_n, gmax_n = np.minimum(gmin_n, vn), np.maximum(gmax_n, vn)
+            if local:
+                gmin_s = np.full(points.size, np.inf)
+                gmax_s = np.full(points.size, -np.inf)
+                gmin_n, gmax_n = gmin_s.copy(), gmax_s.copy()
+                for k in range(int((stop - start).max()) + 1):
+                    v = np.minimum(start + k, stop)
+                    vx, vy = line[v, 0] - ox, line[v, 1] - oy
+                    vs, vn = vx * bx + vy * by, vy * bx - vx * by
+                    gmin_s, gmax_s = np.minimum(gmin_s, vs), np.maximum(gmax_s, vs)
+                    gmin_n, gmax_n = np.minimum(gmin_n, vn), np.maximum(gmax_n, vn)
+            else:
+                # the rest reaches a fixed end vertex: its box from running extremes, as the
+                # kernel's table has it (a loop over its vertices costs seconds per line)
+                (gmin_s, gmax_s), (gmin_n, gmax_n) = (
+                    self._rest_box(line[:, axis], start, stop, g == rest[0]) for axis in (0, 1)
+                )
             us, un = (ps, pn) if local else (self.px[points], self.py[points])
             gs = np.maximum(np.maximum(gmin_s - us, us - gmax_s), 0.0)
             gn = np.maximum(np.maximum(gmin_n - un, un - gmax_n), 0.0)
             best = np.minimum(best, np.where(nonempty, np.hypot(gs, gn), np.inf))
         return best
+
+    @staticmethod
+    def _rest_box(coord: np.ndarray, start, stop, left: bool):
+        """Least and greatest ``coord`` over vertices ``start..stop`` (inclusive) per point,
+        where ``start`` (left rest) or ``stop`` (right rest) is the same for every point."""
+        vertices = np.arange(coord.size)
+        if left:
+            keep = vertices >= start[0]
+            low = np.minimum.accumulate(np.where(keep, coord, np.inf))
+            high = np.maximum.accumulate(np.where(keep, coord, -np.inf))
+            at = np.clip(stop, 0, coord.size - 1)
+        else:
+            keep = vertices <= stop[0]
+            low = np.minimum.accumulate(np.where(keep, coord, np.inf)[::-1])[::-1]
+            high = np.maximum.accumulate(np.where(keep, coord, -np.inf)[::-1])[::-1]
+            at = np.clip(start, 0, coord.size - 1)
+        return low[at], high[at]
 
     def proves(self, window: int) -> bool:
         """Whether every point's answer within its bucket's window is proven."""
