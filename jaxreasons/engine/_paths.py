@@ -193,10 +193,12 @@ class _BucketProof:
         return np.hypot(px - self.ax[j] - t * dx, py - self.ay[j] - t * dy)
 
     def _bound(self, window: int, points: np.ndarray, low: np.ndarray) -> np.ndarray:
-        """Each point's distance to the nearest box of its bucket's outside groups."""
+        """Each point's distance to the nearest box of its bucket's outside groups (the boxes
+        are computed once per distinct window, then read per point)."""
         from jaxreasons.engine._line_search import _group_ranges
 
         line, width = self.line, 2 * window + 1
+        low, back = np.unique(low, return_inverse=True)
         ox, oy = line[low, 0], line[low, 1]
         fx, fy = line[low + width, 0] - ox, line[low + width, 1] - oy
         fn = np.hypot(fx, fy)
@@ -205,10 +207,11 @@ class _BucketProof:
         seg_len = np.hypot(self.dx[low], self.dy[low])
         bx = np.where(flat, self.dx[low] / seg_len, fx / safe)
         by = np.where(flat, self.dy[low] / seg_len, fy / safe)
-        rx, ry = self.px[points] - ox, self.py[points] - oy
-        ps, pn = rx * bx + ry * by, ry * bx - rx * by
+        px, py = self.px[points], self.py[points]
+        rx, ry = px - ox[back], py - oy[back]
+        ps, pn = rx * bx[back] + ry * by[back], ry * bx[back] - rx * by[back]
         best = np.full(points.size, np.inf)
-        # the vertices in each point's frame, one group at a time (vertex ranges are short)
+        # the vertices in each window's frame, one group at a time (vertex ranges are short)
         ranges = _group_ranges(low, self.n, width, self.extend, np)
         rest = (len(self.groups), 2 * len(self.groups) + 1)
         for g, (start, stop) in enumerate(ranges):
@@ -218,8 +221,8 @@ class _BucketProof:
             if not nonempty.any():
                 continue
             if local:
-                gmin_s = np.full(points.size, np.inf)
-                gmax_s = np.full(points.size, -np.inf)
+                gmin_s = np.full(low.size, np.inf)
+                gmax_s = np.full(low.size, -np.inf)
                 gmin_n, gmax_n = gmin_s.copy(), gmax_s.copy()
                 for k in range(int((stop - start).max()) + 1):
                     v = np.minimum(start + k, stop)
@@ -233,10 +236,10 @@ class _BucketProof:
                 (gmin_s, gmax_s), (gmin_n, gmax_n) = (
                     self._rest_box(line[:, axis], start, stop, g == rest[0]) for axis in (0, 1)
                 )
-            us, un = (ps, pn) if local else (self.px[points], self.py[points])
-            gs = np.maximum(np.maximum(gmin_s - us, us - gmax_s), 0.0)
-            gn = np.maximum(np.maximum(gmin_n - un, un - gmax_n), 0.0)
-            best = np.minimum(best, np.where(nonempty, np.hypot(gs, gn), np.inf))
+            us, un = (ps, pn) if local else (px, py)
+            gs = np.maximum(np.maximum(gmin_s[back] - us, us - gmax_s[back]), 0.0)
+            gn = np.maximum(np.maximum(gmin_n[back] - un, un - gmax_n[back]), 0.0)
+            best = np.minimum(best, np.where(nonempty[back], np.hypot(gs, gn), np.inf))
         return best
 
     @staticmethod
