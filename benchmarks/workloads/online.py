@@ -12,6 +12,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from importlib import resources
 from pathlib import Path
 
@@ -72,10 +73,7 @@ def _trace_rows(section: Section, scenario, K: int, T: int, rounds: int) -> None
     """The trace of `evaluate`'s program on a scene, then of `agent_scores`' on the same scene
     in the same process (best of ``rounds``, JAX's in-memory caches cleared before each): what
     a warm compile cache leaves of each program's start."""
-    import time
-
     import jax
-    import numpy as np
 
     from jaxreasons.engine._evaluate import _evaluate_arrays
     from jaxreasons.engine._kernels import agent_scores_jit, prepare

@@ -55,8 +55,10 @@ def road_margins(scenario: Scenario) -> tuple[Array, Array, Array]:
     # The reference line of progress: the divider, else the first no_passing line, else the
     # first line; a road without lines measures the path length.
     passing = [i for i, kind in enumerate(road.kinds) if kind == "no_passing"]
-    at = None if road.divider is not None else passing[0] if passing else 0 if road.lines else None
-    reference = road.divider if road.divider is not None else None if at is None else road.lines[at]
+    at, reference = None, road.divider
+    if reference is None and road.lines:
+        at = passing[0] if passing else 0
+        reference = road.lines[at]
     if at in arcs:
         made_good = arcs[at] - arcs[at][:, :1]
     elif reference is None:
