@@ -39,7 +39,7 @@ _MAGIC = b"JXRC\x00\x01"
 _DIGEST = 32
 _SUFFIX = "-cache"
 _lock = threading.Lock()
-_state: dict[str, Any] = {"dir": None}
+_state: dict[str, Any] = {"dir": None, "programs": None}
 
 
 def wanted() -> bool:
@@ -180,14 +180,22 @@ def enable(directory: str | os.PathLike | None = None) -> Path | None:
                 cc._cache = cache
                 cc._cache_initialized = True
         except (AttributeError, ImportError, TypeError):
-            pass  # another JAX layout: its own file cache in the same folder, pruned here
+            cache = None  # another JAX layout: its own file cache in the same folder, pruned here
         _state["dir"] = folder
+        _state["programs"] = cache
         return folder
 
 
 def enabled_dir() -> Path | None:
     """The folder :func:`enable` turned on in this process, or ``None``."""
     return _state["dir"]
+
+
+def program_store():
+    """The checked folder that keeps the traced programs of :mod:`jaxreasons._stored_programs`
+    beside the compiled ones (``get(key)``, ``put(key, bytes)``), or ``None`` when the cache is
+    off."""
+    return _state["programs"]
 
 
 def disable() -> None:
@@ -204,6 +212,7 @@ def disable() -> None:
         with contextlib.suppress(AttributeError):
             cc.reset_cache()
         _state["dir"] = None
+        _state["programs"] = None
 
 
 def worker_setup(directory: str | None) -> str | None:

@@ -98,6 +98,8 @@ def test_cli_cache_off_on_and_corrupt(tmp_path, example_path, source_root):
     assert on.returncode == 0, on.stderr
     entries = sorted(folder.glob("*-cache"))
     assert entries
+    # the traced program is kept beside the compiled ones (jaxreasons._stored_programs)
+    assert any(p.name.startswith("jaxreasons-program-evaluate_arrays-") for p in entries)
     assert on.stdout == off.stdout
     for path in entries:  # every entry corrupted: each is a miss, compiled and written anew
         data = bytearray(path.read_bytes())

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _helpers import assert_close
+from _helpers import assert_close, count_compiles
 from _reference import d_veh as ref_d_veh
 from _reference import reasons as ref_reasons
 
@@ -350,20 +350,16 @@ def test_new_weights_and_parameters_do_not_retrace():
     s = random_scenario(10, dtype=np.float32)
     jr.evaluate(s, [0.2, 0.3, 0.5])
     jr.agent_scores(s, s.params.replace(d_th=jnp.asarray(9.0, jnp.float32)))
-    from jaxreasons.engine import _evaluate, _kernels
-
-    sizes = (_evaluate._evaluate_arrays._cache_size(), _kernels.agent_scores_jit._cache_size())
-    jr.evaluate(s, [0.6, 0.3, 0.1])
-    jr.evaluate(s, [0.1, 0.1, 0.8])
-    for d_th in (7.0, 11.0, 13.5):
-        jr.agent_scores(
-            s,
-            s.params.replace(d_th=jnp.asarray(d_th, jnp.float32), k3=jnp.asarray(0.3, jnp.float32)),
-        )
-    assert (
-        _evaluate._evaluate_arrays._cache_size(),
-        _kernels.agent_scores_jit._cache_size(),
-    ) == sizes
+    weights = ([0.6, 0.3, 0.1], [0.1, 0.1, 0.8])
+    thresholds = [jnp.asarray(d, jnp.float32) for d in (7.0, 11.0, 13.5)]
+    k3 = jnp.asarray(0.3, jnp.float32)
+    jnp.asarray(weights[0], jnp.float32)  # the eager conversion's own program, once
+    with count_compiles() as seen:
+        for w in weights:
+            jr.evaluate(s, w)
+        for d_th in thresholds:
+            jr.agent_scores(s, s.params.replace(d_th=d_th, k3=k3))
+    assert seen.traces == 0 and seen.compiles == 0, seen.names
 
 
 def test_vmap_over_parameters_equals_loop():

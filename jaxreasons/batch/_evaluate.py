@@ -23,6 +23,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
+from jaxreasons._stored_programs import stored
 from jaxreasons.batch import _buckets
 from jaxreasons.engine import Scenario, balance
 from jaxreasons.engine._aggregate import PHI_NAMES, select, weighted_score
@@ -153,6 +154,9 @@ def _radius(s_i: np.ndarray, w: np.ndarray) -> tuple[float, int]:
     return float(result.radius), int(result.across)
 
 
+_chunk_program = stored(_chunk_kernel, ("phi", "variant"))
+
+
 def evaluate_bucket(
     bucket: _buckets.Bucket, scenarios: Sequence[Scenario], settings: Settings
 ) -> list[SceneResult]:
@@ -167,7 +171,7 @@ def evaluate_bucket(
     ts = np.array([s.num_steps for s in scenarios] + [1] * fill, np.int32)
     ws = np.stack([_scene_weights(s, settings) for s in scenarios])
     ws = np.concatenate([ws, np.repeat(ws[:1], fill, axis=0)])
-    out = _chunk_kernel(
+    out = _chunk_program(
         batch,
         jnp.asarray(ks),
         jnp.asarray(ts),

@@ -19,6 +19,7 @@ from jax import Array
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
+from jaxreasons._stored_programs import stored
 from jaxreasons.engine._aggregate import (
     PHI_NAMES,
     balance,
@@ -93,6 +94,9 @@ def _evaluate_arrays(
     # selection is a tie; the selection itself stays the first index of the best score.
     tie = decide(s_i, w) < 0
     return per_step, reason_values, s_i, s_w, b, scores, select(scores), tie
+
+
+_evaluate_program = stored(_evaluate_arrays, ("phi", "balance_variant", "selection"))
 
 
 @dataclass(frozen=True)
@@ -205,7 +209,7 @@ def evaluate(
     if temperature is not None:
         temperature = check.number(temperature, "temperature", positive=True)
     anon, selection, overrides = prepare(scenario)
-    out = _evaluate_arrays(
+    out = _evaluate_program(
         anon, selection, overrides, w, params, phi, discount, balance_variant, w_star, temperature
     )
     per_step, reason_values, s_i, s_w, b, scores, selected, tie = out

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from jaxreasons._stored_programs import stored
 from jaxreasons.engine._aggregate import agent_aggregate, temporal_aggregate
 from jaxreasons.engine._fold import FOLDS, fold_over_time, run_all
 from jaxreasons.engine._inputs import step_inputs_jit
@@ -114,6 +115,9 @@ def per_step_jit(scenario, selection, overrides, params, temperature):
     )
 
 
+_per_step_program = stored(per_step_jit, ("selection",))
+
+
 def per_step_values(scenario: Scenario, params: Params | None = None, temperature=None) -> Array:
     r"""Per-step reason values $f_{ib}(s_{al}, \mathcal E_l, t_l)$, shape ``(K, R, T)``.
 
@@ -121,7 +125,7 @@ def per_step_values(scenario: Scenario, params: Params | None = None, temperatur
     overrides ``scenario.params``; ``temperature`` ($\tau$, m) relaxes the distance gates.
     """
     anon, selection, overrides = prepare(scenario)
-    return per_step_jit(anon, selection, overrides, params, temperature)
+    return _per_step_program(anon, selection, overrides, params, temperature)
 
 
 def trajectory_scores(
@@ -170,6 +174,9 @@ def agent_scores_jit(
     )[1]
 
 
+_agent_scores_program = stored(agent_scores_jit, ("phi", "selection", "table"))
+
+
 def agent_scores(
     scenario: Scenario,
     params: Params | None = None,
@@ -187,4 +194,6 @@ def agent_scores(
     (default: each agent's own, or equal).
     """
     anon, selection, overrides = prepare(scenario)
-    return agent_scores_jit(anon, selection, overrides, params, phi, discount, temperature, alpha)
+    return _agent_scores_program(
+        anon, selection, overrides, params, phi, discount, temperature, alpha
+    )

@@ -103,6 +103,9 @@ class CandidateMetadata(Mapping[str, Mapping[str, Any]]):
     def __hash__(self) -> int:
         return hash(CandidateMetadata)
 
+    def _program_key(self) -> tuple:
+        return ()  # as for jit: never part of a stored program's key
+
     def __repr__(self) -> str:
         return f"CandidateMetadata({self._items!r})"
 

@@ -43,6 +43,7 @@ import numpy as np
 
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
+from jaxreasons._stored_programs import stored
 from jaxreasons.engine._aggregate import PHI_NAMES, BalanceVariant
 from jaxreasons.engine._kernels import agent_scores_jit, prepare
 from jaxreasons.engine._types import Params, Scenario
@@ -270,6 +271,12 @@ def _scenario_sweep(
     return _masked(out, w, S.dtype, mode) if mask else out
 
 
+_packed_sweep_program = stored(_packed_sweep, ("layout", "phi", "balance_variant", "mode", "mask"))
+_scenario_sweep_program = stored(
+    _scenario_sweep, ("selection", "phi", "balance_variant", "mode", "mask", "table")
+)
+
+
 def sweep_scenario(
     scenario: Scenario,
     weights,
@@ -317,7 +324,7 @@ def sweep_scenario(
         plan = _PLANS.get(key)
         if plan is not None and plan[0]() is scenario and plan[1]() is weights:
             _, _, before, after, static = plan
-            out = _packed_sweep(*before, weights, *after, **static)
+            out = _packed_sweep_program(*before, weights, *after, **static)
             return _result(out, keep_scores, static["mode"])
     if phi not in PHI_NAMES:
         raise InputError("phi", f"one of {', '.join(PHI_NAMES)}", repr(phi))
@@ -336,7 +343,7 @@ def sweep_scenario(
     options = dict(phi=phi, balance_variant=balance_variant, mode=mode, mask=mask)
     if prepared is None:
         anon, selection, overrides = prepare(scenario)
-        out = _scenario_sweep(
+        out = _scenario_sweep_program(
             anon,
             selection,
             overrides,
@@ -353,7 +360,7 @@ def sweep_scenario(
         packed, loose, layout = prepared
         before, after = (packed, loose, params, discount, temperature, alpha), (consts, tol)
         static = dict(layout=layout, **options)
-        out = _packed_sweep(*before, w, *after, **static)
+        out = _packed_sweep_program(*before, w, *after, **static)
         if repeatable and not mask and w is weights and isinstance(weights, jax.Array):
             _remember_plan(key, scenario, weights, (before, after, static))
     return _result(out, keep_scores, mode)
