@@ -491,3 +491,53 @@ def test_host_proof_rest_boxes_equal_the_extremes_of_their_vertices():
             a, b = start[p], stop[p]
             if b >= a:
                 assert low[p] == coord[a : b + 1].min() and high[p] == coord[a : b + 1].max()
+
+
+def _proof_case(seed):
+    from jaxreasons.engine._paths import _BucketProof
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(20, 60))
+    steps = rng.exponential(1.0, n) * rng.choice([0.2, 1.0, 5.0], n)
+    heading = np.cumsum(rng.normal(0.0, rng.choice([0.02, 0.1, 0.5]), n))
+    line = np.stack(
+        [
+            np.concatenate([[0.0], np.cumsum(steps * np.cos(heading))]),
+            np.concatenate([[0.0], np.cumsum(steps * np.sin(heading))]),
+        ],
+        1,
+    )
+    near = line[rng.integers(0, n + 1, 60)] + rng.normal(0.0, rng.choice([0.1, 0.5, 2.0]), (60, 2))
+    return _BucketProof(line, near[:, 0], near[:, 1], extend=bool(seed % 2))
+
+
+def _verdict(proof, window, homes):
+    points = np.arange(proof.px.size)
+    width = 2 * window + 1
+    for home in homes:
+        low = np.clip(home - window, 0, proof.n - width)
+        js = [low + o for o in range(width)]
+        if proof.extend:
+            js += [np.zeros_like(low), np.full_like(low, proof.n - 1)]
+        best = np.min([proof.distance(points, j) for j in js], axis=0)
+        if not np.all(proof._bound(window, points, low) > 1.01 * best + proof.tolerance):
+            return False
+    return True
+
+
+def test_host_proof_decides_as_proving_every_point_for_every_neighbouring_home():
+    # The host proof checks each point for its home segment, then again only where a
+    # neighbouring arc cell's home differs: the same verdict as checking every point for all
+    # three homes with the proof's own distance and bound. Seed 810 is a line where a
+    # neighbouring home alone fails the proof at window 2.
+    verdicts, mattered = set(), False
+    for seed in (810, *range(12)):
+        proof = _proof_case(seed)
+        for window in (1, 2, 4, 8):
+            if 2 * window + 1 >= proof.n:
+                continue
+            expected = _verdict(proof, window, (proof.home, *proof.homes))
+            assert proof.proves(window) == expected, (seed, window)
+            verdicts.add(expected)
+            mattered |= expected != _verdict(proof, window, (proof.home,))
+    assert mattered and verdicts == {True, False}

@@ -64,7 +64,7 @@ def _cold_rows(section: Section, config: Config) -> None:
             "cold `jaxreasons evaluate` of the real scene, cache warm < 1.5 s",
             fmt_time(warm),
             warm < 1.5,
-            "" if warm < 1.5 else "what is left: the imports and the trace of every program",
+            "" if warm < 1.5 else "what is left: the imports and loading the compiled programs",
         )
     )
 

@@ -178,7 +178,14 @@ class _BucketProof:
         self.home = home[cell]
         # the arc cell's boundaries may fall either way in float32: both neighbours must pass
         near = np.clip(np.floor(arc * per_arc + np.array([[-1e-3], [1e-3]])), 0, buckets - 1)
+        # each point is proven for its home segment, then again only where a neighbouring
+        # cell's home differs from it (rarely: near a cell boundary)
         self.homes = [home[c.astype(np.intp)] for c in near]
+        self.checks = [(self.home, np.arange(self.px.size))]
+        for other in self.homes:
+            moved = np.flatnonzero(other != self.home)
+            if moved.size:
+                self.checks.append((other[moved], moved))
         self.tolerance = 1e-3 * (1.0 + np.abs(line).max())
 
     def distance(self, points: np.ndarray, j) -> np.ndarray:
@@ -261,8 +268,7 @@ class _BucketProof:
 
     def proves(self, window: int) -> bool:
         """Whether every point's answer within its bucket's window is proven."""
-        points = np.arange(self.px.size)
-        for home in {id(h): h for h in (self.home, *self.homes)}.values():
+        for home, points in self.checks:
             low = np.clip(home - window, 0, self.n - (2 * window + 1))
             best = np.full(points.size, np.inf)
             for o in range(2 * window + 1):
