@@ -62,10 +62,10 @@ def test_a_stored_program_skips_the_trace_and_gives_the_plain_bits(store, scene)
     _assert_same_bits(first(*args), plain)
     assert len(_entries(store)) == 1
     later = _stored_programs.stored(_evaluate._evaluate_arrays, STATIC)  # a new process's
-    jax.clear_caches()
     with count_compiles() as seen:
         loaded = later(*args)
-    assert seen.of("_evaluate_arrays") == 0 and seen.of("traced_for_store") == 0, seen.names
+    # read back and run as the exported program (its `call`), not exported again
+    assert "trace call" in seen.names and seen.of("traced_for_store") == 0, seen.names
     _assert_same_bits(loaded, plain)
     other = _arguments(scene, [0.5, 0.3, 0.2])  # a new weight: the same program, no trace
     with count_compiles() as seen:

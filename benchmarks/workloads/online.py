@@ -69,10 +69,29 @@ def _cold_rows(section: Section, config: Config) -> None:
     )
 
 
-def _trace_rows(section: Section, scenario, K: int, T: int, rounds: int) -> None:
+def _window_proof(scenario) -> int:
+    """The host proof that sizes the line-search window, on the loaded scene's arrays (what
+    `load_scenario` runs for its long road lines)."""
+    from jaxreasons.engine._paths import search_window
+
+    road, c = scenario.road, scenario.candidates
+    return search_window(
+        [np.asarray(p, np.float64) for p in road.lines],
+        np.asarray(c.x, np.float64),
+        np.asarray(c.y, np.float64),
+        np.asarray(c.heading, np.float64),
+        float(np.asarray(c.length).reshape(-1)[0]),
+        float(np.asarray(c.width).reshape(-1)[0]),
+        divider=None if road.divider is None else np.asarray(road.divider, np.float64),
+    )
+
+
+def _trace_rows(section: Section, scenario, K: int, T: int, rounds: int, clear: bool) -> None:
     """The trace of `evaluate`'s program on a scene, then of `agent_scores`' on the same scene
     in the same process (best of ``rounds``, JAX's in-memory caches cleared before each): what
-    a warm compile cache leaves of each program's start."""
+    a warm compile cache leaves of each program's start. ``clear=False`` (``--quick``, whose
+    timings mean nothing) keeps the caches, so the process that runs the harness (the test
+    suite's) does not trace every program again afterwards."""
     import jax
 
     from jaxreasons.engine._evaluate import _evaluate_arrays
@@ -82,7 +101,8 @@ def _trace_rows(section: Section, scenario, K: int, T: int, rounds: int) -> None
     w = np.asarray(scenario.weights, scenario.candidates.x.dtype)
     first, second = [], []
     for _ in range(rounds):
-        jax.clear_caches()
+        if clear:
+            jax.clear_caches()
         t0 = time.perf_counter()
         _evaluate_arrays.trace(
             anon, selection, overrides, w, None, "mean", 0.95, "formula", None, None
@@ -91,7 +111,8 @@ def _trace_rows(section: Section, scenario, K: int, T: int, rounds: int) -> None
         agent_scores_jit.trace(anon, selection, overrides, None, "mean", 0.95, None, None)
         first.append(t1 - t0)
         second.append(time.perf_counter() - t1)
-    jax.clear_caches()
+    if clear:
+        jax.clear_caches()
     for label, times in (
         ("trace of `evaluate`'s program", first),
         ("trace of `agent_scores`' program after it, same scene", second),
@@ -137,10 +158,17 @@ def online(config: Config, ceilings: Ceilings) -> Section:
             with open(path, encoding="utf-8") as handle:
                 return json.load(handle)
 
-        timings = timed_rounds(
-            {"load": lambda: jr.load_scenario(path), "json": read_only}, config, 5, 3
-        )
         scenario = jr.load_scenario(path)
+        timings = timed_rounds(
+            {
+                "load": lambda: jr.load_scenario(path),
+                "json": read_only,
+                "proof": lambda: _window_proof(scenario),
+            },
+            config,
+            5,
+            3,
+        )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     load, plain = timings["load"], timings["json"]
@@ -149,7 +177,10 @@ def online(config: Config, ceilings: Ceilings) -> Section:
             f"`load_scenario`, {K} x {T} step ({size / 2**20:.2f} MB JSON)",
             K * T,
             load,
-            extra={"reference": f"`json.load` {fmt_time(plain.steady)}"},
+            extra={
+                "reference": f"`json.load` {fmt_time(plain.steady)}; the window proof "
+                f"(`search_window`) {fmt_time(timings['proof'].steady)}"
+            },
             group="load",
         )
     )
@@ -200,7 +231,7 @@ def online(config: Config, ceilings: Ceilings) -> Section:
             "the call adds little to `agent_scores`: the reason kernels set the figure",
         )
     )
-    _trace_rows(section, scenario, K, T, 1 if config.quick else 3)
+    _trace_rows(section, scenario, K, T, 1 if config.quick else 3, clear=not config.quick)
     if not config.quick:
         _cold_rows(section, config)
     section.extra_columns = ("reference",)
