@@ -27,15 +27,16 @@ def _barycentric(ax, xy):
     return tlr[:, [1, 2, 0]]
 
 
-def test_importing_the_plot_namespace_does_not_import_matplotlib():
+def test_importing_the_plot_namespace_does_not_import_matplotlib_or_optax():
+    # optax is imported by the gradient searches that use it (a quarter second at import)
     code = (
         "import sys, jaxreasons, jaxreasons.plot, jaxreasons.paper; "
-        "print('matplotlib' in sys.modules, 'mpltern' in sys.modules)"
+        "print(*(m in sys.modules for m in ('matplotlib', 'mpltern', 'optax')))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.split()
-    assert out == ["False", "False"]
+    assert out == ["False", "False", "False"]
 
 
 def test_one_palette_and_one_tie_colour():

@@ -28,7 +28,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BalanceVariant, balance
@@ -290,6 +289,8 @@ def _calibrate_jit(
     k_max,
 ):
     """All starts of the fit in one compiled call (vmapped starts, fori_loop of Adam steps)."""
+    import optax  # here, not at the top: importing optax takes a quarter second
+
     groups = list(zip(index, stacked))
     num_scenes, n = valid.shape[0], w0.shape[-1]
     rows = jnp.arange(num_scenes)

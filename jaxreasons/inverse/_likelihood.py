@@ -61,7 +61,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxreasons import _checks
 from jaxreasons._errors import InputError
@@ -199,6 +198,8 @@ def _fit(
     steps,
     fit_beta,
 ):
+    import optax  # here, not at the top: importing optax takes a quarter second
+
     rows = jnp.arange(scores.shape[0])
 
     def nll(params):

@@ -21,7 +21,6 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 from jax import lax
 
 from jaxreasons.engine._aggregate import BalanceVariant, balance
@@ -35,6 +34,8 @@ def start_bucket(m: int) -> int:
 
 def project(w: jax.Array) -> jax.Array:
     """Euclidean projection onto the simplex shrunk by the floor: ``w_i >= FLOOR``, sum 1."""
+    import optax  # here, not at the top: importing optax takes a quarter second
+
     n = w.shape[-1]
     room = 1.0 - n * FLOOR
     # optax's projection divides by an integer range inside: allowed under strict promotion
@@ -82,6 +83,8 @@ def optimise(opt, grad_fn, p0, steps, post=lambda p: p):
     new parameters and the new optimiser state are cast back to them, so a float32 search
     traces with ``jax_enable_x64`` on (where a Python-float hyperparameter or a default-float
     intermediate would otherwise promote part of the state to float64)."""
+    import optax
+
     state0 = opt.init(p0)
 
     def body(_, carry):
@@ -98,6 +101,8 @@ def optimise(opt, grad_fn, p0, steps, post=lambda p: p):
 
 
 def adam_descent(loss, w0: jax.Array, steps: int, lr_init: float, lr_final: float):
+    import optax
+
     schedule = optax.exponential_decay(
         lr_init, transition_steps=steps, decay_rate=lr_final / lr_init
     )
@@ -117,6 +122,8 @@ def _dual_projection_jit(w0s, offsets, arrays: ProblemArrays, step, steps, targe
     $1/\lVert A\rVert_2^2$, then projection onto $\boldsymbol\lambda \ge 0$. The dual is
     smooth, so this converges to the exact projection.
     """
+    import optax
+
     on = arrays.lin_on
     A = jnp.where(on[:, None], arrays.A, 0.0)
     opt = optax.sgd(learning_rate(step, A.dtype), momentum=0.9, nesterov=True)
@@ -213,6 +220,7 @@ def _lagrangian_solve(
     $\lambda \leftarrow \max(0, \lambda - \rho(g - \delta))$, inner projected Adam on
     $f + \tfrac1{2\rho}\sum[\max(0, \lambda - \rho(g - \delta))^2 - \lambda^2]$ with a learning
     rate shrinking by 0.7 per outer step."""
+    import optax
 
     def lagrangian(w, lam):
         g, on = constraints(w, arrays, variant)
