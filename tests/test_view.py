@@ -151,6 +151,38 @@ def test_page_is_one_offline_file(tmp_path, capsys):
     assert data["title"] == "example.json"
 
 
+def test_another_plotly_bundle_is_embedded_or_refused(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
+    import base64
+    import gzip
+
+    import plotly.offline
+
+    # a bundle of the plotly.js banner and the traces the page needs (as a partial bundle has)
+    code = plotly.offline.get_plotlyjs() + "\n// another build"
+    bundle = tmp_path / "plotly-cartesian.min.js"
+    bundle.write_text(code, encoding="utf-8")
+    monkeypatch.setenv("JAXREASONS_PLOTLY_JS", str(bundle))
+    out = tmp_path / "page.html"
+    assert main(["view", str(EXAMPLE), "--out", str(out)]) == 0
+    capsys.readouterr()
+    packed = re.search(r'id="jr-plotly"[^>]*>([^<]+)<', out.read_text(encoding="utf-8")).group(1)
+    assert gzip.decompress(base64.b64decode(packed)).decode() == code
+    for content, got in (("var x = 1;", "not such a bundle"), (None, "not found")):
+        wrong = tmp_path / "wrong.js"
+        if content is None:
+            wrong.unlink(missing_ok=True)
+        else:
+            wrong.write_text(content, encoding="utf-8")
+        monkeypatch.setenv("JAXREASONS_PLOTLY_JS", str(wrong))
+        page = tmp_path / "refused.html"
+        assert main(["view", str(EXAMPLE), "--out", str(page)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("jaxreasons view: error: JAXREASONS_PLOTLY_JS: expected ")
+        assert got in err and err.count("\n") == 1
+        assert not page.exists()
+
+
 def test_missing_plotly_is_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "plotly", None)  # import plotly fails, as when absent
     out = tmp_path / "page.html"

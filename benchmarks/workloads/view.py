@@ -174,8 +174,13 @@ def run(config: Config, ceilings) -> Section:
         write_view(path, scenario)  # warm: the scene's kernels compiled, plotly.js packed
         build = time_python(lambda: write_view(path, scenario), repeat=1 if config.quick else 3)
         size = path.stat().st_size
+        bundle = os.environ.get("JAXREASONS_PLOTLY_JS", "").strip()
         rows = [
             ["scene", f"{label}: {k} candidates x {steps} steps"],
+            [
+                "plotly.js embedded",
+                f"JAXREASONS_PLOTLY_JS={Path(bundle).name}" if bundle else "the plotly package's",
+            ],
             ["write the page (steady)", fmt_time(build.steady)],
             ["file size", f"{size / 1e6:.2f} MB"],
         ]

@@ -4,6 +4,11 @@ plotly.js comes from the ``view`` extra (the ``plotly`` Python package ships it:
 ``plotly.offline.get_plotlyjs()``). Its 4.8 MB are stored gzip-compressed and base64-encoded
 (about 2 MB) and unpacked by the browser's own ``DecompressionStream`` when the page opens,
 so a 755-candidate page stays well under 5 MB and works from ``file://`` with no network.
+
+``JAXREASONS_PLOTLY_JS=FILE`` embeds another plotly.js bundle instead: the page needs only
+the ``scatter`` and ``scatterternary`` traces, so plotly.js' cartesian partial bundle (npm's
+``plotly.js-cartesian-dist-min``, 1.5 MB against 4.8 MB) serves, and the browser parses a
+third of the code when the page opens (docs/view.md, "Size and speed").
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ import functools
 import gzip
 import importlib
 import json
+import os
+import re
 from importlib import resources
 from pathlib import Path
 from types import ModuleType
@@ -35,16 +42,49 @@ def require_plotly() -> ModuleType:
     return importlib.import_module("plotly.offline")
 
 
-@functools.lru_cache(maxsize=1)
+#: The environment variable naming another plotly.js bundle to embed.
+ENV_PLOTLY_JS = "JAXREASONS_PLOTLY_JS"
+_BANNER = re.compile(r"plotly\.js v(\d+\.\d+\.\d+)")
+
+
 def _plotly_packed() -> tuple[str, str]:
-    """(base64 of gzip of plotly.min.js, plotly.js version)."""
+    """(base64 of gzip of the plotly.js to embed, its version): ``JAXREASONS_PLOTLY_JS``'s
+    file where set, else the plotly package's full bundle."""
+    given = os.environ.get(ENV_PLOTLY_JS, "").strip()
+    if not given:
+        return _packed_default()
+    path = Path(given).expanduser()
+    try:
+        stat = path.stat()
+    except OSError:
+        raise InputError(ENV_PLOTLY_JS, "a plotly.js bundle file", f"{given} (not found)") from None
+    return _packed_file(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=1)
+def _packed_default() -> tuple[str, str]:
     offline = require_plotly()
     import plotly
 
     code = offline.get_plotlyjs().encode("utf-8")
-    packed = base64.b64encode(gzip.compress(code, compresslevel=9, mtime=0)).decode("ascii")
-    version = getattr(plotly, "__version__", "")
-    return packed, version
+    return _pack(code), getattr(plotly, "__version__", "")
+
+
+@functools.lru_cache(maxsize=4)
+def _packed_file(path: str, size: int, mtime_ns: int) -> tuple[str, str]:
+    expected = "a plotly.js bundle with the scatter and scatterternary traces"
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(ENV_PLOTLY_JS, expected, f"{path} ({err})") from None
+    banner = _BANNER.search(text[:2000])
+    if banner is None or "scatterternary" not in text:
+        raise InputError(ENV_PLOTLY_JS, expected, f"{path} (not such a bundle)")
+    return _pack(text.encode("utf-8")), banner.group(1)
+
+
+def _pack(code: bytes) -> str:
+    return base64.b64encode(gzip.compress(code, compresslevel=9, mtime=0)).decode("ascii")
 
 
 def _asset(name: str) -> str:
