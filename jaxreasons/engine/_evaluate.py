@@ -86,14 +86,40 @@ def _evaluate_arrays(
         jobs=jobs,
         per_step=time_major,
     )
+    s_w, b, scores, selected = _decision(s_i, weights, w_star, balance_variant)
+    # The one decision of weight space (jaxreasons.weights._ties.decide) says whether the
+    # selection is a tie; the selection itself stays the first index of the best score.
+    tie = decide(s_i, weights.astype(s_i.dtype)) < 0
+    return per_step, reason_values, s_i, s_w, b, scores, selected, tie
+
+
+def _decision(s_i, weights, w_star, balance_variant):
     w = weights.astype(s_i.dtype)
     s_w = weighted_score(s_i, w)
     b = balance(w, w_star, balance_variant)
     scores = b * s_w
-    # The one decision of weight space (jaxreasons.weights._ties.decide) says whether the
-    # selection is a tie; the selection itself stays the first index of the best score.
-    tie = decide(s_i, w) < 0
-    return per_step, reason_values, s_i, s_w, b, scores, select(scores), tie
+    return s_w, b, scores, select(scores)
+
+
+@functools.partial(jax.jit, static_argnames=("phi", "balance_variant", "selection"))
+def _score_arrays(
+    scenario,
+    selection,
+    overrides,
+    weights,
+    params,
+    phi,
+    discount,
+    balance_variant,
+    w_star,
+    temperature,
+):
+    """``(S_i, S_w, B, S, selected)`` of :func:`_evaluate_arrays` by the same plan (so the
+    same bits), without the per-step values $f$ and the tie flag: the online call's program."""
+    _, s_i = trajectory_scores(
+        scenario, selection, overrides, params, phi, discount, temperature, None
+    )
+    return (s_i, *_decision(s_i, weights, w_star, balance_variant))
 
 
 _evaluate_program = stored(_evaluate_arrays, ("phi", "balance_variant", "selection"))

@@ -6,10 +6,10 @@ called every cycle with arrays only: the candidates ``(K, T)`` ``x``, ``y``, ``h
 (``v``, ``a`` where the template has them), optionally the road users' ``(Q, T)`` positions,
 and the weights. Nothing static is checked again and no scenario, file or dict is built.
 
-The call runs the program :func:`jaxreasons.evaluate` runs (the same compiled program), on
-the template with the new
-arrays put in (coordinates re-centred on the template's origin in float64, then cast, as
-:func:`jaxreasons.make_scenario` does), so its scores and selection are those of
+The call runs :func:`jaxreasons.evaluate`'s evaluation plan without the per-step values
+that ``evaluate`` reports (the same agent scores, weighted sum, balance and choice), on the
+template with the new arrays put in (coordinates re-centred on the template's origin in
+float64, then cast, as :func:`jaxreasons.make_scenario` does), so its scores and selection are those of
 ``evaluate`` on that scene, bit for bit (tests/test_online.py). Candidate counts are padded
 up to the next size of the batch ladder (8, 12, 16, 24, 32, 48, ...) with copies of the last
 candidate, which never win (exact ties go to the lowest index) and never set the margin: a
@@ -28,7 +28,7 @@ import numpy as np
 from jaxreasons import _checks as check
 from jaxreasons._errors import InputError
 from jaxreasons.engine._aggregate import BALANCE_VARIANTS, PHI_NAMES
-from jaxreasons.engine._evaluate import _evaluate_arrays
+from jaxreasons.engine._evaluate import _score_arrays
 from jaxreasons.engine._kernels import prepare
 from jaxreasons.engine._paths import masked_heading, masked_speed
 from jaxreasons.engine._types import Candidates, Entities, Scenario
@@ -176,7 +176,7 @@ class OnlineScorer:
             anon.cyclist,
             anon.agents,
         )
-        out = _evaluate_arrays(
+        s_i, s_w, b, scores, selected = _score_arrays(
             scenario,
             selection,
             overrides,
@@ -188,7 +188,6 @@ class OnlineScorer:
             self.w_star,
             self.temperature,
         )
-        _, _, s_i, s_w, b, scores, selected, _ = out
         scores = np.asarray(scores)[:K]
         chosen = int(selected)
         return OnlineResult(
