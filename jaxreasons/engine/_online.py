@@ -9,8 +9,9 @@ and the weights. Nothing static is checked again and no scenario, file or dict i
 The call runs :func:`jaxreasons.evaluate`'s evaluation plan without the per-step values
 that ``evaluate`` reports (the same agent scores, weighted sum, balance and choice), on the
 template with the new arrays put in (coordinates re-centred on the template's origin in
-float64, then cast, as :func:`jaxreasons.make_scenario` does), so its scores and selection are those of
-``evaluate`` on that scene, bit for bit (tests/test_online.py). Candidate counts are padded
+float64, then cast, as :func:`jaxreasons.make_scenario` does), so its scores and selection
+are those of ``evaluate`` on that scene, bit for bit (tests/test_online.py). Candidate
+counts are padded
 up to the next size of the batch ladder (8, 12, 16, 24, 32, 48, ...) with copies of the last
 candidate, which never win (exact ties go to the lowest index) and never set the margin: a
 planner whose candidate count changes from cycle to cycle compiles one program per size, once.
