@@ -159,7 +159,9 @@ def test_another_plotly_bundle_is_embedded_or_refused(tmp_path, capsys, monkeypa
     import plotly.offline
 
     # a bundle of the plotly.js banner and the traces the page needs (as a partial bundle has)
-    code = plotly.offline.get_plotlyjs() + "\n// another build"
+    full = plotly.offline.get_plotlyjs()
+    code = full.replace("plotly.js v", "plotly.js (cartesian - minified) v", 1)  # its banner
+    assert code != full
     bundle = tmp_path / "plotly-cartesian.min.js"
     bundle.write_text(code, encoding="utf-8")
     monkeypatch.setenv("JAXREASONS_PLOTLY_JS", str(bundle))

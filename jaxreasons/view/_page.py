@@ -44,7 +44,8 @@ def require_plotly() -> ModuleType:
 
 #: The environment variable naming another plotly.js bundle to embed.
 ENV_PLOTLY_JS = "JAXREASONS_PLOTLY_JS"
-_BANNER = re.compile(r"plotly\.js v(\d+\.\d+\.\d+)")
+#: The banner of a plotly.js build: "plotly.js v4.1.1", "plotly.js (cartesian - minified) v4.1.1".
+_BANNER = re.compile(r"plotly\.js(?: \([^)]*\))? v(\d+\.\d+\.\d+)")
 
 
 def _plotly_packed() -> tuple[str, str]:
