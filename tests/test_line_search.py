@@ -17,6 +17,7 @@ import pytest
 from _helpers import assert_close
 
 import jaxreasons as jr
+from jaxreasons._stored_programs import stored
 from jaxreasons.engine import _line_search as search
 from jaxreasons.engine._geometry import line_margin
 from jaxreasons.engine._paths import search_window
@@ -170,8 +171,10 @@ _HARD = {
 
 
 # Jitted as the engine calls it: eagerly, each call would trace and compile both branches of
-# its conditionals anew; jitted, the lines of equal vertex count share one program.
-_line_margin = jax.jit(line_margin, static_argnames=("side", "window", "extend"))
+# its conditionals anew; jitted, the lines of equal vertex count share one program, and a
+# rerun of the suite reads the traced programs back (jaxreasons._stored_programs).
+_STATIC = ("side", "window", "extend")
+_line_margin = stored(jax.jit(line_margin, static_argnames=_STATIC), _STATIC)
 
 
 def _margins(dtype, line, candidates, window, extend=False):
