@@ -28,7 +28,7 @@ def _barycentric(ax, xy):
 
 
 def test_importing_the_plot_namespace_does_not_import_matplotlib_or_optax():
-    # optax is imported by the gradient searches that use it (a quarter second at import)
+    # optax is imported by the gradient searches that use it (0.12-0.15 s at import)
     code = (
         "import sys, jaxreasons, jaxreasons.plot, jaxreasons.paper; "
         "print(*(m in sys.modules for m in ('matplotlib', 'mpltern', 'optax')))"

@@ -289,7 +289,7 @@ def _calibrate_jit(
     k_max,
 ):
     """All starts of the fit in one compiled call (vmapped starts, fori_loop of Adam steps)."""
-    import optax  # here, not at the top: importing optax takes a quarter second
+    import optax  # here, not at the top: importing optax takes 0.12-0.15 s
 
     groups = list(zip(index, stacked))
     num_scenes, n = valid.shape[0], w0.shape[-1]

@@ -198,7 +198,7 @@ def _fit(
     steps,
     fit_beta,
 ):
-    import optax  # here, not at the top: importing optax takes a quarter second
+    import optax  # here, not at the top: importing optax takes 0.12-0.15 s
 
     rows = jnp.arange(scores.shape[0])
 

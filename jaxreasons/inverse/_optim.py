@@ -34,7 +34,7 @@ def start_bucket(m: int) -> int:
 
 def project(w: jax.Array) -> jax.Array:
     """Euclidean projection onto the simplex shrunk by the floor: ``w_i >= FLOOR``, sum 1."""
-    import optax  # here, not at the top: importing optax takes a quarter second
+    import optax  # here, not at the top: importing optax takes 0.12-0.15 s
 
     n = w.shape[-1]
     room = 1.0 - n * FLOOR
