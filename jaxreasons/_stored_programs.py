@@ -31,7 +31,7 @@ import inspect
 import sys
 import threading
 import types
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -129,7 +129,7 @@ def canonical(obj: Any, depth: int = 0) -> str:
             if field.compare
         )
         return f"{_type_name(type(obj))}{{{fields}}}"
-    if isinstance(obj, Mapping) and type(obj) is dict:
+    if type(obj) is dict:
         items = sorted((canonical(k, deeper), canonical(v, deeper)) for k, v in obj.items())
         return f"dict({','.join(f'{k}:{v}' for k, v in items)})"
     raise _Unkeyable(_type_name(type(obj)))
@@ -243,6 +243,9 @@ class StoredProgram:
         self.static_argnames = static_argnames
         wrapped = inspect.unwrap(jitted)
         self.signature = inspect.signature(wrapped)
+        unknown = set(static_argnames) - set(self.signature.parameters)
+        if unknown:  # a misspelt name would silently run every call as the plain function
+            raise TypeError(f"{wrapped.__qualname__} has no parameters {sorted(unknown)}")
         self._names = tuple(
             name
             for name, parameter in self.signature.parameters.items()

@@ -141,6 +141,8 @@ def test_what_the_key_cannot_describe_is_refused():
     for obj in (outside, object(), jnp.zeros(3), {1: object()}):
         with pytest.raises(_stored_programs._Unkeyable):
             _stored_programs.canonical(obj)
+    with pytest.raises(TypeError, match="phii"):  # a static name the function does not have
+        _stored_programs.stored(_evaluate._evaluate_arrays, ("phii", "selection"))
 
 
 def test_unkeyable_and_traced_calls_run_the_plain_function(store, scene):
