@@ -515,15 +515,15 @@ def _proof_case(seed):
 
 
 def _verdict(proof, window, homes):
-    points = np.arange(proof.px.size)
+    px, py = proof.px, proof.py
     width = 2 * window + 1
     for home in homes:
         low = np.clip(home - window, 0, proof.n - width)
         js = [low + o for o in range(width)]
         if proof.extend:
             js += [np.zeros_like(low), np.full_like(low, proof.n - 1)]
-        best = np.min([proof.distance(points, j) for j in js], axis=0)
-        if not np.all(proof._bound(window, points, low) > 1.01 * best + proof.tolerance):
+        best = np.min([proof.distance(px, py, j) for j in js], axis=0)
+        if not np.all(proof._bound(window, px, py, low) > 1.01 * best + proof.tolerance):
             return False
     return True
 
@@ -544,3 +544,59 @@ def test_host_proof_decides_as_proving_every_point_for_every_neighbouring_home()
             verdicts.add(expected)
             mattered |= expected != _verdict(proof, window, (proof.home,))
     assert mattered and verdicts == {True, False}
+
+
+def test_host_proof_by_groups_decides_as_proving_every_point():
+    # Points that share a grid cell and a home are proven at once (by their box's centre, with
+    # the box's half-diagonal as slack); a group that fails is proven point by point. The
+    # verdict is the one of proving every point alone, and some verdicts need the fallback.
+    from jaxreasons.engine._paths import _BucketProof
+
+    fallback, grouped, verdicts = False, False, set()
+    for seed in range(16):
+        rng = np.random.default_rng(900 + seed)
+        base = _proof_case(seed)
+        line = base.line
+        spacing = float(np.median(np.hypot(*np.diff(line, axis=0).T)))
+        centres = line[rng.integers(0, line.shape[0], 25)]
+        centres = centres + rng.normal(0.0, rng.choice([0.2, 1.0, 3.0]), centres.shape)
+        near = np.repeat(centres, 24, axis=0) + rng.normal(0.0, 0.05 * spacing, (600, 2))
+        proof = _BucketProof(line, near[:, 0], near[:, 1], extend=bool(seed % 2))
+        home, qx, qy, radius, order, counts = proof.first
+        grouped |= qx.size < proof.px.size
+        for window in (1, 2, 4, 8):
+            if 2 * window + 1 >= proof.n:
+                continue
+            expected = _verdict(proof, window, (proof.home, *proof.homes))
+            assert proof.proves(window) == expected, (seed, window)
+            verdicts.add(expected)
+            at_once = proof.proven(window, home, qx, qy, radius).all()
+            fallback |= expected and not at_once
+    assert grouped and fallback and verdicts == {True, False}
+
+
+def test_host_proof_with_slack_vouches_for_every_point_within_it():
+    # A point proven with slack r proves every point within r of it (the bound and the best
+    # distance each move by at most the distance moved); without the slack it would not.
+    rng = np.random.default_rng(31)
+    needed = False
+    for seed in range(12):
+        proof = _proof_case(seed)
+        spacing = float(np.median(np.hypot(*np.diff(proof.line, axis=0).T)))
+        r = 0.5 * spacing
+        angle = rng.uniform(0.0, 2.0 * np.pi, (proof.px.size, 16))
+        reach = r * np.sqrt(rng.uniform(0.0, 1.0, angle.shape))
+        reach[:, 0] = r  # the circle itself
+        px = proof.px[:, None] + reach * np.cos(angle)
+        py = proof.py[:, None] + reach * np.sin(angle)
+        for window in (1, 2, 4):
+            if 2 * window + 1 >= proof.n:
+                continue
+            home = np.repeat(proof.home, 16)
+            each = proof.proven(window, home, px.ravel(), py.ravel()).reshape(px.shape)
+            vouched = proof.proven(window, proof.home, proof.px, proof.py, r)
+            assert each[vouched].all(), (seed, window)
+            needed |= bool(
+                (proof.proven(window, proof.home, proof.px, proof.py) & ~each.all(1)).any()
+            )
+    assert needed

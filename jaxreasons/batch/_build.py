@@ -5,7 +5,7 @@ array on the device, which costs about a tenth of a second for a scene of hundre
 candidates. Here the candidates of an ordinary scene (every trajectory the same keys, plain
 JSON numbers, one length) are checked and converted as ``(K, T)`` arrays at once, and the
 rest of the scene (road, road users, agents, settings) goes through ``scenario_from_dict``
-with one candidate only (the fastest-moving, which sets the road's search window). Anything
+with one candidate only (and no search window: it is sized on all the candidates). Anything
 unusual, and every error, takes the full path, so a scene is refused with exactly the
 message ``scenario_from_dict`` gives. The tests check that both paths give the same leaves,
 bit for bit.
@@ -22,7 +22,12 @@ import numpy as np
 
 from jaxreasons.engine import Scenario
 from jaxreasons.engine._columns import column_arrays, headings, rows
-from jaxreasons.engine._construct import DEFAULT_EGO_LENGTH, DEFAULT_EGO_WIDTH, _check_reach
+from jaxreasons.engine._construct import (
+    DEFAULT_EGO_LENGTH,
+    DEFAULT_EGO_WIDTH,
+    _check_reach,
+    host_build,
+)
 from jaxreasons.engine._paths import polyline, search_window
 from jaxreasons.io import scenario_from_dict
 
@@ -33,18 +38,6 @@ _KEYS = {1: frozenset({"x", "y", "heading"}), 2: frozenset({"x", "y", "heading",
 def host(scenario: Scenario) -> Scenario:
     """``scenario`` with NumPy leaves (what the buckets pad and stack)."""
     return jax.tree_util.tree_map(np.asarray, scenario)
-
-
-def _travel(x, y, heading, length: float, width: float) -> np.ndarray:
-    """The farthest a footprint corner (or the centre) of each candidate moves in one step."""
-    c, s = np.cos(heading), np.sin(heading)
-    travel = np.zeros(x.shape[0])
-    for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1), (0, 0)):
-        px = x + c * sl * length / 2 - s * sw * width / 2
-        py = y + s * sl * length / 2 + c * sw * width / 2
-        step = np.hypot(np.diff(px, axis=1), np.diff(py, axis=1))
-        travel = np.maximum(travel, step.max(axis=1, initial=0.0))
-    return travel
 
 
 def _fast(data: Any, dtype: Any) -> Scenario | None:
@@ -90,13 +83,13 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
         float(ego.get("length", DEFAULT_EGO_LENGTH)),
         float(ego.get("width", DEFAULT_EGO_WIDTH)),
     )
-    # One candidate (the fastest-moving) stands in for all; the road's search window is sized
-    # on all of them below. Without lines the origin is the first one's.
+    # The first candidate stands in for all (without road lines, its first point is the
+    # origin); the road's search window is sized on all of them below.
     names = list(candidates)
-    pick = names[int(np.argmax(_travel(x, y, heading, *size)))] if lines else names[0]
     small = {k: v for k, v in data.items() if k != "observed"}
-    small["candidates"] = {pick: candidates[pick]}
-    base = scenario_from_dict(small, dtype=dtype)
+    small["candidates"] = {names[0]: candidates[names[0]]}
+    with host_build():
+        base = scenario_from_dict(small, dtype=dtype)
     ox, oy = base.origin
     cx, cy = x - ox, y - oy
     # every candidate's coordinates and kinematics within reach (raises: the full path names it)
@@ -109,9 +102,8 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
     window = search_window(
         others, cx, cy, heading, *size, divider=None if divider is None else divider - shift
     )
-    if window != base.road.window:
-        # the window is the road's only field that depends on the candidates
-        base = dataclasses.replace(base, road=dataclasses.replace(base.road, window=window))
+    # the window is the road's only field that depends on the candidates
+    base = dataclasses.replace(base, road=dataclasses.replace(base.road, window=window))
     limit = float(np.finfo(dtype).max)
     values = [cx, cy, heading, arrays.get("v"), arrays.get("a")]
     if any(v is not None and np.any(np.abs(v) > limit) for v in values):

@@ -3,7 +3,9 @@ the frozen :class:`Scenario` pytree; every failure names the field."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+import contextvars
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import jax
@@ -27,6 +29,8 @@ from jaxreasons.engine._paths import (
 from jaxreasons.engine._reasons import PAPER_AGENTS, Agent, flat_reasons
 from jaxreasons.engine._types import (
     LINE_KINDS,
+    PARAMETER_DEFAULTS,
+    PARAMETER_NAMES,
     CandidateMetadata,
     Candidates,
     Entities,
@@ -35,6 +39,21 @@ from jaxreasons.engine._types import (
     Road,
     Scenario,
 )
+
+_HOST_BUILD = contextvars.ContextVar("host_build", default=False)
+
+
+@contextlib.contextmanager
+def host_build() -> Iterator[None]:
+    """Within it, :func:`make_scenario` gives NumPy leaves (what the batch pads and stacks:
+    the values it would put on the device otherwise) and leaves the road's search window 0
+    (exhaustive) for its caller, which sizes it on all of a scene's candidates, to set."""
+    token = _HOST_BUILD.set(True)
+    try:
+        yield
+    finally:
+        _HOST_BUILD.reset(token)
+
 
 DEFAULT_EGO_LENGTH = 4.5
 DEFAULT_EGO_WIDTH = 2.0
@@ -393,6 +412,9 @@ def make_scenario(
     ox, oy = (float(ORIGIN_GRID * round(float(v) / ORIGIN_GRID)) for v in origin)
     shift = np.array([ox, oy])
 
+    host = _HOST_BUILD.get()
+    leaf = np.asarray if host else jnp.asarray
+
     def arr(value, field, names=None):
         value = np.asarray(value, np.float64)
         try:
@@ -403,7 +425,7 @@ def make_scenario(
             # name the candidate or entity and the step, as the user wrote them
             where = np.argwhere(np.abs(value) > np.finfo(dtype).max)[0]
             raise InputError(_element_field(field, names, where), err.expected, err.got) from None
-        return jnp.asarray(value, dtype=dtype)
+        return leaf(value, dtype=dtype)
 
     cx, cy = cand["x"] - ox, cand["y"] - oy
     names = tuple(candidates)
@@ -421,15 +443,17 @@ def make_scenario(
         cand,
         names,
     )
-    window = search_window(
-        [p - shift for p in points],
-        cx,
-        cy,
-        cand["heading"],
-        ego_length,
-        ego_width,
-        divider=None if div is None else div - shift,
-    )
+    window = 0
+    if not host:
+        window = search_window(
+            [p - shift for p in points],
+            cx,
+            cy,
+            cand["heading"],
+            ego_length,
+            ego_width,
+            divider=None if div is None else div - shift,
+        )
     road = Road(
         None if div is None else arr(div - shift, "road.divider"),
         arr(lane_width, "road.lane_width"),
@@ -481,6 +505,11 @@ def make_scenario(
 def _params(params: dict[str, float], dtype) -> Params:
     for name, value in params.items():
         check.fits_dtype(value, dtype, f"parameters.{name}")
+    if _HOST_BUILD.get():
+        from jaxreasons._checks import check_parameters
+
+        values = check_parameters({**PARAMETER_DEFAULTS, **params}, "parameters")
+        return Params(**{k: np.asarray(values[k], dtype=dtype) for k in PARAMETER_NAMES})
     return Params.default(dtype, **params)
 
 

@@ -136,6 +136,10 @@ _LONG_LINE = 16
 """Lines of more segments than this are searched by window; shorter ones exhaustively."""
 
 
+_GROUP_CELL = 0.25
+"""The host proof groups points by grid cells of this many median segment lengths."""
+
+
 class _BucketProof:
     """The engine's bucketed-search proof for one line (jaxreasons.engine._line_search), in
     float64 with a margin (so that the engine's float32 rounding passes too), for points given
@@ -181,15 +185,49 @@ class _BucketProof:
         # each point is proven for its home segment, then again only where a neighbouring
         # cell's home differs from it (rarely: near a cell boundary)
         self.homes = [home[c.astype(np.intp)] for c in near]
-        self.checks = [(self.home, np.arange(self.px.size))]
+        homes, points = [self.home], [np.arange(self.px.size)]
         for other in self.homes:
             moved = np.flatnonzero(other != self.home)
-            if moved.size:
-                self.checks.append((other[moved], moved))
+            homes.append(other[moved])
+            points.append(moved)
         self.tolerance = 1e-3 * (1.0 + np.abs(line).max())
+        cell = _GROUP_CELL * float(np.median(length)) if n else 0.0
+        self._group(np.concatenate(homes), np.concatenate(points), cell)
+        self.verdicts: dict[int, bool] = {}
 
-    def distance(self, points: np.ndarray, j) -> np.ndarray:
+    def _group(self, home: np.ndarray, points: np.ndarray, cell: float) -> None:
+        """The (point, home) pairs to check, in groups: the points of one grid cell (of side
+        ``cell``) that share a home, each group by its box's centre and half-diagonal."""
         px, py = self.px[points], self.py[points]
+        self.members = home, px, py
+        single = (home, px, py, np.zeros(px.size), np.arange(px.size), np.ones(px.size, np.intp))
+        self.first = single
+        if not cell > 0 or px.size < 2:
+            return
+        ix = np.floor((px - px.min()) / cell)
+        iy = np.floor((py - py.min()) / cell)
+        span_x, span_y = float(ix.max()) + 1.0, float(iy.max()) + 1.0
+        if span_x * span_y * self.n >= 2.0**62:
+            return
+        key = ((home * span_x + ix) * span_y + iy).astype(np.int64)
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+        if 2 * starts.size > px.size:
+            return  # too few points share a cell for the groups to pay
+        sx, sy = px[order], py[order]
+        x0, x1 = np.minimum.reduceat(sx, starts), np.maximum.reduceat(sx, starts)
+        y0, y1 = np.minimum.reduceat(sy, starts), np.maximum.reduceat(sy, starts)
+        self.first = (
+            home[order[starts]],
+            0.5 * (x0 + x1),
+            0.5 * (y0 + y1),
+            0.5 * np.hypot(x1 - x0, y1 - y0),
+            order,
+            np.diff(np.append(starts, px.size)),
+        )
+
+    def distance(self, px: np.ndarray, py: np.ndarray, j) -> np.ndarray:
         dx, dy = self.dx[j], self.dy[j]
         t = ((px - self.ax[j]) * dx + (py - self.ay[j]) * dy) / (dx * dx + dy * dy)
         if self.extend:
@@ -199,7 +237,7 @@ class _BucketProof:
             t = np.clip(t, 0.0, 1.0)
         return np.hypot(px - self.ax[j] - t * dx, py - self.ay[j] - t * dy)
 
-    def _bound(self, window: int, points: np.ndarray, low: np.ndarray) -> np.ndarray:
+    def _bound(self, window: int, px: np.ndarray, py: np.ndarray, low: np.ndarray) -> np.ndarray:
         """Each point's distance to the nearest box of its bucket's outside groups (the boxes
         are computed once per distinct window, then read per point)."""
         from jaxreasons.engine._line_search import _group_ranges
@@ -214,10 +252,9 @@ class _BucketProof:
         seg_len = np.hypot(self.dx[low], self.dy[low])
         bx = np.where(flat, self.dx[low] / seg_len, fx / safe)
         by = np.where(flat, self.dy[low] / seg_len, fy / safe)
-        px, py = self.px[points], self.py[points]
         rx, ry = px - ox[back], py - oy[back]
         ps, pn = rx * bx[back] + ry * by[back], ry * bx[back] - rx * by[back]
-        best = np.full(points.size, np.inf)
+        best = np.full(px.size, np.inf)
         # the vertices in each window's frame, one group at a time (vertex ranges are short)
         ranges = _group_ranges(low, self.n, width, self.extend, np)
         rest = (len(self.groups), 2 * len(self.groups) + 1)
@@ -228,15 +265,15 @@ class _BucketProof:
             if not nonempty.any():
                 continue
             if local:
-                gmin_s = np.full(low.size, np.inf)
-                gmax_s = np.full(low.size, -np.inf)
-                gmin_n, gmax_n = gmin_s.copy(), gmax_s.copy()
-                for k in range(int((stop - start).max()) + 1):
-                    v = np.minimum(start + k, stop)
-                    vx, vy = line[v, 0] - ox, line[v, 1] - oy
-                    vs, vn = vx * bx + vy * by, vy * bx - vx * by
-                    gmin_s, gmax_s = np.minimum(gmin_s, vs), np.maximum(gmax_s, vs)
-                    gmin_n, gmax_n = np.minimum(gmin_n, vn), np.maximum(gmax_n, vn)
+                # every window's group vertices at once: (windows, the longest group's count)
+                v = np.minimum(
+                    start[:, None] + np.arange(int((stop - start).max()) + 1), stop[:, None]
+                )
+                vx, vy = line[v, 0] - ox[:, None], line[v, 1] - oy[:, None]
+                vs = vx * bx[:, None] + vy * by[:, None]
+                vn = vy * bx[:, None] - vx * by[:, None]
+                gmin_s, gmax_s = vs.min(axis=1), vs.max(axis=1)
+                gmin_n, gmax_n = vn.min(axis=1), vn.max(axis=1)
             else:
                 # the rest reaches a fixed end vertex: its box from running extremes, as the
                 # kernel's table has it (a loop over its vertices costs seconds per line)
@@ -266,19 +303,32 @@ class _BucketProof:
             at = np.clip(start, 0, coord.size - 1)
         return low[at], high[at]
 
+    def proven(self, window: int, home, px, py, slack=0.0) -> np.ndarray:
+        """Whether each point's answer within its home's window is proven, for every point
+        within ``slack`` of it: both the box bound and the window's best distance move by at
+        most the distance moved, so a margin of ``2.01 slack`` covers the disc."""
+        low = np.clip(home - window, 0, self.n - (2 * window + 1))
+        best = np.full(px.size, np.inf)
+        for o in range(2 * window + 1):
+            best = np.minimum(best, self.distance(px, py, low + o))
+        if self.extend:
+            for j in (0, self.n - 1):
+                best = np.minimum(best, self.distance(px, py, np.full(px.size, j)))
+        bound = self._bound(window, px, py, low)
+        return bound - slack > 1.01 * (best + slack) + self.tolerance
+
     def proves(self, window: int) -> bool:
-        """Whether every point's answer within its bucket's window is proven."""
-        for home, points in self.checks:
-            low = np.clip(home - window, 0, self.n - (2 * window + 1))
-            best = np.full(points.size, np.inf)
-            for o in range(2 * window + 1):
-                best = np.minimum(best, self.distance(points, low + o))
-            if self.extend:
-                for j in (0, self.n - 1):
-                    best = np.minimum(best, self.distance(points, np.full(points.size, j)))
-            if not np.all(self._bound(window, points, low) > 1.01 * best + self.tolerance):
-                return False
-        return True
+        """Whether every point's answer within its bucket's window is proven: a group's
+        points at once by its box's centre, the points of a group that fails one by one."""
+        if window not in self.verdicts:
+            home, qx, qy, radius, order, counts = self.first
+            failed = ~self.proven(window, home, qx, qy, radius)
+            members = order[np.repeat(failed, counts)]
+            home, px, py = (a[members] for a in self.members)
+            self.verdicts[window] = not failed.any() or (
+                bool(radius[failed].all()) and bool(self.proven(window, home, px, py).all())
+            )
+        return self.verdicts[window]
 
     def least_window(self, start: int = 1) -> int:
         """The least power of two from ``start`` on that proves every point, or the first
@@ -323,9 +373,11 @@ def search_window(
         for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1))
     ]
     segments = max(ln.shape[0] - 1 for ln, _ in checks)
-    proofs = [
-        _BucketProof(ln, px, py, ext) for ln, ext in checks for px, py in centre + corners * ext
-    ]
+    proofs = []
+    for ln, ext in checks:
+        sets = centre + corners * ext
+        px, py = (np.concatenate([p[i].ravel() for p in sets]) for i in (0, 1))
+        proofs.append(_BucketProof(ln, px, py, ext))
     # One window serves every line and point set: widen until it proves them all (a wider
     # window usually proves more, but its boxes differ, so each is checked again).
     window = 1
