@@ -509,7 +509,8 @@ def _params(params: dict[str, float], dtype) -> Params:
         from jaxreasons._checks import check_parameters
 
         values = check_parameters({**PARAMETER_DEFAULTS, **params}, "parameters")
-        return Params(**{k: np.asarray(values[k], dtype=dtype) for k in PARAMETER_NAMES})
+        leaves: dict[str, Any] = {k: np.asarray(values[k], dtype=dtype) for k in PARAMETER_NAMES}
+        return Params(**leaves)
     return Params.default(dtype, **params)
 
 
