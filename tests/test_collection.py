@@ -190,6 +190,56 @@ def test_bad_rows_are_named_by_scene_and_field(packed, tmp_path, edit, scene, fi
     assert all(r.error is None for n, r in records.items() if n != scene)
 
 
+def test_packed_window_is_the_one_the_builder_sizes_and_older_files_size_it(
+    folder, packed, tmp_path
+):
+    # Packing stores each scene's road search window; reading uses it. A file packed before
+    # the column existed (no column) or a null entry has it sized when the scene is built.
+    table = pq.read_table(packed)
+    windows = dict(zip(table.column("name").to_pylist(), table.column("search_window").to_pylist()))
+    columnar = [n for n, c in zip(windows, table.column("candidate_names").to_pylist()) if c]
+    assert {"random_0", "random_3", "example"} <= set(columnar)
+    for name in windows:
+        data = json.loads((folder / f"{name}.json").read_text())
+        want = build(data, "", np.float64).road.window if name in columnar else None
+        assert windows[name] == want, name
+    assert any(windows.values())
+    older = tmp_path / "older.parquet"
+    pq.write_table(table.drop(["search_window"]), older)
+    for a, b in zip(Collection(older), Collection(packed), strict=True):
+        assert a.error is None and a.data == b.data
+        if type(b.data["candidates"]).__name__ == "CandidateColumns":
+            assert a.data["candidates"].window is None
+        _same_scenario(build(a.data, a.source, np.float32), build(b.data, b.source, np.float32))
+    bad = _tampered(packed, tmp_path, lambda c: c["search_window"].__setitem__(0, -1))
+    first = next(iter(Collection(bad)))
+    assert "search_window: expected an integer >= 0" in first.error
+
+
+def test_a_stale_packed_window_changes_no_answer(small, evaluated, tmp_path):
+    # The window only places the kernel's search, which proves each answer and searches every
+    # segment where one is not: a packed window too wide, or too narrow to prove, gives the
+    # same table.
+    packed = small[1]
+    table = pq.read_table(packed)
+    stale = [
+        None if w is None else (8 if w == 1 else 1)
+        for w in table.column("search_window").to_pylist()
+    ]
+    assert stale != table.column("search_window").to_pylist()
+    edited = table.set_column(
+        table.column_names.index("search_window"), "search_window", pa.array(stale, pa.int32())
+    )
+    path = tmp_path / "stale.parquet"
+    pq.write_table(edited, path)
+    out = tmp_path / "stale-out.parquet"
+    assert evaluate_collection(path, out, block_size=5).failed == []
+    got, want = pq.read_table(out), pq.read_table(evaluated[1])
+    for name in want.column_names:
+        if name != "source":
+            assert got.column(name).equals(want.column(name)), name
+
+
 def test_a_table_that_is_not_a_collection_is_refused(tmp_path):
     other = tmp_path / "results.parquet"
     pq.write_table(pa.table({"index": [1]}), other)

@@ -28,7 +28,7 @@ from jaxreasons.engine._construct import (
     _check_reach,
     host_build,
 )
-from jaxreasons.engine._paths import polyline, search_window
+from jaxreasons.engine._paths import _LONG_LINE, polyline, search_window
 from jaxreasons.io import scenario_from_dict
 
 _NUMBER_TYPES = {float, int}
@@ -38,6 +38,22 @@ _KEYS = {1: frozenset({"x", "y", "heading"}), 2: frozenset({"x", "y", "heading",
 def host(scenario: Scenario) -> Scenario:
     """``scenario`` with NumPy leaves (what the buckets pad and stack)."""
     return jax.tree_util.tree_map(np.asarray, scenario)
+
+
+def _packed_window(candidates: Any, lines: list[np.ndarray]) -> int | None:
+    """The window a packed collection sized for the scene, where it is one that
+    :func:`search_window` can give for these lines (0, or a power of two that leaves some
+    segments out); else ``None``. Any window gives the same answers (the kernel checks each
+    and searches every segment where one is not proven); a stale one costs time only."""
+    window = getattr(candidates, "window", None)
+    if type(window) is not int:
+        return None
+    segments = max((ln.shape[0] - 1 for ln in lines), default=0)
+    if window == 0 or (
+        segments > _LONG_LINE and window & (window - 1) == 0 and 2 * window + 1 < segments
+    ):
+        return window
+    return None
 
 
 def _fast(data: Any, dtype: Any) -> Scenario | None:
@@ -99,9 +115,11 @@ def _fast(data: Any, dtype: Any) -> Scenario | None:
     # the window is sized in the re-centred frame, the divider's corners checked (as built)
     shift = np.array([ox, oy])
     others = [ln - shift for ln in (lines[:-1] if divider is not None else lines)]
-    window = search_window(
-        others, cx, cy, heading, *size, divider=None if divider is None else divider - shift
-    )
+    window = _packed_window(candidates, lines)
+    if window is None:
+        window = search_window(
+            others, cx, cy, heading, *size, divider=None if divider is None else divider - shift
+        )
     # the window is the road's only field that depends on the candidates
     base = dataclasses.replace(base, road=dataclasses.replace(base.road, window=window))
     limit = float(np.finfo(dtype).max)

@@ -38,6 +38,8 @@ LAYOUT = 1
 ARRAY_KEYS = ("x", "y", "heading", "v", "a")
 #: Scenes per row group (the unit read at a time).
 ROWS_PER_GROUP = 64
+WINDOW = "search_window"
+"""The column of the road search's window, sized when packing; absent in older files."""
 
 
 def arrays_of(candidates: Any) -> dict[str, np.ndarray] | None:
@@ -84,6 +86,7 @@ def schema():
             ("candidate_names", pa.list_(pa.string())),
             ("num_steps", pa.int32()),
             *[(key, floats) for key in ARRAY_KEYS],
+            (WINDOW, pa.int32()),
         ],
         metadata={META_KEY: json.dumps({"layout": LAYOUT}).encode()},
     )
@@ -100,10 +103,12 @@ def _row(record) -> dict[str, Any]:
         "candidate_names": None,
         "num_steps": None,
         **dict.fromkeys(ARRAY_KEYS),
+        WINDOW: None,
     }
     found = _columns(scene.get("candidates"))
     if found is not None:
         names, arrays = found
+        row[WINDOW] = _sized_window({**scene, "candidates": CandidateColumns(names, arrays)})
         scene["candidates"] = {}
         row["candidate_names"] = list(names)
         row["num_steps"] = int(next(iter(arrays.values())).shape[1])
@@ -113,6 +118,17 @@ def _row(record) -> dict[str, Any]:
         scene["candidates"] = scene["candidates"].to_json()
     row["scene"] = json.dumps(scene, allow_nan=False, separators=(",", ":"))
     return row
+
+
+def _sized_window(data: dict[str, Any]) -> int | None:
+    """The search window the batch's builder gives the scene, or ``None`` where it refuses
+    the scene (the batch names why when it reads it)."""
+    from jaxreasons.batch._build import build
+
+    try:
+        return build(data, "", np.float64).road.window
+    except Exception:  # noqa: BLE001 - the batch names what is wrong when it reads the scene
+        return None
 
 
 def _table(rows: list[dict[str, Any]]):
@@ -203,6 +219,8 @@ def _check_schema(path: Path, file) -> None:
     expected = schema()
     for field in expected:
         index = found.get_field_index(field.name)
+        if index < 0 and field.name == WINDOW:
+            continue  # packed before the column existed: sized when built
         if index < 0 or found.field(index).type != field.type:
             what = "nothing" if index < 0 else str(found.field(index).type)
             raise InputError(f"{path}: column {field.name}", str(field.type), what)
@@ -240,6 +258,8 @@ def records(path: str | os.PathLike, start: int = 0) -> Iterator[Any]:
         }
         names = table.column("candidate_names").to_pylist()
         flats = {key: _flat(table.column(key)) for key in ARRAY_KEYS}
+        has_window = WINDOW in table.column_names
+        windows = table.column(WINDOW).to_pylist() if has_window else [None] * table.num_rows
         for j in range(table.num_rows):
             name = plain["name"][j]
             label = name if isinstance(name, str) and name else f"row {index}"
@@ -247,7 +267,7 @@ def records(path: str | os.PathLike, start: int = 0) -> Iterator[Any]:
             try:
                 if not isinstance(name, str) or not name:
                     raise InputError(f"{source}: name", "a non-empty string", repr(name))
-                data = _scene(plain, names, flats, j, source)
+                data = _scene(plain, names, flats, j, source, windows[j])
                 observed = plain["observed"][j]
                 if observed is None:
                     observed = plain["observed_index"][j]
@@ -260,7 +280,7 @@ def records(path: str | os.PathLike, start: int = 0) -> Iterator[Any]:
             index += 1
 
 
-def _scene(plain, names, flats, j: int, source: str) -> dict[str, Any]:
+def _scene(plain, names, flats, j: int, source: str, window: int | None) -> dict[str, Any]:
     text = plain["scene"][j]
     if not isinstance(text, str):
         raise InputError(f"{source}: scene", "the scene's JSON object", "nothing")
@@ -299,7 +319,9 @@ def _scene(plain, names, flats, j: int, source: str) -> dict[str, Any]:
                 f"{source}: candidates.{key}", f"{k} x {steps} = {k * steps} values", str(size)
             )
         arrays[key] = values[offsets[j] : offsets[j + 1]].reshape(k, steps)
-    scene["candidates"] = CandidateColumns(tuple(cand_names), arrays)
+    if window is not None and window < 0:
+        raise InputError(f"{source}: {WINDOW}", "an integer >= 0 (or null)", str(window))
+    scene["candidates"] = CandidateColumns(tuple(cand_names), arrays, window)
     return scene
 
 

@@ -27,13 +27,17 @@ class CandidateColumns(Mapping[str, Mapping[str, Any]]):
 
     As a mapping it is a scene file's ``candidates`` object (``{name: {key: list}}``, each
     trajectory built on access), so every reader takes it; :func:`candidate_columns` and
-    the batch builder take the arrays as they are."""
+    the batch builder take the arrays as they are. ``window``: the road's search window
+    sized when the collection was packed (a hint; ``None`` where there is none)."""
 
-    __slots__ = ("_index", "arrays", "names")
+    __slots__ = ("_index", "arrays", "names", "window")
 
-    def __init__(self, names: tuple[str, ...], arrays: dict[str, np.ndarray]):
+    def __init__(
+        self, names: tuple[str, ...], arrays: dict[str, np.ndarray], window: int | None = None
+    ):
         self.names = names
         self.arrays = arrays
+        self.window = window
         self._index = {name: k for k, name in enumerate(names)}
 
     def __getitem__(self, name: str) -> dict[str, list]:
