@@ -8,8 +8,9 @@ compilation cache is on, the first call with a given shape exports the program
 (``jax.export``, StableHLO) into the same folder, and a later process deserialises it
 instead of tracing it; the compile itself is then a hit in the compilation cache.
 
-An entry's key covers everything its trace depends on: the function, the SHA-256 of every
-source file of the package, the versions of Python, JAX, jaxlib, NumPy and ml_dtypes, the
+An entry's key covers everything its trace depends on: the function (and, for one defined
+outside the package, the SHA-256 of its own file), the SHA-256 of every source file of the
+package, the versions of Python, JAX, jaxlib, NumPy and ml_dtypes, the
 backend, JAX's tracing configuration (x64 and the rest), the static arguments, and the
 structure, shapes, dtypes and weak types of the traced arguments. The structure includes the
 reason functions a scenario carries, with their closures' values, so a reason built with
@@ -65,6 +66,15 @@ def _environment() -> str:
             versions.append(f"{name} -")
     versions.append(f"backend {jax.default_backend()}")
     return digest.hexdigest() + "|" + "|".join(versions)
+
+
+def _file_digest(fn: Callable) -> str | None:
+    """The SHA-256 of the file that defines ``fn``; ``None`` where it cannot be read (the
+    program is then never stored)."""
+    try:
+        return hashlib.sha256(Path(inspect.getfile(fn)).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        return None
 
 
 def _type_name(cls: type) -> str:
@@ -259,13 +269,15 @@ class StoredProgram:
             if parameter.default is not parameter.empty
         }
         self.name = f"{wrapped.__module__}.{wrapped.__qualname__}"
+        # the package's source is in every key; a function from elsewhere adds its file's
+        self._source = "" if _own(wrapped.__module__) else _file_digest(wrapped)
         self._memory: dict[Any, Callable] = {}
         self._lock = threading.Lock()
         functools.update_wrapper(self, wrapped)
 
     def __call__(self, *args, **kwargs):
         store = _compile_cache.program_store()
-        if store is None or jax.config.jax_disable_jit:
+        if store is None or jax.config.jax_disable_jit or self._source is None:
             return self.jitted(*args, **kwargs)
         arguments = self._arguments(args, kwargs)
         static = {k: v for k, v in arguments.items() if k in self.static_argnames}
@@ -304,6 +316,7 @@ class StoredProgram:
         text = "\n".join(
             (
                 self.name,
+                self._source or "",
                 _environment(),
                 canonical(context),
                 canonical(tuple(sorted(static.items()))),

@@ -125,13 +125,10 @@ def test_a_proven_answer_is_the_nearest_segment(name, extend):
     pts = _points(rng, line, 1500)
     want_index, want_signed, want_arc, every = _nearest_numpy(pts[:, 0], pts[:, 1], line, extend)
     rows = np.arange(len(pts))
-    seg = search.Segments(jnp.asarray(line))
     px, py = jnp.asarray(pts[:, 0]), jnp.asarray(pts[:, 1])
     for window in (1, 2, 4, 8):
-        table = search.bucket_table(seg, window, extend)
-        found = search.bucketed_index(px, py, seg, table, window, extend)
+        found, state = _bucketed(px, py, jnp.asarray(line), window=window, extend=extend)
         ok = np.asarray(found) >= 0
-        state = search.state_at(px, py, seg, jnp.maximum(found, 0), extend)
         index = np.asarray(state[3])
         # another segment only where the two tie to rounding (a vertex both share)
         other = ok & (index != want_index)
@@ -175,6 +172,21 @@ _HARD = {
 # rerun of the suite reads the traced programs back (jaxreasons._stored_programs).
 _STATIC = ("side", "window", "extend")
 _line_margin = stored(jax.jit(line_margin, static_argnames=_STATIC), _STATIC)
+
+
+def _bucketed_search(px, py, line, window, extend):
+    """The bucketed search's segment per point (-1: not proven) and the projection state on
+    it (at segment 0 where not proven), as one program: called eagerly, each of its array
+    operations would compile on its own."""
+    seg = search.Segments(line)
+    table = search.bucket_table(seg, window, extend)
+    found = search.bucketed_index(px, py, seg, table, window, extend)
+    return found, search.state_at(px, py, seg, jnp.maximum(found, 0), extend)
+
+
+_bucketed = stored(
+    jax.jit(_bucketed_search, static_argnames=("window", "extend")), ("window", "extend")
+)
 
 
 def _margins(dtype, line, candidates, window, extend=False):
@@ -253,9 +265,8 @@ def test_window_sized_so_the_proofs_pass():
     line, candidates = _benchmark_like()
     s, _, _, _, _ = _margins(np.float32, line, candidates, 0)
     assert 1 <= s.road.window <= 2
-    seg = search.Segments(s.road.lines[0])
-    table = search.bucket_table(seg, s.road.window, False)
-    found = search.bucketed_index(s.candidates.x, s.candidates.y, seg, table, s.road.window, False)
+    c = s.candidates
+    found, _ = _bucketed(c.x, c.y, s.road.lines[0], window=s.road.window, extend=False)
     assert bool(np.all(np.asarray(found) >= 0))
 
 
@@ -267,11 +278,8 @@ def test_window_of_the_shipped_real_scene_lets_every_proof_pass():
     for line, n, kind in zip(s.road.lines, seg_count, s.road.kinds, strict=True):
         if kind == "lane_line" or 2 * s.road.window + 1 >= n:
             continue
-        seg = search.Segments(line)
-        table = search.bucket_table(seg, s.road.window, False)
-        found = search.bucketed_index(
-            s.candidates.x, s.candidates.y, seg, table, s.road.window, False
-        )
+        c = s.candidates
+        found, _ = _bucketed(c.x, c.y, line, window=s.road.window, extend=False)
         assert bool(np.all(np.asarray(found) >= 0)), kind
 
 
@@ -448,14 +456,12 @@ def test_lanelet_bound_across_both_lanes_small_window_and_exact(dtype):
     scenario, (margin, _), states, size, lst = _margins(dtype, line, candidates, 0)
     window = scenario.road.window
     assert 1 <= window <= 4, window
-    seg = search.Segments(scenario.road.lines[0])
+    line_arr = scenario.road.lines[0]
     c = scenario.candidates
-    found = search.bucketed_index(
-        c.x, c.y, seg, search.bucket_table(seg, window, False), window, False
-    )
+    found, _ = _bucketed(c.x, c.y, line_arr, window=window, extend=False)
     assert bool(np.all(np.asarray(found) >= 0))
     got = np.asarray(
-        _line_margin(c.x, c.y, c.heading, c.length, c.width, seg.line, window=window)[0]
+        _line_margin(c.x, c.y, c.heading, c.length, c.width, line_arr, window=window)[0]
     )
     # the brute-force reference: every segment, in float64
     px, py = np.asarray(c.x, float).ravel(), np.asarray(c.y, float).ravel()
@@ -472,7 +478,7 @@ def test_lanelet_bound_across_both_lanes_small_window_and_exact(dtype):
     assert_close(got.ravel(), want, dtype, atol=tol)
     # and the exhaustive search (window 0) agrees
     exhaustive = np.asarray(
-        _line_margin(c.x, c.y, c.heading, c.length, c.width, seg.line, window=0)[0]
+        _line_margin(c.x, c.y, c.heading, c.length, c.width, line_arr, window=0)[0]
     )
     np.testing.assert_allclose(got, exhaustive, rtol=0, atol=tol)
 

@@ -117,6 +117,31 @@ def test_the_key_follows_the_source_the_statics_and_the_shapes(
     assert len(_entries(store)) == 4  # a stale entry is not found, not reused
 
 
+def test_a_function_from_outside_the_package_is_keyed_by_its_file(store, tmp_path):
+    # The package's source is in every key; a function defined elsewhere (a test's helper)
+    # brings its own file's text, so editing that file is another program, never the stale one.
+    import importlib.util
+
+    def load(text, name):
+        path = tmp_path / f"{name}.py"
+        path.write_text(text)
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return _stored_programs.stored(jax.jit(module.f))
+
+    x = jnp.arange(3.0)
+    first = load("def f(x):\n    return x + 1.0\n", "outside_a")
+    np.testing.assert_array_equal(np.asarray(first(x)), [1.0, 2.0, 3.0])
+    assert len(_entries(store)) == 1
+    edited = load("def f(x):\n    return x + 2.0\n", "outside_a")  # the same name, edited
+    np.testing.assert_array_equal(np.asarray(edited(x)), [2.0, 3.0, 4.0])
+    assert len(_entries(store)) == 2
+    again = load("def f(x):\n    return x + 2.0\n", "outside_a")
+    np.testing.assert_array_equal(np.asarray(again(x)), [2.0, 3.0, 4.0])
+    assert len(_entries(store)) == 2  # the same text: the stored program
+
+
 def test_closures_with_other_values_are_other_programs():
     def make(threshold):
         def step(x):
