@@ -239,7 +239,7 @@ def evaluate(
         anon, selection, overrides, w, params, phi, discount, balance_variant, w_star, temperature
     )
     per_step, reason_values, s_i, s_w, b, scores, selected, tie = out
-    if bool(jnp.isnan(scores[selected])):
+    if np.isnan(np.asarray(scores)[int(selected)]):  # on the host: no program per shape
         raise InputError(
             "scenario",
             "inputs that give a finite score to some candidate",

@@ -13,6 +13,7 @@ analysis of a ``(K, n)`` matrix per grid point: the winner at fixed weights (wit
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
@@ -115,6 +116,14 @@ def parameter_scores(scenario, params: Params, **kwargs) -> Array:
     return out.reshape(shape + out.shape[1:])
 
 
+@functools.partial(jax.jit, static_argnames=("balance_variant",))
+def _scores_and_margins(S, w, w_star, tol, balance_variant):
+    """Each grid point's $B\\,S_w$ and its margin (best minus second), as one program."""
+    scores = balance(w, w_star, balance_variant) * (S @ w)
+    _, margin, _ = winner_margin(scores, tol)
+    return scores, margin
+
+
 def parameter_map(
     scenario,
     axes: Mapping[str, Sequence[float]],
@@ -154,9 +163,7 @@ def parameter_map(
         w_np = np.asarray(check.simplex_array(weights, "weights", n, ndim=(1,)), np.float64)
         w = jnp.asarray(w_np, dtype)
     w_star_arr, tol = _check_options(n, dtype, balance_variant, w_star, tie_tol, 1, 1)
-    b = balance(w, w_star_arr, balance_variant)
-    scores = b * (S @ w)
-    _, margin, _ = winner_margin(scores, jnp.asarray(tol, dtype))
+    scores, margin = _scores_and_margins(S, w, w_star_arr, jnp.asarray(tol, dtype), balance_variant)
     winner = decide(S, w, jnp.asarray(tol, dtype))  # the one decision (docs/sensitivity.md)
     areas = centroids = None
     if regions:
