@@ -10,6 +10,7 @@ and against the engine in float64 in this process.
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -213,3 +214,8 @@ def test_cli_reproduce_in_float32(tmp_path):
     assert (out / "weight_map.png").stat().st_size > 1000
     md = (out / "report.md").read_text(encoding="utf-8")
     assert "| T1 |" in md and "claims" in md
+    if page:  # the page's embedded data (tests/test_view.py tests the page itself)
+        text = (out / "view.html").read_text(encoding="utf-8")
+        data = json.loads(re.search(r'id="jr-data">(.*?)</script>', text, re.S).group(1))
+        assert data["candidates"] == ["T1", "T2", "T3", "T4"]
+        assert data["title"] == "reproduce (paper preset)"

@@ -270,16 +270,6 @@ def test_inverse_likelihood_out_draws_the_logit_region_on_the_page(tmp_path, cap
 
 
 @pytest.mark.slow
-def test_reproduce_writes_the_page(tmp_path, capsys):
-    pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
-    out = tmp_path / "repro"
-    assert main(["reproduce", "--out", str(out), "--divisions", "6", "--dpi", "10"]) == 0
-    assert "view.html" in capsys.readouterr().out
-    data = _page_data(out / "view.html")
-    assert data["candidates"] == ["T1", "T2", "T3", "T4"]
-    assert data["title"] == "reproduce (paper preset)"
-
-
 def test_batch_index_links_the_worst_margin_and_most_contested_scenes(tmp_path, capsys):
     pytest.importorskip("plotly", reason='needs the view extra (pip install "jaxreasons[view]")')
     pq = pytest.importorskip("pyarrow.parquet")
