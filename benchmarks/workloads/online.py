@@ -154,9 +154,10 @@ def online(config: Config, ceilings: Ceilings) -> Section:
         path.write_text(json.dumps(data))
         size = path.stat().st_size
 
-        def read_only():
+        def read_only() -> None:
+            # nothing returned: the timer's block_until_ready would walk the 117k floats
             with open(path, encoding="utf-8") as handle:
-                return json.load(handle)
+                json.load(handle)
 
         scenario = jr.load_scenario(path)
         timings = timed_rounds(
