@@ -534,6 +534,16 @@ def _verdict(proof, window, homes):
     return True
 
 
+def _checked_windows(proof, seed):
+    """Each window that leaves segments out, with the verdict of proving every point for
+    every neighbouring home, once the proof has been checked to give it."""
+    for window in (1, 2, 4, 8):
+        if 2 * window + 1 < proof.n:
+            expected = _verdict(proof, window, (proof.home, *proof.homes))
+            assert proof.proves(window) == expected, (seed, window)
+            yield window, expected
+
+
 def test_host_proof_decides_as_proving_every_point_for_every_neighbouring_home():
     # The host proof checks each point for its home segment, then again only where a
     # neighbouring arc cell's home differs: the same verdict as checking every point for all
@@ -542,11 +552,7 @@ def test_host_proof_decides_as_proving_every_point_for_every_neighbouring_home()
     verdicts, mattered = set(), False
     for seed in (810, *range(12)):
         proof = _proof_case(seed)
-        for window in (1, 2, 4, 8):
-            if 2 * window + 1 >= proof.n:
-                continue
-            expected = _verdict(proof, window, (proof.home, *proof.homes))
-            assert proof.proves(window) == expected, (seed, window)
+        for window, expected in _checked_windows(proof, seed):
             verdicts.add(expected)
             mattered |= expected != _verdict(proof, window, (proof.home,))
     assert mattered and verdicts == {True, False}
@@ -570,11 +576,7 @@ def test_host_proof_by_groups_decides_as_proving_every_point():
         proof = _BucketProof(line, near[:, 0], near[:, 1], extend=bool(seed % 2))
         home, qx, qy, radius, order, counts = proof.first
         grouped |= qx.size < proof.px.size
-        for window in (1, 2, 4, 8):
-            if 2 * window + 1 >= proof.n:
-                continue
-            expected = _verdict(proof, window, (proof.home, *proof.homes))
-            assert proof.proves(window) == expected, (seed, window)
+        for window, expected in _checked_windows(proof, seed):
             verdicts.add(expected)
             at_once = proof.proven(window, home, qx, qy, radius).all()
             fallback |= expected and not at_once
