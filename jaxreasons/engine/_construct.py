@@ -29,8 +29,6 @@ from jaxreasons.engine._paths import (
 from jaxreasons.engine._reasons import PAPER_AGENTS, Agent, flat_reasons
 from jaxreasons.engine._types import (
     LINE_KINDS,
-    PARAMETER_DEFAULTS,
-    PARAMETER_NAMES,
     CandidateMetadata,
     Candidates,
     Entities,
@@ -493,7 +491,7 @@ def make_scenario(
             arr(stacked("v"), "entities.v", entity_names),
         ),
         initial=Initial(arr(t_elapsed, "initial.t_elapsed"), arr(t_follow, "initial.t_follow")),
-        params=_params(params, dtype),
+        params=_params(params, dtype, leaf),
         weights=arr(w, "weights"),
         cyclist=cyclist_index,
         agents=agents,
@@ -502,16 +500,10 @@ def make_scenario(
     )
 
 
-def _params(params: dict[str, float], dtype) -> Params:
+def _params(params: dict[str, float], dtype, leaf) -> Params:
     for name, value in params.items():
         check.fits_dtype(value, dtype, f"parameters.{name}")
-    if _HOST_BUILD.get():
-        from jaxreasons._checks import check_parameters
-
-        values = check_parameters({**PARAMETER_DEFAULTS, **params}, "parameters")
-        leaves: dict[str, Any] = {k: np.asarray(values[k], dtype=dtype) for k in PARAMETER_NAMES}
-        return Params(**leaves)
-    return Params.default(dtype, **params)
+    return Params.checked(params, dtype, leaf)
 
 
 def _cyclist(cyclist, names, types, required: bool) -> int:

@@ -200,8 +200,15 @@ class _BucketProof:
         ``cell``) that share a home, each group by its box's centre and half-diagonal."""
         px, py = self.px[points], self.py[points]
         self.members = home, px, py
-        single = (home, px, py, np.zeros(px.size), np.arange(px.size), np.ones(px.size, np.intp))
-        self.first = single
+        # every pair its own group until enough points share a cell
+        self.first = (
+            home,
+            px,
+            py,
+            np.zeros(px.size),
+            np.arange(px.size),
+            np.ones(px.size, np.intp),
+        )
         if not cell > 0 or px.size < 2:
             return
         ix = np.floor((px - px.min()) / cell)

@@ -281,11 +281,16 @@ class Params:
     def default(cls, dtype=None, **overrides: float) -> Params:
         """The defaults (:data:`PARAMETER_DEFAULTS`; the paper's: k = 0.2, d_th = 10 m,
         t_th = 5 s, d_driver = 12 m, t_driver = 8 s)."""
+        return cls.checked(overrides, dtype or jnp.result_type(float), jnp.asarray)
+
+    @classmethod
+    def checked(cls, overrides: dict[str, float], dtype, leaf) -> Params:
+        """The defaults with ``overrides``, checked, each made a leaf by ``leaf(value,
+        dtype=dtype)`` (``jnp.asarray``, or ``np.asarray`` for host leaves)."""
         from jaxreasons._checks import check_parameters
 
         values = check_parameters({**PARAMETER_DEFAULTS, **overrides}, "parameters")
-        dtype = dtype or jnp.result_type(float)
-        return cls(**{k: jnp.asarray(values[k], dtype=dtype) for k in PARAMETER_NAMES})
+        return cls(**{k: leaf(values[k], dtype=dtype) for k in PARAMETER_NAMES})
 
     def replace(self, **changes) -> Params:
         """A copy with some parameters changed (values may be traced)."""
